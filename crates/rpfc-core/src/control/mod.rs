@@ -1,0 +1,124 @@
+//! Controllers: the [`Controller`] trait, its inputs ([`Measurement`], [`Reference`]) and
+//! outputs (the command `u` in deg, [`Telemetry`]).
+//!
+//! A controller is called once per control period with the time, the (noisy) measured
+//! state and the reference signal, which it may read ahead (PFC needs `y_c` at its
+//! coincidence points). It returns the command `u` (deg), already clipped to its soft
+//! limit, and always finite: on a non-finite measurement or an internal numerical failure
+//! it holds its last command and counts the fault in its telemetry.
+
+pub mod pfc;
+
+use core::fmt;
+
+use crate::{RowVector3, Vector3};
+
+pub use pfc::{BaseFunctions, CoincidencePoints, Pfc, PfcParams};
+
+/// The measured state at a control instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Measurement {
+    /// Angle of attack (deg).
+    pub alpha: f64,
+    /// Pitch rate (deg/s).
+    pub q: f64,
+    /// Rudder (elevator) deflection (deg).
+    pub delta: f64,
+}
+
+impl Measurement {
+    /// From a state vector `[alpha, q, delta]`.
+    pub fn from_vector(x: &Vector3) -> Self {
+        Self {
+            alpha: x[0],
+            q: x[1],
+            delta: x[2],
+        }
+    }
+
+    /// As a state vector `[alpha, q, delta]`.
+    pub fn to_vector(&self) -> Vector3 {
+        Vector3::new(self.alpha, self.q, self.delta)
+    }
+
+    /// `true` when all three values are finite.
+    pub fn is_finite(&self) -> bool {
+        self.alpha.is_finite() && self.q.is_finite() && self.delta.is_finite()
+    }
+}
+
+/// A reference signal `alpha_c(t)` (deg), known in advance.
+pub trait Reference {
+    /// The commanded angle of attack at time `t` (s), in deg.
+    fn value(&self, t: f64) -> f64;
+}
+
+impl<F: Fn(f64) -> f64> Reference for F {
+    fn value(&self, t: f64) -> f64 {
+        self(t)
+    }
+}
+
+/// What a controller exposes for plotting and diagnosis.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Telemetry {
+    /// Lumped-disturbance estimate `d_hat = [d1, d2, d3]` (deg/s, deg/s^2, deg/s), for
+    /// controllers with a disturbance observer.
+    pub d_hat: Option<Vector3>,
+    /// Extended-state-observer states, for controllers with an ESO.
+    pub eso: Option<[f64; 4]>,
+    /// The current state-feedback gain, for gain-based controllers (SDRE).
+    pub gain: Option<RowVector3>,
+    /// Steps in which a numerical step failed and a fallback was used (last good gain,
+    /// reduced basis, or the previous command).
+    pub fallbacks: u32,
+    /// Steps with a non-finite measurement (the last command was held).
+    pub bad_measurements: u32,
+}
+
+/// A robust pitch autopilot: one call per control period.
+pub trait Controller {
+    /// Compute the command `u` (deg) at time `t` (s) from the measured state. The result is
+    /// finite and within the controller's soft limit.
+    fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64;
+    /// Return to the initial state (observers and memories cleared, counters zeroed).
+    fn reset(&mut self);
+    /// Values worth plotting (see [`Telemetry`]).
+    fn telemetry(&self) -> Telemetry;
+}
+
+/// An invalid controller or observer parameter: which one, the value given, what is
+/// accepted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub struct ParamError {
+    /// The parameter's name, as in the scenario file (e.g. `pfc.rise_time`).
+    pub field: &'static str,
+    /// The value given.
+    pub value: f64,
+    /// What is accepted (e.g. "a finite number > 0").
+    pub expected: &'static str,
+}
+
+impl fmt::Display for ParamError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} = {}: expected {}",
+            self.field, self.value, self.expected
+        )
+    }
+}
+
+/// Check `value` is finite and `> 0`.
+pub(crate) fn positive(field: &'static str, value: f64) -> Result<f64, ParamError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(ParamError {
+            field,
+            value,
+            expected: "a finite number > 0",
+        })
+    }
+}

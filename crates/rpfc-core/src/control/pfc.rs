@@ -1,0 +1,465 @@
+//! Predictive functional control (PFC), paper eqs (9)-(21), with or without the NDO
+//! disturbance estimate (PFC + NDO, the paper's robust PFC).
+//!
+//! Every control period `k`, at the measured state `x(k)`:
+//! 1. Evaluate the SDC matrices `A(x)`, `B`, `C` (eq 5) and discretize them with a
+//!    zero-order hold (eq 8): `G`, `H = N B`, `N`.
+//! 2. Re-align the internal model to the measurement, `x_m(k) = x(k)` (PAPER-NOTES: an
+//!    independent parallel model is unstable because the airframe is), so the error
+//!    correction `y(k) - y_m(k)` of eqs (12)-(13) is zero.
+//! 3. The command over the horizon is a combination of base functions (eq 9),
+//!    `u(k+i) = Σ_l μ_l f_l(i)`, with `f_1 = 1` (step), `f_2 = i` (ramp), `f_3 = i^2`
+//!    (parabola); the paper uses the step alone.
+//! 4. Predicted output at each coincidence point `h` (eq 11, with eq 16 corrected as in
+//!    PAPER-NOTES): `y_m(k+h) = C G^h x + μ·θ(h) + η(h) d`, with
+//!    `θ_l(h) = Σ_{j<h} C G^{h-1-j} H f_l(j)` and `η(h) = Σ_{j<h} C G^{h-1-j} N`.
+//!    `d` is the NDO estimate for PFC + NDO, zero for plain PFC (eq 10: held constant).
+//! 5. Reference trajectory (eq 14): `y_r(k+h) = y_c(k+h) - β^h (y_c(k) - y(k))`,
+//!    `β = e^{-Ts/T_r}`, with `y_c(k+h)` the reference at the future instant (it is known
+//!    in advance).
+//! 6. Minimize `J = Σ_h [M(h) + μ θ(h)]^2` (eq 15): `μ = -M Θ' (Θ Θ')^{-1}` (eq 20), and
+//!    apply `u(k) = μ F`, `F = [f_l(0)]` (eq 21), clipped to the soft limit.
+//!
+//! Robustness of the implementation: a singular `Θ Θ'` (possible with more base functions
+//! than informative coincidence points) falls back to the step basis alone; a failed
+//! discretization, a non-finite measurement or a non-finite result holds the previous
+//! command. Each such event is counted in the telemetry.
+
+use crate::airframe::Airframe;
+use crate::control::{positive, Controller, Measurement, ParamError, Reference, Telemetry};
+use crate::linalg::{solve, zoh};
+use crate::math::{clip, exp};
+use crate::observer::{Ndo, NdoParams};
+use crate::{RowVector3, Vector3};
+use nalgebra::SMatrix;
+
+/// Most coincidence points a PFC accepts.
+pub const MAX_COINCIDENCE_POINTS: usize = 8;
+/// Largest coincidence point (in control periods), which bounds the work per step.
+pub const MAX_HORIZON: u16 = 200;
+
+/// A strictly increasing set of coincidence points `H = {h_1 < h_2 < ...}`, each in
+/// `1..=MAX_HORIZON` control periods. The paper: `{7, 8}`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CoincidencePoints {
+    points: [u16; MAX_COINCIDENCE_POINTS],
+    len: usize,
+}
+
+impl CoincidencePoints {
+    /// Validate and store the points.
+    ///
+    /// ```
+    /// use rpfc_core::control::CoincidencePoints;
+    /// assert!(CoincidencePoints::new(&[7, 8]).is_ok());
+    /// assert!(CoincidencePoints::new(&[8, 7]).is_err());
+    /// ```
+    pub fn new(points: &[u16]) -> Result<Self, ParamError> {
+        let field = "pfc.coincidence";
+        if points.is_empty() || points.len() > MAX_COINCIDENCE_POINTS {
+            return Err(ParamError {
+                field,
+                value: points.len() as f64,
+                expected: "between 1 and 8 coincidence points",
+            });
+        }
+        let mut out = [0u16; MAX_COINCIDENCE_POINTS];
+        let mut last = 0u16;
+        for (slot, &h) in out.iter_mut().zip(points) {
+            if h < 1 || h > MAX_HORIZON {
+                return Err(ParamError {
+                    field,
+                    value: h as f64,
+                    expected: "points in 1..=200 control periods",
+                });
+            }
+            if h <= last {
+                return Err(ParamError {
+                    field,
+                    value: h as f64,
+                    expected: "strictly increasing points",
+                });
+            }
+            *slot = h;
+            last = h;
+        }
+        Ok(Self {
+            points: out,
+            len: points.len(),
+        })
+    }
+
+    /// The points.
+    pub fn as_slice(&self) -> &[u16] {
+        self.points.get(..self.len).unwrap_or(&[])
+    }
+
+    /// The largest point.
+    pub fn max(&self) -> u16 {
+        self.as_slice().last().copied().unwrap_or(1)
+    }
+}
+
+impl Default for CoincidencePoints {
+    fn default() -> Self {
+        let mut points = [0u16; MAX_COINCIDENCE_POINTS];
+        points[0] = 7;
+        points[1] = 8;
+        Self { points, len: 2 }
+    }
+}
+
+/// Which base functions span the command over the horizon (eq 9).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BaseFunctions {
+    /// `f_1 = 1` (N_b = 1; the paper's choice).
+    #[default]
+    Step,
+    /// `f_1 = 1, f_2 = i` (N_b = 2).
+    Ramp,
+    /// `f_1 = 1, f_2 = i, f_3 = i^2` (N_b = 3).
+    Parabola,
+}
+
+impl BaseFunctions {
+    /// From the count N_b (1 to 3).
+    pub fn from_count(n: u32) -> Result<Self, ParamError> {
+        match n {
+            1 => Ok(Self::Step),
+            2 => Ok(Self::Ramp),
+            3 => Ok(Self::Parabola),
+            _ => Err(ParamError {
+                field: "pfc.base_functions",
+                value: n as f64,
+                expected: "1, 2 or 3",
+            }),
+        }
+    }
+
+    /// N_b.
+    pub fn count(self) -> usize {
+        match self {
+            Self::Step => 1,
+            Self::Ramp => 2,
+            Self::Parabola => 3,
+        }
+    }
+}
+
+/// PFC parameters. Defaults are the paper's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PfcParams {
+    /// Control period `Ts` (s). The paper: 0.01.
+    pub ts: f64,
+    /// Settling time of the reference trajectory `T_r` (s); `β = e^{-Ts/T_r}`. The paper: 0.2.
+    pub rise_time: f64,
+    /// Coincidence points (control periods). The paper: {7, 8}.
+    pub coincidence: CoincidencePoints,
+    /// Base functions. The paper: the step.
+    pub base_functions: BaseFunctions,
+    /// Soft limit of the command `|u| <= u_limit` (deg). The paper: 20.
+    pub u_limit: f64,
+}
+
+impl Default for PfcParams {
+    fn default() -> Self {
+        Self {
+            ts: 0.01,
+            rise_time: 0.2,
+            coincidence: CoincidencePoints::default(),
+            base_functions: BaseFunctions::Step,
+            u_limit: 20.0,
+        }
+    }
+}
+
+/// The PFC controller; with an [`Ndo`] it is the paper's robust PFC + NDO.
+///
+/// ```
+/// use rpfc_core::{Airframe, Controller, Measurement};
+/// use rpfc_core::control::{Pfc, PfcParams};
+/// use rpfc_core::observer::NdoParams;
+/// let mut c = Pfc::new(Airframe::default(), PfcParams::default(), Some(NdoParams::default())).unwrap();
+/// let u = c.update(0.0, &Measurement::default(), &|_t: f64| 15.0);
+/// assert!(u.is_finite() && u.abs() <= 20.0);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pfc {
+    airframe: Airframe,
+    params: PfcParams,
+    ndo: Option<Ndo>,
+    beta: f64,
+    last_u: f64,
+    fallbacks: u32,
+    bad_measurements: u32,
+}
+
+impl Pfc {
+    /// A PFC; with `ndo = Some(..)` the robust PFC + NDO.
+    pub fn new(
+        airframe: Airframe,
+        params: PfcParams,
+        ndo: Option<NdoParams>,
+    ) -> Result<Self, ParamError> {
+        let ts = positive("control_period", params.ts)?;
+        let tr = positive("pfc.rise_time", params.rise_time)?;
+        positive("servo.command_limit", params.u_limit)?;
+        if params.coincidence.as_slice().len() < params.base_functions.count() {
+            return Err(ParamError {
+                field: "pfc.base_functions",
+                value: params.base_functions.count() as f64,
+                expected: "no more base functions than coincidence points",
+            });
+        }
+        let ndo = match ndo {
+            Some(p) => Some(Ndo::new(airframe, NdoParams { ts, ..p })?),
+            None => None,
+        };
+        Ok(Self {
+            airframe,
+            params,
+            ndo,
+            beta: exp(-ts / tr),
+            last_u: 0.0,
+            fallbacks: 0,
+            bad_measurements: 0,
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &PfcParams {
+        &self.params
+    }
+
+    /// `true` for PFC + NDO.
+    pub fn has_ndo(&self) -> bool {
+        self.ndo.is_some()
+    }
+
+    /// The unclipped optimal command, or `None` on a numerical failure.
+    fn optimal(
+        &mut self,
+        t: f64,
+        x: &Vector3,
+        d: &Vector3,
+        reference: &dyn Reference,
+    ) -> Option<f64> {
+        let ts = self.params.ts;
+        let a = self.airframe.sdc_a(x[0]);
+        let b = self.airframe.sdc_b();
+        let c = self.airframe.sdc_c();
+        let z = zoh(&a, ts)?;
+        let h_vec = z.h(&b);
+        let nd = z.n * d;
+        let nb = self.params.base_functions.count();
+
+        // Walk r_i = C G^i for i = 0..=h_max, accumulating at each coincidence point:
+        //   free response r_h x, disturbance response η(h) d = Σ_{i<h} r_i N d,
+        //   θ_l(h) = Σ_{j<h} w_{h-1-j} f_l(j) with w_i = r_i H.
+        // θ_l needs the whole history of w; keep it on the stack (bounded by MAX_HORIZON).
+        let mut w = [0.0_f64; MAX_HORIZON as usize];
+        let mut r: RowVector3 = c;
+        let mut eta_d = 0.0;
+        let y = x[0];
+        let yc0 = reference.value(t);
+        let mut normal = SMatrix::<f64, 3, 3>::zeros();
+        let mut rhs = Vector3::zeros();
+        let mut points = self.params.coincidence.as_slice().iter().peekable();
+        let h_max = self.params.coincidence.max() as usize;
+        for i in 0..=h_max {
+            if let Some(&&h) = points.peek() {
+                if h as usize == i {
+                    points.next();
+                    // θ(h)
+                    let mut theta = Vector3::zeros();
+                    for (j, wj) in w.iter().take(i).rev().enumerate() {
+                        let jf = j as f64;
+                        theta[0] += wj;
+                        if nb >= 2 {
+                            theta[1] += wj * jf;
+                        }
+                        if nb >= 3 {
+                            theta[2] += wj * jf * jf;
+                        }
+                    }
+                    let hf = h as f64;
+                    let beta_h = crate::math::pow(self.beta, hf);
+                    let yc = reference.value(t + hf * ts);
+                    // M(h) of eq (15), with y - y_m = 0 (model re-aligned)
+                    let m = (r * x)[0] + eta_d - yc + beta_h * (yc0 - y);
+                    normal += theta * theta.transpose();
+                    rhs -= theta * m;
+                }
+            }
+            if i == h_max {
+                break;
+            }
+            if let Some(slot) = w.get_mut(i) {
+                *slot = (r * h_vec)[0];
+            }
+            eta_d += (r * nd)[0];
+            r *= z.g;
+        }
+        // pad the unused base functions so the normal matrix stays regular
+        for k in nb..3 {
+            normal[(k, k)] = 1.0;
+        }
+        let mu = match solve(&normal, &rhs) {
+            Some(mu) => mu,
+            None => {
+                // fall back to the step alone
+                self.fallbacks = self.fallbacks.saturating_add(1);
+                let s = normal[(0, 0)];
+                if !(s > 0.0) {
+                    return None;
+                }
+                Vector3::new(rhs[0] / s, 0.0, 0.0)
+            }
+        };
+        // u(k) = μ F with F = [f_1(0), f_2(0), f_3(0)] = [1, 0, 0]
+        let u = mu[0];
+        if u.is_finite() {
+            Some(u)
+        } else {
+            None
+        }
+    }
+}
+
+impl Controller for Pfc {
+    fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
+        if !meas.is_finite() || !t.is_finite() {
+            self.bad_measurements = self.bad_measurements.saturating_add(1);
+            return self.last_u;
+        }
+        let x = meas.to_vector();
+        let d = match self.ndo.as_mut() {
+            Some(ndo) => ndo.update(&x, self.last_u),
+            None => Vector3::zeros(),
+        };
+        let u = match self.optimal(t, &x, &d, reference) {
+            Some(u) => clip(u, self.params.u_limit),
+            None => {
+                self.fallbacks = self.fallbacks.saturating_add(1);
+                self.last_u
+            }
+        };
+        self.last_u = u;
+        u
+    }
+
+    fn reset(&mut self) {
+        if let Some(ndo) = self.ndo.as_mut() {
+            ndo.reset();
+        }
+        self.last_u = 0.0;
+        self.fallbacks = 0;
+        self.bad_measurements = 0;
+    }
+
+    fn telemetry(&self) -> Telemetry {
+        Telemetry {
+            d_hat: self.ndo.as_ref().map(Ndo::estimate),
+            fallbacks: self.fallbacks,
+            bad_measurements: self.bad_measurements,
+            ..Telemetry::default()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Brute-force reference for the prediction: simulate the discrete model step by step.
+    #[test]
+    fn prediction_matches_explicit_simulation() {
+        let af = Airframe::default();
+        let params = PfcParams {
+            coincidence: CoincidencePoints::new(&[3, 7, 8]).unwrap(),
+            ..PfcParams::default()
+        };
+        let mut pfc = Pfc::new(af, params, None).unwrap();
+        let x = Vector3::new(3.0, -2.0, 1.0);
+        let d = Vector3::new(0.1, 20.0, 0.5);
+        let reference = |_t: f64| 5.0;
+        let u = pfc.optimal(0.0, &x, &d, &reference).unwrap();
+        // J(u) by explicit simulation; u must be its minimizer (dJ/du = 0)
+        let z = zoh(&af.sdc_a(x[0]), 0.01).unwrap();
+        let hv = z.h(&af.sdc_b());
+        let beta = libm::exp(-0.01 / 0.2);
+        let cost = |u: f64| {
+            let mut xm = x;
+            let mut j = 0.0;
+            for i in 1..=8 {
+                xm = z.g * xm + hv * u + z.n * d;
+                if [3, 7, 8].contains(&i) {
+                    let yr = 5.0 - libm::pow(beta, i as f64) * (5.0 - x[0]);
+                    j += (xm[0] - yr) * (xm[0] - yr);
+                }
+            }
+            j
+        };
+        let eps = 1e-4;
+        let grad = (cost(u + eps) - cost(u - eps)) / (2.0 * eps);
+        assert!(grad.abs() < 1e-6, "dJ/du = {grad} at u = {u}");
+        assert!(cost(u) <= cost(u + 0.01) && cost(u) <= cost(u - 0.01));
+    }
+
+    #[test]
+    fn non_finite_measurement_holds_last_command() {
+        let mut pfc = Pfc::new(
+            Airframe::default(),
+            PfcParams::default(),
+            Some(NdoParams::default()),
+        )
+        .unwrap();
+        let r = |_t: f64| 10.0;
+        let u0 = pfc.update(0.0, &Measurement::default(), &r);
+        let u1 = pfc.update(
+            0.01,
+            &Measurement {
+                alpha: f64::NAN,
+                q: 0.0,
+                delta: 0.0,
+            },
+            &r,
+        );
+        assert_eq!(u0.to_bits(), u1.to_bits());
+        assert_eq!(pfc.telemetry().bad_measurements, 1);
+        let u2 = pfc.update(
+            0.02,
+            &Measurement {
+                alpha: 1e300,
+                q: -1e300,
+                delta: f64::INFINITY,
+            },
+            &r,
+        );
+        assert!(u2.is_finite() && u2.abs() <= 20.0);
+    }
+
+    #[test]
+    fn more_base_functions_than_points_rejected() {
+        let params = PfcParams {
+            coincidence: CoincidencePoints::new(&[8]).unwrap(),
+            base_functions: BaseFunctions::Ramp,
+            ..PfcParams::default()
+        };
+        assert!(Pfc::new(Airframe::default(), params, None).is_err());
+    }
+
+    #[test]
+    fn ramp_and_parabola_run() {
+        for bf in [BaseFunctions::Ramp, BaseFunctions::Parabola] {
+            let params = PfcParams {
+                coincidence: CoincidencePoints::new(&[4, 7, 8]).unwrap(),
+                base_functions: bf,
+                ..PfcParams::default()
+            };
+            let mut pfc = Pfc::new(Airframe::default(), params, None).unwrap();
+            let u = pfc.update(0.0, &Measurement::default(), &|_t: f64| 5.0);
+            assert!(u.is_finite() && u.abs() <= 20.0);
+        }
+    }
+}

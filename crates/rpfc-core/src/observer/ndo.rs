@@ -1,0 +1,241 @@
+//! Nonlinear disturbance observer (NDO), paper eqs (22)-(25).
+//!
+//! Model (eq 22): `x' = f(x) + g u + d`, with the nominal `f`, `g` of eq (23) and the lumped
+//! disturbance `d` (deg/s, deg/s^2, deg/s). The continuous observer (eq 24) with
+//! `p(x) = L x`, `L = diag(l1, l2, l3)` (eq 25; the paper: 20, 30, 40 1/s):
+//!
+//! ```text
+//! z'    = -L z - L [f(x) + g u + L x]
+//! d_hat = z + L x
+//! ```
+//! is, eliminating `z`, the first-order filter `d_hat' = L (d - d_hat)` of the true
+//! disturbance `d = x' - f(x) - g u`.
+//!
+//! # Discretization (the trap PAPER-NOTES warns about)
+//! Integrating `z` exactly over a period with `x` frozen is inconsistent with the `L x`
+//! term: the observer then sees the state jump at each sample and `d_hat` is biased by
+//! about `L Ts / 2` of `x'` (10 % for `l = 20`, `Ts = 0.01`). We discretize the
+//! eliminated form consistently, once per control period `Ts`, from the two latest
+//! measured states and the command held between them:
+//!
+//! ```text
+//! d_s(k)     = (x(k) - x(k-1)) / Ts - (f(x(k-1)) + f(x(k))) / 2 - g u(k-1)
+//! d_hat(k)   = a d_hat(k-1) + (1 - a) d_s(k),      a = e^{-L Ts} (per channel)
+//! ```
+//! `d_s` is the disturbance averaged over the last period (the finite difference is the
+//! exact mean of `x'`; the trapezoid is a second-order mean of `f`), and the filter is the
+//! exact zero-order-hold discretization of `d_hat' = L (d - d_hat)`. A constant
+//! disturbance is therefore recovered exactly when the plant is at rest, with error
+//! decaying as `e^{-l t}`, and a plant in steady sinusoidal motion gives an unbiased
+//! estimate (error O(Ts^2)). The forward-Euler scheme suggested by PAPER-NOTES is the same
+//! filter with `a = 1 - l Ts` and `f(x(k-1))` in place of the trapezoid.
+//!
+//! The first update only stores the state (`d_hat = 0` until a period has passed).
+//! Non-finite inputs are ignored (the estimate is held).
+
+use crate::airframe::Airframe;
+use crate::control::{positive, ParamError};
+use crate::math::exp;
+use crate::Vector3;
+
+/// NDO parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NdoParams {
+    /// Observer gains `l = [l_alpha, l_q, l_delta]` (1/s), the diagonal of `L`.
+    /// The paper: `[20, 30, 40]`.
+    pub gains: [f64; 3],
+    /// Update period `Ts` (s), the control period. The paper: 0.01.
+    pub ts: f64,
+}
+
+impl Default for NdoParams {
+    fn default() -> Self {
+        Self {
+            gains: [20.0, 30.0, 40.0],
+            ts: 0.01,
+        }
+    }
+}
+
+/// The nonlinear disturbance observer. `Copy`; no heap.
+///
+/// ```
+/// use rpfc_core::{Airframe, Vector3, observer::{Ndo, NdoParams}};
+/// let af = Airframe::default();
+/// let mut ndo = Ndo::new(af, NdoParams::default()).unwrap();
+/// // a plant at rest under a constant disturbance d: x' = 0 = f(x) + g u + d
+/// let x = Vector3::new(2.0, 0.0, 0.5);
+/// let u = 0.5; // delta at rest: u = delta
+/// let d = -af.derivative(&x, u);
+/// for _ in 0..200 { ndo.update(&x, u); }
+/// assert!((ndo.estimate() - d).norm() < 1e-6);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ndo {
+    airframe: Airframe,
+    params: NdoParams,
+    decay: Vector3,
+    prev_x: Option<Vector3>,
+    prev_f: Vector3,
+    d_hat: Vector3,
+}
+
+impl Ndo {
+    /// A new observer with `d_hat = 0`.
+    pub fn new(airframe: Airframe, params: NdoParams) -> Result<Self, ParamError> {
+        positive("ndo.gains[0]", params.gains[0])?;
+        positive("ndo.gains[1]", params.gains[1])?;
+        positive("ndo.gains[2]", params.gains[2])?;
+        let ts = positive("control_period", params.ts)?;
+        let decay = Vector3::new(
+            exp(-params.gains[0] * ts),
+            exp(-params.gains[1] * ts),
+            exp(-params.gains[2] * ts),
+        );
+        Ok(Self {
+            airframe,
+            params,
+            decay,
+            prev_x: None,
+            prev_f: Vector3::zeros(),
+            d_hat: Vector3::zeros(),
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &NdoParams {
+        &self.params
+    }
+
+    /// Feed the state measured now and the command held since the previous update;
+    /// returns the new estimate.
+    pub fn update(&mut self, x: &Vector3, u_prev: f64) -> Vector3 {
+        if !crate::linalg::all_finite(x) || !u_prev.is_finite() {
+            return self.d_hat;
+        }
+        let fx = self.airframe.f(x);
+        if let Some(px) = self.prev_x {
+            let ts = self.params.ts;
+            let sample = (x - px) / ts - (self.prev_f + fx) * 0.5 - self.airframe.g() * u_prev;
+            let one = Vector3::repeat(1.0);
+            let next =
+                self.decay.component_mul(&self.d_hat) + (one - self.decay).component_mul(&sample);
+            if crate::linalg::all_finite(&next) {
+                self.d_hat = next;
+            }
+        }
+        self.prev_x = Some(*x);
+        self.prev_f = fx;
+        self.d_hat
+    }
+
+    /// The current estimate `d_hat` (deg/s, deg/s^2, deg/s).
+    pub fn estimate(&self) -> Vector3 {
+        self.d_hat
+    }
+
+    /// Forget the past (estimate back to 0).
+    pub fn reset(&mut self) {
+        self.prev_x = None;
+        self.prev_f = Vector3::zeros();
+        self.d_hat = Vector3::zeros();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::sin;
+
+    /// Plant at rest at a trim point under a constant disturbance: the estimate converges as
+    /// e^{-l t}; after 1 s the error is below 1e-6.
+    #[test]
+    fn recovers_constant_disturbance_at_rest() {
+        let af = Airframe::default();
+        let mut ndo = Ndo::new(af, NdoParams::default()).unwrap();
+        let d = Vector3::new(0.0686 + 0.3, 232.0, 1.0);
+        // choose delta so that q' = 0 with q = 0 at alpha = 5 deg
+        let alpha = 5.0;
+        let delta = -(af.f2(alpha) + d[1]) / af.b2();
+        let q = -(af.f1(alpha) + af.b1(alpha) * delta + d[0]);
+        let u = delta - af.tau() * d[2];
+        let x = Vector3::new(alpha, q, delta);
+        assert!((af.derivative(&x, u) + d).norm() < 1e-9);
+        for _ in 0..=100 {
+            ndo.update(&x, u);
+        }
+        let err = (ndo.estimate() - d).abs();
+        assert!(err.max() < 1e-6, "error after 1 s: {err:?}");
+        // and it decays at the rate l sets: after 0.1 s the alpha channel error is e^{-2} d1
+        let mut ndo = Ndo::new(af, NdoParams::default()).unwrap();
+        for _ in 0..=10 {
+            ndo.update(&x, u);
+        }
+        let e1 = (d[0] - ndo.estimate()[0]) / d[0];
+        assert!((e1 - libm::exp(-2.0)).abs() < 1e-12, "{e1}");
+    }
+
+    /// The servo channel in steady sinusoidal motion under a constant disturbance, with
+    /// the exact solution of `delta' = (u - delta)/tau + d3` for a held command: the
+    /// estimate is unbiased (mean error over whole periods ~ 0) and its error is far below
+    /// the 10 %-of-x' bias of the inconsistent scheme. (The full three-channel check on the
+    /// closed loop is in rpfc-sim's tests.)
+    #[test]
+    fn unbiased_in_steady_sinusoidal_motion() {
+        let af = Airframe::default();
+        let ts = 0.01;
+        let tau = af.tau();
+        let mut ndo = Ndo::new(
+            af,
+            NdoParams {
+                gains: [20.0, 30.0, 40.0],
+                ts,
+            },
+        )
+        .unwrap();
+        let d3 = 2.0;
+        let w = 2.0 * core::f64::consts::PI / 3.0; // the paper's 1/3 Hz sine
+        let decay = libm::exp(-ts / tau);
+        let mut delta = 0.0;
+        let mut u_prev = 0.0;
+        let (mut sum_err, mut n, mut worst, mut max_rate) = (0.0, 0, 0.0_f64, 0.0_f64);
+        let steps_per_period = 300;
+        for k in 0..(6 * steps_per_period) {
+            let t = k as f64 * ts;
+            let est = ndo.update(&Vector3::new(0.0, 0.0, delta), u_prev);
+            let u = 10.0 * sin(w * t);
+            if k >= 3 * steps_per_period {
+                let e = est[2] - d3;
+                sum_err += e;
+                n += 1;
+                worst = worst.max(e.abs());
+                max_rate = max_rate.max(((u - delta) / tau + d3).abs());
+            }
+            delta = delta * decay + (u + tau * d3) * (1.0 - decay);
+            u_prev = u;
+        }
+        let mean = sum_err / n as f64;
+        assert!(mean.abs() < 1e-6, "bias {mean}");
+        assert!(
+            worst < 0.01 * max_rate,
+            "worst error {worst} vs max |x'| {max_rate}"
+        );
+    }
+
+    #[test]
+    fn non_finite_inputs_are_ignored() {
+        let mut ndo = Ndo::new(Airframe::default(), NdoParams::default()).unwrap();
+        ndo.update(&Vector3::new(1.0, 0.0, 0.0), 0.0);
+        let before = ndo.update(&Vector3::new(1.0, 0.1, 0.0), 0.0);
+        let after = ndo.update(&Vector3::new(f64::NAN, 0.0, 0.0), 0.0);
+        assert_eq!(before, after);
+        assert!(Ndo::new(
+            Airframe::default(),
+            NdoParams {
+                gains: [0.0, 1.0, 1.0],
+                ts: 0.01
+            }
+        )
+        .is_err());
+    }
+}
