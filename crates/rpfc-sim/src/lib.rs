@@ -1,1 +1,28 @@
-//! rpfc-sim
+//! # rpfc-sim: the lab
+//!
+//! Everything around the flight-ready core ([`rpfc_core`]) that a simulation study needs:
+//! the truth plant with the paper's uncertainties, disturbances and servo limits
+//! ([`plant`]), seeded measurement noise ([`sensor`]), reference signals ([`reference`]),
+//! validated TOML scenarios and the built-in presets ([`scenario`]), the closed loop
+//! ([`closed_loop`]), the metrics of PAPER-NOTES ([`metrics`]) and the output files
+//! ([`output`]).
+//!
+//! ```
+//! use rpfc_sim::{scenario::Scenario, controllers::ControllerKind, closed_loop, metrics};
+//! let sc = Scenario::load("fig2").unwrap();
+//! let run = closed_loop::run(&sc, ControllerKind::PfcNdo, sc.seed).unwrap();
+//! let m = metrics::compute(&sc, "pfc-ndo", sc.seed, &run);
+//! assert!(!m.diverged);
+//! ```
+#![deny(missing_docs)]
+
+pub mod closed_loop;
+pub mod controllers;
+pub mod metrics;
+pub mod output;
+pub mod plant;
+pub mod reference;
+pub mod scenario;
+pub mod sensor;
+
+pub use rpfc_core;

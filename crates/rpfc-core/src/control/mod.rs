@@ -110,6 +110,8 @@ impl fmt::Display for ParamError {
     }
 }
 
+impl core::error::Error for ParamError {}
+
 /// Check `value` is finite and `> 0`.
 pub(crate) fn positive(field: &'static str, value: f64) -> Result<f64, ParamError> {
     if value.is_finite() && value > 0.0 {

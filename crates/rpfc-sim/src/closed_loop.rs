@@ -1,0 +1,181 @@
+//! The closed loop: sample (with noise), control, hold, integrate, record.
+//!
+//! At each control instant `t_k = k Ts`, `k = 0 .. N-1` (`N = duration / Ts`):
+//! 1. measure `x(t_k)` plus noise;
+//! 2. the controller computes `u_k` (clipped to the soft limit by the controller);
+//! 3. record the row: true state, measurement, command, the true lumped disturbance
+//!    `d_eff(x, u_k)` and the controller's `d_hat`;
+//! 4. hold `u_k` and integrate the truth plant over `[t_k, t_k + Ts]` with RK4 sub-steps.
+//!
+//! `x(0) = 0`. The run stops early, as a result, when a state becomes non-finite or
+//! `|alpha| > 90 deg` ([`Termination::Diverged`]); the trace then holds the rows before
+//! that instant, all finite.
+
+use rpfc_core::{Controller, Measurement, Telemetry, Vector3};
+
+use crate::controllers::ControllerKind;
+use crate::plant::Plant;
+use crate::scenario::Scenario;
+use crate::sensor::NoiseStream;
+
+/// The angle of attack beyond which a run counts as diverged (deg).
+pub const DIVERGENCE_ALPHA: f64 = 90.0;
+
+/// One recorded control instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Time (s).
+    pub t: f64,
+    /// Command alpha_c (deg).
+    pub alpha_ref: f64,
+    /// True state `[alpha, q, delta]`.
+    pub x: [f64; 3],
+    /// Command u (deg).
+    pub u: f64,
+    /// Measured state.
+    pub meas: [f64; 3],
+    /// True lumped disturbance d_eff.
+    pub d: [f64; 3],
+    /// The controller's disturbance estimate, if it has one.
+    pub d_hat: Option<[f64; 3]>,
+}
+
+/// Why a divergence was declared.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DivergenceReason {
+    /// A state became NaN or infinite.
+    NonFinite,
+    /// |alpha| exceeded [`DIVERGENCE_ALPHA`].
+    AlphaLimit,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Termination {
+    /// The whole duration was simulated.
+    Completed,
+    /// The run diverged at time `t` (s).
+    Diverged {
+        /// When (s).
+        t: f64,
+        /// Why.
+        reason: DivergenceReason,
+    },
+}
+
+impl Termination {
+    /// A short human description.
+    pub fn describe(&self) -> String {
+        match self {
+            Self::Completed => "completed".into(),
+            Self::Diverged {
+                t,
+                reason: DivergenceReason::NonFinite,
+            } => format!("diverged at t = {t:.3} s (non-finite state)"),
+            Self::Diverged {
+                t,
+                reason: DivergenceReason::AlphaLimit,
+            } => {
+                format!("diverged at t = {t:.3} s (|alpha| > {DIVERGENCE_ALPHA} deg)")
+            }
+        }
+    }
+}
+
+/// The result of one closed-loop run.
+#[derive(Debug, Clone)]
+pub struct RunOutput {
+    /// The recorded control instants.
+    pub samples: Vec<Sample>,
+    /// How it ended.
+    pub termination: Termination,
+    /// The controller's final telemetry (fault counters).
+    pub telemetry: Telemetry,
+}
+
+fn diverged(x: &Vector3) -> Option<DivergenceReason> {
+    if !x.iter().all(|v| v.is_finite()) {
+        Some(DivergenceReason::NonFinite)
+    } else if x[0].abs() > DIVERGENCE_ALPHA {
+        Some(DivergenceReason::AlphaLimit)
+    } else {
+        None
+    }
+}
+
+/// The control instant `k Ts`, rounded to 1 ns so that times print cleanly
+/// (`1.89`, not `1.8900000000000001`) and land exactly on the reference's step times.
+pub fn instant(k: usize, ts: f64) -> f64 {
+    (k as f64 * ts * 1e9).round() / 1e9
+}
+
+/// Fly `controller` on `plant` under `scenario`'s timing and reference, with measurement
+/// noise `noise_std` (`[alpha, q, delta]`) drawn from `noise`.
+pub fn simulate(
+    scenario: &Scenario,
+    plant: &Plant,
+    controller: &mut impl Controller,
+    noise_std: [f64; 3],
+    noise: &mut NoiseStream,
+) -> RunOutput {
+    let ts = scenario.control_period;
+    let n = scenario.steps();
+    let sub = scenario.substeps();
+    let h = ts / sub as f64;
+    let reference = &scenario.reference;
+    let mut samples = Vec::with_capacity(n);
+    let mut x = Vector3::zeros();
+    let mut termination = Termination::Completed;
+    'outer: for k in 0..n {
+        let t = instant(k, ts);
+        let z = noise.triple();
+        let meas = Measurement {
+            alpha: x[0] + noise_std[0] * z[0],
+            q: x[1] + noise_std[1] * z[1],
+            delta: x[2] + noise_std[2] * z[2],
+        };
+        let u = controller.update(t, &meas, reference);
+        let d = plant.lumped_disturbance(&x, u);
+        samples.push(Sample {
+            t,
+            alpha_ref: reference.value(t),
+            x: [x[0], x[1], x[2]],
+            u,
+            meas: [meas.alpha, meas.q, meas.delta],
+            d: [d[0], d[1], d[2]],
+            d_hat: controller.telemetry().d_hat.map(|v| [v[0], v[1], v[2]]),
+        });
+        for j in 0..sub {
+            x = plant.rk4_step(&x, u, h);
+            if let Some(reason) = diverged(&x) {
+                termination = Termination::Diverged {
+                    t: t + (j + 1) as f64 * h,
+                    reason,
+                };
+                break 'outer;
+            }
+        }
+    }
+    RunOutput {
+        samples,
+        termination,
+        telemetry: controller.telemetry(),
+    }
+}
+
+/// Run one controller on a scenario with the scenario's plant and noise stream `(seed, 0)`.
+pub fn run(
+    scenario: &Scenario,
+    kind: ControllerKind,
+    seed: u64,
+) -> Result<RunOutput, rpfc_core::control::ParamError> {
+    let mut controller = kind.build(scenario)?;
+    let mut noise = NoiseStream::new(seed, 0);
+    Ok(simulate(
+        scenario,
+        &scenario.plant(),
+        &mut controller,
+        kind.noise_std(scenario),
+        &mut noise,
+    ))
+}

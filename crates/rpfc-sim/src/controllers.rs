@@ -1,0 +1,119 @@
+//! The controllers a scenario can fly, by name, built from the scenario's settings.
+
+use std::fmt;
+use std::str::FromStr;
+
+use rpfc_core::control::{ParamError, Pfc};
+use rpfc_core::{Controller, Measurement, Reference, Telemetry};
+
+use crate::scenario::Scenario;
+
+/// A controller by name: `pfc`, `pfc-ndo`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ControllerKind {
+    /// Plain PFC (eqs 9-21).
+    Pfc,
+    /// The paper's robust PFC + NDO.
+    PfcNdo,
+}
+
+impl ControllerKind {
+    /// Every controller, in the paper's order.
+    pub const ALL: [ControllerKind; 2] = [ControllerKind::Pfc, ControllerKind::PfcNdo];
+
+    /// The CLI / file name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Pfc => "pfc",
+            Self::PfcNdo => "pfc-ndo",
+        }
+    }
+
+    /// A label for plots and tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Pfc => "PFC",
+            Self::PfcNdo => "PFC + NDO",
+        }
+    }
+
+    /// The valid names, comma separated.
+    pub fn valid_names() -> String {
+        Self::ALL
+            .iter()
+            .map(|k| k.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// `true` for controllers with a disturbance observer (`d_hat` columns filled).
+    pub fn has_ndo(self) -> bool {
+        matches!(self, Self::PfcNdo)
+    }
+
+    /// Build the controller from a scenario's settings.
+    pub fn build(self, scenario: &Scenario) -> Result<AnyController, ParamError> {
+        let af = scenario.nominal_airframe();
+        Ok(match self {
+            Self::Pfc => AnyController::Pfc(Pfc::new(af, scenario.pfc_params(), None)?),
+            Self::PfcNdo => AnyController::Pfc(Pfc::new(
+                af,
+                scenario.pfc_params(),
+                Some(scenario.ndo_params()),
+            )?),
+        })
+    }
+
+    /// The measurement-noise standard deviations this controller gets in `scenario`
+    /// (the paper's IOL + ESO exception applies to IOL + ESO only).
+    pub fn noise_std(self, scenario: &Scenario) -> [f64; 3] {
+        scenario.noise.std()
+    }
+}
+
+impl fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// An unknown controller name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown controller '{0}' (valid: {valid})", valid = ControllerKind::valid_names())]
+pub struct UnknownController(pub String);
+
+impl FromStr for ControllerKind {
+    type Err = UnknownController;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .iter()
+            .copied()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| UnknownController(s.to_string()))
+    }
+}
+
+/// Any of the controllers, statically dispatched.
+#[derive(Debug, Clone)]
+pub enum AnyController {
+    /// PFC or PFC + NDO.
+    Pfc(Pfc),
+}
+
+impl Controller for AnyController {
+    fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
+        match self {
+            Self::Pfc(c) => c.update(t, meas, reference),
+        }
+    }
+    fn reset(&mut self) {
+        match self {
+            Self::Pfc(c) => c.reset(),
+        }
+    }
+    fn telemetry(&self) -> Telemetry {
+        match self {
+            Self::Pfc(c) => c.telemetry(),
+        }
+    }
+}

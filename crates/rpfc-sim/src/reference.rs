@@ -1,0 +1,247 @@
+//! Reference signals `alpha_c(t)` (deg).
+//!
+//! * `eq27`: 15 deg for t < 2 s, -10 for t < 4, 0 for t < 6, then 10 sin(2π t / 3).
+//! * `eq28`: 25 for t < 2, -10 for t < 4, 0 after (the saturation test).
+//! * `constant`: `value`.
+//! * `step`: `initial` before `time`, `final` from `time` on.
+//! * `sine`: `offset + amplitude sin(2π frequency (t - start) + phase)` from `start` on,
+//!   `offset` before.
+//! * `table`: a list of `[t, value]` points, held (`interpolation = "hold"`, the default)
+//!   or linearly interpolated (`"linear"`); the first value before the first point, the
+//!   last after the last.
+//!
+//! Every signal can say where its command steps are, which sets the default windows of
+//! the steady-offset metric.
+
+use serde::{Deserialize, Serialize};
+
+/// How a tabulated reference is interpolated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Interpolation {
+    /// Hold each value until the next point (a staircase).
+    #[default]
+    Hold,
+    /// Linear between points.
+    Linear,
+}
+
+/// A reference signal. In a scenario file: a `[reference]` table with a `kind` key.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ReferenceSignal {
+    /// The paper's eq (27).
+    Eq27,
+    /// The paper's eq (28).
+    Eq28,
+    /// A constant command.
+    Constant {
+        /// Value (deg).
+        value: f64,
+    },
+    /// A single step.
+    Step {
+        /// Value before the step (deg).
+        #[serde(default)]
+        initial: f64,
+        /// Value from the step on (deg).
+        #[serde(rename = "final")]
+        final_value: f64,
+        /// Step time (s).
+        #[serde(default)]
+        time: f64,
+    },
+    /// A sine wave.
+    Sine {
+        /// Amplitude (deg).
+        amplitude: f64,
+        /// Frequency (Hz).
+        frequency: f64,
+        /// Phase (rad).
+        #[serde(default)]
+        phase: f64,
+        /// Offset (deg).
+        #[serde(default)]
+        offset: f64,
+        /// Start time (s).
+        #[serde(default)]
+        start: f64,
+    },
+    /// A tabulated list of `[t (s), value (deg)]` points, times strictly increasing.
+    Table {
+        /// The points.
+        points: Vec<[f64; 2]>,
+        /// Hold or linear.
+        #[serde(default)]
+        interpolation: Interpolation,
+    },
+}
+
+impl ReferenceSignal {
+    /// `alpha_c(t)` in deg.
+    pub fn value(&self, t: f64) -> f64 {
+        match self {
+            Self::Eq27 => {
+                if t < 2.0 {
+                    15.0
+                } else if t < 4.0 {
+                    -10.0
+                } else if t < 6.0 {
+                    0.0
+                } else {
+                    10.0 * (2.0 * std::f64::consts::PI * t / 3.0).sin()
+                }
+            }
+            Self::Eq28 => {
+                if t < 2.0 {
+                    25.0
+                } else if t < 4.0 {
+                    -10.0
+                } else {
+                    0.0
+                }
+            }
+            Self::Constant { value } => *value,
+            Self::Step {
+                initial,
+                final_value,
+                time,
+            } => {
+                if t < *time {
+                    *initial
+                } else {
+                    *final_value
+                }
+            }
+            Self::Sine {
+                amplitude,
+                frequency,
+                phase,
+                offset,
+                start,
+            } => {
+                if t < *start {
+                    *offset
+                } else {
+                    offset
+                        + amplitude
+                            * (2.0 * std::f64::consts::PI * frequency * (t - start) + phase).sin()
+                }
+            }
+            Self::Table {
+                points,
+                interpolation,
+            } => table_value(points, *interpolation, t),
+        }
+    }
+
+    /// Times (s) at which the command jumps, in increasing order.
+    pub fn step_times(&self) -> Vec<f64> {
+        match self {
+            Self::Eq27 => vec![2.0, 4.0, 6.0],
+            Self::Eq28 => vec![2.0, 4.0],
+            Self::Constant { .. } | Self::Sine { .. } => vec![],
+            Self::Step { time, .. } => vec![*time],
+            Self::Table {
+                points,
+                interpolation,
+            } => match interpolation {
+                Interpolation::Hold => points.iter().skip(1).map(|p| p[0]).collect(),
+                Interpolation::Linear => vec![],
+            },
+        }
+    }
+
+    /// The default steady-offset windows `[t0, t1]` for a run of `duration` s: the
+    /// windows of PAPER-NOTES for eq 27 and eq 28; for other signals, `[t - 0.5, t - 0.1]`
+    /// before each command step and `[T - 0.5, T]` at the end, for the constant segments.
+    pub fn default_offset_windows(&self, duration: f64) -> Vec<[f64; 2]> {
+        match self {
+            Self::Eq27 => vec![[1.5, 1.9], [3.5, 3.9], [5.5, 5.9]],
+            Self::Eq28 => vec![[3.5, 3.9], [5.5, 5.9], [9.5, 10.0]],
+            Self::Sine { .. } => vec![],
+            Self::Table {
+                interpolation: Interpolation::Linear,
+                ..
+            } => vec![],
+            _ => {
+                let mut w: Vec<[f64; 2]> = self
+                    .step_times()
+                    .into_iter()
+                    .filter(|&t| t - 0.5 >= 0.0 && t <= duration)
+                    .map(|t| [t - 0.5, t - 0.1])
+                    .collect();
+                if duration >= 0.5 {
+                    w.push([duration - 0.5, duration]);
+                }
+                w
+            }
+        }
+    }
+}
+
+impl rpfc_core::Reference for ReferenceSignal {
+    fn value(&self, t: f64) -> f64 {
+        ReferenceSignal::value(self, t)
+    }
+}
+
+fn table_value(points: &[[f64; 2]], interpolation: Interpolation, t: f64) -> f64 {
+    let Some(first) = points.first() else {
+        return 0.0;
+    };
+    if t < first[0] {
+        return first[1];
+    }
+    // index of the last point with time <= t
+    let idx = points.partition_point(|p| p[0] <= t).saturating_sub(1);
+    let p0 = points[idx];
+    match (interpolation, points.get(idx + 1)) {
+        (Interpolation::Linear, Some(p1)) => {
+            p0[1] + (p1[1] - p0[1]) * (t - p0[0]) / (p1[0] - p0[0])
+        }
+        _ => p0[1],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_signals() {
+        let r = ReferenceSignal::Eq27;
+        assert_eq!(r.value(0.0), 15.0);
+        assert_eq!(r.value(1.999), 15.0);
+        assert_eq!(r.value(2.0), -10.0);
+        assert_eq!(r.value(5.0), 0.0);
+        assert!(
+            (r.value(6.75) - 10.0 * (2.0 * std::f64::consts::PI * 6.75 / 3.0).sin()).abs() < 1e-12
+        );
+        let r = ReferenceSignal::Eq28;
+        assert_eq!(r.value(1.0), 25.0);
+        assert_eq!(r.value(3.0), -10.0);
+        assert_eq!(r.value(9.0), 0.0);
+    }
+
+    #[test]
+    fn table_hold_and_linear() {
+        let points = vec![[1.0, 2.0], [2.0, 4.0], [4.0, 0.0]];
+        let hold = ReferenceSignal::Table {
+            points: points.clone(),
+            interpolation: Interpolation::Hold,
+        };
+        let lin = ReferenceSignal::Table {
+            points,
+            interpolation: Interpolation::Linear,
+        };
+        assert_eq!(hold.value(0.0), 2.0);
+        assert_eq!(hold.value(1.5), 2.0);
+        assert_eq!(hold.value(3.0), 4.0);
+        assert_eq!(hold.value(9.0), 0.0);
+        assert_eq!(lin.value(1.5), 3.0);
+        assert_eq!(lin.value(3.0), 2.0);
+        assert_eq!(lin.value(9.0), 0.0);
+        assert_eq!(hold.step_times(), vec![2.0, 4.0]);
+    }
+}

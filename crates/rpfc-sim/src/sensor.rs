@@ -1,0 +1,76 @@
+//! Measurement noise: zero-mean Gaussian white noise on alpha, q and delta, a new sample
+//! at every control instant, from a seeded ChaCha8 stream (one stream per run).
+//!
+//! The stream always draws three standard normals per sample, whatever the standard
+//! deviations are, so the same seed gives the same noise sequence to every controller;
+//! a controller with a different noise level (the paper's IOL + ESO exception) sees the
+//! same draws scaled by its own standard deviation.
+
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A seeded stream of standard normal triples.
+#[derive(Debug, Clone)]
+pub struct NoiseStream {
+    rng: ChaCha8Rng,
+}
+
+impl NoiseStream {
+    /// The stream for run `run` of a scenario with seed `seed`: ChaCha8 keyed by the seed,
+    /// stream number `run`. It depends only on `(seed, run)`.
+    pub fn new(seed: u64, run: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(run);
+        Self { rng }
+    }
+
+    /// A uniform number in (0, 1].
+    pub fn uniform(&mut self) -> f64 {
+        ((self.rng.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// A standard normal number (Box-Muller, cosine branch).
+    pub fn standard_normal(&mut self) -> f64 {
+        let u1 = self.uniform();
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+
+    /// Three standard normals, for `[alpha, q, delta]`.
+    pub fn triple(&mut self) -> [f64; 3] {
+        [
+            self.standard_normal(),
+            self.standard_normal(),
+            self.standard_normal(),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moments_and_determinism() {
+        let mut s = NoiseStream::new(7, 3);
+        let n = 200_000;
+        let (mut m1, mut m2) = (0.0, 0.0);
+        for _ in 0..n {
+            let z = s.standard_normal();
+            m1 += z;
+            m2 += z * z;
+        }
+        m1 /= n as f64;
+        m2 /= n as f64;
+        assert!(m1.abs() < 0.01, "mean {m1}");
+        assert!((m2 - 1.0).abs() < 0.01, "variance {m2}");
+        let a: Vec<f64> = (0..5)
+            .map(|_| NoiseStream::new(1, 2).standard_normal())
+            .collect();
+        assert!(a.windows(2).all(|w| w[0].to_bits() == w[1].to_bits()));
+        assert_ne!(
+            NoiseStream::new(1, 2).uniform().to_bits(),
+            NoiseStream::new(1, 3).uniform().to_bits()
+        );
+    }
+}
