@@ -1,0 +1,56 @@
+//! The control step allocates nothing on the heap: a counting global allocator watches
+//! every controller's `update` over a realistic sequence of measurements.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rpfc_core::control::{Pfc, PfcParams};
+use rpfc_core::observer::NdoParams;
+use rpfc_core::{Airframe, Controller, Measurement};
+
+struct Counting;
+
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_during(mut c: impl Controller) -> usize {
+    let reference = |t: f64| if t < 2.0 { 15.0 } else { -10.0 };
+    let before = ALLOCS.load(Ordering::SeqCst);
+    let mut u = 0.0;
+    for k in 0..500 {
+        let t = k as f64 * 0.01;
+        let m = Measurement {
+            alpha: 10.0 * (t * 3.0).sin(),
+            q: 5.0 * (t * 2.0).cos(),
+            delta: u * 0.5,
+        };
+        u = c.update(t, &m, &reference);
+    }
+    std::hint::black_box(u);
+    ALLOCS.load(Ordering::SeqCst) - before
+}
+
+#[test]
+fn control_steps_do_not_allocate() {
+    let af = Airframe::default();
+    let pfc = Pfc::new(af, PfcParams::default(), None).unwrap();
+    let pfc_ndo = Pfc::new(af, PfcParams::default(), Some(NdoParams::default())).unwrap();
+    assert_eq!(allocations_during(pfc), 0, "pfc allocated");
+    assert_eq!(allocations_during(pfc_ndo), 0, "pfc-ndo allocated");
+}

@@ -1,0 +1,173 @@
+//! The real binary on temporary directories.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn rpfc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rpfc"))
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rpfc-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn run_writes_the_output_contract() {
+    let dir = temp_dir("run");
+    let out = dir.join("fig2");
+    let st = rpfc()
+        .args([
+            "run",
+            "--scenario",
+            "fig2",
+            "--controller",
+            "pfc-ndo",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&st.stdout);
+    assert!(
+        stdout.contains("IAE") && stdout.contains("diverged: no"),
+        "{stdout}"
+    );
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let mut lines = trace.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t,alpha_ref,alpha,q,delta,u,alpha_meas,q_meas,delta_meas,d1,d2,d3,d1_hat,d2_hat,d3_hat"
+    );
+    assert_eq!(lines.clone().count(), 1000);
+    assert!(lines.all(|l| l.split(',').count() == 15 && !l.ends_with(",,,")));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    for key in [
+        "scenario",
+        "controller",
+        "seed",
+        "iae",
+        "ise",
+        "rms_error",
+        "max_abs_error",
+        "offsets",
+        "max_abs_u",
+        "u_total_variation",
+        "u_at_limit_fraction",
+        "recovery_time",
+        "ndo_rms_error",
+        "diverged",
+        "diverged_at",
+    ] {
+        assert!(m.get(key).is_some(), "metrics.json lacks {key}");
+    }
+    assert_eq!(m["controller"], "pfc-ndo");
+    assert_eq!(m["ndo_rms_error"].as_array().unwrap().len(), 3);
+    assert!(m["offsets"][0].get("mean_error").is_some());
+
+    // plain PFC: empty _hat columns, null ndo_rms_error
+    let out2 = dir.join("pfc");
+    let st = rpfc()
+        .args(["run", "-s", "fig2", "-c", "pfc", "-o"])
+        .arg(&out2)
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let trace = std::fs::read_to_string(out2.join("trace.csv")).unwrap();
+    assert!(trace.lines().skip(1).all(|l| l.ends_with(",,,")));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out2.join("metrics.json")).unwrap()).unwrap();
+    assert!(m["ndo_rms_error"].is_null());
+
+    // a non-empty directory is not overwritten without --force
+    let st = rpfc()
+        .args(["run", "-s", "fig2", "-c", "pfc", "-o"])
+        .arg(&out2)
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("--force"));
+    let st = rpfc()
+        .args(["run", "-s", "fig2", "-c", "pfc", "--force", "-o"])
+        .arg(&out2)
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_input_exits_2_and_writes_nothing() {
+    let dir = temp_dir("bad");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[noise]\nalpha = -0.1\n").unwrap();
+    let out = dir.join("never");
+    let st = rpfc()
+        .args(["run", "-c", "pfc", "-s"])
+        .arg(&bad)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(
+        err.contains("noise.alpha = -0.1") && err.contains(">= 0"),
+        "{err}"
+    );
+    assert!(!out.exists());
+
+    let st = rpfc()
+        .args(["run", "-s", "fig9", "-c", "pfc"])
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&st.stderr).contains("fig2"),
+        "lists the presets"
+    );
+
+    let st = rpfc()
+        .args(["run", "-s", "fig2", "-c", "lqr"])
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&st.stderr).contains("pfc-ndo"),
+        "lists the controllers"
+    );
+    // no temporary left behind
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn scenarios_list_and_show() {
+    let st = rpfc().arg("scenarios").output().unwrap();
+    assert!(st.status.success());
+    let s = String::from_utf8_lossy(&st.stdout);
+    for name in ["nominal", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7"] {
+        assert!(s.contains(name), "{s}");
+    }
+    let st = rpfc().args(["scenarios", "show", "fig4"]).output().unwrap();
+    assert!(st.status.success());
+    let text = String::from_utf8_lossy(&st.stdout);
+    assert_eq!(
+        text,
+        std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/fig4.toml"
+        ))
+        .unwrap()
+    );
+    let st = rpfc().args(["scenarios", "show", "nope"]).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+}
