@@ -29,6 +29,8 @@
         clippy::indexing_slicing
     )
 )]
+// `!(x > 0.0)` is used on purpose: unlike `x <= 0.0` it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub use nalgebra;
 

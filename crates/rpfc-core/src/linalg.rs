@@ -13,6 +13,10 @@
 //! `H = N B`. Both come from one Van Loan block exponential:
 //! `expm([[A, I], [0, 0]] Ts) = [[G, N], [0, I]]`.
 
+// Element access `m[(i, j)]` in this module only uses loop indices bounded by the
+// const-generic dimensions (`i < R`, `j < C`), so it cannot go out of bounds.
+#![allow(clippy::indexing_slicing)]
+
 use nalgebra::SMatrix;
 
 use crate::{Matrix3, Vector3};
@@ -164,7 +168,7 @@ const PADE13: [f64; 14] = [
     1.0,
 ];
 const THETA3: f64 = 1.495585217958292e-2;
-const THETA5: f64 = 2.539398330063230e-1;
+const THETA5: f64 = 0.253_939_833_006_323;
 const THETA7: f64 = 9.504178996162932e-1;
 const THETA9: f64 = 2.097847961257068;
 const THETA13: f64 = 5.371920351148152;

@@ -71,15 +71,12 @@ fn ndo_unbiased_in_closed_loop_sinusoidal_motion() {
     let run = closed_loop::run(&sc, ControllerKind::PfcNdo, 1).unwrap();
     let d = [0.5, 50.0, 1.0];
     let tail: Vec<_> = run.samples.iter().filter(|s| s.t >= 6.0).collect(); // two whole periods
-    for ch in 0..3 {
-        let mean: f64 = tail
-            .iter()
-            .map(|s| s.d_hat.unwrap()[ch] - d[ch])
-            .sum::<f64>()
-            / tail.len() as f64;
+    for (ch, &dc) in d.iter().enumerate() {
+        let mean: f64 =
+            tail.iter().map(|s| s.d_hat.unwrap()[ch] - dc).sum::<f64>() / tail.len() as f64;
         let worst = tail
             .iter()
-            .map(|s| (s.d_hat.unwrap()[ch] - d[ch]).abs())
+            .map(|s| (s.d_hat.unwrap()[ch] - dc).abs())
             .fold(0.0, f64::max);
         // scale of the motion in this channel: max |x'| estimated from the trace
         let xdot = tail
@@ -87,7 +84,7 @@ fn ndo_unbiased_in_closed_loop_sinusoidal_motion() {
             .map(|w| ((w[1].x[ch] - w[0].x[ch]) / sc.control_period).abs())
             .fold(0.0, f64::max);
         // the true lumped disturbance is exactly d while no servo limit is active
-        assert!(tail.iter().all(|s| (s.d[ch] - d[ch]).abs() < 1e-9));
+        assert!(tail.iter().all(|s| (s.d[ch] - dc).abs() < 1e-9));
         assert!(
             mean.abs() < 1e-3 * xdot,
             "channel {ch}: bias {mean} vs max |x'| {xdot}"

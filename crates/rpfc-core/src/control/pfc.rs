@@ -66,7 +66,7 @@ impl CoincidencePoints {
         let mut out = [0u16; MAX_COINCIDENCE_POINTS];
         let mut last = 0u16;
         for (slot, &h) in out.iter_mut().zip(points) {
-            if h < 1 || h > MAX_HORIZON {
+            if !(1..=MAX_HORIZON).contains(&h) {
                 return Err(ParamError {
                     field,
                     value: h as f64,
@@ -274,19 +274,19 @@ impl Pfc {
                     let mut theta = Vector3::zeros();
                     for (j, wj) in w.iter().take(i).rev().enumerate() {
                         let jf = j as f64;
-                        theta[0] += wj;
+                        theta.x += wj;
                         if nb >= 2 {
-                            theta[1] += wj * jf;
+                            theta.y += wj * jf;
                         }
                         if nb >= 3 {
-                            theta[2] += wj * jf * jf;
+                            theta.z += wj * jf * jf;
                         }
                     }
                     let hf = h as f64;
                     let beta_h = crate::math::pow(self.beta, hf);
                     let yc = reference.value(t + hf * ts);
                     // M(h) of eq (15), with y - y_m = 0 (model re-aligned)
-                    let m = (r * x)[0] + eta_d - yc + beta_h * (yc0 - y);
+                    let m = r.dot(&x.transpose()) + eta_d - yc + beta_h * (yc0 - y);
                     normal += theta * theta.transpose();
                     rhs -= theta * m;
                 }
@@ -295,29 +295,31 @@ impl Pfc {
                 break;
             }
             if let Some(slot) = w.get_mut(i) {
-                *slot = (r * h_vec)[0];
+                *slot = r.dot(&h_vec.transpose());
             }
-            eta_d += (r * nd)[0];
+            eta_d += r.dot(&nd.transpose());
             r *= z.g;
         }
         // pad the unused base functions so the normal matrix stays regular
         for k in nb..3 {
-            normal[(k, k)] = 1.0;
+            if let Some(v) = normal.get_mut((k, k)) {
+                *v = 1.0;
+            }
         }
         let mu = match solve(&normal, &rhs) {
             Some(mu) => mu,
             None => {
                 // fall back to the step alone
                 self.fallbacks = self.fallbacks.saturating_add(1);
-                let s = normal[(0, 0)];
+                let s = normal.m11;
                 if !(s > 0.0) {
                     return None;
                 }
-                Vector3::new(rhs[0] / s, 0.0, 0.0)
+                Vector3::new(rhs.x / s, 0.0, 0.0)
             }
         };
         // u(k) = μ F with F = [f_1(0), f_2(0), f_3(0)] = [1, 0, 0]
-        let u = mu[0];
+        let u = mu.x;
         if u.is_finite() {
             Some(u)
         } else {
