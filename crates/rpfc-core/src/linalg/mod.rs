@@ -12,6 +12,9 @@
 //! `x(k+1) = G x(k) + H u(k) + N d(k)` with `G = e^{A Ts}`, `N = ∫_0^Ts e^{A t} dt` and
 //! `H = N B`. Both come from one Van Loan block exponential:
 //! `expm([[A, I], [0, 0]] Ts) = [[G, N], [0, I]]`.
+//!
+//! # Riccati
+//! [`solve_care`] solves the continuous algebraic Riccati equation (see [`care`]).
 
 // Element access `m[(i, j)]` in this module only uses loop indices bounded by the
 // const-generic dimensions (`i < R`, `j < C`), so it cannot go out of bounds.
@@ -20,6 +23,11 @@
 use nalgebra::SMatrix;
 
 use crate::{Matrix3, Vector3};
+
+pub mod care;
+pub use care::{
+    care_residual, is_hurwitz, lyapunov, solve_care, solve_care_warm, CareError, MAX_CARE_STATES,
+};
 
 /// Largest number of squarings `expm` performs; a matrix whose norm would need more is
 /// reported as `None` (its exponential overflows f64 anyway).
