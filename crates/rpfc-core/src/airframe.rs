@@ -120,13 +120,7 @@ impl Airframe {
         let pi = core::f64::consts::PI;
         let k1 = 180.0 * q_dyn * p.s / (pi * p.mass * p.v);
         let k2 = 180.0 * q_dyn * p.s * p.d / (pi * p.iyy);
-        Self {
-            params,
-            k1,
-            k2,
-            cn_eff: p.c_n * (2.0 - p.mach / 3.0),
-            cm_eff: p.c_m * (-7.0 + 8.0 * p.mach / 3.0),
-        }
+        Self { params, k1, k2, cn_eff: p.c_n * (2.0 - p.mach / 3.0), cm_eff: p.c_m * (-7.0 + 8.0 * p.mach / 3.0) }
     }
 
     /// The parameters this airframe was built from.
@@ -242,21 +236,13 @@ mod tests {
         assert!((af.k1() - 0.16454).abs() < 5e-5, "K1 = {}", af.k1());
         assert!((af.k2() - 636.34).abs() < 5e-2, "K2 = {}", af.k2());
         assert!((af.b2() - (-131.09)).abs() < 1e-2, "b2 = {}", af.b2());
-        assert!(
-            (af.f2a(0.0) - 32.45).abs() < 1e-2,
-            "f2a(0) = {}",
-            af.f2a(0.0)
-        );
+        assert!((af.f2a(0.0) - 32.45).abs() < 1e-2, "f2a(0) = {}", af.f2a(0.0));
     }
 
     #[test]
     fn sdc_factorization_is_exact() {
         let af = Airframe::default();
-        for &(a, q, d, u) in &[
-            (0.0, 0.0, 0.0, 1.0),
-            (12.0, -3.0, 4.0, -2.0),
-            (-25.0, 40.0, -19.0, 20.0),
-        ] {
+        for &(a, q, d, u) in &[(0.0, 0.0, 0.0, 1.0), (12.0, -3.0, 4.0, -2.0), (-25.0, 40.0, -19.0, 20.0)] {
             let x = Vector3::new(a, q, d);
             let lhs = af.sdc_a(a) * x + af.sdc_b() * u;
             let rhs = af.derivative(&x, u);

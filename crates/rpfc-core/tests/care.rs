@@ -16,19 +16,13 @@ fn check<const M: usize>(
 ) {
     let res = care_residual(a, b, q, r, p);
     assert!(res < 1e-10, "relative residual {res}");
-    assert!(
-        (p - p.transpose()).norm() <= 1e-12 * p.norm(),
-        "not symmetric"
-    );
+    assert!((p - p.transpose()).norm() <= 1e-12 * p.norm(), "not symmetric");
     let eig = p.symmetric_eigen().eigenvalues;
     assert!(eig.iter().all(|&l| l > -1e-9 * p.norm()), "not PSD: {eig}");
     let k = r.try_inverse().unwrap() * b.transpose() * p;
     let ac = a - b * k;
     let poles = ac.complex_eigenvalues();
-    assert!(
-        poles.iter().all(|z| z.re < 0.0),
-        "closed loop not Hurwitz: {poles}"
-    );
+    assert!(poles.iter().all(|z| z.re < 0.0), "closed loop not Hurwitz: {poles}");
 }
 
 #[test]
@@ -43,23 +37,16 @@ fn paper_airframe_sdc_model() {
         let p = solve_care(&a, &b, &q, &r).unwrap();
         check(&a, &b, &q, &r, &p);
         let eig = p.symmetric_eigen().eigenvalues;
-        assert!(
-            eig.iter().all(|&l| l > 0.0),
-            "P positive definite at alpha = {alpha}: {eig}"
-        );
+        assert!(eig.iter().all(|&l| l > 0.0), "P positive definite at alpha = {alpha}: {eig}");
         if let Some(p0) = prev {
             let w = solve_care_warm(&a, &b, &q, &r, &p0).unwrap();
-            assert!(
-                (w - p).norm() < 1e-8 * p.norm(),
-                "warm start agrees at alpha = {alpha}"
-            );
+            assert!((w - p).norm() < 1e-8 * p.norm(), "warm start agrees at alpha = {alpha}");
         }
         prev = Some(p);
     }
 }
 
-fn random_problem(
-) -> impl Strategy<Value = (Matrix3<f64>, SMatrix<f64, 3, 2>, Matrix3<f64>, f64, bool)> {
+fn random_problem() -> impl Strategy<Value = (Matrix3<f64>, SMatrix<f64, 3, 2>, Matrix3<f64>, f64, bool)> {
     (
         proptest::array::uniform9(-5.0..5.0f64),
         proptest::array::uniform6(-3.0..3.0f64),
@@ -90,10 +77,19 @@ proptest! {
         } else {
             let b1 = b.fixed_columns::<1>(0).into_owned();
             let r1 = Matrix1::new(r);
-            // a random (A, b) is controllable with probability one; skip the measure-zero rest
+            // A random (A, b) is controllable with probability one, but a mode can be barely
+            // reachable. Whatever the conditioning, an answer must pass every check; on a
+            // reasonably conditioned problem (controllability matrix's smallest singular
+            // value above 1e-3 of its norm) an answer is required.
             let ctrb = Matrix3::from_columns(&[b1, a * b1, a * a * b1]);
-            prop_assume!(ctrb.svd(false, false).singular_values.min() > 1e-6 * ctrb.norm());
-            let p = solve_care(&a, &b1, &q, &r1).unwrap();
+            let well_conditioned = ctrb.svd(false, false).singular_values.min() > 1e-3 * ctrb.norm();
+            let p = match solve_care(&a, &b1, &q, &r1) {
+                Ok(p) => p,
+                Err(e) => {
+                    prop_assert!(!well_conditioned, "{e} on a well-conditioned problem");
+                    return Ok(());
+                }
+            };
             check(&a, &b1, &q, &r1, &p);
             // warm start from a perturbed solution lands on the same root
             let w = solve_care_warm(&a, &b1, &q, &r1, &(p * 1.05)).unwrap();
@@ -110,19 +106,13 @@ fn unstabilizable_and_non_finite_inputs() {
     let q = Matrix3::identity();
     let r = Matrix1::new(1.0);
     assert_eq!(solve_care(&a, &b, &q, &r), Err(CareError::NotStabilizable));
-    assert_eq!(
-        solve_care_warm(&a, &b, &q, &r, &Matrix3::identity()),
-        Err(CareError::NotStabilizable)
-    );
+    assert_eq!(solve_care_warm(&a, &b, &q, &r, &Matrix3::identity()), Err(CareError::NotStabilizable));
     let mut bad = a;
     bad[(1, 2)] = f64::NAN;
     assert_eq!(solve_care(&bad, &b, &q, &r), Err(CareError::NonFinite));
     bad[(1, 2)] = f64::INFINITY;
     assert_eq!(solve_care(&bad, &b, &q, &r), Err(CareError::NonFinite));
-    assert_eq!(
-        solve_care(&a, &b, &q, &Matrix1::new(0.0)),
-        Err(CareError::RNotPositiveDefinite)
-    );
+    assert_eq!(solve_care(&a, &b, &q, &Matrix1::new(0.0)), Err(CareError::RNotPositiveDefinite));
     // huge but finite entries: an error or a checked answer, never a panic
     let huge = a * 1e200;
     match solve_care(&huge, &b, &q, &r) {

@@ -4,7 +4,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use rpfc_core::control::{Pfc, PfcParams};
+use rpfc_core::control::{IolEso, IolEsoParams, Pfc, PfcParams, Sdre, SdreParams};
 use rpfc_core::observer::NdoParams;
 use rpfc_core::{Airframe, Controller, Measurement};
 
@@ -35,11 +35,7 @@ fn allocations_during(mut c: impl Controller) -> usize {
     let mut u = 0.0;
     for k in 0..500 {
         let t = k as f64 * 0.01;
-        let m = Measurement {
-            alpha: 10.0 * (t * 3.0).sin(),
-            q: 5.0 * (t * 2.0).cos(),
-            delta: u * 0.5,
-        };
+        let m = Measurement { alpha: 10.0 * (t * 3.0).sin(), q: 5.0 * (t * 2.0).cos(), delta: u * 0.5 };
         u = c.update(t, &m, &reference);
     }
     std::hint::black_box(u);
@@ -53,4 +49,10 @@ fn control_steps_do_not_allocate() {
     let pfc_ndo = Pfc::new(af, PfcParams::default(), Some(NdoParams::default())).unwrap();
     assert_eq!(allocations_during(pfc), 0, "pfc allocated");
     assert_eq!(allocations_during(pfc_ndo), 0, "pfc-ndo allocated");
+    let sdre = Sdre::new(af, SdreParams::default()).unwrap();
+    assert_eq!(allocations_during(sdre), 0, "sdre allocated");
+    let cold = Sdre::new(af, SdreParams { warm_start: false, ..SdreParams::default() }).unwrap();
+    assert_eq!(allocations_during(cold), 0, "sdre (cold Riccati) allocated");
+    let iol = IolEso::new(af, IolEsoParams::default()).unwrap();
+    assert_eq!(allocations_during(iol), 0, "iol-eso allocated");
 }

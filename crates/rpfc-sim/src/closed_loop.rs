@@ -68,14 +68,10 @@ impl Termination {
     pub fn describe(&self) -> String {
         match self {
             Self::Completed => "completed".into(),
-            Self::Diverged {
-                t,
-                reason: DivergenceReason::NonFinite,
-            } => format!("diverged at t = {t:.3} s (non-finite state)"),
-            Self::Diverged {
-                t,
-                reason: DivergenceReason::AlphaLimit,
-            } => {
+            Self::Diverged { t, reason: DivergenceReason::NonFinite } => {
+                format!("diverged at t = {t:.3} s (non-finite state)")
+            }
+            Self::Diverged { t, reason: DivergenceReason::AlphaLimit } => {
                 format!("diverged at t = {t:.3} s (|alpha| > {DIVERGENCE_ALPHA} deg)")
             }
         }
@@ -148,34 +144,17 @@ pub fn simulate(
         for j in 0..sub {
             x = plant.rk4_step(&x, u, h);
             if let Some(reason) = diverged(&x) {
-                termination = Termination::Diverged {
-                    t: t + (j + 1) as f64 * h,
-                    reason,
-                };
+                termination = Termination::Diverged { t: t + (j + 1) as f64 * h, reason };
                 break 'outer;
             }
         }
     }
-    RunOutput {
-        samples,
-        termination,
-        telemetry: controller.telemetry(),
-    }
+    RunOutput { samples, termination, telemetry: controller.telemetry() }
 }
 
 /// Run one controller on a scenario with the scenario's plant and noise stream `(seed, 0)`.
-pub fn run(
-    scenario: &Scenario,
-    kind: ControllerKind,
-    seed: u64,
-) -> Result<RunOutput, rpfc_core::control::ParamError> {
+pub fn run(scenario: &Scenario, kind: ControllerKind, seed: u64) -> Result<RunOutput, rpfc_core::control::ParamError> {
     let mut controller = kind.build(scenario)?;
     let mut noise = NoiseStream::new(seed, 0);
-    Ok(simulate(
-        scenario,
-        &scenario.plant(),
-        &mut controller,
-        kind.noise_std(scenario),
-        &mut noise,
-    ))
+    Ok(simulate(scenario, &scenario.plant(), &mut controller, kind.noise_std(scenario), &mut noise))
 }

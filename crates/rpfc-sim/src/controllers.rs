@@ -3,29 +3,36 @@
 use std::fmt;
 use std::str::FromStr;
 
-use rpfc_core::control::{ParamError, Pfc};
+use rpfc_core::control::{IolEso, ParamError, Pfc, Sdre};
 use rpfc_core::{Controller, Measurement, Reference, Telemetry};
 
 use crate::scenario::Scenario;
 
-/// A controller by name: `pfc`, `pfc-ndo`.
+/// A controller by name: `pfc`, `pfc-ndo`, `sdre`, `iol-eso`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum ControllerKind {
     /// Plain PFC (eqs 9-21).
     Pfc,
     /// The paper's robust PFC + NDO.
     PfcNdo,
+    /// SDRE with the Riccati equation solved online.
+    Sdre,
+    /// Input-output linearization with an extended state observer.
+    IolEso,
 }
 
 impl ControllerKind {
     /// Every controller, in the paper's order.
-    pub const ALL: [ControllerKind; 2] = [ControllerKind::Pfc, ControllerKind::PfcNdo];
+    pub const ALL: [ControllerKind; 4] =
+        [ControllerKind::Pfc, ControllerKind::PfcNdo, ControllerKind::Sdre, ControllerKind::IolEso];
 
     /// The CLI / file name.
     pub fn name(self) -> &'static str {
         match self {
             Self::Pfc => "pfc",
             Self::PfcNdo => "pfc-ndo",
+            Self::Sdre => "sdre",
+            Self::IolEso => "iol-eso",
         }
     }
 
@@ -34,16 +41,14 @@ impl ControllerKind {
         match self {
             Self::Pfc => "PFC",
             Self::PfcNdo => "PFC + NDO",
+            Self::Sdre => "SDRE",
+            Self::IolEso => "IOL + ESO",
         }
     }
 
     /// The valid names, comma separated.
     pub fn valid_names() -> String {
-        Self::ALL
-            .iter()
-            .map(|k| k.name())
-            .collect::<Vec<_>>()
-            .join(", ")
+        Self::ALL.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
     }
 
     /// `true` for controllers with a disturbance observer (`d_hat` columns filled).
@@ -56,18 +61,20 @@ impl ControllerKind {
         let af = scenario.nominal_airframe();
         Ok(match self {
             Self::Pfc => AnyController::Pfc(Pfc::new(af, scenario.pfc_params(), None)?),
-            Self::PfcNdo => AnyController::Pfc(Pfc::new(
-                af,
-                scenario.pfc_params(),
-                Some(scenario.ndo_params()),
-            )?),
+            Self::PfcNdo => AnyController::Pfc(Pfc::new(af, scenario.pfc_params(), Some(scenario.ndo_params()))?),
+            Self::Sdre => AnyController::Sdre(Sdre::new(af, scenario.sdre_params())?),
+            Self::IolEso => AnyController::IolEso(IolEso::new(af, scenario.iol_eso_params())?),
         })
     }
 
     /// The measurement-noise standard deviations this controller gets in `scenario`
     /// (the paper's IOL + ESO exception applies to IOL + ESO only).
     pub fn noise_std(self, scenario: &Scenario) -> [f64; 3] {
-        scenario.noise.std()
+        let mut std = scenario.noise.std();
+        if let (Self::IolEso, Some(alpha)) = (self, scenario.noise.iol_eso_alpha) {
+            std[0] = alpha;
+        }
+        std
     }
 }
 
@@ -85,11 +92,7 @@ pub struct UnknownController(pub String);
 impl FromStr for ControllerKind {
     type Err = UnknownController;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL
-            .iter()
-            .copied()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| UnknownController(s.to_string()))
+        Self::ALL.iter().copied().find(|k| k.name() == s).ok_or_else(|| UnknownController(s.to_string()))
     }
 }
 
@@ -98,22 +101,32 @@ impl FromStr for ControllerKind {
 pub enum AnyController {
     /// PFC or PFC + NDO.
     Pfc(Pfc),
+    /// SDRE.
+    Sdre(Sdre),
+    /// IOL + ESO.
+    IolEso(IolEso),
 }
 
 impl Controller for AnyController {
     fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
         match self {
             Self::Pfc(c) => c.update(t, meas, reference),
+            Self::Sdre(c) => c.update(t, meas, reference),
+            Self::IolEso(c) => c.update(t, meas, reference),
         }
     }
     fn reset(&mut self) {
         match self {
             Self::Pfc(c) => c.reset(),
+            Self::Sdre(c) => c.reset(),
+            Self::IolEso(c) => c.reset(),
         }
     }
     fn telemetry(&self) -> Telemetry {
         match self {
             Self::Pfc(c) => c.telemetry(),
+            Self::Sdre(c) => c.telemetry(),
+            Self::IolEso(c) => c.telemetry(),
         }
     }
 }

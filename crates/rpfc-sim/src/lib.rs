@@ -17,6 +17,7 @@
 #![deny(missing_docs)]
 
 pub mod closed_loop;
+pub mod compare;
 pub mod controllers;
 pub mod metrics;
 pub mod output;

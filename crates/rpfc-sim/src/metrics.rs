@@ -92,11 +92,7 @@ pub fn compute(scenario: &Scenario, controller: &str, seed: u64, run: &RunOutput
         ise += e * e * ts;
         max_e = max_e.max(e.abs());
     }
-    let rms = if n > 0 {
-        (ise / (n as f64 * ts)).sqrt()
-    } else {
-        0.0
-    };
+    let rms = if n > 0 { (ise / (n as f64 * ts)).sqrt() } else { 0.0 };
     let tol = 1e-9;
     let offsets: Vec<Offset> = scenario
         .offset_windows
@@ -106,11 +102,7 @@ pub fn compute(scenario: &Scenario, controller: &str, seed: u64, run: &RunOutput
                 .iter()
                 .filter(|p| p.t >= w[0] - tol && p.t <= w[1] + tol)
                 .fold((0.0, 0usize), |(a, c), p| (a + error(p), c + 1));
-            Offset {
-                t0: w[0],
-                t1: w[1],
-                mean_error: (count > 0).then(|| sum / count as f64),
-            }
+            Offset { t0: w[0], t1: w[1], mean_error: (count > 0).then(|| sum / count as f64) }
         })
         .collect();
     let max_abs_offset = offsets
@@ -123,10 +115,7 @@ pub fn compute(scenario: &Scenario, controller: &str, seed: u64, run: &RunOutput
     let tv: f64 = s.windows(2).map(|w| (w[1].u - w[0].u).abs()).sum();
     let at_limit = s.iter().filter(|p| p.u.abs() >= limit - 1e-9).count();
     let recovery_time = scenario.recovery.and_then(|r| {
-        let seg: Vec<&Sample> = s
-            .iter()
-            .filter(|p| p.t >= r.from - tol && p.t < r.until - tol)
-            .collect();
+        let seg: Vec<&Sample> = s.iter().filter(|p| p.t >= r.from - tol && p.t < r.until - tol).collect();
         let last = seg.last()?;
         if error(last).abs() > r.band {
             return None;
@@ -136,8 +125,7 @@ pub fn compute(scenario: &Scenario, controller: &str, seed: u64, run: &RunOutput
             Some(i) => seg.get(i + 1).map(|p| p.t - r.from),
         }
     });
-    let with_hat: Vec<(&Sample, [f64; 3])> =
-        s.iter().filter_map(|p| p.d_hat.map(|h| (p, h))).collect();
+    let with_hat: Vec<(&Sample, [f64; 3])> = s.iter().filter_map(|p| p.d_hat.map(|h| (p, h))).collect();
     let ndo_rms_error = (!with_hat.is_empty()).then(|| {
         let mut acc = [0.0; 3];
         for (p, h) in &with_hat {
@@ -163,11 +151,7 @@ pub fn compute(scenario: &Scenario, controller: &str, seed: u64, run: &RunOutput
         max_abs_offset,
         max_abs_u: max_u,
         u_total_variation: tv,
-        u_at_limit_fraction: if n > 0 {
-            at_limit as f64 / n as f64
-        } else {
-            0.0
-        },
+        u_at_limit_fraction: if n > 0 { at_limit as f64 / n as f64 } else { 0.0 },
         recovery_time,
         ndo_rms_error,
         diverged,
@@ -199,11 +183,7 @@ mod tests {
                 d_hat: None,
             })
             .collect();
-        RunOutput {
-            samples,
-            termination: Termination::Completed,
-            telemetry: Default::default(),
-        }
+        RunOutput { samples, termination: Termination::Completed, telemetry: Default::default() }
     }
 
     #[test]

@@ -17,8 +17,7 @@ use std::path::{Path, PathBuf};
 use crate::closed_loop::RunOutput;
 
 /// The `trace.csv` header (a contract: users' scripts rely on it).
-pub const TRACE_HEADER: &str =
-    "t,alpha_ref,alpha,q,delta,u,alpha_meas,q_meas,delta_meas,d1,d2,d3,d1_hat,d2_hat,d3_hat";
+pub const TRACE_HEADER: &str = "t,alpha_ref,alpha,q,delta,u,alpha_meas,q_meas,delta_meas,d1,d2,d3,d1_hat,d2_hat,d3_hat";
 
 /// The trace as CSV text.
 pub fn trace_csv(run: &RunOutput) -> String {
@@ -29,18 +28,7 @@ pub fn trace_csv(run: &RunOutput) -> String {
         let _ = write!(
             out,
             "{},{},{},{},{},{},{},{},{},{},{},{}",
-            s.t,
-            s.alpha_ref,
-            s.x[0],
-            s.x[1],
-            s.x[2],
-            s.u,
-            s.meas[0],
-            s.meas[1],
-            s.meas[2],
-            s.d[0],
-            s.d[1],
-            s.d[2]
+            s.t, s.alpha_ref, s.x[0], s.x[1], s.x[2], s.u, s.meas[0], s.meas[1], s.meas[2], s.d[0], s.d[1], s.d[2]
         );
         match s.d_hat {
             Some(h) => {
@@ -73,10 +61,7 @@ pub enum OutputError {
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
-    move |source| OutputError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| OutputError::Io { path: path.to_path_buf(), source }
 }
 
 /// Check that `dir` may be written: absent, empty, or `force`.
@@ -111,20 +96,13 @@ impl StagedDir {
             _ => PathBuf::from("."),
         };
         fs::create_dir_all(&parent).map_err(io(&parent))?;
-        let name = target
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "out".into());
+        let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
         let temp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
         if temp.exists() {
             fs::remove_dir_all(&temp).map_err(io(&temp))?;
         }
         fs::create_dir_all(&temp).map_err(io(&temp))?;
-        Ok(Self {
-            target: target.to_path_buf(),
-            temp,
-            committed: false,
-        })
+        Ok(Self { target: target.to_path_buf(), temp, committed: false })
     }
 
     /// The temporary directory to write into.
@@ -133,11 +111,7 @@ impl StagedDir {
     }
 
     /// Write `contents` to `relative` inside the staged directory (creating sub-directories).
-    pub fn write(
-        &self,
-        relative: impl AsRef<Path>,
-        contents: impl AsRef<[u8]>,
-    ) -> Result<(), OutputError> {
+    pub fn write(&self, relative: impl AsRef<Path>, contents: impl AsRef<[u8]>) -> Result<(), OutputError> {
         let path = self.temp.join(relative);
         if let Some(parent) = path.parent() {
             fs::create_dir_all(parent).map_err(io(parent))?;

@@ -62,11 +62,7 @@ pub struct ServoLimits {
 
 impl Default for ServoLimits {
     fn default() -> Self {
-        Self {
-            position_limit: 20.0,
-            rate_limit: 250.0,
-            command_limit: 20.0,
-        }
+        Self { position_limit: 20.0, rate_limit: 250.0, command_limit: 20.0 }
     }
 }
 
@@ -90,8 +86,7 @@ impl Plant {
         let un = &self.uncertainty;
         let di = &self.disturbance;
         let (alpha, q, delta) = (x[0], x[1], x[2]);
-        let alpha_dot =
-            (1.0 + un.f1) * af.f1(alpha) + q + (1.0 + un.b1) * af.b1(alpha) * delta + di.d1;
+        let alpha_dot = (1.0 + un.f1) * af.f1(alpha) + q + (1.0 + un.b1) * af.b1(alpha) * delta + di.d1;
         let q_dot = (1.0 + un.f2) * af.f2(alpha) + (1.0 + un.b2) * af.b2() * delta + di.d2;
         let mut delta_dot = (u - delta) / ((1.0 + un.tau) * af.tau()) + di.d3;
         let rate = self.servo.rate_limit;
@@ -133,18 +128,8 @@ mod tests {
     fn paper_plant() -> Plant {
         Plant {
             airframe: Airframe::default(),
-            uncertainty: Uncertainty {
-                f1: 0.3,
-                b1: 0.3,
-                f2: 0.3,
-                b2: 0.3,
-                tau: 0.1,
-            },
-            disturbance: Disturbance {
-                d1: 0.0686,
-                d2: 232.0,
-                d3: 1.0,
-            },
+            uncertainty: Uncertainty { f1: 0.3, b1: 0.3, f2: 0.3, b2: 0.3, tau: 0.1 },
+            disturbance: Disturbance { d1: 0.0686, d2: 232.0, d3: 1.0 },
             servo: ServoLimits::default(),
         }
     }
@@ -182,10 +167,7 @@ mod tests {
         let (e1, e2, e3) = (err(20), err(40), err(80));
         let r1 = (e1 / e2).log2();
         let r2 = (e2 / e3).log2();
-        assert!(
-            (r1 - 4.0).abs() < 0.1 && (r2 - 4.0).abs() < 0.1,
-            "orders {r1} {r2}"
-        );
+        assert!((r1 - 4.0).abs() < 0.1 && (r2 - 4.0).abs() < 0.1, "orders {r1} {r2}");
     }
 
     #[test]

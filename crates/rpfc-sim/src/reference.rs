@@ -102,36 +102,21 @@ impl ReferenceSignal {
                 }
             }
             Self::Constant { value } => *value,
-            Self::Step {
-                initial,
-                final_value,
-                time,
-            } => {
+            Self::Step { initial, final_value, time } => {
                 if t < *time {
                     *initial
                 } else {
                     *final_value
                 }
             }
-            Self::Sine {
-                amplitude,
-                frequency,
-                phase,
-                offset,
-                start,
-            } => {
+            Self::Sine { amplitude, frequency, phase, offset, start } => {
                 if t < *start {
                     *offset
                 } else {
-                    offset
-                        + amplitude
-                            * (2.0 * std::f64::consts::PI * frequency * (t - start) + phase).sin()
+                    offset + amplitude * (2.0 * std::f64::consts::PI * frequency * (t - start) + phase).sin()
                 }
             }
-            Self::Table {
-                points,
-                interpolation,
-            } => table_value(points, *interpolation, t),
+            Self::Table { points, interpolation } => table_value(points, *interpolation, t),
         }
     }
 
@@ -142,10 +127,7 @@ impl ReferenceSignal {
             Self::Eq28 => vec![2.0, 4.0],
             Self::Constant { .. } | Self::Sine { .. } => vec![],
             Self::Step { time, .. } => vec![*time],
-            Self::Table {
-                points,
-                interpolation,
-            } => match interpolation {
+            Self::Table { points, interpolation } => match interpolation {
                 Interpolation::Hold => points.iter().skip(1).map(|p| p[0]).collect(),
                 Interpolation::Linear => vec![],
             },
@@ -160,10 +142,7 @@ impl ReferenceSignal {
             Self::Eq27 => vec![[1.5, 1.9], [3.5, 3.9], [5.5, 5.9]],
             Self::Eq28 => vec![[3.5, 3.9], [5.5, 5.9], [9.5, 10.0]],
             Self::Sine { .. } => vec![],
-            Self::Table {
-                interpolation: Interpolation::Linear,
-                ..
-            } => vec![],
+            Self::Table { interpolation: Interpolation::Linear, .. } => vec![],
             _ => {
                 let mut w: Vec<[f64; 2]> = self
                     .step_times()
@@ -197,9 +176,7 @@ fn table_value(points: &[[f64; 2]], interpolation: Interpolation, t: f64) -> f64
     let idx = points.partition_point(|p| p[0] <= t).saturating_sub(1);
     let p0 = points[idx];
     match (interpolation, points.get(idx + 1)) {
-        (Interpolation::Linear, Some(p1)) => {
-            p0[1] + (p1[1] - p0[1]) * (t - p0[0]) / (p1[0] - p0[0])
-        }
+        (Interpolation::Linear, Some(p1)) => p0[1] + (p1[1] - p0[1]) * (t - p0[0]) / (p1[0] - p0[0]),
         _ => p0[1],
     }
 }
@@ -215,9 +192,7 @@ mod tests {
         assert_eq!(r.value(1.999), 15.0);
         assert_eq!(r.value(2.0), -10.0);
         assert_eq!(r.value(5.0), 0.0);
-        assert!(
-            (r.value(6.75) - 10.0 * (2.0 * std::f64::consts::PI * 6.75 / 3.0).sin()).abs() < 1e-12
-        );
+        assert!((r.value(6.75) - 10.0 * (2.0 * std::f64::consts::PI * 6.75 / 3.0).sin()).abs() < 1e-12);
         let r = ReferenceSignal::Eq28;
         assert_eq!(r.value(1.0), 25.0);
         assert_eq!(r.value(3.0), -10.0);
@@ -227,14 +202,8 @@ mod tests {
     #[test]
     fn table_hold_and_linear() {
         let points = vec![[1.0, 2.0], [2.0, 4.0], [4.0, 0.0]];
-        let hold = ReferenceSignal::Table {
-            points: points.clone(),
-            interpolation: Interpolation::Hold,
-        };
-        let lin = ReferenceSignal::Table {
-            points,
-            interpolation: Interpolation::Linear,
-        };
+        let hold = ReferenceSignal::Table { points: points.clone(), interpolation: Interpolation::Hold };
+        let lin = ReferenceSignal::Table { points, interpolation: Interpolation::Linear };
         assert_eq!(hold.value(0.0), 2.0);
         assert_eq!(hold.value(1.5), 2.0);
         assert_eq!(hold.value(3.0), 4.0);

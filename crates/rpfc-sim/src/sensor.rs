@@ -38,11 +38,7 @@ impl NoiseStream {
 
     /// Three standard normals, for `[alpha, q, delta]`.
     pub fn triple(&mut self) -> [f64; 3] {
-        [
-            self.standard_normal(),
-            self.standard_normal(),
-            self.standard_normal(),
-        ]
+        [self.standard_normal(), self.standard_normal(), self.standard_normal()]
     }
 }
 
@@ -64,13 +60,8 @@ mod tests {
         m2 /= n as f64;
         assert!(m1.abs() < 0.01, "mean {m1}");
         assert!((m2 - 1.0).abs() < 0.01, "variance {m2}");
-        let a: Vec<f64> = (0..5)
-            .map(|_| NoiseStream::new(1, 2).standard_normal())
-            .collect();
+        let a: Vec<f64> = (0..5).map(|_| NoiseStream::new(1, 2).standard_normal()).collect();
         assert!(a.windows(2).all(|w| w[0].to_bits() == w[1].to_bits()));
-        assert_ne!(
-            NoiseStream::new(1, 2).uniform().to_bits(),
-            NoiseStream::new(1, 3).uniform().to_bits()
-        );
+        assert_ne!(NoiseStream::new(1, 2).uniform().to_bits(), NoiseStream::new(1, 3).uniform().to_bits());
     }
 }

@@ -26,10 +26,7 @@ fn claim1_pfc_ndo_removes_the_offset_pfc_keeps_it() {
             assert!(off.abs() < 0.05, "{preset} PFC + NDO offset {off} deg");
         }
         for off in offsets(preset, ControllerKind::Pfc) {
-            assert!(
-                off.abs() > 0.5,
-                "{preset} PFC offset {off} deg (expected a clear offset)"
-            );
+            assert!(off.abs() > 0.5, "{preset} PFC offset {off} deg (expected a clear offset)");
         }
     }
     // and on the nominal plant neither has an offset
@@ -38,6 +35,44 @@ fn claim1_pfc_ndo_removes_the_offset_pfc_keeps_it() {
             assert!(off.abs() < 0.05, "nominal {kind} offset {off}");
         }
     }
+}
+
+/// SDRE and IOL + ESO fly all six paper presets without divergence; the SDRE solver
+/// never needed its fallback there, and SDRE keeps the offset the paper reports.
+#[test]
+fn baselines_fly_all_presets() {
+    for preset in rpfc_sim::scenario::presets::PAPER_FIGURES {
+        let sc = Scenario::load(preset).unwrap();
+        for kind in [ControllerKind::Sdre, ControllerKind::IolEso] {
+            let run = closed_loop::run(&sc, kind, sc.seed).unwrap();
+            let m = metrics::compute(&sc, kind.name(), sc.seed, &run);
+            assert!(!m.diverged, "{preset} {kind} diverged at {:?}", m.diverged_at);
+            assert_eq!(m.samples, 1000);
+            assert_eq!(m.fallbacks, 0, "{preset} {kind} used fallbacks");
+            if kind == ControllerKind::Sdre {
+                assert!(m.max_abs_offset.unwrap() > 0.5, "{preset}: SDRE offset {:?}", m.max_abs_offset);
+            }
+        }
+    }
+    // claim 1 for IOL + ESO: no offset without noise
+    for preset in ["fig2", "fig3"] {
+        for off in offsets(preset, ControllerKind::IolEso) {
+            assert!(off.abs() < 0.1, "{preset} IOL + ESO offset {off}");
+        }
+    }
+}
+
+/// The paper's noise exception: IOL + ESO gets 0.01 deg alpha noise in the noisy
+/// presets, the others 0.1 deg; the draws are the same sequence.
+#[test]
+fn iol_eso_noise_exception() {
+    let sc = Scenario::load("fig4").unwrap();
+    assert_eq!(ControllerKind::IolEso.noise_std(&sc), [0.01, 1.0, 0.1]);
+    assert_eq!(ControllerKind::PfcNdo.noise_std(&sc), [0.1, 1.0, 0.1]);
+    let a = closed_loop::run(&sc, ControllerKind::IolEso, 1).unwrap();
+    let b = closed_loop::run(&sc, ControllerKind::Pfc, 1).unwrap();
+    let (na, nb) = (a.samples[0].meas[0] - a.samples[0].x[0], b.samples[0].meas[0] - b.samples[0].x[0]);
+    assert!((na * 10.0 - nb).abs() < 1e-12, "same draw, a tenth of the size: {na} {nb}");
 }
 
 #[test]
@@ -72,27 +107,14 @@ fn ndo_unbiased_in_closed_loop_sinusoidal_motion() {
     let d = [0.5, 50.0, 1.0];
     let tail: Vec<_> = run.samples.iter().filter(|s| s.t >= 6.0).collect(); // two whole periods
     for (ch, &dc) in d.iter().enumerate() {
-        let mean: f64 =
-            tail.iter().map(|s| s.d_hat.unwrap()[ch] - dc).sum::<f64>() / tail.len() as f64;
-        let worst = tail
-            .iter()
-            .map(|s| (s.d_hat.unwrap()[ch] - dc).abs())
-            .fold(0.0, f64::max);
+        let mean: f64 = tail.iter().map(|s| s.d_hat.unwrap()[ch] - dc).sum::<f64>() / tail.len() as f64;
+        let worst = tail.iter().map(|s| (s.d_hat.unwrap()[ch] - dc).abs()).fold(0.0, f64::max);
         // scale of the motion in this channel: max |x'| estimated from the trace
-        let xdot = tail
-            .windows(2)
-            .map(|w| ((w[1].x[ch] - w[0].x[ch]) / sc.control_period).abs())
-            .fold(0.0, f64::max);
+        let xdot = tail.windows(2).map(|w| ((w[1].x[ch] - w[0].x[ch]) / sc.control_period).abs()).fold(0.0, f64::max);
         // the true lumped disturbance is exactly d while no servo limit is active
         assert!(tail.iter().all(|s| (s.d[ch] - dc).abs() < 1e-9));
-        assert!(
-            mean.abs() < 1e-3 * xdot,
-            "channel {ch}: bias {mean} vs max |x'| {xdot}"
-        );
-        assert!(
-            worst < 0.01 * xdot,
-            "channel {ch}: worst error {worst} vs max |x'| {xdot}"
-        );
+        assert!(mean.abs() < 1e-3 * xdot, "channel {ch}: bias {mean} vs max |x'| {xdot}");
+        assert!(worst < 0.01 * xdot, "channel {ch}: worst error {worst} vs max |x'| {xdot}");
     }
 }
 
@@ -101,13 +123,7 @@ fn run_with(sc: &Scenario, unc: Uncertainty, dist: Disturbance, kind: Controller
     plant.uncertainty = unc;
     plant.disturbance = dist;
     let mut c = kind.build(sc).unwrap();
-    simulate(
-        sc,
-        &plant,
-        &mut c,
-        sc.noise.std(),
-        &mut NoiseStream::new(3, 0),
-    )
+    simulate(sc, &plant, &mut c, sc.noise.std(), &mut NoiseStream::new(3, 0))
 }
 
 proptest! {

@@ -9,11 +9,11 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use rpfc_sim::closed_loop;
 use rpfc_sim::controllers::ControllerKind;
 use rpfc_sim::metrics::{self, Metrics};
 use rpfc_sim::output::{self, StagedDir};
 use rpfc_sim::scenario::{presets, Scenario};
+use rpfc_sim::{closed_loop, compare};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -45,6 +45,31 @@ enum Command {
         /// Replace a non-empty output directory.
         #[arg(long)]
         force: bool,
+        /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
+        #[arg(long)]
+        equal_noise: bool,
+    },
+    /// Fly several controllers on the same scenario and noise sequence, side by side.
+    Compare {
+        /// A preset name (see `rpfc scenarios`) or a scenario TOML file.
+        #[arg(long, short)]
+        scenario: String,
+        /// Comma-separated controllers.
+        #[arg(long, value_delimiter = ',', value_parser = parse_controller, default_value = "pfc,pfc-ndo,sdre,iol-eso")]
+        controllers: Vec<ControllerKind>,
+        /// Noise seed (overrides the scenario's `seed`).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output directory: <controller>/trace.csv, <controller>/metrics.json,
+        /// summary.csv, summary.json.
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+        /// Replace a non-empty output directory.
+        #[arg(long)]
+        force: bool,
+        /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
+        #[arg(long)]
+        equal_noise: bool,
     },
     /// List the built-in scenario presets, or print one (`rpfc scenarios show fig4`).
     Scenarios {
@@ -81,31 +106,73 @@ fn main() -> ExitCode {
 
 fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Run {
-            scenario,
-            controller,
-            seed,
-            out,
-            force,
-        } => cmd_run(&scenario, controller, seed, out, force),
+        Command::Run { scenario, controller, seed, out, force, equal_noise } => {
+            cmd_run(&load(&scenario, equal_noise)?, controller, seed, out, force)
+        }
+        Command::Compare { scenario, controllers, seed, out, force, equal_noise } => {
+            cmd_compare(&load(&scenario, equal_noise)?, &controllers, seed, out, force)
+        }
         Command::Scenarios { action } => cmd_scenarios(action.unwrap_or(ScenariosAction::List)),
     }
 }
 
+fn load(spec: &str, equal_noise: bool) -> Result<Scenario> {
+    let mut scenario = Scenario::load(spec)?;
+    if equal_noise {
+        scenario.noise.iol_eso_alpha = None;
+    }
+    Ok(scenario)
+}
+
+fn cmd_compare(
+    scenario: &Scenario,
+    kinds: &[ControllerKind],
+    seed: Option<u64>,
+    out: Option<PathBuf>,
+    force: bool,
+) -> Result<ExitCode> {
+    let mut kinds = kinds.to_vec();
+    kinds.dedup();
+    if kinds.is_empty() {
+        anyhow::bail!("--controllers: give at least one of {}", ControllerKind::valid_names());
+    }
+    if let Some(dir) = &out {
+        output::check_target(dir, force)?;
+    }
+    let seed = seed.unwrap_or(scenario.seed);
+    let entries = compare::compare(scenario, &kinds, seed).context("building a controller")?;
+    let rows: Vec<Metrics> = entries.iter().map(|e| e.metrics.clone()).collect();
+    if let Some(dir) = &out {
+        let staged = StagedDir::new(dir, force)?;
+        for e in &entries {
+            staged.write(format!("{}/trace.csv", e.kind.name()), output::trace_csv(&e.run))?;
+            staged.write(format!("{}/metrics.json", e.kind.name()), metrics_json(&e.metrics)?)?;
+        }
+        staged.write("summary.csv", compare::summary_csv(&rows))?;
+        staged.write("summary.json", compare::summary_json(&rows))?;
+        staged.commit()?;
+    }
+    println!("{} (seed {seed}): {}", scenario.name, scenario.description);
+    print!("{}", compare::table(&rows));
+    if let Some(dir) = &out {
+        println!("wrote {}/summary.csv, summary.json and <controller>/trace.csv, metrics.json", dir.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn cmd_run(
-    spec: &str,
+    scenario: &Scenario,
     kind: ControllerKind,
     seed: Option<u64>,
     out: Option<PathBuf>,
     force: bool,
 ) -> Result<ExitCode> {
-    let scenario = Scenario::load(spec)?;
     if let Some(dir) = &out {
         output::check_target(dir, force)?;
     }
     let seed = seed.unwrap_or(scenario.seed);
-    let run = closed_loop::run(&scenario, kind, seed).context("building the controller")?;
-    let m = metrics::compute(&scenario, kind.name(), seed, &run);
+    let run = closed_loop::run(scenario, kind, seed).context("building the controller")?;
+    let m = metrics::compute(scenario, kind.name(), seed, &run);
     if let Some(dir) = &out {
         let staged = StagedDir::new(dir, force)?;
         staged.write("trace.csv", output::trace_csv(&run))?;
@@ -114,11 +181,7 @@ fn cmd_run(
     }
     print_summary(&m);
     if let Some(dir) = &out {
-        println!(
-            "wrote {}/trace.csv and {}/metrics.json",
-            dir.display(),
-            dir.display()
-        );
+        println!("wrote {}/trace.csv and {}/metrics.json", dir.display(), dir.display());
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -138,15 +201,9 @@ fn fmt_opt(v: Option<f64>, unit: &str) -> String {
 
 fn print_summary(m: &Metrics) {
     println!("{} / {}: {}", m.scenario, m.controller, m.termination);
-    println!(
-        "  IAE {:.4} deg s   RMS error {:.4} deg   max |e| {:.3} deg",
-        m.iae, m.rms_error, m.max_abs_error
-    );
-    let offs: Vec<String> = m
-        .offsets
-        .iter()
-        .map(|o| format!("[{}, {}] {}", o.t0, o.t1, fmt_opt(o.mean_error, "deg")))
-        .collect();
+    println!("  IAE {:.4} deg s   RMS error {:.4} deg   max |e| {:.3} deg", m.iae, m.rms_error, m.max_abs_error);
+    let offs: Vec<String> =
+        m.offsets.iter().map(|o| format!("[{}, {}] {}", o.t0, o.t1, fmt_opt(o.mean_error, "deg"))).collect();
     if !offs.is_empty() {
         println!("  steady offsets: {}", offs.join("; "));
     }
@@ -160,10 +217,7 @@ fn print_summary(m: &Metrics) {
         println!("  recovery time {r:.3} s");
     }
     if let Some(e) = m.ndo_rms_error {
-        println!(
-            "  NDO RMS error d1 {:.4} deg/s, d2 {:.3} deg/s^2, d3 {:.4} deg/s",
-            e[0], e[1], e[2]
-        );
+        println!("  NDO RMS error d1 {:.4} deg/s, d2 {:.3} deg/s^2, d3 {:.4} deg/s", e[0], e[1], e[2]);
     }
     println!("  diverged: {}", if m.diverged { "yes" } else { "no" });
 }
@@ -178,10 +232,7 @@ fn cmd_scenarios(action: ScenariosAction) -> Result<ExitCode> {
         }
         ScenariosAction::Show { name } => {
             let text = presets::get(&name).ok_or_else(|| {
-                anyhow::anyhow!(
-                    "unknown preset '{name}' (available: {})",
-                    presets::names().join(", ")
-                )
+                anyhow::anyhow!("unknown preset '{name}' (available: {})", presets::names().join(", "))
             })?;
             print!("{text}");
         }

@@ -18,28 +18,10 @@ fn temp_dir(name: &str) -> PathBuf {
 fn run_writes_the_output_contract() {
     let dir = temp_dir("run");
     let out = dir.join("fig2");
-    let st = rpfc()
-        .args([
-            "run",
-            "--scenario",
-            "fig2",
-            "--controller",
-            "pfc-ndo",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    let st = rpfc().args(["run", "--scenario", "fig2", "--controller", "pfc-ndo", "--out"]).arg(&out).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let stdout = String::from_utf8_lossy(&st.stdout);
-    assert!(
-        stdout.contains("IAE") && stdout.contains("diverged: no"),
-        "{stdout}"
-    );
+    assert!(stdout.contains("IAE") && stdout.contains("diverged: no"), "{stdout}");
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
     let mut lines = trace.lines();
     assert_eq!(
@@ -75,11 +57,7 @@ fn run_writes_the_output_contract() {
 
     // plain PFC: empty _hat columns, null ndo_rms_error
     let out2 = dir.join("pfc");
-    let st = rpfc()
-        .args(["run", "-s", "fig2", "-c", "pfc", "-o"])
-        .arg(&out2)
-        .output()
-        .unwrap();
+    let st = rpfc().args(["run", "-s", "fig2", "-c", "pfc", "-o"]).arg(&out2).output().unwrap();
     assert!(st.status.success());
     let trace = std::fs::read_to_string(out2.join("trace.csv")).unwrap();
     assert!(trace.lines().skip(1).all(|l| l.ends_with(",,,")));
@@ -88,18 +66,10 @@ fn run_writes_the_output_contract() {
     assert!(m["ndo_rms_error"].is_null());
 
     // a non-empty directory is not overwritten without --force
-    let st = rpfc()
-        .args(["run", "-s", "fig2", "-c", "pfc", "-o"])
-        .arg(&out2)
-        .output()
-        .unwrap();
+    let st = rpfc().args(["run", "-s", "fig2", "-c", "pfc", "-o"]).arg(&out2).output().unwrap();
     assert_eq!(st.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&st.stderr).contains("--force"));
-    let st = rpfc()
-        .args(["run", "-s", "fig2", "-c", "pfc", "--force", "-o"])
-        .arg(&out2)
-        .output()
-        .unwrap();
+    let st = rpfc().args(["run", "-s", "fig2", "-c", "pfc", "--force", "-o"]).arg(&out2).output().unwrap();
     assert!(st.status.success());
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -110,40 +80,19 @@ fn bad_input_exits_2_and_writes_nothing() {
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "[noise]\nalpha = -0.1\n").unwrap();
     let out = dir.join("never");
-    let st = rpfc()
-        .args(["run", "-c", "pfc", "-s"])
-        .arg(&bad)
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let st = rpfc().args(["run", "-c", "pfc", "-s"]).arg(&bad).arg("-o").arg(&out).output().unwrap();
     assert_eq!(st.status.code(), Some(2));
     let err = String::from_utf8_lossy(&st.stderr);
-    assert!(
-        err.contains("noise.alpha = -0.1") && err.contains(">= 0"),
-        "{err}"
-    );
+    assert!(err.contains("noise.alpha = -0.1") && err.contains(">= 0"), "{err}");
     assert!(!out.exists());
 
-    let st = rpfc()
-        .args(["run", "-s", "fig9", "-c", "pfc"])
-        .output()
-        .unwrap();
+    let st = rpfc().args(["run", "-s", "fig9", "-c", "pfc"]).output().unwrap();
     assert_eq!(st.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&st.stderr).contains("fig2"),
-        "lists the presets"
-    );
+    assert!(String::from_utf8_lossy(&st.stderr).contains("fig2"), "lists the presets");
 
-    let st = rpfc()
-        .args(["run", "-s", "fig2", "-c", "lqr"])
-        .output()
-        .unwrap();
+    let st = rpfc().args(["run", "-s", "fig2", "-c", "lqr"]).output().unwrap();
     assert_eq!(st.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&st.stderr).contains("pfc-ndo"),
-        "lists the controllers"
-    );
+    assert!(String::from_utf8_lossy(&st.stderr).contains("pfc-ndo"), "lists the controllers");
     // no temporary left behind
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
     let _ = std::fs::remove_dir_all(&dir);
@@ -162,12 +111,48 @@ fn scenarios_list_and_show() {
     let text = String::from_utf8_lossy(&st.stdout);
     assert_eq!(
         text,
-        std::fs::read_to_string(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/fig4.toml"
-        ))
-        .unwrap()
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/fig4.toml")).unwrap()
     );
     let st = rpfc().args(["scenarios", "show", "nope"]).output().unwrap();
     assert_eq!(st.status.code(), Some(2));
+}
+
+#[test]
+fn compare_writes_every_controller_and_the_summaries() {
+    let dir = temp_dir("compare");
+    let out = dir.join("cmp");
+    let st = rpfc().args(["compare", "--scenario", "fig4", "--out"]).arg(&out).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let table = String::from_utf8_lossy(&st.stdout);
+    for c in ["pfc", "pfc-ndo", "sdre", "iol-eso"] {
+        assert!(out.join(c).join("trace.csv").is_file() && out.join(c).join("metrics.json").is_file(), "{c}");
+        assert!(table.contains(&format!("| {c} |")), "{table}");
+    }
+    let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 5);
+    assert!(csv.starts_with("scenario,controller,seed,iae,"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json.as_array().unwrap().len(), 4);
+    assert_eq!(json[3]["controller"], "iol-eso");
+    // the same noise draws: alpha noise of iol-eso is a tenth of pfc's (the paper's exception)
+    let noise = |c: &str| -> f64 {
+        let t = std::fs::read_to_string(out.join(c).join("trace.csv")).unwrap();
+        let row: Vec<f64> = t.lines().nth(1).unwrap().split(',').take(9).map(|v| v.parse().unwrap()).collect();
+        row[6] - row[2]
+    };
+    assert!((noise("pfc") - 10.0 * noise("iol-eso")).abs() < 1e-12);
+    // --equal-noise switches the exception off; a subset of controllers
+    let out2 = dir.join("cmp2");
+    let st = rpfc()
+        .args(["compare", "-s", "fig4", "--controllers", "sdre,iol-eso", "--equal-noise", "-o"])
+        .arg(&out2)
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    assert!(!out2.join("pfc").exists());
+    let t = std::fs::read_to_string(out2.join("iol-eso").join("trace.csv")).unwrap();
+    let row: Vec<f64> = t.lines().nth(1).unwrap().split(',').take(9).map(|v| v.parse().unwrap()).collect();
+    assert!((row[6] - row[2] - noise("pfc")).abs() < 1e-12);
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -7,13 +7,17 @@
 //! limit, and always finite: on a non-finite measurement or an internal numerical failure
 //! it holds its last command and counts the fault in its telemetry.
 
+pub mod iol;
 pub mod pfc;
+pub mod sdre;
 
 use core::fmt;
 
 use crate::{RowVector3, Vector3};
 
+pub use iol::{IolEso, IolEsoParams};
 pub use pfc::{BaseFunctions, CoincidencePoints, Pfc, PfcParams};
+pub use sdre::{Sdre, SdreParams};
 
 /// The measured state at a control instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -29,11 +33,7 @@ pub struct Measurement {
 impl Measurement {
     /// From a state vector `[alpha, q, delta]`.
     pub fn from_vector(x: &Vector3) -> Self {
-        Self {
-            alpha: x[0],
-            q: x[1],
-            delta: x[2],
-        }
+        Self { alpha: x[0], q: x[1], delta: x[2] }
     }
 
     /// As a state vector `[alpha, q, delta]`.
@@ -102,11 +102,7 @@ pub struct ParamError {
 
 impl fmt::Display for ParamError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{} = {}: expected {}",
-            self.field, self.value, self.expected
-        )
+        write!(f, "{} = {}: expected {}", self.field, self.value, self.expected)
     }
 }
 
@@ -117,10 +113,6 @@ pub(crate) fn positive(field: &'static str, value: f64) -> Result<f64, ParamErro
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(ParamError {
-            field,
-            value,
-            expected: "a finite number > 0",
-        })
+        Err(ParamError { field, value, expected: "a finite number > 0" })
     }
 }

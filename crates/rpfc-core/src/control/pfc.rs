@@ -67,26 +67,15 @@ impl CoincidencePoints {
         let mut last = 0u16;
         for (slot, &h) in out.iter_mut().zip(points) {
             if !(1..=MAX_HORIZON).contains(&h) {
-                return Err(ParamError {
-                    field,
-                    value: h as f64,
-                    expected: "points in 1..=200 control periods",
-                });
+                return Err(ParamError { field, value: h as f64, expected: "points in 1..=200 control periods" });
             }
             if h <= last {
-                return Err(ParamError {
-                    field,
-                    value: h as f64,
-                    expected: "strictly increasing points",
-                });
+                return Err(ParamError { field, value: h as f64, expected: "strictly increasing points" });
             }
             *slot = h;
             last = h;
         }
-        Ok(Self {
-            points: out,
-            len: points.len(),
-        })
+        Ok(Self { points: out, len: points.len() })
     }
 
     /// The points.
@@ -128,11 +117,7 @@ impl BaseFunctions {
             1 => Ok(Self::Step),
             2 => Ok(Self::Ramp),
             3 => Ok(Self::Parabola),
-            _ => Err(ParamError {
-                field: "pfc.base_functions",
-                value: n as f64,
-                expected: "1, 2 or 3",
-            }),
+            _ => Err(ParamError { field: "pfc.base_functions", value: n as f64, expected: "1, 2 or 3" }),
         }
     }
 
@@ -196,11 +181,7 @@ pub struct Pfc {
 
 impl Pfc {
     /// A PFC; with `ndo = Some(..)` the robust PFC + NDO.
-    pub fn new(
-        airframe: Airframe,
-        params: PfcParams,
-        ndo: Option<NdoParams>,
-    ) -> Result<Self, ParamError> {
+    pub fn new(airframe: Airframe, params: PfcParams, ndo: Option<NdoParams>) -> Result<Self, ParamError> {
         let ts = positive("control_period", params.ts)?;
         let tr = positive("pfc.rise_time", params.rise_time)?;
         positive("servo.command_limit", params.u_limit)?;
@@ -215,15 +196,7 @@ impl Pfc {
             Some(p) => Some(Ndo::new(airframe, NdoParams { ts, ..p })?),
             None => None,
         };
-        Ok(Self {
-            airframe,
-            params,
-            ndo,
-            beta: exp(-ts / tr),
-            last_u: 0.0,
-            fallbacks: 0,
-            bad_measurements: 0,
-        })
+        Ok(Self { airframe, params, ndo, beta: exp(-ts / tr), last_u: 0.0, fallbacks: 0, bad_measurements: 0 })
     }
 
     /// The parameters.
@@ -237,13 +210,7 @@ impl Pfc {
     }
 
     /// The unclipped optimal command, or `None` on a numerical failure.
-    fn optimal(
-        &mut self,
-        t: f64,
-        x: &Vector3,
-        d: &Vector3,
-        reference: &dyn Reference,
-    ) -> Option<f64> {
+    fn optimal(&mut self, t: f64, x: &Vector3, d: &Vector3, reference: &dyn Reference) -> Option<f64> {
         let ts = self.params.ts;
         let a = self.airframe.sdc_a(x[0]);
         let b = self.airframe.sdc_b();
@@ -377,10 +344,7 @@ mod tests {
     #[test]
     fn prediction_matches_explicit_simulation() {
         let af = Airframe::default();
-        let params = PfcParams {
-            coincidence: CoincidencePoints::new(&[3, 7, 8]).unwrap(),
-            ..PfcParams::default()
-        };
+        let params = PfcParams { coincidence: CoincidencePoints::new(&[3, 7, 8]).unwrap(), ..PfcParams::default() };
         let mut pfc = Pfc::new(af, params, None).unwrap();
         let x = Vector3::new(3.0, -2.0, 1.0);
         let d = Vector3::new(0.1, 20.0, 0.5);
@@ -410,34 +374,13 @@ mod tests {
 
     #[test]
     fn non_finite_measurement_holds_last_command() {
-        let mut pfc = Pfc::new(
-            Airframe::default(),
-            PfcParams::default(),
-            Some(NdoParams::default()),
-        )
-        .unwrap();
+        let mut pfc = Pfc::new(Airframe::default(), PfcParams::default(), Some(NdoParams::default())).unwrap();
         let r = |_t: f64| 10.0;
         let u0 = pfc.update(0.0, &Measurement::default(), &r);
-        let u1 = pfc.update(
-            0.01,
-            &Measurement {
-                alpha: f64::NAN,
-                q: 0.0,
-                delta: 0.0,
-            },
-            &r,
-        );
+        let u1 = pfc.update(0.01, &Measurement { alpha: f64::NAN, q: 0.0, delta: 0.0 }, &r);
         assert_eq!(u0.to_bits(), u1.to_bits());
         assert_eq!(pfc.telemetry().bad_measurements, 1);
-        let u2 = pfc.update(
-            0.02,
-            &Measurement {
-                alpha: 1e300,
-                q: -1e300,
-                delta: f64::INFINITY,
-            },
-            &r,
-        );
+        let u2 = pfc.update(0.02, &Measurement { alpha: 1e300, q: -1e300, delta: f64::INFINITY }, &r);
         assert!(u2.is_finite() && u2.abs() <= 20.0);
     }
 

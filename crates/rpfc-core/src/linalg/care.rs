@@ -10,8 +10,9 @@
 //!    determinant scaling `c = |det Z|^(-1/2N)` (Byers 1987). With `W = sign(H)`, the
 //!    stabilizing solution solves the overdetermined system
 //!    `[W12; W22 + I] P = -[W11 + I; W21]` (solved by normal equations).
-//! 2. **Newton-Kleinman refinement**: `K = R^-1 B' P`, solve the Lyapunov equation
-//!    `(A - B K)' X + X (A - B K) = -(Q + K' R K)`, `P <- X`. Each Lyapunov equation is
+//! 2. **Newton-Kleinman refinement**, in correction form: with `K = R^-1 B' P`, solve
+//!    the Lyapunov equation `(A - B K)' D + D (A - B K) = -Res(P)`, `P <- P + D`, while
+//!    the residual decreases. Each Lyapunov equation is
 //!    solved by the sign iteration on `A - B K` (Roberts 1971), which converges to `-I`
 //!    exactly when `A - B K` is Hurwitz: the same iteration is the stability test.
 //! 3. **Checks** on the result: finite, symmetric, positive semi-definite (pivoted
@@ -28,7 +29,7 @@
 
 // Indexing in this module uses loop indices bounded by `n <= 2 * MAX_CARE_STATES`
 // (the buffer size, checked at compile time) or by the const-generic dimensions.
-#![allow(clippy::indexing_slicing)]
+#![allow(clippy::indexing_slicing, clippy::needless_range_loop)]
 
 use core::fmt;
 
@@ -72,16 +73,11 @@ impl fmt::Display for CareError {
         match self {
             Self::NonFinite => f.write_str("Riccati input is not finite"),
             Self::RNotPositiveDefinite => f.write_str("R is not symmetric positive definite"),
-            Self::QNotPositiveSemidefinite => {
-                f.write_str("Q is not symmetric positive semi-definite")
+            Self::QNotPositiveSemidefinite => f.write_str("Q is not symmetric positive semi-definite"),
+            Self::NotStabilizable => f.write_str("(A, B) is not stabilizable: no stabilizing Riccati solution"),
+            Self::NoConvergence { iterations } => {
+                write!(f, "Riccati iteration did not converge in {iterations} iterations")
             }
-            Self::NotStabilizable => {
-                f.write_str("(A, B) is not stabilizable: no stabilizing Riccati solution")
-            }
-            Self::NoConvergence { iterations } => write!(
-                f,
-                "Riccati iteration did not converge in {iterations} iterations"
-            ),
         }
     }
 }
@@ -98,11 +94,7 @@ fn is_symmetric<const N: usize>(m: &SMatrix<f64, N, N>) -> bool {
 
 /// Symmetric positive semi-definite test by pivoted Cholesky with relative tolerance
 /// `tol * max diag`; `strict` asks for positive definite.
-pub fn is_positive_semidefinite<const N: usize>(
-    m: &SMatrix<f64, N, N>,
-    tol: f64,
-    strict: bool,
-) -> bool {
+pub fn is_positive_semidefinite<const N: usize>(m: &SMatrix<f64, N, N>, tol: f64, strict: bool) -> bool {
     if !all_finite(m) || !is_symmetric(m) {
         return false;
     }
@@ -135,9 +127,7 @@ pub fn is_positive_semidefinite<const N: usize>(
         if best <= eps {
             // numerically zero pivot: the rest of its row must be ~0 too
             for j in 0..N {
-                if !done.get(j).copied().unwrap_or(true)
-                    && a[(piv, j)].abs() > libm::sqrt(eps * scale) * 10.0
-                {
+                if !done.get(j).copied().unwrap_or(true) && a[(piv, j)].abs() > libm::sqrt(eps * scale) * 10.0 {
                     return false;
                 }
             }
@@ -193,10 +183,7 @@ fn residual_g<const N: usize>(
 
 /// Solve `A' X + X A + C = 0` for Hurwitz `A` by the scaled sign iteration.
 /// Returns `None` when `A` is not Hurwitz (the iteration does not converge to `-I`).
-pub fn lyapunov<const N: usize>(
-    a: &SMatrix<f64, N, N>,
-    c: &SMatrix<f64, N, N>,
-) -> Option<SMatrix<f64, N, N>> {
+pub fn lyapunov<const N: usize>(a: &SMatrix<f64, N, N>, c: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>> {
     let id = SMatrix::<f64, N, N>::identity();
     let mut ak = *a;
     let mut ck = *c;
@@ -204,11 +191,7 @@ pub fn lyapunov<const N: usize>(
     let mut prev_change = f64::INFINITY;
     for it in 0..MAX_SIGN_ITERATIONS {
         let (ai, det) = solve_with_det(&ak, &id)?;
-        let gamma = if scaling && N > 0 {
-            libm::pow(det.abs(), -1.0 / N as f64)
-        } else {
-            1.0
-        };
+        let gamma = if scaling && N > 0 { libm::pow(det.abs(), -1.0 / N as f64) } else { 1.0 };
         if !gamma.is_finite() || gamma <= 0.0 {
             return None;
         }
@@ -233,8 +216,7 @@ pub fn lyapunov<const N: usize>(
 
 /// `true` when every eigenvalue of `A` has a negative real part.
 pub fn is_hurwitz<const N: usize>(a: &SMatrix<f64, N, N>) -> bool {
-    lyapunov(a, &SMatrix::<f64, N, N>::identity())
-        .is_some_and(|x| is_positive_semidefinite(&x, 1e-12, true))
+    lyapunov(a, &SMatrix::<f64, N, N>::identity()).is_some_and(|x| is_positive_semidefinite(&x, 1e-12, true))
 }
 
 /// Inverse of the leading `n x n` block of `m` in place (Gauss-Jordan, partial pivoting).
@@ -294,12 +276,7 @@ fn check_inputs<const N: usize, const M: usize>(
     q: &SMatrix<f64, N, N>,
     r: &SMatrix<f64, M, M>,
 ) -> Result<SMatrix<f64, N, N>, CareError> {
-    const {
-        assert!(
-            N >= 1 && N <= MAX_CARE_STATES,
-            "solve_care: N must be in 1..=MAX_CARE_STATES"
-        )
-    };
+    const { assert!(N >= 1 && N <= MAX_CARE_STATES, "solve_care: N must be in 1..=MAX_CARE_STATES") };
     if !all_finite(a) || !all_finite(b) || !all_finite(q) || !all_finite(r) {
         return Err(CareError::NonFinite);
     }
@@ -313,8 +290,11 @@ fn check_inputs<const N: usize, const M: usize>(
     Ok(b * rinv_bt)
 }
 
-/// One Newton-Kleinman step from `p`: the next iterate, or `None` if `A - G P` is not
-/// Hurwitz.
+/// One Newton step from `p` in correction form: solve
+/// `(A - G P)' D + D (A - G P) = -Res(P)` and return `P + D`, or `None` if `A - G P` is
+/// not Hurwitz. (Equal to the Kleinman step in exact arithmetic; solving for the small
+/// correction instead of the whole `P` keeps the Lyapunov solver's relative error on the
+/// correction only.)
 fn kleinman_step<const N: usize>(
     a: &SMatrix<f64, N, N>,
     g: &SMatrix<f64, N, N>,
@@ -322,7 +302,9 @@ fn kleinman_step<const N: usize>(
     p: &SMatrix<f64, N, N>,
 ) -> Option<SMatrix<f64, N, N>> {
     let ac = a - g * p;
-    lyapunov(&ac, &(q + p * g * p))
+    let res = a.transpose() * p + p * a - p * g * p + q;
+    let d = lyapunov(&ac, &symmetric_part(&res))?;
+    Some(p + d)
 }
 
 /// Final acceptance checks; returns the symmetrized solution.
@@ -414,11 +396,7 @@ pub fn solve_care<const N: usize, const M: usize>(
         iterations = it + 1;
         let mut zi = z;
         let det = invert_block(&mut zi, n2).ok_or(CareError::NotStabilizable)?;
-        let c = if scaling {
-            libm::pow(det, -1.0 / n2 as f64)
-        } else {
-            1.0
-        };
+        let c = if scaling { libm::pow(det, -1.0 / n2 as f64) } else { 1.0 };
         if !c.is_finite() || c <= 0.0 {
             return Err(CareError::NoConvergence { iterations });
         }
@@ -473,7 +451,7 @@ pub fn solve_care<const N: usize, const M: usize>(
     let rhs = -(w12.transpose() * (w11 + id) + w22i.transpose() * w21);
     let p = solve(&normal, &rhs).ok_or(CareError::NotStabilizable)?;
     let p = symmetric_part(&p);
-    let (p, nk) = refine(a, &g, &q, &p, 3).ok_or(CareError::NotStabilizable)?;
+    let (p, nk) = refine(a, &g, &q, &p, 4).ok_or(CareError::NotStabilizable)?;
     accept(a, &g, &q, &p, iterations + nk)
 }
 
@@ -506,24 +484,10 @@ mod tests {
     #[test]
     fn scalar_closed_form() {
         // 2 a p - p^2 b^2 / r + q = 0 -> p = r (a + sqrt(a^2 + b^2 q / r)) / b^2
-        for &(a, b, q, r) in &[
-            (1.0, 1.0, 1.0, 1.0),
-            (-2.0, 0.5, 3.0, 0.1),
-            (5.7, -131.0, 100.0, 10.0),
-        ] {
-            let p = solve_care(
-                &Matrix1::new(a),
-                &Matrix1::new(b),
-                &Matrix1::new(q),
-                &Matrix1::new(r),
-            )
-            .unwrap();
+        for &(a, b, q, r) in &[(1.0, 1.0, 1.0, 1.0), (-2.0, 0.5, 3.0, 0.1), (5.7, -131.0, 100.0, 10.0)] {
+            let p = solve_care(&Matrix1::new(a), &Matrix1::new(b), &Matrix1::new(q), &Matrix1::new(r)).unwrap();
             let exact = r * (a + libm::sqrt(a * a + b * b * q / r)) / (b * b);
-            assert!(
-                (p[(0, 0)] - exact).abs() < 1e-12 * exact.abs(),
-                "{} vs {exact}",
-                p[(0, 0)]
-            );
+            assert!((p[(0, 0)] - exact).abs() < 1e-12 * exact.abs(), "{} vs {exact}", p[(0, 0)]);
         }
     }
 
@@ -538,14 +502,7 @@ mod tests {
         let p22 = libm::sqrt(r * (q2 + 2.0 * p12));
         let p11 = p12 * p22 / r;
         assert!((p - Matrix2::new(p11, p12, p12, p22)).norm() < 1e-12 * p11);
-        let warm = solve_care_warm(
-            &a,
-            &b,
-            &Matrix2::new(q1, 0.0, 0.0, q2),
-            &Matrix1::new(r),
-            &(p * 1.1),
-        )
-        .unwrap();
+        let warm = solve_care_warm(&a, &b, &Matrix2::new(q1, 0.0, 0.0, q2), &Matrix1::new(r), &(p * 1.1)).unwrap();
         assert!((warm - p).norm() < 1e-11 * p11);
     }
 
@@ -557,10 +514,7 @@ mod tests {
         let q = Matrix2::identity();
         let r = Matrix1::new(1.0);
         assert_eq!(solve_care(&a, &b, &q, &r), Err(CareError::NotStabilizable));
-        assert_eq!(
-            solve_care(&a, &Vector2::new(f64::NAN, 1.0), &q, &r),
-            Err(CareError::NonFinite)
-        );
+        assert_eq!(solve_care(&a, &Vector2::new(f64::NAN, 1.0), &q, &r), Err(CareError::NonFinite));
         assert_eq!(
             solve_care(&a, &Vector2::new(1.0, 1.0), &q, &Matrix1::new(0.0)),
             Err(CareError::RNotPositiveDefinite)
@@ -570,21 +524,11 @@ mod tests {
             Err(CareError::RNotPositiveDefinite)
         );
         assert_eq!(
-            solve_care(
-                &a,
-                &Vector2::new(1.0, 1.0),
-                &Matrix2::new(1.0, 0.0, 0.0, -1.0),
-                &r
-            ),
+            solve_care(&a, &Vector2::new(1.0, 1.0), &Matrix2::new(1.0, 0.0, 0.0, -1.0), &r),
             Err(CareError::QNotPositiveSemidefinite)
         );
         assert_eq!(
-            solve_care(
-                &a,
-                &Vector2::new(1.0, 1.0),
-                &q,
-                &Matrix1::new(f64::INFINITY)
-            ),
+            solve_care(&a, &Vector2::new(1.0, 1.0), &q, &Matrix1::new(f64::INFINITY)),
             Err(CareError::NonFinite)
         );
     }
@@ -596,8 +540,6 @@ mod tests {
         let x = lyapunov(&a, &c).unwrap();
         assert!((a.transpose() * x + x * a + c).norm() < 1e-12);
         assert!(is_hurwitz(&a));
-        assert!(!is_hurwitz(&Matrix3::from_diagonal(&Vector3::new(
-            -1.0, 0.1, -2.0
-        ))));
+        assert!(!is_hurwitz(&Matrix3::from_diagonal(&Vector3::new(-1.0, 0.1, -2.0))));
     }
 }

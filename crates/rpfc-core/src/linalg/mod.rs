@@ -25,9 +25,7 @@ use nalgebra::SMatrix;
 use crate::{Matrix3, Vector3};
 
 pub mod care;
-pub use care::{
-    care_residual, is_hurwitz, lyapunov, solve_care, solve_care_warm, CareError, MAX_CARE_STATES,
-};
+pub use care::{care_residual, is_hurwitz, lyapunov, solve_care, solve_care_warm, CareError, MAX_CARE_STATES};
 
 /// Largest number of squarings `expm` performs; a matrix whose norm would need more is
 /// reported as `None` (its exponential overflows f64 anyway).
@@ -144,21 +142,9 @@ pub fn inverse<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N,
 
 const PADE3: [f64; 4] = [120.0, 60.0, 12.0, 1.0];
 const PADE5: [f64; 6] = [30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0];
-const PADE7: [f64; 8] = [
-    17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0,
-];
-const PADE9: [f64; 10] = [
-    17643225600.0,
-    8821612800.0,
-    2075673600.0,
-    302702400.0,
-    30270240.0,
-    2162160.0,
-    110880.0,
-    3960.0,
-    90.0,
-    1.0,
-];
+const PADE7: [f64; 8] = [17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0];
+const PADE9: [f64; 10] =
+    [17643225600.0, 8821612800.0, 2075673600.0, 302702400.0, 30270240.0, 2162160.0, 110880.0, 3960.0, 90.0, 1.0];
 const PADE13: [f64; 14] = [
     64764752532480000.0,
     32382376266240000.0,
@@ -182,10 +168,7 @@ const THETA9: f64 = 2.097847961257068;
 const THETA13: f64 = 5.371920351148152;
 
 /// Padé numerator/denominator parts `U` (odd) and `V` (even) for degree `m` in {3,5,7,9}.
-fn pade_low<const N: usize>(
-    a: &SMatrix<f64, N, N>,
-    c: &[f64],
-) -> (SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
+fn pade_low<const N: usize>(a: &SMatrix<f64, N, N>, c: &[f64]) -> (SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
     let id = SMatrix::<f64, N, N>::identity();
     let a2 = a * a;
     let mut pow = id; // A^(2j)
@@ -233,11 +216,7 @@ pub fn expm<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>
         (u, v, 0)
     } else {
         let ratio = nrm / THETA13;
-        let s = if ratio <= 1.0 {
-            0.0
-        } else {
-            libm::ceil(crate::math::log2(ratio))
-        };
+        let s = if ratio <= 1.0 { 0.0 } else { libm::ceil(crate::math::log2(ratio)) };
         if !(s <= MAX_SQUARINGS as f64) {
             return None;
         }
@@ -248,17 +227,9 @@ pub fn expm<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>
         let a2 = scaled * scaled;
         let a4 = a2 * a2;
         let a6 = a4 * a2;
-        let u_in = a6 * (a6 * b[13] + a4 * b[11] + a2 * b[9])
-            + a6 * b[7]
-            + a4 * b[5]
-            + a2 * b[3]
-            + id * b[1];
+        let u_in = a6 * (a6 * b[13] + a4 * b[11] + a2 * b[9]) + a6 * b[7] + a4 * b[5] + a2 * b[3] + id * b[1];
         let u = scaled * u_in;
-        let v = a6 * (a6 * b[12] + a4 * b[10] + a2 * b[8])
-            + a6 * b[6]
-            + a4 * b[4]
-            + a2 * b[2]
-            + id * b[0];
+        let v = a6 * (a6 * b[12] + a4 * b[10] + a2 * b[8]) + a6 * b[6] + a4 * b[4] + a2 * b[2] + id * b[0];
         (u, v, s)
     };
     let mut r = solve(&(v - u), &(v + u))?;
@@ -319,11 +290,7 @@ mod tests {
         for &w in &[1e-4, 0.3, 1.0, 2.5, 7.0, 40.0] {
             let e = expm(&Matrix2::new(0.0, -w, w, 0.0)).unwrap();
             let exact = Matrix2::new(libm::cos(w), -libm::sin(w), libm::sin(w), libm::cos(w));
-            assert!(
-                (e - exact).norm() < 1e-13 * (1.0 + w),
-                "w={w}: {}",
-                (e - exact).norm()
-            );
+            assert!((e - exact).norm() < 1e-13 * (1.0 + w), "w={w}: {}", (e - exact).norm());
         }
     }
 
@@ -369,11 +336,7 @@ mod tests {
 
     #[test]
     fn solve_singular_is_none() {
-        assert!(solve(
-            &Matrix2::new(1.0, 2.0, 2.0, 4.0),
-            &nalgebra::Vector2::new(1.0, 1.0)
-        )
-        .is_none());
+        assert!(solve(&Matrix2::new(1.0, 2.0, 2.0, 4.0), &nalgebra::Vector2::new(1.0, 1.0)).is_none());
         assert!(inverse(&Matrix2::<f64>::zeros()).is_none());
     }
 }

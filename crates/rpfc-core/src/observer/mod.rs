@@ -1,5 +1,8 @@
-//! Observers (estimators): the nonlinear disturbance observer of the paper.
+//! Observers (estimators): the nonlinear disturbance observer of the paper and the
+//! extended state observer of the IOL + ESO baseline.
 
+pub mod eso;
 pub mod ndo;
 
+pub use eso::{Eso, EsoParams};
 pub use ndo::{Ndo, NdoParams};

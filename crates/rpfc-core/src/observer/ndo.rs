@@ -50,10 +50,7 @@ pub struct NdoParams {
 
 impl Default for NdoParams {
     fn default() -> Self {
-        Self {
-            gains: [20.0, 30.0, 40.0],
-            ts: 0.01,
-        }
+        Self { gains: [20.0, 30.0, 40.0], ts: 0.01 }
     }
 }
 
@@ -87,19 +84,8 @@ impl Ndo {
         positive("ndo.gains[1]", params.gains[1])?;
         positive("ndo.gains[2]", params.gains[2])?;
         let ts = positive("control_period", params.ts)?;
-        let decay = Vector3::new(
-            exp(-params.gains[0] * ts),
-            exp(-params.gains[1] * ts),
-            exp(-params.gains[2] * ts),
-        );
-        Ok(Self {
-            airframe,
-            params,
-            decay,
-            prev_x: None,
-            prev_f: Vector3::zeros(),
-            d_hat: Vector3::zeros(),
-        })
+        let decay = Vector3::new(exp(-params.gains[0] * ts), exp(-params.gains[1] * ts), exp(-params.gains[2] * ts));
+        Ok(Self { airframe, params, decay, prev_x: None, prev_f: Vector3::zeros(), d_hat: Vector3::zeros() })
     }
 
     /// The parameters.
@@ -118,8 +104,7 @@ impl Ndo {
             let ts = self.params.ts;
             let sample = (x - px) / ts - (self.prev_f + fx) * 0.5 - self.airframe.g() * u_prev;
             let one = Vector3::repeat(1.0);
-            let next =
-                self.decay.component_mul(&self.d_hat) + (one - self.decay).component_mul(&sample);
+            let next = self.decay.component_mul(&self.d_hat) + (one - self.decay).component_mul(&sample);
             if crate::linalg::all_finite(&next) {
                 self.d_hat = next;
             }
@@ -185,14 +170,7 @@ mod tests {
         let af = Airframe::default();
         let ts = 0.01;
         let tau = af.tau();
-        let mut ndo = Ndo::new(
-            af,
-            NdoParams {
-                gains: [20.0, 30.0, 40.0],
-                ts,
-            },
-        )
-        .unwrap();
+        let mut ndo = Ndo::new(af, NdoParams { gains: [20.0, 30.0, 40.0], ts }).unwrap();
         let d3 = 2.0;
         let w = 2.0 * core::f64::consts::PI / 3.0; // the paper's 1/3 Hz sine
         let decay = libm::exp(-ts / tau);
@@ -216,10 +194,7 @@ mod tests {
         }
         let mean = sum_err / n as f64;
         assert!(mean.abs() < 1e-6, "bias {mean}");
-        assert!(
-            worst < 0.01 * max_rate,
-            "worst error {worst} vs max |x'| {max_rate}"
-        );
+        assert!(worst < 0.01 * max_rate, "worst error {worst} vs max |x'| {max_rate}");
     }
 
     #[test]
@@ -229,13 +204,6 @@ mod tests {
         let before = ndo.update(&Vector3::new(1.0, 0.1, 0.0), 0.0);
         let after = ndo.update(&Vector3::new(f64::NAN, 0.0, 0.0), 0.0);
         assert_eq!(before, after);
-        assert!(Ndo::new(
-            Airframe::default(),
-            NdoParams {
-                gains: [0.0, 1.0, 1.0],
-                ts: 0.01
-            }
-        )
-        .is_err());
+        assert!(Ndo::new(Airframe::default(), NdoParams { gains: [0.0, 1.0, 1.0], ts: 0.01 }).is_err());
     }
 }

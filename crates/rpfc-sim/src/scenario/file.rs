@@ -5,7 +5,7 @@
 use rpfc_core::AirframeParams;
 use serde::{Deserialize, Serialize};
 
-use super::{MetricsSettings, NdoSettings, Noise, PfcSettings};
+use super::{IolEsoSettings, MetricsSettings, NdoSettings, Noise, PfcSettings, SdreSettings};
 use crate::plant::{Disturbance, ServoLimits, Uncertainty};
 use crate::reference::ReferenceSignal;
 
@@ -56,6 +56,12 @@ pub struct ScenarioFile {
     /// NDO parameters.
     #[serde(default)]
     pub ndo: NdoSettings,
+    /// SDRE parameters.
+    #[serde(default)]
+    pub sdre: SdreSettings,
+    /// IOL + ESO parameters.
+    #[serde(default)]
+    pub iol_eso: IolEsoSettings,
     /// Metric settings.
     #[serde(default)]
     pub metrics: MetricsSettings,

@@ -107,11 +107,7 @@ pub struct PfcSettings {
 
 impl Default for PfcSettings {
     fn default() -> Self {
-        Self {
-            rise_time: 0.2,
-            coincidence: vec![7, 8],
-            base_functions: 1,
-        }
+        Self { rise_time: 0.2, coincidence: vec![7, 8], base_functions: 1 }
     }
 }
 
@@ -125,9 +121,45 @@ pub struct NdoSettings {
 
 impl Default for NdoSettings {
     fn default() -> Self {
-        Self {
-            gains: [20.0, 30.0, 40.0],
-        }
+        Self { gains: [20.0, 30.0, 40.0] }
+    }
+}
+
+/// SDRE settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SdreSettings {
+    /// State weights `Q = diag(q)`. The paper: [100, 4, 1].
+    pub q: [f64; 3],
+    /// Input weight `R`. The paper: 10.
+    pub r: f64,
+    /// Warm-start each period's Riccati solve from the previous solution. Default true.
+    pub warm_start: bool,
+}
+
+impl Default for SdreSettings {
+    fn default() -> Self {
+        Self { q: [100.0, 4.0, 1.0], r: 10.0, warm_start: true }
+    }
+}
+
+/// IOL + ESO settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IolEsoSettings {
+    /// Tracking-error bandwidth ω_c (rad/s). The paper: "10".
+    pub control_bandwidth: f64,
+    /// ESO bandwidth ω_o (rad/s). The paper: "100".
+    pub observer_bandwidth: f64,
+    /// Reference prefilter bandwidth ω_f (rad/s). Default 20.
+    pub prefilter_bandwidth: f64,
+    /// Anti-windup by reference re-initialization. Default true.
+    pub anti_windup: bool,
+}
+
+impl Default for IolEsoSettings {
+    fn default() -> Self {
+        Self { control_bandwidth: 10.0, observer_bandwidth: 100.0, prefilter_bandwidth: 20.0, anti_windup: true }
     }
 }
 
@@ -146,7 +178,7 @@ pub struct MetricsSettings {
     /// before the step), or the end of the run.
     pub recovery_until: Option<f64>,
     /// Recovery band (deg): recovered once |error| stays within it until
-    /// `recovery_until`. Default 1.
+    /// `recovery_until`. Default 0.5.
     pub recovery_band: Option<f64>,
 }
 
@@ -192,6 +224,10 @@ pub struct Scenario {
     pub pfc: PfcSettings,
     /// NDO settings.
     pub ndo: NdoSettings,
+    /// SDRE settings.
+    pub sdre: SdreSettings,
+    /// IOL + ESO settings.
+    pub iol_eso: IolEsoSettings,
     /// Steady-offset windows (s).
     pub offset_windows: Vec<[f64; 2]>,
     /// Recovery-time definition, if any.
@@ -257,20 +293,12 @@ impl Scenario {
         }
         let path = Path::new(spec);
         if path.is_file() {
-            let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
-                path: spec.to_string(),
-                message: e.to_string(),
-            })?;
-            let stem = path
-                .file_stem()
-                .and_then(|s| s.to_str())
-                .unwrap_or("scenario");
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| ScenarioError::Io { path: spec.to_string(), message: e.to_string() })?;
+            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scenario");
             return Self::from_toml(&text, spec, stem);
         }
-        Err(ScenarioError::Unknown {
-            name: spec.to_string(),
-            available: presets::names().join(", "),
-        })
+        Err(ScenarioError::Unknown { name: spec.to_string(), available: presets::names().join(", ") })
     }
 
     /// Parse and validate TOML text. `origin` names it in errors; `default_name` is used
@@ -284,11 +312,7 @@ impl Scenario {
     }
 
     /// Validate a parsed file.
-    pub fn validate(
-        file: ScenarioFile,
-        origin: &str,
-        default_name: &str,
-    ) -> Result<Self, ScenarioError> {
+    pub fn validate(file: ScenarioFile, origin: &str, default_name: &str) -> Result<Self, ScenarioError> {
         let c = Checker { origin };
         let duration = c.positive("duration", file.duration)?;
         let ts = c.positive("control_period", file.control_period)?;
@@ -305,11 +329,7 @@ impl Scenario {
             ));
         }
         if duration / ts > MAX_STEPS {
-            return Err(c.fail(
-                "duration",
-                duration,
-                &format!("at most {MAX_STEPS} control periods"),
-            ));
+            return Err(c.fail("duration", duration, &format!("at most {MAX_STEPS} control periods")));
         }
         validate_reference(&c, &file.reference)?;
         let a = &file.airframe;
@@ -361,28 +381,28 @@ impl Scenario {
         c.positive("servo.command_limit", s.command_limit)?;
         let p = &file.pfc;
         c.positive("pfc.rise_time", p.rise_time)?;
-        let cp = CoincidencePoints::new(&p.coincidence).map_err(|e| {
-            c.fail(
-                "pfc.coincidence",
-                format!("{:?}", p.coincidence),
-                e.expected,
-            )
-        })?;
+        let cp = CoincidencePoints::new(&p.coincidence)
+            .map_err(|e| c.fail("pfc.coincidence", format!("{:?}", p.coincidence), e.expected))?;
         let bf = BaseFunctions::from_count(p.base_functions)
             .map_err(|e| c.fail("pfc.base_functions", p.base_functions, e.expected))?;
         if bf.count() > cp.as_slice().len() {
             return Err(c.fail(
                 "pfc.base_functions",
                 p.base_functions,
-                &format!(
-                    "at most the number of coincidence points ({})",
-                    cp.as_slice().len()
-                ),
+                &format!("at most the number of coincidence points ({})", cp.as_slice().len()),
             ));
         }
         for (i, g) in file.ndo.gains.iter().enumerate() {
             c.positive(&format!("ndo.gains[{i}]"), *g)?;
         }
+        for (i, v) in file.sdre.q.iter().enumerate() {
+            c.positive(&format!("sdre.q[{i}]"), *v)?;
+        }
+        c.positive("sdre.r", file.sdre.r)?;
+        let io = &file.iol_eso;
+        c.positive("iol_eso.control_bandwidth", io.control_bandwidth)?;
+        c.positive("iol_eso.observer_bandwidth", io.observer_bandwidth)?;
+        c.positive("iol_eso.prefilter_bandwidth", io.prefilter_bandwidth)?;
         let m = &file.metrics;
         let offset_windows = match &m.offset_windows {
             Some(w) => {
@@ -418,40 +438,24 @@ impl Scenario {
             }
             Some(from) => {
                 if !(from.is_finite() && from >= 0.0 && from < duration) {
-                    return Err(c.fail(
-                        "metrics.recovery_from",
-                        from,
-                        &format!("a time in [0, {duration})"),
-                    ));
+                    return Err(c.fail("metrics.recovery_from", from, &format!("a time in [0, {duration})")));
                 }
                 let until = match m.recovery_until {
                     Some(u) => u,
-                    None => match file
-                        .reference
-                        .step_times()
-                        .into_iter()
-                        .find(|&t| t > from + RECOVERY_LOOKAHEAD)
-                    {
+                    None => match file.reference.step_times().into_iter().find(|&t| t > from + RECOVERY_LOOKAHEAD) {
                         Some(t) => (t - RECOVERY_LOOKAHEAD).min(duration),
                         None => duration,
                     },
                 };
                 if !(until.is_finite() && until > from && until <= duration) {
-                    return Err(c.fail(
-                        "metrics.recovery_until",
-                        until,
-                        &format!("a time in ({from}, {duration}]"),
-                    ));
+                    return Err(c.fail("metrics.recovery_until", until, &format!("a time in ({from}, {duration}]")));
                 }
-                let band = c.positive("metrics.recovery_band", m.recovery_band.unwrap_or(1.0))?;
+                let band = c.positive("metrics.recovery_band", m.recovery_band.unwrap_or(0.5))?;
                 Some(Recovery { from, until, band })
             }
         };
         Ok(Self {
-            name: file
-                .name
-                .clone()
-                .unwrap_or_else(|| default_name.to_string()),
+            name: file.name.clone().unwrap_or_else(|| default_name.to_string()),
             description: file.description.clone(),
             duration,
             control_period: ts,
@@ -465,6 +469,8 @@ impl Scenario {
             servo: file.servo,
             pfc: file.pfc.clone(),
             ndo: file.ndo,
+            sdre: file.sdre,
+            iol_eso: file.iol_eso,
             offset_windows,
             recovery,
             file,
@@ -478,9 +484,7 @@ impl Scenario {
 
     /// RK4 sub-steps per control period.
     pub fn substeps(&self) -> usize {
-        (self.control_period / self.integration_step)
-            .round()
-            .max(1.0) as usize
+        (self.control_period / self.integration_step).round().max(1.0) as usize
     }
 
     /// The nominal airframe (what the controllers know).
@@ -511,9 +515,28 @@ impl Scenario {
 
     /// The core NDO parameters.
     pub fn ndo_params(&self) -> NdoParams {
-        NdoParams {
-            gains: self.ndo.gains,
+        NdoParams { gains: self.ndo.gains, ts: self.control_period }
+    }
+
+    /// The core SDRE parameters.
+    pub fn sdre_params(&self) -> rpfc_core::control::SdreParams {
+        rpfc_core::control::SdreParams {
+            q: self.sdre.q,
+            r: self.sdre.r,
+            u_limit: self.servo.command_limit,
+            warm_start: self.sdre.warm_start,
+        }
+    }
+
+    /// The core IOL + ESO parameters.
+    pub fn iol_eso_params(&self) -> rpfc_core::control::IolEsoParams {
+        rpfc_core::control::IolEsoParams {
             ts: self.control_period,
+            control_bandwidth: self.iol_eso.control_bandwidth,
+            observer_bandwidth: self.iol_eso.observer_bandwidth,
+            prefilter_bandwidth: self.iol_eso.prefilter_bandwidth,
+            anti_windup: self.iol_eso.anti_windup,
+            u_limit: self.servo.command_limit,
         }
     }
 
@@ -527,22 +550,12 @@ fn validate_reference(c: &Checker, r: &ReferenceSignal) -> Result<(), ScenarioEr
     match r {
         ReferenceSignal::Eq27 | ReferenceSignal::Eq28 => Ok(()),
         ReferenceSignal::Constant { value } => c.finite("reference.value", *value).map(|_| ()),
-        ReferenceSignal::Step {
-            initial,
-            final_value,
-            time,
-        } => {
+        ReferenceSignal::Step { initial, final_value, time } => {
             c.finite("reference.initial", *initial)?;
             c.finite("reference.final", *final_value)?;
             c.non_negative("reference.time", *time).map(|_| ())
         }
-        ReferenceSignal::Sine {
-            amplitude,
-            frequency,
-            phase,
-            offset,
-            start,
-        } => {
+        ReferenceSignal::Sine { amplitude, frequency, phase, offset, start } => {
             c.finite("reference.amplitude", *amplitude)?;
             c.non_negative("reference.frequency", *frequency)?;
             c.finite("reference.phase", *phase)?;
@@ -586,14 +599,7 @@ mod tests {
         assert_eq!(fig4.uncertainty.tau, 0.1);
         let fig7 = Scenario::load("fig7").unwrap();
         assert_eq!(fig7.disturbance.d2, -232.0);
-        assert_eq!(
-            fig7.recovery,
-            Some(Recovery {
-                from: 2.0,
-                until: 3.9,
-                band: 1.0
-            })
-        );
+        assert_eq!(fig7.recovery, Some(Recovery { from: 2.0, until: 3.9, band: 0.5 }));
     }
 
     #[test]
@@ -604,17 +610,10 @@ mod tests {
         assert!(e.to_string().contains("noise.alpha = -1"), "{e}");
         let e = Scenario::from_toml("integration_step = 0.003", "t", "t").unwrap_err();
         assert!(e.to_string().contains("integration_step"), "{e}");
-        let e = Scenario::from_toml(
-            "[reference]\nkind = \"sine\"\namplitude = 1\nfrequency = 1\nfoo = 2",
-            "t",
-            "t",
-        )
-        .unwrap_err();
+        let e = Scenario::from_toml("[reference]\nkind = \"sine\"\namplitude = 1\nfrequency = 1\nfoo = 2", "t", "t")
+            .unwrap_err();
         assert!(e.to_string().contains("foo"), "{e}");
-        assert!(matches!(
-            Scenario::load("fig9"),
-            Err(ScenarioError::Unknown { .. })
-        ));
+        assert!(matches!(Scenario::load("fig9"), Err(ScenarioError::Unknown { .. })));
     }
 
     #[test]

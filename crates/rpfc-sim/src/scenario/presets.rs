@@ -2,10 +2,7 @@
 
 /// `(name, TOML text)` of every preset.
 pub const PRESETS: &[(&str, &str)] = &[
-    (
-        "nominal",
-        include_str!("../../../../scenarios/nominal.toml"),
-    ),
+    ("nominal", include_str!("../../../../scenarios/nominal.toml")),
     ("fig2", include_str!("../../../../scenarios/fig2.toml")),
     ("fig3", include_str!("../../../../scenarios/fig3.toml")),
     ("fig4", include_str!("../../../../scenarios/fig4.toml")),

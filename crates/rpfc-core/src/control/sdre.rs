@@ -1,0 +1,182 @@
+//! State-dependent Riccati equation (SDRE) controller, the paper's first baseline.
+//!
+//! Every control period, at the measured state `x`:
+//! 1. the SDC model `A(x), B` (eq 5) and the CARE
+//!    `A' P + P A - P B R^-1 B' P + Q = 0` solved online (warm-started from the previous
+//!    period's solution; see [`crate::linalg::care`]), `K = R^-1 B' P`;
+//! 2. the nominal trim for the commanded `alpha_c` (PAPER-NOTES):
+//!    `delta* = -f2(alpha_c) / b2`, `q* = -f1(alpha_c) - b1(alpha_c) delta*`, `u* = delta*`;
+//! 3. `u = delta* - K (x - x*)`, clipped to the soft limit.
+//!
+//! No integral action, as in the paper: under model uncertainty the trim is wrong and the
+//! loop keeps a steady offset. On a solver failure the last good gain is kept and the
+//! fallback counted in the telemetry; before any success the gain is zero (`u = u*`).
+//! The paper: `Q = diag(100, 4, 1)`, `R = 10`.
+
+use nalgebra::Matrix1;
+
+use crate::airframe::Airframe;
+use crate::control::{positive, Controller, Measurement, ParamError, Reference, Telemetry};
+use crate::linalg::{solve_care, solve_care_warm};
+use crate::math::clip;
+use crate::{Matrix3, RowVector3, Vector3};
+
+/// SDRE parameters. Defaults are the paper's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SdreParams {
+    /// State weights `Q = diag(q)` (1/deg², s²/deg², 1/deg²). The paper: [100, 4, 1].
+    pub q: [f64; 3],
+    /// Input weight `R` (1/deg²). The paper: 10.
+    pub r: f64,
+    /// Soft limit of the command (deg). The paper: 20.
+    pub u_limit: f64,
+    /// Warm-start the Riccati solve from the previous period's solution.
+    pub warm_start: bool,
+}
+
+impl Default for SdreParams {
+    fn default() -> Self {
+        Self { q: [100.0, 4.0, 1.0], r: 10.0, u_limit: 20.0, warm_start: true }
+    }
+}
+
+/// The SDRE controller.
+///
+/// ```
+/// use rpfc_core::{Airframe, Controller, Measurement};
+/// use rpfc_core::control::{Sdre, SdreParams};
+/// let mut c = Sdre::new(Airframe::default(), SdreParams::default()).unwrap();
+/// let u = c.update(0.0, &Measurement::default(), &|_t: f64| 15.0);
+/// assert!(u.abs() <= 20.0 && c.telemetry().gain.is_some());
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sdre {
+    airframe: Airframe,
+    params: SdreParams,
+    q: Matrix3,
+    p: Option<Matrix3>,
+    k: RowVector3,
+    last_u: f64,
+    fallbacks: u32,
+    bad_measurements: u32,
+}
+
+impl Sdre {
+    /// A new SDRE controller.
+    pub fn new(airframe: Airframe, params: SdreParams) -> Result<Self, ParamError> {
+        positive("sdre.q[0]", params.q[0])?;
+        positive("sdre.q[1]", params.q[1])?;
+        positive("sdre.q[2]", params.q[2])?;
+        positive("sdre.r", params.r)?;
+        positive("servo.command_limit", params.u_limit)?;
+        let q = Matrix3::from_diagonal(&Vector3::new(params.q[0], params.q[1], params.q[2]));
+        Ok(Self {
+            airframe,
+            params,
+            q,
+            p: None,
+            k: RowVector3::zeros(),
+            last_u: 0.0,
+            fallbacks: 0,
+            bad_measurements: 0,
+        })
+    }
+
+    /// The nominal trim `(x*, u*)` holding `alpha_c` (deg).
+    pub fn trim(&self, alpha_c: f64) -> (Vector3, f64) {
+        let af = &self.airframe;
+        let delta = -af.f2(alpha_c) / af.b2();
+        let q = -af.f1(alpha_c) - af.b1(alpha_c) * delta;
+        (Vector3::new(alpha_c, q, delta), delta)
+    }
+
+    /// The current gain `K`.
+    pub fn gain(&self) -> RowVector3 {
+        self.k
+    }
+
+    fn update_gain(&mut self, alpha: f64) {
+        let a = self.airframe.sdc_a(alpha);
+        let b = self.airframe.sdc_b();
+        let r = Matrix1::new(self.params.r);
+        let solved = match (self.params.warm_start, self.p) {
+            (true, Some(p0)) => solve_care_warm(&a, &b, &self.q, &r, &p0),
+            _ => solve_care(&a, &b, &self.q, &r),
+        };
+        match solved {
+            Ok(p) => {
+                let k = b.transpose() * p / self.params.r;
+                if crate::linalg::all_finite(&k) {
+                    self.p = Some(p);
+                    self.k = k;
+                } else {
+                    self.fallbacks = self.fallbacks.saturating_add(1);
+                }
+            }
+            Err(_) => self.fallbacks = self.fallbacks.saturating_add(1),
+        }
+    }
+}
+
+impl Controller for Sdre {
+    fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
+        if !meas.is_finite() || !t.is_finite() {
+            self.bad_measurements = self.bad_measurements.saturating_add(1);
+            return self.last_u;
+        }
+        let alpha_c = reference.value(t);
+        if !alpha_c.is_finite() {
+            self.fallbacks = self.fallbacks.saturating_add(1);
+            return self.last_u;
+        }
+        let x = meas.to_vector();
+        self.update_gain(meas.alpha);
+        let (xs, us) = self.trim(alpha_c);
+        let u = us - self.k.dot(&(x - xs).transpose());
+        let u = if u.is_finite() { clip(u, self.params.u_limit) } else { self.last_u };
+        self.last_u = u;
+        u
+    }
+
+    fn reset(&mut self) {
+        self.p = None;
+        self.k = RowVector3::zeros();
+        self.last_u = 0.0;
+        self.fallbacks = 0;
+        self.bad_measurements = 0;
+    }
+
+    fn telemetry(&self) -> Telemetry {
+        Telemetry {
+            gain: Some(self.k),
+            fallbacks: self.fallbacks,
+            bad_measurements: self.bad_measurements,
+            ..Telemetry::default()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trim_is_an_equilibrium_of_the_nominal_model() {
+        let c = Sdre::new(Airframe::default(), SdreParams::default()).unwrap();
+        for alpha in [-10.0, 0.0, 15.0] {
+            let (x, u) = c.trim(alpha);
+            assert!(Airframe::default().derivative(&x, u).norm() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn non_finite_measurement_holds_command() {
+        let mut c = Sdre::new(Airframe::default(), SdreParams::default()).unwrap();
+        let r = |_t: f64| 5.0;
+        let u0 = c.update(0.0, &Measurement::default(), &r);
+        let u1 = c.update(0.01, &Measurement { alpha: f64::INFINITY, q: 0.0, delta: 0.0 }, &r);
+        assert_eq!(u0.to_bits(), u1.to_bits());
+        let u2 = c.update(0.02, &Measurement { alpha: 1e300, q: 0.0, delta: 0.0 }, &r);
+        assert!(u2.is_finite() && u2.abs() <= 20.0);
+    }
+}

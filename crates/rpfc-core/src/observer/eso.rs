@@ -1,0 +1,180 @@
+//! Linear extended state observer (ESO) of order 4 on the angle of attack, for IOL + ESO.
+//!
+//! Neglecting the small `b1 delta` path, alpha has relative degree 3 from `u`:
+//! `alpha''' = F + b0 u` with `b0 = b2 / tau` (nominal) and `F` the "total disturbance"
+//! (all the rest of the dynamics, uncertainty and disturbances included). With
+//! `z = [alpha, alpha', alpha'', F]` the observer is
+//!
+//! ```text
+//! z1' = z2 + β1 e,  z2' = z3 + β2 e,  z3' = z4 + b0 u + β3 e,  z4' = β4 e,  e = y - z1
+//! ```
+//! with all four observer poles at `-ω_o`: `β = [4 ω_o, 6 ω_o², 4 ω_o³, ω_o⁴]` (Gao's
+//! bandwidth parametrization).
+//!
+//! Discretization: a discrete-time ESO in current-estimator form (Miklosovic & Gao),
+//! exact for the chain of integrators with `u` held over the period:
+//!
+//! ```text
+//! predict:  z⁻(k) = Φ z(k-1) + Γ u(k-1)      Φ = e^{A Ts}, Γ = ∫ e^{A t} dt B
+//! correct:  z(k)  = z⁻(k) + L (y(k) - z1⁻(k))
+//! ```
+//! with `L` placing all four poles of the error dynamics `(I - L C) Φ` at
+//! `z = e^{-ω_o Ts}`, the discrete image of the continuous design (Ackermann's formula).
+//! The estimate used at `k` therefore already contains `y(k)`. The computation runs in
+//! the scaled coordinates `w_i = z_i Ts^(i-1)`, where `Φ` has O(1) entries.
+//! (Forward Euler of the continuous observer is unstable at `ω_o Ts = 1`.)
+
+// Indices below are loop variables bounded by the fixed 4x4 / 4x2 / 6x6 sizes.
+#![allow(clippy::indexing_slicing)]
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::control::{positive, ParamError};
+use crate::linalg::solve;
+use crate::math::exp;
+
+/// ESO parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EsoParams {
+    /// Observer bandwidth ω_o (rad/s): all four poles at -ω_o.
+    pub bandwidth: f64,
+    /// Input gain `b0` (deg/s³ per deg).
+    pub b0: f64,
+    /// Update period (s).
+    pub ts: f64,
+}
+
+/// The ESO. `Copy`; no heap.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Eso {
+    params: EsoParams,
+    /// Φ in scaled coordinates.
+    phi: SMatrix<f64, 4, 4>,
+    /// Γ in scaled coordinates.
+    gamma: SVector<f64, 4>,
+    /// Correction gain L in scaled coordinates.
+    gain: SVector<f64, 4>,
+    /// Ts^(i-1): w_i = z_i scale_i.
+    scale: [f64; 4],
+    /// Scaled estimate.
+    w: SVector<f64, 4>,
+    started: bool,
+}
+
+impl Eso {
+    /// A new observer (estimates zero until the first measurement initializes `z1`).
+    pub fn new(params: EsoParams) -> Result<Self, ParamError> {
+        let w = positive("iol_eso.observer_bandwidth", params.bandwidth)?;
+        let ts = positive("control_period", params.ts)?;
+        if !params.b0.is_finite() || params.b0 == 0.0 {
+            return Err(ParamError { field: "iol_eso.b0", value: params.b0, expected: "a finite non-zero number" });
+        }
+        // scaled chain of integrators: w = [z1, z2 Ts, z3 Ts², z4 Ts³]
+        let phi = SMatrix::<f64, 4, 4>::new(
+            1.0,
+            1.0,
+            0.5,
+            1.0 / 6.0, //
+            0.0,
+            1.0,
+            1.0,
+            0.5, //
+            0.0,
+            0.0,
+            1.0,
+            1.0, //
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+        );
+        let gamma = SVector::<f64, 4>::new(1.0 / 6.0, 0.5, 1.0, 0.0) * (params.b0 * ts * ts * ts);
+        // Ackermann for the pair (Φ, C Φ): L = p(Φ) O^-1 e4, p(s) = (s - λ)^4
+        let lambda = exp(-w * ts);
+        let c = nalgebra::RowSVector::<f64, 4>::new(1.0, 0.0, 0.0, 0.0);
+        let c1 = c * phi;
+        let obs = SMatrix::<f64, 4, 4>::from_rows(&[c1, c1 * phi, c1 * phi * phi, c1 * phi * phi * phi]);
+        let shifted = phi - SMatrix::<f64, 4, 4>::identity() * lambda;
+        let p_phi = shifted * shifted * shifted * shifted;
+        let bad = ParamError {
+            field: "iol_eso.observer_bandwidth",
+            value: w,
+            expected: "a bandwidth whose discrete observer gain is finite",
+        };
+        let oinv_e4 = solve(&obs, &SVector::<f64, 4>::new(0.0, 0.0, 0.0, 1.0)).ok_or(bad)?;
+        let gain = p_phi * oinv_e4;
+        if !crate::linalg::all_finite(&gain) {
+            return Err(bad);
+        }
+        let scale = [1.0, ts, ts * ts, ts * ts * ts];
+        Ok(Self { params, phi, gamma, gain, scale, w: SVector::zeros(), started: false })
+    }
+
+    /// Advance one period with the command held since the last update and the newest
+    /// measurement `y` (deg). Non-finite inputs are ignored.
+    pub fn update(&mut self, y: f64, u_prev: f64) -> [f64; 4] {
+        if !y.is_finite() || !u_prev.is_finite() {
+            return self.estimate();
+        }
+        if !self.started {
+            self.w = SVector::from([y, 0.0, 0.0, 0.0]);
+            self.started = true;
+            return self.estimate();
+        }
+        let pred = self.phi * self.w + self.gamma * u_prev;
+        let next = pred + self.gain * (y - pred.x);
+        if crate::linalg::all_finite(&next) {
+            self.w = next;
+        }
+        self.estimate()
+    }
+
+    /// `[alpha, alpha', alpha'', F]` estimates (deg, deg/s, deg/s², deg/s³).
+    pub fn estimate(&self) -> [f64; 4] {
+        let s = &self.scale;
+        [self.w.x, self.w.y / s[1], self.w.z / s[2], self.w.w / s[3]]
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &EsoParams {
+        &self.params
+    }
+
+    /// Forget the past.
+    pub fn reset(&mut self) {
+        self.w = SVector::zeros();
+        self.started = false;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On the exact chain alpha''' = F + b0 u with constant F, the ESO converges to the
+    /// true state and F.
+    #[test]
+    fn converges_on_a_triple_integrator() {
+        let ts = 0.01;
+        let b0 = -1310.9;
+        let mut eso = Eso::new(EsoParams { bandwidth: 100.0, b0, ts }).unwrap();
+        let f = 250.0;
+        let mut x = [0.0_f64; 3];
+        let mut u = 0.0;
+        let h = 1e-4;
+        for k in 0..300 {
+            let t = k as f64 * ts;
+            let est = eso.update(x[0], u);
+            if t > 2.0 {
+                assert!((est[0] - x[0]).abs() < 1e-4 * (1.0 + x[0].abs()), "{est:?} {x:?}");
+                assert!((est[3] - f).abs() < 1e-2 * f, "F estimate {}", est[3]);
+            }
+            u = 0.1 * (3.0 * t).sin();
+            for _ in 0..100 {
+                // exact enough: explicit Euler at 1e-4 with a smooth input
+                let acc = f + b0 * u;
+                x = [x[0] + h * x[1], x[1] + h * x[2], x[2] + h * acc];
+            }
+        }
+    }
+}

@@ -1,0 +1,122 @@
+//! Several controllers on the same scenario and the same noise sequence, side by side.
+
+use std::fmt::Write as _;
+
+use crate::closed_loop::{self, RunOutput};
+use crate::controllers::ControllerKind;
+use crate::metrics::{self, Metrics};
+use crate::scenario::Scenario;
+
+/// One controller's run in a comparison.
+#[derive(Debug, Clone)]
+pub struct Entry {
+    /// The controller.
+    pub kind: ControllerKind,
+    /// Its run.
+    pub run: RunOutput,
+    /// Its metrics.
+    pub metrics: Metrics,
+}
+
+/// Run every controller in `kinds` on `scenario` with noise stream `(seed, 0)`: all of
+/// them see the same noise draws (scaled by their own standard deviations).
+pub fn compare(
+    scenario: &Scenario,
+    kinds: &[ControllerKind],
+    seed: u64,
+) -> Result<Vec<Entry>, rpfc_core::control::ParamError> {
+    kinds
+        .iter()
+        .map(|&kind| {
+            let run = closed_loop::run(scenario, kind, seed)?;
+            let metrics = metrics::compute(scenario, kind.name(), seed, &run);
+            Ok(Entry { kind, run, metrics })
+        })
+        .collect()
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map(|v| v.to_string()).unwrap_or_default()
+}
+
+/// `summary.csv`: one row per controller. Columns: `scenario, controller, seed, iae,
+/// ise, rms_error, max_abs_error, offset_1 .. offset_n` (mean error of each offset
+/// window, in order), `max_abs_offset, max_abs_u, u_total_variation,
+/// u_at_limit_fraction, recovery_time, ndo_rms_error_d1, ndo_rms_error_d2,
+/// ndo_rms_error_d3, diverged, diverged_at, fallbacks`. Empty cells are nulls.
+pub fn summary_csv(rows: &[Metrics]) -> String {
+    let windows = rows.iter().map(|m| m.offsets.len()).max().unwrap_or(0);
+    let mut out = String::from("scenario,controller,seed,iae,ise,rms_error,max_abs_error");
+    for i in 1..=windows {
+        let _ = write!(out, ",offset_{i}");
+    }
+    out.push_str(",max_abs_offset,max_abs_u,u_total_variation,u_at_limit_fraction,recovery_time,ndo_rms_error_d1,ndo_rms_error_d2,ndo_rms_error_d3,diverged,diverged_at,fallbacks\n");
+    for m in rows {
+        let _ = write!(
+            out,
+            "{},{},{},{},{},{},{}",
+            m.scenario, m.controller, m.seed, m.iae, m.ise, m.rms_error, m.max_abs_error
+        );
+        for i in 0..windows {
+            let _ = write!(out, ",{}", opt(m.offsets.get(i).and_then(|o| o.mean_error)));
+        }
+        let ndo = m.ndo_rms_error.map(|e| e.map(Some)).unwrap_or([None; 3]);
+        let _ = writeln!(
+            out,
+            ",{},{},{},{},{},{},{},{},{},{},{}",
+            opt(m.max_abs_offset),
+            m.max_abs_u,
+            m.u_total_variation,
+            m.u_at_limit_fraction,
+            opt(m.recovery_time),
+            opt(ndo[0]),
+            opt(ndo[1]),
+            opt(ndo[2]),
+            m.diverged,
+            opt(m.diverged_at),
+            m.fallbacks
+        );
+    }
+    out
+}
+
+/// `summary.json`: the array of the controllers' `metrics.json` objects.
+pub fn summary_json(rows: &[Metrics]) -> String {
+    let mut s = serde_json::to_string_pretty(rows).unwrap_or_else(|_| "[]".into());
+    s.push('\n');
+    s
+}
+
+/// A fixed-width table for the terminal (and Markdown-compatible).
+pub fn table(rows: &[Metrics]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "| controller | IAE (deg s) | RMS e (deg) | max abs offset (deg) | max abs u (deg) | TV u (deg) | u at limit | recovery (s) | NDO RMS d1 / d2 / d3 | diverged |"
+    );
+    let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|---:|---|---|");
+    for m in rows {
+        let ndo = match m.ndo_rms_error {
+            Some(e) => format!("{:.3} / {:.1} / {:.2}", e[0], e[1], e[2]),
+            None => "-".into(),
+        };
+        let _ = writeln!(
+            out,
+            "| {} | {:.3} | {:.3} | {} | {:.2} | {:.1} | {:.1} % | {} | {} | {} |",
+            m.controller,
+            m.iae,
+            m.rms_error,
+            m.max_abs_offset.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into()),
+            m.max_abs_u,
+            m.u_total_variation,
+            100.0 * m.u_at_limit_fraction,
+            m.recovery_time.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into()),
+            ndo,
+            match m.diverged_at {
+                Some(t) => format!("yes ({t:.2} s)"),
+                None => "no".into(),
+            }
+        );
+    }
+    out
+}
