@@ -115,8 +115,7 @@ fn unstabilizable_and_non_finite_inputs() {
     assert_eq!(solve_care(&a, &b, &q, &Matrix1::new(0.0)), Err(CareError::RNotPositiveDefinite));
     // huge but finite entries: an error or a checked answer, never a panic
     let huge = a * 1e200;
-    match solve_care(&huge, &b, &q, &r) {
-        Ok(p) => assert!(care_residual(&huge, &b, &q, &r, &p) < 1e-9),
-        Err(_) => {}
+    if let Ok(p) = solve_care(&huge, &b, &q, &r) {
+        assert!(care_residual(&huge, &b, &q, &r, &p) < 1e-9);
     }
 }
