@@ -20,10 +20,11 @@ pub mod closed_loop;
 pub mod compare;
 pub mod controllers;
 pub mod metrics;
-pub mod output;
 pub mod plant;
 pub mod reference;
+pub mod report;
 pub mod scenario;
 pub mod sensor;
 
+pub use report::output;
 pub use rpfc_core;

@@ -12,6 +12,7 @@ use clap::{Parser, Subcommand};
 use rpfc_sim::controllers::ControllerKind;
 use rpfc_sim::metrics::{self, Metrics};
 use rpfc_sim::output::{self, StagedDir};
+use rpfc_sim::report::{plot, reproduce};
 use rpfc_sim::scenario::{presets, Scenario};
 use rpfc_sim::{closed_loop, compare};
 
@@ -48,6 +49,9 @@ enum Command {
         /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
         #[arg(long)]
         equal_noise: bool,
+        /// Also write the figure (figure.svg, figure.png) to --out.
+        #[arg(long, requires = "out")]
+        plot: bool,
     },
     /// Fly several controllers on the same scenario and noise sequence, side by side.
     Compare {
@@ -70,6 +74,22 @@ enum Command {
         /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
         #[arg(long)]
         equal_noise: bool,
+        /// Also write the figure (figure.svg, figure.png) to --out.
+        #[arg(long, requires = "out")]
+        plot: bool,
+    },
+    /// Reproduce the paper's Section 4: fig2 ... fig7 with all four controllers, the
+    /// figures, the tables, and the paper's claims checked (exit 1 when one fails).
+    Reproduce {
+        /// Report directory.
+        #[arg(long, short, default_value = "report")]
+        out: PathBuf,
+        /// Noise seed for every preset (default: each preset's `seed`).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Replace a non-empty report directory.
+        #[arg(long)]
+        force: bool,
     },
     /// List the built-in scenario presets, or print one (`rpfc scenarios show fig4`).
     Scenarios {
@@ -106,12 +126,13 @@ fn main() -> ExitCode {
 
 fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Run { scenario, controller, seed, out, force, equal_noise } => {
-            cmd_run(&load(&scenario, equal_noise)?, controller, seed, out, force)
+        Command::Run { scenario, controller, seed, out, force, equal_noise, plot } => {
+            cmd_run(&load(&scenario, equal_noise)?, controller, seed, out, force, plot)
         }
-        Command::Compare { scenario, controllers, seed, out, force, equal_noise } => {
-            cmd_compare(&load(&scenario, equal_noise)?, &controllers, seed, out, force)
+        Command::Compare { scenario, controllers, seed, out, force, equal_noise, plot } => {
+            cmd_compare(&load(&scenario, equal_noise)?, &controllers, seed, out, force, plot)
         }
+        Command::Reproduce { out, seed, force } => cmd_reproduce(&out, seed, force),
         Command::Scenarios { action } => cmd_scenarios(action.unwrap_or(ScenariosAction::List)),
     }
 }
@@ -130,9 +151,18 @@ fn cmd_compare(
     seed: Option<u64>,
     out: Option<PathBuf>,
     force: bool,
+    plot: bool,
 ) -> Result<ExitCode> {
     let mut kinds = kinds.to_vec();
-    kinds.dedup();
+    let mut seen = Vec::new();
+    kinds.retain(|k| {
+        if seen.contains(k) {
+            false
+        } else {
+            seen.push(*k);
+            true
+        }
+    });
     if kinds.is_empty() {
         anyhow::bail!("--controllers: give at least one of {}", ControllerKind::valid_names());
     }
@@ -144,18 +174,17 @@ fn cmd_compare(
     let rows: Vec<Metrics> = entries.iter().map(|e| e.metrics.clone()).collect();
     if let Some(dir) = &out {
         let staged = StagedDir::new(dir, force)?;
-        for e in &entries {
-            staged.write(format!("{}/trace.csv", e.kind.name()), output::trace_csv(&e.run))?;
-            staged.write(format!("{}/metrics.json", e.kind.name()), metrics_json(&e.metrics)?)?;
-        }
-        staged.write("summary.csv", compare::summary_csv(&rows))?;
-        staged.write("summary.json", compare::summary_json(&rows))?;
+        reproduce::write_comparison(&staged, "", scenario, &entries, plot)?;
         staged.commit()?;
     }
     println!("{} (seed {seed}): {}", scenario.name, scenario.description);
     print!("{}", compare::table(&rows));
     if let Some(dir) = &out {
-        println!("wrote {}/summary.csv, summary.json and <controller>/trace.csv, metrics.json", dir.display());
+        println!(
+            "wrote {}/summary.csv, summary.json, <controller>/trace.csv, <controller>/metrics.json{}",
+            dir.display(),
+            if plot { ", figure.svg, figure.png" } else { "" }
+        );
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -166,6 +195,7 @@ fn cmd_run(
     seed: Option<u64>,
     out: Option<PathBuf>,
     force: bool,
+    plot: bool,
 ) -> Result<ExitCode> {
     if let Some(dir) = &out {
         output::check_target(dir, force)?;
@@ -176,20 +206,53 @@ fn cmd_run(
     if let Some(dir) = &out {
         let staged = StagedDir::new(dir, force)?;
         staged.write("trace.csv", output::trace_csv(&run))?;
-        staged.write("metrics.json", metrics_json(&m)?)?;
+        staged.write("metrics.json", output::metrics_json(&m))?;
+        if plot {
+            let entries = [compare::Entry { kind, run, metrics: m.clone() }];
+            let input = reproduce::figure_input(scenario, &entries);
+            staged.write("figure.svg", plot::figure_svg(&input)?)?;
+            staged.write("figure.png", plot::figure_png(&input)?)?;
+        }
         staged.commit()?;
     }
     print_summary(&m);
     if let Some(dir) = &out {
-        println!("wrote {}/trace.csv and {}/metrics.json", dir.display(), dir.display());
+        println!(
+            "wrote {0}/trace.csv and {0}/metrics.json{1}",
+            dir.display(),
+            if plot { format!(", {0}/figure.svg, {0}/figure.png", dir.display()) } else { String::new() }
+        );
     }
     Ok(ExitCode::SUCCESS)
 }
 
-fn metrics_json(m: &Metrics) -> Result<String> {
-    let mut s = serde_json::to_string_pretty(m)?;
-    s.push('\n');
-    Ok(s)
+fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>, force: bool) -> Result<ExitCode> {
+    let start = std::time::Instant::now();
+    output::check_target(out, force)?;
+    let results = reproduce::run_paper(seed)?;
+    let staged = StagedDir::new(out, force)?;
+    let claims = reproduce::write_report(&staged, &results)?;
+    staged.commit()?;
+    for r in &results {
+        println!("{}: {}", r.scenario.name, r.scenario.description);
+        let rows: Vec<Metrics> = r.entries.iter().map(|e| e.metrics.clone()).collect();
+        println!("{}", compare::table(&rows));
+    }
+    println!("| claim | verdict |\n|---|---|");
+    for c in &claims {
+        println!("| {}. {} | {} |", c.id, c.statement, if c.pass() { "PASS" } else { "FAIL" });
+    }
+    println!(
+        "\nwrote {0}/index.html, {0}/claims.md, {0}/summary.md, {0}/summary.csv and {0}/<preset>/ in {1:.2} s",
+        out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    if claims.iter().all(|c| c.pass()) {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!("a claim failed: see {}/claims.md", out.display());
+        Ok(ExitCode::from(1))
+    }
 }
 
 fn fmt_opt(v: Option<f64>, unit: &str) -> String {

@@ -156,3 +156,43 @@ fn compare_writes_every_controller_and_the_summaries() {
     assert!((row[6] - row[2] - noise("pfc")).abs() < 1e-12);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn reproduce_writes_the_report_and_passes_the_claims() {
+    let dir = temp_dir("reproduce");
+    let out = dir.join("report");
+    let st = rpfc().args(["reproduce", "--out"]).arg(&out).output().unwrap();
+    let stdout = String::from_utf8_lossy(&st.stdout);
+    assert_eq!(st.status.code(), Some(0), "{stdout}\n{}", String::from_utf8_lossy(&st.stderr));
+    for preset in ["fig2", "fig3", "fig4", "fig5", "fig6", "fig7"] {
+        for f in
+            ["figure.svg", "figure.png", "summary.csv", "summary.json", "pfc-ndo/trace.csv", "iol-eso/metrics.json"]
+        {
+            assert!(out.join(preset).join(f).is_file(), "{preset}/{f}");
+        }
+    }
+    for f in ["summary.md", "summary.csv", "claims.md", "index.html"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 6 * 4);
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert_eq!(html.matches("<svg").count(), 6, "six inline figures");
+    assert!(html.contains("PASS") && !html.contains(">FAIL<"));
+    assert!(!html.contains("src=\"http") && !html.contains("href=\"http"), "self-contained");
+    assert_eq!(stdout.matches("| PASS |").count(), 4, "{stdout}");
+
+    // run --plot and compare --plot write the figure of a single run / comparison
+    let one = dir.join("one");
+    let st = rpfc().args(["run", "-s", "fig6", "-c", "pfc-ndo", "--plot", "-o"]).arg(&one).output().unwrap();
+    assert!(st.status.success());
+    assert!(one.join("figure.png").is_file() && one.join("figure.svg").is_file());
+    let cmp = dir.join("cmp");
+    let st = rpfc().args(["compare", "-s", "fig6", "--plot", "-o"]).arg(&cmp).output().unwrap();
+    assert!(st.status.success());
+    assert!(cmp.join("figure.png").is_file());
+    // --plot needs --out
+    let st = rpfc().args(["compare", "-s", "fig6", "--plot"]).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -40,6 +40,13 @@ pub fn trace_csv(run: &RunOutput) -> String {
     out
 }
 
+/// `metrics.json` text (pretty JSON, trailing newline).
+pub fn metrics_json(m: &crate::metrics::Metrics) -> String {
+    let mut s = serde_json::to_string_pretty(m).unwrap_or_else(|_| "{}".into());
+    s.push('\n');
+    s
+}
+
 /// Why an output directory could not be written.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]

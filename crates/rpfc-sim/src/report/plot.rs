@@ -1,0 +1,333 @@
+//! Figures in the paper's panel layout, as SVG and PNG, with an embedded font (DejaVu
+//! Sans through plotters' `ab_glyph` backend), so text renders the same on any machine
+//! without system font libraries.
+//!
+//! Layout (4 rows x 2 columns; PAPER-NOTES: the OCR lost the figures, this is the layout
+//! the text implies):
+//!
+//! | | |
+//! |---|---|
+//! | (a) angle of attack of every controller and the command | (b) d1 and its NDO estimate |
+//! | (c) NDO estimation error of d1 | (d) d2 and its NDO estimate |
+//! | (e) NDO estimation error of d2 | (f) d3 and its NDO estimate |
+//! | (g) rudder deflection | (h) control command |
+//!
+//! The disturbance panels show the run of the first controller with an NDO (PFC + NDO);
+//! the true lumped disturbance is the `d_eff` of that run. Each controller keeps its
+//! colour in every figure.
+
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::closed_loop::RunOutput;
+use crate::controllers::ControllerKind;
+
+/// Figure width (px).
+pub const WIDTH: u32 = 1600;
+/// Figure height (px).
+pub const HEIGHT: u32 = 2000;
+
+/// The font family name registered for plotters.
+const FONT: &str = "sans-serif";
+
+static FONTS: Once = Once::new();
+
+fn register_fonts() {
+    FONTS.call_once(|| {
+        let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+        let _ = plotters::style::register_font(FONT, FontStyle::Bold, dejavu::sans::bold());
+    });
+}
+
+/// The colour of a controller, the same in every figure.
+pub fn color(kind: ControllerKind) -> RGBColor {
+    match kind {
+        ControllerKind::Pfc => RGBColor(31, 119, 180),     // blue
+        ControllerKind::PfcNdo => RGBColor(214, 39, 40),   // red
+        ControllerKind::Sdre => RGBColor(44, 160, 44),     // green
+        ControllerKind::IolEso => RGBColor(148, 103, 189), // purple
+    }
+}
+
+/// The colour of the command and of true disturbances.
+const TRUTH: RGBColor = RGBColor(0, 0, 0);
+
+/// One curve of a panel.
+struct Curve<'a> {
+    label: String,
+    color: RGBColor,
+    dashed: bool,
+    points: Vec<(f64, f64)>,
+    _marker: std::marker::PhantomData<&'a ()>,
+}
+
+fn curve(label: impl Into<String>, color: RGBColor, dashed: bool, points: Vec<(f64, f64)>) -> Curve<'static> {
+    Curve { label: label.into(), color, dashed, points, _marker: std::marker::PhantomData }
+}
+
+struct Panel<'a> {
+    title: String,
+    y_label: &'static str,
+    curves: Vec<Curve<'a>>,
+}
+
+/// The runs of one figure.
+pub struct FigureInput<'a> {
+    /// The figure's title.
+    pub title: String,
+    /// Simulated time (s): the x range.
+    pub duration: f64,
+    /// `(controller, run)` in drawing order.
+    pub runs: Vec<(ControllerKind, &'a RunOutput)>,
+}
+
+/// The panel titles, in order (a) to (h).
+pub const PANEL_TITLES: [&str; 8] = [
+    "(a) Angle of attack",
+    "(b) Lumped disturbance d1 and NDO estimate",
+    "(c) NDO estimation error of d1",
+    "(d) Lumped disturbance d2 and NDO estimate",
+    "(e) NDO estimation error of d2",
+    "(f) Lumped disturbance d3 and NDO estimate",
+    "(g) Rudder deflection",
+    "(h) Control command",
+];
+
+fn panels<'a>(input: &'a FigureInput<'a>) -> Vec<Panel<'a>> {
+    let series = |run: &RunOutput, f: &dyn Fn(&crate::closed_loop::Sample) -> f64| -> Vec<(f64, f64)> {
+        run.samples.iter().map(|s| (s.t, f(s))).collect()
+    };
+    let mut a = Panel { title: PANEL_TITLES[0].into(), y_label: "alpha (deg)", curves: vec![] };
+    if let Some((_, run)) = input.runs.first() {
+        a.curves.push(curve("command", TRUTH, true, series(run, &|s| s.alpha_ref)));
+    }
+    for (kind, run) in &input.runs {
+        a.curves.push(curve(kind.label(), color(*kind), false, series(run, &|s| s.x[0])));
+    }
+    // disturbance panels: the first controller with an NDO, else the first controller
+    let ndo_run = input.runs.iter().find(|(k, _)| k.has_ndo()).or(input.runs.first());
+    let units = ["deg/s", "deg/s^2", "deg/s"];
+    let mut dist = Vec::new();
+    for ch in 0..3 {
+        let mut p = Panel {
+            title: PANEL_TITLES[1 + 2 * ch].into(),
+            y_label: ["d1 (deg/s)", "d2 (deg/s^2)", "d3 (deg/s)"][ch],
+            curves: vec![],
+        };
+        let mut e = Panel { title: PANEL_TITLES[(2 + 2 * ch).min(7)].into(), y_label: "", curves: vec![] };
+        if let Some((kind, run)) = ndo_run {
+            p.curves.push(curve(format!("true d{}", ch + 1), TRUTH, false, series(run, &|s| s.d[ch])));
+            if kind.has_ndo() {
+                let est: Vec<(f64, f64)> = run.samples.iter().filter_map(|s| s.d_hat.map(|h| (s.t, h[ch]))).collect();
+                let err: Vec<(f64, f64)> =
+                    run.samples.iter().filter_map(|s| s.d_hat.map(|h| (s.t, h[ch] - s.d[ch]))).collect();
+                p.curves.push(curve(format!("{} estimate", kind.label()), color(*kind), false, est));
+                e.curves.push(curve(format!("{} error", kind.label()), color(*kind), false, err));
+            }
+        }
+        e.y_label = ["error d1 (deg/s)", "error d2 (deg/s^2)", ""][ch];
+        let _ = units;
+        dist.push((p, e));
+    }
+    let mut g = Panel { title: PANEL_TITLES[6].into(), y_label: "delta (deg)", curves: vec![] };
+    let mut h = Panel { title: PANEL_TITLES[7].into(), y_label: "u (deg)", curves: vec![] };
+    for (kind, run) in &input.runs {
+        g.curves.push(curve(kind.label(), color(*kind), false, series(run, &|s| s.x[2])));
+        h.curves.push(curve(kind.label(), color(*kind), false, series(run, &|s| s.u)));
+    }
+    let mut it = dist.into_iter();
+    let (b, c) = it.next().unwrap_or_else(|| (empty_panel(1), empty_panel(2)));
+    let (d, e) = it.next().unwrap_or_else(|| (empty_panel(3), empty_panel(4)));
+    let (f, _) = it.next().unwrap_or_else(|| (empty_panel(5), empty_panel(5)));
+    vec![a, b, c, d, e, f, g, h]
+}
+
+fn empty_panel(i: usize) -> Panel<'static> {
+    Panel { title: PANEL_TITLES[i].into(), y_label: "", curves: vec![] }
+}
+
+fn y_range(p: &Panel) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for c in &p.curves {
+        for &(_, y) in &c.points {
+            if y.is_finite() {
+                lo = lo.min(y);
+                hi = hi.max(y);
+            }
+        }
+    }
+    if !lo.is_finite() || !hi.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let span = hi - lo;
+    if span < 1e-9 {
+        return (lo - 1.0, hi + 1.0);
+    }
+    (lo - 0.06 * span, hi + 0.06 * span)
+}
+
+/// An error while drawing.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot draw the figure: {0}")]
+pub struct PlotError(String);
+
+fn err<E: std::fmt::Display>(e: E) -> PlotError {
+    PlotError(e.to_string())
+}
+
+/// `native_width`: draw 2-px lines as such (SVG); otherwise as two 1-px lines one pixel
+/// apart (plotters' bitmap rasterizer draws spikes on some thick, sharply turning lines).
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    input: &FigureInput,
+    native_width: bool,
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(err)?;
+    let (top, body) = root.split_vertically(70);
+    top.titled(&input.title, (FONT, 30).into_font().style(FontStyle::Bold)).map_err(err)?;
+    let areas = body.split_evenly((4, 2));
+    for (area, panel) in areas.iter().zip(panels(input)) {
+        let (y0, y1) = y_range(&panel);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, (FONT, 22))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(72)
+            .build_cartesian_2d(0.0..input.duration, y0..y1)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(panel.y_label)
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 17))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(err)?;
+        // simplify each curve in (approximate) pixel space: smaller files, and it avoids a
+        // plotters bitmap artifact on thick, nearly collinear segments
+        let sx = 700.0 / input.duration.max(1e-9);
+        let sy = 380.0 / (y1 - y0);
+        for c in &panel.curves {
+            let points = simplify(&c.points, sx, sy, 0.25);
+            let style = ShapeStyle::from(&c.color).stroke_width(if native_width { 2 } else { 1 });
+            if !native_width {
+                // the second pixel row of the line
+                let px = chart.plotting_area().dim_in_pixel().1.max(1) as f64;
+                let dy = (y1 - y0) / px;
+                let shifted: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x, y + dy)).collect();
+                if c.dashed {
+                    chart.draw_series(DashedLineSeries::new(shifted, 8, 5, style)).map_err(err)?;
+                } else {
+                    chart.draw_series(LineSeries::new(shifted, style)).map_err(err)?;
+                }
+            }
+            let color = c.color;
+            if c.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(points.iter().copied(), 8, 5, style))
+                    .map_err(err)?
+                    .label(&c.label)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2)));
+            } else {
+                chart
+                    .draw_series(LineSeries::new(points.iter().copied(), style))
+                    .map_err(err)?
+                    .label(&c.label)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2)));
+            }
+        }
+        if !panel.curves.is_empty() {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .label_font((FONT, 15))
+                .background_style(WHITE.mix(0.85))
+                .border_style(RGBColor(160, 160, 160))
+                .draw()
+                .map_err(err)?;
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Ramer-Douglas-Peucker simplification with tolerance `eps` after scaling x by `sx`
+/// and y by `sy` (iterative, no recursion).
+pub fn simplify(points: &[(f64, f64)], sx: f64, sy: f64, eps: f64) -> Vec<(f64, f64)> {
+    let n = points.len();
+    if n < 3 {
+        return points.to_vec();
+    }
+    let mut keep = vec![false; n];
+    keep[0] = true;
+    keep[n - 1] = true;
+    let mut stack = vec![(0usize, n - 1)];
+    while let Some((a, b)) = stack.pop() {
+        if b <= a + 1 {
+            continue;
+        }
+        let (ax, ay) = (points[a].0 * sx, points[a].1 * sy);
+        let (bx, by) = (points[b].0 * sx, points[b].1 * sy);
+        let (dx, dy) = (bx - ax, by - ay);
+        let len = (dx * dx + dy * dy).sqrt();
+        let mut best = (0.0, a);
+        for (i, p) in points.iter().enumerate().take(b).skip(a + 1) {
+            let (px, py) = (p.0 * sx - ax, p.1 * sy - ay);
+            let dist = if len > 0.0 { (px * dy - py * dx).abs() / len } else { (px * px + py * py).sqrt() };
+            if dist > best.0 {
+                best = (dist, i);
+            }
+        }
+        if best.0 > eps {
+            keep[best.1] = true;
+            stack.push((a, best.1));
+            stack.push((best.1, b));
+        }
+    }
+    points.iter().zip(keep).filter(|(_, k)| *k).map(|(p, _)| *p).collect()
+}
+
+/// The figure as SVG text.
+pub fn figure_svg(input: &FigureInput) -> Result<String, PlotError> {
+    register_fonts();
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
+        draw(root, input, true)?;
+    }
+    Ok(svg)
+}
+
+/// The figure as PNG bytes.
+pub fn figure_png(input: &FigureInput) -> Result<Vec<u8>, PlotError> {
+    register_fonts();
+    let mut rgb = vec![0u8; (WIDTH * HEIGHT * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (WIDTH, HEIGHT)).into_drawing_area();
+        draw(root, input, false)?;
+    }
+    encode_png(&rgb, WIDTH, HEIGHT)
+}
+
+/// Encode an RGB8 buffer as PNG.
+pub fn encode_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, PlotError> {
+    if rgb.len() != (width as usize) * (height as usize) * 3 {
+        return Err(PlotError("RGB buffer size does not match the image size".into()));
+    }
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, width, height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::Default);
+        let mut w = enc.write_header().map_err(err)?;
+        w.write_image_data(rgb).map_err(err)?;
+    }
+    Ok(out)
+}

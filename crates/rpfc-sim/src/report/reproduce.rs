@@ -1,0 +1,207 @@
+//! The paper's Section 4 in one call: `fig2` ... `fig7` with all four controllers,
+//! figures, tables, claims, and a self-contained HTML page.
+//!
+//! Layout of the report directory:
+//! ```text
+//! <preset>/figure.svg, figure.png                 the paper's panel layout
+//! <preset>/summary.csv, summary.json              the `rpfc compare` outputs
+//! <preset>/<controller>/trace.csv, metrics.json
+//! summary.md, summary.csv                         every preset, every controller
+//! claims.md                                       the four claims, PASS / FAIL
+//! index.html                                      all of it, one page, opens from disk
+//! ```
+
+use std::fmt::Write as _;
+
+use crate::compare::{self, Entry};
+use crate::controllers::ControllerKind;
+use crate::metrics::Metrics;
+use crate::report::claims::{self, Claim, PresetRuns};
+use crate::report::output::{self, OutputError, StagedDir};
+use crate::report::plot::{self, FigureInput, PlotError};
+use crate::scenario::{presets, Scenario, ScenarioError};
+
+/// Why a report could not be made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReportError {
+    /// A preset did not load.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// A controller could not be built.
+    #[error("controller parameters: {0}")]
+    Param(rpfc_core::control::ParamError),
+    /// Writing failed.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// Drawing failed.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+}
+
+/// One preset's scenario and runs.
+pub struct PresetResult {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// One entry per controller.
+    pub entries: Vec<Entry>,
+}
+
+/// Run every paper preset with every controller (presets in parallel threads; each run
+/// is independent and deterministic, so the result does not depend on scheduling).
+pub fn run_paper(seed: Option<u64>) -> Result<Vec<PresetResult>, ReportError> {
+    let scenarios: Vec<Scenario> =
+        presets::PAPER_FIGURES.iter().map(|p| Scenario::load(p)).collect::<Result<_, _>>()?;
+    let results: Vec<Result<PresetResult, ReportError>> = std::thread::scope(|s| {
+        let handles: Vec<_> = scenarios
+            .into_iter()
+            .map(|sc| {
+                s.spawn(move || {
+                    let seed = seed.unwrap_or(sc.seed);
+                    let entries = compare::compare(&sc, &ControllerKind::ALL, seed).map_err(ReportError::Param)?;
+                    Ok(PresetResult { scenario: sc, entries })
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))).collect()
+    });
+    results.into_iter().collect()
+}
+
+/// The figure of a set of runs.
+pub fn figure_input<'a>(scenario: &Scenario, entries: &'a [Entry]) -> FigureInput<'a> {
+    let title = if scenario.description.is_empty() {
+        scenario.name.clone()
+    } else {
+        format!("{}: {}", scenario.name, scenario.description)
+    };
+    FigureInput { title, duration: scenario.duration, runs: entries.iter().map(|e| (e.kind, &e.run)).collect() }
+}
+
+/// Write a comparison under `prefix` of a staged directory (`prefix` may be empty):
+/// `<controller>/trace.csv`, `<controller>/metrics.json`, `summary.csv`, `summary.json`,
+/// and with `plot` `figure.svg` and `figure.png`. Returns the SVG when drawn.
+pub fn write_comparison(
+    dir: &StagedDir,
+    prefix: &str,
+    scenario: &Scenario,
+    entries: &[Entry],
+    plot: bool,
+) -> Result<Option<String>, ReportError> {
+    let join = |name: &str| if prefix.is_empty() { name.to_string() } else { format!("{prefix}/{name}") };
+    for e in entries {
+        dir.write(join(&format!("{}/trace.csv", e.kind.name())), output::trace_csv(&e.run))?;
+        dir.write(join(&format!("{}/metrics.json", e.kind.name())), output::metrics_json(&e.metrics))?;
+    }
+    let rows: Vec<Metrics> = entries.iter().map(|e| e.metrics.clone()).collect();
+    dir.write(join("summary.csv"), compare::summary_csv(&rows))?;
+    dir.write(join("summary.json"), compare::summary_json(&rows))?;
+    if plot {
+        let input = figure_input(scenario, entries);
+        let svg = plot::figure_svg(&input)?;
+        dir.write(join("figure.svg"), &svg)?;
+        dir.write(join("figure.png"), plot::figure_png(&input)?)?;
+        return Ok(Some(svg));
+    }
+    Ok(None)
+}
+
+/// Everything `rpfc reproduce` writes, in a staged directory. Returns the claims.
+pub fn write_report(dir: &StagedDir, results: &[PresetResult]) -> Result<Vec<Claim>, ReportError> {
+    // figures are the slow part: draw the presets in parallel
+    let svgs: Vec<Result<Option<String>, ReportError>> = std::thread::scope(|s| {
+        let handles: Vec<_> = results
+            .iter()
+            .map(|r| s.spawn(move || write_comparison(dir, &r.scenario.name, &r.scenario, &r.entries, true)))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))).collect()
+    });
+    let svgs: Vec<String> = svgs.into_iter().map(|r| r.map(Option::unwrap_or_default)).collect::<Result<_, _>>()?;
+    let runs: Vec<PresetRuns> =
+        results.iter().map(|r| PresetRuns { scenario: &r.scenario, entries: &r.entries }).collect();
+    let claims = claims::evaluate(&runs);
+    let all: Vec<Metrics> = results.iter().flat_map(|r| r.entries.iter().map(|e| e.metrics.clone())).collect();
+    dir.write("summary.csv", compare::summary_csv(&all))?;
+    dir.write("summary.md", summary_markdown(results))?;
+    dir.write("claims.md", claims::claims_markdown(&claims))?;
+    dir.write("index.html", index_html(results, &svgs, &claims))?;
+    Ok(claims)
+}
+
+/// `summary.md`: per preset, the metrics table of every controller.
+pub fn summary_markdown(results: &[PresetResult]) -> String {
+    let mut out = String::from("# rpfc reproduce: the paper's Section 4\n");
+    for r in results {
+        let rows: Vec<Metrics> = r.entries.iter().map(|e| e.metrics.clone()).collect();
+        let _ = write!(out, "\n## {}\n\n{}\n\n{}", r.scenario.name, r.scenario.description, compare::table(&rows));
+    }
+    out
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+fn html_table(rows: &[Metrics]) -> String {
+    let mut out = String::from("<table><tr><th>controller</th><th>IAE (deg s)</th><th>RMS e (deg)</th><th>max |offset| (deg)</th><th>max |u| (deg)</th><th>TV u (deg)</th><th>u at limit</th><th>recovery (s)</th><th>NDO RMS d1 / d2 / d3</th><th>diverged</th></tr>\n");
+    for m in rows {
+        let ndo =
+            m.ndo_rms_error.map(|e| format!("{:.3} / {:.1} / {:.2}", e[0], e[1], e[2])).unwrap_or_else(|| "-".into());
+        let _ = writeln!(
+            out,
+            "<tr><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td><td>{:.2}</td><td>{:.1}</td><td>{:.1} %</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            esc(&m.controller),
+            m.iae,
+            m.rms_error,
+            m.max_abs_offset.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into()),
+            m.max_abs_u,
+            m.u_total_variation,
+            100.0 * m.u_at_limit_fraction,
+            m.recovery_time.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into()),
+            ndo,
+            if m.diverged { "yes" } else { "no" }
+        );
+    }
+    out.push_str("</table>\n");
+    out
+}
+
+/// `index.html`: one self-contained page (inline SVG figures, tables, claims).
+pub fn index_html(results: &[PresetResult], svgs: &[String], claims: &[Claim]) -> String {
+    let mut out = String::from(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>rpfc reproduce</title>\n<style>\nbody{font-family:DejaVu Sans,Helvetica,Arial,sans-serif;max-width:1700px;margin:2em auto;padding:0 1em;color:#222}\ntable{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}td:first-child{text-align:left}\n.pass{color:#1a7f37;font-weight:bold}.fail{color:#cf222e;font-weight:bold}\nsvg{max-width:100%;height:auto;border:1px solid #ddd}\n</style></head><body>\n<h1>rpfc reproduce: Robust PFC + NDO, Section 4</h1>\n",
+    );
+    out.push_str("<h2>The paper's claims</h2>\n<table><tr><th>claim</th><th>verdict</th></tr>\n");
+    for c in claims {
+        let (cls, word) = if c.pass() { ("pass", "PASS") } else { ("fail", "FAIL") };
+        let _ = writeln!(out, "<tr><td>{}. {}</td><td class=\"{cls}\">{word}</td></tr>", c.id, esc(c.statement));
+    }
+    out.push_str("</table>\n");
+    for c in claims {
+        let _ = writeln!(out, "<details><summary>Claim {}: checks</summary><p>{}</p><table><tr><th>check</th><th>value</th><th>required</th><th></th></tr>", c.id, esc(c.criterion));
+        for k in &c.checks {
+            let v = if k.value.is_nan() { "none".to_string() } else { format!("{:.4}", k.value) };
+            let (cls, word) = if k.pass { ("pass", "pass") } else { ("fail", "fail") };
+            let _ = writeln!(
+                out,
+                "<tr><td>{}</td><td>{v}</td><td>{} {:.4}</td><td class=\"{cls}\">{word}</td></tr>",
+                esc(&k.what),
+                k.op,
+                k.threshold
+            );
+        }
+        out.push_str("</table></details>\n");
+    }
+    for (r, svg) in results.iter().zip(svgs) {
+        let rows: Vec<Metrics> = r.entries.iter().map(|e| e.metrics.clone()).collect();
+        let _ =
+            writeln!(out, "<h2 id=\"{0}\">{0}</h2>\n<p>{1}</p>", esc(&r.scenario.name), esc(&r.scenario.description));
+        out.push_str(&html_table(&rows));
+        // the SVG document without its XML prolog, inline
+        let body = svg.find("<svg").map(|i| &svg[i..]).unwrap_or(svg);
+        out.push_str(body);
+        out.push('\n');
+    }
+    out.push_str("</body></html>\n");
+    out
+}

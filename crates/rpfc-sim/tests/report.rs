@@ -1,0 +1,74 @@
+//! Figures and the claims, rendered and checked.
+
+use rpfc_sim::compare;
+use rpfc_sim::controllers::ControllerKind;
+use rpfc_sim::report::claims::{self, PresetRuns};
+use rpfc_sim::report::plot::{self, PANEL_TITLES};
+use rpfc_sim::report::reproduce;
+use rpfc_sim::scenario::Scenario;
+
+fn png_size(bytes: &[u8]) -> (u32, u32) {
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "PNG signature");
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+    let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+    (w, h)
+}
+
+#[test]
+fn figure_renders_as_png_and_svg() {
+    let sc = Scenario::load("fig4").unwrap();
+    let entries = compare::compare(&sc, &ControllerKind::ALL, sc.seed).unwrap();
+    let input = reproduce::figure_input(&sc, &entries);
+    let png = plot::figure_png(&input).unwrap();
+    assert_eq!(png_size(&png), (plot::WIDTH, plot::HEIGHT));
+    // decodes, and is not blank: many distinct colours were drawn
+    let decoder = png::Decoder::new(std::io::Cursor::new(&png));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!((info.width, info.height), (plot::WIDTH, plot::HEIGHT));
+    let red = plot::color(ControllerKind::PfcNdo);
+    let reds = buf.chunks(3).filter(|p| p[0] == red.0 && p[1] == red.1 && p[2] == red.2).count();
+    assert!(reds > 1000, "PFC + NDO curves drawn in their colour ({reds} px)");
+    let svg = plot::figure_svg(&input).unwrap();
+    assert!(svg.starts_with("<svg") || svg.contains("<svg"));
+    for title in PANEL_TITLES {
+        assert!(svg.contains(title), "panel title {title}");
+    }
+    for kind in ControllerKind::ALL {
+        assert!(svg.contains(kind.label()), "legend {kind}");
+    }
+    assert!(svg.contains("command") && svg.contains("t (s)") && svg.contains("alpha (deg)"));
+}
+
+#[test]
+fn simplify_keeps_corners_and_drops_collinear_points() {
+    let line: Vec<(f64, f64)> = (0..=100).map(|i| (i as f64, 2.0 * i as f64)).collect();
+    assert_eq!(plot::simplify(&line, 1.0, 1.0, 0.1), vec![(0.0, 0.0), (100.0, 200.0)]);
+    let corner = vec![(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (2.0, 5.0), (3.0, 5.0)];
+    assert_eq!(plot::simplify(&corner, 1.0, 1.0, 0.1), vec![(0.0, 0.0), (2.0, 0.0), (2.0, 5.0), (3.0, 5.0)]);
+}
+
+/// The four claims hold on the paper's presets, and a claim fails when its evidence is
+/// missing (so the check can fail).
+#[test]
+fn claims_hold_and_can_fail() {
+    let results = reproduce::run_paper(None).unwrap();
+    let runs: Vec<PresetRuns> =
+        results.iter().map(|r| PresetRuns { scenario: &r.scenario, entries: &r.entries }).collect();
+    let verdicts = claims::evaluate(&runs);
+    assert_eq!(verdicts.len(), 4);
+    for c in &verdicts {
+        assert!(c.pass(), "claim {} failed:\n{}", c.id, claims::claims_markdown(std::slice::from_ref(c)));
+    }
+    // without fig6/fig7 claim 4 must fail; the others are unaffected
+    let partial: Vec<PresetRuns> = runs
+        .into_iter()
+        .filter(|r| !r.scenario.name.starts_with("fig6") && !r.scenario.name.starts_with("fig7"))
+        .collect();
+    let v = claims::evaluate(&partial);
+    assert!(!v[3].pass() && v[0].pass());
+    let md = claims::claims_markdown(&verdicts);
+    assert!(md.contains("| 1. ") && md.contains("**PASS**") && !md.contains("**FAIL**"));
+}
