@@ -180,19 +180,25 @@ impl Airframe {
         self.k2 * self.params.d_m
     }
 
+    /// `(f1a, b1, f2a)` at `alpha` (deg) with one cosine evaluation: the coefficients of
+    /// the SDC matrix. `f1 = f1a alpha`, `f2 = f2a alpha`.
+    pub fn coefficients(&self, alpha: f64) -> (f64, f64, f64) {
+        self.coefficients_with_cos(alpha, cos(alpha * DEG2RAD))
+    }
+
+    /// [`coefficients`](Self::coefficients) given `c = cos(alpha)` (alpha converted to
+    /// radians), for callers with a faster cosine (the std library's, in simulation).
+    pub fn coefficients_with_cos(&self, alpha: f64, c: f64) -> (f64, f64, f64) {
+        let p = &self.params;
+        let f1a = self.k1 * (p.a_n * alpha * alpha + p.b_n * alpha.abs() + self.cn_eff) * c;
+        let b1 = self.k1 * p.d_n * c;
+        (f1a, b1, self.f2a(alpha))
+    }
+
     /// SDC matrix `A(x)` of eq (5), evaluated at `alpha` (deg).
     pub fn sdc_a(&self, alpha: f64) -> Matrix3 {
-        Matrix3::new(
-            self.f1a(alpha),
-            1.0,
-            self.b1(alpha),
-            self.f2a(alpha),
-            0.0,
-            self.b2(),
-            0.0,
-            0.0,
-            -1.0 / self.params.tau,
-        )
+        let (f1a, b1, f2a) = self.coefficients(alpha);
+        Matrix3::new(f1a, 1.0, b1, f2a, 0.0, self.b2(), 0.0, 0.0, -1.0 / self.params.tau)
     }
 
     /// Input matrix `B = [0, 0, 1/tau]'` (eq 5); equal to `g(x)` of eq (23).
@@ -207,12 +213,9 @@ impl Airframe {
 
     /// Nominal drift `f(x)` of eq (23): `[f1 + q + b1 delta, f2 + b2 delta, -delta/tau]`.
     pub fn f(&self, x: &Vector3) -> Vector3 {
-        let (alpha, q, delta) = (x[0], x[1], x[2]);
-        Vector3::new(
-            self.f1(alpha) + q + self.b1(alpha) * delta,
-            self.f2(alpha) + self.b2() * delta,
-            -delta / self.params.tau,
-        )
+        let (alpha, q, delta) = (x.x, x.y, x.z);
+        let (f1a, b1, f2a) = self.coefficients(alpha);
+        Vector3::new(f1a * alpha + q + b1 * delta, f2a * alpha + self.b2() * delta, -delta / self.params.tau)
     }
 
     /// Nominal input vector `g(x) = [0, 0, 1/tau]'` of eq (23).

@@ -119,3 +119,16 @@ fn unstabilizable_and_non_finite_inputs() {
         assert!(care_residual(&huge, &b, &q, &r, &p) < 1e-9);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, .. ProptestConfig::default() })]
+    /// The Routh-Hurwitz test agrees with the eigenvalues (away from the imaginary axis).
+    #[test]
+    fn routh_hurwitz_agrees_with_eigenvalues(a in proptest::array::uniform9(-4.0..4.0f64)) {
+        let a = Matrix3::from_row_slice(&a);
+        let eig = a.complex_eigenvalues();
+        let max_re = eig.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+        prop_assume!(max_re.abs() > 1e-6);
+        prop_assert_eq!(rpfc_core::linalg::is_hurwitz(&a), max_re < 0.0, "eigenvalues {}", eig);
+    }
+}

@@ -25,6 +25,7 @@ pub mod reference;
 pub mod report;
 pub mod scenario;
 pub mod sensor;
+pub mod timing;
 
 pub use report::output;
 pub use rpfc_core;

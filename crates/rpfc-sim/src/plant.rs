@@ -66,31 +66,88 @@ impl Default for ServoLimits {
     }
 }
 
-/// The truth model.
+/// The truth model. Built with [`Plant::new`], which folds the uncertainties into
+/// precomputed coefficients (the derivative is the hot path of every simulation).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Plant {
-    /// The nominal airframe.
-    pub airframe: Airframe,
-    /// Parameter uncertainties.
-    pub uncertainty: Uncertainty,
-    /// External disturbances.
-    pub disturbance: Disturbance,
-    /// Servo limits.
-    pub servo: ServoLimits,
+    airframe: Airframe,
+    uncertainty: Uncertainty,
+    disturbance: Disturbance,
+    servo: ServoLimits,
+    /// `(1+Δf1) K1 [a_n, b_n, c_n (2 - M/3)]`
+    c1: [f64; 3],
+    /// `(1+Δb1) K1 d_n`
+    bb1: f64,
+    /// `(1+Δf2) K2 [a_m, b_m, c_m (-7 + 8M/3)]`
+    c2: [f64; 3],
+    /// `(1+Δb2) b2`
+    bb2: f64,
+    /// `1 / ((1+Δτ) τ)`
+    inv_tau: f64,
 }
 
 impl Plant {
+    /// The truth plant: `airframe` with `uncertainty`, `disturbance` and `servo` limits.
+    pub fn new(airframe: Airframe, uncertainty: Uncertainty, disturbance: Disturbance, servo: ServoLimits) -> Self {
+        let p = airframe.params();
+        let (k1, k2) = (airframe.k1(), airframe.k2());
+        let f1 = (1.0 + uncertainty.f1) * k1;
+        let f2 = (1.0 + uncertainty.f2) * k2;
+        Self {
+            airframe,
+            uncertainty,
+            disturbance,
+            servo,
+            c1: [f1 * p.a_n, f1 * p.b_n, f1 * p.c_n * (2.0 - p.mach / 3.0)],
+            bb1: (1.0 + uncertainty.b1) * k1 * p.d_n,
+            c2: [f2 * p.a_m, f2 * p.b_m, f2 * p.c_m * (-7.0 + 8.0 * p.mach / 3.0)],
+            bb2: (1.0 + uncertainty.b2) * airframe.b2(),
+            inv_tau: 1.0 / ((1.0 + uncertainty.tau) * airframe.tau()),
+        }
+    }
+
+    /// The nominal airframe.
+    pub fn airframe(&self) -> &Airframe {
+        &self.airframe
+    }
+
+    /// The parameter uncertainties.
+    pub fn uncertainty(&self) -> &Uncertainty {
+        &self.uncertainty
+    }
+
+    /// The external disturbances.
+    pub fn disturbance(&self) -> &Disturbance {
+        &self.disturbance
+    }
+
+    /// The servo limits.
+    pub fn servo(&self) -> &ServoLimits {
+        &self.servo
+    }
+
     /// The true state derivative `x' = F(x, u)` with the servo limits.
+    #[inline]
     pub fn derivative(&self, x: &Vector3, u: f64) -> Vector3 {
-        let af = &self.airframe;
-        let un = &self.uncertainty;
-        let di = &self.disturbance;
-        let (alpha, q, delta) = (x[0], x[1], x[2]);
-        let alpha_dot = (1.0 + un.f1) * af.f1(alpha) + q + (1.0 + un.b1) * af.b1(alpha) * delta + di.d1;
-        let q_dot = (1.0 + un.f2) * af.f2(alpha) + (1.0 + un.b2) * af.b2() * delta + di.d2;
-        let mut delta_dot = (u - delta) / ((1.0 + un.tau) * af.tau()) + di.d3;
+        let (alpha, q, delta) = (x.x, x.y, x.z);
+        let c = fast_cos_deg(alpha);
+        let aa = alpha.abs();
+        let alpha_dot = (self.c1[0] * alpha * alpha + self.c1[1] * aa + self.c1[2]) * alpha * c
+            + q
+            + self.bb1 * c * delta
+            + self.disturbance.d1;
+        let q_dot = (self.c2[0] * alpha * alpha + self.c2[1] * aa + self.c2[2]) * alpha
+            + self.bb2 * delta
+            + self.disturbance.d2;
         let rate = self.servo.rate_limit;
-        delta_dot = delta_dot.clamp(-rate, rate);
+        let mut delta_dot = (u - delta) * self.inv_tau + self.disturbance.d3;
+        delta_dot = if delta_dot > rate {
+            rate
+        } else if delta_dot < -rate {
+            -rate
+        } else {
+            delta_dot
+        };
         let pos = self.servo.position_limit;
         if (delta >= pos && delta_dot > 0.0) || (delta <= -pos && delta_dot < 0.0) {
             delta_dot = 0.0;
@@ -99,16 +156,52 @@ impl Plant {
     }
 
     /// One classical RK4 step of length `h` with `u` held; `delta` clamped to its limit.
+    #[inline]
     pub fn rk4_step(&self, x: &Vector3, u: f64, h: f64) -> Vector3 {
         let mut next = rk4(|y| self.derivative(y, u), x, h);
         let pos = self.servo.position_limit;
-        next[2] = next[2].clamp(-pos, pos);
+        next.z = next.z.clamp(-pos, pos);
         next
     }
 
     /// The lumped disturbance `d_eff = x'_true - f_nominal(x) - g u` (deg/s, deg/s^2, deg/s).
     pub fn lumped_disturbance(&self, x: &Vector3, u: f64) -> Vector3 {
         self.derivative(x, u) - self.airframe.derivative(x, u)
+    }
+}
+
+/// Coefficients of the Taylor series of cos: `(-1)^k / (2k)!`, k = 0..=11.
+const COS_TAYLOR: [f64; 12] = [
+    1.0,
+    -0.5,
+    1.0 / 24.0,
+    -1.0 / 720.0,
+    1.0 / 40320.0,
+    -1.0 / 3628800.0,
+    1.0 / 479001600.0,
+    -1.0 / 87178291200.0,
+    1.0 / 20922789888000.0,
+    -1.0 / 6402373705728000.0,
+    1.0 / 2432902008176640000.0,
+    -1.0 / 1124000727777607680000.0,
+];
+
+/// `cos(alpha)` for alpha in degrees: a Taylor polynomial (degree 22) on
+/// |alpha| <= 90 deg, where its truncation error is below 1e-19 (so the result is within
+/// a few ulp of the correctly rounded cosine), the library cosine elsewhere. About three
+/// times cheaper than the library call on the plant's hot path.
+#[inline]
+pub fn fast_cos_deg(alpha: f64) -> f64 {
+    let x = alpha.to_radians();
+    if alpha.abs() <= 90.0 {
+        let x2 = x * x;
+        let mut acc = COS_TAYLOR[11];
+        for &c in COS_TAYLOR[..11].iter().rev() {
+            acc = acc * x2 + c;
+        }
+        acc
+    } else {
+        x.cos()
     }
 }
 
@@ -126,19 +219,19 @@ mod tests {
     use super::*;
 
     fn paper_plant() -> Plant {
-        Plant {
-            airframe: Airframe::default(),
-            uncertainty: Uncertainty { f1: 0.3, b1: 0.3, f2: 0.3, b2: 0.3, tau: 0.1 },
-            disturbance: Disturbance { d1: 0.0686, d2: 232.0, d3: 1.0 },
-            servo: ServoLimits::default(),
-        }
+        Plant::new(
+            Airframe::default(),
+            Uncertainty { f1: 0.3, b1: 0.3, f2: 0.3, b2: 0.3, tau: 0.1 },
+            Disturbance { d1: 0.0686, d2: 232.0, d3: 1.0 },
+            ServoLimits::default(),
+        )
     }
 
     /// d_eff equals the corrected eq (3) while no servo limit is active.
     #[test]
     fn lumped_disturbance_is_eq3() {
         let p = paper_plant();
-        let af = p.airframe;
+        let af = *p.airframe();
         let (alpha, q, delta, u) = (7.0, 3.0, -4.0, -3.0);
         let x = Vector3::new(alpha, q, delta);
         let d = p.lumped_disturbance(&x, u);
@@ -168,6 +261,33 @@ mod tests {
         let r1 = (e1 / e2).log2();
         let r2 = (e2 / e3).log2();
         assert!((r1 - 4.0).abs() < 0.1 && (r2 - 4.0).abs() < 0.1, "orders {r1} {r2}");
+    }
+
+    #[test]
+    fn fast_cosine_matches_the_library() {
+        let mut worst: f64 = 0.0;
+        for i in -200_000..=200_000 {
+            let a = i as f64 * 120.0 / 200_000.0;
+            let exact = a.to_radians().cos();
+            worst = worst.max((fast_cos_deg(a) - exact).abs());
+        }
+        assert!(worst < 4.0 * f64::EPSILON, "max error {worst:e}");
+    }
+
+    /// The precomputed derivative equals eq (1) written out with the airframe's functions.
+    #[test]
+    fn derivative_is_eq1() {
+        let p = paper_plant();
+        let af = *p.airframe();
+        for &(alpha, q, delta, u) in &[(7.0, 3.0, -4.0, -3.0), (-35.0, -20.0, 12.0, 19.0), (0.0, 0.0, 0.0, 0.0)] {
+            let x = Vector3::new(alpha, q, delta);
+            let d = p.derivative(&x, u);
+            let a_dot = 1.3 * af.f1(alpha) + q + 1.3 * af.b1(alpha) * delta + 0.0686;
+            let q_dot = 1.3 * af.f2(alpha) + 1.3 * af.b2() * delta + 232.0;
+            let d_dot = ((u - delta) / (1.1 * af.tau()) + 1.0).clamp(-250.0, 250.0);
+            let scale = 1.0 + a_dot.abs() + q_dot.abs();
+            assert!((d - Vector3::new(a_dot, q_dot, d_dot)).norm() < 1e-12 * scale, "{d} vs {a_dot} {q_dot} {d_dot}");
+        }
     }
 
     #[test]

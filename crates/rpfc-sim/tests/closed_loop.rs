@@ -119,9 +119,7 @@ fn ndo_unbiased_in_closed_loop_sinusoidal_motion() {
 }
 
 fn run_with(sc: &Scenario, unc: Uncertainty, dist: Disturbance, kind: ControllerKind) -> RunOutput {
-    let mut plant = sc.plant();
-    plant.uncertainty = unc;
-    plant.disturbance = dist;
+    let plant = rpfc_sim::plant::Plant::new(sc.nominal_airframe(), unc, dist, sc.servo);
     let mut c = kind.build(sc).unwrap();
     simulate(sc, &plant, &mut c, sc.noise.std(), &mut NoiseStream::new(3, 0))
 }

@@ -91,6 +91,19 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Time each controller's control step over a run: median, p99 and maximum, and the
+    /// whole closed loop (run it in release).
+    Timing {
+        /// A preset name or a scenario TOML file.
+        #[arg(long, short, default_value = "fig4")]
+        scenario: String,
+        /// Comma-separated controllers.
+        #[arg(long, value_delimiter = ',', value_parser = parse_controller, default_value = "pfc,pfc-ndo,sdre,iol-eso")]
+        controllers: Vec<ControllerKind>,
+        /// Runs per controller (the statistics pool all of them).
+        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=100000))]
+        repeats: u64,
+    },
     /// List the built-in scenario presets, or print one (`rpfc scenarios show fig4`).
     Scenarios {
         #[command(subcommand)]
@@ -133,6 +146,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             cmd_compare(&load(&scenario, equal_noise)?, &controllers, seed, out, force, plot)
         }
         Command::Reproduce { out, seed, force } => cmd_reproduce(&out, seed, force),
+        Command::Timing { scenario, controllers, repeats } => cmd_timing(&scenario, &controllers, repeats as usize),
         Command::Scenarios { action } => cmd_scenarios(action.unwrap_or(ScenariosAction::List)),
     }
 }
@@ -221,6 +235,34 @@ fn cmd_run(
             "wrote {0}/trace.csv and {0}/metrics.json{1}",
             dir.display(),
             if plot { format!(", {0}/figure.svg, {0}/figure.png", dir.display()) } else { String::new() }
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_timing(spec: &str, kinds: &[ControllerKind], repeats: usize) -> Result<ExitCode> {
+    let scenario = Scenario::load(spec)?;
+    let rows = rpfc_sim::timing::time_controllers(&scenario, kinds, repeats).context("building a controller")?;
+    if cfg!(debug_assertions) {
+        eprintln!("note: a debug build; time a release build (cargo run --release -p rpfc -- timing)");
+    }
+    println!(
+        "{}: control-step time over {} runs of {} steps ({} logical CPUs)",
+        scenario.name,
+        repeats,
+        scenario.steps(),
+        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+    );
+    println!("| controller | median (us) | p99 (us) | max (us) | closed loop, whole run (ms) |");
+    println!("|---|---:|---:|---:|---:|");
+    for r in rows {
+        println!(
+            "| {} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            r.kind,
+            r.median_ns as f64 / 1e3,
+            r.p99_ns as f64 / 1e3,
+            r.max_ns as f64 / 1e3,
+            r.loop_ns as f64 / 1e6
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -214,9 +214,59 @@ pub fn lyapunov<const N: usize>(a: &SMatrix<f64, N, N>, c: &SMatrix<f64, N, N>) 
     all_finite(&x).then_some(x)
 }
 
-/// `true` when every eigenvalue of `A` has a negative real part.
+/// The characteristic polynomial `det(sI - A) = s^N + c[N-1] s^(N-1) + ... + c[0]`
+/// (Faddeev-LeVerrier), returned as `[1, c[N-1], ..., c[0]]` in the first `N + 1` slots.
+pub fn characteristic_polynomial<const N: usize>(a: &SMatrix<f64, N, N>) -> [f64; MAX_H + 1] {
+    let mut coef = [0.0; MAX_H + 1];
+    coef[0] = 1.0;
+    let id = SMatrix::<f64, N, N>::identity();
+    let mut m = SMatrix::<f64, N, N>::zeros();
+    let mut c_prev = 1.0;
+    for k in 1..=N.min(MAX_H) {
+        m = a * m + id * c_prev;
+        let c = -(a * m).trace() / k as f64;
+        coef[k] = c;
+        c_prev = c;
+    }
+    coef
+}
+
+/// `true` when every eigenvalue of `A` has a negative real part: the Routh-Hurwitz test
+/// on the characteristic polynomial (every entry of the Routh array's first column
+/// strictly positive). Exact in exact arithmetic; `false` for non-finite input.
 pub fn is_hurwitz<const N: usize>(a: &SMatrix<f64, N, N>) -> bool {
-    lyapunov(a, &SMatrix::<f64, N, N>::identity()).is_some_and(|x| is_positive_semidefinite(&x, 1e-12, true))
+    if !all_finite(a) || N == 0 || N > MAX_H {
+        return N == 0;
+    }
+    let p = characteristic_polynomial(a);
+    // Routh array: rows of length ceil((N+1)/2)
+    const W: usize = MAX_H / 2 + 1;
+    let mut prev2 = [0.0; W];
+    let mut prev1 = [0.0; W];
+    for j in 0..W {
+        if 2 * j <= N {
+            prev2[j] = p[2 * j];
+        }
+        if 2 * j + 1 <= N {
+            prev1[j] = p[2 * j + 1];
+        }
+    }
+    if !(prev2[0] > 0.0) {
+        return false;
+    }
+    for _row in 1..=N {
+        let pivot = prev1[0];
+        if !(pivot > 0.0) || !pivot.is_finite() {
+            return false;
+        }
+        let mut next = [0.0; W];
+        for j in 0..W - 1 {
+            next[j] = (pivot * prev2[j + 1] - prev2[0] * prev1[j + 1]) / pivot;
+        }
+        prev2 = prev1;
+        prev1 = next;
+    }
+    true
 }
 
 /// Inverse of the leading `n x n` block of `m` in place (Gauss-Jordan, partial pivoting).
@@ -531,6 +581,19 @@ mod tests {
             solve_care(&a, &Vector2::new(1.0, 1.0), &q, &Matrix1::new(f64::INFINITY)),
             Err(CareError::NonFinite)
         );
+    }
+
+    #[test]
+    fn characteristic_polynomial_of_a_companion_matrix() {
+        // (s + 1)(s + 2)(s + 3) = s^3 + 6 s^2 + 11 s + 6
+        let a = Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -6.0, -11.0, -6.0);
+        let p = characteristic_polynomial(&a);
+        assert_eq!(&p[..4], &[1.0, 6.0, 11.0, 6.0]);
+        assert!(is_hurwitz(&a));
+        // s^3 + s^2 + s + 2 has roots in the right half plane (1*1 < 2)
+        assert!(!is_hurwitz(&Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -2.0, -1.0, -1.0)));
+        // marginal: s^2 + 1 (rotation) is not Hurwitz
+        assert!(!is_hurwitz(&Matrix2::new(0.0, 1.0, -1.0, 0.0)));
     }
 
     #[test]

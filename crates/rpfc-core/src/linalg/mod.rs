@@ -11,7 +11,9 @@
 //! For `x' = A x + B u + d` with `u`, `d` held over a period `Ts`:
 //! `x(k+1) = G x(k) + H u(k) + N d(k)` with `G = e^{A Ts}`, `N = ∫_0^Ts e^{A t} dt` and
 //! `H = N B`. Both come from one Van Loan block exponential:
-//! `expm([[A, I], [0, 0]] Ts) = [[G, N], [0, I]]`.
+//! `expm([[A, I], [0, 0]] Ts) = [[G, N], [0, I]]`, evaluated in block form by [`zoh`]
+//! (3x3 Taylor series with scaling and squaring) and checked against the 6x6 Padé
+//! evaluation [`zoh_van_loan`].
 //!
 //! # Riccati
 //! [`solve_care`] solves the continuous algebraic Riccati equation (see [`care`]).
@@ -259,11 +261,63 @@ impl Zoh {
     }
 }
 
-/// Discretize `A` over `ts` with the Van Loan block exponential
-/// `expm([[A, I], [0, 0]] ts) = [[G, N], [0, I]]`.
+/// Terms of the Taylor series in [`zoh`] (after scaling `||A h||_1 <= 0.5`, the
+/// truncation error is below `0.5^15 / 16! ~ 1.5e-18`).
+const ZOH_TAYLOR_TERMS: u32 = 15;
+/// Largest number of halvings in [`zoh`].
+const ZOH_MAX_SQUARINGS: u32 = 40;
+
+/// Discretize `A` over `ts`: the Van Loan block exponential
+/// `expm([[A, I], [0, 0]] ts) = [[G, N], [0, I]]`, evaluated in block form.
+///
+/// The series of the block exponential is `N(h) = Σ_k A^k h^(k+1) / (k+1)!` and
+/// `G(h) = I + A N(h)`: with `h = ts / 2^s` chosen so that `||A h||_1 <= 0.5`, `N(h)` is
+/// summed by Horner's rule ([`ZOH_TAYLOR_TERMS`] terms) and the step is doubled `s` times
+/// with `N(2h) = N(h) + G(h) N(h)`, `G(2h) = G(h)^2`. This needs only 3x3 products (about
+/// five times fewer operations than the 6x6 Padé exponential, [`zoh_van_loan`], against
+/// which it is tested).
 ///
 /// Returns `None` for non-finite input or a non-positive `ts`.
 pub fn zoh(a: &Matrix3, ts: f64) -> Option<Zoh> {
+    if !(ts > 0.0) || !ts.is_finite() || !all_finite(a) {
+        return None;
+    }
+    let nrm = norm1(a) * ts;
+    let mut s = 0u32;
+    let mut h = ts;
+    let mut scaled = nrm;
+    while scaled > 0.5 {
+        if s >= ZOH_MAX_SQUARINGS {
+            return None;
+        }
+        s += 1;
+        h *= 0.5;
+        scaled *= 0.5;
+    }
+    let id = Matrix3::identity();
+    let ah = a * h;
+    // Horner: N/h = I + Ah/2 (I + Ah/3 (I + ... (I + Ah/(K+1))))
+    let mut acc = id;
+    for k in (1..ZOH_TAYLOR_TERMS).rev() {
+        acc = id + ah * acc * (1.0 / (k as f64 + 1.0));
+    }
+    let mut n = acc * h;
+    let mut g = id + a * n;
+    for _ in 0..s {
+        n += g * n;
+        g = g * g;
+    }
+    if all_finite(&g) && all_finite(&n) {
+        Some(Zoh { g, n })
+    } else {
+        None
+    }
+}
+
+/// The reference discretization: the 6x6 Van Loan block exponential
+/// `expm([[A, I], [0, 0]] ts)` by [`expm`] (Padé). Slower than [`zoh`]; kept as its
+/// independent check.
+pub fn zoh_van_loan(a: &Matrix3, ts: f64) -> Option<Zoh> {
     if !(ts > 0.0) || !ts.is_finite() {
         return None;
     }
@@ -332,6 +386,24 @@ mod tests {
         assert!((z.n[(2, 2)] - ts).abs() < 1e-17);
         let b = Vector3::new(1.0 / tau, 0.0, 0.0);
         assert!((z.h(&b)[0] - (1.0 - g0)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn zoh_agrees_with_van_loan_pade() {
+        let af = crate::Airframe::default();
+        for alpha in [-40.0, -10.0, 0.0, 3.0, 15.0, 25.0, 60.0] {
+            for ts in [1e-4, 0.01, 0.05, 0.3] {
+                let a = af.sdc_a(alpha);
+                let fast = zoh(&a, ts).unwrap();
+                let reference = zoh_van_loan(&a, ts).unwrap();
+                let eg = (fast.g - reference.g).norm() / reference.g.norm();
+                let en = (fast.n - reference.n).norm() / reference.n.norm();
+                assert!(eg < 1e-13 && en < 1e-13, "alpha {alpha} ts {ts}: {eg:e} {en:e}");
+            }
+        }
+        assert!(zoh(&Matrix3::from_element(f64::NAN), 0.01).is_none());
+        assert!(zoh(&Matrix3::identity(), -1.0).is_none());
+        assert!(zoh(&(Matrix3::identity() * 1e300), 1.0).is_none());
     }
 
     #[test]

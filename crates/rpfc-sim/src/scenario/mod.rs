@@ -494,12 +494,7 @@ impl Scenario {
 
     /// The truth plant.
     pub fn plant(&self) -> Plant {
-        Plant {
-            airframe: self.nominal_airframe(),
-            uncertainty: self.uncertainty,
-            disturbance: self.disturbance,
-            servo: self.servo,
-        }
+        Plant::new(self.nominal_airframe(), self.uncertainty, self.disturbance, self.servo)
     }
 
     /// The core PFC parameters.

@@ -1,0 +1,109 @@
+//! Control-step timing: the figure a flight-software team asks first (the worst case,
+//! not only the average). Each controller flies the scenario; every `update` call is
+//! timed with the monotonic clock, and the whole closed loop is timed too.
+
+use std::time::Instant;
+
+use rpfc_core::{Controller, Measurement, Reference, Telemetry};
+
+use crate::closed_loop::simulate;
+use crate::controllers::ControllerKind;
+use crate::scenario::Scenario;
+use crate::sensor::NoiseStream;
+
+/// A controller wrapper that records the duration of every `update`.
+struct Timed<C> {
+    inner: C,
+    ns: Vec<u64>,
+}
+
+impl<C: Controller> Controller for Timed<C> {
+    fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
+        let start = Instant::now();
+        let u = self.inner.update(t, meas, reference);
+        self.ns.push(start.elapsed().as_nanos() as u64);
+        u
+    }
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+    fn telemetry(&self) -> Telemetry {
+        self.inner.telemetry()
+    }
+}
+
+/// Step-time statistics of one controller (nanoseconds).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepTiming {
+    /// The controller.
+    pub kind: ControllerKind,
+    /// Control steps timed.
+    pub steps: usize,
+    /// Median step time (ns).
+    pub median_ns: u64,
+    /// 99th percentile (ns).
+    pub p99_ns: u64,
+    /// Maximum (ns).
+    pub max_ns: u64,
+    /// Wall time of the whole closed loop, plant and recording included (ns), the
+    /// fastest of the repetitions.
+    pub loop_ns: u64,
+}
+
+/// Nearest-rank percentile of sorted data.
+pub fn percentile_sorted<T: Copy>(sorted: &[T], p: f64) -> Option<T> {
+    if sorted.is_empty() {
+        return None;
+    }
+    let rank = ((p / 100.0) * sorted.len() as f64).ceil() as usize;
+    sorted.get(rank.clamp(1, sorted.len()) - 1).copied()
+}
+
+/// Time every controller in `kinds` over `repeats` runs of `scenario` (the step
+/// statistics pool all repetitions).
+pub fn time_controllers(
+    scenario: &Scenario,
+    kinds: &[ControllerKind],
+    repeats: usize,
+) -> Result<Vec<StepTiming>, rpfc_core::control::ParamError> {
+    let plant = scenario.plant();
+    let mut out = Vec::new();
+    for &kind in kinds {
+        let mut all = Vec::with_capacity(scenario.steps() * repeats.max(1));
+        let mut best_loop = u64::MAX;
+        for _ in 0..repeats.max(1) {
+            let mut c = Timed { inner: kind.build(scenario)?, ns: Vec::with_capacity(scenario.steps()) };
+            let mut noise = NoiseStream::new(scenario.seed, 0);
+            let start = Instant::now();
+            let run = simulate(scenario, &plant, &mut c, kind.noise_std(scenario), &mut noise);
+            best_loop = best_loop.min(start.elapsed().as_nanos() as u64);
+            std::hint::black_box(&run);
+            all.extend_from_slice(&c.ns);
+        }
+        all.sort_unstable();
+        out.push(StepTiming {
+            kind,
+            steps: all.len(),
+            median_ns: percentile_sorted(&all, 50.0).unwrap_or(0),
+            p99_ns: percentile_sorted(&all, 99.0).unwrap_or(0),
+            max_ns: all.last().copied().unwrap_or(0),
+            loop_ns: best_loop,
+        });
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_rank_percentiles() {
+        let v: Vec<u64> = (1..=100).collect();
+        assert_eq!(percentile_sorted(&v, 50.0), Some(50));
+        assert_eq!(percentile_sorted(&v, 99.0), Some(99));
+        assert_eq!(percentile_sorted(&v, 100.0), Some(100));
+        assert_eq!(percentile_sorted(&v, 0.0), Some(1));
+        assert_eq!(percentile_sorted::<u64>(&[], 50.0), None);
+    }
+}
