@@ -247,7 +247,7 @@ pub fn is_hurwitz<const N: usize>(a: &SMatrix<f64, N, N>) -> bool {
         if 2 * j <= N {
             prev2[j] = p[2 * j];
         }
-        if 2 * j + 1 <= N {
+        if 2 * j < N {
             prev1[j] = p[2 * j + 1];
         }
     }
