@@ -14,7 +14,7 @@ use rpfc_sim::metrics::{self, Metrics};
 use rpfc_sim::output::{self, StagedDir};
 use rpfc_sim::report::{plot, reproduce};
 use rpfc_sim::scenario::{presets, Scenario};
-use rpfc_sim::{closed_loop, compare};
+use rpfc_sim::{campaign, closed_loop, compare};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -104,11 +104,101 @@ enum Command {
         #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=100000))]
         repeats: u64,
     },
+    /// Robustness campaign: Monte Carlo over the scenario's uncertainty box, or its 256
+    /// corners and centre; parallel, reproducible, shardable (`rpfc campaign merge`).
+    #[command(args_conflicts_with_subcommands = true)]
+    Campaign {
+        #[command(subcommand)]
+        action: Option<CampaignAction>,
+        #[command(flatten)]
+        args: CampaignArgs,
+    },
     /// List the built-in scenario presets, or print one (`rpfc scenarios show fig4`).
     Scenarios {
         #[command(subcommand)]
         action: Option<ScenariosAction>,
     },
+}
+
+#[derive(clap::Args, Debug)]
+struct CampaignArgs {
+    /// A preset name or a scenario TOML file; its uncertainties and disturbances are the bounds.
+    #[arg(long, short)]
+    scenario: Option<String>,
+    /// Monte Carlo samples (runs per controller).
+    #[arg(long, default_value_t = 1000, conflicts_with = "corners")]
+    samples: usize,
+    /// Run the 2^8 = 256 corners of the uncertainty box and its centre instead.
+    #[arg(long)]
+    corners: bool,
+    /// Distribution of the Monte Carlo samples.
+    #[arg(long, value_enum, default_value = "uniform")]
+    distribution: DistributionArg,
+    /// Campaign seed (default: the scenario's `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Comma-separated controllers.
+    #[arg(long, value_delimiter = ',', value_parser = parse_controller, default_value = "pfc,pfc-ndo,sdre,iol-eso")]
+    controllers: Vec<ControllerKind>,
+    /// Worker threads (default: all cores). The output does not depend on it.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    threads: Option<u64>,
+    /// Run only shard K of N (0-based), e.g. 3/8: a contiguous block of the runs.
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
+    /// Acceptance check, e.g. "pfc-ndo.divergence_rate <= 0" (repeatable): exit 1 when one fails.
+    #[arg(long = "require", value_parser = parse_requirement)]
+    requirements: Vec<rpfc_sim::campaign::Requirement>,
+    /// Output directory.
+    #[arg(long, short)]
+    out: Option<PathBuf>,
+    /// Replace a non-empty output directory.
+    #[arg(long)]
+    force: bool,
+    /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
+    #[arg(long)]
+    equal_noise: bool,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum DistributionArg {
+    /// Uniform within the bounds.
+    Uniform,
+    /// Normal with sigma = bound / 2, truncated to the bounds.
+    Normal,
+}
+
+#[derive(Subcommand, Debug)]
+enum CampaignAction {
+    /// Merge shard directories into the files one machine would have written.
+    Merge {
+        /// The shard directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Acceptance checks, as for `rpfc campaign`.
+        #[arg(long = "require", value_parser = parse_requirement)]
+        requirements: Vec<rpfc_sim::campaign::Requirement>,
+        /// Replace a non-empty output directory.
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let err = || format!("'{s}': expected K/N with 0 <= K < N, e.g. 3/8");
+    let (k, n) = s.split_once('/').ok_or_else(err)?;
+    let (k, n): (usize, usize) = (k.trim().parse().map_err(|_| err())?, n.trim().parse().map_err(|_| err())?);
+    if n == 0 || k >= n {
+        return Err(err());
+    }
+    Ok((k, n))
+}
+
+fn parse_requirement(s: &str) -> Result<rpfc_sim::campaign::Requirement, String> {
+    s.parse()
 }
 
 #[derive(Subcommand, Debug)]
@@ -146,6 +236,10 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             cmd_compare(&load(&scenario, equal_noise)?, &controllers, seed, out, force, plot)
         }
         Command::Reproduce { out, seed, force } => cmd_reproduce(&out, seed, force),
+        Command::Campaign { action: Some(CampaignAction::Merge { dirs, out, requirements, force }), .. } => {
+            cmd_merge(&dirs, &out, &requirements, force)
+        }
+        Command::Campaign { action: None, args } => cmd_campaign(args),
         Command::Timing { scenario, controllers, repeats } => cmd_timing(&scenario, &controllers, repeats as usize),
         Command::Scenarios { action } => cmd_scenarios(action.unwrap_or(ScenariosAction::List)),
     }
@@ -238,6 +332,128 @@ fn cmd_run(
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn write_campaign(
+    out: &std::path::Path,
+    force: bool,
+    manifest: &campaign::Manifest,
+    records: &[campaign::RunRecord],
+) -> Result<campaign::Summary> {
+    let staged = StagedDir::new(out, force)?;
+    for (name, bytes) in campaign::files(manifest, records)? {
+        staged.write(name, bytes)?;
+    }
+    staged.commit()?;
+    Ok(campaign::summarize(manifest, records))
+}
+
+fn report_requirements(summary: &campaign::Summary, reqs: &[campaign::Requirement]) -> ExitCode {
+    let results = campaign::check_requirements(summary, reqs);
+    for r in &results {
+        let v = r.value.map(|v| format!("{v}")).unwrap_or_else(|| "not available".into());
+        println!("{} {} (value {v})", if r.pass { "PASS" } else { "FAIL" }, r.requirement.text);
+    }
+    if results.iter().all(|r| r.pass) {
+        ExitCode::SUCCESS
+    } else {
+        eprintln!("a requirement failed");
+        ExitCode::from(1)
+    }
+}
+
+fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
+    use std::io::IsTerminal as _;
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let spec =
+        args.scenario.as_deref().ok_or_else(|| anyhow::anyhow!("--scenario is required (a preset or a TOML file)"))?;
+    let out = args.out.as_ref().ok_or_else(|| anyhow::anyhow!("--out is required"))?;
+    let scenario = load(spec, args.equal_noise)?;
+    let mode = if args.corners {
+        campaign::Mode::Corners
+    } else {
+        let distribution = match args.distribution {
+            DistributionArg::Uniform => campaign::Distribution::Uniform,
+            DistributionArg::Normal => campaign::Distribution::TruncatedNormal,
+        };
+        campaign::Mode::MonteCarlo { samples: args.samples, distribution }
+    };
+    let mut kinds = args.controllers.clone();
+    let mut seen = Vec::new();
+    kinds.retain(|k| {
+        if seen.contains(k) {
+            false
+        } else {
+            seen.push(*k);
+            true
+        }
+    });
+    let c = campaign::Campaign {
+        seed: args.seed.unwrap_or(scenario.seed),
+        scenario,
+        mode,
+        controllers: kinds,
+        shard: args.shard,
+    };
+    c.validate()?;
+    output::check_target(out, args.force)?;
+    let [first, end] = c.range();
+    let total = end - first;
+    let progress = AtomicUsize::new(0);
+    let done = AtomicBool::new(false);
+    let start = std::time::Instant::now();
+    let records = std::thread::scope(|s| {
+        if std::io::stderr().is_terminal() {
+            s.spawn(|| {
+                while !done.load(Ordering::Relaxed) {
+                    let n = progress.load(Ordering::Relaxed);
+                    let width = 40;
+                    let filled = (n * width).checked_div(total).unwrap_or(width).min(width);
+                    eprint!(
+                        "\r[{}{}] {n}/{total} runs, {:.1} s",
+                        "#".repeat(filled),
+                        " ".repeat(width - filled),
+                        start.elapsed().as_secs_f64()
+                    );
+                    std::thread::sleep(std::time::Duration::from_millis(100));
+                }
+                eprintln!();
+            });
+        }
+        let r = c.run(args.threads.map(|t| t as usize), &progress);
+        done.store(true, Ordering::Relaxed);
+        r
+    })?;
+    let elapsed = start.elapsed().as_secs_f64();
+    let summary = write_campaign(out, args.force, &c.manifest(), &records)?;
+    print!("{}", campaign::summary_markdown(&summary));
+    println!(
+        "\n{} runs x {} controllers in {elapsed:.2} s; wrote {}/runs.csv, summary.json, summary.md, figure.svg, figure.png, campaign.json",
+        total,
+        c.controllers.len(),
+        out.display()
+    );
+    Ok(report_requirements(&summary, &args.requirements))
+}
+
+fn cmd_merge(dirs: &[PathBuf], out: &std::path::Path, reqs: &[campaign::Requirement], force: bool) -> Result<ExitCode> {
+    let mut parts = Vec::new();
+    for d in dirs {
+        let m = std::fs::read_to_string(d.join("campaign.json"))
+            .with_context(|| format!("reading {}/campaign.json", d.display()))?;
+        let manifest: campaign::Manifest =
+            serde_json::from_str(&m).with_context(|| format!("parsing {}/campaign.json", d.display()))?;
+        let csv =
+            std::fs::read_to_string(d.join("runs.csv")).with_context(|| format!("reading {}/runs.csv", d.display()))?;
+        let records = campaign::parse_runs_csv(&csv).with_context(|| format!("in {}", d.display()))?;
+        parts.push((manifest, records));
+    }
+    output::check_target(out, force)?;
+    let (manifest, records) = campaign::merge(parts)?;
+    let summary = write_campaign(out, force, &manifest, &records)?;
+    print!("{}", campaign::summary_markdown(&summary));
+    println!("\nmerged {} shards into {}", dirs.len(), out.display());
+    Ok(report_requirements(&summary, reqs))
 }
 
 fn cmd_timing(spec: &str, kinds: &[ControllerKind], repeats: usize) -> Result<ExitCode> {

@@ -196,3 +196,143 @@ fn reproduce_writes_the_report_and_passes_the_claims() {
     assert_eq!(st.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+fn files_of(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap())
+        .map(|e| (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap()))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn campaign_threads_and_shards_give_identical_files() {
+    let dir = temp_dir("campaign");
+    let base = ["campaign", "-s", "fig4", "--samples", "12", "--controllers", "pfc-ndo,sdre", "--seed", "5"];
+    let one = dir.join("t1");
+    let st = rpfc().args(base).args(["--threads", "1", "-o"]).arg(&one).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let two = dir.join("t2");
+    let st = rpfc().args(base).args(["--threads", "2", "-o"]).arg(&two).output().unwrap();
+    assert!(st.status.success());
+    assert_eq!(files_of(&one), files_of(&two), "1 thread vs 2 threads");
+    let runs = std::fs::read_to_string(one.join("runs.csv")).unwrap();
+    assert_eq!(runs.lines().count(), 1 + 12 * 2);
+    assert!(runs.starts_with("run,signs,controller,f1,b1,f2,b2,tau,d1,d2,d3,iae,"));
+    // three shards, merged, equal the single run byte for byte
+    let mut shard_dirs = Vec::new();
+    for k in 0..3 {
+        let d = dir.join(format!("s{k}"));
+        let st = rpfc().args(base).args(["--shard", &format!("{k}/3"), "-o"]).arg(&d).output().unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        shard_dirs.push(d);
+    }
+    let merged = dir.join("merged");
+    // shards given in any order
+    let st = rpfc()
+        .args(["campaign", "merge"])
+        .arg(&shard_dirs[2])
+        .arg(&shard_dirs[0])
+        .arg(&shard_dirs[1])
+        .arg("-o")
+        .arg(&merged)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert_eq!(files_of(&one), files_of(&merged), "3 shards merged vs one run");
+    // a missing shard is an error, and nothing is written
+    let bad = dir.join("bad");
+    let st = rpfc()
+        .args(["campaign", "merge"])
+        .arg(&shard_dirs[0])
+        .arg(&shard_dirs[2])
+        .arg("-o")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("missing"));
+    assert!(!bad.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn corner_campaign_and_requirements() {
+    let dir = temp_dir("corners");
+    let out = dir.join("corners");
+    let st = rpfc()
+        .args([
+            "campaign",
+            "-s",
+            "fig2",
+            "--corners",
+            "--controllers",
+            "iol-eso,pfc-ndo",
+            "--require",
+            "pfc-ndo.divergence_rate <= 0",
+            "-o",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(0), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(String::from_utf8_lossy(&st.stdout).contains("PASS pfc-ndo.divergence_rate <= 0"));
+    let runs = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = runs.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 257 * 2);
+    for ctrl in ["iol-eso", "pfc-ndo"] {
+        let mine: Vec<&Vec<&str>> = rows.iter().filter(|r| r[2] == ctrl).collect();
+        assert_eq!(mine.len(), 257);
+        let signs: std::collections::BTreeSet<&str> = mine.iter().map(|r| r[1]).collect();
+        assert_eq!(signs.len(), 257, "every corner once, and the centre");
+        assert!(signs.contains("centre") && signs.contains("++++++++") && signs.contains("--------"));
+    }
+    // the signs match the values: fig2 bounds are 0.3, 0.3, 0.3, 0.3, 0.1, 0.0686, 232, 1
+    let bounds = [0.3, 0.3, 0.3, 0.3, 0.1, 0.0686, 232.0, 1.0];
+    for r in &rows {
+        for (j, b) in bounds.iter().enumerate() {
+            let v: f64 = r[3 + j].parse().unwrap();
+            let expected = match (r[1], r[1].as_bytes().get(j)) {
+                ("centre", _) => 0.0,
+                (_, Some(b'-')) => -b,
+                _ => *b,
+            };
+            assert_eq!(v, expected, "row {r:?} param {j}");
+        }
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["controllers"][0]["worst"]["signs"].as_str().unwrap().len() >= 6, "worst corner named");
+    // a requirement that fails exits 1 (and still writes the files)
+    let out2 = dir.join("req");
+    let st = rpfc()
+        .args([
+            "campaign",
+            "-s",
+            "fig2",
+            "--samples",
+            "3",
+            "--controllers",
+            "pfc",
+            "--require",
+            "pfc.abs_offset_max < 0.001",
+            "-o",
+        ])
+        .arg(&out2)
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&st.stdout).contains("FAIL pfc.abs_offset_max < 0.001"));
+    assert!(out2.join("summary.json").is_file());
+    // a malformed requirement is a usage error (exit 2)
+    let st = rpfc()
+        .args(["campaign", "-s", "fig2", "--require", "pfc.bogus < 1", "-o"])
+        .arg(dir.join("x"))
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("unknown statistic"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -331,3 +331,122 @@ pub fn encode_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, PlotEr
     }
     Ok(out)
 }
+
+/// One panel of empirical distribution functions: per controller, the values.
+pub struct EcdfPanel {
+    /// Panel title.
+    pub title: String,
+    /// x-axis label (with unit).
+    pub x_label: String,
+    /// `(controller, values)`.
+    pub series: Vec<(ControllerKind, Vec<f64>)>,
+}
+
+fn draw_ecdf<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    panels: &[EcdfPanel],
+    native_width: bool,
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(err)?;
+    let (top, body) = root.split_vertically(60);
+    top.titled(title, (FONT, 26).into_font().style(FontStyle::Bold)).map_err(err)?;
+    let areas = body.split_evenly((1, panels.len().max(1)));
+    for (area, panel) in areas.iter().zip(panels) {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (_, v) in &panel.series {
+            for &x in v.iter().filter(|x| x.is_finite()) {
+                lo = lo.min(x);
+                hi = hi.max(x);
+            }
+        }
+        if !lo.is_finite() {
+            (lo, hi) = (0.0, 1.0);
+        }
+        if hi - lo < 1e-12 {
+            (lo, hi) = (lo - 0.5, hi + 0.5);
+        }
+        let pad = 0.03 * (hi - lo);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, (FONT, 22))
+            .margin(14)
+            .x_label_area_size(44)
+            .y_label_area_size(64)
+            .build_cartesian_2d((lo - pad)..(hi + pad), 0.0..1.02)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc(panel.x_label.as_str())
+            .y_desc("fraction of runs <= x")
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 17))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(err)?;
+        for (kind, values) in &panel.series {
+            let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+            if v.is_empty() {
+                continue;
+            }
+            v.sort_by(f64::total_cmp);
+            let n = v.len() as f64;
+            let mut pts = Vec::with_capacity(2 * v.len());
+            for (i, x) in v.iter().enumerate() {
+                pts.push((*x, i as f64 / n));
+                pts.push((*x, (i + 1) as f64 / n));
+            }
+            let sx = 700.0 / (hi - lo + 2.0 * pad);
+            let pts = simplify(&pts, sx, 500.0, 0.25);
+            let color = color(*kind);
+            let style = ShapeStyle::from(&color).stroke_width(if native_width { 2 } else { 1 });
+            if !native_width {
+                let dy = 1.02 / chart.plotting_area().dim_in_pixel().1.max(1) as f64;
+                chart.draw_series(LineSeries::new(pts.iter().map(|&(x, y)| (x, y + dy)), style)).map_err(err)?;
+            }
+            chart
+                .draw_series(LineSeries::new(pts, style))
+                .map_err(err)?
+                .label(format!("{} ({} runs)", kind.label(), v.len()))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .label_font((FONT, 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .draw()
+            .map_err(err)?;
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Size of an ECDF figure (px).
+pub const ECDF_SIZE: (u32, u32) = (1600, 700);
+
+/// Empirical distribution functions as SVG.
+pub fn ecdf_svg(title: &str, panels: &[EcdfPanel]) -> Result<String, PlotError> {
+    register_fonts();
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, ECDF_SIZE).into_drawing_area();
+        draw_ecdf(root, title, panels, true)?;
+    }
+    Ok(svg)
+}
+
+/// Empirical distribution functions as PNG.
+pub fn ecdf_png(title: &str, panels: &[EcdfPanel]) -> Result<Vec<u8>, PlotError> {
+    register_fonts();
+    let (w, h) = ECDF_SIZE;
+    let mut rgb = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        draw_ecdf(root, title, panels, false)?;
+    }
+    encode_png(&rgb, w, h)
+}
