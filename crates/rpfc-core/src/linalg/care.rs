@@ -12,17 +12,18 @@
 //!    `[W12; W22 + I] P = -[W11 + I; W21]` (solved by normal equations).
 //! 2. **Newton-Kleinman refinement**, in correction form: with `K = R^-1 B' P`, solve
 //!    the Lyapunov equation `(A - B K)' D + D (A - B K) = -Res(P)`, `P <- P + D`, while
-//!    the residual decreases. Each Lyapunov equation is
-//!    solved by the sign iteration on `A - B K` (Roberts 1971), which converges to `-I`
-//!    exactly when `A - B K` is Hurwitz: the same iteration is the stability test.
+//!    the residual decreases. Each Lyapunov equation is solved directly for the
+//!    `N (N + 1) / 2` unknowns of the symmetric correction ([`lyapunov_direct`]).
 //! 3. **Checks** on the result: finite, symmetric, positive semi-definite (pivoted
-//!    Cholesky with a relative tolerance), `A - B K` Hurwitz, relative residual below
+//!    Cholesky with a relative tolerance), `A - B K` Hurwitz (Routh-Hurwitz test on its
+//!    characteristic polynomial, [`is_hurwitz`]), relative residual below
 //!    [`MAX_RELATIVE_RESIDUAL`]. A non-stabilizing root also has a tiny residual; it is
 //!    rejected by the Hurwitz test.
 //!
 //! [`solve_care_warm`] starts Newton-Kleinman from a previous solution (the SDRE loop
 //! changes `A` a little each period) and falls back to the cold solve when that start
-//! is not stabilizing.
+//! is not stabilizing. ([`lyapunov`], the sign-iteration Lyapunov solver of Roberts
+//! (1971), is kept as an independent check of [`lyapunov_direct`].)
 //!
 //! Every iteration count is bounded ([`MAX_SIGN_ITERATIONS`], [`MAX_NEWTON_ITERATIONS`]);
 //! the state size is at most [`MAX_CARE_STATES`] (checked at compile time).
@@ -214,6 +215,79 @@ pub fn lyapunov<const N: usize>(a: &SMatrix<f64, N, N>, c: &SMatrix<f64, N, N>) 
     all_finite(&x).then_some(x)
 }
 
+const MAX_SYM: usize = MAX_CARE_STATES * (MAX_CARE_STATES + 1) / 2;
+
+/// Solve `A' X + X A + C = 0` for symmetric `X` directly: the `N (N + 1) / 2` unknowns
+/// of the upper triangle from the same number of equations, by Gaussian elimination with
+/// partial pivoting on a fixed stack buffer. `C` is symmetrized first. Returns `None`
+/// when the system is singular (some `λ_i + λ_j = 0`) or not finite. Unlike
+/// [`lyapunov`] it does not need `A` Hurwitz (nor check it).
+pub fn lyapunov_direct<const N: usize>(a: &SMatrix<f64, N, N>, c: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>> {
+    if N == 0 || N > MAX_CARE_STATES || !all_finite(a) || !all_finite(c) {
+        return None;
+    }
+    let m = N * (N + 1) / 2;
+    // index of X_{ij}, i <= j, row-major over the upper triangle
+    let idx = |i: usize, j: usize| {
+        let (i, j) = if i <= j { (i, j) } else { (j, i) };
+        i * N - i * (i + 1) / 2 + j
+    };
+    let mut mat = [[0.0_f64; MAX_SYM]; MAX_SYM];
+    let mut rhs = [0.0_f64; MAX_SYM];
+    for i in 0..N {
+        for j in i..N {
+            let row = idx(i, j);
+            rhs[row] = -0.5 * (c[(i, j)] + c[(j, i)]);
+            for k in 0..N {
+                mat[row][idx(k, j)] += a[(k, i)];
+                mat[row][idx(i, k)] += a[(k, j)];
+            }
+        }
+    }
+    let scale = (0..m).map(|r| (0..m).map(|k| mat[r][k].abs()).sum::<f64>()).fold(0.0_f64, f64::max);
+    if !(scale > 0.0) {
+        return None;
+    }
+    for col in 0..m {
+        let mut piv = col;
+        for r in (col + 1)..m {
+            if mat[r][col].abs() > mat[piv][col].abs() {
+                piv = r;
+            }
+        }
+        if mat[piv][col].abs() <= 1e-14 * scale {
+            return None;
+        }
+        mat.swap(piv, col);
+        rhs.swap(piv, col);
+        let p = mat[col][col];
+        for r in (col + 1)..m {
+            let f = mat[r][col] / p;
+            if f != 0.0 {
+                for k in col..m {
+                    mat[r][k] -= f * mat[col][k];
+                }
+                rhs[r] -= f * rhs[col];
+            }
+        }
+    }
+    let mut sol = [0.0_f64; MAX_SYM];
+    for r in (0..m).rev() {
+        let mut v = rhs[r];
+        for k in (r + 1)..m {
+            v -= mat[r][k] * sol[k];
+        }
+        sol[r] = v / mat[r][r];
+    }
+    let mut x = SMatrix::<f64, N, N>::zeros();
+    for i in 0..N {
+        for j in 0..N {
+            x[(i, j)] = sol[idx(i, j)];
+        }
+    }
+    all_finite(&x).then_some(x)
+}
+
 /// The characteristic polynomial `det(sI - A) = s^N + c[N-1] s^(N-1) + ... + c[0]`
 /// (Faddeev-LeVerrier), returned as `[1, c[N-1], ..., c[0]]` in the first `N + 1` slots.
 pub fn characteristic_polynomial<const N: usize>(a: &SMatrix<f64, N, N>) -> [f64; MAX_H + 1] {
@@ -353,7 +427,7 @@ fn kleinman_step<const N: usize>(
 ) -> Option<SMatrix<f64, N, N>> {
     let ac = a - g * p;
     let res = a.transpose() * p + p * a - p * g * p + q;
-    let d = lyapunov(&ac, &symmetric_part(&res))?;
+    let d = lyapunov_direct(&ac, &res)?;
     Some(p + d)
 }
 
@@ -516,7 +590,7 @@ pub fn solve_care_warm<const N: usize, const M: usize>(
 ) -> Result<SMatrix<f64, N, N>, CareError> {
     let g = check_inputs(a, b, q, r)?;
     let qs = symmetric_part(q);
-    if all_finite(p0) {
+    if all_finite(p0) && is_hurwitz(&(a - g * p0)) {
         if let Some((p, nk)) = refine(a, &g, &qs, &symmetric_part(p0), MAX_NEWTON_ITERATIONS) {
             if let Ok(p) = accept(a, &g, &qs, &p, nk) {
                 return Ok(p);
@@ -599,9 +673,18 @@ mod tests {
     #[test]
     fn lyapunov_and_hurwitz() {
         let a = Matrix3::new(-1.0, 2.0, 0.0, -3.0, -1.0, 1.0, 0.0, 0.0, -0.5);
-        let c = Matrix3::identity();
+        let c = Matrix3::new(2.0, 0.5, 0.0, 0.5, 1.0, -0.3, 0.0, -0.3, 4.0);
         let x = lyapunov(&a, &c).unwrap();
         assert!((a.transpose() * x + x * a + c).norm() < 1e-12);
+        let xd = lyapunov_direct(&a, &c).unwrap();
+        assert!((a.transpose() * xd + xd * a + c).norm() < 1e-13);
+        assert!((x - xd).norm() < 1e-12);
+        // direct also solves unstable (but regular) problems
+        let u = Matrix2::new(1.0, 0.0, 0.0, 2.0);
+        let xu = lyapunov_direct(&u, &Matrix2::identity()).unwrap();
+        assert!((xu - Matrix2::new(-0.5, 0.0, 0.0, -0.25)).norm() < 1e-15);
+        // and reports the singular case
+        assert!(lyapunov_direct(&Matrix2::new(1.0, 0.0, 0.0, -1.0), &Matrix2::identity()).is_none());
         assert!(is_hurwitz(&a));
         assert!(!is_hurwitz(&Matrix3::from_diagonal(&Vector3::new(-1.0, 0.1, -2.0))));
     }
