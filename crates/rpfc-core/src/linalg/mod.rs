@@ -27,7 +27,9 @@ use nalgebra::SMatrix;
 use crate::{Matrix3, Vector3};
 
 pub mod care;
-pub use care::{care_residual, is_hurwitz, lyapunov, lyapunov_direct, solve_care, solve_care_warm, CareError, MAX_CARE_STATES};
+pub use care::{
+    care_residual, is_hurwitz, lyapunov, lyapunov_direct, solve_care, solve_care_warm, CareError, MAX_CARE_STATES,
+};
 
 /// Largest number of squarings `expm` performs; a matrix whose norm would need more is
 /// reported as `None` (its exponential overflows f64 anyway).
