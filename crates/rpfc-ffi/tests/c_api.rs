@@ -1,0 +1,112 @@
+//! The C API from C: a closed loop written in C (tests/c/closed_loop.c), compiled with the
+//! system C compiler against the static library and the committed header, run, and
+//! checked against the same loop in Rust.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use rpfc_core::control::{Pfc, PfcParams};
+use rpfc_core::observer::NdoParams;
+use rpfc_core::{Airframe, Controller, Measurement, Vector3};
+
+/// Build the static library: `cargo test` builds only the rlib, so the test runs
+/// `cargo build -p rpfc-ffi` itself, into a target directory of its own (no contention
+/// with the running cargo's lock), and returns the path of `librpfc_ffi.a`.
+fn static_library() -> PathBuf {
+    // target/<profile>/deps/c_api-<hash> -> target
+    let exe = std::env::current_exe().unwrap();
+    let target = exe.parent().unwrap().parent().unwrap().parent().unwrap().to_path_buf();
+    let dir = target.join("c-api-test");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let st = Command::new(cargo)
+        .args(["build", "--offline", "-p", "rpfc-ffi", "--target-dir"])
+        .arg(&dir)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("cargo");
+    assert!(st.status.success(), "building the static library failed:\n{}", String::from_utf8_lossy(&st.stderr));
+    dir.join("debug").join("librpfc_ffi.a")
+}
+
+fn eq27(t: f64) -> f64 {
+    if t < 2.0 {
+        15.0
+    } else if t < 4.0 {
+        -10.0
+    } else if t < 6.0 {
+        0.0
+    } else {
+        10.0 * (2.0 * std::f64::consts::PI * t / 3.0).sin()
+    }
+}
+
+/// The same loop in Rust (the plant written as in the C file).
+fn rust_loop() -> (Vec<f64>, Vector3) {
+    let af = Airframe::default();
+    let mut c = Pfc::new(af, PfcParams::default(), Some(NdoParams::default())).unwrap();
+    let d = Vector3::new(0.1, 50.0, 1.0);
+    let f = |x: &Vector3, u: f64| af.derivative(x, u) + d;
+    let mut x = Vector3::zeros();
+    let mut us = Vec::new();
+    for k in 0..300 {
+        let t = k as f64 * 0.01;
+        let u = c.update(t, &Measurement::from_vector(&x), &eq27);
+        us.push(u);
+        for _ in 0..10 {
+            let h = 0.001;
+            let k1 = f(&x, u);
+            let k2 = f(&(x + k1 * (0.5 * h)), u);
+            let k3 = f(&(x + k2 * (0.5 * h)), u);
+            let k4 = f(&(x + k3 * h), u);
+            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        }
+    }
+    (us, c.telemetry().d_hat.unwrap())
+}
+
+#[test]
+fn c_program_matches_rust() {
+    let lib = static_library();
+    assert!(lib.is_file(), "static library not built at {}", lib.display());
+    let here = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let exe = std::env::temp_dir().join(format!("rpfc-c-loop-{}", std::process::id()));
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let st = Command::new(&cc)
+        .args(["-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"])
+        .arg("-I")
+        .arg(here.join("include"))
+        .arg(here.join("tests/c/closed_loop.c"))
+        .arg(&lib)
+        .args(["-lm", "-lpthread", "-ldl", "-o"])
+        .arg(&exe)
+        .output()
+        .expect("a C compiler (cc)");
+    assert!(st.status.success(), "C build failed:\n{}", String::from_utf8_lossy(&st.stderr));
+    let out = Command::new(&exe).output().unwrap();
+    let _ = std::fs::remove_file(&exe);
+    assert!(out.status.success(), "C program exited with {:?}", out.status.code());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let mut lines = text.lines();
+    let c_us: Vec<f64> = lines.by_ref().take(300).map(|l| l.parse().unwrap()).collect();
+    let dhat: Vec<f64> = lines.next().unwrap().split_whitespace().skip(1).map(|v| v.parse().unwrap()).collect();
+    let (rust_us, rust_dhat) = rust_loop();
+    assert_eq!(c_us.len(), 300);
+    for (k, (a, b)) in c_us.iter().zip(&rust_us).enumerate() {
+        assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "step {k}: C {a} vs Rust {b}");
+    }
+    for i in 0..3 {
+        assert!((dhat[i] - rust_dhat[i]).abs() <= 1e-8 * (1.0 + rust_dhat[i].abs()));
+    }
+    // and the NDO found the constant external disturbance (the plant is the nominal one)
+    assert!((dhat[1] - 50.0).abs() < 1.0, "d2 estimate {}", dhat[1]);
+}
+
+#[test]
+fn header_is_up_to_date_with_the_constants() {
+    let h = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/include/rpfc.h")).unwrap();
+    assert!(h.contains(&format!("#define RPFC_PFC_NDO_WORDS {}", rpfc_ffi::RPFC_PFC_NDO_WORDS)));
+    for f in ["rpfc_pfc_ndo_init", "rpfc_pfc_ndo_step", "rpfc_pfc_ndo_telemetry", "rpfc_pfc_ndo_reset", "rpfc_pfc_ndo_default_params"] {
+        assert!(h.contains(f), "{f} missing from the header");
+    }
+    assert!(rpfc_ffi::rpfc_pfc_ndo_size() <= 8 * rpfc_ffi::RPFC_PFC_NDO_WORDS);
+}
