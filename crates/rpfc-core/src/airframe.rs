@@ -20,7 +20,7 @@
 //! Since `A(x) x + B u` equals the nominal `f(x) + g u` exactly, the SDC form is a
 //! factorization of the nonlinear model, not a linearization.
 
-use crate::math::{cos, DEG2RAD};
+use crate::math::cos_deg;
 use crate::{Matrix3, RowVector3, Vector3};
 
 /// The physical parameters of the airframe. Defaults are Table 1 of the paper (Mach 3,
@@ -151,7 +151,7 @@ impl Airframe {
     /// `f1(alpha) / alpha` (1/s), regular at 0. alpha in deg.
     pub fn f1a(&self, alpha: f64) -> f64 {
         let p = &self.params;
-        self.k1 * (p.a_n * alpha * alpha + p.b_n * alpha.abs() + self.cn_eff) * cos(alpha * DEG2RAD)
+        self.k1 * (p.a_n * alpha * alpha + p.b_n * alpha.abs() + self.cn_eff) * cos_deg(alpha)
     }
 
     /// `f1(alpha)` (deg/s). alpha in deg.
@@ -161,7 +161,7 @@ impl Airframe {
 
     /// `b1(alpha)` (1/s). alpha in deg.
     pub fn b1(&self, alpha: f64) -> f64 {
-        self.k1 * self.params.d_n * cos(alpha * DEG2RAD)
+        self.k1 * self.params.d_n * cos_deg(alpha)
     }
 
     /// `f2(alpha) / alpha` (1/s^2), regular at 0. alpha in deg.
@@ -183,7 +183,7 @@ impl Airframe {
     /// `(f1a, b1, f2a)` at `alpha` (deg) with one cosine evaluation: the coefficients of
     /// the SDC matrix. `f1 = f1a alpha`, `f2 = f2a alpha`.
     pub fn coefficients(&self, alpha: f64) -> (f64, f64, f64) {
-        self.coefficients_with_cos(alpha, cos(alpha * DEG2RAD))
+        self.coefficients_with_cos(alpha, cos_deg(alpha))
     }
 
     /// [`coefficients`](Self::coefficients) given `c = cos(alpha)` (alpha converted to

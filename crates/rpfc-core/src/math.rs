@@ -53,3 +53,50 @@ pub fn clip(x: f64, limit: f64) -> f64 {
         x
     }
 }
+
+/// Coefficients of the Taylor series of cos: `(-1)^k / (2k)!`, k = 0..=11.
+const COS_TAYLOR: [f64; 12] = [
+    1.0,
+    -0.5,
+    1.0 / 24.0,
+    -1.0 / 720.0,
+    1.0 / 40320.0,
+    -1.0 / 3628800.0,
+    1.0 / 479001600.0,
+    -1.0 / 87178291200.0,
+    1.0 / 20922789888000.0,
+    -1.0 / 6402373705728000.0,
+    1.0 / 2432902008176640000.0,
+    -1.0 / 1124000727777607680000.0,
+];
+
+/// `cos(alpha)` for alpha in **degrees**: a Taylor polynomial (degree 22, evaluated by
+/// Estrin's scheme) on |alpha| <= 90 deg, where its truncation error is below 1e-19 (so
+/// the result is within a few ulp of the correctly rounded cosine); `libm::cos`
+/// elsewhere. Several times cheaper than the library call, and it is on every hot path
+/// (the SDC matrix, the NDO, the truth plant).
+#[inline]
+pub fn cos_deg(alpha: f64) -> f64 {
+    let x = alpha * DEG2RAD;
+    if alpha.abs() <= 90.0 {
+        // Estrin's scheme: short dependency chains (the RK4 stages are sequential, so
+        // latency, not throughput, bounds the plant's speed)
+        let c = &COS_TAYLOR;
+        let y = x * x;
+        let y2 = y * y;
+        let y4 = y2 * y2;
+        let y8 = y4 * y4;
+        let p0 = c[0] + c[1] * y;
+        let p1 = c[2] + c[3] * y;
+        let p2 = c[4] + c[5] * y;
+        let p3 = c[6] + c[7] * y;
+        let p4 = c[8] + c[9] * y;
+        let p5 = c[10] + c[11] * y;
+        let q0 = p0 + p1 * y2;
+        let q1 = p2 + p3 * y2;
+        let q2 = p4 + p5 * y2;
+        (q0 + q1 * y4) + q2 * y8
+    } else {
+        cos(x)
+    }
+}

@@ -127,7 +127,7 @@ fn build(p: &RpfcPfcNdoParams) -> Option<Pfc> {
     let n = (p.n_coincidence as usize).min(8);
     let coincidence = CoincidencePoints::new(p.coincidence.get(..n)?).ok()?;
     let base_functions = BaseFunctions::from_count(p.base_functions).ok()?;
-    if !(p.mach > 0.0 && p.speed > 0.0 && p.rho > 0.0) || !(p.mach.is_finite() && p.speed.is_finite() && p.rho.is_finite()) {
+    if ![p.mach, p.speed, p.rho].iter().all(|v| v.is_finite() && *v > 0.0) {
         return None;
     }
     let af = Airframe::new(AirframeParams { mach: p.mach, v: p.speed, rho: p.rho, ..AirframeParams::default() });
@@ -142,11 +142,15 @@ fn build(p: &RpfcPfcNdoParams) -> Option<Pfc> {
 /// # Safety
 /// `storage` must point to `len` writable bytes; `params` to a valid parameter struct.
 #[no_mangle]
-pub unsafe extern "C" fn rpfc_pfc_ndo_init(storage: *mut RpfcPfcNdo, len: usize, params: *const RpfcPfcNdoParams) -> i32 {
+pub unsafe extern "C" fn rpfc_pfc_ndo_init(
+    storage: *mut RpfcPfcNdo,
+    len: usize,
+    params: *const RpfcPfcNdoParams,
+) -> i32 {
     if storage.is_null() || params.is_null() {
         return RPFC_ERR_NULL;
     }
-    if len < size_of::<Pfc>() || (storage as usize) % align_of::<Pfc>() != 0 {
+    if len < size_of::<Pfc>() || !(storage as usize).is_multiple_of(align_of::<Pfc>()) {
         return RPFC_ERR_STORAGE;
     }
     // SAFETY: checked non-null; the caller guarantees validity.
@@ -213,7 +217,11 @@ pub unsafe extern "C" fn rpfc_pfc_ndo_telemetry(ctrl: *const RpfcPfcNdo, out: *m
     let d = t.d_hat.unwrap_or_default();
     // SAFETY: checked non-null.
     unsafe {
-        out.write(RpfcTelemetry { d_hat: [d.x, d.y, d.z], fallbacks: t.fallbacks, bad_measurements: t.bad_measurements })
+        out.write(RpfcTelemetry {
+            d_hat: [d.x, d.y, d.z],
+            fallbacks: t.fallbacks,
+            bad_measurements: t.bad_measurements,
+        })
     };
     RPFC_OK
 }

@@ -105,7 +105,13 @@ fn c_program_matches_rust() {
 fn header_is_up_to_date_with_the_constants() {
     let h = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/include/rpfc.h")).unwrap();
     assert!(h.contains(&format!("#define RPFC_PFC_NDO_WORDS {}", rpfc_ffi::RPFC_PFC_NDO_WORDS)));
-    for f in ["rpfc_pfc_ndo_init", "rpfc_pfc_ndo_step", "rpfc_pfc_ndo_telemetry", "rpfc_pfc_ndo_reset", "rpfc_pfc_ndo_default_params"] {
+    for f in [
+        "rpfc_pfc_ndo_init",
+        "rpfc_pfc_ndo_step",
+        "rpfc_pfc_ndo_telemetry",
+        "rpfc_pfc_ndo_reset",
+        "rpfc_pfc_ndo_default_params",
+    ] {
         assert!(h.contains(f), "{f} missing from the header");
     }
     assert!(rpfc_ffi::rpfc_pfc_ndo_size() <= 8 * rpfc_ffi::RPFC_PFC_NDO_WORDS);

@@ -84,6 +84,8 @@ pub struct Plant {
     bb2: f64,
     /// `1 / ((1+Δτ) τ)`
     inv_tau: f64,
+    /// The nominal counterparts of `c1, bb1, c2, bb2, inv_tau` (for `d_eff`).
+    nominal: ([f64; 3], f64, [f64; 3], f64, f64),
 }
 
 impl Plant {
@@ -103,6 +105,13 @@ impl Plant {
             c2: [f2 * p.a_m, f2 * p.b_m, f2 * p.c_m * (-7.0 + 8.0 * p.mach / 3.0)],
             bb2: (1.0 + uncertainty.b2) * airframe.b2(),
             inv_tau: 1.0 / ((1.0 + uncertainty.tau) * airframe.tau()),
+            nominal: (
+                [k1 * p.a_n, k1 * p.b_n, k1 * p.c_n * (2.0 - p.mach / 3.0)],
+                k1 * p.d_n,
+                [k2 * p.a_m, k2 * p.b_m, k2 * p.c_m * (-7.0 + 8.0 * p.mach / 3.0)],
+                airframe.b2(),
+                1.0 / airframe.tau(),
+            ),
         }
     }
 
@@ -130,7 +139,7 @@ impl Plant {
     #[inline]
     pub fn derivative(&self, x: &Vector3, u: f64) -> Vector3 {
         let (alpha, q, delta) = (x.x, x.y, x.z);
-        let c = fast_cos_deg(alpha);
+        let c = rpfc_core::math::cos_deg(alpha);
         let aa = alpha.abs();
         let alpha_dot = (self.c1[0] * alpha * alpha + self.c1[1] * aa + self.c1[2]) * alpha * c
             + q
@@ -166,42 +175,21 @@ impl Plant {
 
     /// The lumped disturbance `d_eff = x'_true - f_nominal(x) - g u` (deg/s, deg/s^2, deg/s).
     pub fn lumped_disturbance(&self, x: &Vector3, u: f64) -> Vector3 {
-        self.derivative(x, u) - self.airframe.derivative(x, u)
+        self.derivative(x, u) - self.nominal_derivative(x, u)
     }
-}
 
-/// Coefficients of the Taylor series of cos: `(-1)^k / (2k)!`, k = 0..=11.
-const COS_TAYLOR: [f64; 12] = [
-    1.0,
-    -0.5,
-    1.0 / 24.0,
-    -1.0 / 720.0,
-    1.0 / 40320.0,
-    -1.0 / 3628800.0,
-    1.0 / 479001600.0,
-    -1.0 / 87178291200.0,
-    1.0 / 20922789888000.0,
-    -1.0 / 6402373705728000.0,
-    1.0 / 2432902008176640000.0,
-    -1.0 / 1124000727777607680000.0,
-];
-
-/// `cos(alpha)` for alpha in degrees: a Taylor polynomial (degree 22) on
-/// |alpha| <= 90 deg, where its truncation error is below 1e-19 (so the result is within
-/// a few ulp of the correctly rounded cosine), the library cosine elsewhere. About three
-/// times cheaper than the library call on the plant's hot path.
-#[inline]
-pub fn fast_cos_deg(alpha: f64) -> f64 {
-    let x = alpha.to_radians();
-    if alpha.abs() <= 90.0 {
-        let x2 = x * x;
-        let mut acc = COS_TAYLOR[11];
-        for &c in COS_TAYLOR[..11].iter().rev() {
-            acc = acc * x2 + c;
-        }
-        acc
-    } else {
-        x.cos()
+    /// The nominal `f(x) + g u` (eq 23), as [`Airframe::derivative`] but with the
+    /// precomputed coefficients.
+    pub fn nominal_derivative(&self, x: &Vector3, u: f64) -> Vector3 {
+        let (c1, bb1, c2, bb2, inv_tau) = &self.nominal;
+        let (alpha, q, delta) = (x.x, x.y, x.z);
+        let c = rpfc_core::math::cos_deg(alpha);
+        let aa = alpha.abs();
+        Vector3::new(
+            (c1[0] * alpha * alpha + c1[1] * aa + c1[2]) * alpha * c + q + bb1 * c * delta,
+            (c2[0] * alpha * alpha + c2[1] * aa + c2[2]) * alpha + bb2 * delta,
+            (u - delta) * inv_tau,
+        )
     }
 }
 
@@ -228,6 +216,16 @@ mod tests {
     }
 
     /// d_eff equals the corrected eq (3) while no servo limit is active.
+    #[test]
+    fn nominal_derivative_is_the_airframe_model() {
+        let p = paper_plant();
+        for &(a, q, d, u) in &[(7.0, 3.0, -4.0, -3.0), (-35.0, -20.0, 12.0, 19.0), (120.0, 1.0, 2.0, 3.0)] {
+            let x = Vector3::new(a, q, d);
+            let want = p.airframe().derivative(&x, u);
+            assert!((p.nominal_derivative(&x, u) - want).norm() < 1e-12 * (1.0 + want.norm()));
+        }
+    }
+
     #[test]
     fn lumped_disturbance_is_eq3() {
         let p = paper_plant();
@@ -269,7 +267,7 @@ mod tests {
         for i in -200_000..=200_000 {
             let a = i as f64 * 120.0 / 200_000.0;
             let exact = a.to_radians().cos();
-            worst = worst.max((fast_cos_deg(a) - exact).abs());
+            worst = worst.max((rpfc_core::math::cos_deg(a) - exact).abs());
         }
         assert!(worst < 4.0 * f64::EPSILON, "max error {worst:e}");
     }

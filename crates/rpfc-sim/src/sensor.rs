@@ -13,6 +13,8 @@ use rand_chacha::ChaCha8Rng;
 #[derive(Debug, Clone)]
 pub struct NoiseStream {
     rng: ChaCha8Rng,
+    /// The sine branch of the last Box-Muller pair, not yet used.
+    spare: Option<f64>,
 }
 
 impl NoiseStream {
@@ -21,7 +23,7 @@ impl NoiseStream {
     pub fn new(seed: u64, run: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(run);
-        Self { rng }
+        Self { rng, spare: None }
     }
 
     /// A uniform number in (0, 1].
@@ -29,11 +31,18 @@ impl NoiseStream {
         ((self.rng.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64)
     }
 
-    /// A standard normal number (Box-Muller, cosine branch).
+    /// A standard normal number (Box-Muller: each pair of uniforms gives two normals,
+    /// the cosine branch first, then the sine branch).
     pub fn standard_normal(&mut self) -> f64 {
+        if let Some(z) = self.spare.take() {
+            return z;
+        }
         let u1 = self.uniform();
         let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+        let r = (-2.0 * u1.ln()).sqrt();
+        let (s, c) = (2.0 * std::f64::consts::PI * u2).sin_cos();
+        self.spare = Some(r * s);
+        r * c
     }
 
     /// Three standard normals, for `[alpha, q, delta]`.
@@ -60,6 +69,14 @@ mod tests {
         m2 /= n as f64;
         assert!(m1.abs() < 0.01, "mean {m1}");
         assert!((m2 - 1.0).abs() < 0.01, "variance {m2}");
+        // independence of the two branches: their correlation is ~ 0
+        let mut s = NoiseStream::new(9, 0);
+        let n = 100_000;
+        let mut c = 0.0;
+        for _ in 0..n {
+            c += s.standard_normal() * s.standard_normal();
+        }
+        assert!((c / n as f64).abs() < 0.01, "pair correlation {}", c / n as f64);
         let a: Vec<f64> = (0..5).map(|_| NoiseStream::new(1, 2).standard_normal()).collect();
         assert!(a.windows(2).all(|w| w[0].to_bits() == w[1].to_bits()));
         assert_ne!(NoiseStream::new(1, 2).uniform().to_bits(), NoiseStream::new(1, 3).uniform().to_bits());

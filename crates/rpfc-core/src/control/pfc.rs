@@ -173,7 +173,8 @@ pub struct Pfc {
     airframe: Airframe,
     params: PfcParams,
     ndo: Option<Ndo>,
-    beta: f64,
+    /// `β^h` for each coincidence point.
+    beta_powers: [f64; MAX_COINCIDENCE_POINTS],
     last_u: f64,
     fallbacks: u32,
     bad_measurements: u32,
@@ -196,7 +197,12 @@ impl Pfc {
             Some(p) => Some(Ndo::new(airframe, NdoParams { ts, ..p })?),
             None => None,
         };
-        Ok(Self { airframe, params, ndo, beta: exp(-ts / tr), last_u: 0.0, fallbacks: 0, bad_measurements: 0 })
+        let beta = exp(-ts / tr);
+        let mut beta_powers = [0.0; MAX_COINCIDENCE_POINTS];
+        for (bp, &h) in beta_powers.iter_mut().zip(params.coincidence.as_slice()) {
+            *bp = crate::math::pow(beta, h as f64);
+        }
+        Ok(Self { airframe, params, ndo, beta_powers, last_u: 0.0, fallbacks: 0, bad_measurements: 0 })
     }
 
     /// The parameters.
@@ -220,50 +226,47 @@ impl Pfc {
         let nd = z.n * d;
         let nb = self.params.base_functions.count();
 
-        // Walk r_i = C G^i for i = 0..=h_max, accumulating at each coincidence point:
-        //   free response r_h x, disturbance response η(h) d = Σ_{i<h} r_i N d,
-        //   θ_l(h) = Σ_{j<h} w_{h-1-j} f_l(j) with w_i = r_i H.
-        // θ_l needs the whole history of w; keep it on the stack (bounded by MAX_HORIZON).
-        let mut w = [0.0_f64; MAX_HORIZON as usize];
+        // Walk r_i = C G^i for i = 0..=h_max, accumulating at each coincidence point h:
+        //   free response r_h x, disturbance response η(h) d = Σ_{i<h} r_i N d, and
+        //   θ_l(h) = Σ_{j<h} w_{h-1-j} f_l(j), w_i = r_i H, from the running sums
+        //   S_p = Σ_{i<h} i^p w_i (p = 0, 1, 2): with m = h - 1,
+        //   θ_1 = S0, θ_2 = Σ (m - i) w_i = m S0 - S1, θ_3 = Σ (m - i)^2 w_i = m² S0 - 2 m S1 + S2.
         let mut r: RowVector3 = c;
         let mut eta_d = 0.0;
-        let y = x[0];
+        let (mut s0, mut s1, mut s2) = (0.0, 0.0, 0.0);
+        let y = x.x;
         let yc0 = reference.value(t);
         let mut normal = SMatrix::<f64, 3, 3>::zeros();
         let mut rhs = Vector3::zeros();
-        let mut points = self.params.coincidence.as_slice().iter().peekable();
+        let points = self.params.coincidence.as_slice();
+        let mut next = 0usize;
         let h_max = self.params.coincidence.max() as usize;
         for i in 0..=h_max {
-            if let Some(&&h) = points.peek() {
+            if let Some(&h) = points.get(next) {
                 if h as usize == i {
-                    points.next();
-                    // θ(h)
-                    let mut theta = Vector3::zeros();
-                    for (j, wj) in w.iter().take(i).rev().enumerate() {
-                        let jf = j as f64;
-                        theta.x += wj;
-                        if nb >= 2 {
-                            theta.y += wj * jf;
-                        }
-                        if nb >= 3 {
-                            theta.z += wj * jf * jf;
-                        }
-                    }
-                    let hf = h as f64;
-                    let beta_h = crate::math::pow(self.beta, hf);
-                    let yc = reference.value(t + hf * ts);
+                    let beta_h = self.beta_powers.get(next).copied().unwrap_or(0.0);
+                    next += 1;
+                    let m = i as f64 - 1.0;
+                    let theta = Vector3::new(
+                        s0,
+                        if nb >= 2 { m * s0 - s1 } else { 0.0 },
+                        if nb >= 3 { m * m * s0 - 2.0 * m * s1 + s2 } else { 0.0 },
+                    );
+                    let yc = reference.value(t + h as f64 * ts);
                     // M(h) of eq (15), with y - y_m = 0 (model re-aligned)
-                    let m = r.dot(&x.transpose()) + eta_d - yc + beta_h * (yc0 - y);
+                    let mh = r.dot(&x.transpose()) + eta_d - yc + beta_h * (yc0 - y);
                     normal += theta * theta.transpose();
-                    rhs -= theta * m;
+                    rhs -= theta * mh;
                 }
             }
             if i == h_max {
                 break;
             }
-            if let Some(slot) = w.get_mut(i) {
-                *slot = r.dot(&h_vec.transpose());
-            }
+            let w = r.dot(&h_vec.transpose());
+            let fi = i as f64;
+            s0 += w;
+            s1 += fi * w;
+            s2 += fi * fi * w;
             eta_d += r.dot(&nd.transpose());
             r *= z.g;
         }
@@ -370,6 +373,72 @@ mod tests {
         let grad = (cost(u + eps) - cost(u - eps)) / (2.0 * eps);
         assert!(grad.abs() < 1e-6, "dJ/du = {grad} at u = {u}");
         assert!(cost(u) <= cost(u + 0.01) && cost(u) <= cost(u - 0.01));
+    }
+
+    /// With ramp and parabola bases, u equals μ_1 of the least-squares fit computed by
+    /// explicit simulation of each base function's response.
+    #[test]
+    fn multi_basis_matches_explicit_least_squares() {
+        let af = Airframe::default();
+        let pts = [3u16, 5, 7, 8];
+        for bf in [BaseFunctions::Ramp, BaseFunctions::Parabola] {
+            let params = PfcParams {
+                coincidence: CoincidencePoints::new(&pts).unwrap(),
+                base_functions: bf,
+                ..PfcParams::default()
+            };
+            let mut pfc = Pfc::new(af, params, None).unwrap();
+            let x = Vector3::new(2.0, 1.0, -0.5);
+            let d = Vector3::new(0.05, 10.0, -0.3);
+            let reference = |t: f64| 4.0 + 20.0 * t;
+            let u = pfc.optimal(0.0, &x, &d, &reference).unwrap();
+            let z = zoh(&af.sdc_a(x[0]), 0.01).unwrap();
+            let hv = z.h(&af.sdc_b());
+            let beta = libm::exp(-0.01 / 0.2);
+            let nb = bf.count();
+            // response at each point to x, d and each base function
+            let sim = |mu: [f64; 3], with_free: bool| -> std::vec::Vec<f64> {
+                let mut xm = if with_free { x } else { Vector3::zeros() };
+                let mut out = std::vec::Vec::new();
+                for i in 0..8 {
+                    let fi = i as f64;
+                    let ui = mu[0] + mu[1] * fi + mu[2] * fi * fi;
+                    xm = z.g * xm + hv * ui + if with_free { z.n * d } else { Vector3::zeros() };
+                    if pts.contains(&((i + 1) as u16)) {
+                        out.push(xm[0]);
+                    }
+                }
+                out
+            };
+            extern crate std;
+            let free = sim([0.0; 3], true);
+            let mut theta = [[0.0; 4]; 3];
+            for l in 0..nb {
+                let mut e = [0.0; 3];
+                e[l] = 1.0;
+                let r = sim(e, false);
+                for (k, v) in r.iter().enumerate() {
+                    theta[l][k] = *v;
+                }
+            }
+            let target: std::vec::Vec<f64> = pts
+                .iter()
+                .map(|&h| {
+                    let yc = reference(h as f64 * 0.01);
+                    yc - libm::pow(beta, h as f64) * (reference(0.0) - x[0])
+                })
+                .collect();
+            let mut nm = nalgebra::Matrix3::<f64>::identity();
+            let mut rhs = Vector3::zeros();
+            for a in 0..nb {
+                rhs[a] = (0..4).map(|k| theta[a][k] * (target[k] - free[k])).sum();
+                for b in 0..nb {
+                    nm[(a, b)] = (0..4).map(|k| theta[a][k] * theta[b][k]).sum();
+                }
+            }
+            let mu = nm.try_inverse().unwrap() * rhs;
+            assert!((u - mu[0]).abs() < 1e-9 * (1.0 + mu[0].abs()), "{bf:?}: u {u} vs {}", mu[0]);
+        }
     }
 
     #[test]
