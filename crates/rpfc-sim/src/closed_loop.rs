@@ -8,8 +8,9 @@
 //! 4. hold `u_k` and integrate the truth plant over `[t_k, t_k + Ts]` with RK4 sub-steps.
 //!
 //! `x(0) = 0`. The run stops early, as a result, when a state becomes non-finite or
-//! `|alpha| > 90 deg` ([`Termination::Diverged`]); the trace then holds the rows before
-//! that instant, all finite.
+//! `|alpha| > 90 deg`, or when any value of a row would be non-finite
+//! ([`Termination::Diverged`]); the trace then holds the rows before that instant, all
+//! finite.
 
 use rpfc_core::{Controller, Measurement, Telemetry, Vector3};
 
@@ -132,7 +133,7 @@ pub fn simulate(
         };
         let u = controller.update(t, &meas, reference);
         let d = plant.lumped_disturbance(&x, u);
-        samples.push(Sample {
+        let sample = Sample {
             t,
             alpha_ref: reference.value(t),
             x: [x[0], x[1], x[2]],
@@ -140,7 +141,20 @@ pub fn simulate(
             meas: [meas.alpha, meas.q, meas.delta],
             d: [d[0], d[1], d[2]],
             d_hat: controller.telemetry().d_hat.map(|v| [v[0], v[1], v[2]]),
-        });
+        };
+        // a row with a non-finite number is never recorded: the run ends here instead
+        let finite = [sample.alpha_ref, sample.u]
+            .iter()
+            .chain(&sample.x)
+            .chain(&sample.meas)
+            .chain(&sample.d)
+            .all(|v| v.is_finite())
+            && sample.d_hat.is_none_or(|h| h.iter().all(|v| v.is_finite()));
+        if !finite {
+            termination = Termination::Diverged { t, reason: DivergenceReason::NonFinite };
+            break;
+        }
+        samples.push(sample);
         for j in 0..sub {
             x = plant.rk4_step(&x, u, h);
             if let Some(reason) = diverged(&x) {

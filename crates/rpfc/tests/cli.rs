@@ -336,3 +336,42 @@ fn corner_campaign_and_requirements() {
     assert!(String::from_utf8_lossy(&st.stderr).contains("unknown statistic"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Every malformed scenario through the real binary: exit 2, the expected message on
+/// stderr, and no output directory (nor a temporary one) left behind.
+#[test]
+fn malformed_scenarios_through_the_binary_leave_nothing() {
+    let dir = temp_dir("malformed");
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../rpfc-sim/tests/malformed");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&src).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let expect = text.lines().next().unwrap().strip_prefix("# expect: ").unwrap().to_string();
+        let out = dir.join("out");
+        for cmd in [vec!["run", "-c", "pfc-ndo"], vec!["compare"], vec!["campaign", "--samples", "2"]] {
+            let st = rpfc().args(&cmd).arg("-s").arg(&path).arg("-o").arg(&out).output().unwrap();
+            assert_eq!(st.status.code(), Some(2), "{} with {cmd:?}", path.display());
+            let err = String::from_utf8_lossy(&st.stderr);
+            assert!(err.starts_with("error: ") && err.contains(&expect), "{}: {err}", path.display());
+            assert!(!out.exists(), "{}: output left behind", path.display());
+        }
+        n += 1;
+    }
+    assert!(n >= 30);
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "no temporary directory left");
+    // an output path under a regular file fails cleanly too
+    let file = dir.join("plain-file");
+    std::fs::write(&file, "x").unwrap();
+    let st = rpfc().args(["run", "-s", "fig2", "-c", "pfc", "-o"]).arg(file.join("sub")).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "only the plain file");
+    // bad arguments: exit 2 with the reason
+    for args in [vec!["run", "-s", "fig2"], vec!["campaign", "-s", "fig2", "--shard", "3/2", "-o", "x"], vec!["bogus"]]
+    {
+        let st = rpfc().args(&args).output().unwrap();
+        assert_eq!(st.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&st.stderr).starts_with("error:"), "{args:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -239,6 +239,9 @@ pub struct Scenario {
 /// How long before a command step the default recovery segment ends (s).
 pub const RECOVERY_LOOKAHEAD: f64 = 0.1;
 
+/// Largest number of RK4 steps per control period.
+pub const MAX_SUBSTEPS: f64 = 10_000.0;
+
 /// Largest number of control steps a scenario may ask for.
 pub const MAX_STEPS: f64 = 10_000_000.0;
 
@@ -328,6 +331,16 @@ impl Scenario {
                 &format!("a whole fraction of control_period = {ts} (control_period / integration_step = {ratio} is not an integer)"),
             ));
         }
+        if ratio > MAX_SUBSTEPS {
+            return Err(c.fail(
+                "integration_step",
+                h,
+                &format!(
+                    "at most {MAX_SUBSTEPS} RK4 steps per control period (integration_step >= {})",
+                    ts / MAX_SUBSTEPS
+                ),
+            ));
+        }
         if duration / ts > MAX_STEPS {
             return Err(c.fail("duration", duration, &format!("at most {MAX_STEPS} control periods")));
         }
@@ -357,6 +370,23 @@ impl Scenario {
             ("airframe.mach", a.mach),
         ] {
             c.positive(field, v)?;
+        }
+        // the derived coefficients of eq (2) must be finite and non-zero too (e.g. a
+        // subnormal tau or mass would make them infinite)
+        let af = Airframe::new(file.airframe.into());
+        for (what, v) in [
+            ("K1 = 180 Q S / (pi m V)", af.k1()),
+            ("K2 = 180 Q S d / (pi Iyy)", af.k2()),
+            ("b2 = K2 d_m", af.b2()),
+            ("1 / tau", 1.0 / af.tau()),
+        ] {
+            if !v.is_finite() || v == 0.0 {
+                return Err(c.fail(
+                    "airframe",
+                    format!("{what} = {v}"),
+                    "parameters whose derived coefficients are finite and non-zero",
+                ));
+            }
         }
         let u = &file.uncertainty;
         c.above_minus_one("uncertainty.f1", u.f1)?;

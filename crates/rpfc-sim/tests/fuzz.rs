@@ -1,0 +1,215 @@
+//! Fuzzing, proptest-driven (cargo-fuzz needs a nightly toolchain, which this project's
+//! machines do not have). Two targets:
+//!
+//! * `scenario_text`: arbitrary scenario text (presets mutated byte by byte, and small
+//!   scenarios with hostile values in every field) through parsing, validation and, when
+//!   accepted, a short simulation with every controller. Nothing may panic; an accepted
+//!   scenario's run records only finite numbers and commands within the soft limit.
+//! * `controller_inputs`: every core controller's `update` with arbitrary f64 times,
+//!   measurements and reference values (NaN, ±Inf, huge, subnormal): the command is
+//!   always finite and within the soft limit.
+//!
+//! `RPFC_FUZZ_CASES=N` scales both (default: a quick run for the test suite).
+
+use proptest::prelude::*;
+use proptest::test_runner::{Config, TestRunner};
+use rpfc_core::control::{IolEso, IolEsoParams, Pfc, PfcParams, Sdre, SdreParams};
+use rpfc_core::observer::NdoParams;
+use rpfc_core::{Airframe, Controller, Measurement};
+use rpfc_sim::closed_loop::simulate;
+use rpfc_sim::controllers::ControllerKind;
+use rpfc_sim::scenario::{presets, Scenario};
+use rpfc_sim::sensor::NoiseStream;
+
+fn cases(default: u32) -> u32 {
+    std::env::var("RPFC_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
+fn hostile_number() -> impl Strategy<Value = String> {
+    prop_oneof![
+        Just("nan".to_string()),
+        Just("inf".to_string()),
+        Just("-inf".to_string()),
+        Just("0.0".to_string()),
+        Just("-0.0".to_string()),
+        Just("1e308".to_string()),
+        Just("-1e308".to_string()),
+        Just("5e-324".to_string()),
+        Just("-1.0".to_string()),
+        Just("9223372036854775807".to_string()),
+        Just("\"text\"".to_string()),
+        Just("[1.0, 2.0]".to_string()),
+        Just("true".to_string()),
+        (-1e6..1e6f64).prop_map(|v| format!("{v:?}")),
+        (-2.0..2.0f64).prop_map(|v| format!("{v:?}")),
+    ]
+}
+
+const KEYS: &[(&str, &str)] = &[
+    ("", "duration"),
+    ("", "control_period"),
+    ("", "integration_step"),
+    ("", "seed"),
+    ("uncertainty", "f1"),
+    ("uncertainty", "tau"),
+    ("disturbance", "d2"),
+    ("noise", "alpha"),
+    ("noise", "q"),
+    ("servo", "position_limit"),
+    ("servo", "rate_limit"),
+    ("servo", "command_limit"),
+    ("pfc", "rise_time"),
+    ("pfc", "base_functions"),
+    ("pfc", "coincidence"),
+    ("ndo", "gains"),
+    ("sdre", "r"),
+    ("sdre", "q"),
+    ("iol_eso", "observer_bandwidth"),
+    ("iol_eso", "prefilter_bandwidth"),
+    ("airframe", "tau"),
+    ("airframe", "mach"),
+    ("airframe", "c_m"),
+    ("metrics", "recovery_from"),
+    ("reference", "value"),
+];
+
+/// Parse, validate and (when accepted) fly a short piece of the scenario with every
+/// controller. Returns whether it was accepted.
+fn exercise(text: &str) -> Result<bool, TestCaseError> {
+    let mut sc = match Scenario::from_toml(text, "fuzz", "fuzz") {
+        Ok(sc) => sc,
+        Err(e) => {
+            if std::env::var("RPFC_FUZZ_DEBUG").is_ok() {
+                eprintln!("---\n{text}\n=> {e}");
+            }
+            return Ok(false);
+        }
+    };
+    // a short piece: at most 30 control periods
+    sc.duration = sc.duration.min(30.0 * sc.control_period);
+    let plant = sc.plant();
+    for kind in ControllerKind::ALL {
+        let Ok(mut c) = kind.build(&sc) else { continue };
+        let run = simulate(&sc, &plant, &mut c, kind.noise_std(&sc), &mut NoiseStream::new(1, 0));
+        for s in &run.samples {
+            prop_assert!(s.u.is_finite() && s.u.abs() <= sc.servo.command_limit, "u = {}", s.u);
+            prop_assert!(s.x.iter().chain(&s.meas).chain(&s.d).all(|v| v.is_finite()), "non-finite row {s:?}");
+        }
+    }
+    Ok(true)
+}
+
+#[test]
+fn scenario_text() {
+    let n = cases(300);
+    let mut runner = TestRunner::new(Config { cases: n, failure_persistence: None, ..Config::default() });
+    // mutated presets
+    let presets: Vec<&'static str> = presets::PRESETS.iter().map(|(_, t)| *t).collect();
+    let mutated =
+        (0..presets.len(), proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>(), 0..3u8), 1..6))
+            .prop_map(move |(i, edits)| {
+                let mut bytes = presets[i].as_bytes().to_vec();
+                for (at, b, op) in edits {
+                    let pos = at.index(bytes.len().max(1));
+                    match op {
+                        0 if pos < bytes.len() => bytes[pos] = b,
+                        1 => bytes.insert(pos.min(bytes.len()), b),
+                        _ if pos < bytes.len() => {
+                            bytes.remove(pos);
+                        }
+                        _ => {}
+                    }
+                }
+                String::from_utf8_lossy(&bytes).into_owned()
+            });
+    let accepted = std::cell::Cell::new(0u32);
+    runner
+        .run(&mutated, |text| {
+            if exercise(&text)? {
+                accepted.set(accepted.get() + 1);
+            }
+            Ok(())
+        })
+        .unwrap();
+    eprintln!("scenario_text: {n} mutated presets, {} accepted and flown", accepted.get());
+    assert!(accepted.get() > 0, "some mutations must stay valid (else the simulation part is never fuzzed)");
+    // hostile values in small scenarios
+    let hostile = proptest::collection::vec((0..KEYS.len(), hostile_number()), 1..4).prop_map(|kv| {
+        let mut tables: std::collections::BTreeMap<&str, Vec<String>> = Default::default();
+        for (k, v) in kv {
+            let (table, key) = KEYS[k];
+            let v = if key == "gains" || key == "q" && table == "sdre" {
+                format!("[{v}, 30.0, 40.0]")
+            } else if key == "coincidence" {
+                format!("[{v}]")
+            } else {
+                v
+            };
+            tables.entry(table).or_default().push(format!("{key} = {v}"));
+        }
+        let mut text = String::from("duration = 0.3\n");
+        if let Some(top) = tables.remove("") {
+            text = top.join("\n") + "\n";
+        }
+        for (t, lines) in tables {
+            if t == "reference" {
+                text.push_str("[reference]\nkind = \"constant\"\n");
+            } else {
+                text.push_str(&format!("[{t}]\n"));
+            }
+            text.push_str(&(lines.join("\n") + "\n"));
+        }
+        text
+    });
+    let mut runner = TestRunner::new(Config { cases: n, failure_persistence: None, ..Config::default() });
+    let accepted = std::cell::Cell::new(0u32);
+    runner
+        .run(&hostile, |text| {
+            if exercise(&text)? {
+                accepted.set(accepted.get() + 1);
+            }
+            Ok(())
+        })
+        .unwrap();
+    eprintln!("scenario_text: {n} hostile scenarios, {} accepted and flown", accepted.get());
+    assert!(accepted.get() > 0, "some hostile scenarios are valid (else the simulation part is never fuzzed)");
+}
+
+fn any_f64() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        3 => proptest::num::f64::ANY,
+        1 => Just(f64::NAN),
+        1 => Just(f64::INFINITY),
+        1 => Just(f64::NEG_INFINITY),
+        1 => Just(f64::MAX),
+        1 => Just(f64::MIN_POSITIVE / 2.0),
+        4 => -100.0..100.0f64,
+    ]
+}
+
+#[test]
+fn controller_inputs() {
+    let n = cases(3000);
+    let mut runner = TestRunner::new(Config { cases: n, failure_persistence: None, ..Config::default() });
+    let strategy = proptest::collection::vec((any_f64(), any_f64(), any_f64(), any_f64(), any_f64()), 1..12);
+    runner
+        .run(&strategy, |steps| {
+            let af = Airframe::default();
+            let mut controllers: Vec<Box<dyn Controller>> = vec![
+                Box::new(Pfc::new(af, PfcParams::default(), None).unwrap()),
+                Box::new(Pfc::new(af, PfcParams::default(), Some(NdoParams::default())).unwrap()),
+                Box::new(Sdre::new(af, SdreParams::default()).unwrap()),
+                Box::new(Sdre::new(af, SdreParams { warm_start: false, ..SdreParams::default() }).unwrap()),
+                Box::new(IolEso::new(af, IolEsoParams::default()).unwrap()),
+            ];
+            for c in controllers.iter_mut() {
+                for &(t, alpha, q, delta, r) in &steps {
+                    let u = c.update(t, &Measurement { alpha, q, delta }, &move |_t: f64| r);
+                    prop_assert!(u.is_finite() && u.abs() <= 20.0, "u = {u} for t {t} x [{alpha}, {q}, {delta}] r {r}");
+                }
+            }
+            Ok(())
+        })
+        .unwrap();
+    eprintln!("controller_inputs: {n} sequences of up to 11 steps x 5 controllers");
+}
