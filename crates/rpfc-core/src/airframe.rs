@@ -26,6 +26,7 @@ use crate::{Matrix3, RowVector3, Vector3};
 /// The physical parameters of the airframe. Defaults are Table 1 of the paper (Mach 3,
 /// 6096 m). Construct an [`Airframe`] from them to get the derived coefficients.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields, default))]
 pub struct AirframeParams {
     /// Normal-force coefficient of alpha^3 (deg^-3). Table 1: 1.03e-4.
     pub a_n: f64,

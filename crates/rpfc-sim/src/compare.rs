@@ -87,36 +87,45 @@ pub fn summary_json(rows: &[Metrics]) -> String {
     s
 }
 
-/// A fixed-width table for the terminal (and Markdown-compatible).
+/// Column headers of the comparison table.
+pub const TABLE_HEADER: [&str; 10] = [
+    "controller",
+    "IAE (deg s)",
+    "RMS e (deg)",
+    "max abs offset (deg)",
+    "max abs u (deg)",
+    "TV u (deg)",
+    "u at limit",
+    "recovery (s)",
+    "NDO RMS d1 / d2 / d3",
+    "diverged",
+];
+
+/// The cells of one controller's row of the comparison table.
+pub fn table_row(m: &Metrics) -> [String; 10] {
+    let dash = || "-".to_string();
+    [
+        m.controller.clone(),
+        format!("{:.3}", m.iae),
+        format!("{:.3}", m.rms_error),
+        m.max_abs_offset.map(|v| format!("{v:.3}")).unwrap_or_else(dash),
+        format!("{:.2}", m.max_abs_u),
+        format!("{:.1}", m.u_total_variation),
+        format!("{:.1} %", 100.0 * m.u_at_limit_fraction),
+        m.recovery_time.map(|v| format!("{v:.2}")).unwrap_or_else(dash),
+        m.ndo_rms_error.map(|e| format!("{:.3} / {:.1} / {:.2}", e[0], e[1], e[2])).unwrap_or_else(dash),
+        match m.diverged_at {
+            Some(t) => format!("yes ({t:.2} s)"),
+            None => "no".into(),
+        },
+    ]
+}
+
+/// The comparison as a Markdown table (also readable in a terminal).
 pub fn table(rows: &[Metrics]) -> String {
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "| controller | IAE (deg s) | RMS e (deg) | max abs offset (deg) | max abs u (deg) | TV u (deg) | u at limit | recovery (s) | NDO RMS d1 / d2 / d3 | diverged |"
-    );
-    let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|---:|---|---|");
+    let mut out = format!("| {} |\n|---|---:|---:|---:|---:|---:|---:|---:|---|---|\n", TABLE_HEADER.join(" | "));
     for m in rows {
-        let ndo = match m.ndo_rms_error {
-            Some(e) => format!("{:.3} / {:.1} / {:.2}", e[0], e[1], e[2]),
-            None => "-".into(),
-        };
-        let _ = writeln!(
-            out,
-            "| {} | {:.3} | {:.3} | {} | {:.2} | {:.1} | {:.1} % | {} | {} | {} |",
-            m.controller,
-            m.iae,
-            m.rms_error,
-            m.max_abs_offset.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into()),
-            m.max_abs_u,
-            m.u_total_variation,
-            100.0 * m.u_at_limit_fraction,
-            m.recovery_time.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into()),
-            ndo,
-            match m.diverged_at {
-                Some(t) => format!("yes ({t:.2} s)"),
-                None => "no".into(),
-            }
-        );
+        let _ = writeln!(out, "| {} |", table_row(m).join(" | "));
     }
     out
 }

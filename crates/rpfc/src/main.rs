@@ -31,52 +31,19 @@ struct Cli {
 enum Command {
     /// Fly one controller on one scenario; write trace.csv and metrics.json to --out.
     Run {
-        /// A preset name (see `rpfc scenarios`) or a scenario TOML file.
-        #[arg(long, short)]
-        scenario: String,
         /// The controller.
         #[arg(long, short, value_parser = parse_controller)]
         controller: ControllerKind,
-        /// Noise seed (overrides the scenario's `seed`).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Output directory for trace.csv and metrics.json (nothing is written without it).
-        #[arg(long, short)]
-        out: Option<PathBuf>,
-        /// Replace a non-empty output directory.
-        #[arg(long)]
-        force: bool,
-        /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
-        #[arg(long)]
-        equal_noise: bool,
-        /// Also write the figure (figure.svg, figure.png) to --out.
-        #[arg(long, requires = "out")]
-        plot: bool,
+        #[command(flatten)]
+        opts: FlyOpts,
     },
     /// Fly several controllers on the same scenario and noise sequence, side by side.
     Compare {
-        /// A preset name (see `rpfc scenarios`) or a scenario TOML file.
-        #[arg(long, short)]
-        scenario: String,
         /// Comma-separated controllers.
         #[arg(long, value_delimiter = ',', value_parser = parse_controller, default_value = "pfc,pfc-ndo,sdre,iol-eso")]
         controllers: Vec<ControllerKind>,
-        /// Noise seed (overrides the scenario's `seed`).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Output directory: <controller>/trace.csv, <controller>/metrics.json,
-        /// summary.csv, summary.json.
-        #[arg(long, short)]
-        out: Option<PathBuf>,
-        /// Replace a non-empty output directory.
-        #[arg(long)]
-        force: bool,
-        /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
-        #[arg(long)]
-        equal_noise: bool,
-        /// Also write the figure (figure.svg, figure.png) to --out.
-        #[arg(long, requires = "out")]
-        plot: bool,
+        #[command(flatten)]
+        opts: FlyOpts,
     },
     /// Reproduce the paper's Section 4: fig2 ... fig7 with all four controllers, the
     /// figures, the tables, and the paper's claims checked (exit 1 when one fails).
@@ -118,6 +85,29 @@ enum Command {
         #[command(subcommand)]
         action: Option<ScenariosAction>,
     },
+}
+
+/// What `run` and `compare` share.
+#[derive(clap::Args, Debug)]
+struct FlyOpts {
+    /// A preset name (see `rpfc scenarios`) or a scenario TOML file.
+    #[arg(long, short)]
+    scenario: String,
+    /// Noise seed (overrides the scenario's `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Output directory (nothing is written without it).
+    #[arg(long, short)]
+    out: Option<PathBuf>,
+    /// Replace a non-empty output directory.
+    #[arg(long)]
+    force: bool,
+    /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
+    #[arg(long)]
+    equal_noise: bool,
+    /// Also write the figure (figure.svg, figure.png) to --out.
+    #[arg(long, requires = "out")]
+    plot: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -258,12 +248,8 @@ fn main() -> ExitCode {
 
 fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Run { scenario, controller, seed, out, force, equal_noise, plot } => {
-            cmd_run(&load(&scenario, equal_noise)?, controller, seed, out, force, plot)
-        }
-        Command::Compare { scenario, controllers, seed, out, force, equal_noise, plot } => {
-            cmd_compare(&load(&scenario, equal_noise)?, &controllers, seed, out, force, plot)
-        }
+        Command::Run { controller, opts } => cmd_run(controller, opts),
+        Command::Compare { controllers, opts } => cmd_compare(&controllers, opts),
         Command::Reproduce { out, seed, force } => cmd_reproduce(&out, seed, force),
         Command::Campaign { action: Some(CampaignAction::Merge { dirs, out, requirements, force }), .. } => {
             cmd_merge(&dirs, &out, &requirements, force)
@@ -282,14 +268,9 @@ fn load(spec: &str, equal_noise: bool) -> Result<Scenario> {
     Ok(scenario)
 }
 
-fn cmd_compare(
-    scenario: &Scenario,
-    kinds: &[ControllerKind],
-    seed: Option<u64>,
-    out: Option<PathBuf>,
-    force: bool,
-    plot: bool,
-) -> Result<ExitCode> {
+fn cmd_compare(kinds: &[ControllerKind], opts: FlyOpts) -> Result<ExitCode> {
+    let FlyOpts { scenario, seed, out, force, equal_noise, plot } = opts;
+    let scenario = &load(&scenario, equal_noise)?;
     let mut kinds = kinds.to_vec();
     let mut seen = Vec::new();
     kinds.retain(|k| {
@@ -326,14 +307,9 @@ fn cmd_compare(
     Ok(ExitCode::SUCCESS)
 }
 
-fn cmd_run(
-    scenario: &Scenario,
-    kind: ControllerKind,
-    seed: Option<u64>,
-    out: Option<PathBuf>,
-    force: bool,
-    plot: bool,
-) -> Result<ExitCode> {
+fn cmd_run(kind: ControllerKind, opts: FlyOpts) -> Result<ExitCode> {
+    let FlyOpts { scenario, seed, out, force, equal_noise, plot } = opts;
+    let scenario = &load(&scenario, equal_noise)?;
     if let Some(dir) = &out {
         output::check_target(dir, force)?;
     }

@@ -143,24 +143,12 @@ fn esc(s: &str) -> String {
 }
 
 fn html_table(rows: &[Metrics]) -> String {
-    let mut out = String::from("<table><tr><th>controller</th><th>IAE (deg s)</th><th>RMS e (deg)</th><th>max |offset| (deg)</th><th>max |u| (deg)</th><th>TV u (deg)</th><th>u at limit</th><th>recovery (s)</th><th>NDO RMS d1 / d2 / d3</th><th>diverged</th></tr>\n");
+    let cells =
+        |tag: &str, row: &[String]| row.iter().map(|c| format!("<{tag}>{}</{tag}>", esc(c))).collect::<String>();
+    let header: Vec<String> = compare::TABLE_HEADER.iter().map(|h| h.to_string()).collect();
+    let mut out = format!("<table><tr>{}</tr>\n", cells("th", &header));
     for m in rows {
-        let ndo =
-            m.ndo_rms_error.map(|e| format!("{:.3} / {:.1} / {:.2}", e[0], e[1], e[2])).unwrap_or_else(|| "-".into());
-        let _ = writeln!(
-            out,
-            "<tr><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td><td>{:.2}</td><td>{:.1}</td><td>{:.1} %</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-            esc(&m.controller),
-            m.iae,
-            m.rms_error,
-            m.max_abs_offset.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into()),
-            m.max_abs_u,
-            m.u_total_variation,
-            100.0 * m.u_at_limit_fraction,
-            m.recovery_time.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into()),
-            ndo,
-            if m.diverged { "yes" } else { "no" }
-        );
+        let _ = writeln!(out, "<tr>{}</tr>", cells("td", &compare::table_row(m)));
     }
     out.push_str("</table>\n");
     out

@@ -35,9 +35,10 @@ pub struct ScenarioFile {
     /// The command alpha_c(t). Default: eq 27.
     #[serde(default = "default_reference")]
     pub reference: ReferenceSignal,
-    /// Airframe parameters (Table 1 by default).
+    /// Airframe parameters (Table 1 by default): the `[airframe]` table, keys as the
+    /// fields of [`AirframeParams`] (SI units, aerodynamic coefficients per degree).
     #[serde(default)]
-    pub airframe: AirframeSection,
+    pub airframe: AirframeParams,
     /// Parameter uncertainties of the truth plant (fractions).
     #[serde(default)]
     pub uncertainty: Uncertainty,
@@ -81,92 +82,4 @@ fn default_seed() -> u64 {
 }
 fn default_reference() -> ReferenceSignal {
     ReferenceSignal::Eq27
-}
-
-/// The `[airframe]` table: Table 1 of the paper by default. SI units except the
-/// aerodynamic coefficients (per degree).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-#[allow(missing_docs)]
-pub struct AirframeSection {
-    pub a_n: f64,
-    pub b_n: f64,
-    pub c_n: f64,
-    pub d_n: f64,
-    pub a_m: f64,
-    pub b_m: f64,
-    pub c_m: f64,
-    pub d_m: f64,
-    /// Reference area (m^2).
-    pub s: f64,
-    /// Reference length (m).
-    pub d: f64,
-    /// Mass (kg).
-    pub mass: f64,
-    /// Pitch inertia (kg m^2).
-    pub iyy: f64,
-    /// Servo time constant (s).
-    pub tau: f64,
-    /// Speed (m/s).
-    pub v: f64,
-    /// Air density (kg/m^3).
-    pub rho: f64,
-    /// Mach number.
-    pub mach: f64,
-    /// Gravity (m/s^2), unused by the model.
-    pub g: f64,
-}
-
-impl Default for AirframeSection {
-    fn default() -> Self {
-        AirframeParams::default().into()
-    }
-}
-
-impl From<AirframeParams> for AirframeSection {
-    fn from(p: AirframeParams) -> Self {
-        Self {
-            a_n: p.a_n,
-            b_n: p.b_n,
-            c_n: p.c_n,
-            d_n: p.d_n,
-            a_m: p.a_m,
-            b_m: p.b_m,
-            c_m: p.c_m,
-            d_m: p.d_m,
-            s: p.s,
-            d: p.d,
-            mass: p.mass,
-            iyy: p.iyy,
-            tau: p.tau,
-            v: p.v,
-            rho: p.rho,
-            mach: p.mach,
-            g: p.g,
-        }
-    }
-}
-
-impl From<AirframeSection> for AirframeParams {
-    fn from(p: AirframeSection) -> Self {
-        Self {
-            a_n: p.a_n,
-            b_n: p.b_n,
-            c_n: p.c_n,
-            d_n: p.d_n,
-            a_m: p.a_m,
-            b_m: p.b_m,
-            c_m: p.c_m,
-            d_m: p.d_m,
-            s: p.s,
-            d: p.d,
-            mass: p.mass,
-            iyy: p.iyy,
-            tau: p.tau,
-            v: p.v,
-            rho: p.rho,
-            mach: p.mach,
-            g: p.g,
-        }
-    }
 }

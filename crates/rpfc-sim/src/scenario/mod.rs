@@ -9,7 +9,7 @@
 mod file;
 pub mod presets;
 
-pub use file::{AirframeSection, ScenarioFile};
+pub use file::ScenarioFile;
 
 use std::path::Path;
 
@@ -373,7 +373,7 @@ impl Scenario {
         }
         // the derived coefficients of eq (2) must be finite and non-zero too (e.g. a
         // subnormal tau or mass would make them infinite)
-        let af = Airframe::new(file.airframe.into());
+        let af = Airframe::new(file.airframe);
         for (what, v) in [
             ("K1 = 180 Q S / (pi m V)", af.k1()),
             ("K2 = 180 Q S d / (pi Iyy)", af.k2()),
@@ -492,7 +492,7 @@ impl Scenario {
             integration_step: h,
             seed: file.seed,
             reference: file.reference.clone(),
-            airframe: file.airframe.into(),
+            airframe: file.airframe,
             uncertainty: file.uncertainty,
             disturbance: file.disturbance,
             noise: file.noise,
