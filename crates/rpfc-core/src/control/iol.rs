@@ -26,9 +26,8 @@
 //! configurable.
 
 use crate::airframe::Airframe;
-use crate::control::{positive, Controller, Measurement, ParamError, Reference, Telemetry};
+use crate::control::{positive, CommandState, Controller, Measurement, ParamError, Reference, Telemetry};
 use crate::linalg::zoh;
-use crate::math::clip;
 use crate::observer::eso::{Eso, EsoParams};
 use crate::{Matrix3, Vector3};
 
@@ -81,9 +80,7 @@ pub struct IolEso {
     filt_g: Matrix3,
     filt_h: Vector3,
     started: bool,
-    last_u: f64,
-    fallbacks: u32,
-    bad_measurements: u32,
+    state: CommandState,
 }
 
 impl IolEso {
@@ -110,25 +107,15 @@ impl IolEso {
             filt_g: z.g,
             filt_h,
             started: false,
-            last_u: 0.0,
-            fallbacks: 0,
-            bad_measurements: 0,
+            state: CommandState::default(),
         })
     }
 }
 
 impl Controller for IolEso {
     fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
-        if !meas.is_finite() || !t.is_finite() {
-            self.bad_measurements = self.bad_measurements.saturating_add(1);
-            return self.last_u;
-        }
-        let alpha_c = reference.value(t);
-        if !alpha_c.is_finite() {
-            self.fallbacks = self.fallbacks.saturating_add(1);
-            return self.last_u;
-        }
-        let z = self.eso.update(meas.alpha, self.last_u);
+        let Some(alpha_c) = self.state.admit(t, meas, reference) else { return self.state.last_u };
+        let z = self.eso.update(meas.alpha, self.state.last_u);
         if !self.started {
             self.filt = Vector3::new(meas.alpha, 0.0, 0.0);
             self.started = true;
@@ -139,12 +126,7 @@ impl Controller for IolEso {
         let jerk = wf * wf * wf * (alpha_c - f.x) - 3.0 * wf * wf * f.y - 3.0 * wf * f.z;
         let v = jerk + 3.0 * wc * (f.z - z[2]) + 3.0 * wc * wc * (f.y - z[1]) + wc * wc * wc * (f.x - z[0]);
         let raw = (v - z[3]) / self.b0;
-        let u = if raw.is_finite() {
-            clip(raw, self.params.u_limit)
-        } else {
-            self.fallbacks = self.fallbacks.saturating_add(1);
-            self.last_u
-        };
+        let u = self.state.apply(Some(raw), self.params.u_limit);
         // advance the prefilter, or re-initialize it on saturation (anti-windup)
         if self.params.anti_windup && raw.abs() > self.params.u_limit {
             self.filt = Vector3::new(z[0], z[1], z[2]);
@@ -154,7 +136,6 @@ impl Controller for IolEso {
                 self.filt = next;
             }
         }
-        self.last_u = u;
         u
     }
 
@@ -162,17 +143,10 @@ impl Controller for IolEso {
         self.eso.reset();
         self.filt = Vector3::zeros();
         self.started = false;
-        self.last_u = 0.0;
-        self.fallbacks = 0;
-        self.bad_measurements = 0;
+        self.state = CommandState::default();
     }
 
     fn telemetry(&self) -> Telemetry {
-        Telemetry {
-            eso: Some(self.eso.estimate()),
-            fallbacks: self.fallbacks,
-            bad_measurements: self.bad_measurements,
-            ..Telemetry::default()
-        }
+        Telemetry { eso: Some(self.eso.estimate()), ..self.state.telemetry() }
     }
 }

@@ -108,6 +108,59 @@ impl fmt::Display for ParamError {
 
 impl core::error::Error for ParamError {}
 
+/// The fault handling every controller shares: the last command (held on a fault) and
+/// the fault counters of [`Telemetry`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct CommandState {
+    /// The last command returned (deg).
+    pub last_u: f64,
+    /// Steps that used a fallback.
+    pub fallbacks: u32,
+    /// Steps with a non-finite time or measurement.
+    pub bad_measurements: u32,
+}
+
+impl CommandState {
+    /// `alpha_c(t)` when the time, the measurement and the reference at `t` are finite;
+    /// otherwise the fault is counted and `None` returned (the caller holds the command).
+    pub fn admit(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> Option<f64> {
+        if !meas.is_finite() || !t.is_finite() {
+            self.bad_measurements = self.bad_measurements.saturating_add(1);
+            return None;
+        }
+        let r = reference.value(t);
+        if !r.is_finite() {
+            self.fallback();
+            return None;
+        }
+        Some(r)
+    }
+
+    /// Count a fallback.
+    pub fn fallback(&mut self) {
+        self.fallbacks = self.fallbacks.saturating_add(1);
+    }
+
+    /// The command to apply: `raw` clipped to `limit`, or (no command, or a non-finite
+    /// one: counted as a fallback) the last command. Remembered as the last command.
+    pub fn apply(&mut self, raw: Option<f64>, limit: f64) -> f64 {
+        let u = match raw {
+            Some(u) if u.is_finite() => crate::math::clip(u, limit),
+            _ => {
+                self.fallback();
+                self.last_u
+            }
+        };
+        self.last_u = u;
+        u
+    }
+
+    /// The counters as telemetry (other fields empty).
+    pub fn telemetry(&self) -> Telemetry {
+        Telemetry { fallbacks: self.fallbacks, bad_measurements: self.bad_measurements, ..Telemetry::default() }
+    }
+}
+
 /// Check `value` is finite and `> 0`.
 pub(crate) fn positive(field: &'static str, value: f64) -> Result<f64, ParamError> {
     if value.is_finite() && value > 0.0 {

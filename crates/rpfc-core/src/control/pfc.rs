@@ -26,9 +26,9 @@
 //! command. Each such event is counted in the telemetry.
 
 use crate::airframe::Airframe;
-use crate::control::{positive, Controller, Measurement, ParamError, Reference, Telemetry};
+use crate::control::{positive, CommandState, Controller, Measurement, ParamError, Reference, Telemetry};
 use crate::linalg::{solve, zoh};
-use crate::math::{clip, exp};
+use crate::math::exp;
 use crate::observer::{Ndo, NdoParams};
 use crate::{RowVector3, Vector3};
 use nalgebra::SMatrix;
@@ -175,9 +175,7 @@ pub struct Pfc {
     ndo: Option<Ndo>,
     /// `β^h` for each coincidence point.
     beta_powers: [f64; MAX_COINCIDENCE_POINTS],
-    last_u: f64,
-    fallbacks: u32,
-    bad_measurements: u32,
+    state: CommandState,
 }
 
 impl Pfc {
@@ -202,7 +200,7 @@ impl Pfc {
         for (bp, &h) in beta_powers.iter_mut().zip(params.coincidence.as_slice()) {
             *bp = crate::math::pow(beta, h as f64);
         }
-        Ok(Self { airframe, params, ndo, beta_powers, last_u: 0.0, fallbacks: 0, bad_measurements: 0 })
+        Ok(Self { airframe, params, ndo, beta_powers, state: CommandState::default() })
     }
 
     /// The parameters.
@@ -216,7 +214,7 @@ impl Pfc {
     }
 
     /// The unclipped optimal command, or `None` on a numerical failure.
-    fn optimal(&mut self, t: f64, x: &Vector3, d: &Vector3, reference: &dyn Reference) -> Option<f64> {
+    fn optimal(&mut self, t: f64, x: &Vector3, d: &Vector3, yc0: f64, reference: &dyn Reference) -> Option<f64> {
         let ts = self.params.ts;
         let a = self.airframe.sdc_a(x[0]);
         let b = self.airframe.sdc_b();
@@ -235,7 +233,6 @@ impl Pfc {
         let mut eta_d = 0.0;
         let (mut s0, mut s1, mut s2) = (0.0, 0.0, 0.0);
         let y = x.x;
-        let yc0 = reference.value(t);
         let mut normal = SMatrix::<f64, 3, 3>::zeros();
         let mut rhs = Vector3::zeros();
         let points = self.params.coincidence.as_slice();
@@ -280,7 +277,7 @@ impl Pfc {
             Some(mu) => mu,
             None => {
                 // fall back to the step alone
-                self.fallbacks = self.fallbacks.saturating_add(1);
+                self.state.fallback();
                 let s = normal.m11;
                 if !(s > 0.0) {
                     return None;
@@ -300,42 +297,25 @@ impl Pfc {
 
 impl Controller for Pfc {
     fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
-        if !meas.is_finite() || !t.is_finite() {
-            self.bad_measurements = self.bad_measurements.saturating_add(1);
-            return self.last_u;
-        }
+        let Some(yc0) = self.state.admit(t, meas, reference) else { return self.state.last_u };
         let x = meas.to_vector();
         let d = match self.ndo.as_mut() {
-            Some(ndo) => ndo.update(&x, self.last_u),
+            Some(ndo) => ndo.update(&x, self.state.last_u),
             None => Vector3::zeros(),
         };
-        let u = match self.optimal(t, &x, &d, reference) {
-            Some(u) => clip(u, self.params.u_limit),
-            None => {
-                self.fallbacks = self.fallbacks.saturating_add(1);
-                self.last_u
-            }
-        };
-        self.last_u = u;
-        u
+        let raw = self.optimal(t, &x, &d, yc0, reference);
+        self.state.apply(raw, self.params.u_limit)
     }
 
     fn reset(&mut self) {
         if let Some(ndo) = self.ndo.as_mut() {
             ndo.reset();
         }
-        self.last_u = 0.0;
-        self.fallbacks = 0;
-        self.bad_measurements = 0;
+        self.state = CommandState::default();
     }
 
     fn telemetry(&self) -> Telemetry {
-        Telemetry {
-            d_hat: self.ndo.as_ref().map(Ndo::estimate),
-            fallbacks: self.fallbacks,
-            bad_measurements: self.bad_measurements,
-            ..Telemetry::default()
-        }
+        Telemetry { d_hat: self.ndo.as_ref().map(Ndo::estimate), ..self.state.telemetry() }
     }
 }
 
@@ -352,7 +332,7 @@ mod tests {
         let x = Vector3::new(3.0, -2.0, 1.0);
         let d = Vector3::new(0.1, 20.0, 0.5);
         let reference = |_t: f64| 5.0;
-        let u = pfc.optimal(0.0, &x, &d, &reference).unwrap();
+        let u = pfc.optimal(0.0, &x, &d, reference(0.0), &reference).unwrap();
         // J(u) by explicit simulation; u must be its minimizer (dJ/du = 0)
         let z = zoh(&af.sdc_a(x[0]), 0.01).unwrap();
         let hv = z.h(&af.sdc_b());
@@ -391,7 +371,7 @@ mod tests {
             let x = Vector3::new(2.0, 1.0, -0.5);
             let d = Vector3::new(0.05, 10.0, -0.3);
             let reference = |t: f64| 4.0 + 20.0 * t;
-            let u = pfc.optimal(0.0, &x, &d, &reference).unwrap();
+            let u = pfc.optimal(0.0, &x, &d, reference(0.0), &reference).unwrap();
             let z = zoh(&af.sdc_a(x[0]), 0.01).unwrap();
             let hv = z.h(&af.sdc_b());
             let beta = libm::exp(-0.01 / 0.2);

@@ -16,9 +16,8 @@
 use nalgebra::Matrix1;
 
 use crate::airframe::Airframe;
-use crate::control::{positive, Controller, Measurement, ParamError, Reference, Telemetry};
+use crate::control::{positive, CommandState, Controller, Measurement, ParamError, Reference, Telemetry};
 use crate::linalg::{solve_care, solve_care_warm};
-use crate::math::clip;
 use crate::{Matrix3, RowVector3, Vector3};
 
 /// SDRE parameters. Defaults are the paper's.
@@ -56,9 +55,7 @@ pub struct Sdre {
     q: Matrix3,
     p: Option<Matrix3>,
     k: RowVector3,
-    last_u: f64,
-    fallbacks: u32,
-    bad_measurements: u32,
+    state: CommandState,
 }
 
 impl Sdre {
@@ -70,16 +67,7 @@ impl Sdre {
         positive("sdre.r", params.r)?;
         positive("servo.command_limit", params.u_limit)?;
         let q = Matrix3::from_diagonal(&Vector3::new(params.q[0], params.q[1], params.q[2]));
-        Ok(Self {
-            airframe,
-            params,
-            q,
-            p: None,
-            k: RowVector3::zeros(),
-            last_u: 0.0,
-            fallbacks: 0,
-            bad_measurements: 0,
-        })
+        Ok(Self { airframe, params, q, p: None, k: RowVector3::zeros(), state: CommandState::default() })
     }
 
     /// The nominal trim `(x*, u*)` holding `alpha_c` (deg).
@@ -110,49 +98,32 @@ impl Sdre {
                     self.p = Some(p);
                     self.k = k;
                 } else {
-                    self.fallbacks = self.fallbacks.saturating_add(1);
+                    self.state.fallback();
                 }
             }
-            Err(_) => self.fallbacks = self.fallbacks.saturating_add(1),
+            Err(_) => self.state.fallback(),
         }
     }
 }
 
 impl Controller for Sdre {
     fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
-        if !meas.is_finite() || !t.is_finite() {
-            self.bad_measurements = self.bad_measurements.saturating_add(1);
-            return self.last_u;
-        }
-        let alpha_c = reference.value(t);
-        if !alpha_c.is_finite() {
-            self.fallbacks = self.fallbacks.saturating_add(1);
-            return self.last_u;
-        }
+        let Some(alpha_c) = self.state.admit(t, meas, reference) else { return self.state.last_u };
         let x = meas.to_vector();
         self.update_gain(meas.alpha);
         let (xs, us) = self.trim(alpha_c);
-        let u = us - self.k.dot(&(x - xs).transpose());
-        let u = if u.is_finite() { clip(u, self.params.u_limit) } else { self.last_u };
-        self.last_u = u;
-        u
+        let raw = us - self.k.dot(&(x - xs).transpose());
+        self.state.apply(Some(raw), self.params.u_limit)
     }
 
     fn reset(&mut self) {
         self.p = None;
         self.k = RowVector3::zeros();
-        self.last_u = 0.0;
-        self.fallbacks = 0;
-        self.bad_measurements = 0;
+        self.state = CommandState::default();
     }
 
     fn telemetry(&self) -> Telemetry {
-        Telemetry {
-            gain: Some(self.k),
-            fallbacks: self.fallbacks,
-            bad_measurements: self.bad_measurements,
-            ..Telemetry::default()
-        }
+        Telemetry { gain: Some(self.k), ..self.state.telemetry() }
     }
 }
 
