@@ -2,7 +2,7 @@
 //!
 //! Everything around the flight-ready core ([`rpfc_core`]) that a simulation study needs:
 //! the truth plant with the paper's uncertainties, disturbances and servo limits
-//! ([`plant`]), seeded measurement noise ([`sensor`]), reference signals ([`reference`]),
+//! ([`plant`]), seeded measurement noise ([`sensor`]), reference signals ([`mod@reference`]),
 //! validated TOML scenarios and the built-in presets ([`scenario`]), the closed loop
 //! ([`closed_loop`]), the metrics of PAPER-NOTES ([`metrics`]) and the output files
 //! ([`output`]).

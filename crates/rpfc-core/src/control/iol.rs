@@ -1,5 +1,5 @@
 //! Input-output linearization with an extended state observer (IOL + ESO), the paper's
-//! second baseline (its reference [8]).
+//! second baseline (its reference \[8\]).
 //!
 //! Output alpha, relative degree 3 from `u` (the `b1 delta` path neglected):
 //! `alpha''' = F + b0 u`, `b0 = b2 / tau`. The [`Eso`] estimates

@@ -274,7 +274,7 @@ const ZOH_MAX_SQUARINGS: u32 = 40;
 ///
 /// The series of the block exponential is `N(h) = Σ_k A^k h^(k+1) / (k+1)!` and
 /// `G(h) = I + A N(h)`: with `h = ts / 2^s` chosen so that `||A h||_1 <= 0.5`, `N(h)` is
-/// summed by Horner's rule ([`ZOH_TAYLOR_TERMS`] terms) and the step is doubled `s` times
+/// summed by Horner's rule (15 terms) and the step is doubled `s` times
 /// with `N(2h) = N(h) + G(h) N(h)`, `G(2h) = G(h)^2`. This needs only 3x3 products (about
 /// five times fewer operations than the 6x6 Padé exponential, [`zoh_van_loan`], against
 /// which it is tested).

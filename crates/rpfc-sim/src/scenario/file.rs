@@ -1,6 +1,6 @@
 //! The serde mirror of a scenario TOML file. Every table and key is optional and
 //! defaults to the paper's value; unknown keys are rejected. Validation happens once, in
-//! [`Scenario::try_from`](super::Scenario).
+//! [`Scenario::validate`](super::Scenario::validate).
 
 use rpfc_core::AirframeParams;
 use serde::{Deserialize, Serialize};

@@ -3,7 +3,7 @@
 //! A scenario is a TOML file (see `scenarios/*.toml` and the README for every key, its
 //! unit and default) or the name of a built-in preset (`nominal`, `fig2` ... `fig7`:
 //! the same files, compiled into the binary). [`ScenarioFile`] mirrors the file;
-//! [`Scenario::try_from`] checks every field (finite, in range) and reports the first
+//! [`Scenario::validate`] checks every field (finite, in range) and reports the first
 //! bad one with its name, the value given and what is accepted.
 
 mod file;
