@@ -167,7 +167,14 @@ impl Plant {
     /// One classical RK4 step of length `h` with `u` held; `delta` clamped to its limit.
     #[inline]
     pub fn rk4_step(&self, x: &Vector3, u: f64, h: f64) -> Vector3 {
-        let mut next = rk4(|y| self.derivative(y, u), x, h);
+        self.rk4_step_from(x, &self.derivative(x, u), u, h)
+    }
+
+    /// [`rk4_step`](Self::rk4_step) given the first stage `k1 = derivative(x, u)`, for a
+    /// caller that already has it.
+    #[inline]
+    pub fn rk4_step_from(&self, x: &Vector3, k1: &Vector3, u: f64, h: f64) -> Vector3 {
+        let mut next = rk4_from(|y| self.derivative(y, u), x, k1, h);
         let pos = self.servo.position_limit;
         next.z = next.z.clamp(-pos, pos);
         next
@@ -175,7 +182,12 @@ impl Plant {
 
     /// The lumped disturbance `d_eff = x'_true - f_nominal(x) - g u` (deg/s, deg/s^2, deg/s).
     pub fn lumped_disturbance(&self, x: &Vector3, u: f64) -> Vector3 {
-        self.derivative(x, u) - self.nominal_derivative(x, u)
+        self.lumped_disturbance_from(x, &self.derivative(x, u), u)
+    }
+
+    /// [`lumped_disturbance`](Self::lumped_disturbance) given `x'_true = derivative(x, u)`.
+    pub fn lumped_disturbance_from(&self, x: &Vector3, xdot: &Vector3, u: f64) -> Vector3 {
+        xdot - self.nominal_derivative(x, u)
     }
 
     /// The nominal `f(x) + g u` (eq 23), as [`Airframe::derivative`] but with the
@@ -196,6 +208,12 @@ impl Plant {
 /// One classical fourth-order Runge-Kutta step of `y' = f(y)` (autonomous over the step).
 pub fn rk4(f: impl Fn(&Vector3) -> Vector3, y: &Vector3, h: f64) -> Vector3 {
     let k1 = f(y);
+    rk4_from(f, y, &k1, h)
+}
+
+/// [`rk4`] given its first stage `k1 = f(y)`.
+#[inline]
+pub fn rk4_from(f: impl Fn(&Vector3) -> Vector3, y: &Vector3, k1: &Vector3, h: f64) -> Vector3 {
     let k2 = f(&(y + k1 * (h / 2.0)));
     let k3 = f(&(y + k2 * (h / 2.0)));
     let k4 = f(&(y + k3 * h));

@@ -30,7 +30,7 @@ use crate::control::{positive, CommandState, Controller, Measurement, ParamError
 use crate::linalg::{solve, zoh};
 use crate::math::exp;
 use crate::observer::{Ndo, NdoParams};
-use crate::{RowVector3, Vector3};
+use crate::{Matrix3, RowVector3, Vector3};
 use nalgebra::SMatrix;
 
 /// Most coincidence points a PFC accepts.
@@ -214,12 +214,19 @@ impl Pfc {
     }
 
     /// The unclipped optimal command, or `None` on a numerical failure.
-    fn optimal(&mut self, t: f64, x: &Vector3, d: &Vector3, yc0: f64, reference: &dyn Reference) -> Option<f64> {
+    fn optimal(
+        &mut self,
+        t: f64,
+        x: &Vector3,
+        a: &Matrix3,
+        d: &Vector3,
+        yc0: f64,
+        reference: &dyn Reference,
+    ) -> Option<f64> {
         let ts = self.params.ts;
-        let a = self.airframe.sdc_a(x[0]);
         let b = self.airframe.sdc_b();
         let c = self.airframe.sdc_c();
-        let z = zoh(&a, ts)?;
+        let z = zoh(a, ts)?;
         let h_vec = z.h(&b);
         let nd = z.n * d;
         let nb = self.params.base_functions.count();
@@ -299,11 +306,13 @@ impl Controller for Pfc {
     fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
         let Some(yc0) = self.state.admit(t, meas, reference) else { return self.state.last_u };
         let x = meas.to_vector();
+        let a = self.airframe.sdc_a(x.x);
         let d = match self.ndo.as_mut() {
-            Some(ndo) => ndo.update(&x, self.state.last_u),
+            // the SDC factorization is exact: f(x) = A(x) x
+            Some(ndo) => ndo.update_with_drift(&x, &(a * x), self.state.last_u),
             None => Vector3::zeros(),
         };
-        let raw = self.optimal(t, &x, &d, yc0, reference);
+        let raw = self.optimal(t, &x, &a, &d, yc0, reference);
         self.state.apply(raw, self.params.u_limit)
     }
 
@@ -332,7 +341,7 @@ mod tests {
         let x = Vector3::new(3.0, -2.0, 1.0);
         let d = Vector3::new(0.1, 20.0, 0.5);
         let reference = |_t: f64| 5.0;
-        let u = pfc.optimal(0.0, &x, &d, reference(0.0), &reference).unwrap();
+        let u = pfc.optimal(0.0, &x, &af.sdc_a(x[0]), &d, reference(0.0), &reference).unwrap();
         // J(u) by explicit simulation; u must be its minimizer (dJ/du = 0)
         let z = zoh(&af.sdc_a(x[0]), 0.01).unwrap();
         let hv = z.h(&af.sdc_b());
@@ -371,7 +380,7 @@ mod tests {
             let x = Vector3::new(2.0, 1.0, -0.5);
             let d = Vector3::new(0.05, 10.0, -0.3);
             let reference = |t: f64| 4.0 + 20.0 * t;
-            let u = pfc.optimal(0.0, &x, &d, reference(0.0), &reference).unwrap();
+            let u = pfc.optimal(0.0, &x, &af.sdc_a(x[0]), &d, reference(0.0), &reference).unwrap();
             let z = zoh(&af.sdc_a(x[0]), 0.01).unwrap();
             let hv = z.h(&af.sdc_b());
             let beta = libm::exp(-0.01 / 0.2);

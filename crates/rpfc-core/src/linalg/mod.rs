@@ -296,23 +296,78 @@ pub fn zoh(a: &Matrix3, ts: f64) -> Option<Zoh> {
         h *= 0.5;
         scaled *= 0.5;
     }
-    let id = Matrix3::identity();
-    let ah = a * h;
-    // Horner: N/h = I + Ah/2 (I + Ah/3 (I + ... (I + Ah/(K+1))))
-    let mut acc = id;
-    for k in (1..ZOH_TAYLOR_TERMS).rev() {
-        acc = id + ah * acc * (1.0 / (k as f64 + 1.0));
-    }
-    let mut n = acc * h;
-    let mut g = id + a * n;
-    for _ in 0..s {
-        n += g * n;
-        g = g * g;
-    }
+    let (g, n) = if a.m31 == 0.0 && a.m32 == 0.0 {
+        // the SDC structure (servo row [0, 0, -1/tau]): the same series on
+        // block-triangular matrices, about half the products
+        let (g, n) =
+            zoh_series(&Tri::from(a), h, s, Tri::identity(), |x, y| x.mul(y), |x, f| x.scale(f), |x, y| x.add(y));
+        (g.to_matrix(), n.to_matrix())
+    } else {
+        zoh_series(a, h, s, Matrix3::identity(), |x, y| x * y, |x, f| x * f, |x, y| x + y)
+    };
     if all_finite(&g) && all_finite(&n) {
         Some(Zoh { g, n })
     } else {
         None
+    }
+}
+
+/// The Taylor series of the Van Loan block (Horner), then `s` doublings.
+fn zoh_series<M: Copy>(
+    a: &M,
+    h: f64,
+    s: u32,
+    id: M,
+    mul: impl Fn(&M, &M) -> M,
+    scale: impl Fn(&M, f64) -> M,
+    add: impl Fn(&M, &M) -> M,
+) -> (M, M) {
+    let ah = scale(a, h);
+    // N/h = I + Ah/2 (I + Ah/3 (I + ... (I + Ah/(K+1))))
+    let mut acc = id;
+    for k in (1..ZOH_TAYLOR_TERMS).rev() {
+        acc = add(&id, &scale(&mul(&ah, &acc), 1.0 / (k as f64 + 1.0)));
+    }
+    let mut n = scale(&acc, h);
+    let mut g = add(&id, &mul(a, &n));
+    for _ in 0..s {
+        n = add(&n, &mul(&g, &n));
+        g = mul(&g, &g);
+    }
+    (g, n)
+}
+
+/// A 3x3 matrix `[[m, c], [0, s]]` with a 2x2 block `m`, a column `c` and a scalar `s`:
+/// the shape of the SDC matrix and of its exponential.
+#[derive(Debug, Clone, Copy)]
+struct Tri {
+    m: nalgebra::Matrix2<f64>,
+    c: nalgebra::Vector2<f64>,
+    s: f64,
+}
+
+impl Tri {
+    fn from(a: &Matrix3) -> Self {
+        Self {
+            m: nalgebra::Matrix2::new(a.m11, a.m12, a.m21, a.m22),
+            c: nalgebra::Vector2::new(a.m13, a.m23),
+            s: a.m33,
+        }
+    }
+    fn identity() -> Self {
+        Self { m: nalgebra::Matrix2::identity(), c: nalgebra::Vector2::zeros(), s: 1.0 }
+    }
+    fn mul(&self, o: &Self) -> Self {
+        Self { m: self.m * o.m, c: self.m * o.c + self.c * o.s, s: self.s * o.s }
+    }
+    fn scale(&self, f: f64) -> Self {
+        Self { m: self.m * f, c: self.c * f, s: self.s * f }
+    }
+    fn add(&self, o: &Self) -> Self {
+        Self { m: self.m + o.m, c: self.c + o.c, s: self.s + o.s }
+    }
+    fn to_matrix(self) -> Matrix3 {
+        Matrix3::new(self.m.m11, self.m.m12, self.c.x, self.m.m21, self.m.m22, self.c.y, 0.0, 0.0, self.s)
     }
 }
 
@@ -381,6 +436,11 @@ mod tests {
         a[(1, 1)] = -2.0;
         a[(2, 2)] = 0.0; // pure integrator: N = Ts
         let z = zoh(&a, ts).unwrap();
+        // the general (non block-triangular) path gives the same
+        let mut full = a;
+        full[(2, 0)] = 1e-300;
+        let zf = zoh(&full, ts).unwrap();
+        assert!((zf.g - z.g).norm() < 1e-15 && (zf.n - z.n).norm() < 1e-16);
         let g0 = libm::exp(-ts / tau);
         assert!((z.g[(0, 0)] - g0).abs() < 1e-15);
         assert!((z.n[(0, 0)] - tau * (1.0 - g0)).abs() < 1e-16);
@@ -403,6 +463,10 @@ mod tests {
                 assert!(eg < 1e-13 && en < 1e-13, "alpha {alpha} ts {ts}: {eg:e} {en:e}");
             }
         }
+        // a general matrix (last row not [0, 0, x]) through the general path
+        let g = Matrix3::new(-1.0, 2.0, 0.5, -3.0, -1.0, 1.0, 0.7, -0.2, -0.5);
+        let (fast, reference) = (zoh(&g, 0.05).unwrap(), zoh_van_loan(&g, 0.05).unwrap());
+        assert!((fast.g - reference.g).norm() < 1e-14 && (fast.n - reference.n).norm() < 1e-15);
         assert!(zoh(&Matrix3::from_element(f64::NAN), 0.01).is_none());
         assert!(zoh(&Matrix3::identity(), -1.0).is_none());
         assert!(zoh(&(Matrix3::identity() * 1e300), 1.0).is_none());

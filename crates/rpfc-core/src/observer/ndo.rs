@@ -96,10 +96,16 @@ impl Ndo {
     /// Feed the state measured now and the command held since the previous update;
     /// returns the new estimate.
     pub fn update(&mut self, x: &Vector3, u_prev: f64) -> Vector3 {
-        if !crate::linalg::all_finite(x) || !u_prev.is_finite() {
+        self.update_with_drift(x, &self.airframe.f(x), u_prev)
+    }
+
+    /// [`update`](Self::update) given the nominal drift `fx = f(x)` (a caller that has
+    /// the SDC matrix has it as `A(x) x`, since the SDC factorization is exact).
+    pub fn update_with_drift(&mut self, x: &Vector3, fx: &Vector3, u_prev: f64) -> Vector3 {
+        if !crate::linalg::all_finite(x) || !crate::linalg::all_finite(fx) || !u_prev.is_finite() {
             return self.d_hat;
         }
-        let fx = self.airframe.f(x);
+        let fx = *fx;
         if let Some(px) = self.prev_x {
             let ts = self.params.ts;
             let sample = (x - px) / ts - (self.prev_f + fx) * 0.5 - self.airframe.g() * u_prev;
