@@ -97,6 +97,13 @@ pub fn cos_deg(alpha: f64) -> f64 {
         let q2 = p4 + p5 * y2;
         (q0 + q1 * y4) + q2 * y8
     } else {
-        cos(x)
+        cos_cold(x)
     }
+}
+
+/// The library cosine, out of line (|alpha| > 90 deg is rare: a diverging run).
+#[cold]
+#[inline(never)]
+fn cos_cold(x: f64) -> f64 {
+    cos(x)
 }

@@ -280,16 +280,20 @@ impl Pfc {
                 *v = 1.0;
             }
         }
+        let step_only = |normal: &SMatrix<f64, 3, 3>, rhs: &Vector3| {
+            let s = normal.m11;
+            (s > 0.0).then(|| Vector3::new(rhs.x / s, 0.0, 0.0))
+        };
+        if nb == 1 {
+            // the paper's case: a scalar least-squares problem, mu = -Σ M θ / Σ θ²
+            return step_only(&normal, &rhs).map(|mu| mu.x).filter(|u| u.is_finite());
+        }
         let mu = match solve(&normal, &rhs) {
             Some(mu) => mu,
             None => {
                 // fall back to the step alone
                 self.state.fallback();
-                let s = normal.m11;
-                if !(s > 0.0) {
-                    return None;
-                }
-                Vector3::new(rhs.x / s, 0.0, 0.0)
+                step_only(&normal, &rhs)?
             }
         };
         // u(k) = μ F with F = [f_1(0), f_2(0), f_3(0)] = [1, 0, 0]
