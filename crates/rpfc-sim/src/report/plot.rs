@@ -55,22 +55,21 @@ pub fn color(kind: ControllerKind) -> RGBColor {
 const TRUTH: RGBColor = RGBColor(0, 0, 0);
 
 /// One curve of a panel.
-struct Curve<'a> {
+struct Curve {
     label: String,
     color: RGBColor,
     dashed: bool,
     points: Vec<(f64, f64)>,
-    _marker: std::marker::PhantomData<&'a ()>,
 }
 
-fn curve(label: impl Into<String>, color: RGBColor, dashed: bool, points: Vec<(f64, f64)>) -> Curve<'static> {
-    Curve { label: label.into(), color, dashed, points, _marker: std::marker::PhantomData }
+fn curve(label: impl Into<String>, color: RGBColor, dashed: bool, points: Vec<(f64, f64)>) -> Curve {
+    Curve { label: label.into(), color, dashed, points }
 }
 
-struct Panel<'a> {
+struct Panel {
     title: String,
     y_label: &'static str,
-    curves: Vec<Curve<'a>>,
+    curves: Vec<Curve>,
 }
 
 /// The runs of one figure.
@@ -95,7 +94,7 @@ pub const PANEL_TITLES: [&str; 8] = [
     "(h) Control command",
 ];
 
-fn panels<'a>(input: &'a FigureInput<'a>) -> Vec<Panel<'a>> {
+fn panels(input: &FigureInput) -> Vec<Panel> {
     let series = |run: &RunOutput, f: &dyn Fn(&crate::closed_loop::Sample) -> f64| -> Vec<(f64, f64)> {
         run.samples.iter().map(|s| (s.t, f(s))).collect()
     };
@@ -108,7 +107,6 @@ fn panels<'a>(input: &'a FigureInput<'a>) -> Vec<Panel<'a>> {
     }
     // disturbance panels: the first controller with an NDO, else the first controller
     let ndo_run = input.runs.iter().find(|(k, _)| k.has_ndo()).or(input.runs.first());
-    let units = ["deg/s", "deg/s^2", "deg/s"];
     let mut dist = Vec::new();
     for ch in 0..3 {
         let mut p = Panel {
@@ -128,7 +126,6 @@ fn panels<'a>(input: &'a FigureInput<'a>) -> Vec<Panel<'a>> {
             }
         }
         e.y_label = ["error d1 (deg/s)", "error d2 (deg/s^2)", ""][ch];
-        let _ = units;
         dist.push((p, e));
     }
     let mut g = Panel { title: PANEL_TITLES[6].into(), y_label: "delta (deg)", curves: vec![] };
@@ -144,7 +141,7 @@ fn panels<'a>(input: &'a FigureInput<'a>) -> Vec<Panel<'a>> {
     vec![a, b, c, d, e, f, g, h]
 }
 
-fn empty_panel(i: usize) -> Panel<'static> {
+fn empty_panel(i: usize) -> Panel {
     Panel { title: PANEL_TITLES[i].into(), y_label: "", curves: vec![] }
 }
 
