@@ -2,9 +2,19 @@
 //!
 //! A scenario is a TOML file (see `scenarios/*.toml` and the README for every key, its
 //! unit and default) or the name of a built-in preset (`nominal`, `fig2` ... `fig7`:
-//! the same files, compiled into the binary). [`ScenarioFile`] mirrors the file;
-//! [`Scenario::validate`] checks every field (finite, in range) and reports the first
-//! bad one with its name, the value given and what is accepted.
+//! the same files, compiled into the binary).
+//!
+//! ```
+//! use rpfc_sim::scenario::Scenario;
+//! let s = Scenario::from_toml("duration = 4.0\n[noise]\nalpha = 0.1", "my.toml", "mine").unwrap();
+//! assert_eq!((s.name.as_str(), s.steps(), s.noise.alpha), ("mine", 400, 0.1));
+//! let err = Scenario::from_toml("[noise]\nalpha = -1.0", "my.toml", "mine").unwrap_err();
+//! assert_eq!(err.to_string(), "scenario my.toml: noise.alpha = -1: expected a finite number >= 0");
+//! ```
+//!
+//! [`ScenarioFile`] mirrors the file; [`Scenario::validate`] checks every field (finite,
+//! in range) and reports the first bad one with its name, the value given and what is
+//! accepted.
 
 mod file;
 pub mod presets;
@@ -453,7 +463,13 @@ impl Scenario {
                 }
                 w.clone()
             }
-            None => file.reference.default_offset_windows(duration),
+            // the reference's default windows that fit in the run
+            None => file
+                .reference
+                .default_offset_windows(duration)
+                .into_iter()
+                .filter(|w| w[1] <= duration + 1e-9)
+                .collect(),
         };
         let recovery = match m.recovery_from {
             None => {
@@ -639,6 +655,16 @@ mod tests {
             .unwrap_err();
         assert!(e.to_string().contains("foo"), "{e}");
         assert!(matches!(Scenario::load("fig9"), Err(ScenarioError::Unknown { .. })));
+    }
+
+    #[test]
+    fn default_offset_windows_fit_the_run() {
+        let s = Scenario::from_toml("duration = 4.0", "t", "t").unwrap();
+        assert_eq!(s.offset_windows, vec![[1.5, 1.9], [3.5, 3.9]]);
+        let s = Scenario::from_toml("duration = 1.0", "t", "t").unwrap();
+        assert!(s.offset_windows.is_empty());
+        let s = Scenario::from_toml("[reference]\nkind = \"step\"\nfinal = 5.0\ntime = 1.0", "t", "t").unwrap();
+        assert_eq!(s.offset_windows, vec![[0.5, 0.9], [9.5, 10.0]]);
     }
 
     #[test]
