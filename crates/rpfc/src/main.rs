@@ -260,6 +260,17 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
     }
 }
 
+/// The controllers in the order given, each once.
+fn unique(kinds: &[ControllerKind]) -> Vec<ControllerKind> {
+    let mut out: Vec<ControllerKind> = Vec::with_capacity(kinds.len());
+    for k in kinds {
+        if !out.contains(k) {
+            out.push(*k);
+        }
+    }
+    out
+}
+
 fn load(spec: &str, equal_noise: bool) -> Result<Scenario> {
     let mut scenario = Scenario::load(spec)?;
     if equal_noise {
@@ -271,16 +282,7 @@ fn load(spec: &str, equal_noise: bool) -> Result<Scenario> {
 fn cmd_compare(kinds: &[ControllerKind], opts: FlyOpts) -> Result<ExitCode> {
     let FlyOpts { scenario, seed, out, force, equal_noise, plot } = opts;
     let scenario = &load(&scenario, equal_noise)?;
-    let mut kinds = kinds.to_vec();
-    let mut seen = Vec::new();
-    kinds.retain(|k| {
-        if seen.contains(k) {
-            false
-        } else {
-            seen.push(*k);
-            true
-        }
-    });
+    let kinds = unique(kinds);
     if kinds.is_empty() {
         anyhow::bail!("--controllers: give at least one of {}", ControllerKind::valid_names());
     }
@@ -383,16 +385,7 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
         };
         campaign::Mode::MonteCarlo { samples: args.samples, distribution }
     };
-    let mut kinds = args.controllers.clone();
-    let mut seen = Vec::new();
-    kinds.retain(|k| {
-        if seen.contains(k) {
-            false
-        } else {
-            seen.push(*k);
-            true
-        }
-    });
+    let kinds = unique(&args.controllers);
     let c = campaign::Campaign {
         seed: args.seed.unwrap_or(scenario.seed),
         scenario,

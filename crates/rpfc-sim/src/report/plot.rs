@@ -174,8 +174,63 @@ fn err<E: std::fmt::Display>(e: E) -> PlotError {
     PlotError(e.to_string())
 }
 
-/// `native_width`: draw 2-px lines as such (SVG); otherwise as two 1-px lines one pixel
-/// apart (plotters' bitmap rasterizer draws spikes on some thick, sharply turning lines).
+type Chart<'a, DB> =
+    ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+
+/// Draw one labelled curve. With `native_width` (SVG) it is a 2-px line; otherwise two
+/// 1-px lines one pixel apart (plotters' bitmap rasterizer draws spikes on some thick,
+/// sharply turning lines).
+fn draw_curve<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    points: &[(f64, f64)],
+    color: RGBColor,
+    dashed: bool,
+    native_width: bool,
+    label: &str,
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let style = ShapeStyle::from(&color).stroke_width(if native_width { 2 } else { 1 });
+    let (y0, y1) = (chart.y_range().start, chart.y_range().end);
+    let px = chart.plotting_area().dim_in_pixel().1.max(1) as f64;
+    let dy = (y1 - y0) / px;
+    let passes: &[f64] = if native_width { &[0.0] } else { &[dy, 0.0] };
+    for (k, &shift) in passes.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x, y + shift)).collect();
+        let series = if dashed {
+            chart.draw_series(DashedLineSeries::new(pts, 8, 5, style)).map_err(err)?
+        } else {
+            chart.draw_series(LineSeries::new(pts, style)).map_err(err)?
+        };
+        if k + 1 == passes.len() {
+            series
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2)));
+        }
+    }
+    Ok(())
+}
+
+/// The legend box of a panel.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    position: SeriesLabelPosition,
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font((FONT, 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .draw()
+        .map_err(err)
+}
+
+/// `native_width`: see [`draw_curve`].
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     input: &FigureInput,
@@ -212,42 +267,10 @@ where
         let sy = 380.0 / (y1 - y0);
         for c in &panel.curves {
             let points = simplify(&c.points, sx, sy, 0.25);
-            let style = ShapeStyle::from(&c.color).stroke_width(if native_width { 2 } else { 1 });
-            if !native_width {
-                // the second pixel row of the line
-                let px = chart.plotting_area().dim_in_pixel().1.max(1) as f64;
-                let dy = (y1 - y0) / px;
-                let shifted: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x, y + dy)).collect();
-                if c.dashed {
-                    chart.draw_series(DashedLineSeries::new(shifted, 8, 5, style)).map_err(err)?;
-                } else {
-                    chart.draw_series(LineSeries::new(shifted, style)).map_err(err)?;
-                }
-            }
-            let color = c.color;
-            if c.dashed {
-                chart
-                    .draw_series(DashedLineSeries::new(points.iter().copied(), 8, 5, style))
-                    .map_err(err)?
-                    .label(&c.label)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2)));
-            } else {
-                chart
-                    .draw_series(LineSeries::new(points.iter().copied(), style))
-                    .map_err(err)?
-                    .label(&c.label)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2)));
-            }
+            draw_curve(&mut chart, &points, c.color, c.dashed, native_width, &c.label)?;
         }
         if !panel.curves.is_empty() {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font((FONT, 15))
-                .background_style(WHITE.mix(0.85))
-                .border_style(RGBColor(160, 160, 160))
-                .draw()
-                .map_err(err)?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
     }
     root.present().map_err(err)?;
@@ -397,26 +420,16 @@ where
             }
             let sx = 700.0 / (hi - lo + 2.0 * pad);
             let pts = simplify(&pts, sx, 500.0, 0.25);
-            let color = color(*kind);
-            let style = ShapeStyle::from(&color).stroke_width(if native_width { 2 } else { 1 });
-            if !native_width {
-                let dy = 1.02 / chart.plotting_area().dim_in_pixel().1.max(1) as f64;
-                chart.draw_series(LineSeries::new(pts.iter().map(|&(x, y)| (x, y + dy)), style)).map_err(err)?;
-            }
-            chart
-                .draw_series(LineSeries::new(pts, style))
-                .map_err(err)?
-                .label(format!("{} ({} runs)", kind.label(), v.len()))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2)));
+            draw_curve(
+                &mut chart,
+                &pts,
+                color(*kind),
+                false,
+                native_width,
+                &format!("{} ({} runs)", kind.label(), v.len()),
+            )?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font((FONT, 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     }
     root.present().map_err(err)?;
     Ok(())
