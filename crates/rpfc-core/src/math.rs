@@ -70,35 +70,45 @@ const COS_TAYLOR: [f64; 12] = [
     -1.0 / 1124000727777607680000.0,
 ];
 
-/// `cos(alpha)` for alpha in **degrees**: a Taylor polynomial (degree 22, evaluated by
-/// Estrin's scheme) on |alpha| <= 90 deg, where its truncation error is below 1e-19 (so
-/// the result is within a few ulp of the correctly rounded cosine); `libm::cos`
-/// elsewhere. Several times cheaper than the library call, and it is on every hot path
-/// (the SDC matrix, the NDO, the truth plant).
+/// `cos(alpha)` for alpha in **degrees**: a Taylor polynomial evaluated by Estrin's
+/// scheme, of degree 14 on |alpha| <= 30 deg (the flight envelope, where the truncation
+/// error is below 2e-18) and of degree 22 on 30 < |alpha| <= 90 deg (below 1e-19), so the
+/// result is within a few ulp of the correctly rounded cosine; `libm::cos` elsewhere.
+/// Several times cheaper than the library call, and it is on every hot path (the SDC
+/// matrix, the NDO, the truth plant).
 #[inline]
 pub fn cos_deg(alpha: f64) -> f64 {
     let x = alpha * DEG2RAD;
-    if alpha.abs() <= 90.0 {
-        // Estrin's scheme: short dependency chains (the RK4 stages are sequential, so
-        // latency, not throughput, bounds the plant's speed)
-        let c = &COS_TAYLOR;
-        let y = x * x;
-        let y2 = y * y;
-        let y4 = y2 * y2;
-        let y8 = y4 * y4;
-        let p0 = c[0] + c[1] * y;
-        let p1 = c[2] + c[3] * y;
-        let p2 = c[4] + c[5] * y;
-        let p3 = c[6] + c[7] * y;
-        let p4 = c[8] + c[9] * y;
-        let p5 = c[10] + c[11] * y;
-        let q0 = p0 + p1 * y2;
-        let q1 = p2 + p3 * y2;
-        let q2 = p4 + p5 * y2;
-        (q0 + q1 * y4) + q2 * y8
+    // Estrin's scheme: short dependency chains (the RK4 stages are sequential, so
+    // latency, not throughput, bounds the plant's speed)
+    let c = &COS_TAYLOR;
+    let y = x * x;
+    let y2 = y * y;
+    let y4 = y2 * y2;
+    let p0 = c[0] + c[1] * y;
+    let p1 = c[2] + c[3] * y;
+    let p2 = c[4] + c[5] * y;
+    let p3 = c[6] + c[7] * y;
+    let q0 = p0 + p1 * y2;
+    let q1 = p2 + p3 * y2;
+    if alpha.abs() <= 30.0 {
+        q0 + q1 * y4
+    } else if alpha.abs() <= 90.0 {
+        cos_wide(y, y2, y4, q0 + q1 * y4)
     } else {
         cos_cold(x)
     }
+}
+
+/// The degree-22 tail of [`cos_deg`] for 30 < |alpha| <= 90 deg, given `y = x^2`, `y^2`,
+/// `y^4` and the degree-14 head.
+#[inline(never)]
+fn cos_wide(y: f64, y2: f64, y4: f64, head: f64) -> f64 {
+    let c = &COS_TAYLOR;
+    let y8 = y4 * y4;
+    let p4 = c[8] + c[9] * y;
+    let p5 = c[10] + c[11] * y;
+    head + (p4 + p5 * y2) * y8
 }
 
 /// The library cosine, out of line (|alpha| > 90 deg is rare: a diverging run).

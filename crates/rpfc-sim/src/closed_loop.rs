@@ -132,7 +132,8 @@ pub fn simulate(
             delta: x[2] + noise_std[2] * z[2],
         };
         let u = controller.update(t, &meas, reference);
-        let xdot = plant.derivative(&x, u);
+        let held = plant.with_command(u);
+        let xdot = held.derivative(&x);
         let d = plant.lumped_disturbance_from(&x, &xdot, u);
         let sample = Sample {
             t,
@@ -158,7 +159,7 @@ pub fn simulate(
         samples.push(sample);
         for j in 0..sub {
             // the first stage of the first sub-step is the derivative recorded above
-            x = if j == 0 { plant.rk4_step_from(&x, &xdot, u, h) } else { plant.rk4_step(&x, u, h) };
+            x = if j == 0 { held.rk4_step_from(&x, &xdot, h) } else { held.rk4_step(&x, h) };
             if let Some(reason) = diverged(&x) {
                 termination = Termination::Diverged { t: t + (j + 1) as f64 * h, reason };
                 break 'outer;

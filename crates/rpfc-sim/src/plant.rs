@@ -135,49 +135,31 @@ impl Plant {
         &self.servo
     }
 
+    /// The plant with the command `u` held (over a control period): the form the
+    /// integrator uses.
+    #[inline(always)]
+    pub fn with_command(&self, u: f64) -> HeldPlant {
+        HeldPlant::new(self, u)
+    }
+
     /// The true state derivative `x' = F(x, u)` with the servo limits.
     #[inline]
     pub fn derivative(&self, x: &Vector3, u: f64) -> Vector3 {
-        let (alpha, q, delta) = (x.x, x.y, x.z);
-        let c = rpfc_core::math::cos_deg(alpha);
-        let aa = alpha.abs();
-        let alpha_dot = (self.c1[0] * alpha * alpha + self.c1[1] * aa + self.c1[2]) * alpha * c
-            + q
-            + self.bb1 * c * delta
-            + self.disturbance.d1;
-        let q_dot = (self.c2[0] * alpha * alpha + self.c2[1] * aa + self.c2[2]) * alpha
-            + self.bb2 * delta
-            + self.disturbance.d2;
-        let rate = self.servo.rate_limit;
-        let mut delta_dot = (u - delta) * self.inv_tau + self.disturbance.d3;
-        delta_dot = if delta_dot > rate {
-            rate
-        } else if delta_dot < -rate {
-            -rate
-        } else {
-            delta_dot
-        };
-        let pos = self.servo.position_limit;
-        if (delta >= pos && delta_dot > 0.0) || (delta <= -pos && delta_dot < 0.0) {
-            delta_dot = 0.0;
-        }
-        Vector3::new(alpha_dot, q_dot, delta_dot)
+        self.with_command(u).derivative(x)
     }
 
     /// One classical RK4 step of length `h` with `u` held; `delta` clamped to its limit.
     #[inline]
     pub fn rk4_step(&self, x: &Vector3, u: f64, h: f64) -> Vector3 {
-        self.rk4_step_from(x, &self.derivative(x, u), u, h)
+        let held = self.with_command(u);
+        held.rk4_step_from(x, &held.derivative(x), h)
     }
 
     /// [`rk4_step`](Self::rk4_step) given the first stage `k1 = derivative(x, u)`, for a
     /// caller that already has it.
     #[inline]
     pub fn rk4_step_from(&self, x: &Vector3, k1: &Vector3, u: f64, h: f64) -> Vector3 {
-        let mut next = rk4_from(|y| self.derivative(y, u), x, k1, h);
-        let pos = self.servo.position_limit;
-        next.z = next.z.clamp(-pos, pos);
-        next
+        self.with_command(u).rk4_step_from(x, k1, h)
     }
 
     /// The lumped disturbance `d_eff = x'_true - f_nominal(x) - g u` (deg/s, deg/s^2, deg/s).
@@ -202,6 +184,87 @@ impl Plant {
             (c2[0] * alpha * alpha + c2[1] * aa + c2[2]) * alpha + bb2 * delta,
             (u - delta) * inv_tau,
         )
+    }
+}
+
+/// The plant's derivative with the command `u` held: the coefficients copied by value
+/// and the servo's constant `u / τ' + Δd3` folded once, so that the four RK4 stages of
+/// every sub-step of a control period run from registers (the hot path of every
+/// simulation).
+/// Made by [`Plant::with_command`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeldPlant {
+    c1: [f64; 3],
+    bb1: f64,
+    d1: f64,
+    c2: [f64; 3],
+    bb2: f64,
+    d2: f64,
+    inv_tau: f64,
+    /// `u / τ' + Δd3`
+    servo_drive: f64,
+    rate: f64,
+    pos: f64,
+}
+
+impl HeldPlant {
+    #[inline(always)]
+    fn new(p: &Plant, u: f64) -> Self {
+        Self {
+            c1: p.c1,
+            bb1: p.bb1,
+            d1: p.disturbance.d1,
+            c2: p.c2,
+            bb2: p.bb2,
+            d2: p.disturbance.d2,
+            inv_tau: p.inv_tau,
+            servo_drive: u * p.inv_tau + p.disturbance.d3,
+            rate: p.servo.rate_limit,
+            pos: p.servo.position_limit,
+        }
+    }
+
+    /// The true state derivative `x' = F(x, u)` with the servo limits.
+    #[inline(always)]
+    pub fn derivative(&self, x: &Vector3) -> Vector3 {
+        let (alpha, q, delta) = (x.x, x.y, x.z);
+        let c = rpfc_core::math::cos_deg(alpha);
+        let aa = alpha.abs();
+        let a2 = alpha * alpha;
+        let alpha_dot =
+            ((self.c1[0] * a2 + self.c1[1] * aa + self.c1[2]) * alpha + self.bb1 * delta) * c + (q + self.d1);
+        let q_dot = (self.c2[0] * a2 + self.c2[1] * aa + self.c2[2]) * alpha + (self.bb2 * delta + self.d2);
+        let mut delta_dot = self.servo_drive - delta * self.inv_tau;
+        delta_dot = if delta_dot > self.rate {
+            self.rate
+        } else if delta_dot < -self.rate {
+            -self.rate
+        } else {
+            delta_dot
+        };
+        if (delta >= self.pos && delta_dot > 0.0) || (delta <= -self.pos && delta_dot < 0.0) {
+            delta_dot = 0.0;
+        }
+        Vector3::new(alpha_dot, q_dot, delta_dot)
+    }
+
+    /// One classical RK4 step of length `h` given its first stage `k1 = derivative(x)`;
+    /// `delta` clamped to its limit.
+    #[inline(always)]
+    pub fn rk4_step_from(&self, x: &Vector3, k1: &Vector3, h: f64) -> Vector3 {
+        // rk4_from written out, so that the four stages inline into one block
+        let k2 = self.derivative(&(x + k1 * (h / 2.0)));
+        let k3 = self.derivative(&(x + k2 * (h / 2.0)));
+        let k4 = self.derivative(&(x + k3 * h));
+        let mut next = x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        next.z = next.z.clamp(-self.pos, self.pos);
+        next
+    }
+
+    /// One classical RK4 step of length `h`; `delta` clamped to its limit.
+    #[inline(always)]
+    pub fn rk4_step(&self, x: &Vector3, h: f64) -> Vector3 {
+        self.rk4_step_from(x, &self.derivative(x), h)
     }
 }
 
@@ -303,6 +366,28 @@ mod tests {
             let d_dot = ((u - delta) / (1.1 * af.tau()) + 1.0).clamp(-250.0, 250.0);
             let scale = 1.0 + a_dot.abs() + q_dot.abs();
             assert!((d - Vector3::new(a_dot, q_dot, d_dot)).norm() < 1e-12 * scale, "{d} vs {a_dot} {q_dot} {d_dot}");
+        }
+    }
+
+    /// The plant's written-out RK4 is the classical [`rk4`] (itself checked to be fourth
+    /// order above) on the plant's derivative, followed by the position clamp: on a grid of
+    /// states inside and at the limits, and with the rate limit active.
+    #[test]
+    fn plant_rk4_is_classical_rk4() {
+        let p = paper_plant();
+        for &(alpha, q, delta) in &[(7.0, 3.0, -4.0), (-35.0, -20.0, 12.0), (0.0, 0.0, 20.0), (28.0, 150.0, -19.99)] {
+            for &u in &[-20.0, -3.0, 0.0, 5.0, 20.0, 1000.0] {
+                for &h in &[1e-4, 1e-3, 5e-3] {
+                    let x = Vector3::new(alpha, q, delta);
+                    let mut want = rk4(|y| p.derivative(y, u), &x, h);
+                    want.z = want.z.clamp(-20.0, 20.0);
+                    let got = p.rk4_step(&x, u, h);
+                    assert!((got - want).norm() <= 1e-14 * (1.0 + want.norm()), "{got} vs {want}");
+                    let held = p.with_command(u);
+                    assert_eq!(held.rk4_step(&x, h), got);
+                    assert_eq!(held.derivative(&x), p.derivative(&x, u));
+                }
+            }
         }
     }
 
