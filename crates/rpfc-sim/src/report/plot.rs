@@ -248,6 +248,7 @@ where
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, (FONT, 22))
             .margin(12)
+            .margin_right(30)
             .x_label_area_size(42)
             .y_label_area_size(72)
             .build_cartesian_2d(0.0..input.duration, y0..y1)
@@ -259,6 +260,8 @@ where
             .label_style((FONT, 15))
             .axis_desc_style((FONT, 17))
             .light_line_style(RGBColor(235, 235, 235))
+            .x_label_formatter(&tick_label)
+            .y_label_formatter(&tick_label)
             .draw()
             .map_err(err)?;
         // simplify each curve in (approximate) pixel space: smaller files, and it avoids a
@@ -275,6 +278,14 @@ where
     }
     root.present().map_err(err)?;
     Ok(())
+}
+
+/// An axis tick as a reader writes it: `10`, `0.5`, `-200` (not `10.0` or
+/// `0.30000000000000004`): rounded to 12 significant digits, then the shortest form.
+fn tick_label(v: &f64) -> String {
+    let r: f64 = format!("{v:.11e}").parse().unwrap_or(*v);
+    // `-0` prints as `0`
+    format!("{}", if r == 0.0 { 0.0 } else { r })
 }
 
 /// Ramer-Douglas-Peucker simplification with tolerance `eps` after scaling x by `sx`
@@ -393,6 +404,7 @@ where
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, (FONT, 22))
             .margin(14)
+            .margin_right(30)
             .x_label_area_size(44)
             .y_label_area_size(64)
             .build_cartesian_2d((lo - pad)..(hi + pad), 0.0..1.02)
@@ -404,6 +416,8 @@ where
             .label_style((FONT, 15))
             .axis_desc_style((FONT, 17))
             .light_line_style(RGBColor(235, 235, 235))
+            .x_label_formatter(&tick_label)
+            .y_label_formatter(&tick_label)
             .draw()
             .map_err(err)?;
         for (kind, values) in &panel.series {
@@ -459,4 +473,25 @@ pub fn ecdf_png(title: &str, panels: &[EcdfPanel]) -> Result<Vec<u8>, PlotError>
         draw_ecdf(root, title, panels, false)?;
     }
     encode_png(&rgb, w, h)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_labels_are_short() {
+        let cases = [
+            (10.0, "10"),
+            (0.1 + 0.2, "0.3"),
+            (-200.0, "-200"),
+            (-0.0, "0"),
+            (2.5e-7, "0.00000025"),
+            (3e-12, "0.000000000003"),
+            (1.0 / 3.0, "0.333333333333"),
+        ];
+        for (v, want) in cases {
+            assert_eq!(tick_label(&v), want);
+        }
+    }
 }
