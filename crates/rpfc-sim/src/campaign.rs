@@ -159,6 +159,24 @@ fn invalid(field: &str, value: impl std::fmt::Display, expected: &str) -> Campai
 }
 
 /// A campaign to run.
+///
+/// ```
+/// use std::sync::atomic::AtomicUsize;
+/// use rpfc_sim::campaign::{Campaign, Distribution, Mode, Requirement, check_requirements, summarize};
+/// use rpfc_sim::{controllers::ControllerKind, scenario::Scenario};
+/// let c = Campaign {
+///     scenario: Scenario::load("fig2").unwrap(),
+///     seed: 1,
+///     mode: Mode::MonteCarlo { samples: 4, distribution: Distribution::Uniform },
+///     controllers: vec![ControllerKind::PfcNdo],
+///     shard: None,
+/// };
+/// let records = c.run(Some(1), &AtomicUsize::new(0)).unwrap();
+/// assert_eq!(records.len(), 4);
+/// let summary = summarize(&c.manifest(), &records);
+/// let req: Requirement = "pfc-ndo.divergence_rate <= 0".parse().unwrap();
+/// assert!(check_requirements(&summary, &[req])[0].pass);
+/// ```
 #[derive(Debug, Clone)]
 pub struct Campaign {
     /// The scenario (timing, reference, noise, controller settings; its uncertainties and
@@ -506,6 +524,13 @@ pub struct Summary {
 }
 
 /// The 95 % Wilson score interval for `k` successes in `n` trials.
+///
+/// ```
+/// // no divergence in 10 000 runs still allows a rate up to about 3.8e-4
+/// let [lo, hi] = rpfc_sim::campaign::wilson95(0, 10_000);
+/// assert_eq!(lo, 0.0);
+/// assert!((hi - 3.84e-4).abs() < 1e-6);
+/// ```
 pub fn wilson95(k: usize, n: usize) -> [f64; 2] {
     if n == 0 {
         return [0.0, 1.0];

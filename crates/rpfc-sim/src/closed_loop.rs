@@ -108,6 +108,18 @@ pub fn instant(k: usize, ts: f64) -> f64 {
 
 /// Fly `controller` on `plant` under `scenario`'s timing and reference, with measurement
 /// noise `noise_std` (`[alpha, q, delta]`) drawn from `noise`.
+///
+/// ```
+/// use rpfc_sim::{closed_loop, controllers::ControllerKind, scenario::Scenario, sensor::NoiseStream};
+/// // fig2's PFC + NDO flown with its plant, but no measurement noise
+/// let sc = Scenario::load("fig2").unwrap();
+/// let mut controller = ControllerKind::PfcNdo.build(&sc).unwrap();
+/// let out = closed_loop::simulate(&sc, &sc.plant(), &mut controller, [0.0; 3], &mut NoiseStream::new(1, 0));
+/// assert_eq!(out.termination, closed_loop::Termination::Completed);
+/// assert_eq!(out.samples.len(), sc.steps());
+/// let last = out.samples.last().unwrap();
+/// assert!((last.x[0] - last.alpha_ref).abs() < 0.5); // tracking at the end of the run
+/// ```
 pub fn simulate(
     scenario: &Scenario,
     plant: &Plant,

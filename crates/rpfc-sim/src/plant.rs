@@ -68,6 +68,20 @@ impl Default for ServoLimits {
 
 /// The truth model. Built with [`Plant::new`], which folds the uncertainties into
 /// precomputed coefficients (the derivative is the hot path of every simulation).
+///
+/// ```
+/// use rpfc_sim::plant::{Disturbance, Plant, ServoLimits, Uncertainty};
+/// use rpfc_sim::rpfc_core::{Airframe, Vector3};
+/// let plant = Plant::new(Airframe::default(), Uncertainty::default(), Disturbance::default(), ServoLimits::default());
+/// // the command 5 deg held for one 10 ms control period of ten 1 ms RK4 steps
+/// let held = plant.with_command(5.0);
+/// let mut x = Vector3::zeros();
+/// for _ in 0..10 {
+///     x = held.rk4_step(&x, 0.001);
+/// }
+/// // the servo (tau = 0.1 s, Table 1) has moved 1 - e^-0.1 of the way to 5 deg
+/// assert!((x.z - 5.0 * (1.0 - (-0.1f64).exp())).abs() < 1e-9);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Plant {
     airframe: Airframe,

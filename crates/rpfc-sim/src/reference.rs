@@ -79,6 +79,13 @@ pub enum ReferenceSignal {
 
 impl ReferenceSignal {
     /// `alpha_c(t)` in deg.
+    ///
+    /// ```
+    /// use rpfc_sim::reference::ReferenceSignal;
+    /// let r = ReferenceSignal::Eq27;
+    /// assert_eq!((r.value(1.0), r.value(3.0), r.value(5.0)), (15.0, -10.0, 0.0));
+    /// assert!((r.value(6.75) - 10.0).abs() < 1e-12); // 10 sin(2 pi t / 3) at its peak
+    /// ```
     pub fn value(&self, t: f64) -> f64 {
         match self {
             Self::Eq27 => {

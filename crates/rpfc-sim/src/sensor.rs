@@ -10,6 +10,14 @@ use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// A seeded stream of standard normal triples.
+///
+/// ```
+/// use rpfc_sim::sensor::NoiseStream;
+/// let (mut a, mut b) = (NoiseStream::new(1, 0), NoiseStream::new(1, 0));
+/// assert_eq!(a.triple(), b.triple()); // same (seed, run): same draws
+/// let mut other_run = NoiseStream::new(1, 1);
+/// assert_ne!(a.triple(), other_run.triple());
+/// ```
 #[derive(Debug, Clone)]
 pub struct NoiseStream {
     rng: ChaCha8Rng,
