@@ -204,8 +204,8 @@ impl Plant {
 /// The plant's derivative with the command `u` held: the coefficients copied by value
 /// and the servo's constant `u / τ' + Δd3` folded once, so that the four RK4 stages of
 /// every sub-step of a control period run from registers (the hot path of every
-/// simulation).
-/// Made by [`Plant::with_command`].
+/// simulation). Made by [`Plant::with_command`]; an autonomous system `x' = F(x)`
+/// (DESIGN: continuous dynamics are pure functions, here of `x` with `u` fixed).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HeldPlant {
     c1: [f64; 3],
