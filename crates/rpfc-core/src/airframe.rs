@@ -64,6 +64,13 @@ pub struct AirframeParams {
     pub g: f64,
 }
 
+impl AirframeParams {
+    /// Dynamic pressure Q = rho V^2 / 2 (Pa), the Q of K1 and K2 (eq 2).
+    pub fn dynamic_pressure(&self) -> f64 {
+        0.5 * self.rho * self.v * self.v
+    }
+}
+
 impl Default for AirframeParams {
     fn default() -> Self {
         Self {
@@ -117,7 +124,7 @@ impl Airframe {
     /// Derive the coefficients of eq (2) from the parameters.
     pub fn new(params: AirframeParams) -> Self {
         let p = &params;
-        let q_dyn = 0.5 * p.rho * p.v * p.v;
+        let q_dyn = p.dynamic_pressure();
         let pi = core::f64::consts::PI;
         let k1 = 180.0 * q_dyn * p.s / (pi * p.mass * p.v);
         let k2 = 180.0 * q_dyn * p.s * p.d / (pi * p.iyy);
@@ -136,7 +143,7 @@ impl Airframe {
 
     /// Dynamic pressure Q = rho V^2 / 2 (Pa).
     pub fn dynamic_pressure(&self) -> f64 {
-        0.5 * self.params.rho * self.params.v * self.params.v
+        self.params.dynamic_pressure()
     }
 
     /// K1 = 180 Q S / (pi m V) (1/s per unit of the bracket).

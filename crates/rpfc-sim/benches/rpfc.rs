@@ -73,49 +73,46 @@ fn sdc_matrices() -> Vec<Matrix3> {
     recorded().iter().map(|s| af.sdc_a(s.meas[0])).collect()
 }
 
-/// Zero-order-hold discretization (block Taylor, the one the controllers use).
-#[divan::bench]
-fn zoh_block_taylor(bencher: Bencher) {
+/// Bench `f` on the SDC matrices `A(x)` of the recorded run, one per call, in turn.
+fn over_sdc<R>(bencher: Bencher, f: impl Fn(&Matrix3) -> R) {
     let a = sdc_matrices();
     let mut k = 0usize;
     bencher.bench_local(|| {
         k += 1;
-        black_box(zoh(&a[k % a.len()], 0.01))
+        black_box(f(&a[k % a.len()]))
     });
+}
+
+/// The SDRE weights of the fig4 preset and the input matrix `B`.
+fn sdre_weights() -> (Vector3, Matrix3, Matrix1<f64>) {
+    let b = fig4().nominal_airframe().sdc_b();
+    (b, Matrix3::from_diagonal(&Vector3::new(100.0, 4.0, 1.0)), Matrix1::new(10.0))
+}
+
+/// Zero-order-hold discretization (block Taylor, the one the controllers use).
+#[divan::bench]
+fn zoh_block_taylor(bencher: Bencher) {
+    over_sdc(bencher, |a| zoh(a, 0.01));
 }
 
 /// The reference discretization (6x6 Padé Van Loan).
 #[divan::bench]
 fn zoh_van_loan_pade(bencher: Bencher) {
-    let a = sdc_matrices();
-    let mut k = 0usize;
-    bencher.bench_local(|| {
-        k += 1;
-        black_box(zoh_van_loan(&a[k % a.len()], 0.01))
-    });
+    over_sdc(bencher, |a| zoh_van_loan(a, 0.01));
 }
 
 /// The Riccati equation of the SDRE, cold (sign iteration + Newton-Kleinman).
 #[divan::bench]
 fn riccati_cold(bencher: Bencher) {
-    let a = sdc_matrices();
-    let b = fig4().nominal_airframe().sdc_b();
-    let q = Matrix3::from_diagonal(&Vector3::new(100.0, 4.0, 1.0));
-    let r = Matrix1::new(10.0);
-    let mut k = 0usize;
-    bencher.bench_local(|| {
-        k += 1;
-        black_box(solve_care(&a[k % a.len()], &b, &q, &r))
-    });
+    let (b, q, r) = sdre_weights();
+    over_sdc(bencher, |a| solve_care(a, &b, &q, &r));
 }
 
 /// The Riccati equation, warm-started from the previous period's solution.
 #[divan::bench]
 fn riccati_warm(bencher: Bencher) {
     let a = sdc_matrices();
-    let b = fig4().nominal_airframe().sdc_b();
-    let q = Matrix3::from_diagonal(&Vector3::new(100.0, 4.0, 1.0));
-    let r = Matrix1::new(10.0);
+    let (b, q, r) = sdre_weights();
     let solutions: Vec<Matrix3> = a.iter().map(|a| solve_care(a, &b, &q, &r).unwrap()).collect();
     let mut k = 1usize;
     bencher.bench_local(|| {

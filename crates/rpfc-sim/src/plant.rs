@@ -165,15 +165,7 @@ impl Plant {
     /// One classical RK4 step of length `h` with `u` held; `delta` clamped to its limit.
     #[inline]
     pub fn rk4_step(&self, x: &Vector3, u: f64, h: f64) -> Vector3 {
-        let held = self.with_command(u);
-        held.rk4_step_from(x, &held.derivative(x), h)
-    }
-
-    /// [`rk4_step`](Self::rk4_step) given the first stage `k1 = derivative(x, u)`, for a
-    /// caller that already has it.
-    #[inline]
-    pub fn rk4_step_from(&self, x: &Vector3, k1: &Vector3, u: f64, h: f64) -> Vector3 {
-        self.with_command(u).rk4_step_from(x, k1, h)
+        self.with_command(u).rk4_step(x, h)
     }
 
     /// The lumped disturbance `d_eff = x'_true - f_nominal(x) - g u` (deg/s, deg/s^2, deg/s).
@@ -266,7 +258,7 @@ impl HeldPlant {
     /// `delta` clamped to its limit.
     #[inline(always)]
     pub fn rk4_step_from(&self, x: &Vector3, k1: &Vector3, h: f64) -> Vector3 {
-        // rk4_from written out, so that the four stages inline into one block
+        // `rk4` written out, so that the four stages inline into one block
         let k2 = self.derivative(&(x + k1 * (h / 2.0)));
         let k3 = self.derivative(&(x + k2 * (h / 2.0)));
         let k4 = self.derivative(&(x + k3 * h));
@@ -282,15 +274,10 @@ impl HeldPlant {
     }
 }
 
-/// One classical fourth-order Runge-Kutta step of `y' = f(y)` (autonomous over the step).
+/// One classical fourth-order Runge-Kutta step of `y' = f(y)` (autonomous over the step):
+/// the textbook form, the reference [`HeldPlant::rk4_step`] is tested against.
 pub fn rk4(f: impl Fn(&Vector3) -> Vector3, y: &Vector3, h: f64) -> Vector3 {
     let k1 = f(y);
-    rk4_from(f, y, &k1, h)
-}
-
-/// [`rk4`] given its first stage `k1 = f(y)`.
-#[inline]
-pub fn rk4_from(f: impl Fn(&Vector3) -> Vector3, y: &Vector3, k1: &Vector3, h: f64) -> Vector3 {
     let k2 = f(&(y + k1 * (h / 2.0)));
     let k3 = f(&(y + k2 * (h / 2.0)));
     let k4 = f(&(y + k3 * h));

@@ -1,5 +1,5 @@
-//! Fuzzing, proptest-driven (cargo-fuzz needs a nightly toolchain, which this project's
-//! machines do not have). Two targets:
+//! Fuzzing, proptest-driven, in the test suite (the libFuzzer targets in `fuzz/` check
+//! the same invariants, `support/fuzz_checks.rs`, for long runs). Two targets:
 //!
 //! * `scenario_text`: arbitrary scenario text (presets mutated byte by byte, and small
 //!   scenarios with hostile values in every field) through parsing, validation and, when
@@ -11,15 +11,12 @@
 //!
 //! `RPFC_FUZZ_CASES=N` scales both (default: a quick run for the test suite).
 
+#[path = "support/fuzz_checks.rs"]
+mod fuzz_checks;
+
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
-use rpfc_core::control::{IolEso, IolEsoParams, Pfc, PfcParams, Sdre, SdreParams};
-use rpfc_core::observer::NdoParams;
-use rpfc_core::{Airframe, Controller, Measurement};
-use rpfc_sim::closed_loop::simulate;
-use rpfc_sim::controllers::ControllerKind;
 use rpfc_sim::scenario::{presets, Scenario};
-use rpfc_sim::sensor::NoiseStream;
 
 fn cases(default: u32) -> u32 {
     std::env::var("RPFC_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
@@ -76,7 +73,7 @@ const KEYS: &[(&str, &str)] = &[
 /// Parse, validate and (when accepted) fly a short piece of the scenario with every
 /// controller. Returns whether it was accepted.
 fn exercise(text: &str) -> Result<bool, TestCaseError> {
-    let mut sc = match Scenario::from_toml(text, "fuzz", "fuzz") {
+    let sc = match Scenario::from_toml(text, "fuzz", "fuzz") {
         Ok(sc) => sc,
         Err(e) => {
             if std::env::var("RPFC_FUZZ_DEBUG").is_ok() {
@@ -86,23 +83,30 @@ fn exercise(text: &str) -> Result<bool, TestCaseError> {
         }
     };
     // a short piece: at most 30 control periods
-    sc.duration = sc.duration.min(30.0 * sc.control_period);
-    let plant = sc.plant();
-    for kind in ControllerKind::ALL {
-        let Ok(mut c) = kind.build(&sc) else { continue };
-        let run = simulate(&sc, &plant, &mut c, kind.noise_std(&sc), &mut NoiseStream::new(1, 0));
-        for s in &run.samples {
-            prop_assert!(s.u.is_finite() && s.u.abs() <= sc.servo.command_limit, "u = {}", s.u);
-            prop_assert!(s.x.iter().chain(&s.meas).chain(&s.d).all(|v| v.is_finite()), "non-finite row {s:?}");
-        }
-    }
+    fuzz_checks::fly_short(sc, 30.0).map_err(TestCaseError::fail)?;
     Ok(true)
+}
+
+/// Fly `n` scenario texts drawn from `texts` through [`exercise`]; some (`what`) must be
+/// valid, else the simulation part is never fuzzed.
+fn fly_texts(n: u32, texts: impl Strategy<Value = String>, what: &str) {
+    let mut runner = TestRunner::new(Config { cases: n, failure_persistence: None, ..Config::default() });
+    let accepted = std::cell::Cell::new(0u32);
+    runner
+        .run(&texts, |text| {
+            if exercise(&text)? {
+                accepted.set(accepted.get() + 1);
+            }
+            Ok(())
+        })
+        .unwrap();
+    eprintln!("scenario_text: {n} {what}, {} accepted and flown", accepted.get());
+    assert!(accepted.get() > 0, "some {what} must stay valid (else the simulation part is never fuzzed)");
 }
 
 #[test]
 fn scenario_text() {
     let n = cases(300);
-    let mut runner = TestRunner::new(Config { cases: n, failure_persistence: None, ..Config::default() });
     // mutated presets
     let presets: Vec<&'static str> = presets::PRESETS.iter().map(|(_, t)| *t).collect();
     let mutated =
@@ -122,17 +126,7 @@ fn scenario_text() {
                 }
                 String::from_utf8_lossy(&bytes).into_owned()
             });
-    let accepted = std::cell::Cell::new(0u32);
-    runner
-        .run(&mutated, |text| {
-            if exercise(&text)? {
-                accepted.set(accepted.get() + 1);
-            }
-            Ok(())
-        })
-        .unwrap();
-    eprintln!("scenario_text: {n} mutated presets, {} accepted and flown", accepted.get());
-    assert!(accepted.get() > 0, "some mutations must stay valid (else the simulation part is never fuzzed)");
+    fly_texts(n, mutated, "mutated presets");
     // hostile values in small scenarios
     let hostile = proptest::collection::vec((0..KEYS.len(), hostile_number()), 1..4).prop_map(|kv| {
         let mut tables: std::collections::BTreeMap<&str, Vec<String>> = Default::default();
@@ -161,18 +155,7 @@ fn scenario_text() {
         }
         text
     });
-    let mut runner = TestRunner::new(Config { cases: n, failure_persistence: None, ..Config::default() });
-    let accepted = std::cell::Cell::new(0u32);
-    runner
-        .run(&hostile, |text| {
-            if exercise(&text)? {
-                accepted.set(accepted.get() + 1);
-            }
-            Ok(())
-        })
-        .unwrap();
-    eprintln!("scenario_text: {n} hostile scenarios, {} accepted and flown", accepted.get());
-    assert!(accepted.get() > 0, "some hostile scenarios are valid (else the simulation part is never fuzzed)");
+    fly_texts(n, hostile, "hostile scenarios");
 }
 
 fn any_f64() -> impl Strategy<Value = f64> {
@@ -194,19 +177,8 @@ fn controller_inputs() {
     let strategy = proptest::collection::vec((any_f64(), any_f64(), any_f64(), any_f64(), any_f64()), 1..12);
     runner
         .run(&strategy, |steps| {
-            let af = Airframe::default();
-            let mut controllers: Vec<Box<dyn Controller>> = vec![
-                Box::new(Pfc::new(af, PfcParams::default(), None).unwrap()),
-                Box::new(Pfc::new(af, PfcParams::default(), Some(NdoParams::default())).unwrap()),
-                Box::new(Sdre::new(af, SdreParams::default()).unwrap()),
-                Box::new(Sdre::new(af, SdreParams { warm_start: false, ..SdreParams::default() }).unwrap()),
-                Box::new(IolEso::new(af, IolEsoParams::default()).unwrap()),
-            ];
-            for c in controllers.iter_mut() {
-                for &(t, alpha, q, delta, r) in &steps {
-                    let u = c.update(t, &Measurement { alpha, q, delta }, &move |_t: f64| r);
-                    prop_assert!(u.is_finite() && u.abs() <= 20.0, "u = {u} for t {t} x [{alpha}, {q}, {delta}] r {r}");
-                }
+            for mut c in fuzz_checks::core_controllers() {
+                fuzz_checks::drive(c.as_mut(), &steps).map_err(TestCaseError::fail)?;
             }
             Ok(())
         })

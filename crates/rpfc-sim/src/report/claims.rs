@@ -94,8 +94,9 @@ fn find<'a>(runs: &'a [PresetRuns<'a>], preset: &str) -> Option<&'a PresetRuns<'
     runs.iter().find(|r| r.scenario.name == preset)
 }
 
-fn entry<'a>(p: &'a PresetRuns<'a>, kind: ControllerKind) -> Option<&'a Entry> {
-    p.entries.iter().find(|e| e.kind == kind)
+/// The run of `kind` in preset `p`, if both are there.
+fn entry<'a>(p: Option<&'a PresetRuns<'a>>, kind: ControllerKind) -> Option<&'a Entry> {
+    p?.entries.iter().find(|e| e.kind == kind)
 }
 
 fn rms(v: impl Iterator<Item = f64>) -> Option<f64> {
@@ -119,14 +120,13 @@ pub fn ndo_error_split(scenario: &Scenario, e: &Entry) -> [(Option<f64>, Option<
 }
 
 fn mean_abs_error(e: &Entry, t0: f64, t1: f64) -> Option<f64> {
-    let v: Vec<f64> = e
+    let (sum, n) = e
         .run
         .samples
         .iter()
         .filter(|s| s.t >= t0 - 1e-9 && s.t <= t1 + 1e-9)
-        .map(|s| (s.x[0] - s.alpha_ref).abs())
-        .collect();
-    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        .fold((0.0, 0usize), |(sum, n), s| (sum + (s.x[0] - s.alpha_ref).abs(), n + 1));
+    (n > 0).then(|| sum / n as f64)
 }
 
 /// Check the four claims on the runs of the paper's presets (`fig2` ... `fig7`, all
@@ -145,7 +145,7 @@ pub fn evaluate(runs: &[PresetRuns]) -> Vec<Claim> {
             (PfcNdo, "<=", OFFSET_NONE),
             (IolEso, "<=", OFFSET_NONE),
         ] {
-            let v = p.and_then(|p| entry(p, kind)).and_then(|e| e.metrics.max_abs_offset);
+            let v = entry(p, kind).and_then(|e| e.metrics.max_abs_offset);
             checks.push(check(format!("{preset} {kind} max |offset| (deg)"), v, op, thr));
         }
     }
@@ -159,7 +159,7 @@ pub fn evaluate(runs: &[PresetRuns]) -> Vec<Claim> {
     // claim 2
     let mut checks = Vec::new();
     for preset in ["fig2", "fig3"] {
-        let Some((p, e)) = find(runs, preset).and_then(|p| entry(p, PfcNdo).map(|e| (p, e))) else {
+        let Some((p, e)) = find(runs, preset).and_then(|p| entry(Some(p), PfcNdo).map(|e| (p, e))) else {
             checks.push(check(format!("{preset} pfc-ndo run"), None, ">=", 0.0));
             continue;
         };
@@ -191,8 +191,8 @@ pub fn evaluate(runs: &[PresetRuns]) -> Vec<Claim> {
     for (noisy, clean) in [("fig4", "fig2"), ("fig5", "fig3")] {
         let (pn, pc) = (find(runs, noisy), find(runs, clean));
         for kind in [Pfc, Sdre] {
-            let en = pn.and_then(|p| entry(p, kind));
-            let ec = pc.and_then(|p| entry(p, kind));
+            let en = entry(pn, kind);
+            let ec = entry(pc, kind);
             checks.push(check(
                 format!("{noisy} {kind} max |offset| (deg)"),
                 en.and_then(|e| e.metrics.max_abs_offset),
@@ -219,7 +219,7 @@ pub fn evaluate(runs: &[PresetRuns]) -> Vec<Claim> {
                 NOISE_INSENSITIVE,
             ));
         }
-        let tv = |p: Option<&PresetRuns>, k| p.and_then(|p| entry(p, k)).map(|e| e.metrics.u_total_variation);
+        let tv = |p: Option<&PresetRuns>, k| entry(p, k).map(|e| e.metrics.u_total_variation);
         let iol_n = tv(pn, IolEso);
         let others = [Pfc, PfcNdo, Sdre].iter().map(|&k| tv(pn, k)).try_fold(0.0_f64, |m, v| v.map(|v| m.max(v)));
         checks.push(check(
@@ -236,7 +236,7 @@ pub fn evaluate(runs: &[PresetRuns]) -> Vec<Claim> {
         ));
         checks.push(check(
             format!("{noisy} pfc-ndo max |offset| (deg)"),
-            pn.and_then(|p| entry(p, PfcNdo)).and_then(|e| e.metrics.max_abs_offset),
+            entry(pn, PfcNdo).and_then(|e| e.metrics.max_abs_offset),
             "<=",
             OFFSET_NONE,
         ));
@@ -253,10 +253,10 @@ pub fn evaluate(runs: &[PresetRuns]) -> Vec<Claim> {
     for preset in ["fig6", "fig7"] {
         let p = find(runs, preset);
         for kind in ControllerKind::ALL {
-            let v = p.and_then(|p| entry(p, kind)).and_then(|e| mean_abs_error(e, 1.5, 1.9));
+            let v = entry(p, kind).and_then(|e| mean_abs_error(e, 1.5, 1.9));
             checks.push(check(format!("{preset} {kind} mean |error| over [1.5, 1.9] s (deg)"), v, ">=", NOT_TRACKING));
         }
-        let ndo = p.and_then(|p| entry(p, PfcNdo));
+        let ndo = entry(p, PfcNdo);
         checks.push(check(
             format!("{preset} pfc-ndo recovery time (s)"),
             ndo.and_then(|e| e.metrics.recovery_time),
@@ -264,7 +264,7 @@ pub fn evaluate(runs: &[PresetRuns]) -> Vec<Claim> {
             QUICK_RECOVERY,
         ));
         for kind in [Pfc, Sdre] {
-            let e = p.and_then(|p| entry(p, kind));
+            let e = entry(p, kind);
             checks.push(check(
                 format!("{preset} {kind} max |offset| (deg)"),
                 e.and_then(|e| e.metrics.max_abs_offset),

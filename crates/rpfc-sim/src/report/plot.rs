@@ -177,6 +177,42 @@ fn err<E: std::fmt::Display>(e: E) -> PlotError {
 type Chart<'a, DB> =
     ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
 
+/// One panel's axes in the house style of every figure (paper figures and campaign
+/// ECDFs): caption, margins (room on the right for the last x tick), light grid, tick
+/// labels by [`tick_label`].
+fn panel_axes<'a, DB: DrawingBackend + 'a>(
+    area: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<Chart<'a, DB>, PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (FONT, 22))
+        .margin(12)
+        .margin_right(30)
+        .x_label_area_size(42)
+        .y_label_area_size(72)
+        .build_cartesian_2d(x, y)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 17))
+        .light_line_style(RGBColor(235, 235, 235))
+        .x_label_formatter(&tick_label)
+        .y_label_formatter(&tick_label)
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
 /// Draw one labelled curve. With `native_width` (SVG) it is a 2-px line; otherwise two
 /// 1-px lines one pixel apart (plotters' bitmap rasterizer draws spikes on some thick,
 /// sharply turning lines).
@@ -245,25 +281,7 @@ where
     let areas = body.split_evenly((4, 2));
     for (area, panel) in areas.iter().zip(panels(input)) {
         let (y0, y1) = y_range(&panel);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&panel.title, (FONT, 22))
-            .margin(12)
-            .margin_right(30)
-            .x_label_area_size(42)
-            .y_label_area_size(72)
-            .build_cartesian_2d(0.0..input.duration, y0..y1)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("t (s)")
-            .y_desc(panel.y_label)
-            .label_style((FONT, 15))
-            .axis_desc_style((FONT, 17))
-            .light_line_style(RGBColor(235, 235, 235))
-            .x_label_formatter(&tick_label)
-            .y_label_formatter(&tick_label)
-            .draw()
-            .map_err(err)?;
+        let mut chart = panel_axes(area, &panel.title, 0.0..input.duration, y0..y1, "t (s)", panel.y_label)?;
         // simplify each curve in (approximate) pixel space: smaller files, and it avoids a
         // plotters bitmap artifact on thick, nearly collinear segments
         let sx = 700.0 / input.duration.max(1e-9);
@@ -401,25 +419,8 @@ where
             (lo, hi) = (lo - 0.5, hi + 0.5);
         }
         let pad = 0.03 * (hi - lo);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&panel.title, (FONT, 22))
-            .margin(14)
-            .margin_right(30)
-            .x_label_area_size(44)
-            .y_label_area_size(64)
-            .build_cartesian_2d((lo - pad)..(hi + pad), 0.0..1.02)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc(panel.x_label.as_str())
-            .y_desc("fraction of runs <= x")
-            .label_style((FONT, 15))
-            .axis_desc_style((FONT, 17))
-            .light_line_style(RGBColor(235, 235, 235))
-            .x_label_formatter(&tick_label)
-            .y_label_formatter(&tick_label)
-            .draw()
-            .map_err(err)?;
+        let mut chart =
+            panel_axes(area, &panel.title, (lo - pad)..(hi + pad), 0.0..1.02, &panel.x_label, "fraction of runs <= x")?;
         for (kind, values) in &panel.series {
             let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
             if v.is_empty() {

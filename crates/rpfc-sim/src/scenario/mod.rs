@@ -94,11 +94,6 @@ impl Noise {
     pub fn std(&self) -> [f64; 3] {
         [self.alpha, self.q, self.delta]
     }
-
-    /// `true` when there is no noise at all.
-    pub fn is_zero(&self) -> bool {
-        self.alpha == 0.0 && self.q == 0.0 && self.delta == 0.0
-    }
 }
 
 /// PFC settings (also used by PFC + NDO).
