@@ -79,6 +79,51 @@ impl Termination {
     }
 }
 
+/// Where the recorded control instants go, one at a time, in time order: a `Vec`
+/// (keep them), the online metrics ([`crate::metrics::Online`]), a streaming CSV writer
+/// ([`crate::output::TraceWriter`]), a decimator for figures, or a pair of recorders.
+/// Memory then depends on the recorder, not on the run's length.
+pub trait Recorder {
+    /// One recorded instant (every number in it finite).
+    fn record(&mut self, sample: &Sample);
+}
+
+impl Recorder for Vec<Sample> {
+    fn record(&mut self, sample: &Sample) {
+        self.push(*sample);
+    }
+}
+
+impl<A: Recorder, B: Recorder> Recorder for (A, B) {
+    fn record(&mut self, sample: &Sample) {
+        self.0.record(sample);
+        self.1.record(sample);
+    }
+}
+
+impl<R: Recorder + ?Sized> Recorder for &mut R {
+    fn record(&mut self, sample: &Sample) {
+        (**self).record(sample);
+    }
+}
+
+impl<R: Recorder> Recorder for Option<R> {
+    fn record(&mut self, sample: &Sample) {
+        if let Some(r) = self {
+            r.record(sample);
+        }
+    }
+}
+
+/// How a run ended, without its samples (they went to a [`Recorder`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunEnd {
+    /// How it ended.
+    pub termination: Termination,
+    /// The controller's final telemetry (fault counters).
+    pub telemetry: Telemetry,
+}
+
 /// The result of one closed-loop run.
 #[derive(Debug, Clone)]
 pub struct RunOutput {
@@ -107,7 +152,8 @@ pub fn instant(k: usize, ts: f64) -> f64 {
 }
 
 /// Fly `controller` on `plant` under `scenario`'s timing and reference, with measurement
-/// noise `noise_std` (`[alpha, q, delta]`) drawn from `noise`.
+/// noise `noise_std` (`[alpha, q, delta]`) drawn from `noise`, keeping every sample (see
+/// [`simulate_into`] to stream them instead).
 ///
 /// ```
 /// use rpfc_sim::{closed_loop, controllers::ControllerKind, scenario::Scenario, sensor::NoiseStream};
@@ -127,12 +173,26 @@ pub fn simulate(
     noise_std: [f64; 3],
     noise: &mut NoiseStream,
 ) -> RunOutput {
+    // capacity for the whole run, up to a bound (the vector grows beyond it if needed)
+    let mut samples = Vec::with_capacity(scenario.steps().min(1 << 16));
+    let end = simulate_into(scenario, plant, controller, noise_std, noise, &mut samples);
+    RunOutput { samples, termination: end.termination, telemetry: end.telemetry }
+}
+
+/// [`simulate`], handing each recorded instant to `recorder` instead of keeping it.
+pub fn simulate_into(
+    scenario: &Scenario,
+    plant: &Plant,
+    controller: &mut impl Controller,
+    noise_std: [f64; 3],
+    noise: &mut NoiseStream,
+    recorder: &mut impl Recorder,
+) -> RunEnd {
     let ts = scenario.control_period;
     let n = scenario.steps();
     let sub = scenario.substeps();
     let h = ts / sub as f64;
     let reference = &scenario.reference;
-    let mut samples = Vec::with_capacity(n);
     let mut x = Vector3::zeros();
     let mut termination = Termination::Completed;
     'outer: for k in 0..n {
@@ -157,7 +217,7 @@ pub fn simulate(
             d_hat: controller.telemetry().d_hat.map(|v| [v[0], v[1], v[2]]),
         };
         // a row with a non-finite number is never recorded: the run ends here instead
-        let finite = [sample.alpha_ref, sample.u]
+        let finite = [sample.t, sample.alpha_ref, sample.u]
             .iter()
             .chain(&sample.x)
             .chain(&sample.meas)
@@ -168,7 +228,7 @@ pub fn simulate(
             termination = Termination::Diverged { t, reason: DivergenceReason::NonFinite };
             break;
         }
-        samples.push(sample);
+        recorder.record(&sample);
         for j in 0..sub {
             // the first stage of the first sub-step is the derivative recorded above
             x = if j == 0 { held.rk4_step_from(&x, &xdot, h) } else { held.rk4_step(&x, h) };
@@ -178,7 +238,7 @@ pub fn simulate(
             }
         }
     }
-    RunOutput { samples, termination, telemetry: controller.telemetry() }
+    RunEnd { termination, telemetry: controller.telemetry() }
 }
 
 /// Run one controller on a scenario with the scenario's plant and noise stream `(seed, 0)`.

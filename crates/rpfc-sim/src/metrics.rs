@@ -10,13 +10,15 @@
 //! * Recovery time (when the scenario defines one, eq 28 presets): the time from
 //!   `recovery_from` after which `|e|` stays within `recovery_band` until
 //!   `recovery_until`; `null` when it never does (or is not applicable).
+//! * Every metric is computed online ([`Online`], a [`Recorder`]): memory does not grow
+//!   with the run.
 //! * NDO error: the RMS over the run of `d_hat - d_eff` per channel, with
 //!   `d_eff = x'_true - f_nominal(x) - g u` at the sample instants; `null` without an NDO.
 //! * `diverged`, `diverged_at`: see [`crate::closed_loop`].
 
 use serde::Serialize;
 
-use crate::closed_loop::{RunOutput, Sample, Termination};
+use crate::closed_loop::{Recorder, RunEnd, RunOutput, Sample, Termination};
 use crate::scenario::Scenario;
 
 /// A steady-offset window and the mean error in it.
@@ -80,86 +82,239 @@ fn error(s: &Sample) -> f64 {
     s.x[0] - s.alpha_ref
 }
 
-/// Compute the metrics of a run.
-pub fn compute(scenario: &Scenario, controller: &str, seed: u64, run: &RunOutput) -> Metrics {
-    let ts = scenario.control_period;
-    let s = &run.samples;
-    let n = s.len();
-    let (mut iae, mut ise, mut max_e) = (0.0, 0.0, 0.0_f64);
-    for smp in s {
-        let e = error(smp);
-        iae += e.abs() * ts;
-        ise += e * e * ts;
-        max_e = max_e.max(e.abs());
+/// A compensated (Neumaier) running sum: the offset windows are differences of running
+/// sums, and this keeps them accurate to a few ulps of the window's own sum.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Sum {
+    s: f64,
+    c: f64,
+}
+
+impl Sum {
+    fn add(&mut self, v: f64) {
+        let t = self.s + v;
+        self.c += if self.s.abs() >= v.abs() { (self.s - t) + v } else { (v - t) + self.s };
+        self.s = t;
     }
-    let rms = if n > 0 { (ise / (n as f64 * ts)).sqrt() } else { 0.0 };
-    let tol = 1e-9;
-    let offsets: Vec<Offset> = scenario
-        .offset_windows
-        .iter()
-        .map(|w| {
-            let (sum, count) = s
-                .iter()
-                .filter(|p| p.t >= w[0] - tol && p.t <= w[1] + tol)
-                .fold((0.0, 0usize), |(a, c), p| (a + error(p), c + 1));
-            Offset { t0: w[0], t1: w[1], mean_error: (count > 0).then(|| sum / count as f64) }
-        })
-        .collect();
-    let max_abs_offset = offsets
-        .iter()
-        .filter_map(|o| o.mean_error)
-        .map(f64::abs)
-        .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))));
-    let limit = scenario.servo.command_limit;
-    let max_u = s.iter().map(|p| p.u.abs()).fold(0.0, f64::max);
-    let tv: f64 = s.windows(2).map(|w| (w[1].u - w[0].u).abs()).sum();
-    let at_limit = s.iter().filter(|p| p.u.abs() >= limit - 1e-9).count();
-    let recovery_time = scenario.recovery.and_then(|r| {
-        let seg: Vec<&Sample> = s.iter().filter(|p| p.t >= r.from - tol && p.t < r.until - tol).collect();
-        let last = seg.last()?;
-        if error(last).abs() > r.band {
-            return None;
+    fn minus(self, earlier: Sum) -> f64 {
+        (self.s - earlier.s) + (self.c - earlier.c)
+    }
+}
+
+/// The metrics of a run computed online, one sample at a time ([`Recorder`]): memory
+/// is independent of the run's length, and the offset windows cost O(log W) per window
+/// plus O(1) per sample (windows are opened and closed from two sorted lists, their
+/// means are differences of a compensated running sum of the error).
+#[derive(Debug, Clone)]
+pub struct Online<'a> {
+    scenario: &'a Scenario,
+    n: usize,
+    iae: f64,
+    ise: f64,
+    max_e: f64,
+    max_u: f64,
+    tv: f64,
+    last_u: Option<f64>,
+    at_limit: usize,
+    err_sum: Sum,
+    /// window indices by start time, and by end time
+    by_start: Vec<usize>,
+    by_end: Vec<usize>,
+    next_start: usize,
+    next_end: usize,
+    /// (sum, count) at opening and at closing, per window
+    opened: Vec<Option<(Sum, usize)>>,
+    closed: Vec<Option<(Sum, usize)>>,
+    // recovery
+    rec_seen: bool,
+    rec_violated: bool,
+    rec_last_bad: bool,
+    rec_candidate: Option<f64>,
+    // NDO error
+    ndo_acc: [f64; 3],
+    ndo_n: usize,
+}
+
+const TOL: f64 = 1e-9;
+
+impl<'a> Online<'a> {
+    /// Start the metrics of a run of `scenario`.
+    pub fn new(scenario: &'a Scenario) -> Self {
+        let w = &scenario.offset_windows;
+        let mut by_start: Vec<usize> = (0..w.len()).collect();
+        by_start.sort_by(|&a, &b| w[a][0].total_cmp(&w[b][0]));
+        let mut by_end: Vec<usize> = (0..w.len()).collect();
+        by_end.sort_by(|&a, &b| w[a][1].total_cmp(&w[b][1]));
+        Self {
+            scenario,
+            n: 0,
+            iae: 0.0,
+            ise: 0.0,
+            max_e: 0.0,
+            max_u: 0.0,
+            tv: 0.0,
+            last_u: None,
+            at_limit: 0,
+            err_sum: Sum::default(),
+            by_start,
+            by_end,
+            next_start: 0,
+            next_end: 0,
+            opened: vec![None; w.len()],
+            closed: vec![None; w.len()],
+            rec_seen: false,
+            rec_violated: false,
+            rec_last_bad: false,
+            rec_candidate: None,
+            ndo_acc: [0.0; 3],
+            ndo_n: 0,
         }
-        match seg.iter().rposition(|p| error(p).abs() > r.band) {
-            None => Some(0.0),
-            Some(i) => seg.get(i + 1).map(|p| p.t - r.from),
+    }
+
+    fn close_until(&mut self, t: f64) {
+        let w = &self.scenario.offset_windows;
+        while let Some(&i) = self.by_end.get(self.next_end) {
+            if w[i][1] + TOL >= t {
+                break;
+            }
+            self.closed[i] = Some((self.err_sum, self.n));
+            self.next_end += 1;
         }
-    });
-    let with_hat: Vec<(&Sample, [f64; 3])> = s.iter().filter_map(|p| p.d_hat.map(|h| (p, h))).collect();
-    let ndo_rms_error = (!with_hat.is_empty()).then(|| {
-        let mut acc = [0.0; 3];
-        for (p, h) in &with_hat {
-            for i in 0..3 {
-                acc[i] += (h[i] - p.d[i]).powi(2);
+    }
+
+    /// The metrics (`controller` and `seed` are recorded in them).
+    pub fn finish(mut self, controller: &str, seed: u64, end: &RunEnd) -> Metrics {
+        self.close_until(f64::INFINITY);
+        let scenario = self.scenario;
+        let ts = scenario.control_period;
+        let n = self.n;
+        let offsets: Vec<Offset> = scenario
+            .offset_windows
+            .iter()
+            .enumerate()
+            .map(|(i, w)| {
+                let mean_error = match (self.opened[i], self.closed[i]) {
+                    (Some((s0, c0)), Some((s1, c1))) if c1 > c0 => Some(s1.minus(s0) / (c1 - c0) as f64),
+                    _ => None,
+                };
+                Offset { t0: w[0], t1: w[1], mean_error }
+            })
+            .collect();
+        let max_abs_offset = offsets
+            .iter()
+            .filter_map(|o| o.mean_error)
+            .map(f64::abs)
+            .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))));
+        let recovery_time = if !self.rec_seen || self.rec_last_bad {
+            None
+        } else if !self.rec_violated {
+            Some(0.0)
+        } else {
+            self.rec_candidate
+        };
+        let ndo_rms_error = (self.ndo_n > 0).then(|| self.ndo_acc.map(|a| (a / self.ndo_n as f64).sqrt()));
+        let (diverged, diverged_at) = match end.termination {
+            Termination::Completed => (false, None),
+            Termination::Diverged { t, .. } => (true, Some(t)),
+        };
+        Metrics {
+            scenario: scenario.name.clone(),
+            controller: controller.to_string(),
+            seed,
+            iae: self.iae,
+            ise: self.ise,
+            rms_error: if n > 0 { (self.ise / (n as f64 * ts)).sqrt() } else { 0.0 },
+            max_abs_error: self.max_e,
+            offsets,
+            max_abs_offset,
+            max_abs_u: self.max_u,
+            u_total_variation: self.tv,
+            u_at_limit_fraction: if n > 0 { self.at_limit as f64 / n as f64 } else { 0.0 },
+            recovery_time,
+            ndo_rms_error,
+            diverged,
+            diverged_at,
+            termination: end.termination.describe(),
+            samples: n,
+            fallbacks: end.telemetry.fallbacks,
+            bad_measurements: end.telemetry.bad_measurements,
+        }
+    }
+}
+
+impl Recorder for Online<'_> {
+    fn record(&mut self, p: &Sample) {
+        let ts = self.scenario.control_period;
+        let e = error(p);
+        // offset windows: open those that start by now, close those that ended before now
+        let w = &self.scenario.offset_windows;
+        while let Some(&i) = self.by_start.get(self.next_start) {
+            if w[i][0] - TOL > p.t {
+                break;
+            }
+            self.opened[i] = Some((self.err_sum, self.n));
+            self.next_start += 1;
+        }
+        self.close_until(p.t);
+        self.err_sum.add(e);
+        self.n += 1;
+        self.iae += e.abs() * ts;
+        self.ise += e * e * ts;
+        self.max_e = self.max_e.max(e.abs());
+        self.max_u = self.max_u.max(p.u.abs());
+        if let Some(last) = self.last_u {
+            self.tv += (p.u - last).abs();
+        }
+        self.last_u = Some(p.u);
+        if p.u.abs() >= self.scenario.servo.command_limit - 1e-9 {
+            self.at_limit += 1;
+        }
+        if let Some(r) = self.scenario.recovery {
+            if p.t >= r.from - TOL && p.t < r.until - TOL {
+                self.rec_seen = true;
+                if e.abs() > r.band {
+                    self.rec_violated = true;
+                    self.rec_last_bad = true;
+                    self.rec_candidate = None;
+                } else {
+                    if self.rec_last_bad {
+                        self.rec_candidate = Some(p.t - r.from);
+                    }
+                    self.rec_last_bad = false;
+                }
             }
         }
-        acc.map(|a| (a / with_hat.len() as f64).sqrt())
-    });
-    let (diverged, diverged_at) = match run.termination {
-        Termination::Completed => (false, None),
-        Termination::Diverged { t, .. } => (true, Some(t)),
-    };
-    Metrics {
-        scenario: scenario.name.clone(),
-        controller: controller.to_string(),
-        seed,
-        iae,
-        ise,
-        rms_error: rms,
-        max_abs_error: max_e,
-        offsets,
-        max_abs_offset,
-        max_abs_u: max_u,
-        u_total_variation: tv,
-        u_at_limit_fraction: if n > 0 { at_limit as f64 / n as f64 } else { 0.0 },
-        recovery_time,
-        ndo_rms_error,
-        diverged,
-        diverged_at,
-        termination: run.termination.describe(),
-        samples: n,
-        fallbacks: run.telemetry.fallbacks,
-        bad_measurements: run.telemetry.bad_measurements,
+        if let Some(h) = p.d_hat {
+            for i in 0..3 {
+                self.ndo_acc[i] += (h[i] - p.d[i]).powi(2);
+            }
+            self.ndo_n += 1;
+        }
+    }
+}
+
+/// Compute the metrics of a recorded run (the same numbers as [`Online`]).
+pub fn compute(scenario: &Scenario, controller: &str, seed: u64, run: &RunOutput) -> Metrics {
+    let mut online = Online::new(scenario);
+    for s in &run.samples {
+        online.record(s);
+    }
+    online.finish(controller, seed, &RunEnd { termination: run.termination, telemetry: run.telemetry })
+}
+
+impl Metrics {
+    /// Whether every number in the metrics is finite (nothing else is ever written).
+    pub fn is_finite(&self) -> bool {
+        let opt = |v: Option<f64>| v.is_none_or(f64::is_finite);
+        [self.iae, self.ise, self.rms_error, self.max_abs_error, self.max_abs_u, self.u_total_variation]
+            .iter()
+            .all(|v| v.is_finite())
+            && self.u_at_limit_fraction.is_finite()
+            && opt(self.max_abs_offset)
+            && opt(self.recovery_time)
+            && opt(self.diverged_at)
+            && self.ndo_rms_error.is_none_or(|e| e.iter().all(|v| v.is_finite()))
+            && self.offsets.iter().all(|o| o.t0.is_finite() && o.t1.is_finite() && opt(o.mean_error))
     }
 }
 
@@ -200,6 +355,63 @@ mod tests {
         assert_eq!(m.u_at_limit_fraction, 0.5);
         assert!(m.ndo_rms_error.is_none());
         assert!(m.recovery_time.is_none());
+    }
+
+    /// The definitions written out naively (O(windows x samples)), as a reference.
+    fn naive_offsets(sc: &Scenario, run: &RunOutput) -> Vec<Option<f64>> {
+        sc.offset_windows
+            .iter()
+            .map(|w| {
+                let v: Vec<f64> =
+                    run.samples.iter().filter(|p| p.t >= w[0] - TOL && p.t <= w[1] + TOL).map(error).collect();
+                (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn online_offsets_match_the_definition() {
+        // overlapping, unsorted, empty and partially covered windows
+        let mut sc = Scenario::load("fig6").unwrap();
+        sc.offset_windows =
+            vec![[1.5, 1.9], [0.0, 10.0], [0.333, 0.334], [3.5, 3.9], [0.2, 0.25], [9.995, 10.0], [1.0, 6.0]];
+        let run = crate::closed_loop::run(&sc, crate::controllers::ControllerKind::PfcNdo, 1).unwrap();
+        let m = compute(&sc, "x", 1, &run);
+        for (o, want) in m.offsets.iter().zip(naive_offsets(&sc, &run)) {
+            match (o.mean_error, want) {
+                (Some(a), Some(b)) => assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "{o:?} vs {b}"),
+                (a, b) => assert_eq!(a, b, "{o:?}"),
+            }
+        }
+        // and a truncated (diverged-like) run: windows after the end have no sample
+        let mut short = run.clone();
+        short.samples.truncate(170);
+        let m = compute(&sc, "x", 1, &short);
+        let want = naive_offsets(&sc, &short);
+        assert_eq!(
+            m.offsets.iter().map(|o| o.mean_error.is_some()).collect::<Vec<_>>(),
+            want.iter().map(Option::is_some).collect::<Vec<_>>()
+        );
+        assert!(m.is_finite());
+    }
+
+    #[test]
+    fn recovery_time_matches_the_definition() {
+        let sc = Scenario::load("fig7").unwrap();
+        let r = sc.recovery.unwrap();
+        for kind in crate::controllers::ControllerKind::ALL {
+            let run = crate::closed_loop::run(&sc, kind, 1).unwrap();
+            let seg: Vec<&Sample> = run.samples.iter().filter(|p| p.t >= r.from - TOL && p.t < r.until - TOL).collect();
+            let want = if error(seg.last().unwrap()).abs() > r.band {
+                None
+            } else {
+                match seg.iter().rposition(|p| error(p).abs() > r.band) {
+                    None => Some(0.0),
+                    Some(i) => seg.get(i + 1).map(|p| p.t - r.from),
+                }
+            };
+            assert_eq!(compute(&sc, "x", 1, &run).recovery_time, want, "{kind:?}");
+        }
     }
 
     #[test]

@@ -7,14 +7,31 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// `println!` that ignores a closed stdout (`rpfc ... | head -1`): the exit code stays
+/// the run's (0 / 1 / 2), never a panic.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout().lock(), $($arg)*);
+    }};
+}
+
+/// `print!` that ignores a closed stdout.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout().lock(), $($arg)*);
+    }};
+}
+
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use rpfc_sim::controllers::ControllerKind;
-use rpfc_sim::metrics::{self, Metrics};
+use rpfc_sim::metrics::Metrics;
 use rpfc_sim::output::{self, StagedDir};
-use rpfc_sim::report::{plot, reproduce};
+use rpfc_sim::report::{fly, reproduce};
 use rpfc_sim::scenario::{presets, Scenario};
-use rpfc_sim::{campaign, closed_loop, compare};
+use rpfc_sim::{campaign, compare};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -54,7 +71,8 @@ enum Command {
         /// Noise seed for every preset (default: each preset's `seed`).
         #[arg(long)]
         seed: Option<u64>,
-        /// Replace a non-empty report directory.
+        /// Accepted for compatibility: `reproduce` always replaces its own earlier report
+        /// (and never a directory that rpfc did not write).
         #[arg(long)]
         force: bool,
     },
@@ -99,7 +117,7 @@ struct FlyOpts {
     /// Output directory (nothing is written without it).
     #[arg(long, short)]
     out: Option<PathBuf>,
-    /// Replace a non-empty output directory.
+    /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
     #[arg(long)]
     force: bool,
     /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
@@ -122,7 +140,7 @@ struct CampaignArgs {
     #[arg(long)]
     corners: bool,
     /// Distribution of the Monte Carlo samples.
-    #[arg(long, value_enum, default_value = "uniform")]
+    #[arg(long, value_enum, default_value = "uniform", conflicts_with = "corners")]
     distribution: DistributionArg,
     /// Campaign seed (default: the scenario's `seed`).
     #[arg(long)]
@@ -142,7 +160,7 @@ struct CampaignArgs {
     /// Output directory.
     #[arg(long, short)]
     out: Option<PathBuf>,
-    /// Replace a non-empty output directory.
+    /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
     #[arg(long)]
     force: bool,
     /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
@@ -171,7 +189,7 @@ enum CampaignAction {
         /// Acceptance checks, as for `rpfc campaign`.
         #[arg(long = "require", value_parser = parse_requirement)]
         requirements: Vec<rpfc_sim::campaign::Requirement>,
-        /// Replace a non-empty output directory.
+        /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
         #[arg(long)]
         force: bool,
     },
@@ -207,6 +225,11 @@ fn parse_controller(s: &str) -> Result<ControllerKind, String> {
 }
 
 fn main() -> ExitCode {
+    // SIGINT / SIGTERM: remove this run's temporary output, then exit 130
+    let _ = ctrlc::set_handler(|| {
+        eprintln!("interrupted: temporary output removed, nothing written");
+        output::remove_staged_dirs_and_exit(130)
+    });
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
@@ -250,7 +273,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Run { controller, opts } => cmd_run(controller, opts),
         Command::Compare { controllers, opts } => cmd_compare(&controllers, opts),
-        Command::Reproduce { out, seed, force } => cmd_reproduce(&out, seed, force),
+        Command::Reproduce { out, seed, force: _ } => cmd_reproduce(&out, seed),
         Command::Campaign { action: Some(CampaignAction::Merge { dirs, out, requirements, force }), .. } => {
             cmd_merge(&dirs, &out, &requirements, force)
         }
@@ -286,21 +309,20 @@ fn cmd_compare(kinds: &[ControllerKind], opts: FlyOpts) -> Result<ExitCode> {
     if kinds.is_empty() {
         anyhow::bail!("--controllers: give at least one of {}", ControllerKind::valid_names());
     }
-    if let Some(dir) = &out {
-        output::check_target(dir, force)?;
-    }
+    let staged = out.as_deref().map(|dir| StagedDir::new(dir, force)).transpose()?;
     let seed = seed.unwrap_or(scenario.seed);
-    let entries = compare::compare(scenario, &kinds, seed).context("building a controller")?;
-    let rows: Vec<Metrics> = entries.iter().map(|e| e.metrics.clone()).collect();
-    if let Some(dir) = &out {
-        let staged = StagedDir::new(dir, force)?;
-        reproduce::write_comparison(&staged, "", scenario, &entries, plot)?;
-        staged.commit()?;
+    let rows = fly::compare_into(staged.as_ref(), scenario, &kinds, seed, plot)?;
+    if let Some(staged) = staged {
+        commit(staged)?;
     }
-    println!("{} (seed {seed}): {}", scenario.name, scenario.description);
-    print!("{}", compare::table(&rows));
+    outln!(
+        "{} (seed {seed}): {}",
+        output::escape_controls(&scenario.name),
+        output::escape_controls(&scenario.description)
+    );
+    out!("{}", compare::table(&rows));
     if let Some(dir) = &out {
-        println!(
+        outln!(
             "wrote {}/summary.csv, summary.json, <controller>/trace.csv, <controller>/metrics.json{}",
             dir.display(),
             if plot { ", figure.svg, figure.png" } else { "" }
@@ -312,27 +334,15 @@ fn cmd_compare(kinds: &[ControllerKind], opts: FlyOpts) -> Result<ExitCode> {
 fn cmd_run(kind: ControllerKind, opts: FlyOpts) -> Result<ExitCode> {
     let FlyOpts { scenario, seed, out, force, equal_noise, plot } = opts;
     let scenario = &load(&scenario, equal_noise)?;
-    if let Some(dir) = &out {
-        output::check_target(dir, force)?;
-    }
+    let staged = out.as_deref().map(|dir| StagedDir::new(dir, force)).transpose()?;
     let seed = seed.unwrap_or(scenario.seed);
-    let run = closed_loop::run(scenario, kind, seed).context("building the controller")?;
-    let m = metrics::compute(scenario, kind.name(), seed, &run);
-    if let Some(dir) = &out {
-        let staged = StagedDir::new(dir, force)?;
-        staged.write("trace.csv", output::trace_csv(&run))?;
-        staged.write("metrics.json", output::metrics_json(&m))?;
-        if plot {
-            let entries = [compare::Entry { kind, run, metrics: m.clone() }];
-            let input = reproduce::figure_input(scenario, &entries);
-            staged.write("figure.svg", plot::figure_svg(&input)?)?;
-            staged.write("figure.png", plot::figure_png(&input)?)?;
-        }
-        staged.commit()?;
+    let m = fly::run_into(staged.as_ref(), scenario, kind, seed, plot)?;
+    if let Some(staged) = staged {
+        commit(staged)?;
     }
     print_summary(&m);
     if let Some(dir) = &out {
-        println!(
+        outln!(
             "wrote {0}/trace.csv and {0}/metrics.json{1}",
             dir.display(),
             if plot { format!(", {0}/figure.svg, {0}/figure.png", dir.display()) } else { String::new() }
@@ -341,17 +351,27 @@ fn cmd_run(kind: ControllerKind, opts: FlyOpts) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Move a finished output into place; say so when an old output had to be kept.
+fn commit(staged: StagedDir) -> Result<()> {
+    let c = staged.commit()?;
+    if let Some(kept) = c.kept {
+        eprintln!(
+            "warning: the previous output held a file rpfc did not write; it was kept as {}",
+            output::shown(&kept)
+        );
+    }
+    Ok(())
+}
+
 fn write_campaign(
-    out: &std::path::Path,
-    force: bool,
+    staged: StagedDir,
     manifest: &campaign::Manifest,
     records: &[campaign::RunRecord],
 ) -> Result<campaign::Summary> {
-    let staged = StagedDir::new(out, force)?;
     for (name, bytes) in campaign::files(manifest, records)? {
         staged.write(name, bytes)?;
     }
-    staged.commit()?;
+    commit(staged)?;
     Ok(campaign::summarize(manifest, records))
 }
 
@@ -359,7 +379,7 @@ fn report_requirements(summary: &campaign::Summary, reqs: &[campaign::Requiremen
     let results = campaign::check_requirements(summary, reqs);
     for r in &results {
         let v = r.value.map(|v| format!("{v}")).unwrap_or_else(|| "not available".into());
-        println!("{} {} (value {v})", if r.pass { "PASS" } else { "FAIL" }, r.requirement.text);
+        outln!("{} {} (value {v})", if r.pass { "PASS" } else { "FAIL" }, r.requirement.text);
     }
     if results.iter().all(|r| r.pass) {
         ExitCode::SUCCESS
@@ -394,7 +414,7 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
         shard: args.shard,
     };
     c.validate()?;
-    output::check_target(out, args.force)?;
+    let staged = StagedDir::new(out, args.force)?;
     let [first, end] = c.range();
     let total = end - first;
     let progress = AtomicUsize::new(0);
@@ -423,9 +443,9 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
         r
     })?;
     let elapsed = start.elapsed().as_secs_f64();
-    let summary = write_campaign(out, args.force, &c.manifest(), &records)?;
-    print!("{}", campaign::summary_markdown(&summary));
-    println!(
+    let summary = write_campaign(staged, &c.manifest(), &records)?;
+    out!("{}", campaign::summary_markdown(&summary));
+    outln!(
         "\n{} runs x {} controllers in {elapsed:.2} s; wrote {}/runs.csv, summary.json, summary.md, figure.svg, figure.png, campaign.json",
         total,
         c.controllers.len(),
@@ -435,6 +455,7 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
 }
 
 fn cmd_merge(dirs: &[PathBuf], out: &std::path::Path, reqs: &[campaign::Requirement], force: bool) -> Result<ExitCode> {
+    output::check_target(out, force)?;
     let mut parts = Vec::new();
     for d in dirs {
         let m = std::fs::read_to_string(d.join("campaign.json"))
@@ -446,11 +467,11 @@ fn cmd_merge(dirs: &[PathBuf], out: &std::path::Path, reqs: &[campaign::Requirem
         let records = campaign::parse_runs_csv(&csv).with_context(|| format!("in {}", d.display()))?;
         parts.push((manifest, records));
     }
-    output::check_target(out, force)?;
     let (manifest, records) = campaign::merge(parts)?;
-    let summary = write_campaign(out, force, &manifest, &records)?;
-    print!("{}", campaign::summary_markdown(&summary));
-    println!("\nmerged {} shards into {}", dirs.len(), out.display());
+    let staged = StagedDir::new(out, force)?;
+    let summary = write_campaign(staged, &manifest, &records)?;
+    out!("{}", campaign::summary_markdown(&summary));
+    outln!("\nmerged {} shards into {}", dirs.len(), out.display());
     Ok(report_requirements(&summary, reqs))
 }
 
@@ -460,17 +481,17 @@ fn cmd_timing(spec: &str, kinds: &[ControllerKind], repeats: usize) -> Result<Ex
     if cfg!(debug_assertions) {
         eprintln!("note: a debug build; time a release build (cargo run --release -p rpfc -- timing)");
     }
-    println!(
+    outln!(
         "{}: control-step time over {} runs of {} steps ({} logical CPUs)",
         scenario.name,
         repeats,
         scenario.steps(),
         std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
     );
-    println!("| controller | median (us) | p99 (us) | max (us) | closed loop, whole run (ms) |");
-    println!("|---|---:|---:|---:|---:|");
+    outln!("| controller | median (us) | p99 (us) | max (us) | closed loop, whole run (ms) |");
+    outln!("|---|---:|---:|---:|---:|");
     for r in rows {
-        println!(
+        outln!(
             "| {} | {:.3} | {:.3} | {:.3} | {:.3} |",
             r.kind,
             r.median_ns as f64 / 1e3,
@@ -482,23 +503,23 @@ fn cmd_timing(spec: &str, kinds: &[ControllerKind], repeats: usize) -> Result<Ex
     Ok(ExitCode::SUCCESS)
 }
 
-fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>, force: bool) -> Result<ExitCode> {
+fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>) -> Result<ExitCode> {
     let start = std::time::Instant::now();
-    output::check_target(out, force)?;
+    // the main job is re-runnable: it replaces its own earlier report (never anything else)
+    let staged = StagedDir::new(out, true)?;
     let results = reproduce::run_paper(seed)?;
-    let staged = StagedDir::new(out, force)?;
     let claims = reproduce::write_report(&staged, &results)?;
-    staged.commit()?;
+    commit(staged)?;
     for r in &results {
-        println!("{}: {}", r.scenario.name, r.scenario.description);
+        outln!("{}: {}", r.scenario.name, r.scenario.description);
         let rows: Vec<Metrics> = r.entries.iter().map(|e| e.metrics.clone()).collect();
-        println!("{}", compare::table(&rows));
+        outln!("{}", compare::table(&rows));
     }
-    println!("| claim | verdict |\n|---|---|");
+    outln!("| claim | verdict |\n|---|---|");
     for c in &claims {
-        println!("| {}. {} | {} |", c.id, c.statement, if c.pass() { "PASS" } else { "FAIL" });
+        outln!("| {}. {} | {} |", c.id, c.statement, if c.pass() { "PASS" } else { "FAIL" });
     }
-    println!(
+    outln!(
         "\nwrote {0}/index.html, {0}/claims.md, {0}/summary.md, {0}/summary.csv and {0}/<preset>/ in {1:.2} s",
         out.display(),
         start.elapsed().as_secs_f64()
@@ -519,26 +540,26 @@ fn fmt_opt(v: Option<f64>, unit: &str) -> String {
 }
 
 fn print_summary(m: &Metrics) {
-    println!("{} / {}: {}", m.scenario, m.controller, m.termination);
-    println!("  IAE {:.4} deg s   RMS error {:.4} deg   max |e| {:.3} deg", m.iae, m.rms_error, m.max_abs_error);
+    outln!("{} / {}: {}", m.scenario, m.controller, m.termination);
+    outln!("  IAE {:.4} deg s   RMS error {:.4} deg   max |e| {:.3} deg", m.iae, m.rms_error, m.max_abs_error);
     let offs: Vec<String> =
         m.offsets.iter().map(|o| format!("[{}, {}] {}", o.t0, o.t1, fmt_opt(o.mean_error, "deg"))).collect();
     if !offs.is_empty() {
-        println!("  steady offsets: {}", offs.join("; "));
+        outln!("  steady offsets: {}", offs.join("; "));
     }
-    println!(
+    outln!(
         "  max |u| {:.3} deg   total variation of u {:.2} deg   at limit {:.1} %",
         m.max_abs_u,
         m.u_total_variation,
         100.0 * m.u_at_limit_fraction
     );
     if let Some(r) = m.recovery_time {
-        println!("  recovery time {r:.3} s");
+        outln!("  recovery time {r:.3} s");
     }
     if let Some(e) = m.ndo_rms_error {
-        println!("  NDO RMS error d1 {:.4} deg/s, d2 {:.3} deg/s^2, d3 {:.4} deg/s", e[0], e[1], e[2]);
+        outln!("  NDO RMS error d1 {:.4} deg/s, d2 {:.3} deg/s^2, d3 {:.4} deg/s", e[0], e[1], e[2]);
     }
-    println!("  diverged: {}", if m.diverged { "yes" } else { "no" });
+    outln!("  diverged: {}", if m.diverged { "yes" } else { "no" });
 }
 
 fn cmd_scenarios(action: ScenariosAction) -> Result<ExitCode> {
@@ -546,14 +567,14 @@ fn cmd_scenarios(action: ScenariosAction) -> Result<ExitCode> {
         ScenariosAction::List => {
             for name in presets::names() {
                 let s = Scenario::load(name)?;
-                println!("{name:<8} {}", s.description);
+                outln!("{name:<8} {}", s.description);
             }
         }
         ScenariosAction::Show { name } => {
             let text = presets::get(&name).ok_or_else(|| {
                 anyhow::anyhow!("unknown preset '{name}' (available: {})", presets::names().join(", "))
             })?;
-            print!("{text}");
+            out!("{text}");
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -4,40 +4,85 @@
 //! `t,alpha_ref,alpha,q,delta,u,alpha_meas,q_meas,delta_meas,d1,d2,d3,d1_hat,d2_hat,d3_hat`
 //! (s, deg, deg, deg/s, deg, deg, measured deg, deg/s, deg, then the true lumped
 //! disturbance d_eff in deg/s, deg/s², deg/s and its NDO estimate; the `_hat` columns are
-//! empty for a controller without an NDO). Numbers are written in Rust's shortest
-//! round-trip form, so the same run gives byte-identical files.
+//! empty for a controller without an NDO). Numbers are written in the shortest form that
+//! reads back to the same `f64` (`ryu`, through the `csv` crate), so the same run gives
+//! byte-identical files. [`TraceWriter`] streams the rows as the run goes (memory does
+//! not grow with the run).
 //!
-//! Directories are written through [`StagedDir`]: files go to a hidden temporary sibling
-//! that is renamed into place at the end, so a failure leaves nothing half-written.
+//! Directories are written through [`StagedDir`] (see [`crate::report::outdir`] for the
+//! rules that keep a user's files safe).
 
-use std::fmt::Write as _;
-use std::fs;
-use std::path::{Path, PathBuf};
+use std::io::{self, Write};
 
-use crate::closed_loop::RunOutput;
+use crate::closed_loop::{Recorder, RunOutput, Sample};
+
+pub use crate::report::outdir::{
+    check_target, escape_controls, remove_staged_dirs_and_exit, shown, Committed, OutputError, StagedDir, Target,
+    MARKER,
+};
 
 /// The `trace.csv` header (a contract: users' scripts rely on it).
 pub const TRACE_HEADER: &str = "t,alpha_ref,alpha,q,delta,u,alpha_meas,q_meas,delta_meas,d1,d2,d3,d1_hat,d2_hat,d3_hat";
 
-/// The trace as CSV text.
-pub fn trace_csv(run: &RunOutput) -> String {
-    let mut out = String::with_capacity(160 * (run.samples.len() + 1));
-    out.push_str(TRACE_HEADER);
-    out.push('\n');
-    for s in &run.samples {
-        let _ = write!(
-            out,
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
-            s.t, s.alpha_ref, s.x[0], s.x[1], s.x[2], s.u, s.meas[0], s.meas[1], s.meas[2], s.d[0], s.d[1], s.d[2]
-        );
-        match s.d_hat {
-            Some(h) => {
-                let _ = writeln!(out, ",{},{},{}", h[0], h[1], h[2]);
-            }
-            None => out.push_str(",,,\n"),
+/// A [`Recorder`] that writes `trace.csv` rows as they come (buffered). The first write
+/// error is kept (later rows are dropped) and returned by [`TraceWriter::finish`].
+pub struct TraceWriter<W: Write> {
+    csv: csv::Writer<W>,
+    error: Option<io::Error>,
+}
+
+impl<W: Write> TraceWriter<W> {
+    /// Start a trace on `w` (the header is written at once).
+    pub fn new(w: W) -> Self {
+        let mut csv = csv::WriterBuilder::new().has_headers(false).from_writer(w);
+        let error = csv.write_record(TRACE_HEADER.split(',')).err().map(into_io);
+        Self { csv, error }
+    }
+
+    /// Flush and return the writer, or the first error.
+    pub fn finish(mut self) -> io::Result<W> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        self.csv.flush()?;
+        self.csv.into_inner().map_err(|e| io::Error::other(e.to_string()))
+    }
+}
+
+fn into_io(e: csv::Error) -> io::Error {
+    match e.into_kind() {
+        csv::ErrorKind::Io(e) => e,
+        other => io::Error::other(format!("{other:?}")),
+    }
+}
+
+impl<W: Write> Recorder for TraceWriter<W> {
+    fn record(&mut self, s: &Sample) {
+        if self.error.is_some() {
+            return;
+        }
+        let mut fields = [None; 15];
+        let values =
+            [s.t, s.alpha_ref, s.x[0], s.x[1], s.x[2], s.u, s.meas[0], s.meas[1], s.meas[2], s.d[0], s.d[1], s.d[2]];
+        for (f, v) in fields.iter_mut().zip(values) {
+            *f = Some(v);
+        }
+        if let Some(h) = s.d_hat {
+            fields[12..].copy_from_slice(&h.map(Some));
+        }
+        if let Err(e) = self.csv.serialize(fields) {
+            self.error = Some(into_io(e));
         }
     }
-    out
+}
+
+/// The trace as CSV text (the bytes [`TraceWriter`] streams).
+pub fn trace_csv(run: &RunOutput) -> String {
+    let mut w = TraceWriter::new(Vec::with_capacity(160 * (run.samples.len() + 1)));
+    for s in &run.samples {
+        w.record(s);
+    }
+    String::from_utf8(w.finish().unwrap_or_default()).unwrap_or_default()
 }
 
 /// `metrics.json` text (pretty JSON, trailing newline).
@@ -45,102 +90,4 @@ pub fn metrics_json(m: &crate::metrics::Metrics) -> String {
     let mut s = serde_json::to_string_pretty(m).unwrap_or_else(|_| "{}".into());
     s.push('\n');
     s
-}
-
-/// Why an output directory could not be written.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum OutputError {
-    /// The directory exists, is not empty, and `--force` was not given.
-    #[error("output directory {0} exists and is not empty (use --force to replace it)")]
-    NotEmpty(PathBuf),
-    /// The path exists and is not a directory.
-    #[error("output path {0} exists and is not a directory")]
-    NotADirectory(PathBuf),
-    /// A file-system operation failed.
-    #[error("cannot write {path}: {source}")]
-    Io {
-        /// Where.
-        path: PathBuf,
-        /// Why.
-        source: std::io::Error,
-    },
-}
-
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
-    move |source| OutputError::Io { path: path.to_path_buf(), source }
-}
-
-/// Check that `dir` may be written: absent, empty, or `force`.
-pub fn check_target(dir: &Path, force: bool) -> Result<(), OutputError> {
-    if dir.exists() {
-        if !dir.is_dir() {
-            return Err(OutputError::NotADirectory(dir.to_path_buf()));
-        }
-        let non_empty = fs::read_dir(dir).map_err(io(dir))?.next().is_some();
-        if non_empty && !force {
-            return Err(OutputError::NotEmpty(dir.to_path_buf()));
-        }
-    }
-    Ok(())
-}
-
-/// An output directory being written: files go into a temporary sibling, renamed into
-/// place by [`StagedDir::commit`]. Dropped without commit, it removes the temporary.
-#[derive(Debug)]
-pub struct StagedDir {
-    target: PathBuf,
-    temp: PathBuf,
-    committed: bool,
-}
-
-impl StagedDir {
-    /// Start writing `target` (checked with [`check_target`]).
-    pub fn new(target: &Path, force: bool) -> Result<Self, OutputError> {
-        check_target(target, force)?;
-        let parent = match target.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        fs::create_dir_all(&parent).map_err(io(&parent))?;
-        let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-        let temp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
-        if temp.exists() {
-            fs::remove_dir_all(&temp).map_err(io(&temp))?;
-        }
-        fs::create_dir_all(&temp).map_err(io(&temp))?;
-        Ok(Self { target: target.to_path_buf(), temp, committed: false })
-    }
-
-    /// The temporary directory to write into.
-    pub fn path(&self) -> &Path {
-        &self.temp
-    }
-
-    /// Write `contents` to `relative` inside the staged directory (creating sub-directories).
-    pub fn write(&self, relative: impl AsRef<Path>, contents: impl AsRef<[u8]>) -> Result<(), OutputError> {
-        let path = self.temp.join(relative);
-        if let Some(parent) = path.parent() {
-            fs::create_dir_all(parent).map_err(io(parent))?;
-        }
-        fs::write(&path, contents).map_err(io(&path))
-    }
-
-    /// Move the finished directory into place (replacing an existing target).
-    pub fn commit(mut self) -> Result<PathBuf, OutputError> {
-        if self.target.exists() {
-            fs::remove_dir_all(&self.target).map_err(io(&self.target))?;
-        }
-        fs::rename(&self.temp, &self.target).map_err(io(&self.target))?;
-        self.committed = true;
-        Ok(self.target.clone())
-    }
-}
-
-impl Drop for StagedDir {
-    fn drop(&mut self) {
-        if !self.committed {
-            let _ = fs::remove_dir_all(&self.temp);
-        }
-    }
 }

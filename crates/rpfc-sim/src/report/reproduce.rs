@@ -37,6 +37,9 @@ pub enum ReportError {
     /// Drawing failed.
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// A metric was not finite (never written).
+    #[error("{0}: a metric is not finite; nothing was written")]
+    NonFinite(String),
 }
 
 /// One preset's scenario and runs.

@@ -1,0 +1,256 @@
+//! Runs flown straight into an output directory, in bounded memory: the trace is streamed
+//! to `trace.csv` as the run goes, the metrics are computed online, and the figure gets a
+//! decimated copy of the run ([`Decimator`]), so `rpfc run` and `rpfc compare` hold the
+//! same few megabytes whatever the run's length.
+
+use crate::closed_loop::{simulate_into, Recorder, RunOutput, Sample};
+use crate::compare::{self, Entry};
+use crate::controllers::ControllerKind;
+use crate::metrics::{Metrics, Online};
+use crate::report::output::{self, OutputError, StagedDir, TraceWriter};
+use crate::report::plot;
+use crate::report::reproduce::{self, ReportError};
+use crate::scenario::Scenario;
+use crate::sensor::NoiseStream;
+
+/// Runs of at most this many samples are drawn whole; longer ones are decimated.
+pub const DRAW_WHOLE: usize = 20_000;
+
+/// The number of buckets of a decimated run (two points each: the minimum and the maximum
+/// of every column over the bucket), about twice the pixel columns of a panel.
+pub const BUCKETS: usize = 2_000;
+
+/// A [`Recorder`] that keeps a run for drawing: every sample of a short run; for a long
+/// one, per bucket of consecutive samples, one row of the column-wise minima and one of
+/// the maxima (min/max decimation: every excursion stays visible). The rows of a bucket
+/// carry the time of its first sample.
+#[derive(Debug, Clone)]
+pub struct Decimator {
+    per_bucket: usize,
+    in_bucket: usize,
+    lo: Option<Sample>,
+    hi: Option<Sample>,
+    /// The kept rows.
+    pub samples: Vec<Sample>,
+}
+
+impl Decimator {
+    /// A decimator for a run of `steps` samples.
+    pub fn new(steps: usize) -> Self {
+        let per_bucket = if steps <= DRAW_WHOLE { 1 } else { steps.div_ceil(BUCKETS) };
+        Self { per_bucket, in_bucket: 0, lo: None, hi: None, samples: Vec::with_capacity(steps.min(DRAW_WHOLE)) }
+    }
+
+    fn flush(&mut self) {
+        if let (Some(lo), Some(hi)) = (self.lo.take(), self.hi.take()) {
+            self.samples.push(lo);
+            self.samples.push(hi);
+        }
+        self.in_bucket = 0;
+    }
+
+    /// The kept rows as a run (its termination and telemetry are `end`'s).
+    pub fn into_run(mut self, end: crate::closed_loop::RunEnd) -> RunOutput {
+        self.flush();
+        RunOutput { samples: self.samples, termination: end.termination, telemetry: end.telemetry }
+    }
+}
+
+fn fold(a: &mut Sample, b: &Sample, f: fn(f64, f64) -> f64) {
+    a.alpha_ref = f(a.alpha_ref, b.alpha_ref);
+    a.u = f(a.u, b.u);
+    for i in 0..3 {
+        a.x[i] = f(a.x[i], b.x[i]);
+        a.meas[i] = f(a.meas[i], b.meas[i]);
+        a.d[i] = f(a.d[i], b.d[i]);
+    }
+    a.d_hat = match (a.d_hat, b.d_hat) {
+        (Some(x), Some(y)) => Some([f(x[0], y[0]), f(x[1], y[1]), f(x[2], y[2])]),
+        _ => None,
+    };
+}
+
+impl Recorder for Decimator {
+    fn record(&mut self, s: &Sample) {
+        if self.per_bucket == 1 {
+            self.samples.push(*s);
+            return;
+        }
+        match (&mut self.lo, &mut self.hi) {
+            (Some(lo), Some(hi)) => {
+                fold(lo, s, f64::min);
+                fold(hi, s, f64::max);
+            }
+            _ => {
+                self.lo = Some(*s);
+                self.hi = Some(*s);
+            }
+        }
+        self.in_bucket += 1;
+        if self.in_bucket == self.per_bucket {
+            self.flush();
+        }
+    }
+}
+
+/// One controller flown: its metrics and, when asked for, the run for its figure.
+#[derive(Debug, Clone)]
+pub struct Flown {
+    /// The controller.
+    pub kind: ControllerKind,
+    /// Its metrics.
+    pub metrics: Metrics,
+    /// The (decimated) run for drawing.
+    pub figure_run: Option<RunOutput>,
+}
+
+/// Fly `kind` on `scenario` with noise stream `(seed, 0)` (as [`crate::closed_loop::run`]);
+/// with `dir`, stream its trace to `trace` inside it and write `metrics` there.
+pub fn fly(
+    dir: Option<&StagedDir>,
+    files: Option<(&str, &str)>,
+    scenario: &Scenario,
+    kind: ControllerKind,
+    seed: u64,
+    keep_figure: bool,
+) -> Result<Flown, ReportError> {
+    let mut controller = kind.build(scenario).map_err(ReportError::Param)?;
+    let mut noise = NoiseStream::new(seed, 0);
+    let plant = scenario.plant();
+    let mut online = Online::new(scenario);
+    let mut decimator = keep_figure.then(|| Decimator::new(scenario.steps()));
+    let (end, writer_result) = match (dir, files) {
+        (Some(dir), Some((trace, _))) => {
+            let mut writer = TraceWriter::new(dir.create(trace)?);
+            let end = simulate_into(
+                scenario,
+                &plant,
+                &mut controller,
+                kind.noise_std(scenario),
+                &mut noise,
+                &mut (&mut online, (&mut writer, &mut decimator)),
+            );
+            let path = dir.path().join(trace);
+            let result = writer
+                .finish()
+                .and_then(|w| w.into_inner().map_err(|e| e.into_error()))
+                .map(drop)
+                .map_err(|source| OutputError::Io { path: output::shown(&path), source });
+            (end, result)
+        }
+        _ => {
+            let end = simulate_into(
+                scenario,
+                &plant,
+                &mut controller,
+                kind.noise_std(scenario),
+                &mut noise,
+                &mut (&mut online, &mut decimator),
+            );
+            (end, Ok(()))
+        }
+    };
+    writer_result?;
+    let metrics = online.finish(kind.name(), seed, &end);
+    if !metrics.is_finite() {
+        // the closed loop and the scenario bounds make this unreachable; never write it
+        return Err(ReportError::NonFinite(format!("{} / {}", scenario.name, kind.name())));
+    }
+    if let (Some(dir), Some((_, metrics_file))) = (dir, files) {
+        dir.write(metrics_file, output::metrics_json(&metrics))?;
+    }
+    Ok(Flown { kind, metrics, figure_run: decimator.map(|d| d.into_run(end)) })
+}
+
+/// `rpfc compare --out`: every controller flown into `dir` (`<controller>/trace.csv`,
+/// `<controller>/metrics.json`), then `summary.csv`, `summary.json` and, with `plot`,
+/// `figure.svg` / `figure.png`. Without `dir`, only the metrics.
+pub fn compare_into(
+    dir: Option<&StagedDir>,
+    scenario: &Scenario,
+    kinds: &[ControllerKind],
+    seed: u64,
+    plot: bool,
+) -> Result<Vec<Metrics>, ReportError> {
+    let mut flown = Vec::with_capacity(kinds.len());
+    for &kind in kinds {
+        let trace = format!("{}/trace.csv", kind.name());
+        let metrics = format!("{}/metrics.json", kind.name());
+        flown.push(fly(dir, Some((&trace, &metrics)), scenario, kind, seed, plot && dir.is_some())?);
+    }
+    let rows: Vec<Metrics> = flown.iter().map(|f| f.metrics.clone()).collect();
+    if let Some(dir) = dir {
+        dir.write("summary.csv", compare::summary_csv(&rows))?;
+        dir.write("summary.json", compare::summary_json(&rows))?;
+        if plot {
+            write_figure(dir, scenario, flown)?;
+        }
+    }
+    Ok(rows)
+}
+
+/// `rpfc run --out`: `trace.csv`, `metrics.json` and, with `plot`, the figure.
+pub fn run_into(
+    dir: Option<&StagedDir>,
+    scenario: &Scenario,
+    kind: ControllerKind,
+    seed: u64,
+    plot: bool,
+) -> Result<Metrics, ReportError> {
+    let f = fly(dir, Some(("trace.csv", "metrics.json")), scenario, kind, seed, plot && dir.is_some())?;
+    let metrics = f.metrics.clone();
+    if let (Some(dir), true) = (dir, plot) {
+        write_figure(dir, scenario, vec![f])?;
+    }
+    Ok(metrics)
+}
+
+fn write_figure(dir: &StagedDir, scenario: &Scenario, flown: Vec<Flown>) -> Result<(), ReportError> {
+    let entries: Vec<Entry> = flown
+        .into_iter()
+        .filter_map(|f| f.figure_run.map(|run| Entry { kind: f.kind, run, metrics: f.metrics }))
+        .collect();
+    let input = reproduce::figure_input(scenario, &entries);
+    dir.write("figure.svg", plot::figure_svg(&input)?)?;
+    dir.write("figure.png", plot::figure_png(&input)?)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decimation_keeps_the_extremes() {
+        let mk = |k: usize, v: f64| Sample {
+            t: k as f64,
+            alpha_ref: 0.0,
+            x: [v, 0.0, 0.0],
+            u: -v,
+            meas: [0.0; 3],
+            d: [0.0; 3],
+            d_hat: Some([v, 0.0, 0.0]),
+        };
+        let n = 100_000;
+        let mut d = Decimator::new(n);
+        for k in 0..n {
+            // one spike in the middle
+            d.record(&mk(k, if k == 54_321 { 50.0 } else { (k as f64 * 0.01).sin() }));
+        }
+        let run = d.into_run(crate::closed_loop::RunEnd {
+            termination: crate::closed_loop::Termination::Completed,
+            telemetry: Default::default(),
+        });
+        assert!(run.samples.len() <= 2 * BUCKETS);
+        let max = run.samples.iter().map(|s| s.x[0]).fold(f64::MIN, f64::max);
+        let min_u = run.samples.iter().map(|s| s.u).fold(f64::MAX, f64::min);
+        assert_eq!((max, min_u), (50.0, -50.0));
+        assert!(run.samples.windows(2).all(|w| w[0].t <= w[1].t));
+        // a short run is kept whole
+        let mut d = Decimator::new(10);
+        for k in 0..10 {
+            d.record(&mk(k, 1.0));
+        }
+        assert_eq!(d.samples.len(), 10);
+    }
+}
