@@ -35,49 +35,71 @@ pub fn compare(
         .collect()
 }
 
-fn opt(v: Option<f64>) -> String {
-    v.map(|v| v.to_string()).unwrap_or_default()
-}
-
 /// `summary.csv`: one row per controller. Columns: `scenario, controller, seed, iae,
 /// ise, rms_error, max_abs_error, offset_1 .. offset_n` (mean error of each offset
 /// window, in order), `max_abs_offset, max_abs_u, u_total_variation,
 /// u_at_limit_fraction, recovery_time, ndo_rms_error_d1, ndo_rms_error_d2,
-/// ndo_rms_error_d3, diverged, diverged_at, fallbacks`. Empty cells are nulls.
+/// ndo_rms_error_d3, diverged, diverged_at, fallbacks`. Empty cells are nulls; fields
+/// are quoted where needed (the `csv` crate), so any scenario name is one field.
 pub fn summary_csv(rows: &[Metrics]) -> String {
     let windows = rows.iter().map(|m| m.offsets.len()).max().unwrap_or(0);
-    let mut out = String::from("scenario,controller,seed,iae,ise,rms_error,max_abs_error");
-    for i in 1..=windows {
-        let _ = write!(out, ",offset_{i}");
-    }
-    out.push_str(",max_abs_offset,max_abs_u,u_total_variation,u_at_limit_fraction,recovery_time,ndo_rms_error_d1,ndo_rms_error_d2,ndo_rms_error_d3,diverged,diverged_at,fallbacks\n");
+    let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+    let mut header: Vec<String> =
+        ["scenario", "controller", "seed", "iae", "ise", "rms_error", "max_abs_error"].map(String::from).to_vec();
+    header.extend((1..=windows).map(|i| format!("offset_{i}")));
+    header.extend(
+        [
+            "max_abs_offset",
+            "max_abs_u",
+            "u_total_variation",
+            "u_at_limit_fraction",
+            "recovery_time",
+            "ndo_rms_error_d1",
+            "ndo_rms_error_d2",
+            "ndo_rms_error_d3",
+            "diverged",
+            "diverged_at",
+            "fallbacks",
+        ]
+        .map(String::from),
+    );
+    let _ = w.write_record(&header);
+    let num = csv_number;
+    let opt = |v: Option<f64>| v.map(csv_number).unwrap_or_default();
     for m in rows {
-        let _ = write!(
-            out,
-            "{},{},{},{},{},{},{}",
-            m.scenario, m.controller, m.seed, m.iae, m.ise, m.rms_error, m.max_abs_error
-        );
-        for i in 0..windows {
-            let _ = write!(out, ",{}", opt(m.offsets.get(i).and_then(|o| o.mean_error)));
-        }
+        let mut rec = vec![
+            m.scenario.clone(),
+            m.controller.clone(),
+            m.seed.to_string(),
+            num(m.iae),
+            num(m.ise),
+            num(m.rms_error),
+            num(m.max_abs_error),
+        ];
+        rec.extend((0..windows).map(|i| opt(m.offsets.get(i).and_then(|o| o.mean_error))));
         let ndo = m.ndo_rms_error.map(|e| e.map(Some)).unwrap_or([None; 3]);
-        let _ = writeln!(
-            out,
-            ",{},{},{},{},{},{},{},{},{},{},{}",
+        rec.extend([
             opt(m.max_abs_offset),
-            m.max_abs_u,
-            m.u_total_variation,
-            m.u_at_limit_fraction,
+            num(m.max_abs_u),
+            num(m.u_total_variation),
+            num(m.u_at_limit_fraction),
             opt(m.recovery_time),
             opt(ndo[0]),
             opt(ndo[1]),
             opt(ndo[2]),
-            m.diverged,
+            m.diverged.to_string(),
             opt(m.diverged_at),
-            m.fallbacks
-        );
+            m.fallbacks.to_string(),
+        ]);
+        let _ = w.write_record(&rec);
     }
-    out
+    String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
+}
+
+/// A number as the CSV files write it: the shortest text that reads back to the same
+/// `f64` (Rust's `Display`: `0.5`, `10`, never an exponent).
+pub fn csv_number(v: f64) -> String {
+    v.to_string()
 }
 
 /// `summary.json`: the array of the controllers' `metrics.json` objects.

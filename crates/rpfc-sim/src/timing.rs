@@ -6,8 +6,9 @@ use std::time::Instant;
 
 use rpfc_core::{Controller, Measurement, Reference, Telemetry};
 
-use crate::closed_loop::simulate;
+use crate::closed_loop::simulate_into;
 use crate::controllers::ControllerKind;
+use crate::metrics::Online;
 use crate::scenario::Scenario;
 use crate::sensor::NoiseStream;
 
@@ -59,25 +60,37 @@ pub fn percentile_sorted<T: Copy>(sorted: &[T], p: f64) -> Option<T> {
     sorted.get(rank.clamp(1, sorted.len()) - 1).copied()
 }
 
+/// The most control steps timed per controller (their times are kept for the exact
+/// percentiles: 8 bytes each, 160 MB at this bound).
+pub const MAX_TIMED_STEPS: usize = 20_000_000;
+
+/// The most repetitions of `scenario` that [`time_controllers`] accepts.
+pub fn max_repeats(scenario: &Scenario) -> usize {
+    (MAX_TIMED_STEPS / scenario.steps().max(1)).max(1)
+}
+
 /// Time every controller in `kinds` over `repeats` runs of `scenario` (the step
-/// statistics pool all repetitions).
+/// statistics pool all repetitions; at most [`max_repeats`], more are clamped to it).
+/// The closed loop records each run's metrics online, as `rpfc run` does.
 pub fn time_controllers(
     scenario: &Scenario,
     kinds: &[ControllerKind],
     repeats: usize,
 ) -> Result<Vec<StepTiming>, rpfc_core::control::ParamError> {
     let plant = scenario.plant();
+    let repeats = repeats.clamp(1, max_repeats(scenario));
     let mut out = Vec::new();
     for &kind in kinds {
-        let mut all = Vec::with_capacity(scenario.steps() * repeats.max(1));
+        let mut all = Vec::with_capacity(scenario.steps() * repeats);
         let mut best_loop = u64::MAX;
-        for _ in 0..repeats.max(1) {
+        for _ in 0..repeats {
             let mut c = Timed { inner: kind.build(scenario)?, ns: Vec::with_capacity(scenario.steps()) };
             let mut noise = NoiseStream::new(scenario.seed, 0);
             let start = Instant::now();
-            let run = simulate(scenario, &plant, &mut c, kind.noise_std(scenario), &mut noise);
+            let mut metrics = Online::new(scenario);
+            let end = simulate_into(scenario, &plant, &mut c, kind.noise_std(scenario), &mut noise, &mut metrics);
+            std::hint::black_box(metrics.finish(kind.name(), scenario.seed, &end));
             best_loop = best_loop.min(start.elapsed().as_nanos() as u64);
-            std::hint::black_box(&run);
             all.extend_from_slice(&c.ns);
         }
         all.sort_unstable();

@@ -477,6 +477,14 @@ fn cmd_merge(dirs: &[PathBuf], out: &std::path::Path, reqs: &[campaign::Requirem
 
 fn cmd_timing(spec: &str, kinds: &[ControllerKind], repeats: usize) -> Result<ExitCode> {
     let scenario = Scenario::load(spec)?;
+    let max = rpfc_sim::timing::max_repeats(&scenario);
+    if repeats > max {
+        anyhow::bail!(
+            "--repeats = {repeats}: expected at most {max} for this scenario ({} steps; at most {} control steps are timed per controller)",
+            scenario.steps(),
+            rpfc_sim::timing::MAX_TIMED_STEPS
+        );
+    }
     let rows = rpfc_sim::timing::time_controllers(&scenario, kinds, repeats).context("building a controller")?;
     if cfg!(debug_assertions) {
         eprintln!("note: a debug build; time a release build (cargo run --release -p rpfc -- timing)");

@@ -201,6 +201,8 @@ fn files_of(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
     let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap())
+        // the marker names the command line and process that wrote the directory
+        .filter(|e| e.file_name() != ".rpfc-output")
         .map(|e| (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap()))
         .collect();
     v.sort();

@@ -155,12 +155,22 @@ fn y_range(p: &Panel) -> (f64, f64) {
             }
         }
     }
+    finite_range(lo, hi)
+}
+
+/// A drawable axis range around `[lo, hi]`: 6 % padding, a unit range around a
+/// constant, and never a span that overflows (values near ±f64::MAX are clamped to
+/// ±1e300, where plotters' tick search would otherwise never end).
+fn finite_range(lo: f64, hi: f64) -> (f64, f64) {
+    const BIG: f64 = 1e300;
     if !lo.is_finite() || !hi.is_finite() {
         return (-1.0, 1.0);
     }
+    let (lo, hi) = (lo.clamp(-BIG, BIG), hi.clamp(-BIG, BIG));
     let span = hi - lo;
-    if span < 1e-9 {
-        return (lo - 1.0, hi + 1.0);
+    if span < 1e-9 * (1.0 + lo.abs().max(hi.abs())) {
+        let pad = 1.0_f64.max(1e-3 * lo.abs());
+        return (lo - pad, hi + pad);
     }
     (lo - 0.06 * span, hi + 0.06 * span)
 }
@@ -191,6 +201,7 @@ fn panel_axes<'a, DB: DrawingBackend + 'a>(
 where
     DB::ErrorType: 'static,
 {
+    let (x_span, y_span) = (x.end - x.start, y.end - y.start);
     let mut chart = ChartBuilder::on(area)
         .caption(title, (FONT, 22))
         .margin(12)
@@ -206,8 +217,8 @@ where
         .label_style((FONT, 15))
         .axis_desc_style((FONT, 17))
         .light_line_style(RGBColor(235, 235, 235))
-        .x_label_formatter(&tick_label)
-        .y_label_formatter(&tick_label)
+        .x_label_formatter(&|v| tick_label(v, x_span))
+        .y_label_formatter(&|v| tick_label(v, y_span))
         .draw()
         .map_err(err)?;
     Ok(chart)
@@ -279,12 +290,14 @@ where
     let (top, body) = root.split_vertically(70);
     top.titled(&input.title, (FONT, 30).into_font().style(FontStyle::Bold)).map_err(err)?;
     let areas = body.split_evenly((4, 2));
+    let (_, x_end) = finite_range(0.0, input.duration);
+    let x_end = if input.duration.is_finite() && input.duration > 0.0 { input.duration } else { x_end };
     for (area, panel) in areas.iter().zip(panels(input)) {
         let (y0, y1) = y_range(&panel);
-        let mut chart = panel_axes(area, &panel.title, 0.0..input.duration, y0..y1, "t (s)", panel.y_label)?;
+        let mut chart = panel_axes(area, &panel.title, 0.0..x_end, y0..y1, "t (s)", panel.y_label)?;
         // simplify each curve in (approximate) pixel space: smaller files, and it avoids a
         // plotters bitmap artifact on thick, nearly collinear segments
-        let sx = 700.0 / input.duration.max(1e-9);
+        let sx = 700.0 / x_end.max(1e-9);
         let sy = 380.0 / (y1 - y0);
         for c in &panel.curves {
             let points = simplify(&c.points, sx, sy, 0.25);
@@ -298,12 +311,23 @@ where
     Ok(())
 }
 
-/// An axis tick as a reader writes it: `10`, `0.5`, `-200` (not `10.0` or
-/// `0.30000000000000004`): rounded to 12 significant digits, then the shortest form.
-fn tick_label(v: &f64) -> String {
+/// An axis tick as a reader writes it: `10`, `0.5`, `-200`, `2.5e-7`, `1e300` (not
+/// `10.0`, `0.30000000000000004` or `-0.0000000000000000555`): a value within 1e-9 of
+/// the axis span of zero is zero (the tick generator's rounding noise), others are
+/// rounded to 12 significant digits, then written in the shortest form, in exponent form
+/// below 1e-4 and from 1e6 in magnitude.
+fn tick_label(v: &f64, span: f64) -> String {
+    if v.abs() <= 1e-9 * span.abs() {
+        return "0".into();
+    }
     let r: f64 = format!("{v:.11e}").parse().unwrap_or(*v);
-    // `-0` prints as `0`
-    format!("{}", if r == 0.0 { 0.0 } else { r })
+    if r == 0.0 {
+        "0".into()
+    } else if r.abs() < 1e-4 || r.abs() >= 1e6 {
+        format!("{r:e}")
+    } else {
+        format!("{r}")
+    }
 }
 
 /// Ramer-Douglas-Peucker simplification with tolerance `eps` after scaling x by `sx`
@@ -415,12 +439,8 @@ where
         if !lo.is_finite() {
             (lo, hi) = (0.0, 1.0);
         }
-        if hi - lo < 1e-12 {
-            (lo, hi) = (lo - 0.5, hi + 0.5);
-        }
-        let pad = 0.03 * (hi - lo);
-        let mut chart =
-            panel_axes(area, &panel.title, (lo - pad)..(hi + pad), 0.0..1.02, &panel.x_label, "fraction of runs <= x")?;
+        let (x0, x1) = finite_range(lo, hi);
+        let mut chart = panel_axes(area, &panel.title, x0..x1, 0.0..1.02, &panel.x_label, "fraction of runs <= x")?;
         for (kind, values) in &panel.series {
             let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
             if v.is_empty() {
@@ -433,7 +453,7 @@ where
                 pts.push((*x, i as f64 / n));
                 pts.push((*x, (i + 1) as f64 / n));
             }
-            let sx = 700.0 / (hi - lo + 2.0 * pad);
+            let sx = 700.0 / (x1 - x0);
             let pts = simplify(&pts, sx, 500.0, 0.25);
             draw_curve(
                 &mut chart,
@@ -481,18 +501,50 @@ mod tests {
     use super::*;
 
     #[test]
+    fn huge_values_give_finite_axes() {
+        for (lo, hi) in [(-1e308, 1e308), (f64::MAX, f64::MAX), (-f64::MAX, 0.0), (5.0, 5.0), (0.0, 1e-300)] {
+            let (a, b) = finite_range(lo, hi);
+            assert!(a.is_finite() && b.is_finite() && b > a && (b - a).is_finite(), "{lo} {hi}: {a} {b}");
+        }
+        // and such a figure is drawn (it hung before)
+        let run = RunOutput {
+            samples: (0..50)
+                .map(|k| crate::closed_loop::Sample {
+                    t: k as f64 * 0.1,
+                    alpha_ref: if k < 25 { 1e308 } else { -1e308 },
+                    x: [0.0; 3],
+                    u: 0.0,
+                    meas: [0.0; 3],
+                    d: [f64::MAX; 3],
+                    d_hat: Some([-f64::MAX, 0.0, 1e-300]),
+                })
+                .collect(),
+            termination: crate::closed_loop::Termination::Completed,
+            telemetry: Default::default(),
+        };
+        let input = FigureInput { title: "huge".into(), duration: 5.0, runs: vec![(ControllerKind::PfcNdo, &run)] };
+        let svg = figure_svg(&input).unwrap();
+        assert!(svg.contains("1e300"));
+    }
+
+    #[test]
     fn tick_labels_are_short() {
         let cases = [
             (10.0, "10"),
             (0.1 + 0.2, "0.3"),
             (-200.0, "-200"),
             (-0.0, "0"),
-            (2.5e-7, "0.00000025"),
-            (3e-12, "0.000000000003"),
+            (2.5e-7, "2.5e-7"),
+            (3e-12, "3e-12"),
             (1.0 / 3.0, "0.333333333333"),
+            (1e300, "1e300"),
+            (-2.5e6, "-2.5e6"),
         ];
         for (v, want) in cases {
-            assert_eq!(tick_label(&v), want);
+            assert_eq!(tick_label(&v, 1.0), want);
         }
+        // the tick generator's rounding noise at zero
+        assert_eq!(tick_label(&-5.551115123125783e-17, 0.5), "0");
+        assert_eq!(tick_label(&2.5e-7, 1e-6), "2.5e-7");
     }
 }
