@@ -285,8 +285,8 @@ impl Recorder for Online<'_> {
             }
         }
         if let Some(h) = p.d_hat {
-            for i in 0..3 {
-                self.ndo_acc[i] += (h[i] - p.d[i]).powi(2);
+            for ((acc, h), d) in self.ndo_acc.iter_mut().zip(h).zip(p.d) {
+                *acc += (h - d).powi(2);
             }
             self.ndo_n += 1;
         }

@@ -72,3 +72,50 @@ fn claims_hold_and_can_fail() {
     let md = claims::claims_markdown(&verdicts);
     assert!(md.contains("| 1. ") && md.contains("**PASS**") && !md.contains("**FAIL**"));
 }
+
+/// Every Markdown table of the report has the same number of cells in every row (a `|`
+/// inside a cell is escaped), and every numeric label of every reproduced figure is short
+/// (no floating-point noise such as `-0.0000000000000000555111512313`).
+#[test]
+fn report_tables_parse_and_tick_labels_are_short() {
+    let results = reproduce::run_paper(None).unwrap();
+    let runs: Vec<PresetRuns> =
+        results.iter().map(|r| PresetRuns { scenario: &r.scenario, entries: &r.entries }).collect();
+    let verdicts = claims::evaluate(&runs);
+    for (name, md) in
+        [("claims.md", claims::claims_markdown(&verdicts)), ("summary.md", reproduce::summary_markdown(&results))]
+    {
+        let mut width = None;
+        let mut tables = 0;
+        for line in md.lines() {
+            if !line.starts_with('|') {
+                width = None;
+                continue;
+            }
+            let cells = rpfc_sim::report::md_row_cells(line).len();
+            match width {
+                None => {
+                    width = Some(cells);
+                    tables += 1;
+                }
+                Some(w) => assert_eq!(cells, w, "{name}: {line}"),
+            }
+        }
+        assert!(tables >= 2, "{name}: {tables} tables");
+    }
+    assert!(claims::claims_markdown(&verdicts).contains("max \\|offset\\|"));
+    for r in &results {
+        let input = reproduce::figure_input(&r.scenario, &r.entries);
+        let svg = plot::figure_svg(&input).unwrap();
+        let mut labels = 0;
+        for piece in svg.split("<text").skip(1) {
+            let text = piece.split_once('>').map(|(_, t)| t).unwrap_or("").split("</text>").next().unwrap_or("").trim();
+            let numeric = !text.is_empty() && text.chars().all(|c| c.is_ascii_digit() || "-.e+".contains(c));
+            if numeric {
+                labels += 1;
+                assert!(text.len() <= 8, "{}: tick label '{text}'", r.scenario.name);
+            }
+        }
+        assert!(labels > 50, "{}: {labels} numeric labels", r.scenario.name);
+    }
+}

@@ -548,12 +548,19 @@ fn fmt_opt(v: Option<f64>, unit: &str) -> String {
 }
 
 fn print_summary(m: &Metrics) {
-    outln!("{} / {}: {}", m.scenario, m.controller, m.termination);
+    outln!("{} / {}: {}", output::escape_controls(&m.scenario), m.controller, m.termination);
     outln!("  IAE {:.4} deg s   RMS error {:.4} deg   max |e| {:.3} deg", m.iae, m.rms_error, m.max_abs_error);
-    let offs: Vec<String> =
-        m.offsets.iter().map(|o| format!("[{}, {}] {}", o.t0, o.t1, fmt_opt(o.mean_error, "deg"))).collect();
+    const SHOWN: usize = 8;
+    let offs: Vec<String> = m
+        .offsets
+        .iter()
+        .take(SHOWN)
+        .map(|o| format!("[{}, {}] {}", o.t0, o.t1, fmt_opt(o.mean_error, "deg")))
+        .collect();
     if !offs.is_empty() {
-        outln!("  steady offsets: {}", offs.join("; "));
+        let more = m.offsets.len().saturating_sub(SHOWN);
+        let tail = if more > 0 { format!("; ... {more} more (metrics.json)") } else { String::new() };
+        outln!("  steady offsets: {}{tail}", offs.join("; "));
     }
     outln!(
         "  max |u| {:.3} deg   total variation of u {:.2} deg   at limit {:.1} %",

@@ -13,6 +13,7 @@ use std::fmt::Write as _;
 
 use crate::compare::Entry;
 use crate::controllers::ControllerKind;
+use crate::report::md_cell;
 use crate::scenario::Scenario;
 
 /// A steady offset that counts as "kept" (deg).
@@ -299,7 +300,8 @@ pub fn claims_markdown(claims: &[Claim]) -> String {
     out.push_str("(thresholds in `rpfc_sim::report::claims`).\n\n");
     out.push_str("| claim | verdict |\n|---|---|\n");
     for c in claims {
-        let _ = writeln!(out, "| {}. {} | **{}** |", c.id, c.statement, if c.pass() { "PASS" } else { "FAIL" });
+        let _ =
+            writeln!(out, "| {}. {} | **{}** |", c.id, md_cell(c.statement), if c.pass() { "PASS" } else { "FAIL" });
     }
     for c in claims {
         let _ = writeln!(
@@ -315,7 +317,7 @@ pub fn claims_markdown(claims: &[Claim]) -> String {
             let _ = writeln!(
                 out,
                 "| {} | {} | {} {} | {} |",
-                k.what,
+                md_cell(&k.what),
                 fmt_value(k.value),
                 k.op,
                 fmt_value(k.threshold),

@@ -10,7 +10,7 @@
 //! | (a) angle of attack of every controller and the command | (b) d1 and its NDO estimate |
 //! | (c) NDO estimation error of d1 | (d) d2 and its NDO estimate |
 //! | (e) NDO estimation error of d2 | (f) d3 and its NDO estimate |
-//! | (g) rudder deflection | (h) control command |
+//! | (g) fin deflection | (h) control command |
 //!
 //! The disturbance panels show the run of the first controller with an NDO (PFC + NDO);
 //! the true lumped disturbance is the `d_eff` of that run. Each controller keeps its
@@ -90,7 +90,7 @@ pub const PANEL_TITLES: [&str; 8] = [
     "(d) Lumped disturbance d2 and NDO estimate",
     "(e) NDO estimation error of d2",
     "(f) Lumped disturbance d3 and NDO estimate",
-    "(g) Rudder deflection",
+    "(g) Fin deflection",
     "(h) Control command",
 ];
 
@@ -111,7 +111,7 @@ fn panels(input: &FigureInput) -> Vec<Panel> {
     for ch in 0..3 {
         let mut p = Panel {
             title: PANEL_TITLES[1 + 2 * ch].into(),
-            y_label: ["d1 (deg/s)", "d2 (deg/s^2)", "d3 (deg/s)"][ch],
+            y_label: ["d1 (deg/s)", "d2 (deg/s²)", "d3 (deg/s)"][ch],
             curves: vec![],
         };
         let mut e = Panel { title: PANEL_TITLES[(2 + 2 * ch).min(7)].into(), y_label: "", curves: vec![] };
@@ -125,7 +125,7 @@ fn panels(input: &FigureInput) -> Vec<Panel> {
                 e.curves.push(curve(format!("{} error", kind.label()), color(*kind), false, err));
             }
         }
-        e.y_label = ["error d1 (deg/s)", "error d2 (deg/s^2)", ""][ch];
+        e.y_label = ["error d1 (deg/s)", "error d2 (deg/s²)", ""][ch];
         dist.push((p, e));
     }
     let mut g = Panel { title: PANEL_TITLES[6].into(), y_label: "delta (deg)", curves: vec![] };
