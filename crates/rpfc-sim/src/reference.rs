@@ -27,8 +27,13 @@ pub enum Interpolation {
 }
 
 /// A reference signal. In a scenario file: a `[reference]` table with a `kind` key.
+///
+/// Accepted (checked by [`Scenario::validate`](crate::scenario::Scenario::validate)):
+/// every angle within ±90 deg (for `sine`, `|offset| + |amplitude| <= 90`), every time
+/// finite in [0, 1e6] s, frequency in [0, 1000] Hz, phase within ±1e6 rad. Unknown keys
+/// are rejected for every kind, `eq27` and `eq28` included.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields, from = "RawReference")]
 pub enum ReferenceSignal {
     /// The paper's eq (27).
     Eq27,
@@ -36,45 +41,98 @@ pub enum ReferenceSignal {
     Eq28,
     /// A constant command.
     Constant {
-        /// Value (deg).
+        /// Value (deg), within ±90.
         value: f64,
     },
     /// A single step.
     Step {
-        /// Value before the step (deg).
+        /// Value before the step (deg), within ±90. Default 0.
         #[serde(default)]
         initial: f64,
-        /// Value from the step on (deg).
+        /// Value from the step on (deg), within ±90.
         #[serde(rename = "final")]
         final_value: f64,
-        /// Step time (s).
+        /// Step time (s), in [0, 1e6]. Default 0.
         #[serde(default)]
         time: f64,
     },
     /// A sine wave.
     Sine {
-        /// Amplitude (deg).
+        /// Amplitude (deg), with `|offset| + |amplitude| <= 90`.
         amplitude: f64,
-        /// Frequency (Hz).
+        /// Frequency (Hz), in [0, 1000].
         frequency: f64,
-        /// Phase (rad).
+        /// Phase (rad), within ±1e6. Default 0.
         #[serde(default)]
         phase: f64,
-        /// Offset (deg).
+        /// Offset (deg), with `|offset| + |amplitude| <= 90`. Default 0.
         #[serde(default)]
         offset: f64,
-        /// Start time (s).
+        /// Start time (s), in [0, 1e6]. Default 0.
         #[serde(default)]
         start: f64,
     },
     /// A tabulated list of `[t (s), value (deg)]` points, times strictly increasing.
     Table {
-        /// The points.
+        /// The points: each exactly `[t, value]`, t in [0, 1e6] s, value within ±90 deg;
+        /// at least one.
         points: Vec<[f64; 2]>,
         /// Hold or linear.
         #[serde(default)]
         interpolation: Interpolation,
     },
+}
+
+/// What a `[reference]` table is read as. Unlike unit variants of an internally tagged
+/// enum (which ignore every other key), the empty struct variants `Eq27 {}` and
+/// `Eq28 {}` reject unknown keys; fixed-size pairs must have exactly two elements.
+#[derive(Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+enum RawReference {
+    Eq27 {},
+    Eq28 {},
+    Constant {
+        value: f64,
+    },
+    Step {
+        #[serde(default)]
+        initial: f64,
+        #[serde(rename = "final")]
+        final_value: f64,
+        #[serde(default)]
+        time: f64,
+    },
+    Sine {
+        amplitude: f64,
+        frequency: f64,
+        #[serde(default)]
+        phase: f64,
+        #[serde(default)]
+        offset: f64,
+        #[serde(default)]
+        start: f64,
+    },
+    Table {
+        #[serde(deserialize_with = "crate::scenario::file::reference_points")]
+        points: Vec<[f64; 2]>,
+        #[serde(default)]
+        interpolation: Interpolation,
+    },
+}
+
+impl From<RawReference> for ReferenceSignal {
+    fn from(r: RawReference) -> Self {
+        match r {
+            RawReference::Eq27 {} => Self::Eq27,
+            RawReference::Eq28 {} => Self::Eq28,
+            RawReference::Constant { value } => Self::Constant { value },
+            RawReference::Step { initial, final_value, time } => Self::Step { initial, final_value, time },
+            RawReference::Sine { amplitude, frequency, phase, offset, start } => {
+                Self::Sine { amplitude, frequency, phase, offset, start }
+            }
+            RawReference::Table { points, interpolation } => Self::Table { points, interpolation },
+        }
+    }
 }
 
 impl ReferenceSignal {

@@ -1,8 +1,13 @@
 //! The serde mirror of a scenario TOML file. Every table and key is optional and
 //! defaults to the paper's value; unknown keys are rejected. Validation happens once, in
 //! [`Scenario::validate`](super::Scenario::validate).
+//!
+//! Fixed-size arrays (`[ndo] gains`, `[sdre] q`, `[t0, t1]` windows, `[t, value]` points)
+//! are read by the helpers at the end of this module, which require exactly the right
+//! number of elements: serde's own array visitor ignores extra elements.
 
 use rpfc_core::AirframeParams;
+use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
 use super::{IolEsoSettings, MetricsSettings, NdoSettings, Noise, PfcSettings, SdreSettings};
@@ -13,22 +18,25 @@ use crate::reference::ReferenceSignal;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioFile {
-    /// Short name (defaults to the file stem or preset name).
+    /// Short name (defaults to the file stem or preset name): at most 200 characters, no
+    /// control characters.
     #[serde(default)]
     pub name: Option<String>,
-    /// One line on what the scenario is.
+    /// One line on what the scenario is: no control characters (no line breaks).
     #[serde(default)]
     pub description: String,
-    /// Simulated time (s). Default 10.
+    /// Simulated time (s), in [control_period, 3600], and at most 10^7 RK4 steps
+    /// (`duration / integration_step <= 1e7`). Default 10.
     #[serde(default = "default_duration")]
     pub duration: f64,
-    /// Control period Ts (s). Default 0.01.
+    /// Control period Ts (s), in [1e-4, 1]. Default 0.01.
     #[serde(default = "default_control_period")]
     pub control_period: f64,
-    /// RK4 integration step (s); the control period must be a whole multiple of it.
-    /// Default 0.001.
-    #[serde(default = "default_integration_step")]
-    pub integration_step: f64,
+    /// RK4 integration step (s), in (0, control_period]; the control period must be a
+    /// whole multiple of it, at most 10 000 steps per period. Absent: the default
+    /// [`DEFAULT_INTEGRATION_STEP`] (0.001), which validation writes into the stored file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub integration_step: Option<f64>,
     /// Seed of the measurement-noise stream. Default 1.
     #[serde(default = "default_seed")]
     pub seed: u64,
@@ -37,6 +45,10 @@ pub struct ScenarioFile {
     pub reference: ReferenceSignal,
     /// Airframe parameters (Table 1 by default): the `[airframe]` table, keys as the
     /// fields of [`AirframeParams`] (SI units, aerodynamic coefficients per degree).
+    /// Accepted: the coefficients `a_n b_n c_n d_n a_m b_m c_m d_m` and `g` finite within
+    /// ±1e6; `s d mass iyy tau` in (0, 1e9]; `v` in (0, 1e4] m/s; `rho` in (0, 10]
+    /// kg/m^3; `mach` in (0, 20]; and the derived coefficients K1, K2, b2, 1/tau finite
+    /// and non-zero.
     #[serde(default)]
     pub airframe: AirframeParams,
     /// Parameter uncertainties of the truth plant (fractions).
@@ -74,12 +86,122 @@ fn default_duration() -> f64 {
 fn default_control_period() -> f64 {
     0.01
 }
-fn default_integration_step() -> f64 {
-    0.001
-}
+/// The RK4 step used when the file has no `integration_step` (s).
+pub const DEFAULT_INTEGRATION_STEP: f64 = 0.001;
+
 fn default_seed() -> u64 {
     1
 }
 fn default_reference() -> ReferenceSignal {
     ReferenceSignal::Eq27
+}
+
+/// Read a fixed-size array of numbers that must have exactly `N` elements; `field` (e.g.
+/// `ndo.gains`) and `what` (e.g. `[l_alpha, l_q, l_delta]`) name it in errors.
+pub(crate) fn exact_numbers<'de, D: Deserializer<'de>, const N: usize>(
+    d: D,
+    field: &str,
+    what: &str,
+) -> Result<[f64; N], D::Error> {
+    d.deserialize_seq(ExactNumbers::<N> { field, what })
+}
+
+/// Read a list of `[a, b]` pairs (each exactly two numbers); `field` names the list.
+pub(crate) fn number_pairs<'de, D: Deserializer<'de>>(
+    d: D,
+    field: &str,
+    what: &str,
+) -> Result<Vec<[f64; 2]>, D::Error> {
+    d.deserialize_seq(NumberPairs { field, what })
+}
+
+struct ExactNumbers<'a, const N: usize> {
+    field: &'a str,
+    what: &'a str,
+}
+
+impl<'de, const N: usize> Visitor<'de> for ExactNumbers<'_, N> {
+    type Value = [f64; N];
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(f, "{}: exactly {N} numbers {}", self.field, self.what)
+    }
+
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        let mut out = [0.0; N];
+        let mut found = 0usize;
+        let mut ended = false;
+        while found < N && !ended {
+            match seq.next_element::<f64>() {
+                Ok(Some(v)) => {
+                    out[found] = v;
+                    found += 1;
+                }
+                Ok(None) => ended = true,
+                Err(e) => return Err(de::Error::custom(format_args!("{}[{found}]: {e}", self.field))),
+            }
+        }
+        // count (and consume) whatever follows, of any type
+        while !ended && seq.next_element::<IgnoredAny>()?.is_some() {
+            found += 1;
+        }
+        if found == N {
+            Ok(out)
+        } else {
+            Err(de::Error::custom(format_args!(
+                "{}: expected exactly {N} numbers {}, found {found} element{}",
+                self.field,
+                self.what,
+                if found == 1 { "" } else { "s" }
+            )))
+        }
+    }
+}
+
+impl<'de, const N: usize> DeserializeSeed<'de> for ExactNumbers<'_, N> {
+    type Value = [f64; N];
+
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+        d.deserialize_seq(self)
+    }
+}
+
+struct NumberPairs<'a> {
+    field: &'a str,
+    what: &'a str,
+}
+
+impl<'de> Visitor<'de> for NumberPairs<'_> {
+    type Value = Vec<[f64; 2]>;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(f, "{}: a list of {}", self.field, self.what)
+    }
+
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        let mut out = Vec::new();
+        loop {
+            let field = format!("{}[{}]", self.field, out.len());
+            match seq.next_element_seed(ExactNumbers::<2> { field: &field, what: self.what })? {
+                Some(p) => out.push(p),
+                None => return Ok(out),
+            }
+        }
+    }
+}
+
+pub(crate) fn ndo_gains<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+    exact_numbers(d, "ndo.gains", "[l_alpha, l_q, l_delta]")
+}
+
+pub(crate) fn sdre_q<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+    exact_numbers(d, "sdre.q", "[q_alpha, q_q, q_delta]")
+}
+
+pub(crate) fn offset_windows<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 2]>>, D::Error> {
+    number_pairs(d, "metrics.offset_windows", "[t0, t1]").map(Some)
+}
+
+pub(crate) fn reference_points<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<[f64; 2]>, D::Error> {
+    number_pairs(d, "reference.points", "[t, value]")
 }

@@ -9,14 +9,24 @@
 //! let s = Scenario::from_toml("duration = 4.0\n[noise]\nalpha = 0.1", "my.toml", "mine").unwrap();
 //! assert_eq!((s.name.as_str(), s.steps(), s.noise.alpha), ("mine", 400, 0.1));
 //! let err = Scenario::from_toml("[noise]\nalpha = -1.0", "my.toml", "mine").unwrap_err();
-//! assert_eq!(err.to_string(), "scenario my.toml: noise.alpha = -1: expected a finite number >= 0");
+//! assert_eq!(err.to_string(), "scenario my.toml: noise.alpha = -1: expected a number in [0, 10] deg");
+//! let err = Scenario::from_toml("duration = 4.0\n[ndo]\ngains = [1, 2, 3, 4]", "my.toml", "mine").unwrap_err();
+//! assert_eq!(
+//!     err.to_string(),
+//!     "scenario my.toml: line 3, column 9: ndo.gains: expected exactly 3 numbers [l_alpha, l_q, l_delta], found 4 elements"
+//! );
 //! ```
 //!
 //! [`ScenarioFile`] mirrors the file; [`Scenario::validate`] checks every field (finite,
-//! in range) and reports the first bad one with its name, the value given and what is
-//! accepted.
+//! within its documented physical range) and reports the first bad one with its name,
+//! the value given and what is accepted. Every input is bounded, so that no number that
+//! is not finite can come out of a run that the loop does not end as diverged.
+//!
+//! Errors are one line ([`ScenarioError`]): parse errors give `line L, column C:` and
+//! toml's message without its excerpt of the input, control characters are escaped, and
+//! files larger than [`MAX_FILE_BYTES`] are refused unread.
 
-mod file;
+pub(crate) mod file;
 pub mod presets;
 
 pub use file::ScenarioFile;
@@ -32,19 +42,21 @@ use crate::plant::{Disturbance, Plant, ServoLimits, Uncertainty};
 use crate::reference::ReferenceSignal;
 
 /// Why a scenario could not be loaded.
+///
+/// Every message is one line: control characters in it (from a file name, a key or a
+/// value) are escaped (`\n`, `\u{1b}`), long values are shortened, and the input text is
+/// never echoed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum ScenarioError {
     /// The TOML could not be parsed into a scenario (syntax error, unknown key, wrong type).
-    #[error("scenario {origin}: {message}")]
     Parse {
         /// The file or preset.
         origin: String,
-        /// The parser's message, with line and column.
+        /// Where (`line L, column C: `, when known) and the parser's message, one line.
         message: String,
     },
     /// A field has a value outside its accepted range.
-    #[error("scenario {origin}: {field} = {value}: expected {expected}")]
     Invalid {
         /// The file or preset.
         origin: String,
@@ -56,7 +68,6 @@ pub enum ScenarioError {
         expected: String,
     },
     /// Neither a preset nor a readable file.
-    #[error("unknown scenario '{name}': not a preset (available: {available}) and no such file")]
     Unknown {
         /// What was asked for.
         name: String,
@@ -64,28 +75,134 @@ pub enum ScenarioError {
         available: String,
     },
     /// The file exists but could not be read.
-    #[error("cannot read scenario file {path}: {message}")]
     Io {
         /// The path.
         path: String,
         /// The OS error.
         message: String,
     },
+    /// The file is larger than [`MAX_FILE_BYTES`]; it was not read.
+    TooLarge {
+        /// The path.
+        origin: String,
+        /// Its size in bytes (from its metadata), or how much was read of it.
+        bytes: u64,
+        /// `bytes` is a lower bound: the file grew, or has no known size.
+        at_least: bool,
+    },
+    /// The name given is both a preset and a file in the current directory.
+    Ambiguous {
+        /// What was asked for.
+        name: String,
+    },
 }
+
+impl std::fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let line = match self {
+            Self::Parse { origin, message } => format!("scenario {origin}: {message}"),
+            Self::Invalid { origin, field, value, expected } => {
+                format!("scenario {origin}: {field} = {value}: expected {expected}")
+            }
+            Self::Unknown { name, available } => {
+                format!("unknown scenario '{name}': not a preset (available: {available}) and no such file")
+            }
+            Self::Io { path, message } => format!("cannot read scenario file {path}: {message}"),
+            Self::TooLarge { origin, bytes, at_least } => format!(
+                "scenario {origin}: file is {}{bytes} bytes: expected at most {} MiB",
+                if *at_least { "at least " } else { "" },
+                MAX_FILE_BYTES >> 20
+            ),
+            Self::Ambiguous { name } => format!(
+                "'{name}' is both a preset and a file in this directory: write ./{name} for the file, or rename it"
+            ),
+        };
+        f.write_str(&escape_controls(&line))
+    }
+}
+
+/// `s` with every control character escaped (`\n`, `\t`, `\u{1b}`): nothing in an error
+/// message may move the cursor, change colours or start a new line on a terminal.
+pub fn escape_controls(s: &str) -> std::borrow::Cow<'_, str> {
+    if !s.chars().any(char::is_control) {
+        return std::borrow::Cow::Borrowed(s);
+    }
+    let mut out = String::with_capacity(s.len() + 8);
+    for c in s.chars() {
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    std::borrow::Cow::Owned(out)
+}
+
+/// At most `max` characters of `s`, with `...` when shortened.
+fn clip(s: &str, max: usize) -> String {
+    match s.char_indices().nth(max) {
+        Some((i, _)) => format!("{}...", &s[..i]),
+        None => s.to_string(),
+    }
+}
+
+/// A number as written in messages: plain for moderate magnitudes, else in exponent
+/// form (`1e308`, not 309 digits).
+fn num(v: f64) -> String {
+    let a = v.abs();
+    if !v.is_finite() || a == 0.0 || (1e-4..1e5).contains(&a) {
+        v.to_string()
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// 1-based line and column (in characters) of byte offset `at` of `text`.
+fn line_column(text: &str, at: usize) -> (usize, usize) {
+    let mut at = at.min(text.len());
+    while !text.is_char_boundary(at) {
+        at -= 1;
+    }
+    let before = &text[..at];
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    (before.bytes().filter(|&b| b == b'\n').count() + 1, before[line_start..].chars().count() + 1)
+}
+
+/// The parser's error as one line: where, then toml's message without its excerpt of the
+/// input (`toml::de::Error`'s `Display` quotes the whole offending line).
+fn parse_error(text: &str, origin: &str, e: &toml::de::Error) -> ScenarioError {
+    // toml's message is one line; a line break in it comes from the input (a key or a
+    // string) and is escaped by `Display`
+    let message = clip(e.message().trim(), MAX_MESSAGE_CHARS);
+    let message = match e.span() {
+        Some(span) => {
+            let (line, column) = line_column(text, span.start);
+            format!("line {line}, column {column}: {message}")
+        }
+        None => message,
+    };
+    ScenarioError::Parse { origin: origin.to_string(), message }
+}
+
+/// Longest parser message kept in an error (characters).
+const MAX_MESSAGE_CHARS: usize = 400;
+
+/// Longest value kept in an error (characters).
+const MAX_VALUE_CHARS: usize = 120;
 
 /// Measurement noise: standard deviations of zero-mean Gaussian white noise, one sample
 /// per control period.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Noise {
-    /// On alpha (deg). The paper: 0.1.
+    /// On alpha (deg), in [0, 10]. The paper: 0.1.
     pub alpha: f64,
-    /// On q (deg/s). The paper: 1.
+    /// On q (deg/s), in [0, 10]. The paper: 1.
     pub q: f64,
-    /// On delta (deg). The paper: 0.1.
+    /// On delta (deg), in [0, 10]. The paper: 0.1.
     pub delta: f64,
-    /// The paper's exception: the alpha noise IOL + ESO gets instead of `alpha` (deg).
-    /// The paper: 0.01. Absent: IOL + ESO gets the same noise as the others.
+    /// The paper's exception: the alpha noise IOL + ESO gets instead of `alpha` (deg),
+    /// in [0, 10]. The paper: 0.01. Absent: IOL + ESO gets the same noise as the others.
     pub iol_eso_alpha: Option<f64>,
 }
 
@@ -100,7 +217,7 @@ impl Noise {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PfcSettings {
-    /// Settling time of the reference trajectory T_r (s). The paper: 0.2.
+    /// Settling time of the reference trajectory T_r (s), in (0, 100]. The paper: 0.2.
     pub rise_time: f64,
     /// Coincidence points (control periods), strictly increasing, 1 to 8 of them, each
     /// in 1..=200. The paper: [7, 8].
@@ -120,7 +237,9 @@ impl Default for PfcSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NdoSettings {
-    /// Observer gains `[l_alpha, l_q, l_delta]` (1/s). The paper: [20, 30, 40].
+    /// Observer gains `[l_alpha, l_q, l_delta]` (1/s): exactly 3, each in (0, 1e4]. The
+    /// paper: [20, 30, 40].
+    #[serde(deserialize_with = "file::ndo_gains")]
     pub gains: [f64; 3],
 }
 
@@ -134,9 +253,10 @@ impl Default for NdoSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SdreSettings {
-    /// State weights `Q = diag(q)`. The paper: [100, 4, 1].
+    /// State weights `Q = diag(q)`: exactly 3, each in (0, 1e12]. The paper: [100, 4, 1].
+    #[serde(deserialize_with = "file::sdre_q")]
     pub q: [f64; 3],
-    /// Input weight `R`. The paper: 10.
+    /// Input weight `R`, in (0, 1e12]. The paper: 10.
     pub r: f64,
     /// Warm-start each period's Riccati solve from the previous solution. Default true.
     pub warm_start: bool,
@@ -152,11 +272,11 @@ impl Default for SdreSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IolEsoSettings {
-    /// Tracking-error bandwidth ω_c (rad/s). The paper: "10".
+    /// Tracking-error bandwidth ω_c (rad/s), in (0, 1e4]. The paper: "10".
     pub control_bandwidth: f64,
-    /// ESO bandwidth ω_o (rad/s). The paper: "100".
+    /// ESO bandwidth ω_o (rad/s), in (0, 1e4]. The paper: "100".
     pub observer_bandwidth: f64,
-    /// Reference prefilter bandwidth ω_f (rad/s). Default 20.
+    /// Reference prefilter bandwidth ω_f (rad/s), in (0, 1e4]. Default 20.
     pub prefilter_bandwidth: f64,
     /// Anti-windup by reference re-initialization. Default true.
     pub anti_windup: bool,
@@ -172,17 +292,20 @@ impl Default for IolEsoSettings {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MetricsSettings {
-    /// Steady-offset windows `[[t0, t1], ...]` (s). Absent: the reference's default
-    /// windows (PAPER-NOTES for eq 27 / 28).
+    /// Steady-offset windows `[[t0, t1], ...]` (s), each exactly two times with
+    /// `0 <= t0 < t1 <= duration`. Absent: the reference's default windows (PAPER-NOTES
+    /// for eq 27 / 28).
+    #[serde(deserialize_with = "file::offset_windows")]
     pub offset_windows: Option<Vec<[f64; 2]>>,
-    /// Start of the recovery measurement (s): the instant the command comes back within
-    /// reach after a saturation (eq 28: 2 s). Absent: no recovery time is computed.
+    /// Start of the recovery measurement (s), in [0, duration): the instant the command
+    /// comes back within reach after a saturation (eq 28: 2 s). Absent: no recovery time
+    /// is computed.
     pub recovery_from: Option<f64>,
-    /// End of the recovery segment (s). Absent: 0.1 s before the next command step after
+    /// End of the recovery segment (s), in (recovery_from, duration]. Absent: 0.1 s before the next command step after
     /// `recovery_from` (predictive controllers read the command ahead and start moving
     /// before the step), or the end of the run.
     pub recovery_until: Option<f64>,
-    /// Recovery band (deg): recovered once |error| stays within it until
+    /// Recovery band (deg), in (0, 180]: recovered once |error| stays within it until
     /// `recovery_until`. Default 0.5.
     pub recovery_band: Option<f64>,
 }
@@ -247,8 +370,39 @@ pub const RECOVERY_LOOKAHEAD: f64 = 0.1;
 /// Largest number of RK4 steps per control period.
 pub const MAX_SUBSTEPS: f64 = 10_000.0;
 
-/// Largest number of control steps a scenario may ask for.
+/// Largest number of control steps a scenario may ask for (implied by
+/// [`MAX_RK4_STEPS`], as `integration_step <= control_period`).
 pub const MAX_STEPS: f64 = 10_000_000.0;
+
+/// Largest number of RK4 steps of a whole run (`duration / integration_step`).
+pub const MAX_RK4_STEPS: f64 = 10_000_000.0;
+
+/// Longest run (s).
+pub const MAX_DURATION: f64 = 3600.0;
+
+/// Shortest and longest control period (s). Times are recorded rounded to 1 ns, so a
+/// much shorter period would repeat them.
+pub const CONTROL_PERIOD_RANGE: [f64; 2] = [1e-4, 1.0];
+
+/// Largest scenario file read (bytes): 16 MiB.
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
+
+/// Longest scenario name (characters).
+pub const MAX_NAME_CHARS: usize = 200;
+
+/// Largest |angle| of any reference value (deg).
+const MAX_ANGLE: f64 = 90.0;
+/// Largest reference time (s).
+const MAX_REFERENCE_TIME: f64 = 1e6;
+
+/// A bound of an accepted interval.
+#[derive(Clone, Copy)]
+enum B {
+    /// Included.
+    In(f64),
+    /// Excluded.
+    Ex(f64),
+}
 
 struct Checker<'a> {
     origin: &'a str,
@@ -259,52 +413,134 @@ impl Checker<'_> {
         ScenarioError::Invalid {
             origin: self.origin.to_string(),
             field: field.to_string(),
-            value: value.to_string(),
+            value: clip(&value.to_string(), MAX_VALUE_CHARS),
             expected: expected.to_string(),
         }
     }
-    fn finite(&self, field: &str, v: f64) -> Result<f64, ScenarioError> {
-        if v.is_finite() {
+    /// `v` finite and within `[lo, hi]` (each bound included or not); `unit` ends the
+    /// message.
+    fn range(&self, field: &str, v: f64, lo: B, hi: B, unit: &str) -> Result<f64, ScenarioError> {
+        let above = match lo {
+            B::In(l) => v >= l,
+            B::Ex(l) => v > l,
+        };
+        let below = match hi {
+            B::In(h) => v <= h,
+            B::Ex(h) => v < h,
+        };
+        if v.is_finite() && above && below {
+            return Ok(v);
+        }
+        let (open, l) = match lo {
+            B::In(l) => ('[', l),
+            B::Ex(l) => ('(', l),
+        };
+        let (close, h) = match hi {
+            B::In(h) => (']', h),
+            B::Ex(h) => (')', h),
+        };
+        let unit = if unit.is_empty() { String::new() } else { format!(" {unit}") };
+        Err(self.fail(field, num(v), &format!("a number in {open}{}, {}{close}{unit}", num(l), num(h))))
+    }
+    /// `v` finite with `|v| <= max`.
+    fn within(&self, field: &str, v: f64, max: f64, unit: &str) -> Result<f64, ScenarioError> {
+        if v.is_finite() && v.abs() <= max {
             Ok(v)
         } else {
-            Err(self.fail(field, v, "a finite number"))
+            let unit = if unit.is_empty() { String::new() } else { format!(" {unit}") };
+            Err(self.fail(field, num(v), &format!("a number within ±{}{unit}", num(max))))
         }
     }
-    fn positive(&self, field: &str, v: f64) -> Result<f64, ScenarioError> {
-        if v.is_finite() && v > 0.0 {
+    /// `v` in (0, max].
+    fn positive(&self, field: &str, v: f64, max: f64, unit: &str) -> Result<f64, ScenarioError> {
+        self.range(field, v, B::Ex(0.0), B::In(max), unit)
+    }
+    /// A relative uncertainty: in (-1, 10].
+    fn fraction(&self, field: &str, v: f64) -> Result<f64, ScenarioError> {
+        if v.is_finite() && v > -1.0 && v <= 10.0 {
             Ok(v)
         } else {
-            Err(self.fail(field, v, "a finite number > 0"))
+            Err(self.fail(field, num(v), "a fraction in (-1, 10] (e.g. 0.3 for +30 %)"))
         }
     }
-    fn non_negative(&self, field: &str, v: f64) -> Result<f64, ScenarioError> {
-        if v.is_finite() && v >= 0.0 {
-            Ok(v)
-        } else {
-            Err(self.fail(field, v, "a finite number >= 0"))
+    /// A label: no control characters, at most `max` characters.
+    fn label(&self, field: &str, s: &str, max: usize) -> Result<(), ScenarioError> {
+        let n = s.chars().count();
+        if n > max {
+            return Err(self.fail(
+                field,
+                format!("{:?} ({n} characters)", clip(s, 40)),
+                &format!("at most {max} characters"),
+            ));
         }
-    }
-    fn above_minus_one(&self, field: &str, v: f64) -> Result<f64, ScenarioError> {
-        if v.is_finite() && v > -1.0 {
-            Ok(v)
-        } else {
-            Err(self.fail(field, v, "a finite fraction > -1 (e.g. 0.3 for +30 %)"))
+        if s.chars().any(char::is_control) {
+            return Err(self.fail(field, format!("{:?}", clip(s, 60)), "text without control characters (one line)"));
         }
+        Ok(())
     }
+}
+
+/// What `spec` names, for [`Scenario::load`].
+fn is_explicit_path(spec: &str) -> bool {
+    spec.chars().any(std::path::is_separator) || spec.ends_with(".toml")
+}
+
+/// Read at most [`MAX_FILE_BYTES`] of a file as UTF-8 text; `origin` names it in errors.
+fn read_limited(path: &Path, origin: &str) -> Result<String, ScenarioError> {
+    use std::io::Read;
+    let io = |e: std::io::Error| ScenarioError::Io { path: origin.to_string(), message: e.to_string() };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    if len > MAX_FILE_BYTES {
+        return Err(ScenarioError::TooLarge { origin: origin.to_string(), bytes: len, at_least: false });
+    }
+    let mut bytes = Vec::with_capacity(len as usize);
+    file.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(ScenarioError::TooLarge { origin: origin.to_string(), bytes: bytes.len() as u64, at_least: true });
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let valid = std::str::from_utf8(&e.as_bytes()[..at]).unwrap_or_default();
+        let (line, column) = line_column(valid, at);
+        ScenarioError::Parse {
+            origin: origin.to_string(),
+            message: format!("line {line}, column {column}: not UTF-8 text (invalid byte at offset {at})"),
+        }
+    })
 }
 
 impl Scenario {
     /// Load a preset by name, or a TOML file by path.
+    ///
+    /// A `spec` with a path separator or ending in `.toml` is always a file. A preset
+    /// name that is also a file in the current directory is refused
+    /// ([`ScenarioError::Ambiguous`]): write `./fig4` for the file. Files larger than
+    /// [`MAX_FILE_BYTES`] are refused without being read.
     pub fn load(spec: &str) -> Result<Self, ScenarioError> {
-        if let Some(text) = presets::get(spec) {
-            return Self::from_toml(text, spec, spec);
+        Self::load_in(spec, None)
+    }
+
+    /// [`Scenario::load`] with relative paths resolved in `dir` (`None`: the current
+    /// directory); messages name `spec` as given.
+    fn load_in(spec: &str, dir: Option<&Path>) -> Result<Self, ScenarioError> {
+        let path = match dir {
+            Some(d) => d.join(spec),
+            None => Path::new(spec).to_path_buf(),
+        };
+        if !is_explicit_path(spec) {
+            if let Some(text) = presets::get(spec) {
+                if path.is_file() {
+                    return Err(ScenarioError::Ambiguous { name: spec.to_string() });
+                }
+                return Self::from_toml(text, spec, spec);
+            }
         }
-        let path = Path::new(spec);
         if path.is_file() {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| ScenarioError::Io { path: spec.to_string(), message: e.to_string() })?;
-            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scenario");
-            return Self::from_toml(&text, spec, stem);
+            let text = read_limited(&path, spec)?;
+            let stem = path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_else(|| "scenario".into());
+            let stem = clip(&escape_controls(&stem), MAX_NAME_CHARS);
+            return Self::from_toml(&text, spec, &stem);
         }
         Err(ScenarioError::Unknown { name: spec.to_string(), available: presets::names().join(", ") })
     }
@@ -312,43 +548,74 @@ impl Scenario {
     /// Parse and validate TOML text. `origin` names it in errors; `default_name` is used
     /// when the file has no `name`.
     pub fn from_toml(text: &str, origin: &str, default_name: &str) -> Result<Self, ScenarioError> {
-        let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            origin: origin.to_string(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| parse_error(text, origin, &e))?;
         Self::validate(file, origin, default_name)
     }
 
-    /// Validate a parsed file.
-    pub fn validate(file: ScenarioFile, origin: &str, default_name: &str) -> Result<Self, ScenarioError> {
+    /// Validate a parsed file. The first field outside its documented range is reported
+    /// (see [`ScenarioFile`] and the README for every range); the stored file gets the
+    /// defaults filled in (`integration_step`).
+    pub fn validate(mut file: ScenarioFile, origin: &str, default_name: &str) -> Result<Self, ScenarioError> {
         let c = Checker { origin };
-        let duration = c.positive("duration", file.duration)?;
-        let ts = c.positive("control_period", file.control_period)?;
-        let h = c.positive("integration_step", file.integration_step)?;
+        if let Some(name) = &file.name {
+            c.label("name", name, MAX_NAME_CHARS)?;
+        }
+        c.label("description", &file.description, usize::MAX)?;
+        let [ts_min, ts_max] = CONTROL_PERIOD_RANGE;
+        let ts = c.range("control_period", file.control_period, B::In(ts_min), B::In(ts_max), "s")?;
+        let duration = file.duration;
+        if !(duration.is_finite() && duration >= ts && duration <= MAX_DURATION) {
+            return Err(c.fail(
+                "duration",
+                num(duration),
+                &format!("a number in [control_period = {}, {}] s", num(ts), num(MAX_DURATION)),
+            ));
+        }
+        // an error about a value the user never wrote says it is the default
+        let (h, h_field) = match file.integration_step {
+            Some(h) => (h, "integration_step".to_string()),
+            None => (
+                file::DEFAULT_INTEGRATION_STEP,
+                format!("integration_step (default {})", num(file::DEFAULT_INTEGRATION_STEP)),
+            ),
+        };
+        if !(h.is_finite() && h > 0.0) {
+            return Err(c.fail(&h_field, num(h), "a number > 0 s"));
+        }
         if h > ts {
-            return Err(c.fail("integration_step", h, "at most control_period"));
+            return Err(c.fail(&h_field, num(h), &format!("at most control_period ({} s)", num(ts))));
         }
         let ratio = ts / h;
         if (ratio - ratio.round()).abs() > 1e-9 * ratio {
             return Err(c.fail(
-                "integration_step",
-                h,
-                &format!("a whole fraction of control_period = {ts} (control_period / integration_step = {ratio} is not an integer)"),
+                &h_field,
+                num(h),
+                &format!("a whole fraction of control_period = {} (control_period / integration_step = {ratio} is not an integer)", num(ts)),
             ));
         }
         if ratio > MAX_SUBSTEPS {
             return Err(c.fail(
-                "integration_step",
-                h,
+                &h_field,
+                num(h),
                 &format!(
                     "at most {MAX_SUBSTEPS} RK4 steps per control period (integration_step >= {})",
-                    ts / MAX_SUBSTEPS
+                    num(ts / MAX_SUBSTEPS)
                 ),
             ));
         }
-        if duration / ts > MAX_STEPS {
-            return Err(c.fail("duration", duration, &format!("at most {MAX_STEPS} control periods")));
+        if duration / h > MAX_RK4_STEPS {
+            return Err(c.fail(
+                "duration",
+                num(duration),
+                &format!(
+                    "at most {} RK4 steps of {h_field} = {} s: duration <= {} s",
+                    num(MAX_RK4_STEPS),
+                    num(h),
+                    num(MAX_RK4_STEPS * h)
+                ),
+            ));
         }
+        file.integration_step = Some(h);
         validate_reference(&c, &file.reference)?;
         let a = &file.airframe;
         for (field, v) in [
@@ -362,19 +629,19 @@ impl Scenario {
             ("airframe.d_m", a.d_m),
             ("airframe.g", a.g),
         ] {
-            c.finite(field, v)?;
+            c.within(field, v, 1e6, "")?;
         }
-        for (field, v) in [
-            ("airframe.s", a.s),
-            ("airframe.d", a.d),
-            ("airframe.mass", a.mass),
-            ("airframe.iyy", a.iyy),
-            ("airframe.tau", a.tau),
-            ("airframe.v", a.v),
-            ("airframe.rho", a.rho),
-            ("airframe.mach", a.mach),
+        for (field, v, max, unit) in [
+            ("airframe.s", a.s, 1e9, "m^2"),
+            ("airframe.d", a.d, 1e9, "m"),
+            ("airframe.mass", a.mass, 1e9, "kg"),
+            ("airframe.iyy", a.iyy, 1e9, "kg m^2"),
+            ("airframe.tau", a.tau, 1e9, "s"),
+            ("airframe.v", a.v, 1e4, "m/s"),
+            ("airframe.rho", a.rho, 10.0, "kg/m^3"),
+            ("airframe.mach", a.mach, 20.0, ""),
         ] {
-            c.positive(field, v)?;
+            c.positive(field, v, max, unit)?;
         }
         // the derived coefficients of eq (2) must be finite and non-zero too (e.g. a
         // subnormal tau or mass would make them infinite)
@@ -388,34 +655,34 @@ impl Scenario {
             if !v.is_finite() || v == 0.0 {
                 return Err(c.fail(
                     "airframe",
-                    format!("{what} = {v}"),
+                    format!("{what} = {}", num(v)),
                     "parameters whose derived coefficients are finite and non-zero",
                 ));
             }
         }
         let u = &file.uncertainty;
-        c.above_minus_one("uncertainty.f1", u.f1)?;
-        c.above_minus_one("uncertainty.b1", u.b1)?;
-        c.above_minus_one("uncertainty.f2", u.f2)?;
-        c.above_minus_one("uncertainty.b2", u.b2)?;
-        c.above_minus_one("uncertainty.tau", u.tau)?;
+        c.fraction("uncertainty.f1", u.f1)?;
+        c.fraction("uncertainty.b1", u.b1)?;
+        c.fraction("uncertainty.f2", u.f2)?;
+        c.fraction("uncertainty.b2", u.b2)?;
+        c.fraction("uncertainty.tau", u.tau)?;
         let d = &file.disturbance;
-        c.finite("disturbance.d1", d.d1)?;
-        c.finite("disturbance.d2", d.d2)?;
-        c.finite("disturbance.d3", d.d3)?;
+        c.within("disturbance.d1", d.d1, 1000.0, "deg/s")?;
+        c.within("disturbance.d2", d.d2, 10_000.0, "deg/s²")?;
+        c.within("disturbance.d3", d.d3, 1000.0, "deg/s")?;
         let n = &file.noise;
-        c.non_negative("noise.alpha", n.alpha)?;
-        c.non_negative("noise.q", n.q)?;
-        c.non_negative("noise.delta", n.delta)?;
+        c.range("noise.alpha", n.alpha, B::In(0.0), B::In(10.0), "deg")?;
+        c.range("noise.q", n.q, B::In(0.0), B::In(10.0), "deg/s")?;
+        c.range("noise.delta", n.delta, B::In(0.0), B::In(10.0), "deg")?;
         if let Some(v) = n.iol_eso_alpha {
-            c.non_negative("noise.iol_eso_alpha", v)?;
+            c.range("noise.iol_eso_alpha", v, B::In(0.0), B::In(10.0), "deg")?;
         }
         let s = &file.servo;
-        c.positive("servo.position_limit", s.position_limit)?;
-        c.positive("servo.rate_limit", s.rate_limit)?;
-        c.positive("servo.command_limit", s.command_limit)?;
+        c.positive("servo.position_limit", s.position_limit, 90.0, "deg")?;
+        c.positive("servo.rate_limit", s.rate_limit, 1e5, "deg/s")?;
+        c.positive("servo.command_limit", s.command_limit, 90.0, "deg")?;
         let p = &file.pfc;
-        c.positive("pfc.rise_time", p.rise_time)?;
+        c.positive("pfc.rise_time", p.rise_time, 100.0, "s")?;
         let cp = CoincidencePoints::new(&p.coincidence)
             .map_err(|e| c.fail("pfc.coincidence", format!("{:?}", p.coincidence), e.expected))?;
         let bf = BaseFunctions::from_count(p.base_functions)
@@ -428,16 +695,16 @@ impl Scenario {
             ));
         }
         for (i, g) in file.ndo.gains.iter().enumerate() {
-            c.positive(&format!("ndo.gains[{i}]"), *g)?;
+            c.positive(&format!("ndo.gains[{i}]"), *g, 1e4, "1/s")?;
         }
         for (i, v) in file.sdre.q.iter().enumerate() {
-            c.positive(&format!("sdre.q[{i}]"), *v)?;
+            c.positive(&format!("sdre.q[{i}]"), *v, 1e12, "")?;
         }
-        c.positive("sdre.r", file.sdre.r)?;
+        c.positive("sdre.r", file.sdre.r, 1e12, "")?;
         let io = &file.iol_eso;
-        c.positive("iol_eso.control_bandwidth", io.control_bandwidth)?;
-        c.positive("iol_eso.observer_bandwidth", io.observer_bandwidth)?;
-        c.positive("iol_eso.prefilter_bandwidth", io.prefilter_bandwidth)?;
+        c.positive("iol_eso.control_bandwidth", io.control_bandwidth, 1e4, "rad/s")?;
+        c.positive("iol_eso.observer_bandwidth", io.observer_bandwidth, 1e4, "rad/s")?;
+        c.positive("iol_eso.prefilter_bandwidth", io.prefilter_bandwidth, 1e4, "rad/s")?;
         let m = &file.metrics;
         let offset_windows = match &m.offset_windows {
             Some(w) => {
@@ -452,7 +719,7 @@ impl Scenario {
                         return Err(c.fail(
                             &field,
                             format!("{win:?}"),
-                            &format!("[t0, t1] with 0 <= t0 < t1 <= duration ({duration})"),
+                            &format!("[t0, t1] with 0 <= t0 < t1 <= duration ({})", num(duration)),
                         ));
                     }
                 }
@@ -479,7 +746,7 @@ impl Scenario {
             }
             Some(from) => {
                 if !(from.is_finite() && from >= 0.0 && from < duration) {
-                    return Err(c.fail("metrics.recovery_from", from, &format!("a time in [0, {duration})")));
+                    return Err(c.fail("metrics.recovery_from", num(from), &format!("a time in [0, {})", num(duration))));
                 }
                 let until = match m.recovery_until {
                     Some(u) => u,
@@ -489,9 +756,13 @@ impl Scenario {
                     },
                 };
                 if !(until.is_finite() && until > from && until <= duration) {
-                    return Err(c.fail("metrics.recovery_until", until, &format!("a time in ({from}, {duration}]")));
+                    return Err(c.fail(
+                        "metrics.recovery_until",
+                        num(until),
+                        &format!("a time in ({}, {}]", num(from), num(duration)),
+                    ));
                 }
-                let band = c.positive("metrics.recovery_band", m.recovery_band.unwrap_or(0.5))?;
+                let band = c.positive("metrics.recovery_band", m.recovery_band.unwrap_or(0.5), 180.0, "deg")?;
                 Some(Recovery { from, until, band })
             }
         };
@@ -583,20 +854,28 @@ impl Scenario {
 }
 
 fn validate_reference(c: &Checker, r: &ReferenceSignal) -> Result<(), ScenarioError> {
+    let time = |field: &str, v: f64| c.range(field, v, B::In(0.0), B::In(MAX_REFERENCE_TIME), "s").map(|_| ());
     match r {
         ReferenceSignal::Eq27 | ReferenceSignal::Eq28 => Ok(()),
-        ReferenceSignal::Constant { value } => c.finite("reference.value", *value).map(|_| ()),
-        ReferenceSignal::Step { initial, final_value, time } => {
-            c.finite("reference.initial", *initial)?;
-            c.finite("reference.final", *final_value)?;
-            c.non_negative("reference.time", *time).map(|_| ())
+        ReferenceSignal::Constant { value } => c.within("reference.value", *value, MAX_ANGLE, "deg").map(|_| ()),
+        ReferenceSignal::Step { initial, final_value, time: t } => {
+            c.within("reference.initial", *initial, MAX_ANGLE, "deg")?;
+            c.within("reference.final", *final_value, MAX_ANGLE, "deg")?;
+            time("reference.time", *t)
         }
         ReferenceSignal::Sine { amplitude, frequency, phase, offset, start } => {
-            c.finite("reference.amplitude", *amplitude)?;
-            c.non_negative("reference.frequency", *frequency)?;
-            c.finite("reference.phase", *phase)?;
-            c.finite("reference.offset", *offset)?;
-            c.non_negative("reference.start", *start).map(|_| ())
+            c.within("reference.amplitude", *amplitude, MAX_ANGLE, "deg")?;
+            c.within("reference.offset", *offset, MAX_ANGLE, "deg")?;
+            if amplitude.abs() + offset.abs() > MAX_ANGLE {
+                return Err(c.fail(
+                    "reference.amplitude",
+                    num(*amplitude),
+                    &format!("|offset| + |amplitude| <= {} deg (offset = {})", num(MAX_ANGLE), num(*offset)),
+                ));
+            }
+            c.range("reference.frequency", *frequency, B::In(0.0), B::In(1000.0), "Hz")?;
+            c.within("reference.phase", *phase, 1e6, "rad")?;
+            time("reference.start", *start)
         }
         ReferenceSignal::Table { points, .. } => {
             if points.is_empty() {
@@ -605,8 +884,19 @@ fn validate_reference(c: &Checker, r: &ReferenceSignal) -> Result<(), ScenarioEr
             let mut last = f64::NEG_INFINITY;
             for (i, p) in points.iter().enumerate() {
                 let field = format!("reference.points[{i}]");
-                if !(p[0].is_finite() && p[1].is_finite()) {
-                    return Err(c.fail(&field, format!("{p:?}"), "finite [t, value]"));
+                if !(p[0].is_finite() && p[0] >= 0.0 && p[0] <= MAX_REFERENCE_TIME) {
+                    return Err(c.fail(
+                        &field,
+                        format!("{p:?}"),
+                        &format!("[t, value] with t in [0, {}] s", num(MAX_REFERENCE_TIME)),
+                    ));
+                }
+                if !(p[1].is_finite() && p[1].abs() <= MAX_ANGLE) {
+                    return Err(c.fail(
+                        &field,
+                        format!("{p:?}"),
+                        &format!("[t, value] with value within ±{} deg", num(MAX_ANGLE)),
+                    ));
                 }
                 if p[0] <= last {
                     return Err(c.fail(&field, format!("{p:?}"), "times strictly increasing"));
@@ -667,5 +957,189 @@ mod tests {
         let s = Scenario::load("fig6").unwrap();
         let again = Scenario::from_toml(&s.to_toml(), "rt", "fig6").unwrap();
         assert_eq!(again.file, s.file);
+        // the default integration step is written out, so the file says what was flown
+        let s = Scenario::from_toml("duration = 2.0", "rt", "rt").unwrap();
+        assert_eq!(s.file.integration_step, Some(file::DEFAULT_INTEGRATION_STEP));
+        assert!(s.to_toml().contains("integration_step = 0.001"), "{}", s.to_toml());
+        let again = Scenario::from_toml(&s.to_toml(), "rt", "rt").unwrap();
+        assert_eq!(again, s);
+    }
+
+    /// A unique, empty temporary directory for one test.
+    fn temp_dir(test: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("rpfc-sim-{}-{test}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn parse_errors_are_one_line_with_line_and_column() {
+        let e = Scenario::from_toml("duration = 10.0\n\ncontrol_period = \n", "my.toml", "t").unwrap_err();
+        assert_eq!(e.to_string(), "scenario my.toml: line 3, column 18: string values must be quoted, expected literal string");
+        // columns count characters, not bytes
+        let e = Scenario::from_toml("description = \"é\" durée = 1", "my.toml", "t").unwrap_err();
+        assert!(e.to_string().starts_with("scenario my.toml: line 1, column 19: "), "{e}");
+        // a huge line is neither echoed nor repeated: the message stays short
+        let long = "x".repeat(1 << 20);
+        for text in [format!("duration = {long}"), format!("duration = \"{long}\""), format!("{long} = 1")] {
+            let msg = Scenario::from_toml(&text, "my.toml", "t").unwrap_err().to_string();
+            assert!(msg.len() < 1000 && !msg.contains('\n'), "{} chars: {}", msg.len(), &msg[..200.min(msg.len())]);
+            assert!(msg.starts_with("scenario my.toml: line 1, column "), "{msg}");
+        }
+        // wrong types deep in a table
+        let e = Scenario::from_toml("[servo]\nrate_limit = \"fast\"", "my.toml", "t").unwrap_err();
+        assert!(e.to_string().starts_with("scenario my.toml: line 2, column 14: invalid type: string"), "{e}");
+    }
+
+    #[test]
+    fn fixed_size_arrays_need_exactly_their_length() {
+        for (text, expect) in [
+            ("[ndo]\ngains = [1, 2, 3, 4]", "line 2, column 9: ndo.gains: expected exactly 3 numbers"),
+            ("[sdre]\nq = [1, 2, 3, \"four\"]", "sdre.q: expected exactly 3 numbers [q_alpha, q_q, q_delta], found 4"),
+            ("[sdre]\nq = [1, 2]", "sdre.q: expected exactly 3 numbers [q_alpha, q_q, q_delta], found 2"),
+            ("[ndo]\ngains = 5", "exactly 3 numbers"),
+            ("[metrics]\noffset_windows = [[1, 2, 3]]", "metrics.offset_windows[0]: expected exactly 2 numbers [t0, t1], found 3"),
+            ("[metrics]\noffset_windows = [[1]]", "metrics.offset_windows[0]: expected exactly 2 numbers [t0, t1], found 1 element"),
+            ("[reference]\nkind = \"table\"\npoints = [[0, 1, 2]]", "reference.points[0]: expected exactly 2"),
+        ] {
+            let e = Scenario::from_toml(text, "t", "t").unwrap_err().to_string();
+            assert!(e.contains(expect), "{text}: {e}");
+        }
+        let s = Scenario::from_toml("[ndo]\ngains = [1, 2, 3]\n[metrics]\noffset_windows = [[1, 2]]", "t", "t").unwrap();
+        assert_eq!((s.ndo.gains, s.offset_windows), ([1.0, 2.0, 3.0], vec![[1.0, 2.0]]));
+    }
+
+    #[test]
+    fn paper_references_take_no_other_key() {
+        for kind in ["eq27", "eq28"] {
+            let e = Scenario::from_toml(&format!("[reference]\nkind = \"{kind}\"\nvalue = 3"), "t", "t").unwrap_err();
+            assert!(e.to_string().contains("unknown field `value`"), "{e}");
+            assert!(Scenario::from_toml(&format!("[reference]\nkind = \"{kind}\""), "t", "t").is_ok());
+        }
+    }
+
+    #[test]
+    fn timing_is_checked_in_order_and_names_defaults() {
+        let err = |text: &str| Scenario::from_toml(text, "t", "t").unwrap_err().to_string();
+        assert_eq!(
+            err("duration = 0.005"),
+            "scenario t: duration = 0.005: expected a number in [control_period = 0.01, 3600] s"
+        );
+        assert_eq!(err("control_period = 1e-10"), "scenario t: control_period = 1e-10: expected a number in [0.0001, 1] s");
+        // a huge period is reported as itself, not as a problem of the default step
+        assert_eq!(err("control_period = 1e6"), "scenario t: control_period = 1e6: expected a number in [0.0001, 1] s");
+        assert_eq!(
+            err("control_period = 0.0005"),
+            "scenario t: integration_step (default 0.001) = 0.001: expected at most control_period (0.0005 s)"
+        );
+        assert!(err("control_period = 0.0005\nintegration_step = 0.001").contains(": integration_step = 0.001: "));
+        let s = Scenario::from_toml("duration = 0.01", "t", "t").unwrap();
+        assert_eq!(s.steps(), 1);
+    }
+
+    #[test]
+    fn files_over_16_mib_are_refused_unread() {
+        let dir = temp_dir("big");
+        let path = dir.join("big.toml");
+        let f = std::fs::File::create(&path).unwrap();
+        f.set_len(4 << 30).unwrap(); // sparse: nothing is written
+        drop(f);
+        let spec = path.to_str().unwrap();
+        let e = Scenario::load(spec).unwrap_err();
+        assert_eq!(e, ScenarioError::TooLarge { origin: spec.to_string(), bytes: 4 << 30, at_least: false });
+        assert_eq!(e.to_string(), format!("scenario {spec}: file is 4294967296 bytes: expected at most 16 MiB"));
+        // just at the limit is read (and then rejected by the parser, being all zeros)
+        std::fs::File::create(&path).unwrap().set_len(MAX_FILE_BYTES).unwrap();
+        assert!(matches!(Scenario::load(spec), Err(ScenarioError::Parse { .. })));
+        std::fs::File::create(&path).unwrap().set_len(MAX_FILE_BYTES + 1).unwrap();
+        assert!(matches!(Scenario::load(spec), Err(ScenarioError::TooLarge { bytes, .. }) if bytes == MAX_FILE_BYTES + 1));
+        // not UTF-8: where, without the bytes
+        std::fs::write(&path, b"duration = 1.0\nname = \"\xff\"").unwrap();
+        let e = Scenario::load(spec).unwrap_err().to_string();
+        assert!(e.ends_with(": line 2, column 9: not UTF-8 text (invalid byte at offset 23)"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_preset_name_that_is_also_a_file_is_refused() {
+        let dir = temp_dir("shadow");
+        let load = |spec: &str| Scenario::load_in(spec, Some(&dir));
+        // no such file: the preset
+        assert_eq!(load("fig4").unwrap(), Scenario::load("fig4").unwrap());
+        std::fs::write(dir.join("fig4"), "duration = 2.0").unwrap();
+        let e = load("fig4").unwrap_err();
+        assert_eq!(e, ScenarioError::Ambiguous { name: "fig4".into() });
+        assert_eq!(
+            e.to_string(),
+            "'fig4' is both a preset and a file in this directory: write ./fig4 for the file, or rename it"
+        );
+        let s = load("./fig4").unwrap();
+        assert_eq!((s.name.as_str(), s.duration), ("fig4", 2.0));
+        // a spec ending in .toml or with a separator is always a file
+        assert!(matches!(load("fig4.toml"), Err(ScenarioError::Unknown { .. })));
+        std::fs::write(dir.join("fig4.toml"), "duration = 3.0").unwrap();
+        assert_eq!(load("fig4.toml").unwrap().duration, 3.0);
+        // a directory of that name is not a file
+        std::fs::create_dir(dir.join("fig2")).unwrap();
+        assert_eq!(load("fig2").unwrap().name, "fig2");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn control_characters_never_reach_the_terminal() {
+        let check = |e: ScenarioError, expect: &str| {
+            let msg = e.to_string();
+            assert!(!msg.chars().any(char::is_control), "{msg:?}");
+            assert!(msg.contains(expect), "{msg}");
+        };
+        // in the origin, in a key, in a value
+        check(Scenario::from_toml("durations = 1", "my\u{1b}[2J.toml", "t").unwrap_err(), "scenario my\\u{1b}[2J.toml: ");
+        check(Scenario::from_toml("\"\\u001b]0;x\\u0007\" = 1", "t", "t").unwrap_err(), "unknown field `\\u{1b}]0;x\\u{7}`");
+        check(
+            Scenario::from_toml("[reference]\nkind = \"sq\\nuare\"", "t", "t").unwrap_err(),
+            "unknown variant `sq\\nuare`",
+        );
+        check(
+            ScenarioError::Unknown { name: "a\rb".into(), available: String::new() },
+            "unknown scenario 'a\\rb'",
+        );
+        assert_eq!(escape_controls("tab\there\u{7f}"), "tab\\there\\u{7f}");
+        assert_eq!(escape_controls("plain ±90 °"), "plain ±90 °");
+        // names and descriptions with control characters are refused, long names too
+        check(Scenario::from_toml("name = \"a\\u001bb\"", "t", "t").unwrap_err(), "name = \"a\\u{1b}b\": expected text without control characters");
+        check(Scenario::from_toml("description = \"a\\tb\"", "t", "t").unwrap_err(), "description = \"a\\tb\"");
+        let long = format!("name = \"{}\"", "é".repeat(201));
+        check(Scenario::from_toml(&long, "t", "t").unwrap_err(), "(201 characters): expected at most 200 characters");
+        assert!(Scenario::from_toml(&format!("name = \"{}\"", "é".repeat(200)), "t", "t").is_ok());
+        // the default name from a file stem is escaped
+        let dir = temp_dir("ctl");
+        let path = dir.join("odd\u{1b}name.toml");
+        std::fs::write(&path, "duration = 1.0").unwrap();
+        assert_eq!(Scenario::load(path.to_str().unwrap()).unwrap().name, "odd\\u{1b}name");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn every_input_is_bounded() {
+        let err = |text: &str| Scenario::from_toml(text, "my.toml", "t").unwrap_err().to_string();
+        assert_eq!(
+            err("[disturbance]\nd2 = 1e308"),
+            "scenario my.toml: disturbance.d2 = 1e308: expected a number within ±10000 deg/s²"
+        );
+        assert!(err("[reference]\nkind = \"sine\"\namplitude = 60\noffset = 40\nfrequency = 1")
+            .contains("reference.amplitude = 60: expected |offset| + |amplitude| <= 90 deg (offset = 40)"));
+        // the bounds themselves are accepted
+        let edge = "duration = 1000.0\ncontrol_period = 1.0\nintegration_step = 0.0001\n\
+            [reference]\nkind = \"sine\"\namplitude = 45\noffset = -45\nfrequency = 1000\nphase = -1e6\nstart = 1e6\n\
+            [disturbance]\nd1 = 1000\nd2 = -10000\nd3 = -1000\n[uncertainty]\nf1 = 10\ntau = -0.999\n\
+            [noise]\nalpha = 10\nq = 10\ndelta = 0\niol_eso_alpha = 10\n\
+            [servo]\nposition_limit = 90\ncommand_limit = 90\nrate_limit = 1e5\n\
+            [pfc]\nrise_time = 100\n[ndo]\ngains = [1e4, 1e4, 1e4]\n[sdre]\nq = [1e12, 1e12, 1e12]\nr = 1e12\n\
+            [iol_eso]\ncontrol_bandwidth = 1e4\nobserver_bandwidth = 1e4\nprefilter_bandwidth = 1e4\n\
+            [metrics]\nrecovery_from = 0\nrecovery_band = 180";
+        let s = Scenario::from_toml(edge, "t", "t").unwrap();
+        assert_eq!(s.substeps() * s.steps(), 10_000_000);
+        assert_eq!(Scenario::from_toml("duration = 3600", "t", "t").unwrap().steps(), 360_000);
     }
 }
