@@ -19,7 +19,7 @@
 use rpfc_core::{Airframe, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// Relative parameter uncertainties (fractions, e.g. 0.3 = +30 %), each > -1.
+/// Relative parameter uncertainties (fractions, e.g. 0.3 = +30 %), each in (-1, 10].
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Uncertainty {
@@ -39,11 +39,13 @@ pub struct Uncertainty {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Disturbance {
-    /// Δd1 (deg/s), on the alpha channel. The paper: ±0.0686 (5000 N).
+    /// Δd1 (deg/s), on the alpha channel, within ±1000 in a scenario. The paper: ±0.0686
+    /// (5000 N).
     pub d1: f64,
-    /// Δd2 (deg/s^2), on the pitch-rate channel. The paper: ±232 (1000 N m).
+    /// Δd2 (deg/s^2), on the pitch-rate channel, within ±10000 in a scenario. The paper:
+    /// ±232 (1000 N m).
     pub d2: f64,
-    /// Δd3 (deg/s), on the servo channel. The paper: ±1.
+    /// Δd3 (deg/s), on the servo channel, within ±1000 in a scenario. The paper: ±1.
     pub d3: f64,
 }
 
@@ -51,12 +53,14 @@ pub struct Disturbance {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServoLimits {
-    /// Hard position limit `|delta| <= position_limit` (deg). The paper: 20.
+    /// Hard position limit `|delta| <= position_limit` (deg), in (0, 90] in a scenario.
+    /// The paper: 20.
     pub position_limit: f64,
-    /// Hard rate limit `|delta'| <= rate_limit` (deg/s). The paper: 250.
+    /// Hard rate limit `|delta'| <= rate_limit` (deg/s), in (0, 1e5] in a scenario. The
+    /// paper: 250.
     pub rate_limit: f64,
     /// Soft limit of the command, `|u| <= command_limit` (deg), applied by every
-    /// controller. The paper: 20.
+    /// controller, in (0, 90] in a scenario. The paper: 20.
     pub command_limit: f64,
 }
 

@@ -2,7 +2,8 @@
 //! the same invariants, `support/fuzz_checks.rs`, for long runs). Two targets:
 //!
 //! * `scenario_text`: arbitrary scenario text (presets mutated byte by byte, and small
-//!   scenarios with hostile values in every field) through parsing, validation and, when
+//!   scenarios with hostile values, and values inside and at the bounds of each key's
+//!   accepted range, in many fields) through parsing, validation and, when
 //!   accepted, a short simulation with every controller. Nothing may panic; an accepted
 //!   scenario's run records only finite numbers and commands within the soft limit.
 //! * `controller_inputs`: every core controller's `update` with arbitrary f64 times,
@@ -42,33 +43,52 @@ fn hostile_number() -> impl Strategy<Value = String> {
     ]
 }
 
-const KEYS: &[(&str, &str)] = &[
-    ("", "duration"),
-    ("", "control_period"),
-    ("", "integration_step"),
-    ("", "seed"),
-    ("uncertainty", "f1"),
-    ("uncertainty", "tau"),
-    ("disturbance", "d2"),
-    ("noise", "alpha"),
-    ("noise", "q"),
-    ("servo", "position_limit"),
-    ("servo", "rate_limit"),
-    ("servo", "command_limit"),
-    ("pfc", "rise_time"),
-    ("pfc", "base_functions"),
-    ("pfc", "coincidence"),
-    ("ndo", "gains"),
-    ("sdre", "r"),
-    ("sdre", "q"),
-    ("iol_eso", "observer_bandwidth"),
-    ("iol_eso", "prefilter_bandwidth"),
-    ("airframe", "tau"),
-    ("airframe", "mach"),
-    ("airframe", "c_m"),
-    ("metrics", "recovery_from"),
-    ("reference", "value"),
+/// `(table, key, lo, hi, integer)`: the keys the hostile scenarios set, with the range
+/// validation accepts (README, scenario format), so that values at and inside the bounds
+/// are flown too: an accepted scenario must still record only finite numbers.
+const KEYS: &[(&str, &str, f64, f64, bool)] = &[
+    ("", "duration", 0.01, 3600.0, false),
+    ("", "control_period", 1e-4, 1.0, false),
+    ("", "integration_step", 1e-8, 1.0, false),
+    ("", "seed", 0.0, 1e6, true),
+    ("uncertainty", "f1", -1.0, 10.0, false),
+    ("uncertainty", "tau", -1.0, 10.0, false),
+    ("disturbance", "d1", -1000.0, 1000.0, false),
+    ("disturbance", "d2", -10000.0, 10000.0, false),
+    ("noise", "alpha", 0.0, 10.0, false),
+    ("noise", "q", 0.0, 10.0, false),
+    ("noise", "iol_eso_alpha", 0.0, 10.0, false),
+    ("servo", "position_limit", 0.0, 90.0, false),
+    ("servo", "rate_limit", 0.0, 1e5, false),
+    ("servo", "command_limit", 0.0, 90.0, false),
+    ("pfc", "rise_time", 0.0, 100.0, false),
+    ("pfc", "base_functions", 1.0, 3.0, true),
+    ("pfc", "coincidence", 1.0, 200.0, true),
+    ("ndo", "gains", 0.0, 1e4, false),
+    ("sdre", "r", 0.0, 1e12, false),
+    ("sdre", "q", 0.0, 1e12, false),
+    ("iol_eso", "control_bandwidth", 0.0, 1e4, false),
+    ("iol_eso", "observer_bandwidth", 0.0, 1e4, false),
+    ("iol_eso", "prefilter_bandwidth", 0.0, 1e4, false),
+    ("airframe", "tau", 0.0, 1e9, false),
+    ("airframe", "v", 0.0, 1e4, false),
+    ("airframe", "rho", 0.0, 10.0, false),
+    ("airframe", "mach", 0.0, 20.0, false),
+    ("airframe", "c_m", -1e6, 1e6, false),
+    ("metrics", "recovery_from", 0.0, 10.0, false),
+    ("reference", "value", -90.0, 90.0, false),
 ];
+
+/// A value for key `k`: hostile, or inside or at the bounds of its accepted range.
+fn value_for(k: usize) -> impl Strategy<Value = String> {
+    let (_, _, lo, hi, integer) = KEYS[k];
+    let fmt = move |v: f64| if integer { format!("{}", v.round() as i64) } else { format!("{v:?}") };
+    prop_oneof![
+        2 => hostile_number(),
+        2 => (lo..=hi).prop_map(fmt),
+        1 => prop_oneof![Just(lo), Just(hi)].prop_map(fmt),
+    ]
+}
 
 /// Parse, validate and (when accepted) fly a short piece of the scenario with every
 /// controller. Returns whether it was accepted.
@@ -128,10 +148,11 @@ fn scenario_text() {
             });
     fly_texts(n, mutated, "mutated presets");
     // hostile values in small scenarios
-    let hostile = proptest::collection::vec((0..KEYS.len(), hostile_number()), 1..4).prop_map(|kv| {
+    let key_value = (0..KEYS.len()).prop_flat_map(|k| (Just(k), value_for(k)));
+    let hostile = proptest::collection::vec(key_value, 1..4).prop_map(|kv| {
         let mut tables: std::collections::BTreeMap<&str, Vec<String>> = Default::default();
         for (k, v) in kv {
-            let (table, key) = KEYS[k];
+            let (table, key, ..) = KEYS[k];
             let v = if key == "gains" || key == "q" && table == "sdre" {
                 format!("[{v}, 30.0, 40.0]")
             } else if key == "coincidence" {

@@ -19,8 +19,8 @@
 //!
 //! [`ScenarioFile`] mirrors the file; [`Scenario::validate`] checks every field (finite,
 //! within its documented physical range) and reports the first bad one with its name,
-//! the value given and what is accepted. Every input is bounded, so that no number that
-//! is not finite can come out of a run that the loop does not end as diverged.
+//! the value given and what is accepted. Every input is bounded, so that no input can
+//! put a number that is not finite into a run's output.
 //!
 //! Errors are one line ([`ScenarioError`]): parse errors give `line L, column C:` and
 //! toml's message without its excerpt of the input, control characters are escaped, and
@@ -146,8 +146,8 @@ fn clip(s: &str, max: usize) -> String {
     }
 }
 
-/// A number as written in messages: plain for moderate magnitudes, else in exponent
-/// form (`1e308`, not 309 digits).
+/// A number as written in messages: plain for magnitudes in [1e-4, 1e5), else in
+/// exponent form (`1e308`, not 309 digits).
 fn num(v: f64) -> String {
     let a = v.abs();
     if !v.is_finite() || a == 0.0 || (1e-4..1e5).contains(&a) {
@@ -746,7 +746,11 @@ impl Scenario {
             }
             Some(from) => {
                 if !(from.is_finite() && from >= 0.0 && from < duration) {
-                    return Err(c.fail("metrics.recovery_from", num(from), &format!("a time in [0, {})", num(duration))));
+                    return Err(c.fail(
+                        "metrics.recovery_from",
+                        num(from),
+                        &format!("a time in [0, {})", num(duration)),
+                    ));
                 }
                 let until = match m.recovery_until {
                     Some(u) => u,
@@ -976,7 +980,10 @@ mod tests {
     #[test]
     fn parse_errors_are_one_line_with_line_and_column() {
         let e = Scenario::from_toml("duration = 10.0\n\ncontrol_period = \n", "my.toml", "t").unwrap_err();
-        assert_eq!(e.to_string(), "scenario my.toml: line 3, column 18: string values must be quoted, expected literal string");
+        assert_eq!(
+            e.to_string(),
+            "scenario my.toml: line 3, column 18: string values must be quoted, expected literal string"
+        );
         // columns count characters, not bytes
         let e = Scenario::from_toml("description = \"é\" durée = 1", "my.toml", "t").unwrap_err();
         assert!(e.to_string().starts_with("scenario my.toml: line 1, column 19: "), "{e}");
@@ -999,14 +1006,21 @@ mod tests {
             ("[sdre]\nq = [1, 2, 3, \"four\"]", "sdre.q: expected exactly 3 numbers [q_alpha, q_q, q_delta], found 4"),
             ("[sdre]\nq = [1, 2]", "sdre.q: expected exactly 3 numbers [q_alpha, q_q, q_delta], found 2"),
             ("[ndo]\ngains = 5", "exactly 3 numbers"),
-            ("[metrics]\noffset_windows = [[1, 2, 3]]", "metrics.offset_windows[0]: expected exactly 2 numbers [t0, t1], found 3"),
-            ("[metrics]\noffset_windows = [[1]]", "metrics.offset_windows[0]: expected exactly 2 numbers [t0, t1], found 1 element"),
+            (
+                "[metrics]\noffset_windows = [[1, 2, 3]]",
+                "metrics.offset_windows[0]: expected exactly 2 numbers [t0, t1], found 3",
+            ),
+            (
+                "[metrics]\noffset_windows = [[1]]",
+                "metrics.offset_windows[0]: expected exactly 2 numbers [t0, t1], found 1 element",
+            ),
             ("[reference]\nkind = \"table\"\npoints = [[0, 1, 2]]", "reference.points[0]: expected exactly 2"),
         ] {
             let e = Scenario::from_toml(text, "t", "t").unwrap_err().to_string();
             assert!(e.contains(expect), "{text}: {e}");
         }
-        let s = Scenario::from_toml("[ndo]\ngains = [1, 2, 3]\n[metrics]\noffset_windows = [[1, 2]]", "t", "t").unwrap();
+        let s =
+            Scenario::from_toml("[ndo]\ngains = [1, 2, 3]\n[metrics]\noffset_windows = [[1, 2]]", "t", "t").unwrap();
         assert_eq!((s.ndo.gains, s.offset_windows), ([1.0, 2.0, 3.0], vec![[1.0, 2.0]]));
     }
 
@@ -1026,7 +1040,10 @@ mod tests {
             err("duration = 0.005"),
             "scenario t: duration = 0.005: expected a number in [control_period = 0.01, 3600] s"
         );
-        assert_eq!(err("control_period = 1e-10"), "scenario t: control_period = 1e-10: expected a number in [0.0001, 1] s");
+        assert_eq!(
+            err("control_period = 1e-10"),
+            "scenario t: control_period = 1e-10: expected a number in [0.0001, 1] s"
+        );
         // a huge period is reported as itself, not as a problem of the default step
         assert_eq!(err("control_period = 1e6"), "scenario t: control_period = 1e6: expected a number in [0.0001, 1] s");
         assert_eq!(
@@ -1053,7 +1070,9 @@ mod tests {
         std::fs::File::create(&path).unwrap().set_len(MAX_FILE_BYTES).unwrap();
         assert!(matches!(Scenario::load(spec), Err(ScenarioError::Parse { .. })));
         std::fs::File::create(&path).unwrap().set_len(MAX_FILE_BYTES + 1).unwrap();
-        assert!(matches!(Scenario::load(spec), Err(ScenarioError::TooLarge { bytes, .. }) if bytes == MAX_FILE_BYTES + 1));
+        assert!(
+            matches!(Scenario::load(spec), Err(ScenarioError::TooLarge { bytes, .. }) if bytes == MAX_FILE_BYTES + 1)
+        );
         // not UTF-8: where, without the bytes
         std::fs::write(&path, b"duration = 1.0\nname = \"\xff\"").unwrap();
         let e = Scenario::load(spec).unwrap_err().to_string();
@@ -1094,20 +1113,26 @@ mod tests {
             assert!(msg.contains(expect), "{msg}");
         };
         // in the origin, in a key, in a value
-        check(Scenario::from_toml("durations = 1", "my\u{1b}[2J.toml", "t").unwrap_err(), "scenario my\\u{1b}[2J.toml: ");
-        check(Scenario::from_toml("\"\\u001b]0;x\\u0007\" = 1", "t", "t").unwrap_err(), "unknown field `\\u{1b}]0;x\\u{7}`");
+        check(
+            Scenario::from_toml("durations = 1", "my\u{1b}[2J.toml", "t").unwrap_err(),
+            "scenario my\\u{1b}[2J.toml: ",
+        );
+        check(
+            Scenario::from_toml("\"\\u001b]0;x\\u0007\" = 1", "t", "t").unwrap_err(),
+            "unknown field `\\u{1b}]0;x\\u{7}`",
+        );
         check(
             Scenario::from_toml("[reference]\nkind = \"sq\\nuare\"", "t", "t").unwrap_err(),
             "unknown variant `sq\\nuare`",
         );
-        check(
-            ScenarioError::Unknown { name: "a\rb".into(), available: String::new() },
-            "unknown scenario 'a\\rb'",
-        );
+        check(ScenarioError::Unknown { name: "a\rb".into(), available: String::new() }, "unknown scenario 'a\\rb'");
         assert_eq!(escape_controls("tab\there\u{7f}"), "tab\\there\\u{7f}");
         assert_eq!(escape_controls("plain ±90 °"), "plain ±90 °");
         // names and descriptions with control characters are refused, long names too
-        check(Scenario::from_toml("name = \"a\\u001bb\"", "t", "t").unwrap_err(), "name = \"a\\u{1b}b\": expected text without control characters");
+        check(
+            Scenario::from_toml("name = \"a\\u001bb\"", "t", "t").unwrap_err(),
+            "name = \"a\\u{1b}b\": expected text without control characters",
+        );
         check(Scenario::from_toml("description = \"a\\tb\"", "t", "t").unwrap_err(), "description = \"a\\tb\"");
         let long = format!("name = \"{}\"", "é".repeat(201));
         check(Scenario::from_toml(&long, "t", "t").unwrap_err(), "(201 characters): expected at most 200 characters");
