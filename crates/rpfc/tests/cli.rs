@@ -83,7 +83,7 @@ fn bad_input_exits_2_and_writes_nothing() {
     let st = rpfc().args(["run", "-c", "pfc", "-s"]).arg(&bad).arg("-o").arg(&out).output().unwrap();
     assert_eq!(st.status.code(), Some(2));
     let err = String::from_utf8_lossy(&st.stderr);
-    assert!(err.contains("noise.alpha = -0.1") && err.contains(">= 0"), "{err}");
+    assert!(err.contains("noise.alpha = -0.1") && err.contains("expected a number in [0, 10] deg"), "{err}");
     assert!(!out.exists());
 
     let st = rpfc().args(["run", "-s", "fig9", "-c", "pfc"]).output().unwrap();
