@@ -159,10 +159,11 @@ fn y_range(p: &Panel) -> (f64, f64) {
 }
 
 /// A drawable axis range around `[lo, hi]`: 6 % padding, a unit range around a
-/// constant, and never a span that overflows (values near ±f64::MAX are clamped to
-/// ±1e300, where plotters' tick search would otherwise never end).
+/// constant, and never a span that plotters cannot handle (its tick search overflows an
+/// integer, or in release never ends, on spans near f64::MAX): values are clamped to
+/// ±1e12, far beyond anything the bounded scenario inputs produce.
 fn finite_range(lo: f64, hi: f64) -> (f64, f64) {
-    const BIG: f64 = 1e300;
+    const BIG: f64 = 1e12;
     if !lo.is_finite() || !hi.is_finite() {
         return (-1.0, 1.0);
     }
@@ -299,8 +300,12 @@ where
         // plotters bitmap artifact on thick, nearly collinear segments
         let sx = 700.0 / x_end.max(1e-9);
         let sy = 380.0 / (y1 - y0);
+        // points beyond the axis (clamped huge values) are drawn at its edge: plotters'
+        // pixel arithmetic overflows on coordinates far outside the range
+        let (lo, hi) = (y0 - (y1 - y0), y1 + (y1 - y0));
         for c in &panel.curves {
-            let points = simplify(&c.points, sx, sy, 0.25);
+            let clamped: Vec<(f64, f64)> = c.points.iter().map(|&(x, y)| (x, y.clamp(lo, hi))).collect();
+            let points = simplify(&clamped, sx, sy, 0.25);
             draw_curve(&mut chart, &points, c.color, c.dashed, native_width, &c.label)?;
         }
         if !panel.curves.is_empty() {
@@ -524,7 +529,7 @@ mod tests {
         };
         let input = FigureInput { title: "huge".into(), duration: 5.0, runs: vec![(ControllerKind::PfcNdo, &run)] };
         let svg = figure_svg(&input).unwrap();
-        assert!(svg.contains("1e300"));
+        assert!(svg.contains("e12"), "the clamped axis is labelled");
     }
 
     #[test]
@@ -541,7 +546,7 @@ mod tests {
             (-2.5e6, "-2.5e6"),
         ];
         for (v, want) in cases {
-            assert_eq!(tick_label(&v, 1.0), want);
+            assert_eq!(tick_label(&v, v.abs().max(1e-300)), want);
         }
         // the tick generator's rounding noise at zero
         assert_eq!(tick_label(&-5.551115123125783e-17, 0.5), "0");
