@@ -46,6 +46,16 @@ impl ControllerKind {
         }
     }
 
+    /// One line on what the controller is (for `--help`).
+    pub fn description(self) -> &'static str {
+        match self {
+            Self::Pfc => "predictive functional control on the nominal model (eqs 9-21); no disturbance estimate",
+            Self::PfcNdo => "the paper's robust PFC with the nonlinear disturbance observer (eqs 9-25)",
+            Self::Sdre => "state-dependent Riccati equation controller, CARE solved online every period",
+            Self::IolEso => "input-output linearization with an extended state observer (the paper's fourth)",
+        }
+    }
+
     /// The valid names, comma separated.
     pub fn valid_names() -> String {
         Self::ALL.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")

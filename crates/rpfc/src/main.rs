@@ -49,16 +49,16 @@ enum Command {
     /// Fly one controller on one scenario; write trace.csv and metrics.json to --out.
     Run {
         /// The controller.
-        #[arg(long, short, value_parser = parse_controller)]
-        controller: ControllerKind,
+        #[arg(long, short, value_enum)]
+        controller: Ctrl,
         #[command(flatten)]
         opts: FlyOpts,
     },
     /// Fly several controllers on the same scenario and noise sequence, side by side.
     Compare {
         /// Comma-separated controllers.
-        #[arg(long, value_delimiter = ',', value_parser = parse_controller, default_value = "pfc,pfc-ndo,sdre,iol-eso")]
-        controllers: Vec<ControllerKind>,
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "pfc,pfc-ndo,sdre,iol-eso")]
+        controllers: Vec<Ctrl>,
         #[command(flatten)]
         opts: FlyOpts,
     },
@@ -80,11 +80,11 @@ enum Command {
     /// whole closed loop (run it in release).
     Timing {
         /// A preset name or a scenario TOML file.
-        #[arg(long, short, default_value = "fig4")]
+        #[arg(long, short, default_value = "fig4", value_parser = ScenarioArg)]
         scenario: String,
         /// Comma-separated controllers.
-        #[arg(long, value_delimiter = ',', value_parser = parse_controller, default_value = "pfc,pfc-ndo,sdre,iol-eso")]
-        controllers: Vec<ControllerKind>,
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "pfc,pfc-ndo,sdre,iol-eso")]
+        controllers: Vec<Ctrl>,
         /// Runs per controller (the statistics pool all of them).
         #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=100000))]
         repeats: u64,
@@ -108,8 +108,8 @@ enum Command {
 /// What `run` and `compare` share.
 #[derive(clap::Args, Debug)]
 struct FlyOpts {
-    /// A preset name (see `rpfc scenarios`) or a scenario TOML file.
-    #[arg(long, short)]
+    /// A preset name or a scenario TOML file (a path; see `rpfc scenarios show <preset>`).
+    #[arg(long, short, value_parser = ScenarioArg)]
     scenario: String,
     /// Noise seed (overrides the scenario's `seed`).
     #[arg(long)]
@@ -131,7 +131,7 @@ struct FlyOpts {
 #[derive(clap::Args, Debug)]
 struct CampaignArgs {
     /// A preset name or a scenario TOML file; its uncertainties and disturbances are the bounds.
-    #[arg(long, short)]
+    #[arg(long, short, value_parser = ScenarioArg)]
     scenario: Option<String>,
     /// Monte Carlo samples (runs per controller).
     #[arg(long, default_value_t = 1000, conflicts_with = "corners")]
@@ -146,8 +146,8 @@ struct CampaignArgs {
     #[arg(long)]
     seed: Option<u64>,
     /// Comma-separated controllers.
-    #[arg(long, value_delimiter = ',', value_parser = parse_controller, default_value = "pfc,pfc-ndo,sdre,iol-eso")]
-    controllers: Vec<ControllerKind>,
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "pfc,pfc-ndo,sdre,iol-eso")]
+    controllers: Vec<Ctrl>,
     /// Worker threads (default: all cores). The output does not depend on it.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
     threads: Option<u64>,
@@ -220,8 +220,49 @@ enum ScenariosAction {
     },
 }
 
-fn parse_controller(s: &str) -> Result<ControllerKind, String> {
-    s.parse::<ControllerKind>().map_err(|e| e.to_string())
+/// A controller on the command line: clap lists the names with their descriptions in
+/// `--help`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Ctrl(ControllerKind);
+
+impl clap::ValueEnum for Ctrl {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[
+            Ctrl(ControllerKind::Pfc),
+            Ctrl(ControllerKind::PfcNdo),
+            Ctrl(ControllerKind::Sdre),
+            Ctrl(ControllerKind::IolEso),
+        ]
+    }
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.0.name()).help(self.0.description()))
+    }
+}
+
+/// `--scenario`: a preset name (listed, with its description, in `--help`) or a file.
+#[derive(Clone)]
+struct ScenarioArg;
+
+impl clap::builder::TypedValueParser for ScenarioArg {
+    type Value = String;
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> Result<String, clap::Error> {
+        clap::builder::StringValueParser::new().parse_ref(cmd, arg, value)
+    }
+    fn possible_values(&self) -> Option<Box<dyn Iterator<Item = clap::builder::PossibleValue> + '_>> {
+        Some(Box::new(presets::names().into_iter().map(|name| {
+            let description = Scenario::load(name).map(|s| s.description).unwrap_or_default();
+            clap::builder::PossibleValue::new(name).help(description)
+        })))
+    }
+}
+
+fn kinds(v: &[Ctrl]) -> Vec<ControllerKind> {
+    unique(&v.iter().map(|c| c.0).collect::<Vec<_>>())
 }
 
 fn main() -> ExitCode {
@@ -256,7 +297,7 @@ fn main() -> ExitCode {
                 .filter(|l| !l.is_empty())
                 .collect();
             let reason = if reason.is_empty() { "error: bad arguments".to_string() } else { reason.join(" ") };
-            eprintln!("{reason} (see 'rpfc --help')");
+            eprintln!("{reason} (see '{}')", help_pointer());
             return ExitCode::from(2);
         }
     };
@@ -269,16 +310,36 @@ fn main() -> ExitCode {
     }
 }
 
+/// Where a user with bad arguments should look: the subcommand's help when one was
+/// named (`rpfc run --help`, `rpfc campaign merge --help`), else `rpfc --help`.
+fn help_pointer() -> String {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let subs = ["run", "compare", "reproduce", "timing", "campaign", "scenarios"];
+    match args.iter().find(|a| !a.starts_with('-')) {
+        Some(sub) if subs.contains(&sub.as_str()) => {
+            let nested = args.iter().skip_while(|a| *a != sub).nth(1);
+            match (sub.as_str(), nested.map(String::as_str)) {
+                ("campaign", Some("merge")) => "rpfc campaign merge --help".into(),
+                ("scenarios", Some(n @ ("list" | "show"))) => format!("rpfc scenarios {n} --help"),
+                _ => format!("rpfc {sub} --help"),
+            }
+        }
+        _ => "rpfc --help".into(),
+    }
+}
+
 fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Run { controller, opts } => cmd_run(controller, opts),
-        Command::Compare { controllers, opts } => cmd_compare(&controllers, opts),
+        Command::Run { controller, opts } => cmd_run(controller.0, opts),
+        Command::Compare { controllers, opts } => cmd_compare(&kinds(&controllers), opts),
         Command::Reproduce { out, seed, force: _ } => cmd_reproduce(&out, seed),
         Command::Campaign { action: Some(CampaignAction::Merge { dirs, out, requirements, force }), .. } => {
             cmd_merge(&dirs, &out, &requirements, force)
         }
         Command::Campaign { action: None, args } => cmd_campaign(args),
-        Command::Timing { scenario, controllers, repeats } => cmd_timing(&scenario, &controllers, repeats as usize),
+        Command::Timing { scenario, controllers, repeats } => {
+            cmd_timing(&scenario, &kinds(&controllers), repeats as usize)
+        }
         Command::Scenarios { action } => cmd_scenarios(action.unwrap_or(ScenariosAction::List)),
     }
 }
@@ -323,8 +384,8 @@ fn cmd_compare(kinds: &[ControllerKind], opts: FlyOpts) -> Result<ExitCode> {
     out!("{}", compare::table(&rows));
     if let Some(dir) = &out {
         outln!(
-            "wrote {}/summary.csv, summary.json, <controller>/trace.csv, <controller>/metrics.json{}",
-            dir.display(),
+            "wrote {}/: summary.csv, summary.json, <controller>/trace.csv, <controller>/metrics.json{}",
+            output::shown(dir),
             if plot { ", figure.svg, figure.png" } else { "" }
         );
     }
@@ -343,9 +404,9 @@ fn cmd_run(kind: ControllerKind, opts: FlyOpts) -> Result<ExitCode> {
     print_summary(&m);
     if let Some(dir) = &out {
         outln!(
-            "wrote {0}/trace.csv and {0}/metrics.json{1}",
-            dir.display(),
-            if plot { format!(", {0}/figure.svg, {0}/figure.png", dir.display()) } else { String::new() }
+            "wrote {}/: trace.csv, metrics.json{}",
+            output::shown(dir),
+            if plot { ", figure.svg, figure.png" } else { "" }
         );
     }
     Ok(ExitCode::SUCCESS)
@@ -405,7 +466,7 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
         };
         campaign::Mode::MonteCarlo { samples: args.samples, distribution }
     };
-    let kinds = unique(&args.controllers);
+    let kinds = kinds(&args.controllers);
     let c = campaign::Campaign {
         seed: args.seed.unwrap_or(scenario.seed),
         scenario,
@@ -516,7 +577,8 @@ fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>) -> Result<ExitCode> {
     // the main job is re-runnable: it replaces its own earlier report (never anything else)
     let staged = StagedDir::new(out, true)?;
     let results = reproduce::run_paper(seed)?;
-    let claims = reproduce::write_report(&staged, &results)?;
+    let provenance = rpfc_sim::report::html::Provenance::capture(seed);
+    let claims = reproduce::write_report(&staged, &results, &provenance)?;
     commit(staged)?;
     for r in &results {
         outln!("{}: {}", r.scenario.name, r.scenario.description);
@@ -528,8 +590,8 @@ fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>) -> Result<ExitCode> {
         outln!("| {}. {} | {} |", c.id, c.statement, if c.pass() { "PASS" } else { "FAIL" });
     }
     outln!(
-        "\nwrote {0}/index.html, {0}/claims.md, {0}/summary.md, {0}/summary.csv and {0}/<preset>/ in {1:.2} s",
-        out.display(),
+        "\nwrote {0}/: index.html, claims.md, summary.md, summary.csv, <preset>/ in {1:.2} s",
+        output::shown(out),
         start.elapsed().as_secs_f64()
     );
     if claims.iter().all(|c| c.pass()) {
@@ -586,7 +648,7 @@ fn cmd_scenarios(action: ScenariosAction) -> Result<ExitCode> {
             }
         }
         ScenariosAction::Show { name } => {
-            let text = presets::get(&name).ok_or_else(|| {
+            let text = presets::copy_text(&name).ok_or_else(|| {
                 anyhow::anyhow!("unknown preset '{name}' (available: {})", presets::names().join(", "))
             })?;
             out!("{text}");

@@ -108,13 +108,40 @@ fn scenarios_list_and_show() {
     }
     let st = rpfc().args(["scenarios", "show", "fig4"]).output().unwrap();
     assert!(st.status.success());
-    let text = String::from_utf8_lossy(&st.stdout);
-    assert_eq!(
-        text,
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/fig4.toml")).unwrap()
-    );
+    let text = String::from_utf8_lossy(&st.stdout).into_owned();
+    // the preset's file, with its label commented out
+    let file = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/fig4.toml")).unwrap();
+    assert!(text.contains("# name = \"fig4\"") && text.contains("# description = \"Figure 4"), "{text}");
+    let uncommented: String = text
+        .lines()
+        .skip(2)
+        .map(|l| l.strip_prefix("# ").filter(|l| l.starts_with("name") || l.starts_with("description")).unwrap_or(l))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_eq!(uncommented, file);
     let st = rpfc().args(["scenarios", "show", "nope"]).output().unwrap();
     assert_eq!(st.status.code(), Some(2));
+}
+
+/// `rpfc scenarios show fig4 > my.toml`, edit, run: the run is "my", not "fig4", and
+/// flies exactly what fig4 flies.
+#[test]
+fn a_copied_preset_is_named_after_its_file() {
+    let dir = temp_dir("copy");
+    let st = rpfc().args(["scenarios", "show", "fig4"]).output().unwrap();
+    let my = dir.join("my.toml");
+    std::fs::write(&my, &st.stdout).unwrap();
+    let st = rpfc().args(["run", "-c", "pfc-ndo", "-s"]).arg(&my).arg("-o").arg(dir.join("mine")).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let stdout = String::from_utf8_lossy(&st.stdout);
+    assert!(stdout.starts_with("my / pfc-ndo") && !stdout.contains("fig4"), "{stdout}");
+    let st = rpfc().args(["run", "-c", "pfc-ndo", "-s", "fig4", "-o"]).arg(dir.join("preset")).output().unwrap();
+    assert!(st.status.success());
+    assert_eq!(
+        std::fs::read(dir.join("mine/trace.csv")).unwrap(),
+        std::fs::read(dir.join("preset/trace.csv")).unwrap()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

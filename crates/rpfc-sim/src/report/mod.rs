@@ -3,7 +3,9 @@
 //! ([`reproduce`]) with its Markdown and HTML pages.
 
 pub mod claims;
+pub mod findings;
 pub mod fly;
+pub mod html;
 pub mod outdir;
 pub mod output;
 pub mod plot;

@@ -458,6 +458,11 @@ impl StagedDir {
         &self.temp
     }
 
+    /// The files written so far (relative paths, `/`-separated, sorted).
+    pub fn files(&self) -> Vec<String> {
+        self.files.lock().unwrap_or_else(|e| e.into_inner()).iter().cloned().collect()
+    }
+
     /// The output directory as given (for messages).
     pub fn shown(&self) -> &str {
         &self.target.given

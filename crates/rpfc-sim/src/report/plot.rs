@@ -2,16 +2,19 @@
 //! Sans through plotters' `ab_glyph` backend), so text renders the same on any machine
 //! without system font libraries.
 //!
-//! Layout (4 rows x 2 columns; PAPER-NOTES: the OCR lost the figures, this is the layout
-//! the text implies):
+//! Layout (5 rows x 2 columns; PAPER-NOTES: the OCR lost the figures, (a) to (h) are the
+//! layout the text implies; (i) and (j) are rpfc's additions):
 //!
 //! | | |
 //! |---|---|
 //! | (a) angle of attack of every controller and the command | (b) d1 and its NDO estimate |
 //! | (c) NDO estimation error of d1 | (d) d2 and its NDO estimate |
 //! | (e) NDO estimation error of d2 | (f) d3 and its NDO estimate |
-//! | (g) fin deflection | (h) control command |
+//! | (g) fin deflection | (h) control command, first half of the controllers |
+//! | (i) pitch rate q | (j) control command, second half (same y axis as (h)) |
 //!
+//! Text is at least 18 px, so it stays at least 9 px when a page shows the 1600 px wide
+//! figure 800 px wide.
 //! The disturbance panels show the run of the first controller with an NDO (PFC + NDO);
 //! the true lumped disturbance is the `d_eff` of that run. Each controller keeps its
 //! colour in every figure.
@@ -27,7 +30,7 @@ use crate::controllers::ControllerKind;
 /// Figure width (px).
 pub const WIDTH: u32 = 1600;
 /// Figure height (px).
-pub const HEIGHT: u32 = 2000;
+pub const HEIGHT: u32 = 2500;
 
 /// The font family name registered for plotters.
 const FONT: &str = "sans-serif";
@@ -70,6 +73,8 @@ struct Panel {
     title: String,
     y_label: &'static str,
     curves: Vec<Curve>,
+    /// A y range shared with another panel.
+    y_fixed: Option<(f64, f64)>,
 }
 
 /// The runs of one figure.
@@ -82,8 +87,10 @@ pub struct FigureInput<'a> {
     pub runs: Vec<(ControllerKind, &'a RunOutput)>,
 }
 
-/// The panel titles, in order (a) to (h).
-pub const PANEL_TITLES: [&str; 8] = [
+/// The panel titles, in order (a) to (j). (h) and (j) split the controllers in two
+/// halves (first half in (h)), on the same y axis, and name them in the drawn title: four
+/// noisy commands on one panel hide each other.
+pub const PANEL_TITLES: [&str; 10] = [
     "(a) Angle of attack",
     "(b) Lumped disturbance d1 and NDO estimate",
     "(c) NDO estimation error of d1",
@@ -92,13 +99,15 @@ pub const PANEL_TITLES: [&str; 8] = [
     "(f) Lumped disturbance d3 and NDO estimate",
     "(g) Fin deflection",
     "(h) Control command",
+    "(i) Pitch rate",
+    "(j) Control command",
 ];
 
 fn panels(input: &FigureInput) -> Vec<Panel> {
     let series = |run: &RunOutput, f: &dyn Fn(&crate::closed_loop::Sample) -> f64| -> Vec<(f64, f64)> {
         run.samples.iter().map(|s| (s.t, f(s))).collect()
     };
-    let mut a = Panel { title: PANEL_TITLES[0].into(), y_label: "alpha (deg)", curves: vec![] };
+    let mut a = Panel { title: PANEL_TITLES[0].into(), y_label: "alpha (deg)", curves: vec![], y_fixed: None };
     if let Some((_, run)) = input.runs.first() {
         a.curves.push(curve("command", TRUTH, true, series(run, &|s| s.alpha_ref)));
     }
@@ -113,8 +122,10 @@ fn panels(input: &FigureInput) -> Vec<Panel> {
             title: PANEL_TITLES[1 + 2 * ch].into(),
             y_label: ["d1 (deg/s)", "d2 (deg/s²)", "d3 (deg/s)"][ch],
             curves: vec![],
+            y_fixed: None,
         };
-        let mut e = Panel { title: PANEL_TITLES[(2 + 2 * ch).min(7)].into(), y_label: "", curves: vec![] };
+        let mut e =
+            Panel { title: PANEL_TITLES[(2 + 2 * ch).min(7)].into(), y_label: "", curves: vec![], y_fixed: None };
         if let Some((kind, run)) = ndo_run {
             p.curves.push(curve(format!("true d{}", ch + 1), TRUTH, false, series(run, &|s| s.d[ch])));
             if kind.has_ndo() {
@@ -128,21 +139,43 @@ fn panels(input: &FigureInput) -> Vec<Panel> {
         e.y_label = ["error d1 (deg/s)", "error d2 (deg/s²)", ""][ch];
         dist.push((p, e));
     }
-    let mut g = Panel { title: PANEL_TITLES[6].into(), y_label: "delta (deg)", curves: vec![] };
-    let mut h = Panel { title: PANEL_TITLES[7].into(), y_label: "u (deg)", curves: vec![] };
+    let mut g = Panel { title: PANEL_TITLES[6].into(), y_label: "delta (deg)", curves: vec![], y_fixed: None };
+    let mut q = Panel { title: PANEL_TITLES[8].into(), y_label: "q (deg/s)", curves: vec![], y_fixed: None };
     for (kind, run) in &input.runs {
         g.curves.push(curve(kind.label(), color(*kind), false, series(run, &|s| s.x[2])));
-        h.curves.push(curve(kind.label(), color(*kind), false, series(run, &|s| s.u)));
+        q.curves.push(curve(kind.label(), color(*kind), false, series(run, &|s| s.x[1])));
     }
+    // the commands, in two panels of half the controllers each, on one y axis
+    let half = input.runs.len().div_ceil(2);
+    let command_panel = |index: usize, runs: &[(ControllerKind, &RunOutput)]| {
+        let names: Vec<&str> = runs.iter().map(|(k, _)| k.label()).collect();
+        let title = if names.is_empty() {
+            PANEL_TITLES[index].to_string()
+        } else {
+            format!("{}: {}", PANEL_TITLES[index], names.join(", "))
+        };
+        let curves = runs.iter().map(|(k, run)| curve(k.label(), color(*k), false, series(run, &|s| s.u))).collect();
+        Panel { title, y_label: "u (deg)", curves, y_fixed: None }
+    };
+    let mut h = command_panel(7, &input.runs[..half]);
+    let mut j = command_panel(9, &input.runs[half..]);
+    let both = Panel { title: String::new(), y_label: "", curves: vec![], y_fixed: None };
+    let shared = {
+        let mut b = both;
+        b.curves = h.curves.iter().chain(&j.curves).map(|c| curve("", c.color, false, c.points.clone())).collect();
+        y_range(&b)
+    };
+    h.y_fixed = Some(shared);
+    j.y_fixed = Some(shared);
     let mut it = dist.into_iter();
     let (b, c) = it.next().unwrap_or_else(|| (empty_panel(1), empty_panel(2)));
     let (d, e) = it.next().unwrap_or_else(|| (empty_panel(3), empty_panel(4)));
     let (f, _) = it.next().unwrap_or_else(|| (empty_panel(5), empty_panel(5)));
-    vec![a, b, c, d, e, f, g, h]
+    vec![a, b, c, d, e, f, g, h, q, j]
 }
 
 fn empty_panel(i: usize) -> Panel {
-    Panel { title: PANEL_TITLES[i].into(), y_label: "", curves: vec![] }
+    Panel { title: PANEL_TITLES[i].into(), y_label: "", curves: vec![], y_fixed: None }
 }
 
 fn y_range(p: &Panel) -> (f64, f64) {
@@ -204,19 +237,19 @@ where
 {
     let (x_span, y_span) = (x.end - x.start, y.end - y.start);
     let mut chart = ChartBuilder::on(area)
-        .caption(title, (FONT, 22))
+        .caption(title, (FONT, 24))
         .margin(12)
         .margin_right(30)
-        .x_label_area_size(42)
-        .y_label_area_size(72)
+        .x_label_area_size(46)
+        .y_label_area_size(80)
         .build_cartesian_2d(x, y)
         .map_err(err)?;
     chart
         .configure_mesh()
         .x_desc(x_desc)
         .y_desc(y_desc)
-        .label_style((FONT, 15))
-        .axis_desc_style((FONT, 17))
+        .label_style((FONT, 18))
+        .axis_desc_style((FONT, 19))
         .light_line_style(RGBColor(235, 235, 235))
         .x_label_formatter(&|v| tick_label(v, x_span))
         .y_label_formatter(&|v| tick_label(v, y_span))
@@ -271,7 +304,7 @@ where
     chart
         .configure_series_labels()
         .position(position)
-        .label_font((FONT, 15))
+        .label_font((FONT, 18))
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(160, 160, 160))
         .draw()
@@ -290,11 +323,11 @@ where
     root.fill(&WHITE).map_err(err)?;
     let (top, body) = root.split_vertically(70);
     top.titled(&input.title, (FONT, 30).into_font().style(FontStyle::Bold)).map_err(err)?;
-    let areas = body.split_evenly((4, 2));
+    let areas = body.split_evenly((5, 2));
     let (_, x_end) = finite_range(0.0, input.duration);
     let x_end = if input.duration.is_finite() && input.duration > 0.0 { input.duration } else { x_end };
     for (area, panel) in areas.iter().zip(panels(input)) {
-        let (y0, y1) = y_range(&panel);
+        let (y0, y1) = panel.y_fixed.unwrap_or_else(|| y_range(&panel));
         let mut chart = panel_axes(area, &panel.title, 0.0..x_end, y0..y1, "t (s)", panel.y_label)?;
         // simplify each curve in (approximate) pixel space: smaller files, and it avoids a
         // plotters bitmap artifact on thick, nearly collinear segments

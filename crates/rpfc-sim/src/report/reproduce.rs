@@ -7,8 +7,10 @@
 //! <preset>/summary.csv, summary.json              the `rpfc compare` outputs
 //! <preset>/<controller>/trace.csv, metrics.json
 //! summary.md, summary.csv                         every preset, every controller
-//! claims.md                                       the four claims, PASS / FAIL
+//! claims.md                                       the four claims, PASS / FAIL, and the
+//!                                                 findings beyond the paper
 //! index.html                                      all of it, one page, opens from disk
+//! provenance.json                                 version, commit, seed, command, date
 //! ```
 
 use std::fmt::Write as _;
@@ -17,6 +19,8 @@ use crate::compare::{self, Entry};
 use crate::controllers::ControllerKind;
 use crate::metrics::Metrics;
 use crate::report::claims::{self, Claim, PresetRuns};
+use crate::report::findings;
+use crate::report::html::{self, Provenance};
 use crate::report::output::{self, OutputError, StagedDir};
 use crate::report::plot::{self, FigureInput, PlotError};
 use crate::scenario::{presets, Scenario, ScenarioError};
@@ -76,7 +80,7 @@ pub fn figure_input<'a>(scenario: &Scenario, entries: &'a [Entry]) -> FigureInpu
     let title = if scenario.description.is_empty() {
         scenario.name.clone()
     } else {
-        format!("{}: {}", scenario.name, scenario.description)
+        format!("{} ({})", scenario.description, scenario.name)
     };
     FigureInput { title, duration: scenario.duration, runs: entries.iter().map(|e| (e.kind, &e.run)).collect() }
 }
@@ -110,7 +114,11 @@ pub fn write_comparison(
 }
 
 /// Everything `rpfc reproduce` writes, in a staged directory. Returns the claims.
-pub fn write_report(dir: &StagedDir, results: &[PresetResult]) -> Result<Vec<Claim>, ReportError> {
+pub fn write_report(
+    dir: &StagedDir,
+    results: &[PresetResult],
+    provenance: &Provenance,
+) -> Result<Vec<Claim>, ReportError> {
     // figures are the slow part: draw the presets in parallel
     let svgs: Vec<Result<Option<String>, ReportError>> = std::thread::scope(|s| {
         let handles: Vec<_> = results
@@ -123,11 +131,18 @@ pub fn write_report(dir: &StagedDir, results: &[PresetResult]) -> Result<Vec<Cla
     let runs: Vec<PresetRuns> =
         results.iter().map(|r| PresetRuns { scenario: &r.scenario, entries: &r.entries }).collect();
     let claims = claims::evaluate(&runs);
+    let findings = findings::findings(&runs);
     let all: Vec<Metrics> = results.iter().flat_map(|r| r.entries.iter().map(|e| e.metrics.clone())).collect();
     dir.write("summary.csv", compare::summary_csv(&all))?;
     dir.write("summary.md", summary_markdown(results))?;
-    dir.write("claims.md", claims::claims_markdown(&claims))?;
-    dir.write("index.html", index_html(results, &svgs, &claims))?;
+    let mut claims_md = claims::claims_markdown(&claims);
+    claims_md.push_str(&findings::findings_markdown(&findings));
+    dir.write("claims.md", claims_md)?;
+    let mut files = dir.files();
+    files.push("index.html".into());
+    files.sort();
+    dir.write("index.html", html::index_html(results, &svgs, &claims, &findings, provenance, &files))?;
+    dir.write("provenance.json", provenance.json())?;
     Ok(claims)
 }
 
@@ -138,61 +153,5 @@ pub fn summary_markdown(results: &[PresetResult]) -> String {
         let rows: Vec<Metrics> = r.entries.iter().map(|e| e.metrics.clone()).collect();
         let _ = write!(out, "\n## {}\n\n{}\n\n{}", r.scenario.name, r.scenario.description, compare::table(&rows));
     }
-    out
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
-}
-
-fn html_table(rows: &[Metrics]) -> String {
-    let cells =
-        |tag: &str, row: &[String]| row.iter().map(|c| format!("<{tag}>{}</{tag}>", esc(c))).collect::<String>();
-    let header: Vec<String> = compare::TABLE_HEADER.iter().map(|h| h.to_string()).collect();
-    let mut out = format!("<table><tr>{}</tr>\n", cells("th", &header));
-    for m in rows {
-        let _ = writeln!(out, "<tr>{}</tr>", cells("td", &compare::table_row(m)));
-    }
-    out.push_str("</table>\n");
-    out
-}
-
-/// `index.html`: one self-contained page (inline SVG figures, tables, claims).
-pub fn index_html(results: &[PresetResult], svgs: &[String], claims: &[Claim]) -> String {
-    let mut out = String::from(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>rpfc reproduce</title>\n<style>\nbody{font-family:DejaVu Sans,Helvetica,Arial,sans-serif;max-width:1700px;margin:2em auto;padding:0 1em;color:#222}\ntable{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}td:first-child{text-align:left}\n.pass{color:#1a7f37;font-weight:bold}.fail{color:#cf222e;font-weight:bold}\nsvg{max-width:100%;height:auto;border:1px solid #ddd}\n</style></head><body>\n<h1>rpfc reproduce: Robust PFC + NDO, Section 4</h1>\n",
-    );
-    out.push_str("<h2>The paper's claims</h2>\n<table><tr><th>claim</th><th>verdict</th></tr>\n");
-    for c in claims {
-        let (cls, word) = if c.pass() { ("pass", "PASS") } else { ("fail", "FAIL") };
-        let _ = writeln!(out, "<tr><td>{}. {}</td><td class=\"{cls}\">{word}</td></tr>", c.id, esc(c.statement));
-    }
-    out.push_str("</table>\n");
-    for c in claims {
-        let _ = writeln!(out, "<details><summary>Claim {}: checks</summary><p>{}</p><table><tr><th>check</th><th>value</th><th>required</th><th></th></tr>", c.id, esc(c.criterion));
-        for k in &c.checks {
-            let v = if k.value.is_nan() { "none".to_string() } else { format!("{:.4}", k.value) };
-            let (cls, word) = if k.pass { ("pass", "pass") } else { ("fail", "fail") };
-            let _ = writeln!(
-                out,
-                "<tr><td>{}</td><td>{v}</td><td>{} {:.4}</td><td class=\"{cls}\">{word}</td></tr>",
-                esc(&k.what),
-                k.op,
-                k.threshold
-            );
-        }
-        out.push_str("</table></details>\n");
-    }
-    for (r, svg) in results.iter().zip(svgs) {
-        let rows: Vec<Metrics> = r.entries.iter().map(|e| e.metrics.clone()).collect();
-        let _ =
-            writeln!(out, "<h2 id=\"{0}\">{0}</h2>\n<p>{1}</p>", esc(&r.scenario.name), esc(&r.scenario.description));
-        out.push_str(&html_table(&rows));
-        // the SVG document without its XML prolog, inline
-        let body = svg.find("<svg").map(|i| &svg[i..]).unwrap_or(svg);
-        out.push_str(body);
-        out.push('\n');
-    }
-    out.push_str("</body></html>\n");
     out
 }
