@@ -98,6 +98,19 @@ enum Command {
         #[command(flatten)]
         args: CampaignArgs,
     },
+    /// Draw the figure of an existing `run` or `compare` output again, from its CSV files
+    /// (no simulation), optionally over a time window.
+    Plot {
+        /// The output directory of `rpfc run --out` or `rpfc compare --out`.
+        dir: PathBuf,
+        /// Only this time window, `t0:t1` (s), e.g. `1.5:4`.
+        #[arg(long)]
+        window: Option<String>,
+        /// Write this one file (`.svg` or `.png`; it must not exist) instead of
+        /// DIR/figure.svg and DIR/figure.png (which are added to DIR's list of files).
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+    },
     /// List the built-in scenario presets, or print one (`rpfc scenarios show fig4`).
     Scenarios {
         #[command(subcommand)]
@@ -314,7 +327,7 @@ fn main() -> ExitCode {
 /// named (`rpfc run --help`, `rpfc campaign merge --help`), else `rpfc --help`.
 fn help_pointer() -> String {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let subs = ["run", "compare", "reproduce", "timing", "campaign", "scenarios"];
+    let subs = ["run", "compare", "reproduce", "timing", "campaign", "scenarios", "plot"];
     match args.iter().find(|a| !a.starts_with('-')) {
         Some(sub) if subs.contains(&sub.as_str()) => {
             let nested = args.iter().skip_while(|a| *a != sub).nth(1);
@@ -340,6 +353,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Timing { scenario, controllers, repeats } => {
             cmd_timing(&scenario, &kinds(&controllers), repeats as usize)
         }
+        Command::Plot { dir, window, out } => cmd_plot(&dir, window.as_deref(), out.as_deref()),
         Command::Scenarios { action } => cmd_scenarios(action.unwrap_or(ScenariosAction::List)),
     }
 }
@@ -637,6 +651,31 @@ fn print_summary(m: &Metrics) {
         outln!("  NDO RMS error d1 {:.4} deg/s, d2 {:.3} deg/s^2, d3 {:.4} deg/s", e[0], e[1], e[2]);
     }
     outln!("  diverged: {}", if m.diverged { "yes" } else { "no" });
+}
+
+fn cmd_plot(dir: &std::path::Path, window: Option<&str>, out: Option<&std::path::Path>) -> Result<ExitCode> {
+    use rpfc_sim::report::{plot, replot};
+    let window = window.map(replot::parse_window).transpose()?;
+    let traces = replot::load(dir, window)?;
+    let input = traces.figure_input();
+    match out {
+        None => {
+            let svg = plot::figure_svg(&input)?;
+            let png = plot::figure_png(&input)?;
+            output::add_files(dir, &[("figure.svg", svg.as_bytes()), ("figure.png", &png)])?;
+            outln!("wrote {}/: figure.svg, figure.png", output::shown(dir));
+        }
+        Some(file) => {
+            let bytes = match file.extension().and_then(|e| e.to_str()) {
+                Some("svg") => plot::figure_svg(&input)?.into_bytes(),
+                Some("png") => plot::figure_png(&input)?,
+                _ => anyhow::bail!("--out {}: expected a file name ending in .svg or .png", output::shown(file)),
+            };
+            output::write_new_file(file, &bytes)?;
+            outln!("wrote {}", output::shown(file));
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_scenarios(action: ScenariosAction) -> Result<ExitCode> {

@@ -404,3 +404,49 @@ fn malformed_scenarios_through_the_binary_leave_nothing() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `rpfc plot DIR` redraws a run or compare output from its CSV files: into DIR (the
+/// files join its list, so `--force` still replaces the whole output), or into one new
+/// file; an existing file is never replaced.
+#[test]
+fn plot_redraws_from_the_csv_files() {
+    let dir = temp_dir("plot");
+    let c = dir.join("c");
+    assert!(rpfc()
+        .args(["compare", "-s", "fig2", "--controllers", "pfc,pfc-ndo", "-o"])
+        .arg(&c)
+        .status()
+        .unwrap()
+        .success());
+    let st = rpfc().arg("plot").arg(&c).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let svg = std::fs::read_to_string(c.join("figure.svg")).unwrap();
+    assert!(svg.contains("PFC + NDO") && svg.contains("(j) Control command"));
+    let marker = std::fs::read_to_string(c.join(".rpfc-output")).unwrap();
+    assert!(marker.contains("figure.svg") && marker.contains("figure.png"));
+    let zoom = dir.join("zoom.png");
+    let st = rpfc().arg("plot").arg(&c).args(["--window", "1.5:4", "--out"]).arg(&zoom).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert_eq!(&std::fs::read(&zoom).unwrap()[..4], b"\x89PNG");
+    let st = rpfc().arg("plot").arg(&c).arg("--out").arg(&zoom).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("exists"));
+    // a run output too; a damaged trace names its file and line
+    let r = dir.join("r");
+    assert!(rpfc().args(["run", "-s", "fig2", "-c", "sdre", "-o"]).arg(&r).status().unwrap().success());
+    assert!(rpfc().arg("plot").arg(&r).arg("--out").arg(dir.join("r.svg")).status().unwrap().success());
+    let trace = std::fs::read_to_string(r.join("trace.csv")).unwrap().replacen("0.01,", "0.01,NaN,", 1);
+    std::fs::write(r.join("trace.csv"), trace).unwrap();
+    let st = rpfc().arg("plot").arg(&r).arg("--out").arg(dir.join("r2.svg")).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&st.stderr).contains("trace.csv: line 3"),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    for bad in ["4:1", "x:2", "20:30"] {
+        let st = rpfc().arg("plot").arg(&c).args(["--window", bad, "--out"]).arg(dir.join("w.svg")).output().unwrap();
+        assert_eq!(st.status.code(), Some(2), "{bad}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

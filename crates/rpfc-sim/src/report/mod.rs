@@ -9,6 +9,7 @@ pub mod html;
 pub mod outdir;
 pub mod output;
 pub mod plot;
+pub mod replot;
 pub mod reproduce;
 
 /// Text for one cell of a Markdown table: `|` escaped (`\|`), line breaks and other

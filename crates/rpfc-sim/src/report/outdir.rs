@@ -75,6 +75,9 @@ pub enum OutputError {
         /// Why.
         reason: &'static str,
     },
+    /// A single output file that exists already.
+    #[error("{0} exists: rpfc does not replace a file it did not write (remove it, or choose another name)")]
+    Exists(String),
     /// The target changed while this run was writing.
     #[error("output directory {0} was created or changed by another process while this run was writing; nothing was written")]
     Raced(String),
@@ -331,7 +334,9 @@ fn live() -> MutexGuard<'static, Vec<(PathBuf, Vec<PathBuf>)>> {
 }
 
 fn remove_staged(temp: &Path, created: &[PathBuf]) {
-    let _ = fs::remove_dir_all(temp);
+    if fs::remove_dir_all(temp).is_err() {
+        let _ = fs::remove_file(temp);
+    }
     for p in created.iter().rev() {
         let _ = fs::remove_dir(p); // only when empty
     }
@@ -555,6 +560,109 @@ impl StagedDir {
     }
 }
 
+/// A temporary file next to its final name, with the permissions of an ordinary new file
+/// (`0666` less the umask; tempfile's default, `0600`, would stay after the rename).
+fn temp_file_builder() -> tempfile::Builder<'static, 'static> {
+    static PREFIX: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    let prefix = PREFIX.get_or_init(|| format!("{TEMP_PREFIX}{}-", std::process::id()));
+    let mut b = tempfile::Builder::new();
+    b.prefix(prefix);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        b.permissions(fs::Permissions::from_mode(0o666));
+    }
+    b
+}
+
+/// Add (or replace) files in an existing rpfc output directory, e.g. a figure drawn again
+/// by `rpfc plot`: `dir` must be a complete rpfc output holding nothing but the files its
+/// marker lists; a file given here must be absent or one of them. Each file is written to
+/// a temporary name and renamed into place, then the marker is rewritten the same way.
+pub fn add_files(dir: &Path, files: &[(&str, &[u8])]) -> Result<(), OutputError> {
+    let path = resolve(dir)?;
+    let given = shown(dir);
+    let mut listed = match inspect(&given, &path)? {
+        State::Own(list) => list,
+        State::Absent => {
+            return Err(OutputError::Io { path: given, source: io::ErrorKind::NotFound.into() });
+        }
+        State::Empty => return Err(OutputError::Foreign { path: given, example: "(nothing: it is empty)".into() }),
+    };
+    let lock = File::open(&path).map_err(io_err(&path))?;
+    #[cfg(unix)]
+    rustix::fs::flock(&lock, rustix::fs::FlockOperation::LockExclusive)
+        .map_err(|e| OutputError::Io { path: given.clone(), source: e.into() })?;
+    let write_atomic = |name: &str, bytes: &[u8]| -> Result<(), OutputError> {
+        let mut guard = live();
+        let tmp = temp_file_builder().tempfile_in(&path).map_err(io_err(&path))?;
+        guard.push((tmp.path().to_path_buf(), Vec::new()));
+        drop(guard);
+        let tmp_path = tmp.path().to_path_buf();
+        let result = (|| {
+            let mut f = tmp.as_file();
+            f.write_all(bytes)?;
+            f.sync_all()?;
+            tmp.persist(path.join(name)).map(drop).map_err(|e| e.error)
+        })();
+        live().retain(|(t, _)| t != &tmp_path);
+        result.map_err(|source| OutputError::Io { path: shown(&path.join(name)), source })
+    };
+    for (name, bytes) in files {
+        let ok = Path::new(name).components().count() == 1
+            && matches!(Path::new(name).components().next(), Some(Component::Normal(_)))
+            && *name != MARKER;
+        if !ok {
+            return Err(OutputError::Refused { path: escape_controls(name), reason: "not a plain file name" });
+        }
+        write_atomic(name, bytes)?;
+        if !listed.iter().any(|f| f == name) {
+            listed.push((*name).to_string());
+        }
+    }
+    listed.sort();
+    let old: Option<Marker> = fs::read_to_string(path.join(MARKER)).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let mut marker = Marker::new(listed, true);
+    if let Some(old) = old {
+        marker.command = format!("{}; then {}", old.command, marker.command);
+    }
+    write_atomic(MARKER, marker.json().as_bytes())?;
+    drop(lock);
+    Ok(())
+}
+
+/// Write a new single file atomically (temporary sibling, then a rename that never
+/// replaces: an existing file, whoever wrote it, is refused).
+pub fn write_new_file(file: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    let given = shown(file);
+    if fs::symlink_metadata(file).is_ok() {
+        return Err(OutputError::Exists(given));
+    }
+    let parent = match file.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut guard = live();
+    let tmp = temp_file_builder().tempfile_in(&parent).map_err(io_err(&parent))?;
+    guard.push((tmp.path().to_path_buf(), Vec::new()));
+    drop(guard);
+    let tmp_path = tmp.path().to_path_buf();
+    let result = (|| {
+        let mut f = tmp.as_file();
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        tmp.persist_noclobber(file).map(drop).map_err(|e| e.error)
+    })();
+    live().retain(|(t, _)| t != &tmp_path);
+    result.map_err(|source| {
+        if source.kind() == io::ErrorKind::AlreadyExists {
+            OutputError::Exists(given.clone())
+        } else {
+            OutputError::Io { path: given.clone(), source }
+        }
+    })
+}
+
 /// Remove an old output swapped out of the target: only the files its marker lists, then
 /// the directories that are empty. Returns its path when something else was found in it.
 fn discard_old(old: &Path, state: &State) -> Option<PathBuf> {
@@ -726,6 +834,30 @@ mod tests {
         s.write("f", "1").unwrap();
         s.commit().unwrap();
         assert!(long.join("f").exists());
+    }
+
+    #[test]
+    fn files_are_added_to_an_own_output_only() {
+        let d = scratch("add");
+        let out = d.path().join("out");
+        let s = StagedDir::new(&out, false).unwrap();
+        s.write("trace.csv", "t\n").unwrap();
+        s.commit().unwrap();
+        add_files(&out, &[("figure.svg", b"<svg/>")]).unwrap();
+        add_files(&out, &[("figure.svg", b"<svg></svg>")]).unwrap();
+        assert_eq!(fs::read_to_string(out.join("figure.svg")).unwrap(), "<svg></svg>");
+        // still replaceable as a whole: the marker lists the new file
+        let s = StagedDir::new(&out, true).unwrap();
+        s.write("trace.csv", "t\n").unwrap();
+        s.commit().unwrap();
+        assert!(!out.join("figure.svg").exists());
+        // a directory that is not rpfc's: refused
+        let foreign = d.path().join("foreign");
+        fs::create_dir(&foreign).unwrap();
+        fs::write(foreign.join("mine.txt"), "x").unwrap();
+        assert!(add_files(&foreign, &[("figure.svg", b"x")]).is_err());
+        assert_eq!(fs::read_dir(&foreign).unwrap().count(), 1);
+        assert!(add_files(&out, &[("../escape.svg", b"x")]).is_err());
     }
 
     #[test]

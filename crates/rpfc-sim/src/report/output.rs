@@ -17,8 +17,8 @@ use std::io::{self, Write};
 use crate::closed_loop::{Recorder, RunOutput, Sample};
 
 pub use crate::report::outdir::{
-    check_target, escape_controls, remove_staged_dirs_and_exit, shown, Committed, OutputError, StagedDir, Target,
-    MARKER,
+    add_files, check_target, escape_controls, remove_staged_dirs_and_exit, shown, write_new_file, Committed,
+    OutputError, StagedDir, Target, MARKER,
 };
 
 /// The `trace.csv` header (a contract: users' scripts rely on it).

@@ -81,7 +81,9 @@ struct Panel {
 pub struct FigureInput<'a> {
     /// The figure's title.
     pub title: String,
-    /// Simulated time (s): the x range.
+    /// Start of the x range (s): 0 for a whole run.
+    pub start: f64,
+    /// End of the x range (s): the simulated time for a whole run.
     pub duration: f64,
     /// `(controller, run)` in drawing order.
     pub runs: Vec<(ControllerKind, &'a RunOutput)>,
@@ -324,14 +326,14 @@ where
     let (top, body) = root.split_vertically(70);
     top.titled(&input.title, (FONT, 30).into_font().style(FontStyle::Bold)).map_err(err)?;
     let areas = body.split_evenly((5, 2));
-    let (_, x_end) = finite_range(0.0, input.duration);
-    let x_end = if input.duration.is_finite() && input.duration > 0.0 { input.duration } else { x_end };
+    let ok = input.start.is_finite() && input.duration.is_finite() && input.duration > input.start;
+    let (x_start, x_end) = if ok { (input.start, input.duration) } else { finite_range(0.0, 0.0) };
     for (area, panel) in areas.iter().zip(panels(input)) {
         let (y0, y1) = panel.y_fixed.unwrap_or_else(|| y_range(&panel));
-        let mut chart = panel_axes(area, &panel.title, 0.0..x_end, y0..y1, "t (s)", panel.y_label)?;
+        let mut chart = panel_axes(area, &panel.title, x_start..x_end, y0..y1, "t (s)", panel.y_label)?;
         // simplify each curve in (approximate) pixel space: smaller files, and it avoids a
         // plotters bitmap artifact on thick, nearly collinear segments
-        let sx = 700.0 / x_end.max(1e-9);
+        let sx = 700.0 / (x_end - x_start).max(1e-9);
         let sy = 380.0 / (y1 - y0);
         // points beyond the axis (clamped huge values) are drawn at its edge: plotters'
         // pixel arithmetic overflows on coordinates far outside the range
@@ -560,7 +562,8 @@ mod tests {
             termination: crate::closed_loop::Termination::Completed,
             telemetry: Default::default(),
         };
-        let input = FigureInput { title: "huge".into(), duration: 5.0, runs: vec![(ControllerKind::PfcNdo, &run)] };
+        let input =
+            FigureInput { title: "huge".into(), start: 0.0, duration: 5.0, runs: vec![(ControllerKind::PfcNdo, &run)] };
         let svg = figure_svg(&input).unwrap();
         assert!(svg.contains("e12"), "the clamped axis is labelled");
     }

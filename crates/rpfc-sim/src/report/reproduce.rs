@@ -82,7 +82,12 @@ pub fn figure_input<'a>(scenario: &Scenario, entries: &'a [Entry]) -> FigureInpu
     } else {
         format!("{} ({})", scenario.description, scenario.name)
     };
-    FigureInput { title, duration: scenario.duration, runs: entries.iter().map(|e| (e.kind, &e.run)).collect() }
+    FigureInput {
+        title,
+        start: 0.0,
+        duration: scenario.duration,
+        runs: entries.iter().map(|e| (e.kind, &e.run)).collect(),
+    }
 }
 
 /// Write a comparison under `prefix` of a staged directory (`prefix` may be empty):
