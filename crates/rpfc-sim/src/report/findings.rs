@@ -133,7 +133,7 @@ pub fn findings(runs: &[PresetRuns]) -> Vec<Finding> {
                     title: "IOL + ESO is compared with a tenth of the alpha noise",
                     text: format!(
                         "The paper flies IOL + ESO with alpha noise {alpha} deg where the others get {} deg. With the same \
-                         noise as the others (fig4, `--equal-noise`), IOL + ESO's total variation of u grows from {:.0} to \
+                         noise as the others (fig4, --equal-noise), IOL + ESO's total variation of u grows from {:.0} to \
                          {:.0} deg, its max |steady offset| goes from {} to {}, its IAE from {:.2} to {:.2} deg s{}. \
                          The comparison in the paper's Figure 4-7 favours IOL + ESO on noise.",
                         r.scenario.noise.alpha,

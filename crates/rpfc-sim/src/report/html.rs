@@ -97,7 +97,7 @@ fn html_table(rows: &[Metrics]) -> String {
 }
 
 const STYLE: &str = "body{font-family:DejaVu Sans,Helvetica,Arial,sans-serif;max-width:1700px;margin:2em auto;padding:0 1em;color:#222;line-height:1.4}\n\
-table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}td:first-child{text-align:left}\n\
+table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}td:first-child,th:first-child{text-align:left}\n\
 .wide{overflow-x:auto}.pass{color:#1a7f37;font-weight:bold}.fail{color:#cf222e;font-weight:bold}\n\
 svg{width:100%;max-width:1600px;height:auto;border:1px solid #ddd}nav ol{columns:2}code{background:#f4f4f4;padding:0 3px}\n\
 @media (max-width:900px){body{margin:0.5em auto;padding:0 0.4em}td,th{padding:2px 4px;font-size:13px}nav ol{columns:1}}\n";

@@ -13,7 +13,7 @@
 //! | (g) fin deflection | (h) control command, first half of the controllers |
 //! | (i) pitch rate q | (j) control command, second half (same y axis as (h)) |
 //!
-//! Text is at least 18 px, so it stays at least 9 px when a page shows the 1600 px wide
+//! Text is at least 19 px, so it stays above 9 px when a page shows the 1600 px wide
 //! figure 800 px wide.
 //! The disturbance panels show the run of the first controller with an NDO (PFC + NDO);
 //! the true lumped disturbance is the `d_eff` of that run. Each controller keeps its
@@ -250,8 +250,8 @@ where
         .configure_mesh()
         .x_desc(x_desc)
         .y_desc(y_desc)
-        .label_style((FONT, 18))
-        .axis_desc_style((FONT, 19))
+        .label_style((FONT, 19))
+        .axis_desc_style((FONT, 20))
         .light_line_style(RGBColor(235, 235, 235))
         .x_label_formatter(&|v| tick_label(v, x_span))
         .y_label_formatter(&|v| tick_label(v, y_span))
@@ -306,7 +306,7 @@ where
     chart
         .configure_series_labels()
         .position(position)
-        .label_font((FONT, 18))
+        .label_font((FONT, 19))
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(160, 160, 160))
         .draw()
