@@ -26,17 +26,35 @@ pub const TRACE_HEADER: &str = "t,alpha_ref,alpha,q,delta,u,alpha_meas,q_meas,de
 
 /// A [`Recorder`] that writes `trace.csv` rows as they come (buffered). The first write
 /// error is kept (later rows are dropped) and returned by [`TraceWriter::finish`].
+///
+/// The header goes through the `csv` crate; the rows hold only finite numbers (the closed
+/// loop guarantees it), which never need quoting, so they are formatted straight into
+/// the buffer with `ryu` (the formatter the `csv` crate itself uses for floats): the same
+/// bytes as `csv::Writer::serialize`, at half the cost.
 pub struct TraceWriter<W: Write> {
-    csv: csv::Writer<W>,
+    out: W,
+    line: Vec<u8>,
+    float: ryu::Buffer,
     error: Option<io::Error>,
 }
 
 impl<W: Write> TraceWriter<W> {
     /// Start a trace on `w` (the header is written at once).
     pub fn new(w: W) -> Self {
-        let mut csv = csv::WriterBuilder::new().has_headers(false).from_writer(w);
-        let error = csv.write_record(TRACE_HEADER.split(',')).err().map(into_io);
-        Self { csv, error }
+        let mut header = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+        let mut error = header.write_record(TRACE_HEADER.split(',')).err().map(into_io);
+        let mut out = w;
+        match header.into_inner() {
+            Ok(bytes) => {
+                if let Err(e) = out.write_all(&bytes) {
+                    error.get_or_insert(e);
+                }
+            }
+            Err(e) => {
+                error.get_or_insert(io::Error::other(e.to_string()));
+            }
+        }
+        Self { out, line: Vec::with_capacity(512), float: ryu::Buffer::new(), error }
     }
 
     /// Flush and return the writer, or the first error.
@@ -44,8 +62,13 @@ impl<W: Write> TraceWriter<W> {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
-        self.csv.flush()?;
-        self.csv.into_inner().map_err(|e| io::Error::other(e.to_string()))
+        self.out.flush()?;
+        Ok(self.out)
+    }
+
+    fn number(&mut self, v: f64) {
+        // ryu's `format` writes NaN / inf as words; a row never holds one (see above)
+        self.line.extend_from_slice(self.float.format(v).as_bytes());
     }
 }
 
@@ -61,17 +84,27 @@ impl<W: Write> Recorder for TraceWriter<W> {
         if self.error.is_some() {
             return;
         }
-        let mut fields = [None; 15];
+        self.line.clear();
         let values =
             [s.t, s.alpha_ref, s.x[0], s.x[1], s.x[2], s.u, s.meas[0], s.meas[1], s.meas[2], s.d[0], s.d[1], s.d[2]];
-        for (f, v) in fields.iter_mut().zip(values) {
-            *f = Some(v);
+        for (i, v) in values.into_iter().enumerate() {
+            if i > 0 {
+                self.line.push(b',');
+            }
+            self.number(v);
         }
-        if let Some(h) = s.d_hat {
-            fields[12..].copy_from_slice(&h.map(Some));
+        match s.d_hat {
+            Some(h) => {
+                for v in h {
+                    self.line.push(b',');
+                    self.number(v);
+                }
+            }
+            None => self.line.extend_from_slice(b",,,"),
         }
-        if let Err(e) = self.csv.serialize(fields) {
-            self.error = Some(into_io(e));
+        self.line.push(b'\n');
+        if let Err(e) = self.out.write_all(&self.line) {
+            self.error = Some(e);
         }
     }
 }
@@ -90,4 +123,52 @@ pub fn metrics_json(m: &crate::metrics::Metrics) -> String {
     let mut s = serde_json::to_string_pretty(m).unwrap_or_else(|_| "{}".into());
     s.push('\n');
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The hand-formatted rows are exactly what the `csv` crate writes for the same
+    /// numbers (its serializer formats floats with ryu and quotes nothing numeric).
+    #[test]
+    fn rows_equal_the_csv_crate_output() {
+        let sc = crate::scenario::Scenario::load("fig4").unwrap();
+        for kind in crate::controllers::ControllerKind::ALL {
+            let run = crate::closed_loop::run(&sc, kind, 1).unwrap();
+            let mine = trace_csv(&run);
+            let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+            w.write_record(TRACE_HEADER.split(',')).unwrap();
+            for s in &run.samples {
+                let mut f: Vec<Option<f64>> = vec![
+                    s.t,
+                    s.alpha_ref,
+                    s.x[0],
+                    s.x[1],
+                    s.x[2],
+                    s.u,
+                    s.meas[0],
+                    s.meas[1],
+                    s.meas[2],
+                    s.d[0],
+                    s.d[1],
+                    s.d[2],
+                ]
+                .into_iter()
+                .map(Some)
+                .collect();
+                f.extend(s.d_hat.map(|h| h.map(Some)).unwrap_or([None; 3]));
+                w.serialize(f).unwrap();
+            }
+            let theirs = String::from_utf8(w.into_inner().unwrap()).unwrap();
+            assert_eq!(mine, theirs, "{kind:?}");
+            // and every number reads back to the same f64
+            let mut r = csv::Reader::from_reader(mine.as_bytes());
+            for (rec, s) in r.records().zip(&run.samples) {
+                let rec = rec.unwrap();
+                assert_eq!(rec[0].parse::<f64>().unwrap().to_bits(), s.t.to_bits());
+                assert_eq!(rec[5].parse::<f64>().unwrap().to_bits(), s.u.to_bits());
+            }
+        }
+    }
 }
