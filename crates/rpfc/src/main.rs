@@ -7,6 +7,8 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+mod progress;
+
 /// `println!` that ignores a closed stdout (`rpfc ... | head -1`): the exit code stays
 /// the run's (0 / 1 / 2), never a panic.
 macro_rules! outln {
@@ -590,7 +592,9 @@ fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>) -> Result<ExitCode> {
     let start = std::time::Instant::now();
     // the main job is re-runnable: it replaces its own earlier report (never anything else)
     let staged = StagedDir::new(out, true)?;
-    let results = reproduce::run_paper(seed)?;
+    let results = progress::with_progress("reproduce", "runs", reproduce::paper_runs(), |p| {
+        reproduce::run_paper_counted(seed, p)
+    })?;
     let provenance = rpfc_sim::report::html::Provenance::capture(seed);
     let claims = reproduce::write_report(&staged, &results, &provenance)?;
     commit(staged)?;

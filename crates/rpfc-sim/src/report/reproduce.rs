@@ -57,6 +57,19 @@ pub struct PresetResult {
 /// Run every paper preset with every controller (presets in parallel threads; each run
 /// is independent and deterministic, so the result does not depend on scheduling).
 pub fn run_paper(seed: Option<u64>) -> Result<Vec<PresetResult>, ReportError> {
+    run_paper_counted(seed, &std::sync::atomic::AtomicUsize::new(0))
+}
+
+/// The number of runs [`run_paper`] makes (presets x controllers), for a progress display.
+pub fn paper_runs() -> usize {
+    presets::PAPER_FIGURES.len() * ControllerKind::ALL.len()
+}
+
+/// [`run_paper`], adding each finished preset's runs to `progress`.
+pub fn run_paper_counted(
+    seed: Option<u64>,
+    progress: &std::sync::atomic::AtomicUsize,
+) -> Result<Vec<PresetResult>, ReportError> {
     let scenarios: Vec<Scenario> =
         presets::PAPER_FIGURES.iter().map(|p| Scenario::load(p)).collect::<Result<_, _>>()?;
     let results: Vec<Result<PresetResult, ReportError>> = std::thread::scope(|s| {
@@ -66,6 +79,7 @@ pub fn run_paper(seed: Option<u64>) -> Result<Vec<PresetResult>, ReportError> {
                 s.spawn(move || {
                     let seed = seed.unwrap_or(sc.seed);
                     let entries = compare::compare(&sc, &ControllerKind::ALL, seed).map_err(ReportError::Param)?;
+                    progress.fetch_add(entries.len(), std::sync::atomic::Ordering::Relaxed);
                     Ok(PresetResult { scenario: sc, entries })
                 })
             })
