@@ -260,6 +260,46 @@ where
     Ok(chart)
 }
 
+/// [`panel_axes`] for an x axis that holds log10 of the values: its ticks are labelled
+/// with the values themselves (`0.01`, `0.0316`, `0.1`).
+fn log_x_axes<'a, DB: DrawingBackend + 'a>(
+    area: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<Chart<'a, DB>, PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let y_span = y.end - y.start;
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (FONT, 24))
+        .margin(12)
+        .margin_right(30)
+        .x_label_area_size(46)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x, y)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, 19))
+        .axis_desc_style((FONT, 20))
+        .light_line_style(RGBColor(235, 235, 235))
+        .x_label_formatter(&|v| {
+            let x = 10f64.powf(*v);
+            let r: f64 = format!("{x:.2e}").parse().unwrap_or(x);
+            tick_label(&r, r.abs())
+        })
+        .y_label_formatter(&|v| tick_label(v, y_span))
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
 /// Draw one labelled curve. With `native_width` (SVG) it is a 2-px line; otherwise two
 /// 1-px lines one pixel apart (plotters' bitmap rasterizer draws spikes on some thick,
 /// sharply turning lines).
@@ -455,11 +495,41 @@ pub struct EcdfPanel {
     pub series: Vec<(ControllerKind, Vec<f64>)>,
 }
 
+/// The x scale of an ECDF panel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum XScale {
+    /// Logarithmic when the positive values span more than two decades (curves bunched
+    /// near 0 then separate), else linear.
+    #[default]
+    Auto,
+    /// Linear.
+    Linear,
+    /// Logarithmic (values <= 0 are drawn at the smallest positive value / 10).
+    Log,
+}
+
+impl XScale {
+    /// Whether `values` are drawn on a log axis.
+    pub fn is_log(self, values: impl Iterator<Item = f64>) -> bool {
+        match self {
+            XScale::Linear => false,
+            XScale::Log => true,
+            XScale::Auto => {
+                let (lo, hi) = values
+                    .filter(|v| v.is_finite() && *v > 0.0)
+                    .fold((f64::INFINITY, 0.0_f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+                lo.is_finite() && hi / lo > 100.0
+            }
+        }
+    }
+}
+
 fn draw_ecdf<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
     panels: &[EcdfPanel],
     native_width: bool,
+    scale: XScale,
 ) -> Result<(), PlotError>
 where
     DB::ErrorType: 'static,
@@ -469,20 +539,35 @@ where
     top.titled(title, (FONT, 26).into_font().style(FontStyle::Bold)).map_err(err)?;
     let areas = body.split_evenly((1, panels.len().max(1)));
     for (area, panel) in areas.iter().zip(panels) {
+        let log = scale.is_log(panel.series.iter().flat_map(|(_, v)| v.iter().copied()));
+        // on a log axis the curves are drawn over log10(x); ticks are labelled with x
+        let floor = panel
+            .series
+            .iter()
+            .flat_map(|(_, v)| v.iter().copied())
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .fold(f64::INFINITY, f64::min);
+        let floor = if floor.is_finite() { floor / 10.0 } else { 1e-12 };
+        let map = |x: f64| if log { x.max(floor).log10() } else { x };
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for (_, v) in &panel.series {
             for &x in v.iter().filter(|x| x.is_finite()) {
-                lo = lo.min(x);
-                hi = hi.max(x);
+                lo = lo.min(map(x));
+                hi = hi.max(map(x));
             }
         }
         if !lo.is_finite() {
             (lo, hi) = (0.0, 1.0);
         }
         let (x0, x1) = finite_range(lo, hi);
-        let mut chart = panel_axes(area, &panel.title, x0..x1, 0.0..1.02, &panel.x_label, "fraction of runs <= x")?;
+        let x_label = if log { format!("{} (log scale)", panel.x_label) } else { panel.x_label.clone() };
+        let mut chart = if log {
+            log_x_axes(area, &panel.title, x0..x1, 0.0..1.02, &x_label, "fraction of runs <= x")?
+        } else {
+            panel_axes(area, &panel.title, x0..x1, 0.0..1.02, &x_label, "fraction of runs <= x")?
+        };
         for (kind, values) in &panel.series {
-            let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+            let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).map(map).collect();
             if v.is_empty() {
                 continue;
             }
@@ -515,23 +600,33 @@ pub const ECDF_SIZE: (u32, u32) = (1600, 700);
 
 /// Empirical distribution functions as SVG.
 pub fn ecdf_svg(title: &str, panels: &[EcdfPanel]) -> Result<String, PlotError> {
+    ecdf_svg_scaled(title, panels, XScale::Auto)
+}
+
+/// [`ecdf_svg`] with a chosen x scale.
+pub fn ecdf_svg_scaled(title: &str, panels: &[EcdfPanel], scale: XScale) -> Result<String, PlotError> {
     register_fonts();
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, ECDF_SIZE).into_drawing_area();
-        draw_ecdf(root, title, panels, true)?;
+        draw_ecdf(root, title, panels, true, scale)?;
     }
     Ok(svg)
 }
 
 /// Empirical distribution functions as PNG.
 pub fn ecdf_png(title: &str, panels: &[EcdfPanel]) -> Result<Vec<u8>, PlotError> {
+    ecdf_png_scaled(title, panels, XScale::Auto)
+}
+
+/// [`ecdf_png`] with a chosen x scale.
+pub fn ecdf_png_scaled(title: &str, panels: &[EcdfPanel], scale: XScale) -> Result<Vec<u8>, PlotError> {
     register_fonts();
     let (w, h) = ECDF_SIZE;
     let mut rgb = vec![0u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        draw_ecdf(root, title, panels, false)?;
+        draw_ecdf(root, title, panels, false, scale)?;
     }
     encode_png(&rgb, w, h)
 }
@@ -566,6 +661,32 @@ mod tests {
             FigureInput { title: "huge".into(), start: 0.0, duration: 5.0, runs: vec![(ControllerKind::PfcNdo, &run)] };
         let svg = figure_svg(&input).unwrap();
         assert!(svg.contains("e12"), "the clamped axis is labelled");
+    }
+
+    #[test]
+    fn ecdf_log_scale_is_chosen_for_data_over_two_decades() {
+        assert!(XScale::Auto.is_log([0.001, 0.5, 2.0].into_iter()));
+        assert!(!XScale::Auto.is_log([1.0, 50.0].into_iter()));
+        assert!(!XScale::Auto.is_log([0.0, 0.0].into_iter()));
+        assert!(XScale::Log.is_log([1.0].into_iter()) && !XScale::Linear.is_log([1e-9, 1.0].into_iter()));
+        let panels = [EcdfPanel {
+            title: "t".into(),
+            x_label: "x".into(),
+            series: vec![
+                (ControllerKind::Pfc, vec![0.001, 0.01, 0.1, 1.0, 0.0]),
+                (ControllerKind::Sdre, vec![2.0, 3.0]),
+            ],
+        }];
+        let svg = ecdf_svg("t", &panels).unwrap();
+        assert!(svg.contains("(log scale)"));
+        for piece in svg.split("<text").skip(1) {
+            let text = piece.split_once('>').map(|(_, t)| t).unwrap_or("").split("</text>").next().unwrap_or("").trim();
+            if !text.is_empty() && text.chars().all(|c| c.is_ascii_digit() || "-.e+".contains(c)) {
+                assert!(text.len() <= 8, "{text}");
+            }
+        }
+        let lin = ecdf_svg_scaled("t", &panels, XScale::Linear).unwrap();
+        assert!(!lin.contains("(log scale)"));
     }
 
     #[test]
