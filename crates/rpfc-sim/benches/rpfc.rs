@@ -153,6 +153,7 @@ fn campaign_1000_runs(threads: usize) -> usize {
         mode: Mode::MonteCarlo { samples: 1000, distribution: Distribution::Uniform },
         controllers: vec![ControllerKind::PfcNdo],
         shard: None,
+        equal_noise: false,
     };
     c.run(Some(threads), &AtomicUsize::new(0)).unwrap().len()
 }

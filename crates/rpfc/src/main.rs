@@ -363,18 +363,6 @@ fn commit(staged: StagedDir) -> Result<()> {
     Ok(())
 }
 
-fn write_campaign(
-    staged: StagedDir,
-    manifest: &campaign::Manifest,
-    records: &[campaign::RunRecord],
-) -> Result<campaign::Summary> {
-    for (name, bytes) in campaign::files(manifest, records)? {
-        staged.write(name, bytes)?;
-    }
-    commit(staged)?;
-    Ok(campaign::summarize(manifest, records))
-}
-
 fn report_requirements(summary: &campaign::Summary, reqs: &[campaign::Requirement]) -> ExitCode {
     let results = campaign::check_requirements(summary, reqs);
     for r in &results {
@@ -412,6 +400,7 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
         mode,
         controllers: kinds,
         shard: args.shard,
+        equal_noise: args.equal_noise,
     };
     c.validate()?;
     let staged = StagedDir::new(out, args.force)?;
@@ -420,7 +409,8 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
     let progress = AtomicUsize::new(0);
     let done = AtomicBool::new(false);
     let start = std::time::Instant::now();
-    let records = std::thread::scope(|s| {
+    let exec = campaign::Exec::threads(args.threads.map(|t| t as usize));
+    let summary = std::thread::scope(|s| {
         if std::io::stderr().is_terminal() {
             s.spawn(|| {
                 while !done.load(Ordering::Relaxed) {
@@ -438,12 +428,13 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
                 eprintln!();
             });
         }
-        let r = c.run(args.threads.map(|t| t as usize), &progress);
+        // runs.csv is streamed into the staged directory, one chunk of runs at a time
+        let r = c.run_into(&staged, &exec, &progress);
         done.store(true, Ordering::Relaxed);
         r
     })?;
+    commit(staged)?;
     let elapsed = start.elapsed().as_secs_f64();
-    let summary = write_campaign(staged, &c.manifest(), &records)?;
     out!("{}", campaign::summary_markdown(&summary));
     outln!(
         "\n{} runs x {} controllers in {elapsed:.2} s; wrote {}/runs.csv, summary.json, summary.md, figure.svg, figure.png, campaign.json",
@@ -456,20 +447,13 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
 
 fn cmd_merge(dirs: &[PathBuf], out: &std::path::Path, reqs: &[campaign::Requirement], force: bool) -> Result<ExitCode> {
     output::check_target(out, force)?;
-    let mut parts = Vec::new();
-    for d in dirs {
-        let m = std::fs::read_to_string(d.join("campaign.json"))
-            .with_context(|| format!("reading {}/campaign.json", d.display()))?;
-        let manifest: campaign::Manifest =
-            serde_json::from_str(&m).with_context(|| format!("parsing {}/campaign.json", d.display()))?;
-        let csv =
-            std::fs::read_to_string(d.join("runs.csv")).with_context(|| format!("reading {}/runs.csv", d.display()))?;
-        let records = campaign::parse_runs_csv(&csv).with_context(|| format!("in {}", d.display()))?;
-        parts.push((manifest, records));
-    }
-    let (manifest, records) = campaign::merge(parts)?;
+    // every shard checked (manifest, digests, settings, ranges) before anything is written
+    let shards = campaign::Shards::open(dirs)?;
     let staged = StagedDir::new(out, force)?;
-    let summary = write_campaign(staged, &manifest, &records)?;
+    // rows verified while they are streamed into the staged directory: nothing is
+    // committed unless every shard passes
+    let summary = shards.merge_into(&staged)?;
+    commit(staged)?;
     out!("{}", campaign::summary_markdown(&summary));
     outln!("\nmerged {} shards into {}", dirs.len(), out.display());
     Ok(report_requirements(&summary, reqs))

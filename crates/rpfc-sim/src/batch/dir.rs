@@ -1,0 +1,77 @@
+//! A campaign directory being written: `runs.csv` streamed row by row into a
+//! [`StagedDir`] (hashed as it goes), the statistics accumulated beside it, then
+//! `summary.json`, `summary.md`, `figure.svg`, `figure.png` and last `campaign.json`
+//! with the SHA-256 of each of the others.
+
+use std::fs::File;
+use std::io::BufWriter;
+
+use super::manifest::{sha256_hex, Hashing, Manifest, DIGESTED};
+use super::records::{RunRecord, RunsWriter};
+use super::stats::{figure_title, summary_json, summary_markdown, Stats, Summary};
+use super::BatchError;
+use crate::controllers::ControllerKind;
+use crate::output::StagedDir;
+use crate::report::plot;
+
+/// Writes one campaign directory (a whole campaign, a shard, or a merge).
+pub struct DirWriter<'a> {
+    staged: &'a StagedDir,
+    manifest: Manifest,
+    runs: RunsWriter<Hashing<BufWriter<File>>>,
+    stats: Stats,
+    rows: usize,
+}
+
+fn io(file: &str) -> impl FnOnce(std::io::Error) -> BatchError + '_ {
+    move |source| BatchError::Io { file: file.to_string(), source }
+}
+
+impl<'a> DirWriter<'a> {
+    /// Start writing the directory of `manifest` (its digests are filled in at the end).
+    pub fn new(staged: &'a StagedDir, manifest: Manifest, controllers: &[ControllerKind]) -> Result<Self, BatchError> {
+        let file = staged.create("runs.csv")?;
+        let runs = RunsWriter::new(Hashing::new(file)).map_err(|e| io("runs.csv")(e.into()))?;
+        Ok(Self { staged, manifest, runs, stats: Stats::new(controllers), rows: 0 })
+    }
+
+    /// Append one row (rows in run order, each run's controllers in the manifest's order).
+    pub fn push(&mut self, r: &RunRecord) -> Result<(), BatchError> {
+        self.runs.write(r).map_err(|e| io("runs.csv")(e.into()))?;
+        self.stats.push(r);
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// Rows written so far.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Write the other files and `campaign.json`; returns the summary. The staged
+    /// directory is then ready to commit.
+    pub fn finish(self) -> Result<Summary, BatchError> {
+        let Self { staged, mut manifest, runs, stats, .. } = self;
+        let (file, digest) = runs.finish().map_err(io("runs.csv"))?.finish();
+        file.into_inner().map_err(|e| io("runs.csv")(e.into_error()))?;
+        manifest.digests.clear();
+        manifest.digests.insert(DIGESTED[0].into(), digest);
+        let (summary, panels) = stats.finish(&manifest);
+        let title = figure_title(&manifest);
+        let svg = plot::ecdf_svg(&title, &panels).map_err(|e| BatchError::Plot(e.to_string()))?;
+        let png = plot::ecdf_png(&title, &panels).map_err(|e| BatchError::Plot(e.to_string()))?;
+        drop(panels);
+        let files: [(&str, Vec<u8>); 4] = [
+            ("summary.json", summary_json(&summary).into_bytes()),
+            ("summary.md", summary_markdown(&summary).into_bytes()),
+            ("figure.svg", svg.into_bytes()),
+            ("figure.png", png),
+        ];
+        for (name, bytes) in files {
+            manifest.digests.insert(name.into(), sha256_hex(&bytes));
+            staged.write(name, bytes)?;
+        }
+        staged.write("campaign.json", manifest.json())?;
+        Ok(summary)
+    }
+}

@@ -1,0 +1,226 @@
+//! Verified merge of shard directories into the directory one machine would have written.
+//!
+//! Each shard is checked before anything of it is used: its `campaign.json` strictly
+//! ([`Manifest::check`]: plain scenario name, valid scenario TOML, consistent range,
+//! this rpfc version), the SHA-256 of each of its files against the manifest, its
+//! `runs.csv` row by row (strict numbers; the run indices exactly the shard's range in
+//! order; each run's controllers exactly the manifest's, in order; each run's sampled
+//! parameters bit for bit those that the seed, mode and bounds give; `diverged`
+//! consistent with `diverged_at`), and its `summary.json` and `summary.md` against the
+//! statistics recomputed from its `runs.csv`. The shards must have identical settings
+//! and tile the runs. Any mismatch is an error naming the shard directory and the file.
+
+use std::fs::File;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use super::dir::DirWriter;
+use super::manifest::{sha256_file, Hashing, Manifest, DIGESTED};
+use super::plan::sample;
+use super::records::RunsReader;
+use super::stats::{summary_json, summary_markdown, Stats, Summary};
+use super::BatchError;
+use crate::controllers::ControllerKind;
+use crate::output::{shown, StagedDir};
+
+/// The largest `campaign.json` read (its scenario TOML is at most 16 MiB).
+const MAX_MANIFEST: u64 = 64 << 20;
+/// The largest `summary.json` / `summary.md` read.
+const MAX_SUMMARY: u64 = 16 << 20;
+
+/// One shard directory, its manifest checked and its files' digests verified.
+#[derive(Debug)]
+struct Shard {
+    dir: PathBuf,
+    shown: String,
+    manifest: Manifest,
+    controllers: Vec<ControllerKind>,
+}
+
+/// Shard directories ready to merge: every manifest checked, every digest verified, the
+/// settings equal, the run ranges tiling the campaign.
+#[derive(Debug)]
+pub struct Shards {
+    parts: Vec<Shard>,
+    whole: Manifest,
+    controllers: Vec<ControllerKind>,
+}
+
+fn read_limited(path: &Path, limit: u64) -> Result<Vec<u8>, String> {
+    let f = File::open(path).map_err(|e| format!("cannot read: {e}"))?;
+    let mut bytes = Vec::new();
+    f.take(limit + 1).read_to_end(&mut bytes).map_err(|e| format!("cannot read: {e}"))?;
+    if bytes.len() as u64 > limit {
+        return Err(format!("larger than {} MiB", limit >> 20));
+    }
+    Ok(bytes)
+}
+
+impl Shard {
+    fn err(&self, file: &str, reason: impl Into<String>) -> BatchError {
+        BatchError::Shard { dir: self.shown.clone(), file: file.to_string(), reason: reason.into() }
+    }
+
+    fn open(dir: &Path) -> Result<Self, BatchError> {
+        let shown = shown(dir);
+        let err = |file: &str, reason: String| BatchError::Shard { dir: shown.clone(), file: file.into(), reason };
+        let bytes = read_limited(&dir.join("campaign.json"), MAX_MANIFEST).map_err(|e| err("campaign.json", e))?;
+        let text = std::str::from_utf8(&bytes).map_err(|_| err("campaign.json", "not UTF-8".into()))?;
+        let manifest = Manifest::from_json(text).map_err(|e| err("campaign.json", e))?;
+        let (_, controllers) = manifest.check().map_err(|e| err("campaign.json", e))?;
+        for name in DIGESTED {
+            let actual = sha256_file(&dir.join(name)).map_err(|e| err(name, format!("cannot read: {e}")))?;
+            if manifest.digests.get(name) != Some(&actual) {
+                return Err(err(
+                    name,
+                    "its SHA-256 differs from the digest in campaign.json (changed since the campaign wrote it)".into(),
+                ));
+            }
+        }
+        Ok(Self { dir: dir.to_path_buf(), shown, manifest, controllers })
+    }
+
+    /// Verify `runs.csv` row by row, streaming each row into `out`; then check the shard's
+    /// summaries against its rows.
+    fn verify_into(&self, out: &mut DirWriter) -> Result<(), BatchError> {
+        let m = &self.manifest;
+        let bad = |reason: String| self.err("runs.csv", reason);
+        let file = File::open(self.dir.join("runs.csv")).map_err(|e| bad(format!("cannot read: {e}")))?;
+        let mut rows = RunsReader::new(Hashing::new(file));
+        let mut stats = Stats::new(&self.controllers);
+        let [first, end] = m.runs;
+        for i in first..end {
+            let (params, signs) = sample(m.seed, m.mode, &m.bounds, i);
+            for &kind in &self.controllers {
+                let Some(r) = rows.next_record().map_err(bad)? else {
+                    return Err(bad(format!("ends before run {i} of {kind}: rows are missing")));
+                };
+                let line = rows.line();
+                if r.run != i || r.controller != kind {
+                    return Err(bad(format!(
+                        "line {line}: run {} of {}, expected run {i} of {kind} (rows reordered, duplicated, missing or relabelled)",
+                        r.run, r.controller
+                    )));
+                }
+                if r.signs != signs {
+                    return Err(bad(format!("line {line}: signs {:?}, but run {i} is {signs:?}", r.signs)));
+                }
+                for (j, (got, want)) in r.params.iter().zip(&params).enumerate() {
+                    if got.to_bits() != want.to_bits() {
+                        return Err(bad(format!(
+                            "line {line}: {} = {got}, but seed {} samples {want} for run {i}",
+                            super::PARAMS[j],
+                            m.seed
+                        )));
+                    }
+                }
+                stats.push(&r);
+                out.push(&r)?;
+            }
+        }
+        if rows.next_record().map_err(bad)?.is_some() {
+            return Err(bad(format!("line {}: a row beyond the shard's runs {first}..{end}", rows.line())));
+        }
+        // the bytes checked are the bytes whose digest was verified
+        if Some(&rows.into_inner().finish().1) != m.digests.get("runs.csv") {
+            return Err(bad("changed while it was being merged".into()));
+        }
+        let (summary, _) = stats.finish(m);
+        for (name, expected) in [("summary.json", summary_json(&summary)), ("summary.md", summary_markdown(&summary))] {
+            let bytes = read_limited(&self.dir.join(name), MAX_SUMMARY).map_err(|e| self.err(name, e))?;
+            if bytes != expected.as_bytes() {
+                return Err(self.err(name, "does not hold the statistics of the shard's runs.csv"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The first setting in which two manifests differ.
+fn first_difference(a: &Manifest, b: &Manifest) -> &'static str {
+    if a.scenario != b.scenario {
+        "scenario"
+    } else if a.scenario_toml != b.scenario_toml {
+        "scenario_toml"
+    } else if a.seed != b.seed {
+        "seed"
+    } else if a.mode != b.mode {
+        "mode"
+    } else if a.controllers != b.controllers {
+        "controllers"
+    } else if a.equal_noise != b.equal_noise {
+        "equal_noise"
+    } else if a.rpfc_version != b.rpfc_version {
+        "rpfc_version"
+    } else {
+        "bounds"
+    }
+}
+
+impl Shards {
+    /// Open and check the shard directories (nothing is written).
+    pub fn open(dirs: &[PathBuf]) -> Result<Self, BatchError> {
+        if dirs.is_empty() {
+            return Err(BatchError::Merge("no shard directories given".into()));
+        }
+        let mut parts = dirs.iter().map(|d| Shard::open(d)).collect::<Result<Vec<_>, _>>()?;
+        let reference = parts[0].manifest.settings();
+        for p in &parts[1..] {
+            if p.manifest.settings() != reference {
+                return Err(p.err(
+                    "campaign.json",
+                    format!(
+                        "run with a different {} than shard {}",
+                        first_difference(&p.manifest, &reference),
+                        parts[0].shown
+                    ),
+                ));
+            }
+        }
+        parts.sort_by_key(|p| p.manifest.runs);
+        let total = reference.mode.total();
+        let mut next = 0;
+        for (j, p) in parts.iter().enumerate() {
+            let [a, b] = p.manifest.runs;
+            if a < next {
+                return Err(p.err(
+                    "campaign.json",
+                    format!("runs {a}..{} are in more than one shard (also in {})", next.min(b), parts[j - 1].shown),
+                ));
+            }
+            if a > next {
+                return Err(p.err(
+                    "campaign.json",
+                    format!("runs {next}..{a} are missing (no shard before this one has them)"),
+                ));
+            }
+            next = b;
+        }
+        if next != total {
+            let last = parts.last().map(|p| p.shown.clone()).unwrap_or_default();
+            return Err(BatchError::Shard {
+                dir: last,
+                file: "campaign.json".into(),
+                reason: format!("runs {next}..{total} are missing (no shard after this one)"),
+            });
+        }
+        let whole = Manifest { runs: [0, total], shard: None, ..reference };
+        let controllers = parts[0].controllers.clone();
+        Ok(Self { parts, whole, controllers })
+    }
+
+    /// The merged campaign's manifest (digests empty until written).
+    pub fn manifest(&self) -> &Manifest {
+        &self.whole
+    }
+
+    /// Verify every shard's rows while writing the merged directory into `staged`; returns
+    /// the merged summary. On an error, the staged directory must not be committed.
+    pub fn merge_into(&self, staged: &StagedDir) -> Result<Summary, BatchError> {
+        let mut out = DirWriter::new(staged, self.whole.clone(), &self.controllers)?;
+        for p in &self.parts {
+            p.verify_into(&mut out)?;
+        }
+        out.finish()
+    }
+}

@@ -1,0 +1,181 @@
+//! What a batch runs: run indices, shards, per-run random streams, and the sampled
+//! parameters of run `i`.
+//!
+//! Run `i`'s randomness depends only on `(seed, i)`: its parameters come from ChaCha8
+//! stream `2 i` ([`param_stream`]), its measurement noise from stream `2 i + 1`
+//! ([`noise_stream`]). So the parameters of any run can be recomputed from the manifest
+//! alone (which is how `merge` checks a shard's `runs.csv`), and neither the threads nor
+//! the shards change a result.
+
+use serde::{Deserialize, Serialize};
+
+use crate::scenario::Scenario;
+use crate::sensor::NoiseStream;
+
+/// The eight sampled parameters, in `runs.csv` order.
+pub const PARAMS: [&str; 8] = ["f1", "b1", "f2", "b2", "tau", "d1", "d2", "d3"];
+
+/// The most Monte Carlo samples a campaign accepts.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// How the Monte Carlo parameters are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Distribution {
+    /// Uniform on `[-|b|, |b|]`.
+    Uniform,
+    /// Normal with `σ = |b| / 2`, truncated to `[-|b|, |b|]`.
+    TruncatedNormal,
+}
+
+/// What a campaign runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind", try_from = "ModeFile")]
+pub enum Mode {
+    /// `samples` random draws.
+    MonteCarlo {
+        /// Number of draws.
+        samples: usize,
+        /// Their distribution.
+        distribution: Distribution,
+    },
+    /// The 256 corners and the centre.
+    Corners,
+}
+
+/// [`Mode`] as read: strict (serde ignores extra keys of a tagged unit variant).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ModeFile {
+    kind: ModeKind,
+    samples: Option<usize>,
+    distribution: Option<Distribution>,
+}
+
+#[derive(Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum ModeKind {
+    MonteCarlo,
+    Corners,
+}
+
+impl TryFrom<ModeFile> for Mode {
+    type Error = &'static str;
+    fn try_from(m: ModeFile) -> Result<Self, Self::Error> {
+        match (m.kind, m.samples, m.distribution) {
+            (ModeKind::MonteCarlo, Some(samples), Some(distribution)) => Ok(Mode::MonteCarlo { samples, distribution }),
+            (ModeKind::MonteCarlo, ..) => Err("a monte-carlo mode needs samples and distribution"),
+            (ModeKind::Corners, None, None) => Ok(Mode::Corners),
+            (ModeKind::Corners, ..) => Err("a corners mode has no samples or distribution"),
+        }
+    }
+}
+
+impl Mode {
+    /// Total number of runs (per controller).
+    pub fn total(&self) -> usize {
+        match self {
+            Mode::MonteCarlo { samples, .. } => *samples,
+            Mode::Corners => 257,
+        }
+    }
+}
+
+/// The bounds of a scenario, absolute values, [`PARAMS`] order.
+pub fn bounds(scenario: &Scenario) -> [f64; 8] {
+    let u = &scenario.uncertainty;
+    let d = &scenario.disturbance;
+    [u.f1, u.b1, u.f2, u.b2, u.tau, d.d1, d.d2, d.d3].map(f64::abs)
+}
+
+/// The run indices `[first, end)` of shard `k` of `n` over `total` runs (contiguous blocks).
+pub fn shard_range(total: usize, k: usize, n: usize) -> [usize; 2] {
+    // u128: no overflow for any usize inputs
+    let at = |j: usize| (j as u128 * total as u128 / n.max(1) as u128) as usize;
+    [at(k), at(k + 1)]
+}
+
+/// The random stream of run `i`'s sampled parameters.
+pub fn param_stream(seed: u64, i: usize) -> NoiseStream {
+    NoiseStream::new(seed, 2 * i as u64)
+}
+
+/// The random stream of run `i`'s measurement noise (every controller of the run gets
+/// the same draws).
+pub fn noise_stream(seed: u64, i: usize) -> NoiseStream {
+    NoiseStream::new(seed, 2 * i as u64 + 1)
+}
+
+/// The parameters and the signs label of run `i` (see [`crate::campaign`] for the rules).
+pub fn sample(seed: u64, mode: Mode, b: &[f64; 8], i: usize) -> ([f64; 8], String) {
+    match mode {
+        Mode::Corners => {
+            if i >= 256 {
+                return ([0.0; 8], "centre".into());
+            }
+            let mut p = [0.0; 8];
+            let mut signs = String::with_capacity(8);
+            for j in 0..8 {
+                let neg = (i >> j) & 1 == 1;
+                p[j] = if neg { -b[j] } else { b[j] };
+                signs.push(if neg { '-' } else { '+' });
+            }
+            (p, signs)
+        }
+        Mode::MonteCarlo { distribution, .. } => {
+            let mut rng = param_stream(seed, i);
+            let mut p = [0.0; 8];
+            for j in 0..8 {
+                let u = 2.0 * rng.uniform() - 1.0; // (-1, 1]
+                p[j] = match distribution {
+                    Distribution::Uniform => b[j] * u,
+                    Distribution::TruncatedNormal => {
+                        let mut v = None;
+                        for _ in 0..64 {
+                            let z = 0.5 * rng.standard_normal();
+                            if z.abs() <= 1.0 {
+                                v = Some(z);
+                                break;
+                            }
+                        }
+                        b[j] * v.unwrap_or(u)
+                    }
+                };
+            }
+            (p, String::new())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shard_ranges_tile() {
+        for total in [1, 7, 257, 10000] {
+            for n in 1..=8.min(total) {
+                let mut next = 0;
+                for k in 0..n {
+                    let [a, b] = shard_range(total, k, n);
+                    assert_eq!(a, next);
+                    next = b;
+                }
+                assert_eq!(next, total);
+            }
+        }
+        assert_eq!(shard_range(usize::MAX, 1, 2)[1], usize::MAX);
+    }
+
+    #[test]
+    fn mode_json_is_strict() {
+        let m: Mode = serde_json::from_str(r#"{"kind":"corners"}"#).unwrap();
+        assert_eq!(m, Mode::Corners);
+        let m = Mode::MonteCarlo { samples: 3, distribution: Distribution::TruncatedNormal };
+        assert_eq!(serde_json::from_str::<Mode>(&serde_json::to_string(&m).unwrap()).unwrap(), m);
+        assert!(serde_json::from_str::<Mode>(r#"{"kind":"monte-carlo","samples":3}"#).is_err());
+        assert!(serde_json::from_str::<Mode>(r#"{"kind":"corners","samples":3}"#).is_err());
+        assert!(serde_json::from_str::<Mode>(r#"{"kind":"monte-carlo","samples":3,"distribution":"uniform","x":1}"#)
+            .is_err());
+    }
+}

@@ -1,0 +1,147 @@
+//! Acceptance checks on a campaign's summary: `<controller>.<statistic> <op> <number>`,
+//! e.g. `pfc-ndo.divergence_rate <= 0` or `sdre.iae_p95 < 30`; `rpfc campaign --require`
+//! exits 1 when one fails.
+
+use super::stats::{ControllerSummary, Spread, Summary};
+use crate::controllers::ControllerKind;
+
+/// A statistic named in a requirement.
+fn statistic_value(c: &ControllerSummary, stat: &str) -> Option<Option<f64>> {
+    let spread_stat = |s: &Spread, q: &str| match q {
+        "p50" => Some(s.p50),
+        "p95" => Some(s.p95),
+        "p99" => Some(s.p99),
+        "max" => Some(s.max),
+        _ => None,
+    };
+    match stat {
+        "divergence_rate" => Some(Some(c.divergence_rate)),
+        "divergence_ci95_high" => Some(Some(c.divergence_ci95[1])),
+        "diverged" => Some(Some(c.diverged as f64)),
+        "runs" => Some(Some(c.runs as f64)),
+        _ => {
+            let (name, q) = stat.rsplit_once('_')?;
+            match name {
+                "iae" => spread_stat(&c.iae, q),
+                "abs_offset" => spread_stat(&c.abs_offset, q),
+                "max_abs_u" => spread_stat(&c.max_abs_u, q),
+                "u_total_variation" => spread_stat(&c.u_total_variation, q),
+                _ => None,
+            }
+        }
+    }
+}
+
+/// The statistics a requirement can name.
+pub const STATISTICS: &str = "divergence_rate, divergence_ci95_high, diverged, runs, and {iae, abs_offset, max_abs_u, u_total_variation}_{p50, p95, p99, max}";
+
+/// An acceptance check: `<controller>.<statistic> <op> <number>`, e.g.
+/// `pfc-ndo.divergence_rate <= 0` or `sdre.iae_p95 < 30`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Requirement {
+    /// The text as given.
+    pub text: String,
+    /// Controller name.
+    pub controller: ControllerKind,
+    /// Statistic name.
+    pub statistic: String,
+    /// `<=`, `<`, `>=`, `>` or `==`.
+    pub op: &'static str,
+    /// The threshold.
+    pub value: f64,
+}
+
+impl std::str::FromStr for Requirement {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let usage = "expected '<controller>.<statistic> <op> <number>' with <op> one of <=, <, >=, >, ==";
+        let (op, pos) = ["<=", ">=", "==", "<", ">"]
+            .iter()
+            .find_map(|op| text.find(op).map(|p| (*op, p)))
+            .ok_or_else(|| format!("requirement '{text}': {usage}"))?;
+        let lhs = text[..pos].trim();
+        let rhs = text[pos + op.len()..].trim();
+        let (ctrl, stat) = lhs.split_once('.').ok_or_else(|| format!("requirement '{text}': {usage}"))?;
+        let controller: ControllerKind = ctrl
+            .trim()
+            .parse()
+            .map_err(|e: crate::controllers::UnknownController| format!("requirement '{text}': {e}"))?;
+        let value: f64 = rhs
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| format!("requirement '{text}': '{rhs}' is not a finite number"))?;
+        let statistic = stat.trim().to_string();
+        // check the statistic name against a dummy summary
+        let dummy = ControllerSummary {
+            controller: String::new(),
+            runs: 0,
+            diverged: 0,
+            divergence_rate: 0.0,
+            divergence_ci95: [0.0, 1.0],
+            iae: Spread::of(&mut []),
+            abs_offset: Spread::of(&mut []),
+            max_abs_u: Spread::of(&mut []),
+            u_total_variation: Spread::of(&mut []),
+            worst: None,
+        };
+        if statistic_value(&dummy, &statistic).is_none() {
+            return Err(format!("requirement '{text}': unknown statistic '{statistic}' (valid: {STATISTICS})"));
+        }
+        Ok(Self { text: text.trim().to_string(), controller, statistic, op, value })
+    }
+}
+
+/// The outcome of one requirement.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RequirementResult {
+    /// The requirement.
+    pub requirement: Requirement,
+    /// The statistic's value (`None`: not available, e.g. the controller was not run or
+    /// every run diverged).
+    pub value: Option<f64>,
+    /// Whether it holds.
+    pub pass: bool,
+}
+
+/// Evaluate requirements on a summary.
+pub fn check_requirements(summary: &Summary, reqs: &[Requirement]) -> Vec<RequirementResult> {
+    reqs.iter()
+        .map(|r| {
+            let value = summary
+                .controllers
+                .iter()
+                .find(|c| c.controller == r.controller.name())
+                .and_then(|c| statistic_value(c, &r.statistic).flatten());
+            let pass = value.is_some_and(|v| match r.op {
+                "<=" => v <= r.value,
+                "<" => v < r.value,
+                ">=" => v >= r.value,
+                ">" => v > r.value,
+                "==" => (v - r.value).abs() <= 1e-12 * (1.0 + r.value.abs()),
+                _ => false,
+            });
+            RequirementResult { requirement: r.clone(), value, pass }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn requirement_grammar() {
+        let r: Requirement = "pfc-ndo.divergence_rate <= 0".parse().unwrap();
+        assert_eq!(
+            (r.controller, r.statistic.as_str(), r.op, r.value),
+            (ControllerKind::PfcNdo, "divergence_rate", "<=", 0.0)
+        );
+        let r: Requirement = " sdre.iae_p95<30.5".parse().unwrap();
+        assert_eq!((r.op, r.value), ("<", 30.5));
+        assert!("pfc.iae_p42 < 1".parse::<Requirement>().unwrap_err().contains("unknown statistic"));
+        assert!("lqr.iae_max < 1".parse::<Requirement>().unwrap_err().contains("unknown controller"));
+        assert!("pfc.iae_max ~ 1".parse::<Requirement>().is_err());
+        assert!("pfc.iae_max < nan".parse::<Requirement>().is_err());
+    }
+}

@@ -1,0 +1,336 @@
+//! The statistics of a campaign: per controller, divergences with their 95 % Wilson score
+//! interval, and p50 / p95 / p99 / max (nearest rank) of IAE, max |offset|, max |u| and
+//! the total variation of u over the runs that did not diverge; the worst run; the ECDF
+//! figure.
+//!
+//! [`Stats`] accumulates rows one at a time, in run order, keeping only the four numbers
+//! per run the percentiles and the figure need (not the rows), so a campaign streams its
+//! `runs.csv` to disk and a merge gets exactly the numbers one machine had.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use super::manifest::Manifest;
+use super::plan::{Mode, PARAMS};
+use super::records::RunRecord;
+use crate::controllers::ControllerKind;
+use crate::report::plot::EcdfPanel;
+use crate::timing::percentile_sorted;
+
+/// p50 / p95 / p99 / max of a metric over the runs that did not diverge.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Spread {
+    /// Median.
+    pub p50: Option<f64>,
+    /// 95th percentile.
+    pub p95: Option<f64>,
+    /// 99th percentile.
+    pub p99: Option<f64>,
+    /// Maximum.
+    pub max: Option<f64>,
+}
+
+impl Spread {
+    /// The spread of `v` (sorted in place).
+    pub fn of(v: &mut [f64]) -> Self {
+        v.sort_by(f64::total_cmp);
+        Spread {
+            p50: percentile_sorted(v, 50.0),
+            p95: percentile_sorted(v, 95.0),
+            p99: percentile_sorted(v, 99.0),
+            max: v.last().copied(),
+        }
+    }
+}
+
+/// The worst run of a controller: the first diverged run if any diverged, else the run
+/// with the largest IAE.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Worst {
+    /// Run index.
+    pub run: usize,
+    /// Corner signs (corner campaigns) or "".
+    pub signs: String,
+    /// Its parameters, by name.
+    pub params: std::collections::BTreeMap<String, f64>,
+    /// Its IAE (deg s).
+    pub iae: f64,
+    /// Whether it diverged.
+    pub diverged: bool,
+}
+
+/// The statistics of one controller.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ControllerSummary {
+    /// Controller name.
+    pub controller: String,
+    /// Runs.
+    pub runs: usize,
+    /// Diverged runs.
+    pub diverged: usize,
+    /// Diverged / runs.
+    pub divergence_rate: f64,
+    /// 95 % Wilson score interval of the divergence rate.
+    pub divergence_ci95: [f64; 2],
+    /// IAE (deg s) over the runs that did not diverge.
+    pub iae: Spread,
+    /// Max |steady offset| (deg).
+    pub abs_offset: Spread,
+    /// Max |u| (deg).
+    pub max_abs_u: Spread,
+    /// Total variation of u (deg).
+    pub u_total_variation: Spread,
+    /// The worst run.
+    pub worst: Option<Worst>,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Seed.
+    pub seed: u64,
+    /// What was run.
+    pub mode: Mode,
+    /// Bounds.
+    pub bounds: [f64; 8],
+    /// Per controller.
+    pub controllers: Vec<ControllerSummary>,
+}
+
+/// The 95 % Wilson score interval for `k` successes in `n` trials.
+///
+/// ```
+/// // no divergence in 10 000 runs still allows a rate up to about 3.8e-4
+/// let [lo, hi] = rpfc_sim::campaign::wilson95(0, 10_000);
+/// assert_eq!(lo, 0.0);
+/// assert!((hi - 3.84e-4).abs() < 1e-6);
+/// ```
+pub fn wilson95(k: usize, n: usize) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let z = 1.959_963_984_540_054_f64;
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let denom = 1.0 + z * z / n;
+    let centre = (p + z * z / (2.0 * n)) / denom;
+    let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denom;
+    [(centre - half).max(0.0), (centre + half).min(1.0)]
+}
+
+#[derive(Debug, Clone)]
+struct WorstRun {
+    run: usize,
+    signs: String,
+    params: [f64; 8],
+    iae: f64,
+    diverged: bool,
+}
+
+/// One controller's numbers.
+#[derive(Debug, Clone)]
+struct Acc {
+    kind: ControllerKind,
+    runs: usize,
+    diverged: usize,
+    iae: Vec<f64>,
+    abs_offset: Vec<f64>,
+    max_abs_u: Vec<f64>,
+    u_total_variation: Vec<f64>,
+    worst: Option<WorstRun>,
+}
+
+/// The statistics being accumulated, row by row in run order.
+#[derive(Debug, Clone)]
+pub struct Stats {
+    per: Vec<Acc>,
+}
+
+impl Stats {
+    /// Start, for these controllers (in the manifest's order).
+    pub fn new(controllers: &[ControllerKind]) -> Self {
+        let per = controllers
+            .iter()
+            .map(|&kind| Acc {
+                kind,
+                runs: 0,
+                diverged: 0,
+                iae: Vec::new(),
+                abs_offset: Vec::new(),
+                max_abs_u: Vec::new(),
+                u_total_variation: Vec::new(),
+                worst: None,
+            })
+            .collect();
+        Self { per }
+    }
+
+    /// Count one row (rows of a controller must come in increasing run order; a row of a
+    /// controller not given to [`Stats::new`] is ignored).
+    pub fn push(&mut self, r: &RunRecord) {
+        let Some(a) = self.per.iter_mut().find(|a| a.kind == r.controller) else {
+            return;
+        };
+        a.runs += 1;
+        if r.diverged {
+            a.diverged += 1;
+        } else {
+            a.iae.push(r.iae);
+            a.abs_offset.extend(r.max_abs_offset);
+            a.max_abs_u.push(r.max_abs_u);
+            a.u_total_variation.push(r.u_total_variation);
+        }
+        // the first diverged run, else the largest IAE (the earliest run of equals)
+        let replace = match &a.worst {
+            None => true,
+            Some(w) if w.diverged => false,
+            Some(w) => r.diverged || r.iae.total_cmp(&w.iae).is_gt(),
+        };
+        if replace {
+            let (run, signs, params, iae, diverged) = (r.run, r.signs.clone(), r.params, r.iae, r.diverged);
+            a.worst = Some(WorstRun { run, signs, params, iae, diverged });
+        }
+    }
+
+    /// The summary, and the figure's panels (the values they need move into them).
+    pub fn finish(mut self, manifest: &Manifest) -> (Summary, Vec<EcdfPanel>) {
+        let controllers = self
+            .per
+            .iter_mut()
+            .map(|a| ControllerSummary {
+                controller: a.kind.name().to_string(),
+                runs: a.runs,
+                diverged: a.diverged,
+                divergence_rate: if a.runs == 0 { 0.0 } else { a.diverged as f64 / a.runs as f64 },
+                divergence_ci95: wilson95(a.diverged, a.runs),
+                iae: Spread::of(&mut a.iae),
+                abs_offset: Spread::of(&mut a.abs_offset),
+                max_abs_u: Spread::of(&mut std::mem::take(&mut a.max_abs_u)),
+                u_total_variation: Spread::of(&mut std::mem::take(&mut a.u_total_variation)),
+                worst: a.worst.take().map(|w| Worst {
+                    run: w.run,
+                    signs: w.signs,
+                    params: PARAMS.iter().zip(w.params).map(|(n, v)| (n.to_string(), v)).collect(),
+                    iae: w.iae,
+                    diverged: w.diverged,
+                }),
+            })
+            .collect();
+        let summary = Summary {
+            scenario: manifest.scenario.clone(),
+            seed: manifest.seed,
+            mode: manifest.mode,
+            bounds: manifest.bounds,
+            controllers,
+        };
+        let (iae, offset) = self.per.into_iter().map(|a| ((a.kind, a.iae), (a.kind, a.abs_offset))).unzip();
+        let panels = vec![
+            EcdfPanel { title: "IAE: empirical distribution".into(), x_label: "IAE (deg s)".into(), series: iae },
+            EcdfPanel {
+                title: "Max |steady offset|: empirical distribution".into(),
+                x_label: "max |offset| (deg)".into(),
+                series: offset,
+            },
+        ];
+        (summary, panels)
+    }
+}
+
+/// Summarize records held in memory (in the manifest's controller order).
+pub fn summarize(manifest: &Manifest, records: &[RunRecord]) -> Summary {
+    let kinds: Vec<ControllerKind> = manifest.controllers.iter().filter_map(|n| n.parse().ok()).collect();
+    let mut stats = Stats::new(&kinds);
+    for r in records {
+        stats.push(r);
+    }
+    stats.finish(manifest).0
+}
+
+/// The figure's title.
+pub fn figure_title(manifest: &Manifest) -> String {
+    match manifest.mode {
+        Mode::MonteCarlo { samples, .. } => {
+            format!("{}: Monte Carlo campaign, {samples} samples, seed {}", manifest.scenario, manifest.seed)
+        }
+        Mode::Corners => format!("{}: corner campaign (256 corners + centre)", manifest.scenario),
+    }
+}
+
+fn f(v: Option<f64>) -> String {
+    v.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into())
+}
+
+/// `summary.md`.
+pub fn summary_markdown(s: &Summary) -> String {
+    let mode = match s.mode {
+        Mode::MonteCarlo { samples, distribution } => {
+            format!("Monte Carlo, {samples} samples, {distribution:?} distribution")
+        }
+        Mode::Corners => "256 corners of the uncertainty box and its centre".into(),
+    };
+    let mut out = format!("# Campaign on {}: {mode}, seed {}\n\n", s.scenario, s.seed);
+    let _ = writeln!(
+        out,
+        "Bounds: Δf1 ±{}, Δb1 ±{}, Δf2 ±{}, Δb2 ±{}, Δτ ±{}, Δd1 ±{} deg/s, Δd2 ±{} deg/s², Δd3 ±{} deg/s.\n",
+        s.bounds[0], s.bounds[1], s.bounds[2], s.bounds[3], s.bounds[4], s.bounds[5], s.bounds[6], s.bounds[7]
+    );
+    out.push_str("| controller | runs | diverged | divergence rate (95 % CI) | IAE p50 / p95 / p99 / max (deg s) | abs offset p50 / p95 / p99 / max (deg) | max abs u p50 / p95 / p99 / max (deg) | TV u p50 / p95 / p99 / max (deg) |\n");
+    out.push_str("|---|---:|---:|---|---|---|---|---|\n");
+    let sp = |x: &Spread| format!("{} / {} / {} / {}", f(x.p50), f(x.p95), f(x.p99), f(x.max));
+    for c in &s.controllers {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {:.4} ({:.4} - {:.4}) | {} | {} | {} | {} |",
+            c.controller,
+            c.runs,
+            c.diverged,
+            c.divergence_rate,
+            c.divergence_ci95[0],
+            c.divergence_ci95[1],
+            sp(&c.iae),
+            sp(&c.abs_offset),
+            sp(&c.max_abs_u),
+            sp(&c.u_total_variation)
+        );
+    }
+    out.push_str("\nWorst run per controller (the first diverged run, else the largest IAE):\n\n");
+    out.push_str("| controller | run | corner signs (f1 b1 f2 b2 tau d1 d2 d3) | IAE (deg s) | diverged |\n|---|---:|---|---:|---|\n");
+    for c in &s.controllers {
+        if let Some(w) = &c.worst {
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} | {:.3} | {} |",
+                c.controller,
+                w.run,
+                if w.signs.is_empty() { "-" } else { &w.signs },
+                w.iae,
+                if w.diverged { "yes" } else { "no" }
+            );
+        }
+    }
+    out
+}
+
+/// `summary.json` text.
+pub fn summary_json(s: &Summary) -> String {
+    let mut t = serde_json::to_string_pretty(s).unwrap_or_else(|_| "{}".into());
+    t.push('\n');
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_interval_known_values() {
+        let [lo, hi] = wilson95(0, 10000);
+        assert_eq!(lo, 0.0);
+        assert!((hi - 3.8400e-4).abs() < 1e-6, "{hi}");
+        let [lo, hi] = wilson95(50, 100);
+        assert!((lo - 0.4038).abs() < 1e-4 && (hi - 0.5962).abs() < 1e-4, "{lo} {hi}");
+    }
+}
