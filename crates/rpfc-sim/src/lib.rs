@@ -4,8 +4,9 @@
 //! the truth plant with the paper's uncertainties, disturbances and servo limits
 //! ([`plant`]), seeded measurement noise ([`sensor`]), reference signals ([`mod@reference`]),
 //! validated TOML scenarios and the built-in presets ([`scenario`]), the closed loop
-//! ([`closed_loop`]), the metrics of PAPER-NOTES ([`metrics`]) and the output files
-//! ([`output`]).
+//! ([`closed_loop`]), the metrics of PAPER-NOTES ([`metrics`]), the output files
+//! ([`output`]), and many runs at once: the batch engine ([`batch`]) and its campaign
+//! front end ([`campaign`]).
 //!
 //! ```
 //! use rpfc_sim::{scenario::Scenario, controllers::ControllerKind, closed_loop, metrics};
