@@ -251,6 +251,19 @@ fn a_missing_row_is_refused() {
     case.assert_refused(0, "runs.csv", "ends before run 1 of sdre");
 }
 
+#[cfg(unix)]
+#[test]
+fn a_device_or_an_oversized_file_is_refused_without_reading_it() {
+    let case = Case::new();
+    let runs = case.shards[1].join("runs.csv");
+    std::fs::remove_file(&runs).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", &runs).unwrap();
+    case.assert_refused(1, "runs.csv", "not a regular file");
+    std::fs::remove_file(&runs).unwrap();
+    std::fs::File::create(&runs).unwrap().set_len(1 << 30).unwrap(); // sparse
+    case.assert_refused(1, "runs.csv", "1073741824 bytes: more than the");
+}
+
 #[test]
 fn a_path_as_scenario_name_is_refused() {
     let case = Case::new();

@@ -4,7 +4,6 @@
 
 use std::collections::BTreeMap;
 use std::io::{Read, Write};
-use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -206,13 +205,6 @@ impl<R: Read> Read for Hashing<R> {
         self.hasher.update(&buf[..n]);
         Ok(n)
     }
-}
-
-/// SHA-256 (hex) of a file, read in blocks.
-pub fn sha256_file(path: &Path) -> std::io::Result<String> {
-    let mut h = Hashing::new(std::fs::File::open(path)?);
-    std::io::copy(&mut h, &mut std::io::sink())?;
-    Ok(h.finish().1)
 }
 
 #[cfg(test)]

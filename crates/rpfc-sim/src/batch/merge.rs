@@ -15,7 +15,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use super::dir::DirWriter;
-use super::manifest::{sha256_file, Hashing, Manifest, DIGESTED};
+use super::manifest::{Hashing, Manifest, DIGESTED};
 use super::plan::sample;
 use super::records::RunsReader;
 use super::stats::{summary_json, summary_markdown, Stats, Summary};
@@ -27,6 +27,40 @@ use crate::output::{shown, StagedDir};
 const MAX_MANIFEST: u64 = 64 << 20;
 /// The largest `summary.json` / `summary.md` read.
 const MAX_SUMMARY: u64 = 16 << 20;
+/// The largest figure accepted.
+const MAX_FIGURE: u64 = 256 << 20;
+/// The longest `runs.csv` row accepted (22 numbers of at most ~330 characters each, as
+/// `Display` writes the extremes of `f64`).
+const MAX_ROW: u64 = 8 << 10;
+
+/// The most bytes `file` of a shard with manifest `m` may hold.
+fn limit(m: &Manifest, file: &str) -> u64 {
+    match file {
+        "runs.csv" => ((m.runs[1] - m.runs[0]) as u64 * m.controllers.len() as u64 + 1).saturating_mul(MAX_ROW),
+        "summary.json" | "summary.md" => MAX_SUMMARY,
+        _ => MAX_FIGURE,
+    }
+}
+
+/// A regular file of at most `limit` bytes, opened for reading (at most `limit + 1`
+/// bytes are ever read from it: a file that grows changes its digest).
+fn open_checked(path: &Path, limit: u64) -> Result<std::io::Take<File>, String> {
+    let f = File::open(path).map_err(|e| format!("cannot read: {e}"))?;
+    let meta = f.metadata().map_err(|e| format!("cannot read: {e}"))?;
+    if !meta.is_file() {
+        return Err("not a regular file".into());
+    }
+    if meta.len() > limit {
+        return Err(format!("{} bytes: more than the {limit} bytes it can hold", meta.len()));
+    }
+    Ok(f.take(limit + 1))
+}
+
+fn digest_of(path: &Path, limit: u64) -> Result<String, String> {
+    let mut h = Hashing::new(open_checked(path, limit)?);
+    std::io::copy(&mut h, &mut std::io::sink()).map_err(|e| format!("cannot read: {e}"))?;
+    Ok(h.finish().1)
+}
 
 /// One shard directory, its manifest checked and its files' digests verified.
 #[derive(Debug)]
@@ -47,9 +81,8 @@ pub struct Shards {
 }
 
 fn read_limited(path: &Path, limit: u64) -> Result<Vec<u8>, String> {
-    let f = File::open(path).map_err(|e| format!("cannot read: {e}"))?;
     let mut bytes = Vec::new();
-    f.take(limit + 1).read_to_end(&mut bytes).map_err(|e| format!("cannot read: {e}"))?;
+    open_checked(path, limit)?.read_to_end(&mut bytes).map_err(|e| format!("cannot read: {e}"))?;
     if bytes.len() as u64 > limit {
         return Err(format!("larger than {} MiB", limit >> 20));
     }
@@ -69,7 +102,7 @@ impl Shard {
         let manifest = Manifest::from_json(text).map_err(|e| err("campaign.json", e))?;
         let (_, controllers) = manifest.check().map_err(|e| err("campaign.json", e))?;
         for name in DIGESTED {
-            let actual = sha256_file(&dir.join(name)).map_err(|e| err(name, format!("cannot read: {e}")))?;
+            let actual = digest_of(&dir.join(name), limit(&manifest, name)).map_err(|e| err(name, e))?;
             if manifest.digests.get(name) != Some(&actual) {
                 return Err(err(
                     name,
@@ -85,7 +118,7 @@ impl Shard {
     fn verify_into(&self, out: &mut DirWriter) -> Result<(), BatchError> {
         let m = &self.manifest;
         let bad = |reason: String| self.err("runs.csv", reason);
-        let file = File::open(self.dir.join("runs.csv")).map_err(|e| bad(format!("cannot read: {e}")))?;
+        let file = open_checked(&self.dir.join("runs.csv"), limit(m, "runs.csv")).map_err(bad)?;
         let mut rows = RunsReader::new(Hashing::new(file));
         let mut stats = Stats::new(&self.controllers);
         let [first, end] = m.runs;
