@@ -222,8 +222,19 @@ impl Campaign {
     /// chunk at a time, then the summaries, the figure and `campaign.json`. Returns the
     /// summary; commit `staged` afterwards.
     pub fn run_into(&self, staged: &StagedDir, exec: &Exec, progress: &AtomicUsize) -> Result<Summary, CampaignError> {
+        self.run_into_drawn(staged, exec, progress, crate::report::plot::XScale::Auto)
+    }
+
+    /// [`Campaign::run_into`] with the figure's x scale chosen.
+    pub fn run_into_drawn(
+        &self,
+        staged: &StagedDir,
+        exec: &Exec,
+        progress: &AtomicUsize,
+        x_scale: crate::report::plot::XScale,
+    ) -> Result<Summary, CampaignError> {
         self.validate()?;
-        let mut out = DirWriter::new(staged, self.manifest(), &self.controllers)?;
+        let mut out = DirWriter::new(staged, self.manifest(), &self.controllers)?.x_scale(x_scale);
         for_each_ordered(
             exec,
             self.range(),
@@ -233,4 +244,40 @@ impl Campaign {
         )?;
         out.finish()
     }
+}
+
+/// The complete scenario of run `i` of the campaign a manifest describes, as TOML: the
+/// campaign's scenario with run `i`'s sampled parameters written in as its uncertainties
+/// and disturbances, the campaign seed, run `i`'s noise stream (`noise.stream = 2 i + 1`),
+/// and the IOL + ESO noise exception removed when the campaign ran with `--equal-noise`.
+/// `rpfc run --scenario` on it reproduces the run's row of `runs.csv` exactly.
+pub fn run_scenario_toml(manifest: &Manifest, i: usize) -> Result<String, CampaignError> {
+    let (scenario, _) = manifest.check().map_err(|e| invalid("campaign.json", "", &e))?;
+    let total = manifest.mode.total();
+    if i >= total {
+        return Err(invalid("run", i, &format!("a run index in 0..{total} (this campaign has {total} runs)")));
+    }
+    let (p, signs) = batch::sample(manifest.seed, manifest.mode, &manifest.bounds, i);
+    let mut file = scenario.file.clone();
+    file.uncertainty = Uncertainty { f1: p[0], b1: p[1], f2: p[2], b2: p[3], tau: p[4] };
+    file.disturbance = Disturbance { d1: p[5], d2: p[6], d3: p[7] };
+    file.seed = manifest.seed;
+    file.noise.stream = 2 * i as u64 + 1;
+    if manifest.equal_noise {
+        file.noise.iol_eso_alpha = None;
+    }
+    let name = format!("{}-run{i}", scenario.name);
+    file.name = Some(name.clone());
+    let what = match manifest.mode {
+        Mode::Corners if signs == "centre" => "the centre of the uncertainty box".to_string(),
+        Mode::Corners => format!("corner {signs} (f1 b1 f2 b2 tau d1 d2 d3)"),
+        Mode::MonteCarlo { samples, distribution } => format!("Monte Carlo sample of {samples} ({distribution:?})"),
+    };
+    file.description = format!("run {i} of the campaign on {}: {what}, seed {}", scenario.name, manifest.seed);
+    let checked = Scenario::validate(file, "campaign run", &name).map_err(|e| invalid("run", i, &e.to_string()))?;
+    Ok(format!(
+        "# Run {i} of an rpfc campaign on '{}', written by `rpfc campaign show-run`.\n# `rpfc run --scenario <this file> --controller <c>` reproduces its row of runs.csv.\n{}",
+        scenario.name,
+        checked.to_toml()
+    ))
 }

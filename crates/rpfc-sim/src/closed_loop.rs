@@ -241,9 +241,10 @@ pub fn simulate_into(
     RunEnd { termination, telemetry: controller.telemetry() }
 }
 
-/// Run one controller on a scenario with the scenario's plant and noise stream `(seed, 0)`.
+/// Run one controller on a scenario with the scenario's plant and noise stream
+/// `(seed, noise.stream)` (stream 0 unless the scenario says otherwise).
 pub fn run(scenario: &Scenario, kind: ControllerKind, seed: u64) -> Result<RunOutput, rpfc_core::control::ParamError> {
     let mut controller = kind.build(scenario)?;
-    let mut noise = NoiseStream::new(seed, 0);
+    let mut noise = NoiseStream::new(seed, scenario.noise.stream);
     Ok(simulate(scenario, &scenario.plant(), &mut controller, kind.noise_std(scenario), &mut noise))
 }

@@ -181,6 +181,30 @@ struct CampaignArgs {
     /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
     #[arg(long)]
     equal_noise: bool,
+    #[command(flatten)]
+    x_scale: XScaleArgs,
+}
+
+/// The x scale of a campaign figure's distributions.
+#[derive(clap::Args, Debug, Clone, Copy)]
+struct XScaleArgs {
+    /// Log x axis in the figure (default: log when the values span more than two decades).
+    #[arg(long, conflicts_with = "linear_x")]
+    log_x: bool,
+    /// Linear x axis in the figure.
+    #[arg(long)]
+    linear_x: bool,
+}
+
+impl XScaleArgs {
+    fn scale(self) -> rpfc_sim::report::plot::XScale {
+        use rpfc_sim::report::plot::XScale;
+        match (self.log_x, self.linear_x) {
+            (true, _) => XScale::Log,
+            (_, true) => XScale::Linear,
+            _ => XScale::Auto,
+        }
+    }
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -207,6 +231,17 @@ enum CampaignAction {
         /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
         #[arg(long)]
         force: bool,
+        #[command(flatten)]
+        x_scale: XScaleArgs,
+    },
+    /// Print one run's complete scenario as TOML (its sampled parameters and noise stream
+    /// written in): `rpfc campaign show-run camp 106 > worst.toml && rpfc run -s worst.toml -c pfc-ndo`
+    /// reproduces its row of runs.csv.
+    ShowRun {
+        /// A campaign (or shard) directory.
+        dir: PathBuf,
+        /// The run index (the `run` column of runs.csv).
+        run: usize,
     },
 }
 
@@ -335,6 +370,7 @@ fn help_pointer() -> String {
             let nested = args.iter().skip_while(|a| *a != sub).nth(1);
             match (sub.as_str(), nested.map(String::as_str)) {
                 ("campaign", Some("merge")) => "rpfc campaign merge --help".into(),
+                ("campaign", Some("show-run")) => "rpfc campaign show-run --help".into(),
                 ("scenarios", Some(n @ ("list" | "show"))) => format!("rpfc scenarios {n} --help"),
                 _ => format!("rpfc {sub} --help"),
             }
@@ -348,9 +384,10 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Run { controller, opts } => cmd_run(controller.0, opts),
         Command::Compare { controllers, opts } => cmd_compare(&kinds(&controllers), opts),
         Command::Reproduce { out, seed, force: _ } => cmd_reproduce(&out, seed),
-        Command::Campaign { action: Some(CampaignAction::Merge { dirs, out, requirements, force }), .. } => {
-            cmd_merge(&dirs, &out, &requirements, force)
-        }
+        Command::Campaign {
+            action: Some(CampaignAction::Merge { dirs, out, requirements, force, x_scale }), ..
+        } => cmd_merge(&dirs, &out, &requirements, force, x_scale.scale()),
+        Command::Campaign { action: Some(CampaignAction::ShowRun { dir, run }), .. } => cmd_show_run(&dir, run),
         Command::Campaign { action: None, args } => cmd_campaign(args),
         Command::Timing { scenario, controllers, repeats } => {
             cmd_timing(&scenario, &kinds(&controllers), repeats as usize)
@@ -455,8 +492,6 @@ fn report_requirements(summary: &campaign::Summary, reqs: &[campaign::Requiremen
 }
 
 fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
-    use std::io::IsTerminal as _;
-    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     let spec =
         args.scenario.as_deref().ok_or_else(|| anyhow::anyhow!("--scenario is required (a preset or a TOML file)"))?;
     let out = args.out.as_ref().ok_or_else(|| anyhow::anyhow!("--out is required"))?;
@@ -483,32 +518,11 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
     let staged = StagedDir::new(out, args.force)?;
     let [first, end] = c.range();
     let total = end - first;
-    let progress = AtomicUsize::new(0);
-    let done = AtomicBool::new(false);
     let start = std::time::Instant::now();
     let exec = campaign::Exec::threads(args.threads.map(|t| t as usize));
-    let summary = std::thread::scope(|s| {
-        if std::io::stderr().is_terminal() {
-            s.spawn(|| {
-                while !done.load(Ordering::Relaxed) {
-                    let n = progress.load(Ordering::Relaxed);
-                    let width = 40;
-                    let filled = (n * width).checked_div(total).unwrap_or(width).min(width);
-                    eprint!(
-                        "\r[{}{}] {n}/{total} runs, {:.1} s",
-                        "#".repeat(filled),
-                        " ".repeat(width - filled),
-                        start.elapsed().as_secs_f64()
-                    );
-                    std::thread::sleep(std::time::Duration::from_millis(100));
-                }
-                eprintln!();
-            });
-        }
-        // runs.csv is streamed into the staged directory, one chunk of runs at a time
-        let r = c.run_into(&staged, &exec, &progress);
-        done.store(true, Ordering::Relaxed);
-        r
+    // runs.csv is streamed into the staged directory, one chunk of runs at a time
+    let summary = progress::with_progress("campaign", "runs", total, |p| {
+        c.run_into_drawn(&staged, &exec, p, args.x_scale.scale())
     })?;
     commit(staged)?;
     let elapsed = start.elapsed().as_secs_f64();
@@ -522,14 +536,20 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
     Ok(report_requirements(&summary, &args.requirements))
 }
 
-fn cmd_merge(dirs: &[PathBuf], out: &std::path::Path, reqs: &[campaign::Requirement], force: bool) -> Result<ExitCode> {
+fn cmd_merge(
+    dirs: &[PathBuf],
+    out: &std::path::Path,
+    reqs: &[campaign::Requirement],
+    force: bool,
+    x_scale: rpfc_sim::report::plot::XScale,
+) -> Result<ExitCode> {
     output::check_target(out, force)?;
     // every shard checked (manifest, digests, settings, ranges) before anything is written
     let shards = campaign::Shards::open(dirs)?;
     let staged = StagedDir::new(out, force)?;
     // rows verified while they are streamed into the staged directory: nothing is
     // committed unless every shard passes
-    let summary = shards.merge_into(&staged)?;
+    let summary = shards.merge_into_drawn(&staged, x_scale)?;
     commit(staged)?;
     out!("{}", campaign::summary_markdown(&summary));
     outln!("\nmerged {} shards into {}", dirs.len(), out.display());
@@ -639,6 +659,19 @@ fn print_summary(m: &Metrics) {
         outln!("  NDO RMS error d1 {:.4} deg/s, d2 {:.3} deg/s^2, d3 {:.4} deg/s", e[0], e[1], e[2]);
     }
     outln!("  diverged: {}", if m.diverged { "yes" } else { "no" });
+}
+
+fn cmd_show_run(dir: &std::path::Path, run: usize) -> Result<ExitCode> {
+    let path = dir.join("campaign.json");
+    let meta = std::fs::metadata(&path).with_context(|| format!("reading {}", output::shown(&path)))?;
+    if !meta.is_file() || meta.len() > 16 << 20 {
+        anyhow::bail!("{}: expected a campaign.json file of at most 16 MiB", output::shown(&path));
+    }
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", output::shown(&path)))?;
+    let manifest =
+        campaign::Manifest::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", output::shown(&path)))?;
+    out!("{}", campaign::run_scenario_toml(&manifest, run)?);
+    Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_plot(dir: &std::path::Path, window: Option<&str>, out: Option<&std::path::Path>) -> Result<ExitCode> {

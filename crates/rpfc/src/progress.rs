@@ -31,10 +31,14 @@ pub fn with_progress<T>(what: &str, unit: &str, total: usize, work: impl FnOnce(
 
 fn bar(what: &str, unit: &str, total: usize, counter: &AtomicUsize, done: &AtomicBool) {
     let pb = indicatif::ProgressBar::new(total as u64);
+    let unit_owned = unit.to_string();
     let style = indicatif::ProgressStyle::with_template(&format!(
-        "{what} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{per_sec}}, ETA {{eta}})"
+        "{what} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{rate}}, ETA {{eta}})"
     ))
     .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+    .with_key("rate", move |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+        let _ = write!(w, "{:.1} {unit_owned}/s", state.per_sec());
+    })
     .progress_chars("=> ");
     pb.set_style(style);
     while !done.load(Ordering::Relaxed) {

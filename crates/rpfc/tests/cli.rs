@@ -450,3 +450,53 @@ fn plot_redraws_from_the_csv_files() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `rpfc campaign show-run DIR N > worst.toml && rpfc run --scenario worst.toml` reproduces
+/// run N's row of runs.csv exactly, for a Monte Carlo run and a corner (and with
+/// `--equal-noise`).
+#[test]
+fn show_run_reproduces_a_campaign_row() {
+    let dir = temp_dir("showrun");
+    let cases: [(&[&str], usize); 3] =
+        [(&["--samples", "5", "--seed", "9"], 3), (&["--corners"], 106), (&["--samples", "3", "--equal-noise"], 2)];
+    for (k, (extra, run)) in cases.iter().enumerate() {
+        let camp = dir.join(format!("camp{k}"));
+        let st = rpfc()
+            .args(["campaign", "-s", "fig5", "--controllers", "pfc-ndo,iol-eso"])
+            .args(*extra)
+            .arg("-o")
+            .arg(&camp)
+            .output()
+            .unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        let st = rpfc().args(["campaign", "show-run"]).arg(&camp).arg(run.to_string()).output().unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        let toml = dir.join(format!("run{k}.toml"));
+        std::fs::write(&toml, &st.stdout).unwrap();
+        let runs = std::fs::read_to_string(camp.join("runs.csv")).unwrap();
+        let mut reader = csv::Reader::from_reader(runs.as_bytes());
+        let header = reader.headers().unwrap().clone();
+        for rec in reader.records() {
+            let rec = rec.unwrap();
+            if rec[0] != *run.to_string() {
+                continue;
+            }
+            let ctrl = rec[2].to_string();
+            let out = dir.join(format!("r{k}-{ctrl}"));
+            let st = rpfc().args(["run", "-c", &ctrl, "-s"]).arg(&toml).arg("-o").arg(&out).output().unwrap();
+            assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+            let m: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+            for col in ["iae", "ise", "rms_error", "max_abs_error", "max_abs_offset", "max_abs_u", "u_total_variation"]
+            {
+                let i = header.iter().position(|h| h == col).unwrap();
+                let want: f64 = rec[i].parse().unwrap();
+                let got = m[col].as_f64().unwrap();
+                assert_eq!(got.to_bits(), want.to_bits(), "case {k} run {run} {ctrl} {col}: {got} vs {want}");
+            }
+        }
+    }
+    let st = rpfc().args(["campaign", "show-run"]).arg(dir.join("camp0")).arg("5").output().unwrap();
+    assert_eq!(st.status.code(), Some(2), "run 5 of a 5-run campaign");
+    let _ = std::fs::remove_dir_all(&dir);
+}

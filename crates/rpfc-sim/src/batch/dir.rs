@@ -21,6 +21,7 @@ pub struct DirWriter<'a> {
     runs: RunsWriter<Hashing<BufWriter<File>>>,
     stats: Stats,
     rows: usize,
+    x_scale: plot::XScale,
 }
 
 fn io(file: &str) -> impl FnOnce(std::io::Error) -> BatchError + '_ {
@@ -32,7 +33,13 @@ impl<'a> DirWriter<'a> {
     pub fn new(staged: &'a StagedDir, manifest: Manifest, controllers: &[ControllerKind]) -> Result<Self, BatchError> {
         let file = staged.create("runs.csv")?;
         let runs = RunsWriter::new(Hashing::new(file)).map_err(|e| io("runs.csv")(e.into()))?;
-        Ok(Self { staged, manifest, runs, stats: Stats::new(controllers), rows: 0 })
+        Ok(Self { staged, manifest, runs, stats: Stats::new(controllers), rows: 0, x_scale: plot::XScale::Auto })
+    }
+
+    /// The x scale of the figure's ECDFs (default [`plot::XScale::Auto`]).
+    pub fn x_scale(mut self, scale: plot::XScale) -> Self {
+        self.x_scale = scale;
+        self
     }
 
     /// Append one row (rows in run order, each run's controllers in the manifest's order).
@@ -51,15 +58,15 @@ impl<'a> DirWriter<'a> {
     /// Write the other files and `campaign.json`; returns the summary. The staged
     /// directory is then ready to commit.
     pub fn finish(self) -> Result<Summary, BatchError> {
-        let Self { staged, mut manifest, runs, stats, .. } = self;
+        let Self { staged, mut manifest, runs, stats, x_scale, .. } = self;
         let (file, digest) = runs.finish().map_err(io("runs.csv"))?.finish();
         file.into_inner().map_err(|e| io("runs.csv")(e.into_error()))?;
         manifest.digests.clear();
         manifest.digests.insert(DIGESTED[0].into(), digest);
         let (summary, panels) = stats.finish(&manifest);
         let title = figure_title(&manifest);
-        let svg = plot::ecdf_svg(&title, &panels).map_err(|e| BatchError::Plot(e.to_string()))?;
-        let png = plot::ecdf_png(&title, &panels).map_err(|e| BatchError::Plot(e.to_string()))?;
+        let svg = plot::ecdf_svg_scaled(&title, &panels, x_scale).map_err(|e| BatchError::Plot(e.to_string()))?;
+        let png = plot::ecdf_png_scaled(&title, &panels, x_scale).map_err(|e| BatchError::Plot(e.to_string()))?;
         drop(panels);
         let files: [(&str, Vec<u8>); 4] = [
             ("summary.json", summary_json(&summary).into_bytes()),

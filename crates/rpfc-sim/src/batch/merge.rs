@@ -250,7 +250,16 @@ impl Shards {
     /// Verify every shard's rows while writing the merged directory into `staged`; returns
     /// the merged summary. On an error, the staged directory must not be committed.
     pub fn merge_into(&self, staged: &StagedDir) -> Result<Summary, BatchError> {
-        let mut out = DirWriter::new(staged, self.whole.clone(), &self.controllers)?;
+        self.merge_into_drawn(staged, crate::report::plot::XScale::Auto)
+    }
+
+    /// [`Shards::merge_into`] with the figure's x scale chosen.
+    pub fn merge_into_drawn(
+        &self,
+        staged: &StagedDir,
+        x_scale: crate::report::plot::XScale,
+    ) -> Result<Summary, BatchError> {
+        let mut out = DirWriter::new(staged, self.whole.clone(), &self.controllers)?.x_scale(x_scale);
         for p in &self.parts {
             p.verify_into(&mut out)?;
         }

@@ -84,6 +84,7 @@ impl std::str::FromStr for Requirement {
             max_abs_u: Spread::of(&mut []),
             u_total_variation: Spread::of(&mut []),
             worst: None,
+            worst_by: Default::default(),
         };
         if statistic_value(&dummy, &statistic).is_none() {
             return Err(format!("requirement '{text}': unknown statistic '{statistic}' (valid: {STATISTICS})"));

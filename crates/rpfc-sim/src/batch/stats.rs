@@ -83,6 +83,39 @@ pub struct ControllerSummary {
     pub u_total_variation: Spread,
     /// The worst run.
     pub worst: Option<Worst>,
+    /// The worst run by each statistic, over the runs that did not diverge.
+    pub worst_by: WorstBy,
+}
+
+/// The run with the largest value of one statistic (the earliest of equals).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StatWorst {
+    /// Run index (`rpfc campaign show-run DIR <run>` gives its scenario).
+    pub run: usize,
+    /// Corner signs (corner campaigns) or "".
+    pub signs: String,
+    /// The statistic's value there.
+    pub value: f64,
+}
+
+/// The worst run by IAE, by max |steady offset| and by max |u| (`null` when no run
+/// completed).
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct WorstBy {
+    /// Largest IAE (deg s).
+    pub iae: Option<StatWorst>,
+    /// Largest max |steady offset| (deg).
+    pub max_abs_offset: Option<StatWorst>,
+    /// Largest max |u| (deg).
+    pub max_abs_u: Option<StatWorst>,
+}
+
+fn keep_worst(slot: &mut Option<StatWorst>, r: &RunRecord, value: Option<f64>) {
+    if let Some(v) = value {
+        if slot.as_ref().is_none_or(|w| v.total_cmp(&w.value).is_gt()) {
+            *slot = Some(StatWorst { run: r.run, signs: r.signs.clone(), value: v });
+        }
+    }
 }
 
 /// `summary.json`.
@@ -141,6 +174,7 @@ struct Acc {
     max_abs_u: Vec<f64>,
     u_total_variation: Vec<f64>,
     worst: Option<WorstRun>,
+    worst_by: WorstBy,
 }
 
 /// The statistics being accumulated, row by row in run order.
@@ -163,6 +197,7 @@ impl Stats {
                 max_abs_u: Vec::new(),
                 u_total_variation: Vec::new(),
                 worst: None,
+                worst_by: WorstBy::default(),
             })
             .collect();
         Self { per }
@@ -182,6 +217,9 @@ impl Stats {
             a.abs_offset.extend(r.max_abs_offset);
             a.max_abs_u.push(r.max_abs_u);
             a.u_total_variation.push(r.u_total_variation);
+            keep_worst(&mut a.worst_by.iae, r, Some(r.iae));
+            keep_worst(&mut a.worst_by.max_abs_offset, r, r.max_abs_offset);
+            keep_worst(&mut a.worst_by.max_abs_u, r, Some(r.max_abs_u));
         }
         // the first diverged run, else the largest IAE (the earliest run of equals)
         let replace = match &a.worst {
@@ -217,6 +255,7 @@ impl Stats {
                     iae: w.iae,
                     diverged: w.diverged,
                 }),
+                worst_by: std::mem::take(&mut a.worst_by),
             })
             .collect();
         let summary = Summary {
@@ -310,6 +349,23 @@ pub fn summary_markdown(s: &Summary) -> String {
                 if w.diverged { "yes" } else { "no" }
             );
         }
+    }
+    out.push_str("\nWorst run per statistic (runs that did not diverge; `rpfc campaign show-run DIR <run>` prints its scenario):\n\n");
+    out.push_str("| controller | largest IAE: run (deg s) | largest max abs offset: run (deg) | largest max abs u: run (deg) |\n|---|---|---|---|\n");
+    let cell = |w: &Option<StatWorst>| match w {
+        Some(w) if w.signs.is_empty() => format!("{} ({:.3})", w.run, w.value),
+        Some(w) => format!("{} {} ({:.3})", w.run, w.signs, w.value),
+        None => "-".into(),
+    };
+    for c in &s.controllers {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} |",
+            c.controller,
+            cell(&c.worst_by.iae),
+            cell(&c.worst_by.max_abs_offset),
+            cell(&c.worst_by.max_abs_u)
+        );
     }
     out
 }

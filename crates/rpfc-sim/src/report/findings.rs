@@ -153,7 +153,7 @@ pub fn findings(runs: &[PresetRuns]) -> Vec<Finding> {
     if let Some(r) = runs.iter().find(|r| r.scenario.name == "fig2") {
         if let (Some(with), Ok(c)) = (metric(runs, "fig2", PfcNdo), PfcNdo.build(r.scenario)) {
             let mut c = NoPreview(c);
-            let mut noise = NoiseStream::new(with.seed, 0);
+            let mut noise = NoiseStream::new(with.seed, r.scenario.noise.stream);
             let run = simulate(r.scenario, &r.scenario.plant(), &mut c, PfcNdo.noise_std(r.scenario), &mut noise);
             let m = metrics::compute(r.scenario, PfcNdo.name(), with.seed, &run);
             let others = [Sdre, IolEso]

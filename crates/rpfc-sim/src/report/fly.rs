@@ -115,7 +115,7 @@ pub fn fly(
     keep_figure: bool,
 ) -> Result<Flown, ReportError> {
     let mut controller = kind.build(scenario).map_err(ReportError::Param)?;
-    let mut noise = NoiseStream::new(seed, 0);
+    let mut noise = NoiseStream::new(seed, scenario.noise.stream);
     let plant = scenario.plant();
     let mut online = Online::new(scenario);
     let mut decimator = keep_figure.then(|| Decimator::new(scenario.steps()));

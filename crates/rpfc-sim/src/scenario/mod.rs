@@ -204,6 +204,15 @@ pub struct Noise {
     /// The paper's exception: the alpha noise IOL + ESO gets instead of `alpha` (deg),
     /// in [0, 10]. The paper: 0.01. Absent: IOL + ESO gets the same noise as the others.
     pub iol_eso_alpha: Option<f64>,
+    /// Which noise stream of the seed a run draws from (default 0). `rpfc campaign
+    /// show-run` writes the campaign run's stream here, so that `rpfc run` flies exactly
+    /// that run's noise. Not written when 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub stream: u64,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
 }
 
 impl Noise {
