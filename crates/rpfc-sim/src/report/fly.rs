@@ -93,6 +93,47 @@ impl Recorder for Decimator {
     }
 }
 
+/// Samples per batch handed to the trace-writing thread.
+const BATCH: usize = 256;
+/// Batches that may wait for the writer (memory: about 1 MB).
+const BATCHES_IN_FLIGHT: usize = 32;
+
+/// A [`Recorder`] that hands samples, in batches, to the thread writing `trace.csv`.
+struct Batches {
+    tx: Option<std::sync::mpsc::SyncSender<Vec<Sample>>>,
+    batch: Vec<Sample>,
+}
+
+impl Batches {
+    fn send(&mut self) {
+        if self.batch.is_empty() {
+            return;
+        }
+        let full = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        // a failed send means the writer stopped on an I/O error, which it reports
+        if let Some(tx) = &self.tx {
+            if tx.send(full).is_err() {
+                self.tx = None;
+            }
+        }
+    }
+    fn close(&mut self) {
+        self.send();
+        self.tx = None;
+    }
+}
+
+impl Recorder for Batches {
+    fn record(&mut self, sample: &Sample) {
+        if self.tx.is_some() {
+            self.batch.push(*sample);
+            if self.batch.len() == BATCH {
+                self.send();
+            }
+        }
+    }
+}
+
 /// One controller flown: its metrics and, when asked for, the run for its figure.
 #[derive(Debug, Clone)]
 pub struct Flown {
@@ -121,22 +162,37 @@ pub fn fly(
     let mut decimator = keep_figure.then(|| Decimator::new(scenario.steps()));
     let (end, writer_result) = match (dir, files) {
         (Some(dir), Some((trace, _))) => {
-            let mut writer = TraceWriter::new(dir.create(trace)?);
-            let end = simulate_into(
-                scenario,
-                &plant,
-                &mut controller,
-                kind.noise_std(scenario),
-                &mut noise,
-                &mut (&mut online, (&mut writer, &mut decimator)),
-            );
+            let file = dir.create(trace)?;
             let path = dir.path().join(trace);
-            let result = writer
-                .finish()
-                .and_then(|w| w.into_inner().map_err(|e| e.into_error()))
-                .map(drop)
-                .map_err(|source| OutputError::Io { path: output::shown(&path), source });
-            (end, result)
+            // the rows are formatted on a second thread while the loop runs (bounded: at
+            // most BATCHES_IN_FLIGHT batches of BATCH samples wait)
+            std::thread::scope(|s| {
+                let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<Sample>>(BATCHES_IN_FLIGHT);
+                let writing = s.spawn(move || {
+                    let mut writer = TraceWriter::new(file);
+                    for batch in rx {
+                        for sample in &batch {
+                            writer.record(sample);
+                        }
+                    }
+                    writer.finish().and_then(|w| w.into_inner().map_err(|e| e.into_error())).map(drop)
+                });
+                let mut sender = Batches { tx: Some(tx), batch: Vec::with_capacity(BATCH) };
+                let end = simulate_into(
+                    scenario,
+                    &plant,
+                    &mut controller,
+                    kind.noise_std(scenario),
+                    &mut noise,
+                    &mut (&mut online, (&mut sender, &mut decimator)),
+                );
+                sender.close();
+                let result = writing
+                    .join()
+                    .unwrap_or_else(|_| Err(std::io::Error::other("the trace writer panicked")))
+                    .map_err(|source| OutputError::Io { path: output::shown(&path), source });
+                (end, result)
+            })
         }
         _ => {
             let end = simulate_into(
