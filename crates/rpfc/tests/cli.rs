@@ -500,3 +500,28 @@ fn show_run_reproduces_a_campaign_row() {
     assert_eq!(st.status.code(), Some(2), "run 5 of a 5-run campaign");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `rpfc run --help` lists every controller and preset with a line on each, and a bad
+/// argument points to the subcommand's own help.
+#[test]
+fn help_lists_controllers_and_presets() {
+    let st = rpfc().args(["run", "--help"]).output().unwrap();
+    assert!(st.status.success());
+    let help = String::from_utf8_lossy(&st.stdout);
+    for (name, words) in [
+        ("pfc:", "predictive functional control"),
+        ("pfc-ndo:", "disturbance observer"),
+        ("sdre:", "Riccati"),
+        ("iol-eso:", "extended state observer"),
+        ("fig4:", "Figure 4"),
+        ("nominal:", "nominal airframe"),
+    ] {
+        assert!(help.contains(name) && help.contains(words), "{name} {words}:\n{help}");
+    }
+    let st = rpfc().args(["run", "-s", "fig2", "-c", "lqr"]).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(err.contains("rpfc run --help") && err.contains("pfc-ndo") && err.lines().count() == 1, "{err}");
+    let st = rpfc().args(["campaign", "merge"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&st.stderr).contains("rpfc campaign merge --help"));
+}
