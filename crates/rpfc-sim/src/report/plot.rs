@@ -17,7 +17,8 @@
 //! figure 800 px wide.
 //! The disturbance panels show the run of the first controller with an NDO (PFC + NDO);
 //! the true lumped disturbance is the `d_eff` of that run. Each controller keeps its
-//! colour in every figure.
+//! colour in every figure. The campaign figures (empirical distributions) are in
+//! [`crate::report::ecdf`], re-exported here.
 
 use std::sync::Once;
 
@@ -26,6 +27,7 @@ use plotters::prelude::*;
 
 use crate::closed_loop::RunOutput;
 use crate::controllers::ControllerKind;
+pub use crate::report::ecdf::{ecdf_png, ecdf_png_scaled, ecdf_svg, ecdf_svg_scaled, EcdfPanel, XScale, ECDF_SIZE};
 
 /// Figure width (px).
 pub const WIDTH: u32 = 1600;
@@ -33,11 +35,11 @@ pub const WIDTH: u32 = 1600;
 pub const HEIGHT: u32 = 2500;
 
 /// The font family name registered for plotters.
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 
 static FONTS: Once = Once::new();
 
-fn register_fonts() {
+pub(crate) fn register_fonts() {
     FONTS.call_once(|| {
         let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
         let _ = plotters::style::register_font(FONT, FontStyle::Bold, dejavu::sans::bold());
@@ -197,7 +199,7 @@ fn y_range(p: &Panel) -> (f64, f64) {
 /// constant, and never a span that plotters cannot handle (its tick search overflows an
 /// integer, or in release never ends, on spans near f64::MAX): values are clamped to
 /// ±1e12, far beyond anything the bounded scenario inputs produce.
-fn finite_range(lo: f64, hi: f64) -> (f64, f64) {
+pub(crate) fn finite_range(lo: f64, hi: f64) -> (f64, f64) {
     const BIG: f64 = 1e12;
     if !lo.is_finite() || !hi.is_finite() {
         return (-1.0, 1.0);
@@ -216,17 +218,17 @@ fn finite_range(lo: f64, hi: f64) -> (f64, f64) {
 #[error("cannot draw the figure: {0}")]
 pub struct PlotError(String);
 
-fn err<E: std::fmt::Display>(e: E) -> PlotError {
+pub(crate) fn err<E: std::fmt::Display>(e: E) -> PlotError {
     PlotError(e.to_string())
 }
 
-type Chart<'a, DB> =
+pub(crate) type Chart<'a, DB> =
     ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
 
 /// One panel's axes in the house style of every figure (paper figures and campaign
 /// ECDFs): caption, margins (room on the right for the last x tick), light grid, tick
 /// labels by [`tick_label`].
-fn panel_axes<'a, DB: DrawingBackend + 'a>(
+pub(crate) fn panel_axes<'a, DB: DrawingBackend + 'a>(
     area: &'a DrawingArea<DB, Shift>,
     title: &str,
     x: std::ops::Range<f64>,
@@ -237,38 +239,19 @@ fn panel_axes<'a, DB: DrawingBackend + 'a>(
 where
     DB::ErrorType: 'static,
 {
-    let (x_span, y_span) = (x.end - x.start, y.end - y.start);
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, (FONT, 24))
-        .margin(12)
-        .margin_right(30)
-        .x_label_area_size(46)
-        .y_label_area_size(80)
-        .build_cartesian_2d(x, y)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .label_style((FONT, 19))
-        .axis_desc_style((FONT, 20))
-        .light_line_style(RGBColor(235, 235, 235))
-        .x_label_formatter(&|v| tick_label(v, x_span))
-        .y_label_formatter(&|v| tick_label(v, y_span))
-        .draw()
-        .map_err(err)?;
-    Ok(chart)
+    let x_span = x.end - x.start;
+    axes_with(area, title, x, y, x_desc, y_desc, &|v| tick_label(v, x_span))
 }
 
-/// [`panel_axes`] for an x axis that holds log10 of the values: its ticks are labelled
-/// with the values themselves (`0.01`, `0.0316`, `0.1`).
-fn log_x_axes<'a, DB: DrawingBackend + 'a>(
+/// The house-style axes with `x_label` formatting the x ticks.
+pub(crate) fn axes_with<'a, DB: DrawingBackend + 'a>(
     area: &'a DrawingArea<DB, Shift>,
     title: &str,
     x: std::ops::Range<f64>,
     y: std::ops::Range<f64>,
     x_desc: &str,
     y_desc: &str,
+    x_label: &dyn Fn(&f64) -> String,
 ) -> Result<Chart<'a, DB>, PlotError>
 where
     DB::ErrorType: 'static,
@@ -289,11 +272,7 @@ where
         .label_style((FONT, 19))
         .axis_desc_style((FONT, 20))
         .light_line_style(RGBColor(235, 235, 235))
-        .x_label_formatter(&|v| {
-            let x = 10f64.powf(*v);
-            let r: f64 = format!("{x:.2e}").parse().unwrap_or(x);
-            tick_label(&r, r.abs())
-        })
+        .x_label_formatter(x_label)
         .y_label_formatter(&|v| tick_label(v, y_span))
         .draw()
         .map_err(err)?;
@@ -303,7 +282,7 @@ where
 /// Draw one labelled curve. With `native_width` (SVG) it is a 2-px line; otherwise two
 /// 1-px lines one pixel apart (plotters' bitmap rasterizer draws spikes on some thick,
 /// sharply turning lines).
-fn draw_curve<'a, DB: DrawingBackend + 'a>(
+pub(crate) fn draw_curve<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
     points: &[(f64, f64)],
     color: RGBColor,
@@ -336,7 +315,7 @@ where
 }
 
 /// The legend box of a panel.
-fn draw_legend<'a, DB: DrawingBackend + 'a>(
+pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
     position: SeriesLabelPosition,
 ) -> Result<(), PlotError>
@@ -396,7 +375,7 @@ where
 /// the axis span of zero is zero (the tick generator's rounding noise), others are
 /// rounded to 12 significant digits, then written in the shortest form, in exponent form
 /// below 1e-4 and from 1e6 in magnitude.
-fn tick_label(v: &f64, span: f64) -> String {
+pub(crate) fn tick_label(v: &f64, span: f64) -> String {
     if v.abs() <= 1e-9 * span.abs() {
         return "0".into();
     }
@@ -485,152 +464,6 @@ pub fn encode_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, PlotEr
     Ok(out)
 }
 
-/// One panel of empirical distribution functions: per controller, the values.
-pub struct EcdfPanel {
-    /// Panel title.
-    pub title: String,
-    /// x-axis label (with unit).
-    pub x_label: String,
-    /// `(controller, values)`.
-    pub series: Vec<(ControllerKind, Vec<f64>)>,
-}
-
-/// The x scale of an ECDF panel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum XScale {
-    /// Logarithmic when the positive values span more than two decades (curves bunched
-    /// near 0 then separate), else linear.
-    #[default]
-    Auto,
-    /// Linear.
-    Linear,
-    /// Logarithmic (values <= 0 are drawn at the smallest positive value / 10).
-    Log,
-}
-
-impl XScale {
-    /// Whether `values` are drawn on a log axis.
-    pub fn is_log(self, values: impl Iterator<Item = f64>) -> bool {
-        match self {
-            XScale::Linear => false,
-            XScale::Log => true,
-            XScale::Auto => {
-                let (lo, hi) = values
-                    .filter(|v| v.is_finite() && *v > 0.0)
-                    .fold((f64::INFINITY, 0.0_f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
-                lo.is_finite() && hi / lo > 100.0
-            }
-        }
-    }
-}
-
-fn draw_ecdf<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    title: &str,
-    panels: &[EcdfPanel],
-    native_width: bool,
-    scale: XScale,
-) -> Result<(), PlotError>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE).map_err(err)?;
-    let (top, body) = root.split_vertically(60);
-    top.titled(title, (FONT, 26).into_font().style(FontStyle::Bold)).map_err(err)?;
-    let areas = body.split_evenly((1, panels.len().max(1)));
-    for (area, panel) in areas.iter().zip(panels) {
-        let log = scale.is_log(panel.series.iter().flat_map(|(_, v)| v.iter().copied()));
-        // on a log axis the curves are drawn over log10(x); ticks are labelled with x
-        let floor = panel
-            .series
-            .iter()
-            .flat_map(|(_, v)| v.iter().copied())
-            .filter(|v| v.is_finite() && *v > 0.0)
-            .fold(f64::INFINITY, f64::min);
-        let floor = if floor.is_finite() { floor / 10.0 } else { 1e-12 };
-        let map = |x: f64| if log { x.max(floor).log10() } else { x };
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (_, v) in &panel.series {
-            for &x in v.iter().filter(|x| x.is_finite()) {
-                lo = lo.min(map(x));
-                hi = hi.max(map(x));
-            }
-        }
-        if !lo.is_finite() {
-            (lo, hi) = (0.0, 1.0);
-        }
-        let (x0, x1) = finite_range(lo, hi);
-        let x_label = if log { format!("{} (log scale)", panel.x_label) } else { panel.x_label.clone() };
-        let mut chart = if log {
-            log_x_axes(area, &panel.title, x0..x1, 0.0..1.02, &x_label, "fraction of runs <= x")?
-        } else {
-            panel_axes(area, &panel.title, x0..x1, 0.0..1.02, &x_label, "fraction of runs <= x")?
-        };
-        for (kind, values) in &panel.series {
-            let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).map(map).collect();
-            if v.is_empty() {
-                continue;
-            }
-            v.sort_by(f64::total_cmp);
-            let n = v.len() as f64;
-            let mut pts = Vec::with_capacity(2 * v.len());
-            for (i, x) in v.iter().enumerate() {
-                pts.push((*x, i as f64 / n));
-                pts.push((*x, (i + 1) as f64 / n));
-            }
-            let sx = 700.0 / (x1 - x0);
-            let pts = simplify(&pts, sx, 500.0, 0.25);
-            draw_curve(
-                &mut chart,
-                &pts,
-                color(*kind),
-                false,
-                native_width,
-                &format!("{} ({} runs)", kind.label(), v.len()),
-            )?;
-        }
-        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
-    }
-    root.present().map_err(err)?;
-    Ok(())
-}
-
-/// Size of an ECDF figure (px).
-pub const ECDF_SIZE: (u32, u32) = (1600, 700);
-
-/// Empirical distribution functions as SVG.
-pub fn ecdf_svg(title: &str, panels: &[EcdfPanel]) -> Result<String, PlotError> {
-    ecdf_svg_scaled(title, panels, XScale::Auto)
-}
-
-/// [`ecdf_svg`] with a chosen x scale.
-pub fn ecdf_svg_scaled(title: &str, panels: &[EcdfPanel], scale: XScale) -> Result<String, PlotError> {
-    register_fonts();
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, ECDF_SIZE).into_drawing_area();
-        draw_ecdf(root, title, panels, true, scale)?;
-    }
-    Ok(svg)
-}
-
-/// Empirical distribution functions as PNG.
-pub fn ecdf_png(title: &str, panels: &[EcdfPanel]) -> Result<Vec<u8>, PlotError> {
-    ecdf_png_scaled(title, panels, XScale::Auto)
-}
-
-/// [`ecdf_png`] with a chosen x scale.
-pub fn ecdf_png_scaled(title: &str, panels: &[EcdfPanel], scale: XScale) -> Result<Vec<u8>, PlotError> {
-    register_fonts();
-    let (w, h) = ECDF_SIZE;
-    let mut rgb = vec![0u8; (w * h * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        draw_ecdf(root, title, panels, false, scale)?;
-    }
-    encode_png(&rgb, w, h)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -661,32 +494,6 @@ mod tests {
             FigureInput { title: "huge".into(), start: 0.0, duration: 5.0, runs: vec![(ControllerKind::PfcNdo, &run)] };
         let svg = figure_svg(&input).unwrap();
         assert!(svg.contains("e12"), "the clamped axis is labelled");
-    }
-
-    #[test]
-    fn ecdf_log_scale_is_chosen_for_data_over_two_decades() {
-        assert!(XScale::Auto.is_log([0.001, 0.5, 2.0].into_iter()));
-        assert!(!XScale::Auto.is_log([1.0, 50.0].into_iter()));
-        assert!(!XScale::Auto.is_log([0.0, 0.0].into_iter()));
-        assert!(XScale::Log.is_log([1.0].into_iter()) && !XScale::Linear.is_log([1e-9, 1.0].into_iter()));
-        let panels = [EcdfPanel {
-            title: "t".into(),
-            x_label: "x".into(),
-            series: vec![
-                (ControllerKind::Pfc, vec![0.001, 0.01, 0.1, 1.0, 0.0]),
-                (ControllerKind::Sdre, vec![2.0, 3.0]),
-            ],
-        }];
-        let svg = ecdf_svg("t", &panels).unwrap();
-        assert!(svg.contains("(log scale)"));
-        for piece in svg.split("<text").skip(1) {
-            let text = piece.split_once('>').map(|(_, t)| t).unwrap_or("").split("</text>").next().unwrap_or("").trim();
-            if !text.is_empty() && text.chars().all(|c| c.is_ascii_digit() || "-.e+".contains(c)) {
-                assert!(text.len() <= 8, "{text}");
-            }
-        }
-        let lin = ecdf_svg_scaled("t", &panels, XScale::Linear).unwrap();
-        assert!(!lin.contains("(log scale)"));
     }
 
     #[test]

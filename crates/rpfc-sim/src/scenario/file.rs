@@ -34,7 +34,7 @@ pub struct ScenarioFile {
     pub control_period: f64,
     /// RK4 integration step (s), in (0, control_period]; the control period must be a
     /// whole multiple of it, at most 10 000 steps per period. Absent: the default
-    /// [`DEFAULT_INTEGRATION_STEP`] (0.001), which validation writes into the stored file.
+    /// `DEFAULT_INTEGRATION_STEP` (0.001), which validation writes into the stored file.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub integration_step: Option<f64>,
     /// Seed of the measurement-noise stream. Default 1.
