@@ -27,6 +27,7 @@
 pub use nalgebra;
 
 pub mod airframe;
+pub mod atmosphere;
 pub mod control;
 pub mod linalg;
 pub mod math;

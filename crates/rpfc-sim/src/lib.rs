@@ -21,6 +21,7 @@ pub mod batch;
 pub mod campaign;
 pub mod closed_loop;
 pub mod compare;
+pub mod condition;
 pub mod controllers;
 pub mod metrics;
 pub mod plant;

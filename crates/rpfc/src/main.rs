@@ -113,6 +113,22 @@ enum Command {
         #[arg(long, short)]
         out: Option<PathBuf>,
     },
+    /// The airframe at a Mach number and altitude of the ICAO standard atmosphere: air
+    /// data, speed, dynamic pressure, eq (2)'s coefficients, trim and open-loop poles.
+    FlightCondition {
+        /// Mach number, in (0, 20] (the model is given for 1.5 to 3).
+        #[arg(long)]
+        mach: f64,
+        /// Geometric altitude above mean sea level (m), in [-2000, 32161].
+        #[arg(long)]
+        altitude: f64,
+        /// Angle of attack of the trim and the coefficients (deg).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        alpha: f64,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     /// List the built-in scenario presets, or print one (`rpfc scenarios show fig4`).
     Scenarios {
         #[command(subcommand)]
@@ -364,7 +380,7 @@ fn main() -> ExitCode {
 /// named (`rpfc run --help`, `rpfc campaign merge --help`), else `rpfc --help`.
 fn help_pointer() -> String {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let subs = ["run", "compare", "reproduce", "timing", "campaign", "scenarios", "plot"];
+    let subs = ["run", "compare", "reproduce", "timing", "campaign", "scenarios", "plot", "flight-condition"];
     match args.iter().find(|a| !a.starts_with('-')) {
         Some(sub) if subs.contains(&sub.as_str()) => {
             let nested = args.iter().skip_while(|a| *a != sub).nth(1);
@@ -393,6 +409,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             cmd_timing(&scenario, &kinds(&controllers), repeats as usize)
         }
         Command::Plot { dir, window, out } => cmd_plot(&dir, window.as_deref(), out.as_deref()),
+        Command::FlightCondition { mach, altitude, alpha, json } => cmd_flight_condition(mach, altitude, alpha, json),
         Command::Scenarios { action } => cmd_scenarios(action.unwrap_or(ScenariosAction::List)),
     }
 }
@@ -659,6 +676,63 @@ fn print_summary(m: &Metrics) {
         outln!("  NDO RMS error d1 {:.4} deg/s, d2 {:.3} deg/s^2, d3 {:.4} deg/s", e[0], e[1], e[2]);
     }
     outln!("  diverged: {}", if m.diverged { "yes" } else { "no" });
+}
+
+fn cmd_flight_condition(mach: f64, altitude: f64, alpha: f64, json: bool) -> Result<ExitCode> {
+    use rpfc_sim::condition;
+    let servo = rpfc_sim::plant::ServoLimits::default();
+    let fc =
+        condition::flight_condition(rpfc_core::AirframeParams::default(), mach, altitude, alpha, servo.position_limit)?;
+    if json {
+        outln!("{}", serde_json::to_string_pretty(&fc)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    outln!(
+        "Mach {} at {} m (ICAO standard atmosphere), alpha {} deg; Table 1 airframe",
+        fc.mach,
+        fc.altitude,
+        fc.alpha
+    );
+    outln!(
+        "  temperature {:.2} K   pressure {:.1} Pa   density {:.5} kg/m^3   speed of sound {:.2} m/s",
+        fc.temperature,
+        fc.pressure,
+        fc.density,
+        fc.speed_of_sound
+    );
+    outln!("  speed {:.1} m/s   dynamic pressure {:.0} Pa", fc.speed, fc.dynamic_pressure);
+    outln!(
+        "  f1/alpha {:.4} 1/s   b1 {:.4} 1/s   f2/alpha {:.2} 1/s^2   b2 {:.2} 1/s^2",
+        fc.f1_over_alpha,
+        fc.b1,
+        fc.f2_over_alpha,
+        fc.b2
+    );
+    outln!(
+        "  trim: fin {:.3} deg, pitch rate {:.3} deg/s{}",
+        fc.trim_delta,
+        fc.trim_q,
+        if fc.trim_feasible {
+            String::new()
+        } else {
+            format!(" (beyond the {} deg position limit)", servo.position_limit)
+        }
+    );
+    let poles: Vec<String> = fc
+        .open_loop_poles
+        .iter()
+        .map(|p| if p[1] == 0.0 { format!("{:.3}", p[0]) } else { format!("{:.3} {:+.3}j", p[0], p[1]) })
+        .collect();
+    outln!("  open-loop poles (airframe + servo at the trim): {} 1/s", poles.join(", "));
+    if !fc.in_validity_range {
+        eprintln!(
+            "warning: outside the model's validity (Mach {} to {}, |alpha| <= {} deg): the numbers are an extrapolation",
+            condition::MACH_RANGE[0],
+            condition::MACH_RANGE[1],
+            condition::ALPHA_LIMIT
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_show_run(dir: &std::path::Path, run: usize) -> Result<ExitCode> {

@@ -525,3 +525,47 @@ fn help_lists_controllers_and_presets() {
     let st = rpfc().args(["campaign", "merge"]).output().unwrap();
     assert!(String::from_utf8_lossy(&st.stderr).contains("rpfc campaign merge --help"));
 }
+
+/// `rpfc flight-condition`: the standard atmosphere and the airframe at a Mach number and
+/// altitude, as a table or JSON with the keys; out of range: exit 2.
+#[test]
+fn flight_condition_reports_the_air_and_the_airframe() {
+    let st = rpfc()
+        .args(["flight-condition", "--mach", "3", "--altitude", "6096", "--alpha", "10", "--json"])
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    for key in [
+        "mach",
+        "altitude",
+        "temperature",
+        "pressure",
+        "density",
+        "speed_of_sound",
+        "speed",
+        "dynamic_pressure",
+        "alpha",
+        "f1_over_alpha",
+        "b1",
+        "f2_over_alpha",
+        "b2",
+        "open_loop_poles",
+        "trim_delta",
+        "in_validity_range",
+    ] {
+        assert!(v.get(key).is_some(), "{key}");
+    }
+    assert!((v["density"].as_f64().unwrap() - 0.6531).abs() < 1e-4);
+    assert_eq!(v["open_loop_poles"].as_array().unwrap().len(), 3);
+    assert_eq!(v["in_validity_range"], true);
+    let st = rpfc().args(["flight-condition", "--mach", "4", "--altitude", "6096"]).output().unwrap();
+    assert!(st.status.success());
+    assert!(String::from_utf8_lossy(&st.stderr).contains("outside the model's validity"));
+    for (mach, altitude, field) in [("0", "1000", "mach = 0"), ("3", "99999", "altitude = 99999")] {
+        let st = rpfc().args(["flight-condition", "--mach", mach, "--altitude", altitude]).output().unwrap();
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert_eq!(st.status.code(), Some(2), "{err}");
+        assert!(err.contains(field) && err.lines().count() == 1, "{err}");
+    }
+}
