@@ -252,7 +252,7 @@ impl Campaign {
 /// and the IOL + ESO noise exception removed when the campaign ran with `--equal-noise`.
 /// `rpfc run --scenario` on it reproduces the run's row of `runs.csv` exactly.
 pub fn run_scenario_toml(manifest: &Manifest, i: usize) -> Result<String, CampaignError> {
-    let (scenario, _) = manifest.check().map_err(|e| invalid("campaign.json", "", &e))?;
+    let (scenario, _) = manifest.check().map_err(CampaignError::Manifest)?;
     let total = manifest.mode.total();
     if i >= total {
         return Err(invalid("run", i, &format!("a run index in 0..{total} (this campaign has {total} runs)")));
@@ -280,4 +280,23 @@ pub fn run_scenario_toml(manifest: &Manifest, i: usize) -> Result<String, Campai
         scenario.name,
         checked.to_toml()
     ))
+}
+
+/// The campaign a manifest describes (its scenario, seed, mode, controllers and noise
+/// setting; the whole campaign, not the shard).
+pub fn from_manifest(manifest: &Manifest) -> Result<Campaign, CampaignError> {
+    let (scenario, controllers) = manifest.check().map_err(CampaignError::Manifest)?;
+    Ok(Campaign {
+        scenario,
+        seed: manifest.seed,
+        mode: manifest.mode,
+        controllers,
+        shard: None,
+        equal_noise: manifest.equal_noise,
+    })
+}
+
+/// Fly run `i` of a manifest's campaign again (for [`Shards::merge_checked`]).
+pub fn refly(manifest: &Manifest, i: usize) -> Result<Vec<RunRecord>, CampaignError> {
+    from_manifest(manifest)?.run_one(i)
 }

@@ -72,7 +72,7 @@ pub struct FlightCondition {
 #[non_exhaustive]
 pub enum ConditionError {
     /// A value out of range.
-    #[error("{field} = {value}: expected {expected}")]
+    #[error("{field} = {}: expected {expected}", short(*value))]
     Invalid {
         /// The option.
         field: &'static str,
@@ -81,6 +81,15 @@ pub enum ConditionError {
         /// What is accepted.
         expected: String,
     },
+}
+
+/// A number for a message: exponent form beyond 1e6 or below 1e-4 (never 309 digits).
+fn short(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }
 
 /// `base` (Table 1's coefficients and geometry) at Mach `mach` and geometric altitude

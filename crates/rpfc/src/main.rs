@@ -9,21 +9,41 @@ use std::process::ExitCode;
 
 mod progress;
 
-/// `println!` that ignores a closed stdout (`rpfc ... | head -1`): the exit code stays
-/// the run's (0 / 1 / 2), never a panic.
+/// `println!` that ignores a closed stdout (`rpfc ... | head -1`: the exit code stays the
+/// run's, 0 / 1 / 2, never a panic) but remembers any other write error (a full disk
+/// behind `> file`), which makes the command exit 2 ([`stdout_failed`]).
 macro_rules! outln {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
-        let _ = writeln!(std::io::stdout().lock(), $($arg)*);
+        let r = writeln!(std::io::stdout().lock(), $($arg)*);
+        crate::note_stdout(r);
     }};
 }
 
-/// `print!` that ignores a closed stdout.
+/// `print!`, as [`outln!`].
 macro_rules! out {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
-        let _ = write!(std::io::stdout().lock(), $($arg)*);
+        let r = write!(std::io::stdout().lock(), $($arg)*);
+        crate::note_stdout(r);
     }};
+}
+
+static STDOUT_ERROR: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+
+fn note_stdout(r: std::io::Result<()>) {
+    if let Err(e) = r {
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            let _ = STDOUT_ERROR.set(e.to_string());
+        }
+    }
+}
+
+/// The first error writing to stdout other than a closed pipe, after a flush.
+fn stdout_failed() -> Option<String> {
+    use std::io::Write as _;
+    note_stdout(std::io::stdout().lock().flush());
+    STDOUT_ERROR.get().cloned()
 }
 
 use anyhow::{Context, Result};
@@ -73,8 +93,8 @@ enum Command {
         /// Noise seed for every preset (default: each preset's `seed`).
         #[arg(long)]
         seed: Option<u64>,
-        /// Accepted for compatibility: `reproduce` always replaces its own earlier report
-        /// (and never a directory that rpfc did not write).
+        /// Also replace an rpfc output of another command (run, compare, campaign) in --out;
+        /// an earlier report is replaced without it, a directory rpfc did not write never.
         #[arg(long)]
         force: bool,
     },
@@ -93,7 +113,7 @@ enum Command {
     },
     /// Robustness campaign: Monte Carlo over the scenario's uncertainty box, or its 256
     /// corners and centre; parallel, reproducible, shardable (`rpfc campaign merge`).
-    #[command(args_conflicts_with_subcommands = true)]
+    #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
     Campaign {
         #[command(subcommand)]
         action: Option<CampaignAction>,
@@ -162,7 +182,7 @@ struct FlyOpts {
 #[derive(clap::Args, Debug)]
 struct CampaignArgs {
     /// A preset name or a scenario TOML file; its uncertainties and disturbances are the bounds.
-    #[arg(long, short, value_parser = ScenarioArg)]
+    #[arg(long, short, required = true, value_parser = ScenarioArg)]
     scenario: Option<String>,
     /// Monte Carlo samples (runs per controller).
     #[arg(long, default_value_t = 1000, conflicts_with = "corners")]
@@ -189,7 +209,7 @@ struct CampaignArgs {
     #[arg(long = "require", value_parser = parse_requirement)]
     requirements: Vec<rpfc_sim::campaign::Requirement>,
     /// Output directory.
-    #[arg(long, short)]
+    #[arg(long, short, required = true)]
     out: Option<PathBuf>,
     /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
     #[arg(long)]
@@ -367,12 +387,19 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match dispatch(cli) {
+    let code = match dispatch(cli) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
+            return ExitCode::from(2);
+        }
+    };
+    match stdout_failed() {
+        Some(e) => {
+            eprintln!("error: writing to standard output: {e}");
             ExitCode::from(2)
         }
+        None => code,
     }
 }
 
@@ -399,7 +426,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Run { controller, opts } => cmd_run(controller.0, opts),
         Command::Compare { controllers, opts } => cmd_compare(&kinds(&controllers), opts),
-        Command::Reproduce { out, seed, force: _ } => cmd_reproduce(&out, seed),
+        Command::Reproduce { out, seed, force } => cmd_reproduce(&out, seed, force),
         Command::Campaign {
             action: Some(CampaignAction::Merge { dirs, out, requirements, force, x_scale }), ..
         } => cmd_merge(&dirs, &out, &requirements, force, x_scale.scale()),
@@ -446,11 +473,15 @@ fn cmd_compare(kinds: &[ControllerKind], opts: FlyOpts) -> Result<ExitCode> {
     if let Some(staged) = staged {
         commit(staged)?;
     }
-    outln!(
-        "{} (seed {seed}): {}",
-        output::escape_controls(&scenario.name),
-        output::escape_controls(&scenario.description)
-    );
+    if scenario.description.is_empty() {
+        outln!("{} (seed {seed})", output::escape_controls(&scenario.name));
+    } else {
+        outln!(
+            "{} (seed {seed}): {}",
+            output::escape_controls(&scenario.name),
+            output::escape_controls(&scenario.description)
+        );
+    }
     out!("{}", compare::table(&rows));
     if let Some(dir) = &out {
         outln!(
@@ -487,9 +518,25 @@ fn commit(staged: StagedDir) -> Result<()> {
     let c = staged.commit()?;
     if let Some(kept) = c.kept {
         eprintln!(
-            "warning: the previous output held a file rpfc did not write; it was kept as {}",
+            "warning: the previous output could not be removed whole (a file appeared in it or cannot be deleted); what is left of it is in {}",
             output::shown(&kept)
         );
+    }
+    Ok(())
+}
+
+/// A requirement on a controller that is not run is a typo, not a failed design: exit 2
+/// before the campaign.
+fn check_requirement_controllers(reqs: &[campaign::Requirement], kinds: &[ControllerKind]) -> Result<()> {
+    for r in reqs {
+        if !kinds.contains(&r.controller) {
+            anyhow::bail!(
+                "--require '{}': controller {} is not in this campaign ({})",
+                r.text,
+                r.controller.name(),
+                kinds.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
+            );
+        }
     }
     Ok(())
 }
@@ -532,6 +579,7 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
         equal_noise: args.equal_noise,
     };
     c.validate()?;
+    check_requirement_controllers(&args.requirements, &c.controllers)?;
     let staged = StagedDir::new(out, args.force)?;
     let [first, end] = c.range();
     let total = end - first;
@@ -560,13 +608,26 @@ fn cmd_merge(
     force: bool,
     x_scale: rpfc_sim::report::plot::XScale,
 ) -> Result<ExitCode> {
-    output::check_target(out, force)?;
+    let target = output::check_target(out, force)?;
+    for d in dirs {
+        if let Ok(shard) = std::fs::canonicalize(d) {
+            if shard.starts_with(target.path()) || target.path().starts_with(&shard) {
+                anyhow::bail!(
+                    "--out {}: it is (or holds, or is inside) the shard directory {}; merge into a new directory",
+                    output::shown(out),
+                    output::shown(d)
+                );
+            }
+        }
+    }
     // every shard checked (manifest, digests, settings, ranges) before anything is written
     let shards = campaign::Shards::open(dirs)?;
     let staged = StagedDir::new(out, force)?;
     // rows verified while they are streamed into the staged directory: nothing is
     // committed unless every shard passes
-    let summary = shards.merge_into_drawn(&staged, x_scale)?;
+    let kinds: Vec<ControllerKind> = shards.manifest().controllers.iter().filter_map(|n| n.parse().ok()).collect();
+    check_requirement_controllers(reqs, &kinds)?;
+    let summary = shards.merge_checked(&staged, x_scale, Some(&campaign::refly))?;
     commit(staged)?;
     out!("{}", campaign::summary_markdown(&summary));
     outln!("\nmerged {} shards into {}", dirs.len(), out.display());
@@ -609,10 +670,10 @@ fn cmd_timing(spec: &str, kinds: &[ControllerKind], repeats: usize) -> Result<Ex
     Ok(ExitCode::SUCCESS)
 }
 
-fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>) -> Result<ExitCode> {
+fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>, force: bool) -> Result<ExitCode> {
     let start = std::time::Instant::now();
     // the main job is re-runnable: it replaces its own earlier report (never anything else)
-    let staged = StagedDir::new(out, true)?;
+    let staged = StagedDir::new_as(out, force, "reproduce")?;
     let results = progress::with_progress("reproduce", "runs", reproduce::paper_runs(), |p| {
         reproduce::run_paper_counted(seed, p)
     })?;

@@ -169,7 +169,8 @@ fn honest_shards_merge_into_the_one_machine_files() {
 #[test]
 fn an_edited_number_fails_its_digest_then_the_summary() {
     let case = Case::new();
-    edit_field(&case, 1, 3, IAE, |v| format!("{}", v.parse::<f64>().unwrap() * 2.0 + 1.0));
+    // line 5: run 3 of sdre, not the shard's first run (that one is flown again, below)
+    edit_field(&case, 1, 5, IAE, |v| format!("{}", v.parse::<f64>().unwrap() * 2.0 + 1.0));
     case.assert_refused(1, "runs.csv", "SHA-256 differs");
     case.fix_digest(1, "runs.csv");
     case.assert_refused(1, "summary.json", "does not hold the statistics");
@@ -278,12 +279,12 @@ fn shards_with_and_without_equal_noise_do_not_merge() {
     let case = Case::new();
     let f = fixture();
     let o = case.merge(&[&case.shards[0], &case.shards[1], &f.equal_noise_shard]);
-    assert_refusal(&o, &f.equal_noise_shard, "campaign.json", "a different equal_noise than shard", &case.out());
+    assert_refusal(&o, &f.equal_noise_shard, "campaign.json", "another equal_noise than shard", &case.out());
     // nor when the key is flipped by hand
     let mut m = case.manifest(2);
     m["equal_noise"] = true.into();
     case.set_manifest(2, &m);
-    case.assert_refused(2, "campaign.json", "a different equal_noise");
+    case.assert_refused(2, "campaign.json", "another equal_noise");
 }
 
 #[test]
@@ -319,7 +320,7 @@ fn a_changed_scenario_or_setting_is_refused() {
     let toml = m["scenario_toml"].as_str().unwrap().replace("duration = 10.0", "duration = 9.0");
     m["scenario_toml"] = toml.into();
     case.set_manifest(1, &m);
-    case.assert_refused(1, "campaign.json", "a different scenario_toml than shard");
+    case.assert_refused(1, "campaign.json", "another scenario_toml than shard");
     let mut m = case.manifest(1);
     m["scenario_toml"] = "duration = -1\n".into();
     case.set_manifest(1, &m);
@@ -340,4 +341,28 @@ fn a_changed_scenario_or_setting_is_refused() {
 
 fn fixture_manifest(k: usize) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(fixture().shards[k].join("campaign.json")).unwrap()).unwrap()
+}
+
+/// The scenario edited the same way in every shard's campaign.json (a consistent edit
+/// no digest covers): merge flies each shard's first run again from the manifest and
+/// its rows no longer match.
+#[test]
+fn a_consistent_scenario_edit_is_caught_by_flying_a_run_again() {
+    let case = Case::new();
+    for k in 0..3 {
+        let mut m = case.manifest(k);
+        let toml = m["scenario_toml"].as_str().unwrap().replace("duration = 10.0", "duration = 9.0");
+        m["scenario_toml"] = toml.into();
+        case.set_manifest(k, &m);
+    }
+    case.assert_refused(0, "runs.csv", "flown again from campaign.json");
+    // and a forged metric with every digest and summary fixed up: also caught (run 0 is
+    // the first of shard 0)
+    let case = Case::new();
+    edit_field(&case, 0, 2, IAE, |v| format!("{}", v.parse::<f64>().unwrap() * 0.5));
+    case.fix_digest(0, "runs.csv");
+    let o = case.merge(&[&case.shards[0], &case.shards[1], &case.shards[2]]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(!case.out().exists());
 }

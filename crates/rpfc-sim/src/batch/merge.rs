@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use super::dir::DirWriter;
 use super::manifest::{Hashing, Manifest, DIGESTED};
 use super::plan::sample;
+use super::records::RunRecord;
 use super::records::RunsReader;
 use super::stats::{summary_json, summary_markdown, Stats, Summary};
 use super::BatchError;
@@ -115,7 +116,7 @@ impl Shard {
 
     /// Verify `runs.csv` row by row, streaming each row into `out`; then check the shard's
     /// summaries against its rows.
-    fn verify_into(&self, out: &mut DirWriter) -> Result<(), BatchError> {
+    fn verify_into(&self, out: &mut DirWriter, refly: Option<&Refly>) -> Result<(), BatchError> {
         let m = &self.manifest;
         let bad = |reason: String| self.err("runs.csv", reason);
         let file = open_checked(&self.dir.join("runs.csv"), limit(m, "runs.csv")).map_err(bad)?;
@@ -124,6 +125,14 @@ impl Shard {
         let [first, end] = m.runs;
         for i in first..end {
             let (params, signs) = sample(m.seed, m.mode, &m.bounds, i);
+            // the shard's first run is flown again from campaign.json's settings: an edited
+            // scenario, seed or setting, or a forged metric of that run, shows
+            let flown = match (i == first, refly) {
+                (true, Some(f)) => Some(
+                    f(m, i).map_err(|e| self.err("campaign.json", format!("run {i} cannot be flown again: {e}")))?,
+                ),
+                _ => None,
+            };
             for &kind in &self.controllers {
                 let Some(r) = rows.next_record().map_err(bad)? else {
                     return Err(bad(format!("ends before run {i} of {kind}: rows are missing")));
@@ -147,6 +156,14 @@ impl Shard {
                         )));
                     }
                 }
+                if let Some(again) = flown.as_ref().and_then(|rows| rows.iter().find(|a| a.controller == kind)) {
+                    if !same_bits(again, &r) {
+                        return Err(bad(format!(
+                            "line {line}: run {i} of {kind} flown again from campaign.json gives other numbers (IAE {} vs {}): the rows or the settings were changed",
+                            again.iae, r.iae
+                        )));
+                    }
+                }
                 stats.push(&r);
                 out.push(&r)?;
             }
@@ -167,6 +184,30 @@ impl Shard {
         }
         Ok(())
     }
+}
+
+/// Flies run `i` of a manifest's campaign again (the campaign front end provides it).
+pub type Refly = dyn Fn(&Manifest, usize) -> Result<Vec<RunRecord>, BatchError> + Sync;
+
+/// Two rows with the same numbers, bit for bit.
+fn same_bits(a: &RunRecord, b: &RunRecord) -> bool {
+    let f = |x: f64, y: f64| x.to_bits() == y.to_bits();
+    let o = |x: Option<f64>, y: Option<f64>| match (x, y) {
+        (Some(x), Some(y)) => f(x, y),
+        (None, None) => true,
+        _ => false,
+    };
+    f(a.iae, b.iae)
+        && f(a.ise, b.ise)
+        && f(a.rms_error, b.rms_error)
+        && f(a.max_abs_error, b.max_abs_error)
+        && o(a.max_abs_offset, b.max_abs_offset)
+        && f(a.max_abs_u, b.max_abs_u)
+        && f(a.u_total_variation, b.u_total_variation)
+        && f(a.u_at_limit_fraction, b.u_at_limit_fraction)
+        && o(a.recovery_time, b.recovery_time)
+        && a.diverged == b.diverged
+        && o(a.diverged_at, b.diverged_at)
 }
 
 /// The first setting in which two manifests differ.
@@ -203,7 +244,7 @@ impl Shards {
                 return Err(p.err(
                     "campaign.json",
                     format!(
-                        "run with a different {} than shard {}",
+                        "run with another {} than shard {}",
                         first_difference(&p.manifest, &reference),
                         parts[0].shown
                     ),
@@ -259,9 +300,20 @@ impl Shards {
         staged: &StagedDir,
         x_scale: crate::report::plot::XScale,
     ) -> Result<Summary, BatchError> {
+        self.merge_checked(staged, x_scale, None)
+    }
+
+    /// [`Shards::merge_into_drawn`] that also flies the first run of every shard again
+    /// with `refly` and requires its rows bit for bit (`rpfc campaign merge` does).
+    pub fn merge_checked(
+        &self,
+        staged: &StagedDir,
+        x_scale: crate::report::plot::XScale,
+        refly: Option<&Refly>,
+    ) -> Result<Summary, BatchError> {
         let mut out = DirWriter::new(staged, self.whole.clone(), &self.controllers)?.x_scale(x_scale);
         for p in &self.parts {
-            p.verify_into(&mut out)?;
+            p.verify_into(&mut out, refly)?;
         }
         out.finish()
     }

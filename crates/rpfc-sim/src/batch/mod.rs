@@ -57,6 +57,9 @@ pub enum BatchError {
     /// Shards that do not fit together.
     #[error("cannot merge: {0}")]
     Merge(String),
+    /// A campaign manifest that does not check out.
+    #[error("campaign.json: {0}")]
+    Manifest(String),
     /// A shard that cannot be merged: which directory, which file, why.
     #[error("cannot merge shard {dir}: {file}: {reason}")]
     Shard {
@@ -68,7 +71,7 @@ pub enum BatchError {
         reason: String,
     },
     /// Writing an output file failed.
-    #[error("writing {file}: {source}")]
+    #[error("writing {file}")]
     Io {
         /// The file.
         file: String,

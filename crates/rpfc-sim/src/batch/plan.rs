@@ -120,7 +120,8 @@ pub fn sample(seed: u64, mode: Mode, b: &[f64; 8], i: usize) -> ([f64; 8], Strin
                 p[j] = if neg { -b[j] } else { b[j] };
                 signs.push(if neg { '-' } else { '+' });
             }
-            (p, signs)
+            // a zero bound gives 0, never -0 (runs.csv would print "-0")
+            (p.map(|v| v + 0.0), signs)
         }
         Mode::MonteCarlo { distribution, .. } => {
             let mut rng = param_stream(seed, i);
@@ -142,7 +143,7 @@ pub fn sample(seed: u64, mode: Mode, b: &[f64; 8], i: usize) -> ([f64; 8], Strin
                     }
                 };
             }
-            (p, String::new())
+            (p.map(|v| v + 0.0), String::new())
         }
     }
 }

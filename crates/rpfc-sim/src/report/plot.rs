@@ -345,7 +345,10 @@ where
     let (top, body) = root.split_vertically(70);
     top.titled(&input.title, (FONT, 30).into_font().style(FontStyle::Bold)).map_err(err)?;
     let areas = body.split_evenly((5, 2));
-    let ok = input.start.is_finite() && input.duration.is_finite() && input.duration > input.start;
+    let ok = input.start.is_finite()
+        && input.duration.is_finite()
+        && input.duration > input.start
+        && (input.duration - input.start).is_finite();
     let (x_start, x_end) = if ok { (input.start, input.duration) } else { finite_range(0.0, 0.0) };
     for (area, panel) in areas.iter().zip(panels(input)) {
         let (y0, y1) = panel.y_fixed.unwrap_or_else(|| y_range(&panel));

@@ -32,7 +32,7 @@ pub enum ReplotError {
         what: String,
     },
     /// The window is empty or backwards.
-    #[error("--window {0}: expected t0:t1 with t0 < t1, overlapping the run")]
+    #[error("--window {0}: expected t0:t1 (s) with t0 < t1, both within ±1e7, holding at least one sample of the run")]
     Window(String),
 }
 
@@ -151,7 +151,8 @@ pub fn parse_window(s: &str) -> Result<(f64, f64), ReplotError> {
         a.trim().parse().map_err(|_| ReplotError::Window(s.into()))?,
         b.trim().parse().map_err(|_| ReplotError::Window(s.into()))?,
     );
-    if !(a.is_finite() && b.is_finite() && a < b) {
+    // runs last at most an hour: a window within ±1e7 s keeps every span finite
+    if !(a.is_finite() && b.is_finite() && a < b && a.abs() <= 1e7 && b.abs() <= 1e7) {
         return Err(ReplotError::Window(s.into()));
     }
     Ok((a, b))
@@ -193,7 +194,7 @@ pub fn load(dir: &Path, window: Option<(f64, f64)>) -> Result<Traces, ReplotErro
         runs.push((kind, run));
     }
     let window = match window {
-        Some((a, b)) if b > span.0 && a < span.1 => (a, b),
+        Some((a, b)) if runs.iter().any(|(_, r)| !r.samples.is_empty()) => (a, b),
         Some((a, b)) => return Err(ReplotError::Window(format!("{a}:{b}"))),
         None => (0.0_f64.min(span.0), span.1),
     };

@@ -173,15 +173,64 @@ fn line_column(text: &str, at: usize) -> (usize, usize) {
 fn parse_error(text: &str, origin: &str, e: &toml::de::Error) -> ScenarioError {
     // toml's message is one line; a line break in it comes from the input (a key or a
     // string) and is escaped by `Display`
-    let message = clip(e.message().trim(), MAX_MESSAGE_CHARS);
+    let message = clip(&plain_types(e.message().trim()), MAX_MESSAGE_CHARS);
     let message = match e.span() {
         Some(span) => {
             let (line, column) = line_column(text, span.start);
-            format!("line {line}, column {column}: {message}")
+            match field_at(text, span.start) {
+                // a value of the wrong type: name the field (unless the message does)
+                Some(field) if message.starts_with("invalid") && !message.contains(&field) => {
+                    format!("line {line}, column {column}: {field}: {message}")
+                }
+                _ => format!("line {line}, column {column}: {message}"),
+            }
         }
         None => message,
     };
     ScenarioError::Parse { origin: origin.to_string(), message }
+}
+
+/// serde's Rust type names in words (`expected f64` -> `expected a number`).
+fn plain_types(message: &str) -> String {
+    let mut m = message.to_string();
+    for (rust, words) in [
+        ("expected f64", "expected a number"),
+        ("expected u64", "expected a whole number >= 0"),
+        ("expected u32", "expected a whole number >= 0"),
+        ("expected u16", "expected a whole number >= 0"),
+        ("expected a boolean", "expected true or false"),
+    ] {
+        m = m.replace(rust, words);
+    }
+    // `expected struct Noise` and the like: a table
+    if let Some(i) = m.find("expected struct ") {
+        let end = m[i + 16..].find(|c: char| !c.is_alphanumeric()).map_or(m.len(), |j| i + 16 + j);
+        m.replace_range(i..end, "expected a table");
+    }
+    m
+}
+
+/// The dotted key (`noise.alpha`) whose value holds byte `offset` of `text`: the key of
+/// that line's `key = value`, under the last `[table]` header above it.
+fn field_at(text: &str, offset: usize) -> Option<String> {
+    let offset = offset.min(text.len());
+    let start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[start..].lines().next().unwrap_or("");
+    let key = line.split_once('=').map(|(k, _)| k.trim().trim_matches('"').to_string())?;
+    if key.is_empty() || key.starts_with('[') || key.starts_with('#') || offset < start + line.find('=')? {
+        return None;
+    }
+    let table = text[..start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('[') && !l.starts_with("[["))
+        .map(|l| l.trim_start_matches('[').split(']').next().unwrap_or("").trim().to_string());
+    let dotted = match table {
+        Some(t) if !t.is_empty() => format!("{t}.{key}"),
+        _ => key,
+    };
+    Some(escape_controls(&dotted).into_owned())
 }
 
 /// Longest parser message kept in an error (characters).
@@ -547,9 +596,24 @@ impl Scenario {
         }
         if path.is_file() {
             let text = read_limited(&path, spec)?;
+            if text.trim().is_empty() {
+                // an empty file is most likely a failed write (`show-run ... > x.toml` on a
+                // full disk), not a wish for every default: say so
+                return Err(ScenarioError::Io {
+                    path: escape_controls(spec).into_owned(),
+                    message: "the file is empty (write at least one key, e.g. `duration = 10`, or give a preset)"
+                        .into(),
+                });
+            }
             let stem = path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_else(|| "scenario".into());
             let stem = clip(&escape_controls(&stem), MAX_NAME_CHARS);
             return Self::from_toml(&text, spec, &stem);
+        }
+        if std::fs::metadata(&path).is_ok() {
+            return Err(ScenarioError::Io {
+                path: escape_controls(spec).into_owned(),
+                message: "it exists but is not a regular file (a directory, device or pipe)".into(),
+            });
         }
         Err(ScenarioError::Unknown { name: spec.to_string(), available: presets::names().join(", ") })
     }
@@ -1005,7 +1069,15 @@ mod tests {
         }
         // wrong types deep in a table
         let e = Scenario::from_toml("[servo]\nrate_limit = \"fast\"", "my.toml", "t").unwrap_err();
-        assert!(e.to_string().starts_with("scenario my.toml: line 2, column 14: invalid type: string"), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "scenario my.toml: line 2, column 14: servo.rate_limit: invalid type: string \"fast\", expected a number"
+        );
+        // top-level keys and tables, and Rust's type names in words
+        let e = Scenario::from_toml("duration = \"2\"", "my.toml", "t").unwrap_err();
+        assert!(e.to_string().ends_with("duration: invalid type: string \"2\", expected a number"), "{e}");
+        let e = Scenario::from_toml("noise = 3", "my.toml", "t").unwrap_err();
+        assert!(e.to_string().ends_with("noise: invalid type: integer `3`, expected a table"), "{e}");
     }
 
     #[test]

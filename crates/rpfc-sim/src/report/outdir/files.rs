@@ -23,26 +23,37 @@ fn temp_file_builder() -> tempfile::Builder<'static, 'static> {
 }
 
 /// Add (or replace) files in an existing rpfc output directory, e.g. a figure drawn again
-/// by `rpfc plot`: `dir` must be a complete rpfc output holding nothing but the files its
-/// marker lists; a file given here must be absent or one of them. Each file is written to
-/// a temporary name and renamed into place, then the marker is rewritten the same way.
+/// by `rpfc plot`. `dir` is the output itself or a directory inside one (a preset's
+/// directory of a `reproduce` report, say; the nearest ancestor holding a marker, at most
+/// three levels up, is the output): it must be a complete rpfc output holding nothing but
+/// the files its marker lists, and a file given here must be absent or one of them. Each
+/// file is written to a temporary name and renamed into place, then the marker is
+/// rewritten the same way (keeping the command that wrote the output).
 pub fn add_files(dir: &Path, files: &[(&str, &[u8])]) -> Result<(), OutputError> {
     let path = resolve(dir)?;
     let given = shown(dir);
-    let mut listed = match inspect(&given, &path)? {
-        State::Own(list) => list,
+    // the output that holds `dir`: itself or the nearest of three ancestors with a marker
+    let root = path.ancestors().take(4).find(|a| fs::symlink_metadata(a.join(MARKER)).is_ok()).unwrap_or(&path);
+    let prefix = path
+        .strip_prefix(root)
+        .map(|p| p.components().map(|c| c.as_os_str().to_string_lossy().into_owned()).collect::<Vec<_>>().join("/"))
+        .unwrap_or_default();
+    let root = root.to_path_buf();
+    let root_given = shown(&root);
+    let (mut listed, kind) = match inspect(&root_given, &root)? {
+        State::Own(list, kind) => (list, kind),
         State::Absent => {
             return Err(OutputError::Io { path: given, source: io::ErrorKind::NotFound.into() });
         }
         State::Empty => return Err(OutputError::Foreign { path: given, example: "(nothing: it is empty)".into() }),
     };
-    let lock = File::open(&path).map_err(io_err(&path))?;
+    let lock = File::open(&root).map_err(io_err(&root))?;
     #[cfg(unix)]
     rustix::fs::flock(&lock, rustix::fs::FlockOperation::LockExclusive)
-        .map_err(|e| OutputError::Io { path: given.clone(), source: e.into() })?;
-    let write_atomic = |name: &str, bytes: &[u8]| -> Result<(), OutputError> {
-        let target = path.join(name);
-        write_through_temp(&path, bytes, |tmp| tmp.persist(&target).map(drop).map_err(|e| e.error))
+        .map_err(|e| OutputError::Io { path: root_given.clone(), source: e.into() })?;
+    let write_atomic = |dir: &Path, name: &str, bytes: &[u8]| -> Result<(), OutputError> {
+        let target = dir.join(name);
+        write_through_temp(dir, bytes, |tmp| tmp.persist(&target).map(drop).map_err(|e| e.error))
             .map_err(|source| OutputError::Io { path: shown(&target), source })
     };
     for (name, bytes) in files {
@@ -52,18 +63,20 @@ pub fn add_files(dir: &Path, files: &[(&str, &[u8])]) -> Result<(), OutputError>
         if !ok {
             return Err(OutputError::Refused { path: escape_controls(name), reason: "not a plain file name" });
         }
-        write_atomic(name, bytes)?;
-        if !listed.iter().any(|f| f == name) {
-            listed.push((*name).to_string());
+        write_atomic(&path, name, bytes)?;
+        let rel = if prefix.is_empty() { (*name).to_string() } else { format!("{prefix}/{name}") };
+        if !listed.contains(&rel) {
+            listed.push(rel);
         }
     }
     listed.sort();
-    let old: Option<Marker> = fs::read_to_string(path.join(MARKER)).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let old: Option<Marker> = fs::read_to_string(root.join(MARKER)).ok().and_then(|t| serde_json::from_str(&t).ok());
     let mut marker = Marker::new(listed, true);
+    marker.kind = kind;
     if let Some(old) = old {
         marker.command = format!("{}; then {}", old.command, marker.command);
     }
-    write_atomic(MARKER, marker.json().as_bytes())?;
+    write_atomic(&root, MARKER, marker.json().as_bytes())?;
     drop(lock);
     Ok(())
 }

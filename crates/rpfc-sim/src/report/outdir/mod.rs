@@ -75,6 +75,14 @@ pub enum OutputError {
     /// The path exists and is not a directory.
     #[error("output path {0} exists and is not a directory")]
     NotADirectory(String),
+    /// A directory whose rpfc marker is damaged or incomplete: not replaced.
+    #[error("output directory {path} holds a damaged rpfc marker (.rpfc-output: {what}): rpfc does not replace it; remove the directory yourself if it is yours")]
+    DamagedMarker {
+        /// The directory.
+        path: String,
+        /// What is wrong with the marker.
+        what: String,
+    },
     /// A path that is never an output directory.
     #[error("refusing {path} as an output directory: {reason}")]
     Refused {
@@ -90,7 +98,7 @@ pub enum OutputError {
     #[error("output directory {0} was created or changed by another process while this run was writing; nothing was written")]
     Raced(String),
     /// A file-system operation failed.
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {path}")]
     Io {
         /// Where.
         path: String,
@@ -129,6 +137,16 @@ pub(super) struct Marker {
     pub(super) complete: bool,
     /// The files written, relative paths with `/`, sorted.
     pub(super) files: Vec<String>,
+    /// The command that wrote it (`run`, `compare`, `reproduce`, `campaign`, ...): a
+    /// report is replaced by `reproduce` without `--force`, other outputs only with it.
+    #[serde(default)]
+    pub(super) kind: String,
+}
+
+/// The subcommand of this process's command line (its first argument that is not an
+/// option), the `kind` of the outputs it writes.
+pub fn command_kind() -> String {
+    std::env::args().skip(1).find(|a| !a.starts_with('-')).map(|a| escape_controls(&a)).unwrap_or_default()
 }
 
 impl Marker {
@@ -141,6 +159,7 @@ impl Marker {
             boot_id: boot_id(),
             complete,
             files,
+            kind: command_kind(),
         }
     }
     pub(super) fn json(&self) -> String {
@@ -166,8 +185,9 @@ pub(super) fn boot_id() -> String {
 pub(super) enum State {
     Absent,
     Empty,
-    /// An rpfc output: the files its marker lists (every file in it is one of them).
-    Own(Vec<String>),
+    /// An rpfc output: the files its marker lists (every file in it is one of them,
+    /// a regular file), and the command that wrote it.
+    Own(Vec<String>, String),
 }
 
 /// An output path, resolved: absolute, symbolic links of its ancestors resolved.
@@ -175,7 +195,17 @@ pub(super) enum State {
 pub struct Target {
     pub(super) given: String,
     pub(super) path: PathBuf,
+    /// Replace any earlier rpfc output (`--force`).
     pub(super) replace: bool,
+    /// Replace an earlier output of this command even without `replace` (`reproduce`).
+    pub(super) same_kind: Option<String>,
+}
+
+impl Target {
+    /// Whether an existing rpfc output written by `kind` may be replaced.
+    pub(super) fn may_replace(&self, kind: &str) -> bool {
+        self.replace || self.same_kind.as_deref().is_some_and(|k| !k.is_empty() && k == kind)
+    }
 }
 
 impl Target {
@@ -299,16 +329,24 @@ pub(super) fn inspect(given: &str, path: &Path) -> Result<State, OutputError> {
     }
     let mut entries = fs::read_dir(path).map_err(io_err(path))?;
     let Some(first) = entries.next() else { return Ok(State::Empty) };
-    let marker = fs::read_to_string(path.join(MARKER)).ok().and_then(|t| serde_json::from_str::<Marker>(&t).ok());
-    let Some(marker) = marker.filter(|m| m.complete) else {
+    let marker_path = path.join(MARKER);
+    let marker_meta = fs::symlink_metadata(&marker_path);
+    let Ok(marker_meta) = marker_meta else {
         let example = match first {
-            Ok(e) if fs::symlink_metadata(path.join(MARKER)).is_err() => {
-                escape_controls(&e.file_name().to_string_lossy())
-            }
-            _ => MARKER.to_string(),
+            Ok(e) => escape_controls(&e.file_name().to_string_lossy()),
+            Err(_) => "?".into(),
         };
         return Err(OutputError::Foreign { path: given.into(), example });
     };
+    let damaged = |what: &str| OutputError::DamagedMarker { path: given.into(), what: what.into() };
+    if !marker_meta.is_file() {
+        return Err(damaged("it is not a regular file"));
+    }
+    let text = fs::read_to_string(&marker_path).map_err(|_| damaged("it cannot be read as text"))?;
+    let marker: Marker = serde_json::from_str(&text).map_err(|_| damaged("it is not rpfc's JSON"))?;
+    if !marker.complete {
+        return Err(damaged("the output was never completed (an interrupted run of an older rpfc?)"));
+    }
     let listed: BTreeSet<&str> = marker.files.iter().map(String::as_str).collect();
     let (files, dirs) = walk(path).map_err(io_err(path))?;
     let foreign = files.iter().find(|f| f.as_str() != MARKER && !listed.contains(f.as_str())).or_else(|| {
@@ -319,17 +357,32 @@ pub(super) fn inspect(given: &str, path: &Path) -> Result<State, OutputError> {
     if let Some(f) = foreign {
         return Err(OutputError::ForeignInOwn { path: given.into(), example: escape_controls(f) });
     }
-    Ok(State::Own(marker.files))
+    // a listed name that is now a symbolic link (or a device, ...) is not what rpfc wrote
+    if let Some(f) = files.iter().find(|f| fs::symlink_metadata(path.join(f)).is_ok_and(|m| !m.is_file())) {
+        return Err(OutputError::ForeignInOwn {
+            path: given.into(),
+            example: format!("{} (not a regular file)", escape_controls(f)),
+        });
+    }
+    Ok(State::Own(marker.files, marker.kind))
 }
 
 /// Check that `dir` may be written (absent, empty, or an rpfc output and `replace`),
 /// before any work is done. [`StagedDir::commit`] checks again at the end.
 pub fn check_target(dir: &Path, replace: bool) -> Result<Target, OutputError> {
+    check_target_as(dir, replace, None)
+}
+
+/// [`check_target`] that also replaces, without `replace`, an earlier output written by
+/// the command `same_kind` (`rpfc reproduce` re-runs into its own report; a campaign or a
+/// run in that directory still needs `--force`).
+pub fn check_target_as(dir: &Path, replace: bool, same_kind: Option<&str>) -> Result<Target, OutputError> {
     let path = resolve(dir)?;
     let given = shown(dir);
-    match inspect(&given, &path)? {
-        State::Own(_) if !replace => Err(OutputError::NotEmpty(given)),
-        _ => Ok(Target { given, path, replace }),
+    let target = Target { given: given.clone(), path, replace, same_kind: same_kind.map(String::from) };
+    match inspect(&given, &target.path)? {
+        State::Own(_, kind) if !target.may_replace(&kind) => Err(OutputError::NotEmpty(given)),
+        _ => Ok(target),
     }
 }
 

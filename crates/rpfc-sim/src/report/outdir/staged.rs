@@ -14,8 +14,9 @@ use super::*;
 pub struct Committed {
     /// The output directory (absolute).
     pub path: PathBuf,
-    /// An old output that could not be removed whole because a file appeared in it while
-    /// this run was writing: it was kept, under this name, without its marker.
+    /// An old output that could not be removed whole (a file appeared in it while this
+    /// run was writing, or one cannot be deleted): what is left of it, without its marker,
+    /// under this visible name next to the output (`<name>.rpfc-kept-<pid>`).
     pub kept: Option<PathBuf>,
 }
 
@@ -35,6 +36,12 @@ impl StagedDir {
     /// Start writing `dir`; `replace`: an earlier rpfc output there may be replaced.
     pub fn new(dir: &Path, replace: bool) -> Result<Self, OutputError> {
         Self::at(check_target(dir, replace)?)
+    }
+
+    /// Start writing `dir`, replacing an earlier output of the command `same_kind` even
+    /// without `replace` (see [`super::check_target_as`]).
+    pub fn new_as(dir: &Path, replace: bool, same_kind: &str) -> Result<Self, OutputError> {
+        Self::at(check_target_as(dir, replace, Some(same_kind))?)
     }
 
     /// Start writing a checked target.
@@ -156,7 +163,7 @@ impl StagedDir {
             .map_err(|e| OutputError::Io { path: shown(&parent), source: e.into() })?;
         let given = self.target.given.clone();
         let state = match inspect(&given, &self.target.path)? {
-            State::Own(_) if !self.target.replace => return Err(OutputError::Raced(given)),
+            State::Own(_, kind) if !self.target.may_replace(&kind) => return Err(OutputError::Raced(given)),
             s => s,
         };
         let kept = match state {
@@ -170,11 +177,22 @@ impl StagedDir {
                 })?;
                 None
             }
-            State::Empty | State::Own(_) => {
+            State::Empty | State::Own(..) => {
                 rename_exchange(&self.temp, &self.target.path)
                     .map_err(|e| OutputError::Io { path: given.clone(), source: e })?;
                 // the old directory is now at the temporary name
-                discard_old(&self.temp, &state)
+                // what could not be removed (a file that appeared meanwhile, or one that cannot
+                // be deleted) is kept under a visible name next to the output
+                discard_old(&self.temp, &state).map(|old| {
+                    let name =
+                        self.target.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                    let kept = parent.join(format!("{name}.rpfc-kept-{}", std::process::id()));
+                    if rename_noreplace(&old, &kept).is_ok() {
+                        kept
+                    } else {
+                        old
+                    }
+                })
             }
         };
         drop(lock);
@@ -187,7 +205,7 @@ impl StagedDir {
 /// Remove an old output swapped out of the target: only the files its marker lists, then
 /// the directories that are empty. Returns its path when something else was found in it.
 fn discard_old(old: &Path, state: &State) -> Option<PathBuf> {
-    if let State::Own(files) = state {
+    if let State::Own(files, _) = state {
         for f in files {
             if !f.is_empty() && Path::new(f).components().all(|c| matches!(c, Component::Normal(_))) {
                 let _ = fs::remove_file(old.join(f));
