@@ -26,7 +26,11 @@
 //! configurable.
 
 use crate::airframe::Airframe;
-use crate::control::{positive, CommandState, Controller, Measurement, ParamError, Reference, Telemetry};
+use crate::control::state::{check, dynamic};
+use crate::control::{
+    positive, CommandState, Controller, InternalState, Measurement, ParamError, Reference, StateEntry, StateError,
+    StateVector, Telemetry,
+};
 use crate::linalg::zoh;
 use crate::observer::eso::{Eso, EsoParams};
 use crate::{Matrix3, Vector3};
@@ -148,5 +152,44 @@ impl Controller for IolEso {
 
     fn telemetry(&self) -> Telemetry {
         Telemetry { eso: Some(self.eso.estimate()), ..self.state.telemetry() }
+    }
+}
+
+/// State layout of IOL + ESO.
+const IOL_ESO_LAYOUT: [StateEntry; 8] = [
+    dynamic("u_prev", "deg"),
+    dynamic("eso.w1 = z1", "deg"),
+    dynamic("eso.w2 = z2 Ts", "deg"),
+    dynamic("eso.w3 = z3 Ts^2", "deg"),
+    dynamic("eso.w4 = z4 Ts^3", "deg"),
+    dynamic("prefilter.r", "deg"),
+    dynamic("prefilter.r'", "deg/s"),
+    dynamic("prefilter.r''", "deg/s^2"),
+];
+
+impl InternalState for IolEso {
+    fn state_layout(&self) -> &'static [StateEntry] {
+        &IOL_ESO_LAYOUT
+    }
+
+    fn export_state(&self) -> Option<StateVector> {
+        if !self.started {
+            return None;
+        }
+        let mut s = StateVector::default();
+        s.push(self.state.last_u);
+        s.extend(&self.eso.export_state()?);
+        s.extend(self.filt.as_slice());
+        Some(s)
+    }
+
+    fn import_state(&mut self, state: &[f64]) -> Result<(), StateError> {
+        check(state, IOL_ESO_LAYOUT.len())?;
+        let get = |i: usize| state.get(i).copied().unwrap_or(0.0);
+        self.state.last_u = get(0);
+        self.eso.import_state(&[get(1), get(2), get(3), get(4)]);
+        self.filt = Vector3::new(get(5), get(6), get(7));
+        self.started = true;
+        Ok(())
     }
 }

@@ -10,6 +10,7 @@
 pub mod iol;
 pub mod pfc;
 pub mod sdre;
+pub mod state;
 
 use core::fmt;
 
@@ -18,6 +19,7 @@ use crate::{RowVector3, Vector3};
 pub use iol::{IolEso, IolEsoParams};
 pub use pfc::{BaseFunctions, CoincidencePoints, Pfc, PfcParams};
 pub use sdre::{Sdre, SdreParams};
+pub use state::{InternalState, StateEntry, StateError, StateRole, StateVector, MAX_STATE};
 
 /// The measured state at a control instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -26,7 +26,11 @@
 //! command. Each such event is counted in the telemetry.
 
 use crate::airframe::Airframe;
-use crate::control::{positive, CommandState, Controller, Measurement, ParamError, Reference, Telemetry};
+use crate::control::state::{auxiliary, check, dynamic};
+use crate::control::{
+    positive, CommandState, Controller, InternalState, Measurement, ParamError, Reference, StateEntry, StateError,
+    StateVector, Telemetry,
+};
 use crate::linalg::{solve, zoh};
 use crate::math::exp;
 use crate::observer::{Ndo, NdoParams};
@@ -329,6 +333,54 @@ impl Controller for Pfc {
 
     fn telemetry(&self) -> Telemetry {
         Telemetry { d_hat: self.ndo.as_ref().map(Ndo::estimate), ..self.state.telemetry() }
+    }
+}
+
+/// State layout of plain PFC.
+const PFC_LAYOUT: [StateEntry; 1] = [auxiliary("u_prev", "deg")];
+
+/// State layout of PFC + NDO.
+const PFC_NDO_LAYOUT: [StateEntry; 10] = [
+    dynamic("u_prev", "deg"),
+    dynamic("ndo.x_prev[alpha]", "deg"),
+    dynamic("ndo.x_prev[q]", "deg/s"),
+    dynamic("ndo.x_prev[delta]", "deg"),
+    dynamic("ndo.f_prev[1]", "deg/s"),
+    dynamic("ndo.f_prev[2]", "deg/s^2"),
+    dynamic("ndo.f_prev[3]", "deg/s"),
+    dynamic("ndo.d_hat[1]", "deg/s"),
+    dynamic("ndo.d_hat[2]", "deg/s^2"),
+    dynamic("ndo.d_hat[3]", "deg/s"),
+];
+
+impl InternalState for Pfc {
+    fn state_layout(&self) -> &'static [StateEntry] {
+        if self.ndo.is_some() {
+            &PFC_NDO_LAYOUT
+        } else {
+            &PFC_LAYOUT
+        }
+    }
+
+    fn export_state(&self) -> Option<StateVector> {
+        let mut s = StateVector::default();
+        s.push(self.state.last_u);
+        if let Some(ndo) = &self.ndo {
+            s.extend(&ndo.export_state()?);
+        }
+        Some(s)
+    }
+
+    fn import_state(&mut self, state: &[f64]) -> Result<(), StateError> {
+        check(state, self.state_layout().len())?;
+        let (u, rest) = state.split_first().ok_or(StateError::Length { expected: 1, found: 0 })?;
+        if let Some(ndo) = self.ndo.as_mut() {
+            let memory: &[f64; 9] =
+                rest.try_into().map_err(|_| StateError::Length { expected: 10, found: state.len() })?;
+            ndo.import_state(memory);
+        }
+        self.state.last_u = *u;
+        Ok(())
     }
 }
 

@@ -16,7 +16,11 @@
 use nalgebra::Matrix1;
 
 use crate::airframe::Airframe;
-use crate::control::{positive, CommandState, Controller, Measurement, ParamError, Reference, Telemetry};
+use crate::control::state::{auxiliary, check};
+use crate::control::{
+    positive, CommandState, Controller, InternalState, Measurement, ParamError, Reference, StateEntry, StateError,
+    StateVector, Telemetry,
+};
 use crate::linalg::{solve_care, solve_care_warm};
 use crate::{Matrix3, RowVector3, Vector3};
 
@@ -124,6 +128,50 @@ impl Controller for Sdre {
 
     fn telemetry(&self) -> Telemetry {
         Telemetry { gain: Some(self.k), ..self.state.telemetry() }
+    }
+}
+
+/// State layout of SDRE: every entry auxiliary (the gain is recomputed from the measured
+/// state every period; see [`crate::control::state`]).
+const SDRE_LAYOUT: [StateEntry; 13] = [
+    auxiliary("u_prev", "deg"),
+    auxiliary("k[alpha]", "deg/deg"),
+    auxiliary("k[q]", "deg/(deg/s)"),
+    auxiliary("k[delta]", "deg/deg"),
+    auxiliary("p[0,0]", ""),
+    auxiliary("p[0,1]", ""),
+    auxiliary("p[0,2]", ""),
+    auxiliary("p[1,0]", ""),
+    auxiliary("p[1,1]", ""),
+    auxiliary("p[1,2]", ""),
+    auxiliary("p[2,0]", ""),
+    auxiliary("p[2,1]", ""),
+    auxiliary("p[2,2]", ""),
+];
+
+impl InternalState for Sdre {
+    fn state_layout(&self) -> &'static [StateEntry] {
+        &SDRE_LAYOUT
+    }
+
+    fn export_state(&self) -> Option<StateVector> {
+        let p = self.p?;
+        let mut s = StateVector::default();
+        s.push(self.state.last_u);
+        s.extend(self.k.as_slice());
+        for i in 0..3 {
+            s.extend(p.row(i).transpose().as_slice());
+        }
+        Some(s)
+    }
+
+    fn import_state(&mut self, state: &[f64]) -> Result<(), StateError> {
+        check(state, SDRE_LAYOUT.len())?;
+        let get = |i: usize| state.get(i).copied().unwrap_or(0.0);
+        self.state.last_u = get(0);
+        self.k = RowVector3::new(get(1), get(2), get(3));
+        self.p = Some(Matrix3::from_fn(|i, j| get(4 + 3 * i + j)));
+        Ok(())
     }
 }
 

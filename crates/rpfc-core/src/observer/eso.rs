@@ -140,6 +140,19 @@ impl Eso {
         &self.params
     }
 
+    /// The estimate in the scaled coordinates the observer runs in,
+    /// `w = [z1, z2 Ts, z3 Ts^2, z4 Ts^3]` (deg), or `None` before the first measurement.
+    pub fn export_state(&self) -> Option<[f64; 4]> {
+        self.started.then(|| [self.w.x, self.w.y, self.w.z, self.w.w])
+    }
+
+    /// Set the scaled estimate exported by [`export_state`](Self::export_state) (the
+    /// caller checks that it is finite); the observer counts as started.
+    pub fn import_state(&mut self, w: &[f64; 4]) {
+        self.w = SVector::from(*w);
+        self.started = true;
+    }
+
     /// Forget the past.
     pub fn reset(&mut self) {
         self.w = SVector::zeros();

@@ -125,6 +125,23 @@ impl Ndo {
         self.d_hat
     }
 
+    /// The observer's memory `[x(k-1) (3), f(x(k-1)) (3), d_hat (3)]`, or `None` before
+    /// the first update (no previous state yet).
+    pub fn export_state(&self) -> Option<[f64; 9]> {
+        let px = self.prev_x?;
+        let (f, d) = (self.prev_f, self.d_hat);
+        Some([px.x, px.y, px.z, f.x, f.y, f.z, d.x, d.y, d.z])
+    }
+
+    /// Set the memory exported by [`export_state`](Self::export_state) (the caller checks
+    /// that it is finite).
+    pub fn import_state(&mut self, s: &[f64; 9]) {
+        let [a, q, de, f1, f2, f3, d1, d2, d3] = *s;
+        self.prev_x = Some(Vector3::new(a, q, de));
+        self.prev_f = Vector3::new(f1, f2, f3);
+        self.d_hat = Vector3::new(d1, d2, d3);
+    }
+
     /// Forget the past (estimate back to 0).
     pub fn reset(&mut self) {
         self.prev_x = None;
