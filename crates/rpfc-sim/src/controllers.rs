@@ -3,7 +3,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use rpfc_core::control::{IolEso, ParamError, Pfc, Sdre};
+use rpfc_core::control::{InternalState, IolEso, ParamError, Pfc, Sdre, StateEntry, StateError, StateVector};
 use rpfc_core::{Controller, Measurement, Reference, Telemetry};
 
 use crate::scenario::Scenario;
@@ -137,6 +137,30 @@ impl Controller for AnyController {
             Self::Pfc(c) => c.telemetry(),
             Self::Sdre(c) => c.telemetry(),
             Self::IolEso(c) => c.telemetry(),
+        }
+    }
+}
+
+impl InternalState for AnyController {
+    fn state_layout(&self) -> &'static [StateEntry] {
+        match self {
+            Self::Pfc(c) => c.state_layout(),
+            Self::Sdre(c) => c.state_layout(),
+            Self::IolEso(c) => c.state_layout(),
+        }
+    }
+    fn export_state(&self) -> Option<StateVector> {
+        match self {
+            Self::Pfc(c) => c.export_state(),
+            Self::Sdre(c) => c.export_state(),
+            Self::IolEso(c) => c.export_state(),
+        }
+    }
+    fn import_state(&mut self, state: &[f64]) -> Result<(), StateError> {
+        match self {
+            Self::Pfc(c) => c.import_state(state),
+            Self::Sdre(c) => c.import_state(state),
+            Self::IolEso(c) => c.import_state(state),
         }
     }
 }

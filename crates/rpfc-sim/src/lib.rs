@@ -16,6 +16,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod analysis;
 pub mod campaign;
 pub mod closed_loop;
 pub mod compare;

@@ -1,0 +1,322 @@
+//! Discrete-time single-input single-output state-space systems and their exact
+//! frequency response.
+//!
+//! `x(k+1) = A x(k) + B w(k)`, `y(k) = C x(k) + D w(k)`, sample time `dt` (s);
+//! transfer function `L(z) = C (zI - A)^-1 B + D`, frequency response
+//! `L(e^{j ω dt})` for `0 <= ω <= π / dt` (the Nyquist frequency).
+//!
+//! The response is evaluated exactly (no polynomial form: the coefficients of a
+//! characteristic polynomial of degree 10+ lose most of their digits): `A` is reduced
+//! once to upper Hessenberg form `H = Q' A Q` (orthogonal `Q`), and at each frequency
+//! `(zI - H) y = Q' B` is solved by Gaussian elimination with partial pivoting, which on
+//! a Hessenberg matrix costs `O(n^2)` instead of `O(n^3)`; then `L = C Q y + D`.
+//!
+//! Poles are the eigenvalues of `A` (real Schur form, bounded iterations).
+
+use nalgebra::{Complex, DMatrix, DVector, RowDVector};
+
+/// A complex number.
+pub type C64 = Complex<f64>;
+
+/// A discrete SISO state-space system.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateSpace {
+    /// State matrix (n x n).
+    pub a: DMatrix<f64>,
+    /// Input matrix (n x 1).
+    pub b: DVector<f64>,
+    /// Output matrix (1 x n).
+    pub c: RowDVector<f64>,
+    /// Feedthrough.
+    pub d: f64,
+    /// Sample time (s).
+    pub dt: f64,
+}
+
+/// Eigenvalues of a square matrix (real Schur form), sorted by decreasing modulus, then
+/// by decreasing imaginary part; `None` when the iteration does not converge.
+pub fn eigenvalues(a: &DMatrix<f64>) -> Option<Vec<C64>> {
+    if a.nrows() == 0 {
+        return Some(Vec::new());
+    }
+    if !a.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let schur = nalgebra::linalg::Schur::try_new(a.clone(), 1e-15, 100_000)?;
+    let mut ev: Vec<C64> = schur.complex_eigenvalues().iter().copied().collect();
+    ev.sort_by(|x, y| y.norm().total_cmp(&x.norm()).then(y.im.total_cmp(&x.im)));
+    Some(ev)
+}
+
+impl StateSpace {
+    /// A system from its matrices, or `None` when the sizes do not match.
+    pub fn new(a: DMatrix<f64>, b: DVector<f64>, c: RowDVector<f64>, d: f64, dt: f64) -> Option<Self> {
+        let n = a.nrows();
+        (a.ncols() == n && b.len() == n && c.len() == n).then_some(Self { a, b, c, d, dt })
+    }
+
+    /// The number of states.
+    pub fn order(&self) -> usize {
+        self.a.nrows()
+    }
+
+    /// The Nyquist frequency `π / dt` (rad/s).
+    pub fn nyquist(&self) -> f64 {
+        std::f64::consts::PI / self.dt
+    }
+
+    /// The poles (eigenvalues of `A`).
+    pub fn poles(&self) -> Option<Vec<C64>> {
+        eigenvalues(&self.a)
+    }
+
+    /// The state matrix of `feedback(L, 1)` (negative unit feedback): with `w = r - y`,
+    /// `A - B C / (1 + D)`; `None` when `1 + D = 0` (an algebraic loop with no solution).
+    pub fn closed_loop_a(&self) -> Option<DMatrix<f64>> {
+        let den = 1.0 + self.d;
+        if den.abs() < 1e-300 {
+            return None;
+        }
+        Some(&self.a - (&self.b * &self.c) / den)
+    }
+
+    /// The poles of `feedback(L, 1)`.
+    pub fn closed_loop_poles(&self) -> Option<Vec<C64>> {
+        eigenvalues(&self.closed_loop_a()?)
+    }
+
+    /// The frequency-response evaluator.
+    pub fn response(&self) -> Evaluator {
+        Evaluator::new(self)
+    }
+}
+
+/// Evaluates `L(z)` in `O(n^2)` per point (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct Evaluator {
+    n: usize,
+    /// `H` row-major.
+    h: Vec<f64>,
+    qb: Vec<f64>,
+    cq: Vec<f64>,
+    d: f64,
+    dt: f64,
+}
+
+impl Evaluator {
+    /// Reduce `ss` to Hessenberg form.
+    pub fn new(ss: &StateSpace) -> Self {
+        let n = ss.order();
+        if n == 0 {
+            return Self { n, h: vec![], qb: vec![], cq: vec![], d: ss.d, dt: ss.dt };
+        }
+        let (q, h) = nalgebra::linalg::Hessenberg::new(ss.a.clone()).unpack();
+        let qb = q.transpose() * &ss.b;
+        let cq = &ss.c * &q;
+        let mut hr = Vec::with_capacity(n * n);
+        for i in 0..n {
+            for j in 0..n {
+                // exactly zero below the subdiagonal
+                hr.push(if i > j + 1 { 0.0 } else { h[(i, j)] });
+            }
+        }
+        Self { n, h: hr, qb: qb.iter().copied().collect(), cq: cq.iter().copied().collect(), d: ss.d, dt: ss.dt }
+    }
+
+    /// The sample time (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// `L(z)`; `None` when `z` is a pole (to working precision) or the result is not finite.
+    /// `work` is scratch space (any content; resized as needed).
+    pub fn at_z(&self, z: C64, work: &mut Vec<C64>) -> Option<C64> {
+        let n = self.n;
+        if n == 0 {
+            return Some(C64::new(self.d, 0.0));
+        }
+        work.clear();
+        work.resize(n * n + n, C64::new(0.0, 0.0));
+        let (m, y) = work.split_at_mut(n * n);
+        for i in 0..n {
+            let lo = i.saturating_sub(1);
+            for j in lo..n {
+                let v = -self.h[i * n + j];
+                m[i * n + j] = if i == j { z + v } else { C64::new(v, 0.0) };
+            }
+            y[i] = C64::new(self.qb[i], 0.0);
+        }
+        let scale = self.h.iter().fold(z.norm(), |s, v| s.max(v.abs()));
+        let tiny = 1e-300_f64.max(1e-18 * scale);
+        // elimination: only row k + 1 has an entry below the diagonal in column k
+        for k in 0..n {
+            if k + 1 < n && m[(k + 1) * n + k].norm() > m[k * n + k].norm() {
+                for j in k..n {
+                    m.swap(k * n + j, (k + 1) * n + j);
+                }
+                y.swap(k, k + 1);
+            }
+            let p = m[k * n + k];
+            if p.norm() <= tiny {
+                return None;
+            }
+            if k + 1 < n {
+                let f = m[(k + 1) * n + k] / p;
+                if f.norm() != 0.0 {
+                    for j in k..n {
+                        let v = m[k * n + j];
+                        m[(k + 1) * n + j] -= f * v;
+                    }
+                    let yk = y[k];
+                    y[k + 1] -= f * yk;
+                }
+            }
+        }
+        for k in (0..n).rev() {
+            let mut s = y[k];
+            for j in (k + 1)..n {
+                s -= m[k * n + j] * y[j];
+            }
+            y[k] = s / m[k * n + k];
+        }
+        let mut l = C64::new(self.d, 0.0);
+        for (c, v) in self.cq.iter().zip(y.iter()) {
+            l += v * *c;
+        }
+        (l.re.is_finite() && l.im.is_finite()).then_some(l)
+    }
+
+    /// `L(e^{j ω dt})` at `ω` (rad/s). At `ω = 0` and at the Nyquist frequency the result
+    /// is real (conjugate symmetry); the imaginary part is set to exactly 0 there.
+    pub fn at(&self, omega: f64, work: &mut Vec<C64>) -> Option<C64> {
+        let wt = omega * self.dt;
+        let nyquist = std::f64::consts::PI;
+        let z = if omega == 0.0 {
+            C64::new(1.0, 0.0)
+        } else if (wt - nyquist).abs() <= 1e-12 * nyquist {
+            C64::new(-1.0, 0.0)
+        } else {
+            C64::new(wt.cos(), wt.sin())
+        };
+        let mut l = self.at_z(z, work)?;
+        if z.im == 0.0 {
+            l.im = 0.0;
+        }
+        Some(l)
+    }
+}
+
+/// The frequency response written to `freq.csv` and drawn: [`RESPONSE_POINTS`]
+/// frequencies log-spaced from [`RESPONSE_MIN`] to the Nyquist frequency.
+pub const RESPONSE_POINTS: usize = 2000;
+/// Lowest frequency of `freq.csv` (rad/s).
+pub const RESPONSE_MIN: f64 = 0.1;
+/// Lowest frequency searched for crossings (rad/s), besides `ω = 0` itself.
+pub const SEARCH_MIN: f64 = 1e-3;
+/// Points of the search grid below [`RESPONSE_MIN`] (log-spaced from [`SEARCH_MIN`]).
+pub const SEARCH_LOW_POINTS: usize = 200;
+/// A pole closer than this to `z = 1` (`z = -1`) makes `ω = 0` (the Nyquist frequency)
+/// a singular point of the response: an integrator, whose numerical image lies within
+/// about 1e-9 of the unit circle.
+pub const SINGULAR_DISTANCE: f64 = 1e-6;
+
+/// The frequency response on the search grid: `ω = 0`, [`SEARCH_LOW_POINTS`] points
+/// from [`SEARCH_MIN`] to [`RESPONSE_MIN`] (excluded), then the [`RESPONSE_POINTS`]
+/// points of `freq.csv`, the last at the Nyquist frequency. `None` at a pole.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Response {
+    /// Frequencies (rad/s), increasing.
+    pub omega: Vec<f64>,
+    /// `L(e^{j ω dt})`.
+    pub values: Vec<Option<C64>>,
+}
+
+impl Response {
+    /// Evaluate `eval` on the search grid; `poles` (the poles of `L`) tell where the
+    /// response is singular.
+    pub fn compute(eval: &Evaluator, poles: &[C64]) -> Self {
+        let nyquist = std::f64::consts::PI / eval.dt();
+        let mut omega = vec![0.0];
+        let low = log_grid(SEARCH_MIN, RESPONSE_MIN, SEARCH_LOW_POINTS + 1);
+        omega.extend_from_slice(&low[..SEARCH_LOW_POINTS]);
+        omega.extend(log_grid(RESPONSE_MIN, nyquist, RESPONSE_POINTS));
+        let near = |z: f64| poles.iter().any(|p| (p - C64::new(z, 0.0)).norm() < SINGULAR_DISTANCE);
+        let (dc, ny) = (near(1.0), near(-1.0));
+        let last = omega.len() - 1;
+        let mut work = Vec::new();
+        let values = omega
+            .iter()
+            .enumerate()
+            .map(|(i, &w)| if (i == 0 && dc) || (i == last && ny) { None } else { eval.at(w, &mut work) })
+            .collect();
+        Self { omega, values }
+    }
+
+    /// The [`RESPONSE_POINTS`] points of `freq.csv`.
+    pub fn output(&self) -> (&[f64], &[Option<C64>]) {
+        let start = self.omega.len().saturating_sub(RESPONSE_POINTS);
+        (&self.omega[start..], &self.values[start..])
+    }
+}
+
+/// `n` frequencies log-spaced from `lo` to `hi` inclusive (rad/s).
+pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    match n {
+        0 => vec![],
+        1 => vec![lo],
+        _ => {
+            let (a, b) = (lo.ln(), hi.ln());
+            let mut g: Vec<f64> = (0..n).map(|i| (a + (b - a) * i as f64 / (n - 1) as f64).exp()).collect();
+            g[0] = lo;
+            g[n - 1] = hi;
+            g
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A random-ish 6th-order system: the Hessenberg evaluation equals a dense complex
+    /// solve.
+    #[test]
+    fn hessenberg_response_equals_dense_solve() {
+        let n = 6;
+        let a =
+            DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 3) % 11) as f64 / 11.0 - 0.45 + if i == j { 0.2 } else { 0.0 });
+        let b = DVector::from_fn(n, |i, _| (i as f64 - 2.5) / 3.0);
+        let c = RowDVector::from_fn(n, |_, j| 1.0 / (1.0 + j as f64));
+        let ss = StateSpace::new(a.clone(), b.clone(), c.clone(), 0.3, 0.01).unwrap();
+        let ev = ss.response();
+        let mut work = Vec::new();
+        for omega in [0.0, 0.5, 10.0, 150.0, 314.159] {
+            let z = C64::new((omega * 0.01_f64).cos(), (omega * 0.01_f64).sin());
+            let m = DMatrix::<C64>::from_fn(n, n, |i, j| {
+                (if i == j { z } else { C64::new(0.0, 0.0) }) - C64::new(a[(i, j)], 0.0)
+            });
+            let bc = DVector::<C64>::from_fn(n, |i, _| C64::new(b[i], 0.0));
+            let x = m.lu().solve(&bc).unwrap();
+            let want: C64 = (0..n).map(|i| x[i] * c[i]).sum::<C64>() + C64::new(0.3, 0.0);
+            let got = ev.at_z(z, &mut work).unwrap();
+            assert!((got - want).norm() < 1e-12 * (1.0 + want.norm()), "{omega}: {got} vs {want}");
+        }
+        // at a pole: None
+        let one = StateSpace::new(
+            DMatrix::from_element(1, 1, 0.5),
+            DVector::from_element(1, 1.0),
+            RowDVector::from_element(1, 1.0),
+            0.0,
+            1.0,
+        )
+        .unwrap();
+        assert!(one.response().at_z(C64::new(0.5, 0.0), &mut work).is_none());
+    }
+
+    #[test]
+    fn grid_ends_exactly() {
+        let g = log_grid(0.1, 314.159, 2000);
+        assert_eq!((g[0], g[1999], g.len()), (0.1, 314.159, 2000));
+        assert!(g.windows(2).all(|w| w[1] > w[0]));
+    }
+}
