@@ -31,7 +31,7 @@ use rpfc_sim::metrics::Metrics;
 use rpfc_sim::output::{self, StagedDir};
 use rpfc_sim::report::{fly, reproduce};
 use rpfc_sim::scenario::{presets, Scenario};
-use rpfc_sim::{campaign, compare};
+use rpfc_sim::{analysis, campaign, compare};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -111,6 +111,12 @@ enum Command {
         #[arg(long, short)]
         out: Option<PathBuf>,
     },
+    /// Stability margins of the loop broken at the plant input, linearized at the
+    /// operating point of a constant command: gain, phase, delay and disk margins, for
+    /// one operating point (margins.json, loop.json, freq.csv, Bode / Nichols / Nyquist
+    /// figures) or a sweep over commands, controllers and the corners of the uncertainty
+    /// box (margins.csv, margins.svg/png, summary.md).
+    Margins(MarginsArgs),
     /// List the built-in scenario presets, or print one (`rpfc scenarios show fig4`).
     Scenarios {
         #[command(subcommand)]
@@ -179,6 +185,48 @@ struct CampaignArgs {
     /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
     #[arg(long)]
     equal_noise: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct MarginsArgs {
+    /// A preset name or a scenario TOML file (its truth plant; its bounds for --corners).
+    #[arg(long, short, value_parser = ScenarioArg)]
+    scenario: String,
+    /// One controller.
+    #[arg(long, short, value_enum, conflicts_with = "controllers")]
+    controller: Option<Ctrl>,
+    /// Comma-separated controllers (default: all four).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    controllers: Vec<Ctrl>,
+    /// The constant command (deg), or a range a:b:step (e.g. -15:15:5).
+    #[arg(long, default_value = "0", allow_hyphen_values = true)]
+    alpha: String,
+    /// The 2^8 = 256 corners of the uncertainty box and its centre instead of the
+    /// scenario's own plant.
+    #[arg(long)]
+    corners: bool,
+    /// Check the margins on the nonlinear loop (one controller, one alpha): fly it at
+    /// 0.8x and 1.25x of each gain margin and of the delay margin.
+    #[arg(long)]
+    verify: bool,
+    /// Require both gain margins at least DB from 0 dB (exit 1 when a case fails).
+    #[arg(long, value_name = "DB", allow_hyphen_values = true)]
+    require_gm: Option<f64>,
+    /// Require a phase margin of at least DEG.
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    require_pm: Option<f64>,
+    /// Require a delay margin of at least S seconds.
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    require_dm: Option<f64>,
+    /// Worker threads for a sweep (default: all cores). The output does not depend on it.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    threads: Option<u64>,
+    /// Output directory (nothing is written without it).
+    #[arg(long, short)]
+    out: Option<PathBuf>,
+    /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -327,7 +375,7 @@ fn main() -> ExitCode {
 /// named (`rpfc run --help`, `rpfc campaign merge --help`), else `rpfc --help`.
 fn help_pointer() -> String {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let subs = ["run", "compare", "reproduce", "timing", "campaign", "scenarios", "plot"];
+    let subs = ["run", "compare", "reproduce", "timing", "campaign", "scenarios", "plot", "margins"];
     match args.iter().find(|a| !a.starts_with('-')) {
         Some(sub) if subs.contains(&sub.as_str()) => {
             let nested = args.iter().skip_while(|a| *a != sub).nth(1);
@@ -354,6 +402,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             cmd_timing(&scenario, &kinds(&controllers), repeats as usize)
         }
         Command::Plot { dir, window, out } => cmd_plot(&dir, window.as_deref(), out.as_deref()),
+        Command::Margins(args) => cmd_margins(args),
         Command::Scenarios { action } => cmd_scenarios(action.unwrap_or(ScenariosAction::List)),
     }
 }
@@ -694,4 +743,78 @@ fn cmd_scenarios(action: ScenariosAction) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
+    use analysis::files::{self, Requirements};
+    let scenario = Scenario::load(&args.scenario)?;
+    let alphas = files::parse_alphas(&args.alpha).map_err(anyhow::Error::msg)?;
+    let req = Requirements::new(args.require_gm, args.require_pm, args.require_dm).map_err(anyhow::Error::msg)?;
+    let kinds = match args.controller {
+        Some(c) => vec![c.0],
+        None if args.controllers.is_empty() => ControllerKind::ALL.to_vec(),
+        None => kinds(&args.controllers),
+    };
+    let single = kinds.len() == 1 && alphas.len() == 1 && !args.corners;
+    if args.verify && !single {
+        anyhow::bail!("--verify: expected one controller and one --alpha value, without --corners");
+    }
+    let staged = args.out.as_deref().map(|dir| StagedDir::new(dir, args.force)).transpose()?;
+    let start = std::time::Instant::now();
+    let (rows, text) = if single {
+        let a = analysis::analyze(&scenario, kinds[0], alphas[0])?;
+        let mut m = a.margins.clone();
+        if args.verify {
+            m.verification = Some(analysis::verify::verify(&scenario, &a)?);
+        }
+        if let Some(staged) = &staged {
+            for (name, bytes) in analysis::files::single_point_files(&a, &m)? {
+                staged.write(name, bytes)?;
+            }
+        }
+        let text = files::text_summary(&m);
+        (vec![m], text)
+    } else {
+        let cases = analysis::sweep::cases(&kinds, &alphas, args.corners);
+        let progress = std::sync::atomic::AtomicUsize::new(0);
+        let rows = analysis::sweep::run(&scenario, &cases, args.threads.map(|t| t as usize), &progress)?;
+        if let Some(staged) = &staged {
+            for (name, bytes) in analysis::files::sweep_files(&scenario.name, &rows)? {
+                staged.write(name, bytes)?;
+            }
+        }
+        (rows, String::new())
+    };
+    let (summary, pass) = files::summary_md(&scenario.name, &rows, &req);
+    if let Some(staged) = staged {
+        staged.write("summary.md", summary.as_bytes())?;
+        commit(staged)?;
+    }
+    out!("{text}");
+    if !single {
+        out!("{summary}");
+        outln!("\n{} cases in {:.2} s", rows.len(), start.elapsed().as_secs_f64());
+    } else if !req.is_empty() {
+        out!("{}", summary.split_once("## Requirements").map(|(_, r)| format!("requirements{r}")).unwrap_or_default());
+    }
+    if let Some(dir) = &args.out {
+        let names = if single {
+            "margins.json, loop.json, freq.csv, bode/nichols/nyquist .svg/.png, summary.md"
+        } else {
+            "margins.csv, margins.svg, margins.png, summary.md"
+        };
+        outln!("wrote {}/: {names}", output::shown(dir));
+    }
+    let verified = rows.iter().flat_map(|m| m.verification.iter().flatten()).all(|v| v.stable == v.predicted_stable);
+    if !verified {
+        eprintln!("the nonlinear loop disagrees with the linear margins");
+    }
+    if pass && verified {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        if !pass {
+            eprintln!("a requirement failed");
+        }
+        Ok(ExitCode::from(1))
+    }
 }

@@ -1,1 +1,547 @@
-//! (in progress)
+//! The output files of `rpfc margins` (a contract: users' scripts read them). No NaN or
+//! infinity is ever written: JSON gets `null`, CSV an empty field.
+//!
+//! * `margins.json`: [`super::Margins`] (pretty JSON).
+//! * `loop.json`: the discrete state-space of `L`, `{dt, a, b, c, d, states}` with `a`
+//!   (n x n), `b` (n x 1), `c` (1 x n) and `d` (1 x 1) as row-major lists of lists,
+//!   loadable as `control.ss(a, b, c, d, dt)` in python-control; `states` names each
+//!   state and its unit.
+//! * `freq.csv`: [`FREQ_HEADER`], the [`RESPONSE_POINTS`](super::statespace::RESPONSE_POINTS)
+//!   points from 0.1 rad/s to the Nyquist frequency; `phase_deg` is unwrapped along the
+//!   grid (continuous), starting in (-360, 0] at 0.1 rad/s.
+//! * `margins.csv` (sweeps): [`MARGINS_HEADER`], one row per case.
+//! * `summary.md`: the worst case per controller and the requirements' verdicts.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use super::linearize::{LinearLoop, LoopState};
+use super::statespace::{Response, C64};
+use super::Margins;
+
+/// The `freq.csv` header.
+pub const FREQ_HEADER: &str = "omega_rad_s,magnitude_db,phase_deg,real,imag";
+
+/// The `margins.csv` header.
+pub const MARGINS_HEADER: &str = "controller,alpha,signs,trim_feasible,stable,gm_lower_db,gm_upper_db,pm_deg,dm_s,disk_alpha,disk_gm_db,disk_pm_deg,crossover_rad_s";
+
+/// Pretty JSON with a trailing newline.
+fn pretty<T: Serialize>(v: &T) -> String {
+    let mut s = serde_json::to_string_pretty(v).unwrap_or_else(|_| "{}".into());
+    s.push('\n');
+    s
+}
+
+/// `margins.json`.
+pub fn margins_json(m: &Margins) -> String {
+    pretty(m)
+}
+
+#[derive(Serialize)]
+struct LoopFile<'a> {
+    dt: f64,
+    a: Vec<Vec<f64>>,
+    b: Vec<Vec<f64>>,
+    c: Vec<Vec<f64>>,
+    d: Vec<Vec<f64>>,
+    states: &'a [LoopState],
+}
+
+/// `loop.json`.
+pub fn loop_json(l: &LinearLoop) -> String {
+    let ss = &l.ss;
+    let n = ss.order();
+    let file = LoopFile {
+        dt: ss.dt,
+        a: (0..n).map(|i| (0..n).map(|j| ss.a[(i, j)]).collect()).collect(),
+        b: (0..n).map(|i| vec![ss.b[i]]).collect(),
+        c: vec![ss.c.iter().copied().collect()],
+        d: vec![vec![ss.d]],
+        states: &l.states,
+    };
+    pretty(&file)
+}
+
+/// The phase of each value (deg), unwrapped along the sequence from a first value in
+/// (-360, 0] (missing values keep their place as `None`).
+pub fn unwrapped_phase(values: &[Option<C64>]) -> Vec<Option<f64>> {
+    let mut last: Option<f64> = None;
+    values
+        .iter()
+        .map(|v| {
+            let v = (*v)?;
+            let p = v.arg().to_degrees();
+            let p = match last {
+                Some(prev) => p + 360.0 * ((prev - p) / 360.0).round(),
+                // the first value in (-360, 0]: a lagging loop reads as lag
+                None if p > 0.0 => p - 360.0,
+                None => p,
+            };
+            last = Some(p);
+            Some(p)
+        })
+        .collect()
+}
+
+fn cell(out: &mut String, v: Option<f64>) {
+    if let Some(v) = v.filter(|v| v.is_finite()) {
+        let _ = write!(out, "{v}");
+    }
+}
+
+/// `freq.csv`.
+pub fn freq_csv(resp: &Response) -> String {
+    let (om, vals) = resp.output();
+    let phase = unwrapped_phase(vals);
+    let mut out = String::with_capacity(80 * (om.len() + 1));
+    out.push_str(FREQ_HEADER);
+    out.push('\n');
+    for ((w, v), p) in om.iter().zip(vals).zip(&phase) {
+        let _ = write!(out, "{w}");
+        out.push(',');
+        cell(&mut out, v.map(|v| 20.0 * v.norm().log10()));
+        out.push(',');
+        cell(&mut out, *p);
+        out.push(',');
+        cell(&mut out, v.map(|v| v.re));
+        out.push(',');
+        cell(&mut out, v.map(|v| v.im));
+        out.push('\n');
+    }
+    out
+}
+
+/// The gain-crossover frequency of a case: the frequency of its phase margin.
+fn crossover(m: &Margins) -> Option<f64> {
+    m.phase_margin.frequency_rad_s
+}
+
+/// `margins.csv`.
+pub fn margins_csv(rows: &[Margins]) -> String {
+    let mut out = String::with_capacity(120 * (rows.len() + 1));
+    out.push_str(MARGINS_HEADER);
+    out.push('\n');
+    for m in rows {
+        let _ = write!(out, "{},{},{},{},", m.controller, m.alpha, m.signs, m.trim_feasible);
+        if let Some(s) = m.stable {
+            let _ = write!(out, "{s}");
+        }
+        for v in [
+            m.gain_margin.lower_db,
+            m.gain_margin.upper_db,
+            m.phase_margin.deg,
+            m.delay_margin.s,
+            m.disk_margin.alpha,
+            m.disk_margin.gain_db[1],
+            m.disk_margin.phase_deg,
+            crossover(m),
+        ] {
+            out.push(',');
+            cell(&mut out, v);
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// Acceptance thresholds (`--require-gm`, `--require-pm`, `--require-dm`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Requirements {
+    /// Both gain margins at least this far from 0 dB (dB).
+    pub gm_db: Option<f64>,
+    /// Phase margin at least this (deg).
+    pub pm_deg: Option<f64>,
+    /// Delay margin at least this (s).
+    pub dm_s: Option<f64>,
+}
+
+impl Requirements {
+    /// `true` when no threshold is set.
+    pub fn is_empty(&self) -> bool {
+        self.gm_db.is_none() && self.pm_deg.is_none() && self.dm_s.is_none()
+    }
+
+    /// Why `m` fails the requirements (empty: it passes). A case without an operating
+    /// point or with an unstable linear loop fails every requirement; an absent margin
+    /// (no crossing of that kind) is unbounded and passes.
+    pub fn failures(&self, m: &Margins) -> Vec<String> {
+        if self.is_empty() {
+            return vec![];
+        }
+        if !m.trim_feasible {
+            return vec!["no operating point".into()];
+        }
+        if m.stable != Some(true) {
+            return vec!["the linearized closed loop is unstable".into()];
+        }
+        let mut out = vec![];
+        if let Some(req) = self.gm_db {
+            if let Some(lo) = m.gain_margin.lower_db.filter(|lo| -lo < req) {
+                out.push(format!("lower gain margin {lo:.2} dB > -{req} dB"));
+            }
+            if let Some(hi) = m.gain_margin.upper_db.filter(|hi| *hi < req) {
+                out.push(format!("upper gain margin {hi:.2} dB < {req} dB"));
+            }
+        }
+        if let Some(pm) = m.phase_margin.deg.filter(|pm| self.pm_deg.is_some_and(|req| *pm < req)) {
+            out.push(format!("phase margin {pm:.2} deg < {} deg", self.pm_deg.unwrap_or_default()));
+        }
+        if let Some(dm) = m.delay_margin.s.filter(|dm| self.dm_s.is_some_and(|req| *dm < req)) {
+            out.push(format!("delay margin {:.2} ms < {} ms", dm * 1e3, self.dm_s.unwrap_or_default() * 1e3));
+        }
+        out
+    }
+}
+
+/// The worst case of one controller over a sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Worst<'a> {
+    /// The controller.
+    pub controller: String,
+    /// Cases, feasible cases, stable cases.
+    pub counts: [usize; 3],
+    /// The lower gain margin nearest 0 dB, and its case.
+    pub gm_lower: Option<(f64, &'a Margins)>,
+    /// The smallest upper gain margin.
+    pub gm_upper: Option<(f64, &'a Margins)>,
+    /// The smallest phase margin.
+    pub pm: Option<(f64, &'a Margins)>,
+    /// The smallest delay margin.
+    pub dm: Option<(f64, &'a Margins)>,
+    /// The smallest disk margin.
+    pub disk: Option<(f64, &'a Margins)>,
+    /// Cases that fail the requirements.
+    pub failing: Vec<(&'a Margins, Vec<String>)>,
+}
+
+fn extreme<'a>(
+    rows: &[&'a Margins],
+    value: impl Fn(&Margins) -> Option<f64>,
+    largest: bool,
+) -> Option<(f64, &'a Margins)> {
+    rows.iter().filter_map(|m| value(m).map(|v| (v, *m))).reduce(|a, b| {
+        let better = if largest { b.0 > a.0 } else { b.0 < a.0 };
+        if better {
+            b
+        } else {
+            a
+        }
+    })
+}
+
+/// The worst case per controller, in the order the controllers first appear.
+pub fn worst_cases<'a>(rows: &'a [Margins], req: &Requirements) -> Vec<Worst<'a>> {
+    let mut names: Vec<&str> = vec![];
+    for m in rows {
+        if !names.contains(&m.controller.as_str()) {
+            names.push(&m.controller);
+        }
+    }
+    names
+        .into_iter()
+        .map(|name| {
+            let mine: Vec<&Margins> = rows.iter().filter(|m| m.controller == name).collect();
+            let ok: Vec<&Margins> = mine.iter().copied().filter(|m| m.stable == Some(true)).collect();
+            Worst {
+                controller: name.to_string(),
+                counts: [mine.len(), mine.iter().filter(|m| m.trim_feasible).count(), ok.len()],
+                gm_lower: extreme(&ok, |m| m.gain_margin.lower_db, true),
+                gm_upper: extreme(&ok, |m| m.gain_margin.upper_db, false),
+                pm: extreme(&ok, |m| m.phase_margin.deg, false),
+                dm: extreme(&ok, |m| m.delay_margin.s, false),
+                disk: extreme(&ok, |m| m.disk_margin.alpha, false),
+                failing: mine.iter().map(|m| (*m, req.failures(m))).filter(|(_, f)| !f.is_empty()).collect(),
+            }
+        })
+        .collect()
+}
+
+fn at(v: Option<(f64, &Margins)>, digits: usize, scale: f64) -> String {
+    match v {
+        Some((x, m)) => format!("{:.*} ({}, {})", digits, x * scale, m.alpha, m.signs),
+        None => "-".into(),
+    }
+}
+
+/// `summary.md`; the second value is `false` when a requirement fails.
+pub fn summary_md(scenario: &str, rows: &[Margins], req: &Requirements) -> (String, bool) {
+    let worst = worst_cases(rows, req);
+    let mut out = String::new();
+    let _ = writeln!(out, "# Stability margins: {}\n", crate::report::md_cell(scenario));
+    let _ = writeln!(
+        out,
+        "Loop broken at the plant input, discrete time. Worst case per controller over {} case{} (each value: the worst, then its `(alpha, corner)`); margins over the cases whose linearized closed loop is stable.\n",
+        rows.len(),
+        if rows.len() == 1 { "" } else { "s" }
+    );
+    out.push_str("| controller | cases / feasible / stable | lower GM (dB) | upper GM (dB) | PM (deg) | DM (ms) | disk alpha |\n");
+    out.push_str("|---|---|---|---|---|---|---|\n");
+    for w in &worst {
+        let _ = writeln!(
+            out,
+            "| {} | {} / {} / {} | {} | {} | {} | {} | {} |",
+            w.controller,
+            w.counts[0],
+            w.counts[1],
+            w.counts[2],
+            at(w.gm_lower, 2, 1.0),
+            at(w.gm_upper, 2, 1.0),
+            at(w.pm, 2, 1.0),
+            at(w.dm, 2, 1e3),
+            at(w.disk, 3, 1.0),
+        );
+    }
+    let mut pass = true;
+    if !req.is_empty() {
+        let mut parts = vec![];
+        if let Some(g) = req.gm_db {
+            parts.push(format!("gain margins >= {g} dB"));
+        }
+        if let Some(p) = req.pm_deg {
+            parts.push(format!("phase margin >= {p} deg"));
+        }
+        if let Some(d) = req.dm_s {
+            parts.push(format!("delay margin >= {} ms", d * 1e3));
+        }
+        let _ = writeln!(out, "\n## Requirements: {}\n", parts.join(", "));
+        out.push_str("| controller | verdict | failing cases | first failure |\n|---|---|---|---|\n");
+        for w in &worst {
+            let verdict = if w.failing.is_empty() { "PASS" } else { "FAIL" };
+            pass &= w.failing.is_empty();
+            let first = w
+                .failing
+                .first()
+                .map(|(m, f)| format!("alpha {} {}: {}", m.alpha, m.signs, f.join("; ")))
+                .unwrap_or_else(|| "-".into());
+            let _ = writeln!(
+                out,
+                "| {} | {verdict} | {} | {} |",
+                w.controller,
+                w.failing.len(),
+                crate::report::md_cell(&first)
+            );
+        }
+    }
+    (out, pass)
+}
+
+/// The files of one operating point: `margins.json` (from `m`, which may carry a
+/// verification), and for a feasible trim `loop.json`, `freq.csv` and the Bode, Nichols
+/// and Nyquist figures (SVG and PNG).
+pub fn single_point_files(
+    a: &super::Analysis,
+    m: &Margins,
+) -> Result<Vec<(&'static str, Vec<u8>)>, crate::report::plot::PlotError> {
+    use crate::report::margins_plot as mp;
+    let mut out = vec![("margins.json", margins_json(m).into_bytes())];
+    if let (Some(linear), Some(resp)) = (&a.linear, &a.response) {
+        out.push(("loop.json", loop_json(linear).into_bytes()));
+        out.push(("freq.csv", freq_csv(resp).into_bytes()));
+        let kind = m.controller.parse().unwrap_or(crate::controllers::ControllerKind::PfcNdo);
+        let fig = mp::LoopFigure {
+            title: format!(
+                "{} / {} at alpha = {} deg: loop broken at the plant input",
+                m.scenario,
+                kind.label(),
+                m.alpha
+            ),
+            controller: kind,
+            response: resp,
+            margins: m,
+        };
+        out.push(("bode.svg", mp::bode_svg(&fig)?.into_bytes()));
+        out.push(("bode.png", mp::bode_png(&fig)?));
+        out.push(("nichols.svg", mp::nichols_svg(&fig)?.into_bytes()));
+        out.push(("nichols.png", mp::nichols_png(&fig)?));
+        out.push(("nyquist.svg", mp::nyquist_svg(&fig)?.into_bytes()));
+        out.push(("nyquist.png", mp::nyquist_png(&fig)?));
+    }
+    Ok(out)
+}
+
+/// The files of a sweep: `margins.csv` and the sweep figure (`summary.md` is written by
+/// the caller, with its requirements).
+pub fn sweep_files(
+    scenario: &str,
+    rows: &[Margins],
+) -> Result<Vec<(&'static str, Vec<u8>)>, crate::report::plot::PlotError> {
+    use crate::report::margins_plot as mp;
+    let title = format!("{scenario}: stability margins against the command (loop broken at the plant input)");
+    Ok(vec![
+        ("margins.csv", margins_csv(rows).into_bytes()),
+        ("margins.svg", mp::sweep_svg(&title, rows)?.into_bytes()),
+        ("margins.png", mp::sweep_png(&title, rows)?),
+    ])
+}
+
+/// Largest |alpha| accepted by [`parse_alphas`] (deg): the angle of attack at which a
+/// run counts as diverged.
+pub const MAX_ALPHA: f64 = 90.0;
+/// Most commands of one `a:b:step` range.
+pub const MAX_ALPHAS: usize = 1000;
+
+/// `--alpha`: one command `A` (deg) or a range `a:b:step` (`a`, `a + step`, ... up to
+/// `b` inclusive, within 1e-9 step). The error is one line naming the value and the
+/// accepted range.
+pub fn parse_alphas(text: &str) -> Result<Vec<f64>, String> {
+    let bad = || {
+        format!(
+            "--alpha = {text}: expected a number within ±{MAX_ALPHA} deg, or a:b:step with -{MAX_ALPHA} <= a <= b <= {MAX_ALPHA}, step > 0 and at most {MAX_ALPHAS} values"
+        )
+    };
+    let num = |s: &str| s.trim().parse::<f64>().ok().filter(|v| v.is_finite());
+    let parts: Vec<&str> = text.split(':').collect();
+    let ok = |v: f64| v.abs() <= MAX_ALPHA;
+    match parts.as_slice() {
+        [one] => num(one).filter(|v| ok(*v)).map(|v| vec![v]).ok_or_else(bad),
+        [a, b, step] => {
+            let (a, b, step) = (num(a).ok_or_else(bad)?, num(b).ok_or_else(bad)?, num(step).ok_or_else(bad)?);
+            if !(ok(a) && ok(b) && a <= b && step > 0.0) {
+                return Err(bad());
+            }
+            let n = ((b - a) / step + 1e-9).floor();
+            if n.is_nan() || n >= MAX_ALPHAS as f64 {
+                return Err(bad());
+            }
+            // a + i step, rounded to 1e-9 deg so that -15:15:5 gives 0, not 3.5e-15
+            Ok((0..=n as usize).map(|i| ((a + i as f64 * step) * 1e9).round() / 1e9).collect())
+        }
+        _ => Err(bad()),
+    }
+}
+
+impl Requirements {
+    /// Validated thresholds; the error is one line naming the option, the value and the
+    /// accepted range.
+    pub fn new(gm_db: Option<f64>, pm_deg: Option<f64>, dm_s: Option<f64>) -> Result<Self, String> {
+        for (name, v, max, unit) in [
+            ("--require-gm", gm_db, 100.0, "dB"),
+            ("--require-pm", pm_deg, 180.0, "deg"),
+            ("--require-dm", dm_s, 10.0, "s"),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0 && v <= max) {
+                    return Err(format!("{name} = {v}: expected a number in (0, {max}] {unit}"));
+                }
+            }
+        }
+        Ok(Self { gm_db, pm_deg, dm_s })
+    }
+}
+
+/// A few lines on one operating point's margins, for the terminal.
+pub fn text_summary(m: &Margins) -> String {
+    let mut out = String::new();
+    let f = |v: Option<f64>, d: usize| v.map_or("-".to_string(), |v| format!("{v:.d$}"));
+    let _ = writeln!(
+        out,
+        "{} / {} at alpha = {} deg (loop broken at the {}, dt = {} s)",
+        crate::output::escape_controls(&m.scenario),
+        m.controller,
+        m.alpha,
+        m.loop_at.replace('-', " "),
+        m.dt
+    );
+    let x = m.trim.x;
+    let _ = writeln!(
+        out,
+        "  operating point: alpha {} deg, q {} deg/s, delta {} deg, u {} deg ({} after {:.2} s)",
+        f(x[0], 4),
+        f(x[1], 4),
+        f(x[2], 4),
+        f(m.trim.u, 4),
+        if m.trim.settled { "settled" } else { "not settled" },
+        m.trim.time_s
+    );
+    if !m.trim_feasible {
+        let _ = writeln!(out, "  no margins: {}", m.trim.failure.as_deref().unwrap_or("no operating point"));
+        return out;
+    }
+    let radius = m.closed_loop_poles.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max);
+    let _ = writeln!(
+        out,
+        "  closed loop: {} ({} poles, largest |z| = {radius:.4}); open-loop unstable poles: {}",
+        if m.stable == Some(true) { "stable" } else { "UNSTABLE" },
+        m.closed_loop_poles.len(),
+        m.open_loop_unstable_poles.map_or("-".into(), |n| n.to_string())
+    );
+    let g = &m.gain_margin;
+    let _ = writeln!(
+        out,
+        "  gain margins: lower {} dB at {} rad/s, upper {} dB at {} rad/s",
+        f(g.lower_db, 2),
+        f(g.lower_frequency_rad_s, 2),
+        f(g.upper_db, 2),
+        f(g.upper_frequency_rad_s, 2)
+    );
+    let _ = writeln!(
+        out,
+        "  phase margin: {} deg at {} rad/s;  delay margin: {} ms at {} rad/s",
+        f(m.phase_margin.deg, 2),
+        f(m.phase_margin.frequency_rad_s, 2),
+        f(m.delay_margin.s.map(|s| s * 1e3), 2),
+        f(m.delay_margin.frequency_rad_s, 2)
+    );
+    let d = &m.disk_margin;
+    let _ = writeln!(
+        out,
+        "  disk margin (balanced): alpha {}, gain [{}, {}] dB, phase {} deg at {} rad/s",
+        f(d.alpha, 3),
+        f(d.gain_db[0], 2),
+        f(d.gain_db[1], 2),
+        f(d.phase_deg, 2),
+        f(d.frequency_rad_s, 2)
+    );
+    if let Some(v) = &m.verification {
+        for r in v {
+            let _ = writeln!(
+                out,
+                "  verify {} x{:.3} ({}): nonlinear loop {}, linear prediction {}{}",
+                r.perturbation,
+                r.factor,
+                if r.perturbation == "delay" {
+                    format!("{:.1} ms", r.value * 1e3)
+                } else {
+                    format!("gain {:.4}", r.value)
+                },
+                if r.stable { "stable" } else { "unstable" },
+                if r.predicted_stable { "stable" } else { "unstable" },
+                if r.stable == r.predicted_stable { "" } else { "  <- DISAGREES" }
+            );
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phase_unwrapping() {
+        let v: Vec<Option<C64>> = [170.0, -170.0, -100.0, 10.0, 100.0]
+            .iter()
+            .map(|d: &f64| Some(C64::from_polar(1.0, d.to_radians())))
+            .collect();
+        let p: Vec<f64> = unwrapped_phase(&v).into_iter().map(|p| p.unwrap().round()).collect();
+        assert_eq!(p, vec![-190.0, -170.0, -100.0, 10.0, 100.0]);
+    }
+
+    #[test]
+    fn alpha_ranges() {
+        assert_eq!(parse_alphas("10").unwrap(), vec![10.0]);
+        assert_eq!(parse_alphas("-15:15:5").unwrap(), vec![-15.0, -10.0, -5.0, 0.0, 5.0, 10.0, 15.0]);
+        assert_eq!(parse_alphas("0:1:0.1").unwrap().len(), 11);
+        assert_eq!(parse_alphas("0:1:0.1").unwrap()[3], 0.3);
+        for bad in ["x", "100", "5:1:1", "0:1:0", "0:1", "nan", "0:90:0.01", "1:2:3:4", ""] {
+            let e = parse_alphas(bad).unwrap_err();
+            assert!(e.starts_with(&format!("--alpha = {bad}: expected")) && !e.contains('\n'), "{e}");
+        }
+        assert!(Requirements::new(Some(6.0), Some(45.0), Some(0.01)).is_ok());
+        assert_eq!(
+            Requirements::new(Some(-1.0), None, None).unwrap_err(),
+            "--require-gm = -1: expected a number in (0, 100] dB"
+        );
+    }
+}

@@ -6,6 +6,7 @@ pub mod claims;
 pub mod findings;
 pub mod fly;
 pub mod html;
+pub mod margins_plot;
 pub mod outdir;
 pub mod output;
 pub mod plot;

@@ -33,11 +33,11 @@ pub const WIDTH: u32 = 1600;
 pub const HEIGHT: u32 = 2500;
 
 /// The font family name registered for plotters.
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 
 static FONTS: Once = Once::new();
 
-fn register_fonts() {
+pub(crate) fn register_fonts() {
     FONTS.call_once(|| {
         let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
         let _ = plotters::style::register_font(FONT, FontStyle::Bold, dejavu::sans::bold());
@@ -197,7 +197,7 @@ fn y_range(p: &Panel) -> (f64, f64) {
 /// constant, and never a span that plotters cannot handle (its tick search overflows an
 /// integer, or in release never ends, on spans near f64::MAX): values are clamped to
 /// ±1e12, far beyond anything the bounded scenario inputs produce.
-fn finite_range(lo: f64, hi: f64) -> (f64, f64) {
+pub(crate) fn finite_range(lo: f64, hi: f64) -> (f64, f64) {
     const BIG: f64 = 1e12;
     if !lo.is_finite() || !hi.is_finite() {
         return (-1.0, 1.0);
@@ -216,17 +216,17 @@ fn finite_range(lo: f64, hi: f64) -> (f64, f64) {
 #[error("cannot draw the figure: {0}")]
 pub struct PlotError(String);
 
-fn err<E: std::fmt::Display>(e: E) -> PlotError {
+pub(crate) fn err<E: std::fmt::Display>(e: E) -> PlotError {
     PlotError(e.to_string())
 }
 
-type Chart<'a, DB> =
+pub(crate) type Chart<'a, DB> =
     ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
 
 /// One panel's axes in the house style of every figure (paper figures and campaign
 /// ECDFs): caption, margins (room on the right for the last x tick), light grid, tick
 /// labels by [`tick_label`].
-fn panel_axes<'a, DB: DrawingBackend + 'a>(
+pub(crate) fn panel_axes<'a, DB: DrawingBackend + 'a>(
     area: &'a DrawingArea<DB, Shift>,
     title: &str,
     x: std::ops::Range<f64>,
@@ -263,7 +263,7 @@ where
 /// Draw one labelled curve. With `native_width` (SVG) it is a 2-px line; otherwise two
 /// 1-px lines one pixel apart (plotters' bitmap rasterizer draws spikes on some thick,
 /// sharply turning lines).
-fn draw_curve<'a, DB: DrawingBackend + 'a>(
+pub(crate) fn draw_curve<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
     points: &[(f64, f64)],
     color: RGBColor,
@@ -296,7 +296,7 @@ where
 }
 
 /// The legend box of a panel.
-fn draw_legend<'a, DB: DrawingBackend + 'a>(
+pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
     position: SeriesLabelPosition,
 ) -> Result<(), PlotError>
@@ -356,7 +356,7 @@ where
 /// the axis span of zero is zero (the tick generator's rounding noise), others are
 /// rounded to 12 significant digits, then written in the shortest form, in exponent form
 /// below 1e-4 and from 1e6 in magnitude.
-fn tick_label(v: &f64, span: f64) -> String {
+pub(crate) fn tick_label(v: &f64, span: f64) -> String {
     if v.abs() <= 1e-9 * span.abs() {
         return "0".into();
     }
