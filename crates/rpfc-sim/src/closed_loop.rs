@@ -7,7 +7,10 @@
 //!    `d_eff(x, u_k)` and the controller's `d_hat`;
 //! 4. hold `u_k` and integrate the truth plant over `[t_k, t_k + Ts]` with RK4 sub-steps.
 //!
-//! `x(0) = 0`. The run stops early, as a result, when a state becomes non-finite or
+//! The truth plant receives the command itself, or with the scenario's `[loop]` table
+//! `input_gain * u(t - input_delay)` (stability-margin checks).
+//!
+//! `x(0) = 0` ([`simulate_from`] starts elsewhere). The run stops early, as a result, when a state becomes non-finite or
 //! `|alpha| > 90 deg`, or when any value of a row would be non-finite
 //! ([`Termination::Diverged`]); the trace then holds the rows before that instant, all
 //! finite.
@@ -188,12 +191,91 @@ pub fn simulate_into(
     noise: &mut NoiseStream,
     recorder: &mut impl Recorder,
 ) -> RunEnd {
+    simulate_from(scenario, plant, controller, &Start::REST, noise_std, noise, recorder)
+}
+
+/// Where a run starts: the plant state, and the command the plant received before
+/// `t = 0` (what a delayed plant input replays first).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Start {
+    /// `x(0)` (deg, deg/s, deg).
+    pub x: Vector3,
+    /// The command before `t = 0` (deg).
+    pub u_before: f64,
+}
+
+impl Start {
+    /// At rest: `x(0) = 0`, no command before.
+    pub const REST: Start = Start { x: Vector3::new(0.0, 0.0, 0.0), u_before: 0.0 };
+}
+
+/// The plant input `input_gain * u(t - input_delay)` of the scenario's `[loop]` table, per
+/// RK4 sub-step: the commands of the last periods it still needs.
+struct PlantInput {
+    gain: f64,
+    /// The delay in sub-steps.
+    delay: usize,
+    sub: usize,
+    before: f64,
+    /// `(period, command)` of the recent periods, oldest first.
+    past: std::collections::VecDeque<(usize, f64)>,
+}
+
+impl PlantInput {
+    fn new(scenario: &Scenario, before: f64) -> Self {
+        let lp = &scenario.loop_settings;
+        let sub = scenario.substeps();
+        let delay = lp.delay_steps(scenario.control_period / sub as f64);
+        Self { gain: lp.input_gain, delay, sub, before, past: std::collections::VecDeque::new() }
+    }
+
+    /// The plant receives the command itself.
+    fn is_identity(&self) -> bool {
+        self.gain == 1.0 && self.delay == 0
+    }
+
+    /// Remember the command of period `k`.
+    fn push(&mut self, k: usize, u: f64) {
+        self.past.push_back((k, u));
+        let keep = self.delay / self.sub + 2;
+        while self.past.len() > keep {
+            self.past.pop_front();
+        }
+    }
+
+    /// The plant input during sub-step `j` of period `k` (after [`push`](Self::push) of
+    /// period `k`).
+    fn at(&self, k: usize, j: usize) -> f64 {
+        let n = k * self.sub + j;
+        let u = match n.checked_sub(self.delay) {
+            None => self.before,
+            Some(m) => {
+                let p = m / self.sub;
+                self.past.iter().rev().find(|(q, _)| *q == p).map_or(self.before, |(_, u)| *u)
+            }
+        };
+        self.gain * u
+    }
+}
+
+/// [`simulate_into`] from `start`, with the controller in whatever state it is given (a
+/// snapshot at an operating point, say).
+pub fn simulate_from(
+    scenario: &Scenario,
+    plant: &Plant,
+    controller: &mut impl Controller,
+    start: &Start,
+    noise_std: [f64; 3],
+    noise: &mut NoiseStream,
+    recorder: &mut impl Recorder,
+) -> RunEnd {
     let ts = scenario.control_period;
     let n = scenario.steps();
     let sub = scenario.substeps();
     let h = ts / sub as f64;
     let reference = &scenario.reference;
-    let mut x = Vector3::zeros();
+    let mut x = start.x;
+    let mut input = PlantInput::new(scenario, start.u_before);
     let mut termination = Termination::Completed;
     'outer: for k in 0..n {
         let t = instant(k, ts);
@@ -204,7 +286,12 @@ pub fn simulate_into(
             delta: x[2] + noise_std[2] * z[2],
         };
         let u = controller.update(t, &meas, reference);
-        let held = plant.with_command(u);
+        let nominal = input.is_identity();
+        if !nominal {
+            input.push(k, u);
+        }
+        // the plant's input now: the command itself, or input_gain * u(t - input_delay)
+        let held = plant.with_command(if nominal { u } else { input.at(k, 0) });
         let xdot = held.derivative(&x);
         let d = plant.lumped_disturbance_from(&x, &xdot, u);
         let sample = Sample {
@@ -231,7 +318,13 @@ pub fn simulate_into(
         recorder.record(&sample);
         for j in 0..sub {
             // the first stage of the first sub-step is the derivative recorded above
-            x = if j == 0 { held.rk4_step_from(&x, &xdot, h) } else { held.rk4_step(&x, h) };
+            x = if j == 0 {
+                held.rk4_step_from(&x, &xdot, h)
+            } else if nominal {
+                held.rk4_step(&x, h)
+            } else {
+                plant.with_command(input.at(k, j)).rk4_step(&x, h)
+            };
             if let Some(reason) = diverged(&x) {
                 termination = Termination::Diverged { t: t + (j + 1) as f64 * h, reason };
                 break 'outer;

@@ -10,7 +10,7 @@ use rpfc_core::AirframeParams;
 use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
-use super::{IolEsoSettings, MetricsSettings, NdoSettings, Noise, PfcSettings, SdreSettings};
+use super::{IolEsoSettings, LoopSettings, MetricsSettings, NdoSettings, Noise, PfcSettings, SdreSettings};
 use crate::plant::{Disturbance, ServoLimits, Uncertainty};
 use crate::reference::ReferenceSignal;
 
@@ -78,6 +78,11 @@ pub struct ScenarioFile {
     /// Metric settings.
     #[serde(default)]
     pub metrics: MetricsSettings,
+    /// A perturbation of the loop at the plant input (the `[loop]` table): the truth plant
+    /// receives `input_gain * u(t - input_delay)`. Absent: none (gain 1, no delay); not
+    /// written back when absent.
+    #[serde(default, rename = "loop", skip_serializing_if = "LoopSettings::is_default")]
+    pub loop_settings: LoopSettings,
 }
 
 fn default_duration() -> f64 {

@@ -288,6 +288,38 @@ impl Default for IolEsoSettings {
     }
 }
 
+/// A perturbation of the loop at the plant input, for checking stability margins on the
+/// nonlinear loop: the truth plant receives `input_gain * u(t - input_delay)` instead of
+/// the controller's command `u(t)` (before `t = 0` the command is the one the run starts
+/// from: 0 from rest). The controllers do not know: an NDO still uses its own `u`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoopSettings {
+    /// Gain on the plant input (-), in (0, 100]. Default 1.
+    pub input_gain: f64,
+    /// Delay of the plant input (s), in [0, 1], a whole multiple of `integration_step`.
+    /// Default 0.
+    pub input_delay: f64,
+}
+
+impl Default for LoopSettings {
+    fn default() -> Self {
+        Self { input_gain: 1.0, input_delay: 0.0 }
+    }
+}
+
+impl LoopSettings {
+    /// Gain 1 and no delay: the plant receives the command itself.
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The delay in RK4 steps of length `h` (s).
+    pub fn delay_steps(&self, h: f64) -> usize {
+        (self.input_delay / h).round().max(0.0) as usize
+    }
+}
+
 /// Metric settings.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -360,6 +392,8 @@ pub struct Scenario {
     pub offset_windows: Vec<[f64; 2]>,
     /// Recovery-time definition, if any.
     pub recovery: Option<Recovery>,
+    /// The plant-input perturbation (`[loop]`).
+    pub loop_settings: LoopSettings,
     /// The file as read (validated), for reproducibility.
     pub file: ScenarioFile,
 }
@@ -770,6 +804,17 @@ impl Scenario {
                 Some(Recovery { from, until, band })
             }
         };
+        let lp = file.loop_settings;
+        c.positive("loop.input_gain", lp.input_gain, 100.0, "")?;
+        c.range("loop.input_delay", lp.input_delay, B::In(0.0), B::In(1.0), "s")?;
+        let steps = lp.input_delay / h;
+        if (steps - steps.round()).abs() > 1e-9 * steps.max(1.0) {
+            return Err(c.fail(
+                "loop.input_delay",
+                num(lp.input_delay),
+                &format!("a whole multiple of integration_step ({} s)", num(h)),
+            ));
+        }
         Ok(Self {
             name: file.name.clone().unwrap_or_else(|| default_name.to_string()),
             description: file.description.clone(),
@@ -789,6 +834,7 @@ impl Scenario {
             iol_eso: file.iol_eso,
             offset_windows,
             recovery,
+            loop_settings: lp,
             file,
         })
     }
@@ -944,6 +990,22 @@ mod tests {
             .unwrap_err();
         assert!(e.to_string().contains("foo"), "{e}");
         assert!(matches!(Scenario::load("fig9"), Err(ScenarioError::Unknown { .. })));
+    }
+
+    #[test]
+    fn loop_table() {
+        let s = Scenario::from_toml("[loop]\ninput_gain = 2.5\ninput_delay = 0.007", "t", "t").unwrap();
+        assert_eq!((s.loop_settings.input_gain, s.loop_settings.delay_steps(s.integration_step)), (2.5, 7));
+        assert!(s.to_toml().contains("[loop]"));
+        assert!(!Scenario::load("fig2").unwrap().to_toml().contains("[loop]"), "absent: not written");
+        let err = |t: &str| Scenario::from_toml(t, "t", "t").unwrap_err().to_string();
+        assert_eq!(
+            err("[loop]\ninput_delay = 0.0015"),
+            "scenario t: loop.input_delay = 0.0015: expected a whole multiple of integration_step (0.001 s)"
+        );
+        assert_eq!(err("[loop]\ninput_gain = 0"), "scenario t: loop.input_gain = 0: expected a number in (0, 100]");
+        assert_eq!(err("[loop]\ninput_delay = 2"), "scenario t: loop.input_delay = 2: expected a number in [0, 1] s");
+        assert!(err("[loop]\ngain = 2").contains("unknown field `gain`"));
     }
 
     #[test]

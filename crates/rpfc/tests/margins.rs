@@ -1,0 +1,234 @@
+//! `rpfc margins` through the real binary, on temporary directories: the output contract,
+//! sweeps and corners, `--verify`, requirements and bad input.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn rpfc(args: &[&str], out: Option<&Path>) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_rpfc"));
+    c.arg("margins").args(args);
+    if let Some(dir) = out {
+        c.arg("--out").arg(dir);
+    }
+    c.output().unwrap()
+}
+
+fn text(o: &Output) -> (String, String) {
+    (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// No file holds NaN or an infinity.
+fn all_finite(dir: &Path) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if matches!(p.extension().and_then(|e| e.to_str()), Some("json" | "csv" | "md")) {
+            let t = std::fs::read_to_string(&p).unwrap().to_lowercase();
+            assert!(!t.contains("nan") && !t.contains("inf"), "{} holds NaN or inf", p.display());
+        }
+    }
+}
+
+#[test]
+fn single_point_writes_the_contract_and_shows_the_finding() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut dm = std::collections::BTreeMap::new();
+    for kind in ["pfc", "pfc-ndo", "sdre"] {
+        let dir = tmp.path().join(kind);
+        let o = rpfc(&["--scenario", "fig2", "--controller", kind], Some(&dir));
+        let (stdout, stderr) = text(&o);
+        assert!(o.status.success(), "{stderr}");
+        assert!(stdout.contains("phase margin") && stdout.contains("wrote"), "{stdout}");
+        for f in [
+            "margins.json",
+            "loop.json",
+            "freq.csv",
+            "bode.svg",
+            "bode.png",
+            "nichols.svg",
+            "nichols.png",
+            "nyquist.svg",
+            "nyquist.png",
+            "summary.md",
+        ] {
+            assert!(std::fs::metadata(dir.join(f)).unwrap().len() > 100, "{kind}: {f}");
+        }
+        let m = json(&dir.join("margins.json"));
+        for key in [
+            "scenario",
+            "controller",
+            "alpha",
+            "loop",
+            "dt",
+            "trim_feasible",
+            "stable",
+            "closed_loop_poles",
+            "open_loop_unstable_poles",
+            "gain_margin",
+            "phase_margin",
+            "delay_margin",
+            "disk_margin",
+            "crossings",
+        ] {
+            assert!(m.get(key).is_some(), "{kind}: margins.json lacks {key}");
+        }
+        assert!(m.get("verification").is_none());
+        assert_eq!(
+            (m["loop"].as_str(), m["dt"].as_f64(), m["alpha"].as_f64()),
+            (Some("plant-input"), Some(0.01), Some(0.0))
+        );
+        assert_eq!((m["trim_feasible"].as_bool(), m["stable"].as_bool()), (Some(true), Some(true)));
+        for key in ["lower_db", "lower_frequency_rad_s", "upper_db", "upper_frequency_rad_s"] {
+            assert!(m["gain_margin"].get(key).is_some(), "{key}");
+        }
+        assert_eq!(m["disk_margin"]["gain_db"].as_array().unwrap().len(), 2);
+        assert!(m["disk_margin"]["phase_deg"].as_f64().unwrap() > 0.0);
+        for c in m["crossings"]["gain"].as_array().unwrap() {
+            assert!(c["frequency_rad_s"].is_f64() && c["phase_margin_deg"].is_f64());
+        }
+        assert!(!m["crossings"]["phase"].as_array().unwrap().is_empty());
+        for p in m["closed_loop_poles"].as_array().unwrap() {
+            let (re, im) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
+            assert!(re.hypot(im) < 1.0);
+        }
+        // loop.json: a state-space of consistent sizes
+        let l = json(&dir.join("loop.json"));
+        let n = l["a"].as_array().unwrap().len();
+        assert!(n >= 3 && l["a"].as_array().unwrap().iter().all(|r| r.as_array().unwrap().len() == n));
+        assert_eq!(l["b"].as_array().unwrap().len(), n);
+        assert!(l["b"].as_array().unwrap().iter().all(|r| r.as_array().unwrap().len() == 1));
+        assert_eq!(l["c"].as_array().unwrap()[0].as_array().unwrap().len(), n);
+        assert_eq!(l["d"], serde_json::json!([[0.0]]));
+        assert_eq!(l["dt"], 0.01);
+        assert_eq!(l["states"].as_array().unwrap().len(), n);
+        // freq.csv: header, 2000 rows from 0.1 rad/s to Nyquist
+        let f = std::fs::read_to_string(dir.join("freq.csv")).unwrap();
+        let mut lines = f.lines();
+        assert_eq!(lines.next(), Some("omega_rad_s,magnitude_db,phase_deg,real,imag"));
+        let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+        assert_eq!(rows.len(), 2000);
+        assert_eq!(rows[0][0], 0.1);
+        assert!((rows[1999][0] - std::f64::consts::PI / 0.01).abs() < 1e-9);
+        assert!(rows.windows(2).all(|w| w[1][0] > w[0][0]));
+        for r in &rows {
+            assert!((20.0 * r[3].hypot(r[4]).log10() - r[1]).abs() < 1e-9);
+        }
+        all_finite(&dir);
+        dm.insert(kind, m["delay_margin"]["s"].as_f64().unwrap());
+        if kind == "pfc-ndo" {
+            let pm = m["phase_margin"]["deg"].as_f64().unwrap();
+            assert!((pm - 35.0).abs() < 1.0, "PFC + NDO's phase margin on fig2: {pm}");
+            assert_eq!(m["open_loop_unstable_poles"], 1);
+        }
+    }
+    // the finding: PFC + NDO's delay margin is under one control period, PFC's and
+    // SDRE's are about twice it
+    assert!(dm["pfc-ndo"] < 0.010, "{dm:?}");
+    assert!(dm["pfc"] > 0.015 && dm["sdre"] > 0.015, "{dm:?}");
+}
+
+#[test]
+fn sweeps_and_corners() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("sweep");
+    let o = rpfc(
+        &["--scenario", "nominal", "--controllers", "pfc,pfc-ndo,sdre,iol-eso", "--alpha", "-15:15:5"],
+        Some(&dir),
+    );
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stderr}");
+    assert!(stdout.contains("| pfc-ndo |"), "{stdout}");
+    let csv = std::fs::read_to_string(dir.join("margins.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("controller,alpha,signs,trim_feasible,stable,gm_lower_db,gm_upper_db,pm_deg,dm_s,disk_alpha,disk_gm_db,disk_pm_deg,crossover_rad_s")
+    );
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 28);
+    assert!(rows.iter().all(|r| r.split(',').count() == 13));
+    assert!(rows[0].starts_with("pfc,-15,scenario,true,true,"), "{}", rows[0]);
+    for f in ["margins.svg", "margins.png", "summary.md"] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    all_finite(&dir);
+    // corners: 256 + centre, the same bytes on 1 and 2 threads
+    let mut outputs = vec![];
+    for threads in ["1", "2"] {
+        let d = tmp.path().join(format!("box{threads}"));
+        let o = rpfc(&["-s", "fig2", "-c", "pfc-ndo", "--alpha", "10", "--corners", "--threads", threads], Some(&d));
+        assert!(o.status.success(), "{}", text(&o).1);
+        outputs.push(std::fs::read_to_string(d.join("margins.csv")).unwrap());
+    }
+    assert_eq!(outputs[0], outputs[1]);
+    let rows: Vec<&str> = outputs[0].lines().skip(1).collect();
+    assert_eq!(rows.len(), 257);
+    assert!(rows[0].starts_with("pfc-ndo,10,++++++++,"));
+    assert!(rows[256].starts_with("pfc-ndo,10,centre,"));
+    let signs: std::collections::BTreeSet<&str> = rows.iter().map(|r| r.split(',').nth(2).unwrap()).collect();
+    assert_eq!(signs.len(), 257);
+}
+
+#[test]
+fn verify_agrees_with_the_margins() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("m2");
+    let o = rpfc(&["--scenario", "fig2", "--controller", "pfc-ndo", "--verify"], Some(&dir));
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}{stderr}");
+    let m = json(&dir.join("margins.json"));
+    let v = m["verification"].as_array().unwrap();
+    assert_eq!(v.len(), 6, "{v:?}");
+    for r in v {
+        for key in ["perturbation", "factor", "value", "stable"] {
+            assert!(r.get(key).is_some(), "{key}");
+        }
+        assert_eq!(r["stable"], r["predicted_stable"], "{r}");
+        assert_eq!(r["stable"].as_bool(), Some(r["factor"].as_f64().unwrap() < 1.0));
+    }
+}
+
+#[test]
+fn requirements_pass_and_fail() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = rpfc(&["-s", "fig2", "-c", "pfc-ndo", "--require-pm", "30", "--require-gm", "6"], None);
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+    assert!(text(&o).0.contains("PASS"));
+    let dir = tmp.path().join("fail");
+    let o = rpfc(&["-s", "fig2", "-c", "pfc-ndo", "--require-pm", "45", "--require-dm", "0.01"], Some(&dir));
+    assert_eq!(o.status.code(), Some(1), "{:?}", text(&o));
+    let summary = std::fs::read_to_string(dir.join("summary.md")).unwrap();
+    assert!(
+        summary.contains("| pfc-ndo | FAIL | 1 |") && summary.contains("phase margin 35.00 deg < 45 deg"),
+        "{summary}"
+    );
+    // an earlier output is replaced only with --force
+    let o = rpfc(&["-s", "fig2", "-c", "pfc"], Some(&dir));
+    assert_eq!(o.status.code(), Some(2));
+    let o = rpfc(&["-s", "fig2", "-c", "pfc", "--force"], Some(&dir));
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+}
+
+#[test]
+fn bad_input_is_one_line_naming_the_option() {
+    for (args, expect) in [
+        (vec!["-s", "fig2", "--alpha", "100"], "--alpha = 100: expected a number within ±90 deg"),
+        (vec!["-s", "fig2", "--alpha", "5:1:1"], "--alpha = 5:1:1: expected"),
+        (vec!["-s", "fig2", "--alpha", "abc"], "--alpha = abc: expected"),
+        (vec!["-s", "fig2", "--require-gm", "-3"], "--require-gm = -3: expected a number in (0, 100] dB"),
+        (vec!["-s", "fig2", "--require-pm", "200"], "--require-pm = 200: expected a number in (0, 180] deg"),
+        (vec!["-s", "fig2", "--require-dm", "0"], "--require-dm = 0: expected a number in (0, 10] s"),
+        (vec!["-s", "fig2", "--verify", "--alpha", "0:5:5", "-c", "pfc"], "--verify: expected one controller"),
+        (vec!["-s", "fig2", "-c", "pid"], "invalid value 'pid'"),
+        (vec!["-s", "fig9"], "unknown scenario 'fig9'"),
+    ] {
+        let o = rpfc(&args, None);
+        let (_, stderr) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
+        assert_eq!(stderr.trim_end().lines().count(), 1, "{args:?}: {stderr}");
+        assert!(stderr.contains(expect), "{args:?}: {stderr}");
+    }
+}
