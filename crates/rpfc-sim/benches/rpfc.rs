@@ -1,5 +1,6 @@
 //! `cargo bench -p rpfc-sim`: control steps, observers, discretization, Riccati solves,
-//! plant steps, whole closed loops, and a campaign's thread scaling.
+//! plant steps, whole closed loops, a campaign's thread scaling, and one operating point of
+//! `rpfc margins`.
 //!
 //! Controller steps are measured on a realistic sequence: the measured states of a
 //! `fig4` PFC + NDO run (noise included), replayed in order, one `update` per iteration.
@@ -142,6 +143,22 @@ fn plant_rk4_step(bencher: Bencher) {
 fn fig4_closed_loop(name: &str) -> usize {
     let kind: ControllerKind = name.parse().unwrap();
     closed_loop::run(fig4(), kind, 1).unwrap().samples.len()
+}
+
+/// One operating point of `rpfc margins` without the settling simulation: the
+/// linearization (central differences of the plant's RK4 period and of the controller's
+/// update), the 2,200-point frequency response (2,000 written to freq.csv), the poles,
+/// every crossing and the margins; fig2 at alpha = 0.
+#[divan::bench(args = ["pfc", "pfc-ndo", "sdre", "iol-eso"])]
+fn margins_operating_point(bencher: Bencher, name: &str) {
+    use rpfc_sim::analysis::{self, trim};
+    let kind: ControllerKind = name.parse().unwrap();
+    let sc = Scenario::load("fig2").unwrap();
+    let plant = sc.plant();
+    let op = trim::settle(&sc, &plant, kind, 0.0, &trim::TrimSettings::default()).unwrap();
+    bencher.bench_local(|| {
+        black_box(analysis::analyze_at(&sc, &plant, "scenario", kind, op.clone()).unwrap().margins.delay_margin)
+    });
 }
 
 /// A 1,000-run Monte Carlo campaign on fig4 (PFC + NDO), on 1 and 2 threads.

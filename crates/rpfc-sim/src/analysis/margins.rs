@@ -167,12 +167,18 @@ fn golden_min(mut a: f64, mut b: f64, mut f: impl FnMut(f64) -> f64) -> (f64, f6
 
 /// `2 |1 + L| / |1 - L|`, the size of the smallest destabilizing disk at one frequency.
 fn disk_size(l: C64) -> f64 {
-    let den = (C64::new(1.0, 0.0) - l).norm();
+    let one = C64::new(1.0, 0.0);
+    let den = (one - l).norm_sqr();
     if den == 0.0 {
         f64::INFINITY
     } else {
-        2.0 * (C64::new(1.0, 0.0) + l).norm() / den
+        2.0 * ((one + l).norm_sqr() / den).sqrt()
     }
+}
+
+/// `ln |L|` (without `hypot`, which is slow; |L| stays far from overflow here).
+fn ln_abs(l: C64) -> f64 {
+    0.5 * l.norm_sqr().ln()
 }
 
 /// The crossings and margins of the loop whose response is `resp` (evaluated by `eval`);
@@ -204,9 +210,9 @@ pub fn loop_margins(eval: &Evaluator, resp: &Response, stable: bool) -> LoopMarg
         let Some(lj) = vals[i + 1] else { continue };
         let (a, b) = (om[i], om[i + 1]);
         // gain crossing: ln |L| changes sign
-        let (gi, gj) = (li.norm().ln(), lj.norm().ln());
+        let (gi, gj) = (ln_abs(li), ln_abs(lj));
         if gi.is_finite() && gj.is_finite() && (gi < 0.0) != (gj < 0.0) {
-            let root = bisect(a, b, |w| at(w, &mut work).map(|l| l.norm().ln()));
+            let root = bisect(a, b, |w| at(w, &mut work).map(ln_abs));
             if let Some(w) = root {
                 if let Some(l) = at(w, &mut work) {
                     gain_crossings.push(GainCrossing { frequency_rad_s: w, phase_margin_deg: phase_margin(l) });
@@ -263,7 +269,8 @@ fn disk_margin(eval: &Evaluator, resp: &Response, stable: bool, work: &mut Vec<C
     let (mut w, mut alpha) = (om[best], size);
     if hi > lo {
         let (wr, ar) = golden_min(lo, hi, |x| eval.at(x, work).map_or(f64::INFINITY, disk_size));
-        if ar < alpha {
+        // keep the grid point unless the search improves on it beyond rounding
+        if ar < alpha * (1.0 - 1e-12) {
             (w, alpha) = (wr, ar);
         }
     }

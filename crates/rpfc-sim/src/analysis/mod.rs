@@ -226,6 +226,19 @@ pub fn analyze_plant(
     alpha: f64,
 ) -> Result<Analysis, AnalysisError> {
     let op = trim::settle(scenario, plant, kind, alpha, &TrimSettings::default())?;
+    analyze_at(scenario, plant, signs, kind, op)
+}
+
+/// [`analyze_plant`] from an operating point already found (linearization, frequency
+/// response, margins: no settling simulation).
+pub fn analyze_at(
+    scenario: &Scenario,
+    plant: &Plant,
+    signs: &str,
+    kind: ControllerKind,
+    op: OperatingPoint,
+) -> Result<Analysis, AnalysisError> {
+    let alpha = op.alpha_c;
     let trim = TrimReport {
         settled: op.settled,
         failure: op.failure.as_ref().map(TrimFailure::describe),

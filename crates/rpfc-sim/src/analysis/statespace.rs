@@ -101,6 +101,8 @@ pub struct Evaluator {
     cq: Vec<f64>,
     d: f64,
     dt: f64,
+    /// The largest |entry| of `H`, the scale of the singularity test.
+    h_norm: f64,
 }
 
 impl Evaluator {
@@ -108,7 +110,7 @@ impl Evaluator {
     pub fn new(ss: &StateSpace) -> Self {
         let n = ss.order();
         if n == 0 {
-            return Self { n, h: vec![], qb: vec![], cq: vec![], d: ss.d, dt: ss.dt };
+            return Self { n, h: vec![], qb: vec![], cq: vec![], d: ss.d, dt: ss.dt, h_norm: 0.0 };
         }
         let (q, h) = nalgebra::linalg::Hessenberg::new(ss.a.clone()).unpack();
         let qb = q.transpose() * &ss.b;
@@ -120,7 +122,16 @@ impl Evaluator {
                 hr.push(if i > j + 1 { 0.0 } else { h[(i, j)] });
             }
         }
-        Self { n, h: hr, qb: qb.iter().copied().collect(), cq: cq.iter().copied().collect(), d: ss.d, dt: ss.dt }
+        let h_norm = hr.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        Self {
+            n,
+            h: hr,
+            qb: qb.iter().copied().collect(),
+            cq: cq.iter().copied().collect(),
+            d: ss.d,
+            dt: ss.dt,
+            h_norm,
+        }
     }
 
     /// The sample time (s).
@@ -135,37 +146,44 @@ impl Evaluator {
         if n == 0 {
             return Some(C64::new(self.d, 0.0));
         }
-        work.clear();
-        work.resize(n * n + n, C64::new(0.0, 0.0));
-        let (m, y) = work.split_at_mut(n * n);
+        if work.len() < n * n + n {
+            work.resize(n * n + n, C64::new(0.0, 0.0));
+        }
+        let (m, rest) = work.split_at_mut(n * n);
+        let y = &mut rest[..n];
+        // M = zI - H, upper Hessenberg: row i from column i - 1 on (the rest is never read)
         for i in 0..n {
             let lo = i.saturating_sub(1);
-            for j in lo..n {
-                let v = -self.h[i * n + j];
-                m[i * n + j] = if i == j { z + v } else { C64::new(v, 0.0) };
+            let (row, hrow) = (&mut m[i * n..(i + 1) * n], &self.h[i * n..(i + 1) * n]);
+            for (mv, hv) in row[lo..].iter_mut().zip(&hrow[lo..]) {
+                *mv = C64::new(-hv, 0.0);
             }
+            row[i] += z;
             y[i] = C64::new(self.qb[i], 0.0);
         }
-        let scale = self.h.iter().fold(z.norm(), |s, v| s.max(v.abs()));
-        let tiny = 1e-300_f64.max(1e-18 * scale);
+        // |re| + |im|: a norm without a square root, for pivoting and singularity tests
+        let l1 = |c: C64| c.re.abs() + c.im.abs();
+        let tiny = 1e-300_f64.max(1e-18 * (self.h_norm + l1(z)));
         // elimination: only row k + 1 has an entry below the diagonal in column k
         for k in 0..n {
-            if k + 1 < n && m[(k + 1) * n + k].norm() > m[k * n + k].norm() {
+            if k + 1 < n && l1(m[(k + 1) * n + k]) > l1(m[k * n + k]) {
                 for j in k..n {
                     m.swap(k * n + j, (k + 1) * n + j);
                 }
                 y.swap(k, k + 1);
             }
             let p = m[k * n + k];
-            if p.norm() <= tiny {
+            if l1(p) <= tiny {
                 return None;
             }
             if k + 1 < n {
-                let f = m[(k + 1) * n + k] / p;
-                if f.norm() != 0.0 {
-                    for j in k..n {
-                        let v = m[k * n + j];
-                        m[(k + 1) * n + j] -= f * v;
+                let below = m[(k + 1) * n + k];
+                if l1(below) != 0.0 {
+                    let f = below / p;
+                    let (upper, lower) = m.split_at_mut((k + 1) * n);
+                    let (rk, rk1) = (&upper[k * n + k + 1..k * n + n], &mut lower[k + 1..n]);
+                    for (a, b) in rk1.iter_mut().zip(rk) {
+                        *a -= f * b;
                     }
                     let yk = y[k];
                     y[k + 1] -= f * yk;
@@ -173,11 +191,12 @@ impl Evaluator {
             }
         }
         for k in (0..n).rev() {
+            let row = &m[k * n..(k + 1) * n];
             let mut s = y[k];
-            for j in (k + 1)..n {
-                s -= m[k * n + j] * y[j];
+            for (a, b) in row[k + 1..].iter().zip(&y[k + 1..]) {
+                s -= a * b;
             }
-            y[k] = s / m[k * n + k];
+            y[k] = s / row[k];
         }
         let mut l = C64::new(self.d, 0.0);
         for (c, v) in self.cq.iter().zip(y.iter()) {
