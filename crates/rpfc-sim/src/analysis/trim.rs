@@ -55,6 +55,9 @@ pub enum TrimFailure {
         t: f64,
         /// The largest relative change per period at the end.
         change: f64,
+        /// The command was at its limit at the end (a limit cycle against it: no trim
+        /// within the servo's range).
+        at_limit: bool,
     },
     /// The servo position (`delta`) sits at its hard limit.
     ServoAtLimit,
@@ -67,9 +70,10 @@ impl TrimFailure {
     pub fn describe(&self) -> String {
         match self {
             Self::Diverged { t } => format!("the loop diverged at t = {t:.2} s"),
-            Self::NotSettled { t, change } => {
-                format!("the loop did not settle in {t:.0} s (relative change {change:.1e} per period)")
-            }
+            Self::NotSettled { t, change, at_limit } => format!(
+                "the loop did not settle in {t:.0} s (relative change {change:.1e} per period{})",
+                if *at_limit { "; the command at its limit" } else { "" }
+            ),
             Self::ServoAtLimit => "the servo sits at its position limit".into(),
             Self::CommandAtLimit => "the command sits at its limit".into(),
         }
@@ -189,7 +193,8 @@ pub fn settle(
         }
     }
     if failure.is_none() && !settled {
-        failure = Some(TrimFailure::NotSettled { t: instant(k, ts), change });
+        let at_limit = u.abs() >= scenario.servo.command_limit * (1.0 - 1e-12);
+        failure = Some(TrimFailure::NotSettled { t: instant(k, ts), change, at_limit });
     }
     if failure.is_none() {
         if x.z.abs() >= scenario.servo.position_limit * (1.0 - 1e-9) {
