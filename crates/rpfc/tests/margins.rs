@@ -232,3 +232,23 @@ fn bad_input_is_one_line_naming_the_option() {
         assert!(stderr.contains(expect), "{args:?}: {stderr}");
     }
 }
+
+/// The python-control cross-check (`scripts/check_margins.py`), when python3 with
+/// python-control is installed; skipped (passes) otherwise: `cargo test` never needs Python.
+#[test]
+fn python_control_cross_check_when_available() {
+    let has = Command::new("python3").args(["-c", "import control, numpy"]).output().is_ok_and(|o| o.status.success());
+    if !has {
+        eprintln!("skipped: python3 with python-control is not installed");
+        return;
+    }
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/check_margins.py");
+    let tmp = tempfile::tempdir().unwrap();
+    for kind in ["pfc", "pfc-ndo", "sdre", "iol-eso"] {
+        let dir = tmp.path().join(kind);
+        assert!(rpfc(&["-s", "fig2", "-c", kind], Some(&dir)).status.success());
+        let o = Command::new("python3").arg(&script).arg(&dir).output().unwrap();
+        let (stdout, stderr) = text(&o);
+        assert!(o.status.success() && stdout.contains("python-control agrees"), "{kind}: {stdout}{stderr}");
+    }
+}
