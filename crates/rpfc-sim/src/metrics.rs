@@ -15,6 +15,15 @@
 //! * NDO error: the RMS over the run of `d_hat - d_eff` per channel, with
 //!   `d_eff = x'_true - f_nominal(x) - g u` at the sample instants; `null` without an NDO.
 //! * `diverged`, `diverged_at`: see [`crate::closed_loop`].
+//! * Time-domain specs of each command step (`steps`, [`StepInfo`]): a step is a jump of
+//!   the command at one of the reference's step times (and the run's first command, from
+//!   the initial alpha); its segment lasts until the next step or the end of the run.
+//!   With `y = (alpha - from) / (to - from)` the normalized response: rise time from
+//!   `y >= 0.1` to `y >= 0.9` (first instants, 10-90 %), overshoot `100 (max y - 1)` %
+//!   (0 when none), peak time (from the step) of the largest `y`, settling time (from the
+//!   step) after which `|y - 1| <= 0.05` until the segment ends (`null` when the last
+//!   sample is outside, or a milestone is never reached). Steps smaller than 1e-9 deg are
+//!   not steps.
 
 use serde::Serialize;
 
@@ -31,6 +40,84 @@ pub struct Offset {
     /// Mean tracking error in the window (deg); `null` when no sample falls in it (a
     /// diverged run).
     pub mean_error: Option<f64>,
+}
+
+/// One command step's time-domain response (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StepInfo {
+    /// When the command stepped (s).
+    pub t: f64,
+    /// The command before (deg; for the first command, the initial alpha).
+    pub from: f64,
+    /// The command after (deg).
+    pub to: f64,
+    /// 10-90 % rise time (s).
+    pub rise_time: Option<f64>,
+    /// Overshoot beyond `to`, in % of the step (0 when none).
+    pub overshoot_percent: Option<f64>,
+    /// Time from the step to within 5 % of it for good (s).
+    pub settling_time: Option<f64>,
+    /// Time from the step to the peak (s).
+    pub peak_time: Option<f64>,
+}
+
+/// The response to the current step, followed online.
+#[derive(Debug, Clone, Copy)]
+struct StepRun {
+    t: f64,
+    from: f64,
+    to: f64,
+    t10: Option<f64>,
+    t90: Option<f64>,
+    peak: Option<(f64, f64)>,
+    /// The last instant outside the 5 % band, and whether the latest sample was.
+    last_out: Option<f64>,
+    out_now: bool,
+    samples: usize,
+}
+
+impl StepRun {
+    fn new(t: f64, from: f64, to: f64) -> Self {
+        Self { t, from, to, t10: None, t90: None, peak: None, last_out: None, out_now: false, samples: 0 }
+    }
+
+    fn record(&mut self, t: f64, alpha: f64) {
+        let y = (alpha - self.from) / (self.to - self.from);
+        if y >= 0.1 && self.t10.is_none() {
+            self.t10 = Some(t);
+        }
+        if y >= 0.9 && self.t90.is_none() {
+            self.t90 = Some(t);
+        }
+        if self.peak.is_none_or(|(p, _)| y > p) {
+            self.peak = Some((y, t));
+        }
+        self.out_now = (y - 1.0).abs() > 0.05;
+        if self.out_now {
+            self.last_out = Some(t);
+        }
+        self.samples += 1;
+    }
+
+    fn finish(&self, ts: f64) -> StepInfo {
+        let settling = match (self.samples, self.out_now, self.last_out) {
+            (0, _, _) | (_, true, _) => None,
+            (_, false, None) => Some(0.0),
+            (_, false, Some(t)) => Some(t + ts - self.t),
+        };
+        let finite = |v: f64| v.is_finite().then_some(v);
+        // durations between instants rounded to 1 ns, rounded like the instants
+        let ns = |v: f64| (v * 1e9).round() / 1e9;
+        StepInfo {
+            t: self.t,
+            from: self.from,
+            to: self.to,
+            rise_time: self.t10.zip(self.t90).map(|(a, b)| ns(b - a)),
+            overshoot_percent: self.peak.and_then(|(p, _)| finite(100.0 * (p - 1.0).max(0.0))),
+            settling_time: settling.map(ns),
+            peak_time: self.peak.map(|(_, t)| ns(t - self.t)),
+        }
+    }
 }
 
 /// The metrics of one run: the contents of `metrics.json`.
@@ -76,6 +163,8 @@ pub struct Metrics {
     pub fallbacks: u32,
     /// Controller steps with a non-finite measurement.
     pub bad_measurements: u32,
+    /// The time-domain specs of each command step.
+    pub steps: Vec<StepInfo>,
 }
 
 fn error(s: &Sample) -> f64 {
@@ -133,6 +222,12 @@ pub struct Online<'a> {
     // NDO error
     ndo_acc: [f64; 3],
     ndo_n: usize,
+    // command steps: the step times, the next one, the last command, the current step
+    step_times: Vec<f64>,
+    next_step: usize,
+    last_ref: Option<f64>,
+    step: Option<StepRun>,
+    steps: Vec<StepInfo>,
 }
 
 const TOL: f64 = 1e-9;
@@ -168,7 +263,47 @@ impl<'a> Online<'a> {
             rec_candidate: None,
             ndo_acc: [0.0; 3],
             ndo_n: 0,
+            step_times: {
+                let mut t = scenario.reference.step_times();
+                t.sort_by(f64::total_cmp);
+                t
+            },
+            next_step: 0,
+            last_ref: None,
+            step: None,
+            steps: Vec::new(),
         }
+    }
+
+    /// Follow the command steps: close the current one at a step time, open the next.
+    fn track_steps(&mut self, p: &Sample) {
+        let from = match self.last_ref {
+            // the run's first command, from the initial alpha
+            None => Some(p.x[0]),
+            Some(prev) => {
+                let mut stepped = false;
+                while let Some(&t) = self.step_times.get(self.next_step) {
+                    if t - TOL > p.t {
+                        break;
+                    }
+                    stepped = true;
+                    self.next_step += 1;
+                }
+                stepped.then_some(prev)
+            }
+        };
+        if let Some(from) = from {
+            if let Some(done) = self.step.take() {
+                self.steps.push(done.finish(self.scenario.control_period));
+            }
+            if (p.alpha_ref - from).abs() > 1e-9 {
+                self.step = Some(StepRun::new(p.t, from, p.alpha_ref));
+            }
+        }
+        if let Some(run) = self.step.as_mut() {
+            run.record(p.t, p.x[0]);
+        }
+        self.last_ref = Some(p.alpha_ref);
     }
 
     fn close_until(&mut self, t: f64) {
@@ -213,6 +348,9 @@ impl<'a> Online<'a> {
             self.rec_candidate
         };
         let ndo_rms_error = (self.ndo_n > 0).then(|| self.ndo_acc.map(|a| (a / self.ndo_n as f64).sqrt()));
+        if let Some(done) = self.step.take() {
+            self.steps.push(done.finish(ts));
+        }
         let (diverged, diverged_at) = match end.termination {
             Termination::Completed => (false, None),
             Termination::Diverged { t, .. } => (true, Some(t)),
@@ -238,6 +376,7 @@ impl<'a> Online<'a> {
             samples: n,
             fallbacks: end.telemetry.fallbacks,
             bad_measurements: end.telemetry.bad_measurements,
+            steps: self.steps,
         }
     }
 }
@@ -284,6 +423,7 @@ impl Recorder for Online<'_> {
                 }
             }
         }
+        self.track_steps(p);
         if let Some(h) = p.d_hat {
             for ((acc, h), d) in self.ndo_acc.iter_mut().zip(h).zip(p.d) {
                 *acc += (h - d).powi(2);
@@ -315,6 +455,10 @@ impl Metrics {
             && opt(self.diverged_at)
             && self.ndo_rms_error.is_none_or(|e| e.iter().all(|v| v.is_finite()))
             && self.offsets.iter().all(|o| o.t0.is_finite() && o.t1.is_finite() && opt(o.mean_error))
+            && self.steps.iter().all(|s| {
+                [s.t, s.from, s.to].iter().all(|v| v.is_finite())
+                    && [s.rise_time, s.overshoot_percent, s.settling_time, s.peak_time].into_iter().all(opt)
+            })
     }
 }
 
@@ -411,6 +555,38 @@ mod tests {
                 }
             };
             assert_eq!(compute(&sc, "x", 1, &run).recovery_time, want, "{kind:?}");
+        }
+    }
+
+    /// The step specs, checked against the definitions on recorded runs: eq 27's steps
+    /// (15 deg from rest, to -10, to 0; the step to the sine at 6 s is zero).
+    #[test]
+    fn step_specs_match_the_definition() {
+        let sc = Scenario::load("fig2").unwrap();
+        for kind in crate::controllers::ControllerKind::ALL {
+            let run = crate::closed_loop::run(&sc, kind, 1).unwrap();
+            let m = compute(&sc, "x", 1, &run);
+            let got: Vec<(f64, f64, f64)> = m.steps.iter().map(|s| (s.t, s.from, s.to)).collect();
+            assert_eq!(got, vec![(0.0, 0.0, 15.0), (2.0, 15.0, -10.0), (4.0, -10.0, 0.0)], "{kind:?}");
+            for (s, end) in m.steps.iter().zip([2.0, 4.0, 6.0]) {
+                let seg: Vec<&Sample> = run.samples.iter().filter(|p| p.t >= s.t - TOL && p.t < end - TOL).collect();
+                let y = |p: &Sample| (p.x[0] - s.from) / (s.to - s.from);
+                let first = |lvl: f64| seg.iter().find(|p| y(p) >= lvl).map(|p| p.t);
+                let rise = first(0.1).zip(first(0.9)).map(|(a, b)| b - a);
+                assert!(s.rise_time.zip(rise).is_none_or(|(a, b)| (a - b).abs() < 1e-9), "{kind:?} {s:?}");
+                assert_eq!(s.rise_time.is_some(), rise.is_some());
+                let peak = seg.iter().map(|p| y(p)).fold(f64::NEG_INFINITY, f64::max);
+                assert!((s.overshoot_percent.unwrap() - 100.0 * (peak - 1.0).max(0.0)).abs() < 1e-9);
+                let settle = match seg.iter().rposition(|p| (y(p) - 1.0).abs() > 0.05) {
+                    None => Some(0.0),
+                    Some(i) => seg.get(i + 1).map(|p| p.t - s.t),
+                };
+                match (s.settling_time, settle) {
+                    (Some(a), Some(b)) => assert!((a - b).abs() < 1e-9, "{kind:?} {s:?} {b}"),
+                    (a, b) => assert_eq!(a, b, "{kind:?} {s:?}"),
+                }
+            }
+            assert!(m.is_finite());
         }
     }
 
