@@ -761,6 +761,7 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
     }
     let staged = args.out.as_deref().map(|dir| StagedDir::new(dir, args.force)).transpose()?;
     let start = std::time::Instant::now();
+    let mut written: Vec<&str> = vec![];
     let (rows, text) = if single {
         let a = analysis::analyze(&scenario, kinds[0], alphas[0])?;
         let mut m = a.margins.clone();
@@ -770,6 +771,7 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
         if let Some(staged) = &staged {
             for (name, bytes) in analysis::files::single_point_files(&a, &m)? {
                 staged.write(name, bytes)?;
+                written.push(name);
             }
         }
         let text = files::text_summary(&m);
@@ -781,6 +783,7 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
         if let Some(staged) = &staged {
             for (name, bytes) in analysis::files::sweep_files(&scenario.name, &rows)? {
                 staged.write(name, bytes)?;
+                written.push(name);
             }
         }
         (rows, String::new())
@@ -798,12 +801,8 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
         out!("{}", summary.split_once("## Requirements").map(|(_, r)| format!("requirements{r}")).unwrap_or_default());
     }
     if let Some(dir) = &args.out {
-        let names = if single {
-            "margins.json, loop.json, freq.csv, bode/nichols/nyquist .svg/.png, summary.md"
-        } else {
-            "margins.csv, margins.svg, margins.png, summary.md"
-        };
-        outln!("wrote {}/: {names}", output::shown(dir));
+        written.push("summary.md");
+        outln!("wrote {}/: {}", output::shown(dir), written.join(", "));
     }
     let verified = rows.iter().flat_map(|m| m.verification.iter().flatten()).all(|v| v.stable == v.predicted_stable);
     if !verified {
