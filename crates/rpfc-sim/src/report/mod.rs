@@ -7,6 +7,7 @@ pub mod ecdf;
 pub mod findings;
 pub mod fly;
 pub mod html;
+pub mod margins_plot;
 pub mod outdir;
 pub mod output;
 pub mod plot;
