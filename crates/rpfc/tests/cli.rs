@@ -198,9 +198,17 @@ fn reproduce_writes_the_report_and_passes_the_claims() {
             assert!(out.join(preset).join(f).is_file(), "{preset}/{f}");
         }
     }
-    for f in ["summary.md", "summary.csv", "claims.md", "index.html"] {
+    for f in ["summary.md", "summary.csv", "claims.md", "index.html", "margins.csv", "provenance.json"] {
         assert!(out.join(f).is_file(), "{f}");
     }
+    // the margins table (4 controllers x nominal / fig2 / fig3) and the delay finding
+    let margins = std::fs::read_to_string(out.join("margins.csv")).unwrap();
+    assert_eq!(margins.lines().count(), 1 + 3 * 4, "{margins}");
+    let fig2_ndo = margins.lines().find(|l| l.starts_with("fig2,pfc-ndo,")).unwrap();
+    let dm: f64 = fig2_ndo.split(',').nth(6).unwrap().parse().unwrap();
+    assert!(dm > 0.005 && dm < 0.010, "PFC + NDO's delay margin on fig2 is under one control period: {dm}");
+    let claims = std::fs::read_to_string(out.join("claims.md")).unwrap();
+    assert!(claims.contains("less than one control period of delay margin"), "{claims}");
     let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 6 * 4);
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();

@@ -108,6 +108,7 @@ pub fn index_html(
     svgs: &[String],
     claims: &[Claim],
     findings: &[Finding],
+    margins: &[crate::report::review_margins::MarginRow],
     provenance: &Provenance,
     files: &[String],
 ) -> String {
@@ -115,7 +116,7 @@ pub fn index_html(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<title>rpfc reproduce</title>\n<style>\n{STYLE}</style></head><body>\n<h1>rpfc reproduce: robust PFC + NDO, the paper's Section 4</h1>\n"
     );
     // contents
-    out.push_str("<nav><h2>Contents</h2><ol>\n<li><a href=\"#provenance\">Provenance</a></li>\n<li><a href=\"#claims\">The paper's claims</a></li>\n<li><a href=\"#findings\">Findings beyond the paper</a></li>\n");
+    out.push_str("<nav><h2>Contents</h2><ol>\n<li><a href=\"#provenance\">Provenance</a></li>\n<li><a href=\"#claims\">The paper's claims</a></li>\n<li><a href=\"#findings\">Findings beyond the paper</a></li>\n<li><a href=\"#margins\">Stability margins</a></li>\n");
     for r in results {
         let _ = writeln!(
             out,
@@ -164,6 +165,9 @@ pub fn index_html(
         let _ = writeln!(out, "<li><strong>{}.</strong> {}</li>", esc(f.title), esc(&f.text));
     }
     out.push_str("</ol>\n");
+    // margins
+    out.push_str("<h2 id=\"margins\">Stability margins at the plant input (alpha = 0)</h2>\n<p>The loop broken at the servo input, linearized at the operating point of the noise-free loop (definitions in the README's Margins section; <a href=\"margins.csv\">margins.csv</a>). The classical requirement is 6 dB and 45 deg.</p>\n");
+    out.push_str(&crate::report::review_margins::margins_html(margins));
     // presets
     for (r, svg) in results.iter().zip(svgs) {
         let rows: Vec<Metrics> = r.entries.iter().map(|e| e.metrics.clone()).collect();

@@ -13,6 +13,7 @@ pub mod output;
 pub mod plot;
 pub mod replot;
 pub mod reproduce;
+pub mod review_margins;
 
 /// Text for one cell of a Markdown table: `|` escaped (`\|`), line breaks and other
 /// control characters as spaces, so a cell never splits a row.

@@ -6,7 +6,9 @@
 //! <preset>/figure.svg, figure.png                 the paper's panel layout
 //! <preset>/summary.csv, summary.json              the `rpfc compare` outputs
 //! <preset>/<controller>/trace.csv, metrics.json
-//! summary.md, summary.csv                         every preset, every controller
+//! summary.md, summary.csv                         every preset, every controller (and,
+//!                                                 in summary.md, the margins table)
+//! margins.csv                                     margins at alpha = 0, nominal / fig2 / fig3
 //! claims.md                                       the four claims, PASS / FAIL, and the
 //!                                                 findings beyond the paper
 //! index.html                                      all of it, one page, opens from disk
@@ -23,6 +25,7 @@ use crate::report::findings;
 use crate::report::html::{self, Provenance};
 use crate::report::output::{self, OutputError, StagedDir};
 use crate::report::plot::{self, FigureInput, PlotError};
+use crate::report::review_margins;
 use crate::scenario::{presets, Scenario, ScenarioError};
 
 /// Why a report could not be made.
@@ -41,6 +44,9 @@ pub enum ReportError {
     /// Drawing failed.
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// A margins analysis failed.
+    #[error("margins: {0}")]
+    Analysis(String),
     /// A metric was not finite (never written).
     #[error("{0}: a metric is not finite; nothing was written")]
     NonFinite(String),
@@ -150,17 +156,22 @@ pub fn write_report(
     let runs: Vec<PresetRuns> =
         results.iter().map(|r| PresetRuns { scenario: &r.scenario, entries: &r.entries }).collect();
     let claims = claims::evaluate(&runs);
-    let findings = findings::findings(&runs);
+    let margins = review_margins::paper_margins()?;
+    let mut findings = findings::findings(&runs);
+    findings.extend(review_margins::delay_finding(&margins));
     let all: Vec<Metrics> = results.iter().flat_map(|r| r.entries.iter().map(|e| e.metrics.clone())).collect();
     dir.write("summary.csv", compare::summary_csv(&all))?;
-    dir.write("summary.md", summary_markdown(results))?;
+    let mut summary_md = summary_markdown(results);
+    summary_md.push_str(&review_margins::margins_markdown(&margins));
+    dir.write("summary.md", summary_md)?;
+    dir.write("margins.csv", review_margins::margins_csv(&margins))?;
     let mut claims_md = claims::claims_markdown(&claims);
     claims_md.push_str(&findings::findings_markdown(&findings));
     dir.write("claims.md", claims_md)?;
     let mut files = dir.files();
     files.push("index.html".into());
     files.sort();
-    dir.write("index.html", html::index_html(results, &svgs, &claims, &findings, provenance, &files))?;
+    dir.write("index.html", html::index_html(results, &svgs, &claims, &findings, &margins, provenance, &files))?;
     dir.write("provenance.json", provenance.json())?;
     Ok(claims)
 }

@@ -1,0 +1,179 @@
+//! The margins section of `rpfc reproduce`: the four controllers' stability margins at
+//! the plant input, alpha = 0, on the nominal, fig2 and fig3 plants
+//! ([`crate::analysis::margins_at`]; definitions in the README's Margins section), as
+//! `margins.csv`, a Markdown table in `summary.md`, a table in `index.html`, and the
+//! delay-margin finding (PFC + NDO's delay margin against the control period).
+
+use std::fmt::Write as _;
+
+use crate::analysis::{self, Margins};
+use crate::controllers::ControllerKind;
+use crate::report::findings::Finding;
+use crate::report::html::esc;
+use crate::report::reproduce::ReportError;
+use crate::scenario::Scenario;
+
+/// The plants of the table, in order.
+pub const PLANTS: [&str; 3] = ["nominal", "fig2", "fig3"];
+
+/// One row: a plant, a controller, its margins.
+#[derive(Debug, Clone)]
+pub struct MarginRow {
+    /// The plant (preset name).
+    pub plant: &'static str,
+    /// The controller.
+    pub kind: ControllerKind,
+    /// Its margins at alpha = 0.
+    pub margins: Margins,
+    /// The control period (s).
+    pub control_period: f64,
+}
+
+/// The margins of every controller on every plant of [`PLANTS`] at alpha = 0 (in
+/// parallel threads; each analysis is deterministic).
+pub fn paper_margins() -> Result<Vec<MarginRow>, ReportError> {
+    let scenarios: Vec<(&'static str, Scenario)> =
+        PLANTS.iter().map(|&p| Scenario::load(p).map(|s| (p, s))).collect::<Result<_, _>>()?;
+    let cases: Vec<(&'static str, &Scenario, ControllerKind)> =
+        scenarios.iter().flat_map(|(p, s)| ControllerKind::ALL.map(|k| (*p, s, k))).collect();
+    std::thread::scope(|sc| {
+        let handles: Vec<_> = cases
+            .iter()
+            .map(|&(plant, s, kind)| {
+                sc.spawn(move || {
+                    analysis::margins_at(s, kind, 0.0)
+                        .map(|margins| MarginRow { plant, kind, margins, control_period: s.control_period })
+                        .map_err(|e| ReportError::Analysis(format!("{plant} / {}: {e}", kind.name())))
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))).collect()
+    })
+}
+
+fn num(v: Option<f64>, digits: usize) -> String {
+    v.map(|v| format!("{v:.digits$}")).unwrap_or_else(|| "-".into())
+}
+
+fn cells(r: &MarginRow) -> [String; 8] {
+    let m = &r.margins;
+    [
+        r.plant.to_string(),
+        r.kind.name().to_string(),
+        num(m.gain_margin.lower_db, 1),
+        num(m.gain_margin.upper_db, 1),
+        num(m.phase_margin.deg, 1),
+        num(m.phase_margin.frequency_rad_s, 1),
+        num(m.delay_margin.s.map(|s| 1e3 * s), 1),
+        num(m.disk_margin.alpha, 3),
+    ]
+}
+
+const HEADER: [&str; 8] = [
+    "plant",
+    "controller",
+    "lower GM (dB)",
+    "upper GM (dB)",
+    "PM (deg)",
+    "at (rad/s)",
+    "delay margin (ms)",
+    "disk margin alpha",
+];
+
+/// `margins.csv`: one row per plant and controller (empty cells: no such margin).
+pub fn margins_csv(rows: &[MarginRow]) -> String {
+    let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
+    let _ = w.write_record([
+        "plant",
+        "controller",
+        "gm_lower_db",
+        "gm_upper_db",
+        "pm_deg",
+        "pm_frequency_rad_s",
+        "dm_s",
+        "disk_alpha",
+        "stable",
+    ]);
+    let o = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
+    for r in rows {
+        let m = &r.margins;
+        let _ = w.write_record([
+            r.plant.to_string(),
+            r.kind.name().to_string(),
+            o(m.gain_margin.lower_db),
+            o(m.gain_margin.upper_db),
+            o(m.phase_margin.deg),
+            o(m.phase_margin.frequency_rad_s),
+            o(m.delay_margin.s),
+            o(m.disk_margin.alpha),
+            m.stable.map(|s| s.to_string()).unwrap_or_default(),
+        ]);
+    }
+    String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
+}
+
+/// The table as Markdown (a section of `summary.md`).
+pub fn margins_markdown(rows: &[MarginRow]) -> String {
+    let mut out = String::from(
+        "\n## Stability margins at the plant input (alpha = 0)\n\nThe loop broken at the servo input, linearized at the operating point of the noise-free loop (see the README's Margins section; `rpfc margins` gives the crossings and the figures).\n\n",
+    );
+    let _ = writeln!(out, "| {} |\n|---|---|---:|---:|---:|---:|---:|---:|", HEADER.join(" | "));
+    for r in rows {
+        let _ = writeln!(out, "| {} |", cells(r).join(" | "));
+    }
+    out
+}
+
+/// The table as HTML.
+pub fn margins_html(rows: &[MarginRow]) -> String {
+    let mut out = String::from("<div class=\"wide\"><table><tr>");
+    for h in HEADER {
+        let _ = write!(out, "<th>{}</th>", esc(h));
+    }
+    out.push_str("</tr>\n");
+    for r in rows {
+        out.push_str("<tr>");
+        for c in cells(r) {
+            let _ = write!(out, "<td>{}</td>", esc(&c));
+        }
+        out.push_str("</tr>\n");
+    }
+    out.push_str("</table></div>\n");
+    out
+}
+
+/// The delay-margin finding: PFC + NDO's delay margin on fig2 against the control period
+/// and against PFC and SDRE.
+pub fn delay_finding(rows: &[MarginRow]) -> Option<Finding> {
+    let dm = |plant: &str, kind: ControllerKind| {
+        rows.iter().find(|r| r.plant == plant && r.kind == kind).and_then(|r| r.margins.delay_margin.s)
+    };
+    let ndo = dm("fig2", ControllerKind::PfcNdo)?;
+    let ts = rows.iter().find(|r| r.plant == "fig2")?.control_period;
+    let pm = rows
+        .iter()
+        .find(|r| r.plant == "fig2" && r.kind == ControllerKind::PfcNdo)
+        .and_then(|r| r.margins.phase_margin.deg)?;
+    let others: Vec<String> = [ControllerKind::Pfc, ControllerKind::Sdre]
+        .iter()
+        .filter_map(|&k| dm("fig2", k).map(|s| format!("{} {:.1} ms", k.label(), 1e3 * s)))
+        .collect();
+    let range: Vec<f64> =
+        PLANTS.iter().flat_map(|p| [ControllerKind::Pfc, ControllerKind::Sdre].map(|k| dm(p, k))).flatten().collect();
+    let (lo, hi) = range.iter().fold((f64::INFINITY, 0.0_f64), |(a, b), &v| (a.min(v), b.max(v)));
+    Some(Finding {
+        title: "PFC + NDO has less than one control period of delay margin",
+        text: format!(
+            "Linearized at alpha = 0 on the fig2 plant and broken at the servo input, PFC + NDO has {pm:.1} deg of phase \
+             margin and a delay margin of {:.1} ms: {} the {:.0} ms control period ({}; PFC and SDRE {:.1}-{:.1} ms over the \
+             nominal, fig2 and fig3 plants). A flight computer that adds one period of computation and bus latency would \
+             make the paper's controller unstable on this plant; `rpfc margins --verify` confirms it on the nonlinear loop.",
+            1e3 * ndo,
+            if ndo < ts { "less than" } else { "more than" },
+            1e3 * ts,
+            others.join(", "),
+            1e3 * lo,
+            1e3 * hi,
+        ),
+    })
+}
