@@ -39,7 +39,9 @@ pub fn compare(
 /// ise, rms_error, max_abs_error, offset_1 .. offset_n` (mean error of each offset
 /// window, in order), `max_abs_offset, max_abs_u, u_total_variation,
 /// u_at_limit_fraction, recovery_time, ndo_rms_error_d1, ndo_rms_error_d2,
-/// ndo_rms_error_d3, diverged, diverged_at, fallbacks`. Empty cells are nulls; fields
+/// ndo_rms_error_d3, diverged, diverged_at, fallbacks, step1_rise_time,
+/// step1_overshoot_percent, step1_settling_time` (the first command step's time-domain
+/// specs, s, %, s; `metrics.json` `steps` has every step). Empty cells are nulls; fields
 /// are quoted where needed (the `csv` crate), so any scenario name is one field.
 pub fn summary_csv(rows: &[Metrics]) -> String {
     let windows = rows.iter().map(|m| m.offsets.len()).max().unwrap_or(0);
@@ -60,6 +62,9 @@ pub fn summary_csv(rows: &[Metrics]) -> String {
             "diverged",
             "diverged_at",
             "fallbacks",
+            "step1_rise_time",
+            "step1_overshoot_percent",
+            "step1_settling_time",
         ]
         .map(String::from),
     );
@@ -90,6 +95,9 @@ pub fn summary_csv(rows: &[Metrics]) -> String {
             m.diverged.to_string(),
             opt(m.diverged_at),
             m.fallbacks.to_string(),
+            opt(m.steps.first().and_then(|s| s.rise_time)),
+            opt(m.steps.first().and_then(|s| s.overshoot_percent)),
+            opt(m.steps.first().and_then(|s| s.settling_time)),
         ]);
         let _ = w.write_record(&rec);
     }
@@ -110,7 +118,7 @@ pub fn summary_json(rows: &[Metrics]) -> String {
 }
 
 /// Column headers of the comparison table.
-pub const TABLE_HEADER: [&str; 10] = [
+pub const TABLE_HEADER: [&str; 11] = [
     "controller",
     "IAE (deg s)",
     "RMS e (deg)",
@@ -120,11 +128,12 @@ pub const TABLE_HEADER: [&str; 10] = [
     "u at limit",
     "recovery (s)",
     "NDO RMS d1 / d2 / d3",
+    "first step: rise / overshoot / settling",
     "diverged",
 ];
 
 /// The cells of one controller's row of the comparison table.
-pub fn table_row(m: &Metrics) -> [String; 10] {
+pub fn table_row(m: &Metrics) -> [String; 11] {
     let dash = || "-".to_string();
     [
         crate::report::md_cell(&m.controller),
@@ -136,6 +145,13 @@ pub fn table_row(m: &Metrics) -> [String; 10] {
         format!("{:.1} %", 100.0 * m.u_at_limit_fraction),
         m.recovery_time.map(|v| format!("{v:.2}")).unwrap_or_else(dash),
         m.ndo_rms_error.map(|e| format!("{:.3} / {:.1} / {:.2}", e[0], e[1], e[2])).unwrap_or_else(dash),
+        m.steps
+            .first()
+            .map(|s| {
+                let f = |v: Option<f64>, unit: &str| v.map(|v| format!("{v:.2}{unit}")).unwrap_or_else(|| "-".into());
+                format!("{} / {} / {}", f(s.rise_time, " s"), f(s.overshoot_percent, " %"), f(s.settling_time, " s"))
+            })
+            .unwrap_or_else(dash),
         match m.diverged_at {
             Some(t) => format!("yes ({t:.2} s)"),
             None => "no".into(),
@@ -145,7 +161,7 @@ pub fn table_row(m: &Metrics) -> [String; 10] {
 
 /// The comparison as a Markdown table (also readable in a terminal).
 pub fn table(rows: &[Metrics]) -> String {
-    let mut out = format!("| {} |\n|---|---:|---:|---:|---:|---:|---:|---:|---|---|\n", TABLE_HEADER.join(" | "));
+    let mut out = format!("| {} |\n|---|---:|---:|---:|---:|---:|---:|---:|---|---|---|\n", TABLE_HEADER.join(" | "));
     for m in rows {
         let _ = writeln!(out, "| {} |", table_row(m).join(" | "));
     }

@@ -17,7 +17,10 @@
 //! * `diverged`, `diverged_at`: see [`crate::closed_loop`].
 //! * Time-domain specs of each command step (`steps`, [`StepInfo`]): a step is a jump of
 //!   the command at one of the reference's step times (and the run's first command, from
-//!   the initial alpha); its segment lasts until the next step or the end of the run.
+//!   the initial alpha); its segment lasts until 0.1 s before the next step (the
+//!   predictive controllers read the command ahead and start moving early, which would
+//!   count as leaving the band; the same look-ahead as the recovery time's) or the end of
+//!   the run.
 //!   With `y = (alpha - from) / (to - from)` the normalized response: rise time from
 //!   `y >= 0.1` to `y >= 0.9` (first instants, 10-90 %), overshoot `100 (max y - 1)` %
 //!   (0 when none), peak time (from the step) of the largest `y`, settling time (from the
@@ -67,6 +70,8 @@ struct StepRun {
     t: f64,
     from: f64,
     to: f64,
+    /// The segment's end: samples from then on do not count.
+    until: f64,
     t10: Option<f64>,
     t90: Option<f64>,
     peak: Option<(f64, f64)>,
@@ -77,11 +82,14 @@ struct StepRun {
 }
 
 impl StepRun {
-    fn new(t: f64, from: f64, to: f64) -> Self {
-        Self { t, from, to, t10: None, t90: None, peak: None, last_out: None, out_now: false, samples: 0 }
+    fn new(t: f64, from: f64, to: f64, until: f64) -> Self {
+        Self { t, from, to, until, t10: None, t90: None, peak: None, last_out: None, out_now: false, samples: 0 }
     }
 
     fn record(&mut self, t: f64, alpha: f64) {
+        if t >= self.until - TOL {
+            return;
+        }
         let y = (alpha - self.from) / (self.to - self.from);
         if y >= 0.1 && self.t10.is_none() {
             self.t10 = Some(t);
@@ -297,7 +305,11 @@ impl<'a> Online<'a> {
                 self.steps.push(done.finish(self.scenario.control_period));
             }
             if (p.alpha_ref - from).abs() > 1e-9 {
-                self.step = Some(StepRun::new(p.t, from, p.alpha_ref));
+                let until = self
+                    .step_times
+                    .get(self.next_step)
+                    .map_or(f64::INFINITY, |&t| t - crate::scenario::RECOVERY_LOOKAHEAD);
+                self.step = Some(StepRun::new(p.t, from, p.alpha_ref, until));
             }
         }
         if let Some(run) = self.step.as_mut() {
@@ -569,7 +581,8 @@ mod tests {
             let got: Vec<(f64, f64, f64)> = m.steps.iter().map(|s| (s.t, s.from, s.to)).collect();
             assert_eq!(got, vec![(0.0, 0.0, 15.0), (2.0, 15.0, -10.0), (4.0, -10.0, 0.0)], "{kind:?}");
             for (s, end) in m.steps.iter().zip([2.0, 4.0, 6.0]) {
-                let seg: Vec<&Sample> = run.samples.iter().filter(|p| p.t >= s.t - TOL && p.t < end - TOL).collect();
+                let until = end - crate::scenario::RECOVERY_LOOKAHEAD;
+                let seg: Vec<&Sample> = run.samples.iter().filter(|p| p.t >= s.t - TOL && p.t < until - TOL).collect();
                 let y = |p: &Sample| (p.x[0] - s.from) / (s.to - s.from);
                 let first = |lvl: f64| seg.iter().find(|p| y(p) >= lvl).map(|p| p.t);
                 let rise = first(0.1).zip(first(0.9)).map(|(a, b)| b - a);
