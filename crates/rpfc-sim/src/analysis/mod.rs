@@ -65,6 +65,9 @@ pub enum AnalysisError {
     /// The eigenvalue iteration did not converge.
     #[error("the eigenvalues of the linearized loop did not converge")]
     Eigenvalues,
+    /// The batch engine could not run the sweep (e.g. its thread pool).
+    #[error("{0}")]
+    Batch(String),
 }
 
 /// The operating point as reported.

@@ -7,15 +7,12 @@
 //! that parameter order); corner 256 is the centre (all zero: the nominal plant).
 //!
 //! [`run`] takes a plain list of [`Case`]s and returns one [`Margins`] per case, in the
-//! list's order, computed in parallel (rayon) by index: nothing is random, and each case
-//! depends on its own inputs only, so the result does not depend on the number of
-//! threads. The interface is deliberately small (a function over a list of cases) so that
-//! it can move onto the one batch engine (`crate::batch`, being written) as another
-//! front end, with that engine's sharding and progress.
+//! list's order, on the one batch engine of rpfc ([`crate::batch::for_each_ordered`]:
+//! parallel within chunks, results in index order, the same engine as campaigns):
+//! nothing is random, and each case depends on its own inputs only, so the result does
+//! not depend on the number of threads.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-use rayon::prelude::*;
+use std::sync::atomic::AtomicUsize;
 
 use super::{analyze_plant, AnalysisError, Margins};
 use crate::controllers::ControllerKind;
@@ -107,24 +104,20 @@ pub fn run(
     threads: Option<usize>,
     progress: &AtomicUsize,
 ) -> Result<Vec<Margins>, AnalysisError> {
-    let work = || -> Vec<Result<Margins, AnalysisError>> {
-        cases
-            .par_iter()
-            .map(|c| {
-                let r = run_case(scenario, c);
-                progress.fetch_add(1, Ordering::Relaxed);
-                r
-            })
-            .collect()
-    };
-    let results = match threads {
-        Some(n) => match rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build() {
-            Ok(pool) => pool.install(work),
-            Err(_) => work(),
+    let exec = crate::batch::Exec::threads(threads.map(|n| n.max(1)));
+    let mut out = Vec::with_capacity(cases.len());
+    crate::batch::for_each_ordered(
+        &exec,
+        [0, cases.len()],
+        progress,
+        |i| Ok(run_case(scenario, &cases[i])),
+        |_, r| {
+            out.push(r);
+            Ok(())
         },
-        None => work(),
-    };
-    results.into_iter().collect()
+    )
+    .map_err(|e| AnalysisError::Batch(e.to_string()))?;
+    out.into_iter().collect()
 }
 
 #[cfg(test)]
