@@ -15,6 +15,7 @@
 //! and SHA-256 digests; [`dir`]: a campaign directory written in a stream; [`merge`]:
 //! verified merge of shards.
 
+pub mod cancel;
 pub mod dir;
 pub mod manifest;
 pub mod merge;

@@ -3,6 +3,7 @@
 //! ([`reproduce`]) with its Markdown and HTML pages.
 
 pub mod claims;
+pub mod columns;
 pub mod ecdf;
 pub mod findings;
 pub mod fly;

@@ -28,6 +28,7 @@
 
 pub(crate) mod file;
 pub mod presets;
+pub mod replace;
 
 pub use file::ScenarioFile;
 
