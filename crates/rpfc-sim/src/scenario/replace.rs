@@ -59,7 +59,9 @@ pub fn replace(scenario: &Scenario, changes: &[Change]) -> Result<Scenario, Scen
                 }
             }
             let message = clip(&message, MAX_MESSAGE_CHARS);
-            return Err(ScenarioError::Parse { origin: origin.into(), message: format!("{culprit}: {message}") });
+            // toml's message names the key itself for some fields (`ndo.gains: expected ...`)
+            let message = if message.starts_with(culprit) { message } else { format!("{culprit}: {message}") };
+            return Err(ScenarioError::Parse { origin: origin.into(), message });
         }
     };
     Scenario::validate(file, origin, &scenario.name)
@@ -188,7 +190,7 @@ mod tests {
         let e = err(&fig4, &[change("noise.alpha", "loud")]);
         assert!(e.starts_with("scenario fig4: noise.alpha: invalid type: string \"loud\""), "{e}");
         let e = err(&fig4, &[change("ndo.gains", toml::Value::Array(vec![1.into(), 2.into()]))]);
-        assert!(e.contains("ndo.gains: expected exactly 3 numbers"), "{e}");
+        assert!(e.starts_with("scenario fig4: ndo.gains: expected exactly 3 numbers"), "{e}");
         assert_eq!(
             err(&fig4, &[change("duration.x", 1.0)]),
             "scenario fig4: duration.x = 1.0: expected a key of the scenario file (`duration` is a value, not a table)"

@@ -1,0 +1,146 @@
+"""Type stubs of rpfc (the native module rpfc._rpfc, re-exported). Units: deg, deg/s,
+deg/s^2, s."""
+
+import os
+from typing import Any, Dict, List, Optional, Sequence, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be loaded or validated, or a bad scenario key; the message
+    is the CLI's one line, naming the file and field."""
+
+def presets() -> List[str]:
+    """The built-in preset names: "nominal", "fig2" ... "fig7"."""
+
+def controllers() -> List[str]:
+    """The controller names: "pfc", "pfc-ndo", "sdre", "iol-eso"."""
+
+class Scenario:
+    """A validated scenario (immutable; `replace` returns a new one)."""
+
+    @staticmethod
+    def preset(name: str) -> "Scenario":
+        """A built-in preset by name (see `presets()`)."""
+    @staticmethod
+    def from_toml(text: str, name: str = "scenario") -> "Scenario":
+        """Parse and validate scenario TOML text; `name` when the text has no `name`."""
+    @staticmethod
+    def from_file(path: PathLike) -> "Scenario":
+        """Load and validate a scenario TOML file (always a file, never a preset)."""
+    def to_toml(self) -> str:
+        """The validated file as TOML, every default filled in."""
+    def to_dict(self) -> Dict[str, Any]:
+        """The TOML's tables and keys as a dict."""
+    def replace(self, **changes: Any) -> "Scenario":
+        """A new scenario with dotted TOML keys replaced (`**{"noise.alpha": 0.0}`); a dict
+        replaces a table, None removes a key (its default). Raises ScenarioError."""
+    def reference(self, t: float) -> float:
+        """The command alpha_c(t) (deg) at time t (s)."""
+    @property
+    def name(self) -> str: ...
+    @property
+    def description(self) -> str: ...
+    @property
+    def duration(self) -> float:
+        """Simulated time (s)."""
+    @property
+    def control_period(self) -> float:
+        """Control period Ts (s)."""
+    @property
+    def integration_step(self) -> float:
+        """RK4 step of the truth plant (s)."""
+    @property
+    def seed(self) -> int:
+        """The scenario's noise seed (the default of run, compare and campaign)."""
+    @property
+    def steps(self) -> int:
+        """Control periods simulated (rows of a complete trace)."""
+
+class Run:
+    """One controller flown on a scenario."""
+
+    @property
+    def scenario(self) -> Scenario: ...
+    @property
+    def controller(self) -> str: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def trace(self) -> Dict[str, npt.NDArray[np.float64]]:
+        """trace.csv's columns as 1-D float64 arrays (t, alpha_ref, alpha, q, delta, u,
+        alpha_meas, q_meas, delta_meas, d1, d2, d3, d1_hat, d2_hat, d3_hat); NaN where the
+        CSV is empty."""
+    @property
+    def metrics(self) -> Dict[str, Any]:
+        """metrics.json as a dict."""
+    def to_pandas(self) -> Any:
+        """The trace as a pandas.DataFrame (needs pandas)."""
+    def save(self, dir: PathLike, force: bool = False, plot: bool = False) -> str:
+        """Write trace.csv and metrics.json (and with plot the figure) as `rpfc run --out`;
+        returns the absolute path."""
+
+class Campaign:
+    """A finished robustness campaign."""
+
+    @property
+    def runs(self) -> Dict[str, npt.NDArray[Any]]:
+        """runs.csv's columns: run (int64), signs and controller (str), parameters and
+        statistics (float64, NaN where empty), diverged (bool)."""
+    @property
+    def summary(self) -> Dict[str, Any]:
+        """summary.json as a dict."""
+    @property
+    def scenario(self) -> Scenario: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def controllers(self) -> List[str]: ...
+    def __len__(self) -> int: ...
+    def to_pandas(self) -> Any:
+        """runs as a pandas.DataFrame (needs pandas)."""
+
+class Controller:
+    """A controller for a loop of one's own (the same code as the CLI's loop)."""
+
+    def __init__(self, scenario: Scenario, controller: str = "pfc-ndo") -> None: ...
+    def step(self, t: float, alpha: float, q: float, delta: float) -> float:
+        """The command u (deg) at time t (s) from the measured alpha (deg), q (deg/s),
+        delta (deg); once per control period, t = k Ts."""
+    def telemetry(self) -> Dict[str, Any]:
+        """d_hat, eso, gain (lists or None), fallbacks, bad_measurements."""
+    def reset(self) -> None:
+        """Back to the initial state."""
+    @property
+    def name(self) -> str: ...
+    @property
+    def scenario(self) -> Scenario: ...
+
+def run(scenario: Scenario, controller: str = "pfc-ndo", seed: Optional[int] = None) -> Run:
+    """Fly one controller, as `rpfc run` (seed None: the scenario's)."""
+
+def compare(
+    scenario: Scenario, controllers: Optional[Sequence[str]] = None, seed: Optional[int] = None
+) -> Dict[str, Run]:
+    """Fly several controllers on the same noise, as `rpfc compare` (None: all four)."""
+
+def campaign(
+    scenario: Scenario,
+    samples: Optional[int] = None,
+    corners: bool = False,
+    seed: Optional[int] = None,
+    controllers: Optional[Sequence[str]] = None,
+    threads: Optional[int] = None,
+    distribution: str = "uniform",
+    equal_noise: bool = False,
+) -> Campaign:
+    """A robustness campaign, as `rpfc campaign` (samples None: 1000; corners: 257 runs);
+    Ctrl-C stops it with KeyboardInterrupt."""
+
+def reproduce(out: PathLike = "report", seed: Optional[int] = None) -> Dict[str, Any]:
+    """The paper's Section 4, as `rpfc reproduce --out OUT`: {"out", "passed", "claims"}."""
