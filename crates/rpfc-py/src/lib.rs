@@ -739,6 +739,7 @@ fn campaign(
 /// (each claim: id, statement, criterion, pass). The GIL is released.
 #[pyfunction]
 #[pyo3(signature = (out = PathBuf::from("report"), seed = None))]
+#[pyo3(text_signature = "(out='report', seed=None)")]
 fn reproduce<'py>(py: Python<'py>, out: PathBuf, seed: Option<u64>) -> PyResult<Bound<'py, PyDict>> {
     guard(|| {
         let (path, claims) = py.detach(|| -> PyResult<_> {

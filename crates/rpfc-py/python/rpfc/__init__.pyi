@@ -2,14 +2,29 @@
 deg/s^2, s."""
 
 import os
-from typing import Any, Dict, List, Optional, Sequence, Union
+from typing import Any, Dict, List, Optional, Sequence, Union, final
 
 import numpy as np
 import numpy.typing as npt
 
 __version__: str
 
-PathLike = Union[str, "os.PathLike[str]"]
+__all__ = [
+    "Campaign",
+    "Controller",
+    "Run",
+    "Scenario",
+    "ScenarioError",
+    "__version__",
+    "campaign",
+    "compare",
+    "controllers",
+    "presets",
+    "reproduce",
+    "run",
+]
+
+_PathLike = Union[str, "os.PathLike[str]"]
 
 class ScenarioError(ValueError):
     """A scenario that cannot be loaded or validated, or a bad scenario key; the message
@@ -21,6 +36,7 @@ def presets() -> List[str]:
 def controllers() -> List[str]:
     """The controller names: "pfc", "pfc-ndo", "sdre", "iol-eso"."""
 
+@final
 class Scenario:
     """A validated scenario (immutable; `replace` returns a new one)."""
 
@@ -31,7 +47,7 @@ class Scenario:
     def from_toml(text: str, name: str = "scenario") -> "Scenario":
         """Parse and validate scenario TOML text; `name` when the text has no `name`."""
     @staticmethod
-    def from_file(path: PathLike) -> "Scenario":
+    def from_file(path: _PathLike) -> "Scenario":
         """Load and validate a scenario TOML file (always a file, never a preset)."""
     def to_toml(self) -> str:
         """The validated file as TOML, every default filled in."""
@@ -62,6 +78,7 @@ class Scenario:
     def steps(self) -> int:
         """Control periods simulated (rows of a complete trace)."""
 
+@final
 class Run:
     """One controller flown on a scenario."""
 
@@ -81,10 +98,11 @@ class Run:
         """metrics.json as a dict."""
     def to_pandas(self) -> Any:
         """The trace as a pandas.DataFrame (needs pandas)."""
-    def save(self, dir: PathLike, force: bool = False, plot: bool = False) -> str:
+    def save(self, dir: _PathLike, force: bool = False, plot: bool = False) -> str:
         """Write trace.csv and metrics.json (and with plot the figure) as `rpfc run --out`;
         returns the absolute path."""
 
+@final
 class Campaign:
     """A finished robustness campaign."""
 
@@ -105,10 +123,11 @@ class Campaign:
     def to_pandas(self) -> Any:
         """runs as a pandas.DataFrame (needs pandas)."""
 
+@final
 class Controller:
     """A controller for a loop of one's own (the same code as the CLI's loop)."""
 
-    def __init__(self, scenario: Scenario, controller: str = "pfc-ndo") -> None: ...
+    def __new__(cls, scenario: Scenario, controller: str = "pfc-ndo") -> "Controller": ...
     def step(self, t: float, alpha: float, q: float, delta: float) -> float:
         """The command u (deg) at time t (s) from the measured alpha (deg), q (deg/s),
         delta (deg); once per control period, t = k Ts."""
@@ -142,5 +161,5 @@ def campaign(
     """A robustness campaign, as `rpfc campaign` (samples None: 1000; corners: 257 runs);
     Ctrl-C stops it with KeyboardInterrupt."""
 
-def reproduce(out: PathLike = "report", seed: Optional[int] = None) -> Dict[str, Any]:
+def reproduce(out: _PathLike = "report", seed: Optional[int] = None) -> Dict[str, Any]:
     """The paper's Section 4, as `rpfc reproduce --out OUT`: {"out", "passed", "claims"}."""
