@@ -17,11 +17,11 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod analysis;
 pub mod batch;
 pub mod campaign;
 pub mod closed_loop;
 pub mod compare;
-pub mod condition;
 pub mod controllers;
 pub mod metrics;
 pub mod plant;
@@ -31,5 +31,6 @@ pub mod scenario;
 pub mod sensor;
 pub mod timing;
 
+pub use analysis::condition;
 pub use report::output;
 pub use rpfc_core;

@@ -9,21 +9,41 @@ use std::process::ExitCode;
 
 mod progress;
 
-/// `println!` that ignores a closed stdout (`rpfc ... | head -1`): the exit code stays
-/// the run's (0 / 1 / 2), never a panic.
+/// `println!` that ignores a closed stdout (`rpfc ... | head -1`: the exit code stays the
+/// run's, 0 / 1 / 2, never a panic) but remembers any other write error (a full disk
+/// behind `> file`), which makes the command exit 2 ([`stdout_failed`]).
 macro_rules! outln {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
-        let _ = writeln!(std::io::stdout().lock(), $($arg)*);
+        let r = writeln!(std::io::stdout().lock(), $($arg)*);
+        crate::note_stdout(r);
     }};
 }
 
-/// `print!` that ignores a closed stdout.
+/// `print!`, as [`outln!`].
 macro_rules! out {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
-        let _ = write!(std::io::stdout().lock(), $($arg)*);
+        let r = write!(std::io::stdout().lock(), $($arg)*);
+        crate::note_stdout(r);
     }};
+}
+
+static STDOUT_ERROR: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+
+fn note_stdout(r: std::io::Result<()>) {
+    if let Err(e) = r {
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            let _ = STDOUT_ERROR.set(e.to_string());
+        }
+    }
+}
+
+/// The first error writing to stdout other than a closed pipe, after a flush.
+fn stdout_failed() -> Option<String> {
+    use std::io::Write as _;
+    note_stdout(std::io::stdout().lock().flush());
+    STDOUT_ERROR.get().cloned()
 }
 
 use anyhow::{Context, Result};
@@ -33,7 +53,7 @@ use rpfc_sim::metrics::Metrics;
 use rpfc_sim::output::{self, StagedDir};
 use rpfc_sim::report::{fly, reproduce};
 use rpfc_sim::scenario::{presets, Scenario};
-use rpfc_sim::{campaign, compare};
+use rpfc_sim::{analysis, campaign, compare};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -73,8 +93,8 @@ enum Command {
         /// Noise seed for every preset (default: each preset's `seed`).
         #[arg(long)]
         seed: Option<u64>,
-        /// Accepted for compatibility: `reproduce` always replaces its own earlier report
-        /// (and never a directory that rpfc did not write).
+        /// Also replace an rpfc output of another command (run, compare, campaign) in --out;
+        /// an earlier report is replaced without it, a directory rpfc did not write never.
         #[arg(long)]
         force: bool,
     },
@@ -93,7 +113,7 @@ enum Command {
     },
     /// Robustness campaign: Monte Carlo over the scenario's uncertainty box, or its 256
     /// corners and centre; parallel, reproducible, shardable (`rpfc campaign merge`).
-    #[command(args_conflicts_with_subcommands = true)]
+    #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
     Campaign {
         #[command(subcommand)]
         action: Option<CampaignAction>,
@@ -129,6 +149,12 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Stability margins of the loop broken at the plant input, linearized at the
+    /// operating point of a constant command: gain, phase, delay and disk margins, for
+    /// one operating point (margins.json, loop.json, freq.csv, Bode / Nichols / Nyquist
+    /// figures) or a sweep over commands, controllers and the corners of the uncertainty
+    /// box (margins.csv, margins.svg/png, summary.md).
+    Margins(MarginsArgs),
     /// List the built-in scenario presets, or print one (`rpfc scenarios show fig4`).
     Scenarios {
         #[command(subcommand)]
@@ -162,7 +188,7 @@ struct FlyOpts {
 #[derive(clap::Args, Debug)]
 struct CampaignArgs {
     /// A preset name or a scenario TOML file; its uncertainties and disturbances are the bounds.
-    #[arg(long, short, value_parser = ScenarioArg)]
+    #[arg(long, short, required = true, value_parser = ScenarioArg)]
     scenario: Option<String>,
     /// Monte Carlo samples (runs per controller).
     #[arg(long, default_value_t = 1000, conflicts_with = "corners")]
@@ -189,7 +215,7 @@ struct CampaignArgs {
     #[arg(long = "require", value_parser = parse_requirement)]
     requirements: Vec<rpfc_sim::campaign::Requirement>,
     /// Output directory.
-    #[arg(long, short)]
+    #[arg(long, short, required = true)]
     out: Option<PathBuf>,
     /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
     #[arg(long)]
@@ -221,6 +247,48 @@ impl XScaleArgs {
             _ => XScale::Auto,
         }
     }
+}
+
+#[derive(clap::Args, Debug)]
+struct MarginsArgs {
+    /// A preset name or a scenario TOML file (its truth plant; its bounds for --corners).
+    #[arg(long, short, value_parser = ScenarioArg)]
+    scenario: String,
+    /// One controller.
+    #[arg(long, short, value_enum, conflicts_with = "controllers")]
+    controller: Option<Ctrl>,
+    /// Comma-separated controllers (default: all four).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    controllers: Vec<Ctrl>,
+    /// The constant command (deg), or a range a:b:step (e.g. -15:15:5).
+    #[arg(long, default_value = "0", allow_hyphen_values = true)]
+    alpha: String,
+    /// The 2^8 = 256 corners of the uncertainty box and its centre instead of the
+    /// scenario's own plant.
+    #[arg(long)]
+    corners: bool,
+    /// Check the margins on the nonlinear loop (one controller, one alpha): fly it at
+    /// 0.8x and 1.25x of each gain margin and of the delay margin.
+    #[arg(long)]
+    verify: bool,
+    /// Require both gain margins at least DB from 0 dB (exit 1 when a case fails).
+    #[arg(long, value_name = "DB", allow_hyphen_values = true)]
+    require_gm: Option<f64>,
+    /// Require a phase margin of at least DEG.
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    require_pm: Option<f64>,
+    /// Require a delay margin of at least S seconds.
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    require_dm: Option<f64>,
+    /// Worker threads for a sweep (default: all cores). The output does not depend on it.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    threads: Option<u64>,
+    /// Output directory (nothing is written without it).
+    #[arg(long, short)]
+    out: Option<PathBuf>,
+    /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -367,12 +435,19 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match dispatch(cli) {
+    let code = match dispatch(cli) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
+            return ExitCode::from(2);
+        }
+    };
+    match stdout_failed() {
+        Some(e) => {
+            eprintln!("error: writing to standard output: {e}");
             ExitCode::from(2)
         }
+        None => code,
     }
 }
 
@@ -380,7 +455,8 @@ fn main() -> ExitCode {
 /// named (`rpfc run --help`, `rpfc campaign merge --help`), else `rpfc --help`.
 fn help_pointer() -> String {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let subs = ["run", "compare", "reproduce", "timing", "campaign", "scenarios", "plot", "flight-condition"];
+    let subs =
+        ["run", "compare", "reproduce", "timing", "campaign", "scenarios", "plot", "flight-condition", "margins"];
     match args.iter().find(|a| !a.starts_with('-')) {
         Some(sub) if subs.contains(&sub.as_str()) => {
             let nested = args.iter().skip_while(|a| *a != sub).nth(1);
@@ -399,7 +475,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Run { controller, opts } => cmd_run(controller.0, opts),
         Command::Compare { controllers, opts } => cmd_compare(&kinds(&controllers), opts),
-        Command::Reproduce { out, seed, force: _ } => cmd_reproduce(&out, seed),
+        Command::Reproduce { out, seed, force } => cmd_reproduce(&out, seed, force),
         Command::Campaign {
             action: Some(CampaignAction::Merge { dirs, out, requirements, force, x_scale }), ..
         } => cmd_merge(&dirs, &out, &requirements, force, x_scale.scale()),
@@ -410,6 +486,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         }
         Command::Plot { dir, window, out } => cmd_plot(&dir, window.as_deref(), out.as_deref()),
         Command::FlightCondition { mach, altitude, alpha, json } => cmd_flight_condition(mach, altitude, alpha, json),
+        Command::Margins(args) => cmd_margins(args),
         Command::Scenarios { action } => cmd_scenarios(action.unwrap_or(ScenariosAction::List)),
     }
 }
@@ -446,11 +523,15 @@ fn cmd_compare(kinds: &[ControllerKind], opts: FlyOpts) -> Result<ExitCode> {
     if let Some(staged) = staged {
         commit(staged)?;
     }
-    outln!(
-        "{} (seed {seed}): {}",
-        output::escape_controls(&scenario.name),
-        output::escape_controls(&scenario.description)
-    );
+    if scenario.description.is_empty() {
+        outln!("{} (seed {seed})", output::escape_controls(&scenario.name));
+    } else {
+        outln!(
+            "{} (seed {seed}): {}",
+            output::escape_controls(&scenario.name),
+            output::escape_controls(&scenario.description)
+        );
+    }
     out!("{}", compare::table(&rows));
     if let Some(dir) = &out {
         outln!(
@@ -487,9 +568,25 @@ fn commit(staged: StagedDir) -> Result<()> {
     let c = staged.commit()?;
     if let Some(kept) = c.kept {
         eprintln!(
-            "warning: the previous output held a file rpfc did not write; it was kept as {}",
+            "warning: the previous output could not be removed whole (a file appeared in it or cannot be deleted); what is left of it is in {}",
             output::shown(&kept)
         );
+    }
+    Ok(())
+}
+
+/// A requirement on a controller that is not run is a typo, not a failed design: exit 2
+/// before the campaign.
+fn check_requirement_controllers(reqs: &[campaign::Requirement], kinds: &[ControllerKind]) -> Result<()> {
+    for r in reqs {
+        if !kinds.contains(&r.controller) {
+            anyhow::bail!(
+                "--require '{}': controller {} is not in this campaign ({})",
+                r.text,
+                r.controller.name(),
+                kinds.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
+            );
+        }
     }
     Ok(())
 }
@@ -532,6 +629,7 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
         equal_noise: args.equal_noise,
     };
     c.validate()?;
+    check_requirement_controllers(&args.requirements, &c.controllers)?;
     let staged = StagedDir::new(out, args.force)?;
     let [first, end] = c.range();
     let total = end - first;
@@ -560,13 +658,26 @@ fn cmd_merge(
     force: bool,
     x_scale: rpfc_sim::report::plot::XScale,
 ) -> Result<ExitCode> {
-    output::check_target(out, force)?;
+    let target = output::check_target(out, force)?;
+    for d in dirs {
+        if let Ok(shard) = std::fs::canonicalize(d) {
+            if shard.starts_with(target.path()) || target.path().starts_with(&shard) {
+                anyhow::bail!(
+                    "--out {}: it is (or holds, or is inside) the shard directory {}; merge into a new directory",
+                    output::shown(out),
+                    output::shown(d)
+                );
+            }
+        }
+    }
     // every shard checked (manifest, digests, settings, ranges) before anything is written
     let shards = campaign::Shards::open(dirs)?;
     let staged = StagedDir::new(out, force)?;
     // rows verified while they are streamed into the staged directory: nothing is
     // committed unless every shard passes
-    let summary = shards.merge_into_drawn(&staged, x_scale)?;
+    let kinds: Vec<ControllerKind> = shards.manifest().controllers.iter().filter_map(|n| n.parse().ok()).collect();
+    check_requirement_controllers(reqs, &kinds)?;
+    let summary = shards.merge_checked(&staged, x_scale, Some(&campaign::refly))?;
     commit(staged)?;
     out!("{}", campaign::summary_markdown(&summary));
     outln!("\nmerged {} shards into {}", dirs.len(), out.display());
@@ -609,10 +720,10 @@ fn cmd_timing(spec: &str, kinds: &[ControllerKind], repeats: usize) -> Result<Ex
     Ok(ExitCode::SUCCESS)
 }
 
-fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>) -> Result<ExitCode> {
+fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>, force: bool) -> Result<ExitCode> {
     let start = std::time::Instant::now();
     // the main job is re-runnable: it replaces its own earlier report (never anything else)
-    let staged = StagedDir::new(out, true)?;
+    let staged = StagedDir::new_as(out, force, "reproduce")?;
     let results = progress::with_progress("reproduce", "runs", reproduce::paper_runs(), |p| {
         reproduce::run_paper_counted(seed, p)
     })?;
@@ -789,4 +900,77 @@ fn cmd_scenarios(action: ScenariosAction) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
+    use analysis::files::{self, Requirements};
+    let scenario = Scenario::load(&args.scenario)?;
+    let alphas = files::parse_alphas(&args.alpha).map_err(anyhow::Error::msg)?;
+    let req = Requirements::new(args.require_gm, args.require_pm, args.require_dm).map_err(anyhow::Error::msg)?;
+    let kinds = match args.controller {
+        Some(c) => vec![c.0],
+        None if args.controllers.is_empty() => ControllerKind::ALL.to_vec(),
+        None => kinds(&args.controllers),
+    };
+    let single = kinds.len() == 1 && alphas.len() == 1 && !args.corners;
+    if args.verify && !single {
+        anyhow::bail!("--verify: expected one controller and one --alpha value, without --corners");
+    }
+    let staged = args.out.as_deref().map(|dir| StagedDir::new(dir, args.force)).transpose()?;
+    let start = std::time::Instant::now();
+    let mut written: Vec<&str> = vec![];
+    let (rows, text) = if single {
+        let a = analysis::analyze(&scenario, kinds[0], alphas[0])?;
+        let mut m = a.margins.clone();
+        if args.verify {
+            m.verification = Some(analysis::verify::verify(&scenario, &a)?);
+        }
+        if let Some(staged) = &staged {
+            for (name, bytes) in analysis::files::single_point_files(&a, &m)? {
+                staged.write(name, bytes)?;
+                written.push(name);
+            }
+        }
+        let text = files::text_summary(&m);
+        (vec![m], text)
+    } else {
+        let cases = analysis::sweep::cases(&kinds, &alphas, args.corners);
+        let progress = std::sync::atomic::AtomicUsize::new(0);
+        let rows = analysis::sweep::run(&scenario, &cases, args.threads.map(|t| t as usize), &progress)?;
+        if let Some(staged) = &staged {
+            for (name, bytes) in analysis::files::sweep_files(&scenario.name, &rows)? {
+                staged.write(name, bytes)?;
+                written.push(name);
+            }
+        }
+        (rows, String::new())
+    };
+    let (summary, pass) = files::summary_md(&scenario.name, &rows, &req);
+    if let Some(staged) = staged {
+        staged.write("summary.md", summary.as_bytes())?;
+        commit(staged)?;
+    }
+    out!("{text}");
+    if !single {
+        out!("{summary}");
+        outln!("\n{} cases in {:.2} s", rows.len(), start.elapsed().as_secs_f64());
+    } else if !req.is_empty() {
+        out!("{}", summary.split_once("## Requirements").map(|(_, r)| format!("requirements{r}")).unwrap_or_default());
+    }
+    if let Some(dir) = &args.out {
+        written.push("summary.md");
+        outln!("wrote {}/: {}", output::shown(dir), written.join(", "));
+    }
+    let verified = rows.iter().flat_map(|m| m.verification.iter().flatten()).all(|v| v.stable == v.predicted_stable);
+    if !verified {
+        eprintln!("the nonlinear loop disagrees with the linear margins");
+    }
+    if pass && verified {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        if !pass {
+            eprintln!("a requirement failed");
+        }
+        Ok(ExitCode::from(1))
+    }
 }

@@ -8,11 +8,13 @@ pub mod ecdf;
 pub mod findings;
 pub mod fly;
 pub mod html;
+pub mod margins_plot;
 pub mod outdir;
 pub mod output;
 pub mod plot;
 pub mod replot;
 pub mod reproduce;
+pub mod review_margins;
 
 /// Text for one cell of a Markdown table: `|` escaped (`\|`), line breaks and other
 /// control characters as spaces, so a cell never splits a row.

@@ -174,15 +174,64 @@ fn line_column(text: &str, at: usize) -> (usize, usize) {
 fn parse_error(text: &str, origin: &str, e: &toml::de::Error) -> ScenarioError {
     // toml's message is one line; a line break in it comes from the input (a key or a
     // string) and is escaped by `Display`
-    let message = clip(e.message().trim(), MAX_MESSAGE_CHARS);
+    let message = clip(&plain_types(e.message().trim()), MAX_MESSAGE_CHARS);
     let message = match e.span() {
         Some(span) => {
             let (line, column) = line_column(text, span.start);
-            format!("line {line}, column {column}: {message}")
+            match field_at(text, span.start) {
+                // a value of the wrong type: name the field (unless the message does)
+                Some(field) if message.starts_with("invalid") && !message.contains(&field) => {
+                    format!("line {line}, column {column}: {field}: {message}")
+                }
+                _ => format!("line {line}, column {column}: {message}"),
+            }
         }
         None => message,
     };
     ScenarioError::Parse { origin: origin.to_string(), message }
+}
+
+/// serde's Rust type names in words (`expected f64` -> `expected a number`).
+fn plain_types(message: &str) -> String {
+    let mut m = message.to_string();
+    for (rust, words) in [
+        ("expected f64", "expected a number"),
+        ("expected u64", "expected a whole number >= 0"),
+        ("expected u32", "expected a whole number >= 0"),
+        ("expected u16", "expected a whole number >= 0"),
+        ("expected a boolean", "expected true or false"),
+    ] {
+        m = m.replace(rust, words);
+    }
+    // `expected struct Noise` and the like: a table
+    if let Some(i) = m.find("expected struct ") {
+        let end = m[i + 16..].find(|c: char| !c.is_alphanumeric()).map_or(m.len(), |j| i + 16 + j);
+        m.replace_range(i..end, "expected a table");
+    }
+    m
+}
+
+/// The dotted key (`noise.alpha`) whose value holds byte `offset` of `text`: the key of
+/// that line's `key = value`, under the last `[table]` header above it.
+fn field_at(text: &str, offset: usize) -> Option<String> {
+    let offset = offset.min(text.len());
+    let start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[start..].lines().next().unwrap_or("");
+    let key = line.split_once('=').map(|(k, _)| k.trim().trim_matches('"').to_string())?;
+    if key.is_empty() || key.starts_with('[') || key.starts_with('#') || offset < start + line.find('=')? {
+        return None;
+    }
+    let table = text[..start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('[') && !l.starts_with("[["))
+        .map(|l| l.trim_start_matches('[').split(']').next().unwrap_or("").trim().to_string());
+    let dotted = match table {
+        Some(t) if !t.is_empty() => format!("{t}.{key}"),
+        _ => key,
+    };
+    Some(escape_controls(&dotted).into_owned())
 }
 
 /// Longest parser message kept in an error (characters).
@@ -298,6 +347,38 @@ impl Default for IolEsoSettings {
     }
 }
 
+/// A perturbation of the loop at the plant input, for checking stability margins on the
+/// nonlinear loop: the truth plant receives `input_gain * u(t - input_delay)` instead of
+/// the controller's command `u(t)` (before `t = 0` the command is the one the run starts
+/// from: 0 from rest). The controllers do not know: an NDO still uses its own `u`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoopSettings {
+    /// Gain on the plant input (-), in (0, 100]. Default 1.
+    pub input_gain: f64,
+    /// Delay of the plant input (s), in [0, 1], a whole multiple of `integration_step`.
+    /// Default 0.
+    pub input_delay: f64,
+}
+
+impl Default for LoopSettings {
+    fn default() -> Self {
+        Self { input_gain: 1.0, input_delay: 0.0 }
+    }
+}
+
+impl LoopSettings {
+    /// Gain 1 and no delay: the plant receives the command itself.
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The delay in RK4 steps of length `h` (s).
+    pub fn delay_steps(&self, h: f64) -> usize {
+        (self.input_delay / h).round().max(0.0) as usize
+    }
+}
+
 /// Metric settings.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -370,6 +451,8 @@ pub struct Scenario {
     pub offset_windows: Vec<[f64; 2]>,
     /// Recovery-time definition, if any.
     pub recovery: Option<Recovery>,
+    /// The plant-input perturbation (`[loop]`).
+    pub loop_settings: LoopSettings,
     /// The file as read (validated), for reproducibility.
     pub file: ScenarioFile,
 }
@@ -548,9 +631,24 @@ impl Scenario {
         }
         if path.is_file() {
             let text = read_limited(&path, spec)?;
+            if text.trim().is_empty() {
+                // an empty file is most likely a failed write (`show-run ... > x.toml` on a
+                // full disk), not a wish for every default: say so
+                return Err(ScenarioError::Io {
+                    path: escape_controls(spec).into_owned(),
+                    message: "the file is empty (write at least one key, e.g. `duration = 10`, or give a preset)"
+                        .into(),
+                });
+            }
             let stem = path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_else(|| "scenario".into());
             let stem = clip(&escape_controls(&stem), MAX_NAME_CHARS);
             return Self::from_toml(&text, spec, &stem);
+        }
+        if std::fs::metadata(&path).is_ok() {
+            return Err(ScenarioError::Io {
+                path: escape_controls(spec).into_owned(),
+                message: "it exists but is not a regular file (a directory, device or pipe)".into(),
+            });
         }
         Err(ScenarioError::Unknown { name: spec.to_string(), available: presets::names().join(", ") })
     }
@@ -780,6 +878,17 @@ impl Scenario {
                 Some(Recovery { from, until, band })
             }
         };
+        let lp = file.loop_settings;
+        c.positive("loop.input_gain", lp.input_gain, 100.0, "")?;
+        c.range("loop.input_delay", lp.input_delay, B::In(0.0), B::In(1.0), "s")?;
+        let steps = lp.input_delay / h;
+        if (steps - steps.round()).abs() > 1e-9 * steps.max(1.0) {
+            return Err(c.fail(
+                "loop.input_delay",
+                num(lp.input_delay),
+                &format!("a whole multiple of integration_step ({} s)", num(h)),
+            ));
+        }
         Ok(Self {
             name: file.name.clone().unwrap_or_else(|| default_name.to_string()),
             description: file.description.clone(),
@@ -799,6 +908,7 @@ impl Scenario {
             iol_eso: file.iol_eso,
             offset_windows,
             recovery,
+            loop_settings: lp,
             file,
         })
     }
@@ -957,6 +1067,22 @@ mod tests {
     }
 
     #[test]
+    fn loop_table() {
+        let s = Scenario::from_toml("[loop]\ninput_gain = 2.5\ninput_delay = 0.007", "t", "t").unwrap();
+        assert_eq!((s.loop_settings.input_gain, s.loop_settings.delay_steps(s.integration_step)), (2.5, 7));
+        assert!(s.to_toml().contains("[loop]"));
+        assert!(!Scenario::load("fig2").unwrap().to_toml().contains("[loop]"), "absent: not written");
+        let err = |t: &str| Scenario::from_toml(t, "t", "t").unwrap_err().to_string();
+        assert_eq!(
+            err("[loop]\ninput_delay = 0.0015"),
+            "scenario t: loop.input_delay = 0.0015: expected a whole multiple of integration_step (0.001 s)"
+        );
+        assert_eq!(err("[loop]\ninput_gain = 0"), "scenario t: loop.input_gain = 0: expected a number in (0, 100]");
+        assert_eq!(err("[loop]\ninput_delay = 2"), "scenario t: loop.input_delay = 2: expected a number in [0, 1] s");
+        assert!(err("[loop]\ngain = 2").contains("unknown field `gain`"));
+    }
+
+    #[test]
     fn default_offset_windows_fit_the_run() {
         let s = Scenario::from_toml("duration = 4.0", "t", "t").unwrap();
         assert_eq!(s.offset_windows, vec![[1.5, 1.9], [3.5, 3.9]]);
@@ -1006,7 +1132,15 @@ mod tests {
         }
         // wrong types deep in a table
         let e = Scenario::from_toml("[servo]\nrate_limit = \"fast\"", "my.toml", "t").unwrap_err();
-        assert!(e.to_string().starts_with("scenario my.toml: line 2, column 14: invalid type: string"), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "scenario my.toml: line 2, column 14: servo.rate_limit: invalid type: string \"fast\", expected a number"
+        );
+        // top-level keys and tables, and Rust's type names in words
+        let e = Scenario::from_toml("duration = \"2\"", "my.toml", "t").unwrap_err();
+        assert!(e.to_string().ends_with("duration: invalid type: string \"2\", expected a number"), "{e}");
+        let e = Scenario::from_toml("noise = 3", "my.toml", "t").unwrap_err();
+        assert!(e.to_string().ends_with("noise: invalid type: integer `3`, expected a table"), "{e}");
     }
 
     #[test]
