@@ -22,10 +22,10 @@ def test_exception_types():
 
 
 def test_docstrings_everywhere():
-    for obj in [rpfc, rpfc.Scenario, rpfc.Run, rpfc.Campaign, rpfc.Controller, rpfc.ScenarioError,
-                rpfc.run, rpfc.compare, rpfc.campaign, rpfc.reproduce, rpfc.presets, rpfc.controllers]:
+    for obj in [rpfc, rpfc.Scenario, rpfc.Run, rpfc.Campaign, rpfc.Controller, rpfc.Margins, rpfc.ScenarioError,
+                rpfc.margins, rpfc.run, rpfc.compare, rpfc.campaign, rpfc.reproduce, rpfc.presets, rpfc.controllers]:
         assert obj.__doc__ and len(obj.__doc__) > 20, obj
-    for cls in [rpfc.Scenario, rpfc.Run, rpfc.Campaign, rpfc.Controller]:
+    for cls in [rpfc.Scenario, rpfc.Run, rpfc.Campaign, rpfc.Controller, rpfc.Margins]:
         for name, member in vars(cls).items():
             if not name.startswith("_"):
                 assert member.__doc__, f"{cls.__name__}.{name}"

@@ -17,6 +17,7 @@ Units are the paper's: degrees, deg/s, deg/s^2, seconds. Errors in a scenario ra
 from ._rpfc import (
     Campaign,
     Controller,
+    Margins,
     Run,
     Scenario,
     ScenarioError,
@@ -24,6 +25,7 @@ from ._rpfc import (
     campaign,
     compare,
     controllers,
+    margins,
     presets,
     reproduce,
     run,
@@ -32,6 +34,7 @@ from ._rpfc import (
 __all__ = [
     "Campaign",
     "Controller",
+    "Margins",
     "Run",
     "Scenario",
     "ScenarioError",
@@ -39,6 +42,7 @@ __all__ = [
     "campaign",
     "compare",
     "controllers",
+    "margins",
     "presets",
     "reproduce",
     "run",

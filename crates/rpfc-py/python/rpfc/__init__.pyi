@@ -2,7 +2,7 @@
 deg/s^2, s."""
 
 import os
-from typing import Any, Dict, List, Optional, Sequence, Union, final
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -12,6 +12,7 @@ __version__: str
 __all__ = [
     "Campaign",
     "Controller",
+    "Margins",
     "Run",
     "Scenario",
     "ScenarioError",
@@ -19,6 +20,7 @@ __all__ = [
     "campaign",
     "compare",
     "controllers",
+    "margins",
     "presets",
     "reproduce",
     "run",
@@ -139,6 +141,30 @@ class Controller:
     def name(self) -> str: ...
     @property
     def scenario(self) -> Scenario: ...
+
+@final
+class Margins:
+    """The stability margins of one operating point (`rpfc.margins`)."""
+
+    @property
+    def margins(self) -> Dict[str, Any]:
+        """margins.json as a dict."""
+    @property
+    def loop(
+        self,
+    ) -> Optional[
+        Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], float]
+    ]:
+        """(a, b, c, d, dt) of L(z) broken at the plant input: `control.ss(*m.loop)`;
+        None without an operating point."""
+    @property
+    def states(self) -> List[Tuple[str, str]]:
+        """The loop's states: (name, unit)."""
+    def save(self, dir: _PathLike, force: bool = False) -> str:
+        """Write what `rpfc margins --out DIR` writes for one operating point."""
+
+def margins(scenario: Scenario, controller: str = "pfc-ndo", alpha: float = 0.0, verify: bool = False) -> Margins:
+    """The stability margins at the command alpha (deg), as `rpfc margins`."""
 
 def run(scenario: Scenario, controller: str = "pfc-ndo", seed: Optional[int] = None) -> Run:
     """Fly one controller, as `rpfc run` (seed None: the scenario's)."""

@@ -1,0 +1,60 @@
+"""rpfc.margins: the CLI's margins.json and loop.json; the loop for python-control."""
+
+import json
+
+import numpy as np
+import pytest
+
+import rpfc
+from conftest import run_cli
+
+CASES = [("fig2", c, a) for c in rpfc.controllers() for a in (0.0, 10.0)] + [("nominal", "pfc-ndo", -5.0)]
+
+
+@pytest.mark.parametrize("preset, controller, alpha", CASES)
+def test_margins_equal_the_cli(cli, tmp_path, preset, controller, alpha):
+    m = rpfc.margins(rpfc.Scenario.preset(preset), controller, alpha=alpha)
+    out = tmp_path / "cli"
+    run_cli(cli, "margins", "-s", preset, "-c", controller, "--alpha", str(alpha), "--out", str(out))
+    assert m.margins == json.loads((out / "margins.json").read_text())
+    loop = json.loads((out / "loop.json").read_text())
+    a, b, c, d, dt = m.loop
+    for mine, theirs in [(a, loop["a"]), (b, loop["b"]), (c, loop["c"]), (d, loop["d"])]:
+        assert mine.dtype == np.float64 and mine.tolist() == theirs
+    assert dt == loop["dt"] == 0.01
+    assert m.states == [(s["name"], s["unit"]) for s in loop["states"]]
+    # save writes the CLI's files
+    m.save(tmp_path / "py")
+    names = sorted(p.name for p in out.iterdir())
+    assert sorted(p.name for p in (tmp_path / "py").iterdir()) == names
+    for name in names:
+        if name != ".rpfc-output":
+            assert (tmp_path / "py" / name).read_bytes() == (out / name).read_bytes(), name
+
+
+def test_the_loop_for_python_control():
+    control = pytest.importorskip("control")
+    m = rpfc.margins(rpfc.Scenario.preset("fig2"), "sdre", alpha=0.0)
+    L = control.ss(*m.loop)
+    assert L.dt == 0.01 and L.nstates == len(m.states) == 3
+    cl = np.linalg.eigvals(control.feedback(L, 1).A)
+    mine = np.array([complex(re, im) for re, im in m.margins["closed_loop_poles"]])
+    assert max(min(abs(mine - p)) for p in cl) < 1e-9
+    for crossing in m.margins["crossings"]["gain"]:
+        w = crossing["frequency_rad_s"]
+        assert abs(abs(complex(L(np.exp(1j * w * L.dt)).squeeze())) - 1) < 1e-9
+    assert repr(m).startswith('Margins("fig2", "sdre", alpha 0: GM ')
+
+
+def test_infeasible_trim_and_verification():
+    fig2 = rpfc.Scenario.preset("fig2")
+    m = rpfc.margins(fig2.replace(**{"uncertainty.f2": -0.3, "uncertainty.b2": 0.3}), "pfc", alpha=10.0)
+    assert not m.margins["trim_feasible"] and m.loop is None and m.states == []
+    assert "did not settle" in m.margins["trim"]["failure"]
+    v = rpfc.margins(fig2, "sdre", alpha=10.0, verify=True).margins["verification"]
+    assert v and all(x["stable"] == x["predicted_stable"] for x in v)
+    assert "verification" not in rpfc.margins(fig2, "sdre", alpha=10.0).margins
+    with pytest.raises(ValueError, match=r"alpha = 91: expected a number within ±90 deg"):
+        rpfc.margins(fig2, "pfc", alpha=91)
+    with pytest.raises(ValueError, match="unknown controller"):
+        rpfc.margins(fig2, "pd")
