@@ -1,0 +1,202 @@
+//! Scenario errors: one line each, naming the file, the field, the value given and what
+//! is accepted; control characters escaped; TOML parse errors with line and column.
+
+use super::*;
+
+/// Why a scenario could not be loaded.
+///
+/// Every message is one line: control characters in it (from a file name, a key or a
+/// value) are escaped (`\n`, `\u{1b}`), long values are shortened, and the input text is
+/// never echoed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ScenarioError {
+    /// The TOML could not be parsed into a scenario (syntax error, unknown key, wrong type).
+    Parse {
+        /// The file or preset.
+        origin: String,
+        /// Where (`line L, column C: `, when known) and the parser's message, one line.
+        message: String,
+    },
+    /// A field has a value outside its accepted range.
+    Invalid {
+        /// The file or preset.
+        origin: String,
+        /// The field, as in the file (e.g. `noise.alpha`).
+        field: String,
+        /// The value given.
+        value: String,
+        /// What is accepted.
+        expected: String,
+    },
+    /// Neither a preset nor a readable file.
+    Unknown {
+        /// What was asked for.
+        name: String,
+        /// The preset names.
+        available: String,
+    },
+    /// The file exists but could not be read.
+    Io {
+        /// The path.
+        path: String,
+        /// The OS error.
+        message: String,
+    },
+    /// The file is larger than [`MAX_FILE_BYTES`]; it was not read.
+    TooLarge {
+        /// The path.
+        origin: String,
+        /// Its size in bytes (from its metadata), or how much was read of it.
+        bytes: u64,
+        /// `bytes` is a lower bound: the file grew, or has no known size.
+        at_least: bool,
+    },
+    /// The name given is both a preset and a file in the current directory.
+    Ambiguous {
+        /// What was asked for.
+        name: String,
+    },
+}
+
+impl std::fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let line = match self {
+            Self::Parse { origin, message } => format!("scenario {origin}: {message}"),
+            Self::Invalid { origin, field, value, expected } => {
+                format!("scenario {origin}: {field} = {value}: expected {expected}")
+            }
+            Self::Unknown { name, available } => {
+                format!("unknown scenario '{name}': not a preset (available: {available}) and no such file")
+            }
+            Self::Io { path, message } => format!("cannot read scenario file {path}: {message}"),
+            Self::TooLarge { origin, bytes, at_least } => format!(
+                "scenario {origin}: file is {}{bytes} bytes: expected at most {} MiB",
+                if *at_least { "at least " } else { "" },
+                MAX_FILE_BYTES >> 20
+            ),
+            Self::Ambiguous { name } => format!(
+                "'{name}' is both a preset and a file in this directory: write ./{name} for the file, or rename it"
+            ),
+        };
+        f.write_str(&escape_controls(&line))
+    }
+}
+
+/// `s` with every control character escaped (`\n`, `\t`, `\u{1b}`): nothing in an error
+/// message may move the cursor, change colours or start a new line on a terminal.
+pub fn escape_controls(s: &str) -> std::borrow::Cow<'_, str> {
+    if !s.chars().any(char::is_control) {
+        return std::borrow::Cow::Borrowed(s);
+    }
+    let mut out = String::with_capacity(s.len() + 8);
+    for c in s.chars() {
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    std::borrow::Cow::Owned(out)
+}
+
+/// At most `max` characters of `s`, with `...` when shortened.
+pub(super) fn clip(s: &str, max: usize) -> String {
+    match s.char_indices().nth(max) {
+        Some((i, _)) => format!("{}...", &s[..i]),
+        None => s.to_string(),
+    }
+}
+
+/// A number as written in messages: plain for magnitudes in [1e-4, 1e5), else in
+/// exponent form (`1e308`, not 309 digits).
+pub(super) fn num(v: f64) -> String {
+    let a = v.abs();
+    if !v.is_finite() || a == 0.0 || (1e-4..1e5).contains(&a) {
+        v.to_string()
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// 1-based line and column (in characters) of byte offset `at` of `text`.
+pub(super) fn line_column(text: &str, at: usize) -> (usize, usize) {
+    let mut at = at.min(text.len());
+    while !text.is_char_boundary(at) {
+        at -= 1;
+    }
+    let before = &text[..at];
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    (before.bytes().filter(|&b| b == b'\n').count() + 1, before[line_start..].chars().count() + 1)
+}
+
+/// The parser's error as one line: where, then toml's message without its excerpt of the
+/// input (`toml::de::Error`'s `Display` quotes the whole offending line).
+pub(super) fn parse_error(text: &str, origin: &str, e: &toml::de::Error) -> ScenarioError {
+    // toml's message is one line; a line break in it comes from the input (a key or a
+    // string) and is escaped by `Display`
+    let message = clip(&plain_types(e.message().trim()), MAX_MESSAGE_CHARS);
+    let message = match e.span() {
+        Some(span) => {
+            let (line, column) = line_column(text, span.start);
+            match field_at(text, span.start) {
+                // a value of the wrong type: name the field (unless the message does)
+                Some(field) if message.starts_with("invalid") && !message.contains(&field) => {
+                    format!("line {line}, column {column}: {field}: {message}")
+                }
+                _ => format!("line {line}, column {column}: {message}"),
+            }
+        }
+        None => message,
+    };
+    ScenarioError::Parse { origin: origin.to_string(), message }
+}
+
+/// serde's Rust type names in words (`expected f64` -> `expected a number`).
+pub(super) fn plain_types(message: &str) -> String {
+    let mut m = message.to_string();
+    for (rust, words) in [
+        ("expected f64", "expected a number"),
+        ("expected u64", "expected a whole number >= 0"),
+        ("expected u32", "expected a whole number >= 0"),
+        ("expected u16", "expected a whole number >= 0"),
+        ("expected a boolean", "expected true or false"),
+    ] {
+        m = m.replace(rust, words);
+    }
+    // `expected struct Noise` and the like: a table
+    if let Some(i) = m.find("expected struct ") {
+        let end = m[i + 16..].find(|c: char| !c.is_alphanumeric()).map_or(m.len(), |j| i + 16 + j);
+        m.replace_range(i..end, "expected a table");
+    }
+    m
+}
+
+/// The dotted key (`noise.alpha`) whose value holds byte `offset` of `text`: the key of
+/// that line's `key = value`, under the last `[table]` header above it.
+pub(super) fn field_at(text: &str, offset: usize) -> Option<String> {
+    let offset = offset.min(text.len());
+    let start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[start..].lines().next().unwrap_or("");
+    let key = line.split_once('=').map(|(k, _)| k.trim().trim_matches('"').to_string())?;
+    if key.is_empty() || key.starts_with('[') || key.starts_with('#') || offset < start + line.find('=')? {
+        return None;
+    }
+    let table = text[..start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('[') && !l.starts_with("[["))
+        .map(|l| l.trim_start_matches('[').split(']').next().unwrap_or("").trim().to_string());
+    let dotted = match table {
+        Some(t) if !t.is_empty() => format!("{t}.{key}"),
+        _ => key,
+    };
+    Some(escape_controls(&dotted).into_owned())
+}
+
+/// Longest parser message kept in an error (characters).
+pub(super) const MAX_MESSAGE_CHARS: usize = 400;
+
+/// Longest value kept in an error (characters).
+pub(super) const MAX_VALUE_CHARS: usize = 120;

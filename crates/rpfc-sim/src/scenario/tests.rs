@@ -1,0 +1,270 @@
+//! Tests of scenario loading and validation.
+
+use super::*;
+
+#[test]
+fn presets_load() {
+    for name in presets::names() {
+        let s = Scenario::load(name).unwrap();
+        assert_eq!(s.name, name);
+        assert_eq!(s.steps(), 1000);
+        assert_eq!(s.substeps(), 10);
+    }
+    let fig4 = Scenario::load("fig4").unwrap();
+    assert_eq!(fig4.noise.alpha, 0.1);
+    assert_eq!(fig4.uncertainty.tau, 0.1);
+    let fig7 = Scenario::load("fig7").unwrap();
+    assert_eq!(fig7.disturbance.d2, -232.0);
+    assert_eq!(fig7.recovery, Some(Recovery { from: 2.0, until: 3.9, band: 0.5 }));
+}
+
+#[test]
+fn rejects_unknown_keys_and_bad_values() {
+    let e = Scenario::from_toml("durations = 3", "t", "t").unwrap_err();
+    assert!(e.to_string().contains("unknown field `durations`"), "{e}");
+    let e = Scenario::from_toml("[noise]\nalpha = -1", "t", "t").unwrap_err();
+    assert!(e.to_string().contains("noise.alpha = -1"), "{e}");
+    let e = Scenario::from_toml("integration_step = 0.003", "t", "t").unwrap_err();
+    assert!(e.to_string().contains("integration_step"), "{e}");
+    let e = Scenario::from_toml("[reference]\nkind = \"sine\"\namplitude = 1\nfrequency = 1\nfoo = 2", "t", "t")
+        .unwrap_err();
+    assert!(e.to_string().contains("foo"), "{e}");
+    assert!(matches!(Scenario::load("fig9"), Err(ScenarioError::Unknown { .. })));
+}
+
+#[test]
+fn loop_table() {
+    let s = Scenario::from_toml("[loop]\ninput_gain = 2.5\ninput_delay = 0.007", "t", "t").unwrap();
+    assert_eq!((s.loop_settings.input_gain, s.loop_settings.delay_steps(s.integration_step)), (2.5, 7));
+    assert!(s.to_toml().contains("[loop]"));
+    assert!(!Scenario::load("fig2").unwrap().to_toml().contains("[loop]"), "absent: not written");
+    let err = |t: &str| Scenario::from_toml(t, "t", "t").unwrap_err().to_string();
+    assert_eq!(
+        err("[loop]\ninput_delay = 0.0015"),
+        "scenario t: loop.input_delay = 0.0015: expected a whole multiple of integration_step (0.001 s)"
+    );
+    assert_eq!(err("[loop]\ninput_gain = 0"), "scenario t: loop.input_gain = 0: expected a number in (0, 100]");
+    assert_eq!(err("[loop]\ninput_delay = 2"), "scenario t: loop.input_delay = 2: expected a number in [0, 1] s");
+    assert!(err("[loop]\ngain = 2").contains("unknown field `gain`"));
+}
+
+#[test]
+fn default_offset_windows_fit_the_run() {
+    let s = Scenario::from_toml("duration = 4.0", "t", "t").unwrap();
+    assert_eq!(s.offset_windows, vec![[1.5, 1.9], [3.5, 3.9]]);
+    let s = Scenario::from_toml("duration = 1.0", "t", "t").unwrap();
+    assert!(s.offset_windows.is_empty());
+    let s = Scenario::from_toml("[reference]\nkind = \"step\"\nfinal = 5.0\ntime = 1.0", "t", "t").unwrap();
+    assert_eq!(s.offset_windows, vec![[0.5, 0.9], [9.5, 10.0]]);
+}
+
+#[test]
+fn round_trip_toml() {
+    let s = Scenario::load("fig6").unwrap();
+    let again = Scenario::from_toml(&s.to_toml(), "rt", "fig6").unwrap();
+    assert_eq!(again.file, s.file);
+    // the default integration step is written out, so the file says what was flown
+    let s = Scenario::from_toml("duration = 2.0", "rt", "rt").unwrap();
+    assert_eq!(s.file.integration_step, Some(file::DEFAULT_INTEGRATION_STEP));
+    assert!(s.to_toml().contains("integration_step = 0.001"), "{}", s.to_toml());
+    let again = Scenario::from_toml(&s.to_toml(), "rt", "rt").unwrap();
+    assert_eq!(again, s);
+}
+
+/// A unique, empty temporary directory for one test.
+fn temp_dir(test: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("rpfc-sim-{}-{test}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn parse_errors_are_one_line_with_line_and_column() {
+    let e = Scenario::from_toml("duration = 10.0\n\ncontrol_period = \n", "my.toml", "t").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "scenario my.toml: line 3, column 18: string values must be quoted, expected literal string"
+    );
+    // columns count characters, not bytes
+    let e = Scenario::from_toml("description = \"é\" durée = 1", "my.toml", "t").unwrap_err();
+    assert!(e.to_string().starts_with("scenario my.toml: line 1, column 19: "), "{e}");
+    // a huge line is neither echoed nor repeated: the message stays short
+    let long = "x".repeat(1 << 20);
+    for text in [format!("duration = {long}"), format!("duration = \"{long}\""), format!("{long} = 1")] {
+        let msg = Scenario::from_toml(&text, "my.toml", "t").unwrap_err().to_string();
+        assert!(msg.len() < 1000 && !msg.contains('\n'), "{} chars: {}", msg.len(), &msg[..200.min(msg.len())]);
+        assert!(msg.starts_with("scenario my.toml: line 1, column "), "{msg}");
+    }
+    // wrong types deep in a table
+    let e = Scenario::from_toml("[servo]\nrate_limit = \"fast\"", "my.toml", "t").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "scenario my.toml: line 2, column 14: servo.rate_limit: invalid type: string \"fast\", expected a number"
+    );
+    // top-level keys and tables, and Rust's type names in words
+    let e = Scenario::from_toml("duration = \"2\"", "my.toml", "t").unwrap_err();
+    assert!(e.to_string().ends_with("duration: invalid type: string \"2\", expected a number"), "{e}");
+    let e = Scenario::from_toml("noise = 3", "my.toml", "t").unwrap_err();
+    assert!(e.to_string().ends_with("noise: invalid type: integer `3`, expected a table"), "{e}");
+}
+
+#[test]
+fn fixed_size_arrays_need_exactly_their_length() {
+    for (text, expect) in [
+        ("[ndo]\ngains = [1, 2, 3, 4]", "line 2, column 9: ndo.gains: expected exactly 3 numbers"),
+        ("[sdre]\nq = [1, 2, 3, \"four\"]", "sdre.q: expected exactly 3 numbers [q_alpha, q_q, q_delta], found 4"),
+        ("[sdre]\nq = [1, 2]", "sdre.q: expected exactly 3 numbers [q_alpha, q_q, q_delta], found 2"),
+        ("[ndo]\ngains = 5", "exactly 3 numbers"),
+        (
+            "[metrics]\noffset_windows = [[1, 2, 3]]",
+            "metrics.offset_windows[0]: expected exactly 2 numbers [t0, t1], found 3",
+        ),
+        (
+            "[metrics]\noffset_windows = [[1]]",
+            "metrics.offset_windows[0]: expected exactly 2 numbers [t0, t1], found 1 element",
+        ),
+        ("[reference]\nkind = \"table\"\npoints = [[0, 1, 2]]", "reference.points[0]: expected exactly 2"),
+    ] {
+        let e = Scenario::from_toml(text, "t", "t").unwrap_err().to_string();
+        assert!(e.contains(expect), "{text}: {e}");
+    }
+    let s = Scenario::from_toml("[ndo]\ngains = [1, 2, 3]\n[metrics]\noffset_windows = [[1, 2]]", "t", "t").unwrap();
+    assert_eq!((s.ndo.gains, s.offset_windows), ([1.0, 2.0, 3.0], vec![[1.0, 2.0]]));
+}
+
+#[test]
+fn paper_references_take_no_other_key() {
+    for kind in ["eq27", "eq28"] {
+        let e = Scenario::from_toml(&format!("[reference]\nkind = \"{kind}\"\nvalue = 3"), "t", "t").unwrap_err();
+        assert!(e.to_string().contains("unknown field `value`"), "{e}");
+        assert!(Scenario::from_toml(&format!("[reference]\nkind = \"{kind}\""), "t", "t").is_ok());
+    }
+}
+
+#[test]
+fn timing_is_checked_in_order_and_names_defaults() {
+    let err = |text: &str| Scenario::from_toml(text, "t", "t").unwrap_err().to_string();
+    assert_eq!(
+        err("duration = 0.005"),
+        "scenario t: duration = 0.005: expected a number in [control_period = 0.01, 3600] s"
+    );
+    assert_eq!(err("control_period = 1e-10"), "scenario t: control_period = 1e-10: expected a number in [0.0001, 1] s");
+    // a huge period is reported as itself, not as a problem of the default step
+    assert_eq!(err("control_period = 1e6"), "scenario t: control_period = 1e6: expected a number in [0.0001, 1] s");
+    assert_eq!(
+        err("control_period = 0.0005"),
+        "scenario t: integration_step (default 0.001) = 0.001: expected at most control_period (0.0005 s)"
+    );
+    assert!(err("control_period = 0.0005\nintegration_step = 0.001").contains(": integration_step = 0.001: "));
+    let s = Scenario::from_toml("duration = 0.01", "t", "t").unwrap();
+    assert_eq!(s.steps(), 1);
+}
+
+#[test]
+fn files_over_16_mib_are_refused_unread() {
+    let dir = temp_dir("big");
+    let path = dir.join("big.toml");
+    let f = std::fs::File::create(&path).unwrap();
+    f.set_len(4 << 30).unwrap(); // sparse: nothing is written
+    drop(f);
+    let spec = path.to_str().unwrap();
+    let e = Scenario::load(spec).unwrap_err();
+    assert_eq!(e, ScenarioError::TooLarge { origin: spec.to_string(), bytes: 4 << 30, at_least: false });
+    assert_eq!(e.to_string(), format!("scenario {spec}: file is 4294967296 bytes: expected at most 16 MiB"));
+    // just at the limit is read (and then rejected by the parser, being all zeros)
+    std::fs::File::create(&path).unwrap().set_len(MAX_FILE_BYTES).unwrap();
+    assert!(matches!(Scenario::load(spec), Err(ScenarioError::Parse { .. })));
+    std::fs::File::create(&path).unwrap().set_len(MAX_FILE_BYTES + 1).unwrap();
+    assert!(matches!(Scenario::load(spec), Err(ScenarioError::TooLarge { bytes, .. }) if bytes == MAX_FILE_BYTES + 1));
+    // not UTF-8: where, without the bytes
+    std::fs::write(&path, b"duration = 1.0\nname = \"\xff\"").unwrap();
+    let e = Scenario::load(spec).unwrap_err().to_string();
+    assert!(e.ends_with(": line 2, column 9: not UTF-8 text (invalid byte at offset 23)"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_preset_name_that_is_also_a_file_is_refused() {
+    let dir = temp_dir("shadow");
+    let load = |spec: &str| Scenario::load_in(spec, Some(&dir));
+    // no such file: the preset
+    assert_eq!(load("fig4").unwrap(), Scenario::load("fig4").unwrap());
+    std::fs::write(dir.join("fig4"), "duration = 2.0").unwrap();
+    let e = load("fig4").unwrap_err();
+    assert_eq!(e, ScenarioError::Ambiguous { name: "fig4".into() });
+    assert_eq!(
+        e.to_string(),
+        "'fig4' is both a preset and a file in this directory: write ./fig4 for the file, or rename it"
+    );
+    let s = load("./fig4").unwrap();
+    assert_eq!((s.name.as_str(), s.duration), ("fig4", 2.0));
+    // a spec ending in .toml or with a separator is always a file
+    assert!(matches!(load("fig4.toml"), Err(ScenarioError::Unknown { .. })));
+    std::fs::write(dir.join("fig4.toml"), "duration = 3.0").unwrap();
+    assert_eq!(load("fig4.toml").unwrap().duration, 3.0);
+    // a directory of that name is not a file
+    std::fs::create_dir(dir.join("fig2")).unwrap();
+    assert_eq!(load("fig2").unwrap().name, "fig2");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn control_characters_never_reach_the_terminal() {
+    let check = |e: ScenarioError, expect: &str| {
+        let msg = e.to_string();
+        assert!(!msg.chars().any(char::is_control), "{msg:?}");
+        assert!(msg.contains(expect), "{msg}");
+    };
+    // in the origin, in a key, in a value
+    check(Scenario::from_toml("durations = 1", "my\u{1b}[2J.toml", "t").unwrap_err(), "scenario my\\u{1b}[2J.toml: ");
+    check(
+        Scenario::from_toml("\"\\u001b]0;x\\u0007\" = 1", "t", "t").unwrap_err(),
+        "unknown field `\\u{1b}]0;x\\u{7}`",
+    );
+    check(
+        Scenario::from_toml("[reference]\nkind = \"sq\\nuare\"", "t", "t").unwrap_err(),
+        "unknown variant `sq\\nuare`",
+    );
+    check(ScenarioError::Unknown { name: "a\rb".into(), available: String::new() }, "unknown scenario 'a\\rb'");
+    assert_eq!(escape_controls("tab\there\u{7f}"), "tab\\there\\u{7f}");
+    assert_eq!(escape_controls("plain ±90 °"), "plain ±90 °");
+    // names and descriptions with control characters are refused, long names too
+    check(
+        Scenario::from_toml("name = \"a\\u001bb\"", "t", "t").unwrap_err(),
+        "name = \"a\\u{1b}b\": expected text without control characters",
+    );
+    check(Scenario::from_toml("description = \"a\\tb\"", "t", "t").unwrap_err(), "description = \"a\\tb\"");
+    let long = format!("name = \"{}\"", "é".repeat(201));
+    check(Scenario::from_toml(&long, "t", "t").unwrap_err(), "(201 characters): expected at most 200 characters");
+    assert!(Scenario::from_toml(&format!("name = \"{}\"", "é".repeat(200)), "t", "t").is_ok());
+    // the default name from a file stem is escaped
+    let dir = temp_dir("ctl");
+    let path = dir.join("odd\u{1b}name.toml");
+    std::fs::write(&path, "duration = 1.0").unwrap();
+    assert_eq!(Scenario::load(path.to_str().unwrap()).unwrap().name, "odd\\u{1b}name");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn every_input_is_bounded() {
+    let err = |text: &str| Scenario::from_toml(text, "my.toml", "t").unwrap_err().to_string();
+    assert_eq!(
+        err("[disturbance]\nd2 = 1e308"),
+        "scenario my.toml: disturbance.d2 = 1e308: expected a number within ±10000 deg/s²"
+    );
+    assert!(err("[reference]\nkind = \"sine\"\namplitude = 60\noffset = 40\nfrequency = 1")
+        .contains("reference.amplitude = 60: expected |offset| + |amplitude| <= 90 deg (offset = 40)"));
+    // the bounds themselves are accepted
+    let edge = "duration = 1000.0\ncontrol_period = 1.0\nintegration_step = 0.0001\n\
+        [reference]\nkind = \"sine\"\namplitude = 45\noffset = -45\nfrequency = 1000\nphase = -1e6\nstart = 1e6\n\
+        [disturbance]\nd1 = 1000\nd2 = -10000\nd3 = -1000\n[uncertainty]\nf1 = 10\ntau = -0.999\n\
+        [noise]\nalpha = 10\nq = 10\ndelta = 0\niol_eso_alpha = 10\n\
+        [servo]\nposition_limit = 90\ncommand_limit = 90\nrate_limit = 1e5\n\
+        [pfc]\nrise_time = 100\n[ndo]\ngains = [1e4, 1e4, 1e4]\n[sdre]\nq = [1e12, 1e12, 1e12]\nr = 1e12\n\
+        [iol_eso]\ncontrol_bandwidth = 1e4\nobserver_bandwidth = 1e4\nprefilter_bandwidth = 1e4\n\
+        [metrics]\nrecovery_from = 0\nrecovery_band = 180";
+    let s = Scenario::from_toml(edge, "t", "t").unwrap();
+    assert_eq!(s.substeps() * s.steps(), 10_000_000);
+    assert_eq!(Scenario::from_toml("duration = 3600", "t", "t").unwrap().steps(), 360_000);
+}
