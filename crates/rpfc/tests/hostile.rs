@@ -428,3 +428,51 @@ fn long_directory_names_and_new_parents_work() {
     assert!(s.work().join(&out).join("trace.csv").exists());
     s.assert_intact();
 }
+
+// 8. Unbounded memory
+
+/// The child's peak resident set so far (`VmHWM` of /proc/<pid>/status, kB), if readable.
+fn peak_rss_kb(pid: u32) -> Option<u64> {
+    let status = fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+}
+
+/// Follow a child's peak RSS (VmHWM only grows) until it exits; the last reading before
+/// the exit (polled every 5 ms).
+fn run_and_measure(s: &Scratch, args: &[&str]) -> (Output, u64) {
+    let mut child =
+        rpfc().args(args).current_dir(s.work()).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let mut peak = 0;
+    while child.try_wait().unwrap().is_none() {
+        if let Some(kb) = peak_rss_kb(child.id()) {
+            peak = peak.max(kb);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    (child.wait_with_output().unwrap(), peak)
+}
+
+/// An hour of simulated flight (360 000 samples; the trace holds 360 000 rows, 87 MB)
+/// runs in a few MB: the trace is streamed, the metrics are online, a campaign keeps no
+/// trace. Today's 15-byte scenario held 1.25 GB in `run` and 10 GB in a campaign.
+#[test]
+fn memory_does_not_grow_with_the_runs_length() {
+    if !Path::new("/proc/self/status").exists() {
+        return; // no way to read a child's peak RSS here
+    }
+    let s = Scratch::new();
+    let sc = s.file("hour.toml", "duration = 3600\n");
+    let (o, run_kb) = run_and_measure(&s, &["run", "-s", &sc, "-c", "pfc-ndo", "--out", "r"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(fs::metadata(s.work().join("r/trace.csv")).unwrap().len() > 50_000_000);
+    let (o, camp_kb) =
+        run_and_measure(&s, &["campaign", "-s", &sc, "--samples", "4", "--controllers", "pfc-ndo", "--out", "c"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(run_kb > 0 && camp_kb > 0);
+    assert!(run_kb < 64 * 1024, "run --out peaked at {run_kb} kB");
+    assert!(camp_kb < 64 * 1024, "campaign peaked at {camp_kb} kB");
+    s.assert_intact();
+}
