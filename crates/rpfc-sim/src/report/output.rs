@@ -85,22 +85,15 @@ impl<W: Write> Recorder for TraceWriter<W> {
             return;
         }
         self.line.clear();
-        let values =
-            [s.t, s.alpha_ref, s.x[0], s.x[1], s.x[2], s.u, s.meas[0], s.meas[1], s.meas[2], s.d[0], s.d[1], s.d[2]];
-        for (i, v) in values.into_iter().enumerate() {
+        // the row's layout is defined once, in `columns::trace_row`; its NaN (no d_hat)
+        // is an empty cell: a recorded sample holds no other non-finite number
+        for (i, v) in crate::report::columns::trace_row(s).into_iter().enumerate() {
             if i > 0 {
                 self.line.push(b',');
             }
-            self.number(v);
-        }
-        match s.d_hat {
-            Some(h) => {
-                for v in h {
-                    self.line.push(b',');
-                    self.number(v);
-                }
+            if !v.is_nan() {
+                self.number(v);
             }
-            None => self.line.extend_from_slice(b",,,"),
         }
         self.line.push(b'\n');
         if let Err(e) = self.out.write_all(&self.line) {
@@ -140,24 +133,8 @@ mod tests {
             let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
             w.write_record(TRACE_HEADER.split(',')).unwrap();
             for s in &run.samples {
-                let mut f: Vec<Option<f64>> = vec![
-                    s.t,
-                    s.alpha_ref,
-                    s.x[0],
-                    s.x[1],
-                    s.x[2],
-                    s.u,
-                    s.meas[0],
-                    s.meas[1],
-                    s.meas[2],
-                    s.d[0],
-                    s.d[1],
-                    s.d[2],
-                ]
-                .into_iter()
-                .map(Some)
-                .collect();
-                f.extend(s.d_hat.map(|h| h.map(Some)).unwrap_or([None; 3]));
+                let f: Vec<Option<f64>> =
+                    crate::report::columns::trace_row(s).into_iter().map(|v| (!v.is_nan()).then_some(v)).collect();
                 w.serialize(f).unwrap();
             }
             let theirs = String::from_utf8(w.into_inner().unwrap()).unwrap();
