@@ -260,7 +260,7 @@ pub fn run_scenario_toml(manifest: &Manifest, i: usize) -> Result<String, Campai
     let (p, signs) = batch::sample(manifest.seed, manifest.mode, &manifest.bounds, i);
     let mut file = scenario.file.clone();
     file.uncertainty = Uncertainty { f1: p[0], b1: p[1], f2: p[2], b2: p[3], tau: p[4] };
-    file.disturbance = Disturbance { d1: p[5], d2: p[6], d3: p[7] };
+    file.disturbance = file.disturbance.with_constants(Disturbance { d1: p[5], d2: p[6], d3: p[7] });
     file.seed = manifest.seed;
     file.noise.stream = 2 * i as u64 + 1;
     if manifest.equal_noise {

@@ -15,7 +15,10 @@
 //! ([`Termination::Diverged`]); the trace then holds the rows before that instant, all
 //! finite.
 
+type Vector4 = rpfc_core::nalgebra::Vector4<f64>;
 use rpfc_core::{Controller, Measurement, Telemetry, Vector3};
+
+use crate::hardware::Hardware;
 
 use crate::controllers::ControllerKind;
 use crate::plant::Plant;
@@ -276,30 +279,53 @@ pub fn simulate_from(
     let reference = &scenario.reference;
     let mut x = start.x;
     let mut input = PlantInput::new(scenario, start.u_before);
+    // the realism tables, if the scenario has any (none: the paper's loop, unchanged)
+    let mut hw = Some(Hardware::new(scenario, noise)).filter(|hw| !hw.is_ideal());
+    // the second-order servo's velocity state (deg/s), from rest
+    let mut servo_rate = 0.0;
     let mut termination = Termination::Completed;
     'outer: for k in 0..n {
         let t = instant(k, ts);
         let z = noise.triple();
-        let meas = Measurement {
-            alpha: x[0] + noise_std[0] * z[0],
-            q: x[1] + noise_std[1] * z[1],
-            delta: x[2] + noise_std[2] * z[2],
+        let (meas, measured) = match hw.as_mut() {
+            None => {
+                let m = [x[0] + noise_std[0] * z[0], x[1] + noise_std[1] * z[1], x[2] + noise_std[2] * z[2]];
+                (m, m)
+            }
+            Some(hw) => {
+                let v = [noise_std[0] * z[0], noise_std[1] * z[1], noise_std[2] * z[2]];
+                let s = hw.sensors.sample(k, &[x[0], x[1], x[2]], &v);
+                (s.received, s.output)
+            }
         };
+        let meas = Measurement { alpha: meas[0], q: meas[1], delta: meas[2] };
         let u = controller.update(t, &meas, reference);
         let nominal = input.is_identity();
         if !nominal {
             input.push(k, u);
         }
         // the plant's input now: the command itself, or input_gain * u(t - input_delay)
-        let held = plant.with_command(if nominal { u } else { input.at(k, 0) });
-        let xdot = held.derivative(&x);
+        let u0 = if nominal { u } else { input.at(k, 0) };
+        let extra0 = hw.as_mut().map(|hw| hw.exogenous.step(t, h));
+        let held = match &extra0 {
+            None => plant.with_command(u0),
+            Some(e) => plant.with_command_plus(u0, e),
+        };
+        let servo2 = hw.as_ref().and_then(|hw| hw.servo);
+        let xdot = match &servo2 {
+            None => held.derivative(&x),
+            Some(s) => {
+                let d = s.derivative(&held, u0, &Vector4::new(x[0], x[1], x[2], servo_rate));
+                Vector3::new(d.x, d.y, d.z)
+            }
+        };
         let d = plant.lumped_disturbance_from(&x, &xdot, u);
         let sample = Sample {
             t,
             alpha_ref: reference.value(t),
             x: [x[0], x[1], x[2]],
             u,
-            meas: [meas.alpha, meas.q, meas.delta],
+            meas: measured,
             d: [d[0], d[1], d[2]],
             d_hat: controller.telemetry().d_hat.map(|v| [v[0], v[1], v[2]]),
         };
@@ -317,14 +343,35 @@ pub fn simulate_from(
         }
         recorder.record(&sample);
         for j in 0..sub {
-            // the first stage of the first sub-step is the derivative recorded above
-            x = if j == 0 {
-                held.rk4_step_from(&x, &xdot, h)
-            } else if nominal {
-                held.rk4_step(&x, h)
-            } else {
-                plant.with_command(input.at(k, j)).rk4_step(&x, h)
+            let before = x;
+            x = match hw.as_mut() {
+                // the first stage of the first sub-step is the derivative recorded above
+                None if j == 0 => held.rk4_step_from(&x, &xdot, h),
+                None if nominal => held.rk4_step(&x, h),
+                None => plant.with_command(input.at(k, j)).rk4_step(&x, h),
+                Some(hw) => {
+                    let uj = if nominal { u } else { input.at(k, j) };
+                    let held_j = if j == 0 {
+                        held
+                    } else {
+                        plant.with_command_plus(uj, &hw.exogenous.step(t + j as f64 * h, h))
+                    };
+                    match &servo2 {
+                        None if j == 0 => held_j.rk4_step_from(&x, &xdot, h),
+                        None => held_j.rk4_step(&x, h),
+                        Some(s) => {
+                            let y = s.rk4_step(&held_j, uj, &Vector4::new(x[0], x[1], x[2], servo_rate), h);
+                            servo_rate = y.w;
+                            Vector3::new(y.x, y.y, y.z)
+                        }
+                    }
+                }
             };
+            if let Some(hw) = hw.as_mut() {
+                if hw.sensors.filters() {
+                    hw.sensors.integrate(&[before[0], before[1], before[2]], &[x[0], x[1], x[2]]);
+                }
+            }
             if let Some(reason) = diverged(&x) {
                 termination = Termination::Diverged { t: t + (j + 1) as f64 * h, reason };
                 break 'outer;

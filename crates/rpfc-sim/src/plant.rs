@@ -62,11 +62,49 @@ pub struct ServoLimits {
     /// Soft limit of the command, `|u| <= command_limit` (deg), applied by every
     /// controller, in (0, 90] in a scenario. The paper: 20.
     pub command_limit: f64,
+    /// The truth servo's dynamics (the controllers keep their first-order design model).
+    /// Default: the paper's first-order lag.
+    #[serde(skip_serializing_if = "ServoModel::is_first_order")]
+    pub model: ServoModel,
+    /// Natural frequency of the second-order servo (rad/s), in (0, 1e4] with
+    /// `natural_frequency * integration_step <= 0.5`; only with `model = "second-order"`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub natural_frequency: Option<f64>,
+    /// Damping ratio of the second-order servo (-), in (0, 10]; only with
+    /// `model = "second-order"`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damping: Option<f64>,
 }
 
 impl Default for ServoLimits {
     fn default() -> Self {
-        Self { position_limit: 20.0, rate_limit: 250.0, command_limit: 20.0 }
+        Self {
+            position_limit: 20.0,
+            rate_limit: 250.0,
+            command_limit: 20.0,
+            model: ServoModel::FirstOrder,
+            natural_frequency: None,
+            damping: None,
+        }
+    }
+}
+
+/// The truth servo's model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ServoModel {
+    /// `delta' = (u - delta) / tau` (eq 1, the paper).
+    #[default]
+    FirstOrder,
+    /// `delta'' = wn^2 (u - delta) - 2 zeta wn delta'`, with `wn` and `zeta` of
+    /// `[servo] natural_frequency` and `damping` (see [`crate::hardware::servo`]).
+    SecondOrder,
+}
+
+impl ServoModel {
+    /// The paper's model.
+    pub fn is_first_order(&self) -> bool {
+        *self == Self::FirstOrder
     }
 }
 
@@ -160,6 +198,18 @@ impl Plant {
         HeldPlant::new(self, u)
     }
 
+    /// [`with_command`](Self::with_command) with the exogenous inputs `extra` added to the
+    /// constant disturbances `[Δd1, Δd2, Δd3]` (time-varying disturbances and gusts, held
+    /// over one integration step: [`crate::hardware`]).
+    #[inline(always)]
+    pub fn with_command_plus(&self, u: f64, extra: &[f64; 3]) -> HeldPlant {
+        let mut held = HeldPlant::new(self, u);
+        held.d1 += extra[0];
+        held.d2 += extra[1];
+        held.servo_drive += extra[2];
+        held
+    }
+
     /// The true state derivative `x' = F(x, u)` with the servo limits.
     #[inline]
     pub fn derivative(&self, x: &Vector3, u: f64) -> Vector3 {
@@ -234,9 +284,9 @@ impl HeldPlant {
         }
     }
 
-    /// The true state derivative `x' = F(x, u)` with the servo limits.
+    /// `[alpha', q']` at `x` (deg/s, deg/s^2): the airframe's part of the derivative.
     #[inline(always)]
-    pub fn derivative(&self, x: &Vector3) -> Vector3 {
+    pub fn airframe_rates(&self, x: &Vector3) -> [f64; 2] {
         let (alpha, q, delta) = (x.x, x.y, x.z);
         let c = rpfc_core::math::cos_deg(alpha);
         let aa = alpha.abs();
@@ -244,6 +294,27 @@ impl HeldPlant {
         let alpha_dot =
             ((self.c1[0] * a2 + self.c1[1] * aa + self.c1[2]) * alpha + self.bb1 * delta) * c + (q + self.d1);
         let q_dot = (self.c2[0] * a2 + self.c2[1] * aa + self.c2[2]) * alpha + (self.bb2 * delta + self.d2);
+        [alpha_dot, q_dot]
+    }
+
+    /// The servo's disturbance input `Δd3` plus any exogenous part (deg/s), given the
+    /// command it was built with: `servo_drive - u / tau'`.
+    #[inline(always)]
+    pub fn servo_disturbance(&self, u: f64) -> f64 {
+        self.servo_drive - u * self.inv_tau
+    }
+
+    /// The hard limits `(position, rate)` (deg, deg/s).
+    #[inline(always)]
+    pub fn limits(&self) -> (f64, f64) {
+        (self.pos, self.rate)
+    }
+
+    /// The true state derivative `x' = F(x, u)` with the servo limits.
+    #[inline(always)]
+    pub fn derivative(&self, x: &Vector3) -> Vector3 {
+        let [alpha_dot, q_dot] = self.airframe_rates(x);
+        let delta = x.z;
         let mut delta_dot = self.servo_drive - delta * self.inv_tau;
         delta_dot = if delta_dot > self.rate {
             self.rate

@@ -230,7 +230,7 @@ impl rpfc_core::Reference for ReferenceSignal {
     }
 }
 
-fn table_value(points: &[[f64; 2]], interpolation: Interpolation, t: f64) -> f64 {
+pub(crate) fn table_value(points: &[[f64; 2]], interpolation: Interpolation, t: f64) -> f64 {
     let Some(first) = points.first() else {
         return 0.0;
     };

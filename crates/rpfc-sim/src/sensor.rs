@@ -23,6 +23,18 @@ pub struct NoiseStream {
     rng: ChaCha8Rng,
     /// The sine branch of the last Box-Muller pair, not yet used.
     spare: Option<f64>,
+    /// `(seed, run)` it was made from.
+    id: (u64, u64),
+}
+
+/// What a [`NoiseStream::sibling`] is for: each purpose has its own key.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u64)]
+pub enum Purpose {
+    /// Random sensor dropouts.
+    Dropouts = 0xD809_0075_5EED_0001,
+    /// The Dryden gust's white noise.
+    Gust = 0x6057_0D27_DE11_0002,
 }
 
 impl NoiseStream {
@@ -31,7 +43,28 @@ impl NoiseStream {
     pub fn new(seed: u64, run: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(run);
-        Self { rng, spare: None }
+        Self { rng, spare: None, id: (seed, run) }
+    }
+
+    /// An independent stream for `purpose`, of the same `(seed, run)` (ChaCha8 keyed by
+    /// the seed mixed with the purpose, same stream number): whatever this stream has
+    /// drawn, the sibling starts from its beginning, and the noise draws are never shifted
+    /// by it.
+    ///
+    /// ```
+    /// use rpfc_sim::sensor::{NoiseStream, Purpose};
+    /// let mut a = NoiseStream::new(1, 5);
+    /// let mut d1 = a.sibling(Purpose::Dropouts);
+    /// a.triple();
+    /// let mut d2 = a.sibling(Purpose::Dropouts);
+    /// assert_eq!(d1.uniform(), d2.uniform());
+    /// assert_ne!(NoiseStream::new(1, 5).uniform(), NoiseStream::new(1, 5).sibling(Purpose::Gust).uniform());
+    /// ```
+    pub fn sibling(&self, purpose: Purpose) -> Self {
+        let (seed, run) = self.id;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ purpose as u64);
+        rng.set_stream(run);
+        Self { rng, spare: None, id: (seed ^ purpose as u64, run) }
     }
 
     /// A uniform number in (0, 1].

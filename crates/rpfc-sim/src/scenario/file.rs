@@ -10,8 +10,9 @@ use rpfc_core::AirframeParams;
 use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
+use super::hardware::{DisturbanceFile, Gust, SensorSettings};
 use super::{IolEsoSettings, LoopSettings, MetricsSettings, NdoSettings, Noise, PfcSettings, SdreSettings};
-use crate::plant::{Disturbance, ServoLimits, Uncertainty};
+use crate::plant::{ServoLimits, Uncertainty};
 use crate::reference::ReferenceSignal;
 
 /// A scenario file, as written.
@@ -54,9 +55,10 @@ pub struct ScenarioFile {
     /// Parameter uncertainties of the truth plant (fractions).
     #[serde(default)]
     pub uncertainty: Uncertainty,
-    /// External disturbances of the truth plant.
+    /// External disturbances of the truth plant: each channel a constant (the paper) or
+    /// a time-varying signal ([`DisturbanceSignal`](super::hardware::DisturbanceSignal)).
     #[serde(default)]
-    pub disturbance: Disturbance,
+    pub disturbance: DisturbanceFile,
     /// Measurement noise.
     #[serde(default)]
     pub noise: Noise,
@@ -83,6 +85,13 @@ pub struct ScenarioFile {
     /// written back when absent.
     #[serde(default, rename = "loop", skip_serializing_if = "LoopSettings::is_default")]
     pub loop_settings: LoopSettings,
+    /// The sensors between the state and the controller (`[sensor.alpha]`, `[sensor.q]`,
+    /// `[sensor.delta]`). Absent: ideal (state plus `[noise]`); not written back when absent.
+    #[serde(default, skip_serializing_if = "SensorSettings::is_empty")]
+    pub sensor: SensorSettings,
+    /// A vertical gust (`[gust]`). Absent: still air.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gust: Option<Gust>,
 }
 
 fn default_duration() -> f64 {

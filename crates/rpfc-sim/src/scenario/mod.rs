@@ -28,9 +28,11 @@
 
 mod error;
 pub(crate) mod file;
+pub mod hardware;
 pub mod presets;
 pub mod replace;
 mod settings;
+mod validate_hardware;
 
 use error::{clip, line_column, num, parse_error, MAX_MESSAGE_CHARS, MAX_VALUE_CHARS};
 pub use error::{escape_controls, ScenarioError};
@@ -91,6 +93,13 @@ pub struct Scenario {
     pub recovery: Option<Recovery>,
     /// The plant-input perturbation (`[loop]`).
     pub loop_settings: LoopSettings,
+    /// The sensors (`[sensor.*]`).
+    pub sensor: hardware::SensorSettings,
+    /// The time-varying parts of the disturbances, `[d1, d2, d3]` (added to the constants
+    /// of [`disturbance`](Self::disturbance), which are 0 on those channels).
+    pub disturbance_signals: [Option<hardware::DisturbanceSignal>; 3],
+    /// A vertical gust.
+    pub gust: Option<hardware::Gust>,
     /// The file as read (validated), for reproducibility.
     pub file: ScenarioFile,
 }
@@ -412,10 +421,7 @@ impl Scenario {
         c.fraction("uncertainty.f2", u.f2)?;
         c.fraction("uncertainty.b2", u.b2)?;
         c.fraction("uncertainty.tau", u.tau)?;
-        let d = &file.disturbance;
-        c.within("disturbance.d1", d.d1, 1000.0, "deg/s")?;
-        c.within("disturbance.d2", d.d2, 10_000.0, "deg/s²")?;
-        c.within("disturbance.d3", d.d3, 1000.0, "deg/s")?;
+        validate_hardware::disturbances(&c, &file.disturbance, duration)?;
         let n = &file.noise;
         c.range("noise.alpha", n.alpha, B::In(0.0), B::In(10.0), "deg")?;
         c.range("noise.q", n.q, B::In(0.0), B::In(10.0), "deg/s")?;
@@ -427,6 +433,11 @@ impl Scenario {
         c.positive("servo.position_limit", s.position_limit, 90.0, "deg")?;
         c.positive("servo.rate_limit", s.rate_limit, 1e5, "deg/s")?;
         c.positive("servo.command_limit", s.command_limit, 90.0, "deg")?;
+        validate_hardware::servo(&c, s, h)?;
+        validate_hardware::sensors(&c, &file.sensor, duration)?;
+        if let Some(g) = &file.gust {
+            validate_hardware::gust(&c, g)?;
+        }
         let p = &file.pfc;
         c.positive("pfc.rise_time", p.rise_time, 100.0, "s")?;
         let cp = CoincidencePoints::new(&p.coincidence)
@@ -537,7 +548,10 @@ impl Scenario {
             reference: file.reference.clone(),
             airframe: file.airframe,
             uncertainty: file.uncertainty,
-            disturbance: file.disturbance,
+            disturbance: file.disturbance.constants(),
+            disturbance_signals: file.disturbance.signals(),
+            sensor: file.sensor.clone(),
+            gust: file.gust,
             noise: file.noise,
             servo: file.servo,
             pfc: file.pfc.clone(),

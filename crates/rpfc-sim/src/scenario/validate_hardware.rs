@@ -1,0 +1,181 @@
+//! Validation of the hardware-realism keys ([`super::hardware`], `[servo] model`).
+
+use super::error::num;
+use super::hardware::{DisturbanceFile, DisturbanceSignal, DisturbanceValue, Gust, SensorSettings};
+use super::{Checker, ScenarioError, B, MAX_REFERENCE_TIME};
+use crate::plant::{ServoLimits, ServoModel};
+
+/// Most listed dropout times per channel.
+const MAX_DROPOUTS: usize = 100_000;
+
+/// Each channel's constant within its bound, or its signal's values within it.
+pub(super) fn disturbances(c: &Checker, d: &DisturbanceFile, duration: f64) -> Result<(), ScenarioError> {
+    for (i, (value, (bound, unit))) in
+        d.channels().into_iter().zip([(1000.0, "deg/s"), (10_000.0, "deg/s²"), (1000.0, "deg/s")]).enumerate()
+    {
+        let field = format!("disturbance.d{}", i + 1);
+        match value {
+            DisturbanceValue::Constant(v) => {
+                c.within(&field, *v, bound, unit)?;
+            }
+            DisturbanceValue::Signal(s) => signal(c, &field, s, bound, unit, duration)?,
+        }
+    }
+    Ok(())
+}
+
+fn signal(
+    c: &Checker,
+    field: &str,
+    s: &DisturbanceSignal,
+    bound: f64,
+    unit: &str,
+    duration: f64,
+) -> Result<(), ScenarioError> {
+    let time = |name: &str, v: f64| {
+        c.range(&format!("{field}.{name}"), v, B::In(0.0), B::In(MAX_REFERENCE_TIME), "s").map(|_| ())
+    };
+    match s {
+        DisturbanceSignal::Step { value, time: t } => {
+            c.within(&format!("{field}.value"), *value, bound, unit)?;
+            time("time", *t)
+        }
+        DisturbanceSignal::Sine { amplitude, frequency, phase } => {
+            c.within(&format!("{field}.amplitude"), *amplitude, bound, unit)?;
+            c.range(&format!("{field}.frequency"), *frequency, B::In(0.0), B::In(1000.0), "Hz")?;
+            c.within(&format!("{field}.phase"), *phase, 1e6, "rad")?;
+            Ok(())
+        }
+        DisturbanceSignal::Ramp { rate, start } => {
+            time("start", *start)?;
+            let reach = (rate * (duration - start).max(0.0)).abs();
+            if !(rate.is_finite() && reach <= bound) {
+                return Err(c.fail(
+                    &format!("{field}.rate"),
+                    num(*rate),
+                    &format!(
+                        "a slope that stays within ±{} {unit} until the end of the run (|rate| <= {} per s)",
+                        num(bound),
+                        num(bound / (duration - start).max(1e-9))
+                    ),
+                ));
+            }
+            Ok(())
+        }
+        DisturbanceSignal::Table { points, .. } => {
+            if points.is_empty() {
+                return Err(c.fail(&format!("{field}.points"), "[]", "at least one [t, value] point"));
+            }
+            let mut last = f64::NEG_INFINITY;
+            for (i, p) in points.iter().enumerate() {
+                let f = format!("{field}.points[{i}]");
+                if !(p[0].is_finite() && p[0] >= 0.0 && p[0] <= MAX_REFERENCE_TIME && p[0] > last) {
+                    return Err(c.fail(
+                        &f,
+                        format!("{p:?}"),
+                        &format!("[t, value] with t in [0, {}] s, times strictly increasing", num(MAX_REFERENCE_TIME)),
+                    ));
+                }
+                if !(p[1].is_finite() && p[1].abs() <= bound) {
+                    return Err(c.fail(
+                        &f,
+                        format!("{p:?}"),
+                        &format!("[t, value] with value within ±{} {unit}", num(bound)),
+                    ));
+                }
+                last = p[0];
+            }
+            Ok(())
+        }
+    }
+}
+
+/// `[servo] model`: the second-order servo needs its natural frequency and damping, and
+/// the RK4 step must resolve it; the first-order one takes neither.
+pub(super) fn servo(c: &Checker, s: &ServoLimits, h: f64) -> Result<(), ScenarioError> {
+    match s.model {
+        ServoModel::FirstOrder => {
+            for (name, v) in [("servo.natural_frequency", s.natural_frequency), ("servo.damping", s.damping)] {
+                if let Some(v) = v {
+                    return Err(c.fail(
+                        name,
+                        num(v),
+                        "no value with model = \"first-order\" (set model = \"second-order\")",
+                    ));
+                }
+            }
+            Ok(())
+        }
+        ServoModel::SecondOrder => {
+            let Some(wn) = s.natural_frequency else {
+                return Err(c.fail(
+                    "servo.natural_frequency",
+                    "(absent)",
+                    "a natural frequency in (0, 1e4] rad/s with model = \"second-order\"",
+                ));
+            };
+            let Some(zeta) = s.damping else {
+                return Err(c.fail(
+                    "servo.damping",
+                    "(absent)",
+                    "a damping ratio in (0, 10] with model = \"second-order\"",
+                ));
+            };
+            c.positive("servo.natural_frequency", wn, 1e4, "rad/s")?;
+            if wn * h > 0.5 {
+                return Err(c.fail(
+                    "servo.natural_frequency",
+                    num(wn),
+                    &format!(
+                        "at most 0.5 / integration_step = {} rad/s (RK4 resolves the servo; lower integration_step)",
+                        num(0.5 / h)
+                    ),
+                ));
+            }
+            c.positive("servo.damping", zeta, 10.0, "")?;
+            Ok(())
+        }
+    }
+}
+
+/// `[sensor.alpha]`, `[sensor.q]`, `[sensor.delta]`.
+pub(super) fn sensors(c: &Checker, s: &SensorSettings, duration: f64) -> Result<(), ScenarioError> {
+    for (ch, name, bias_bound, unit) in [
+        (s.alpha.as_ref(), "alpha", 90.0, "deg"),
+        (s.q.as_ref(), "q", 1000.0, "deg/s"),
+        (s.delta.as_ref(), "delta", 90.0, "deg"),
+    ] {
+        let Some(ch) = ch else { continue };
+        let f = |k: &str| format!("sensor.{name}.{k}");
+        c.within(&f("bias"), ch.bias, bias_bound, unit)?;
+        c.range(&f("filter_time_constant"), ch.filter_time_constant, B::In(0.0), B::In(10.0), "s")?;
+        if ch.delay > 1000 {
+            return Err(c.fail(&f("delay"), ch.delay, "a whole number of control periods in 0..=1000"));
+        }
+        c.range(&f("quantization"), ch.quantization, B::In(0.0), B::In(10.0), unit)?;
+        c.range(&f("dropout_rate"), ch.dropout_rate, B::In(0.0), B::In(1.0), "")?;
+        if ch.dropouts.len() > MAX_DROPOUTS {
+            return Err(c.fail(&f("dropouts"), format!("{} times", ch.dropouts.len()), "at most 100000 times"));
+        }
+        for (i, t) in ch.dropouts.iter().enumerate() {
+            c.range(&format!("sensor.{name}.dropouts[{i}]"), *t, B::In(0.0), B::In(duration), "s")?;
+        }
+    }
+    Ok(())
+}
+
+/// `[gust]`.
+pub(super) fn gust(c: &Checker, g: &Gust) -> Result<(), ScenarioError> {
+    match g {
+        Gust::Dryden { sigma, length } => {
+            c.range("gust.sigma", *sigma, B::In(0.0), B::In(100.0), "m/s")?;
+            c.positive("gust.length", *length, 1e5, "m")?;
+        }
+        Gust::OneMinusCosine { amplitude, length, start } => {
+            c.within("gust.amplitude", *amplitude, 100.0, "m/s")?;
+            c.positive("gust.length", *length, 1e5, "m")?;
+            c.range("gust.start", *start, B::In(0.0), B::In(MAX_REFERENCE_TIME), "s")?;
+        }
+    }
+    Ok(())
+}
