@@ -19,6 +19,7 @@ type Vector4 = rpfc_core::nalgebra::Vector4<f64>;
 use rpfc_core::{Controller, Measurement, Telemetry, Vector3};
 
 use crate::hardware::Hardware;
+use crate::reference::Frozen;
 
 use crate::controllers::ControllerKind;
 use crate::plant::Plant;
@@ -43,8 +44,24 @@ pub struct Sample {
     pub meas: [f64; 3],
     /// True lumped disturbance d_eff.
     pub d: [f64; 3],
+    /// The true lumped disturbance at the end of the period the controller's observer has
+    /// just seen: `d_eff(x(t_k), u(k-1))` (at `k = 0`, with the command before the run).
+    /// With the previous sample's `d` it gives [`Sample::d_seen`].
+    pub d_end: [f64; 3],
     /// The controller's disturbance estimate, if it has one.
     pub d_hat: Option<[f64; 3]>,
+}
+
+impl Sample {
+    /// The true lumped disturbance over the period `[t_{k-1}, t_k]` that an observer
+    /// updated at `t_k` has seen (from `x(k-1)`, `x(k)` and `u(k-1)`): the trapezoid of
+    /// `d_eff(x(k-1), u(k-1))` (the previous sample's `d`) and `d_end`. The NDO's `d_hat(k)`
+    /// estimates this (filtered), not `d_eff(x(k), u(k))`, which depends on a command it
+    /// has not seen. `None` at the first sample.
+    pub fn d_seen(&self, previous: Option<&Sample>) -> Option<[f64; 3]> {
+        let p = previous?;
+        Some([0, 1, 2].map(|i| 0.5 * (p.d[i] + self.d_end[i])))
+    }
 }
 
 /// Why a divergence was declared.
@@ -284,6 +301,8 @@ pub fn simulate_from(
     // the second-order servo's velocity state (deg/s), from rest
     let mut servo_rate = 0.0;
     let mut termination = Termination::Completed;
+    // d_eff(x(t_k), u(k-1)), from the derivative the last sub-step's plant gives at x(t_k)
+    let mut d_end = plant.lumped_disturbance(&x, start.u_before);
     'outer: for k in 0..n {
         let t = instant(k, ts);
         let z = noise.triple();
@@ -299,7 +318,11 @@ pub fn simulate_from(
             }
         };
         let meas = Measurement { alpha: meas[0], q: meas[1], delta: meas[2] };
-        let u = controller.update(t, &meas, reference);
+        let u = if scenario.preview {
+            controller.update(t, &meas, reference)
+        } else {
+            controller.update(t, &meas, &Frozen { reference, now: t })
+        };
         let nominal = input.is_identity();
         if !nominal {
             input.push(k, u);
@@ -327,6 +350,7 @@ pub fn simulate_from(
             u,
             meas: measured,
             d: [d[0], d[1], d[2]],
+            d_end: [d_end[0], d_end[1], d_end[2]],
             d_hat: controller.telemetry().d_hat.map(|v| [v[0], v[1], v[2]]),
         };
         // a row with a non-finite number is never recorded: the run ends here instead
@@ -342,13 +366,18 @@ pub fn simulate_from(
             break;
         }
         recorder.record(&sample);
+        let mut last = (held, u0);
         for j in 0..sub {
             let before = x;
             x = match hw.as_mut() {
                 // the first stage of the first sub-step is the derivative recorded above
                 None if j == 0 => held.rk4_step_from(&x, &xdot, h),
                 None if nominal => held.rk4_step(&x, h),
-                None => plant.with_command(input.at(k, j)).rk4_step(&x, h),
+                None => {
+                    let uj = input.at(k, j);
+                    last = (plant.with_command(uj), uj);
+                    last.0.rk4_step(&x, h)
+                }
                 Some(hw) => {
                     let uj = if nominal { u } else { input.at(k, j) };
                     let held_j = if j == 0 {
@@ -356,6 +385,7 @@ pub fn simulate_from(
                     } else {
                         plant.with_command_plus(uj, &hw.exogenous.step(t + j as f64 * h, h))
                     };
+                    last = (held_j, uj);
                     match &servo2 {
                         None if j == 0 => held_j.rk4_step_from(&x, &xdot, h),
                         None => held_j.rk4_step(&x, h),
@@ -377,6 +407,15 @@ pub fn simulate_from(
                 break 'outer;
             }
         }
+        let (held_end, u_end) = last;
+        let xdot_end = match &servo2 {
+            None => held_end.derivative(&x),
+            Some(s) => {
+                let d = s.derivative(&held_end, u_end, &Vector4::new(x[0], x[1], x[2], servo_rate));
+                Vector3::new(d.x, d.y, d.z)
+            }
+        };
+        d_end = plant.lumped_disturbance_from(&x, &xdot_end, u);
     }
     RunEnd { termination, telemetry: controller.telemetry() }
 }

@@ -41,7 +41,9 @@ pub fn compare(
 /// u_at_limit_fraction, recovery_time, ndo_rms_error_d1, ndo_rms_error_d2,
 /// ndo_rms_error_d3, diverged, diverged_at, fallbacks, step1_rise_time,
 /// step1_overshoot_percent, step1_settling_time` (the first command step's time-domain
-/// specs, s, %, s; `metrics.json` `steps` has every step). Empty cells are nulls; fields
+/// specs, s, %, s; `metrics.json` `steps` has every step), `ndo_rms_error_steady_d1,
+/// ndo_rms_error_steady_d2, ndo_rms_error_steady_d3` (the NDO's error inside the offset
+/// windows). Empty cells are nulls; fields
 /// are quoted where needed (the `csv` crate), so any scenario name is one field.
 pub fn summary_csv(rows: &[Metrics]) -> String {
     let windows = rows.iter().map(|m| m.offsets.len()).max().unwrap_or(0);
@@ -65,6 +67,9 @@ pub fn summary_csv(rows: &[Metrics]) -> String {
             "step1_rise_time",
             "step1_overshoot_percent",
             "step1_settling_time",
+            "ndo_rms_error_steady_d1",
+            "ndo_rms_error_steady_d2",
+            "ndo_rms_error_steady_d3",
         ]
         .map(String::from),
     );
@@ -83,6 +88,7 @@ pub fn summary_csv(rows: &[Metrics]) -> String {
         ];
         rec.extend((0..windows).map(|i| opt(m.offsets.get(i).and_then(|o| o.mean_error))));
         let ndo = m.ndo_rms_error.map(|e| e.map(Some)).unwrap_or([None; 3]);
+        let steady = m.ndo_rms_error_steady.map(|e| e.map(Some)).unwrap_or([None; 3]);
         rec.extend([
             opt(m.max_abs_offset),
             num(m.max_abs_u),
@@ -98,6 +104,9 @@ pub fn summary_csv(rows: &[Metrics]) -> String {
             opt(m.steps.first().and_then(|s| s.rise_time)),
             opt(m.steps.first().and_then(|s| s.overshoot_percent)),
             opt(m.steps.first().and_then(|s| s.settling_time)),
+            opt(steady[0]),
+            opt(steady[1]),
+            opt(steady[2]),
         ]);
         let _ = w.write_record(&rec);
     }

@@ -157,8 +157,13 @@ pub struct Metrics {
     pub u_at_limit_fraction: f64,
     /// Recovery time (s) after saturation; `null` when not applicable or never.
     pub recovery_time: Option<f64>,
-    /// RMS of d_hat - d_eff per channel (deg/s, deg/s², deg/s); `null` without an NDO.
+    /// RMS of the NDO's error per channel (deg/s, deg/s², deg/s), `d_hat(k)` against the
+    /// true disturbance over the period it has seen ([`Sample::d_seen`]), over the run
+    /// from the second sample; `null` without an NDO.
     pub ndo_rms_error: Option<[f64; 3]>,
+    /// The same RMS over the steady-offset windows only (the whole run's is dominated by
+    /// the transients after command steps); `null` without an NDO or without windows.
+    pub ndo_rms_error_steady: Option<[f64; 3]>,
     /// Whether the run diverged.
     pub diverged: bool,
     /// When it diverged (s), or `null`.
@@ -227,9 +232,12 @@ pub struct Online<'a> {
     rec_violated: bool,
     rec_last_bad: bool,
     rec_candidate: Option<f64>,
-    // NDO error
+    // NDO error: over the run and inside the offset windows; the previous sample
     ndo_acc: [f64; 3],
     ndo_n: usize,
+    ndo_steady_acc: [f64; 3],
+    ndo_steady_n: usize,
+    previous: Option<Sample>,
     // command steps: the step times, the next one, the last command, the current step
     step_times: Vec<f64>,
     next_step: usize,
@@ -271,6 +279,9 @@ impl<'a> Online<'a> {
             rec_candidate: None,
             ndo_acc: [0.0; 3],
             ndo_n: 0,
+            ndo_steady_acc: [0.0; 3],
+            ndo_steady_n: 0,
+            previous: None,
             step_times: {
                 let mut t = scenario.reference.step_times();
                 t.sort_by(f64::total_cmp);
@@ -360,6 +371,8 @@ impl<'a> Online<'a> {
             self.rec_candidate
         };
         let ndo_rms_error = (self.ndo_n > 0).then(|| self.ndo_acc.map(|a| (a / self.ndo_n as f64).sqrt()));
+        let ndo_rms_error_steady =
+            (self.ndo_steady_n > 0).then(|| self.ndo_steady_acc.map(|a| (a / self.ndo_steady_n as f64).sqrt()));
         if let Some(done) = self.step.take() {
             self.steps.push(done.finish(ts));
         }
@@ -382,6 +395,7 @@ impl<'a> Online<'a> {
             u_at_limit_fraction: if n > 0 { self.at_limit as f64 / n as f64 } else { 0.0 },
             recovery_time,
             ndo_rms_error,
+            ndo_rms_error_steady,
             diverged,
             diverged_at,
             termination: end.termination.describe(),
@@ -436,12 +450,20 @@ impl Recorder for Online<'_> {
             }
         }
         self.track_steps(p);
-        if let Some(h) = p.d_hat {
-            for ((acc, h), d) in self.ndo_acc.iter_mut().zip(h).zip(p.d) {
-                *acc += (h - d).powi(2);
+        if let (Some(h), Some(seen)) = (p.d_hat, p.d_seen(self.previous.as_ref())) {
+            // inside a window now: opened (start <= t) and not yet closed (end >= t)
+            let steady = self.next_start > self.next_end;
+            for (i, (h, d)) in h.iter().zip(seen).enumerate() {
+                let e2 = (h - d).powi(2);
+                self.ndo_acc[i] += e2;
+                if steady {
+                    self.ndo_steady_acc[i] += e2;
+                }
             }
             self.ndo_n += 1;
+            self.ndo_steady_n += usize::from(steady);
         }
+        self.previous = Some(*p);
     }
 }
 
@@ -466,6 +488,7 @@ impl Metrics {
             && opt(self.recovery_time)
             && opt(self.diverged_at)
             && self.ndo_rms_error.is_none_or(|e| e.iter().all(|v| v.is_finite()))
+            && self.ndo_rms_error_steady.is_none_or(|e| e.iter().all(|v| v.is_finite()))
             && self.offsets.iter().all(|o| o.t0.is_finite() && o.t1.is_finite() && opt(o.mean_error))
             && self.steps.iter().all(|s| {
                 [s.t, s.from, s.to].iter().all(|v| v.is_finite())
@@ -491,6 +514,7 @@ mod tests {
                 u,
                 meas: [0.0; 3],
                 d: [0.0; 3],
+                d_end: [0.0; 3],
                 d_hat: None,
             })
             .collect();

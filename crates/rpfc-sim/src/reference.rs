@@ -33,7 +33,7 @@ pub enum Interpolation {
 /// finite in [0, 1e6] s, frequency in [0, 1000] Hz, phase within ±1e6 rad. Unknown keys
 /// are rejected for every kind, `eq27` and `eq28` included.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields, from = "RawReference")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields, try_from = "RawReference")]
 pub enum ReferenceSignal {
     /// The paper's eq (27).
     Eq27,
@@ -89,12 +89,22 @@ pub enum ReferenceSignal {
 #[derive(Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 enum RawReference {
-    Eq27 {},
-    Eq28 {},
+    Eq27 {
+        #[serde(default, deserialize_with = "preview_flag")]
+        preview: Option<bool>,
+    },
+    Eq28 {
+        #[serde(default, deserialize_with = "preview_flag")]
+        preview: Option<bool>,
+    },
     Constant {
+        #[serde(default, deserialize_with = "preview_flag")]
+        preview: Option<bool>,
         value: f64,
     },
     Step {
+        #[serde(default, deserialize_with = "preview_flag")]
+        preview: Option<bool>,
         #[serde(default)]
         initial: f64,
         #[serde(rename = "final")]
@@ -103,6 +113,8 @@ enum RawReference {
         time: f64,
     },
     Sine {
+        #[serde(default, deserialize_with = "preview_flag")]
+        preview: Option<bool>,
         amplitude: f64,
         frequency: f64,
         #[serde(default)]
@@ -113,6 +125,8 @@ enum RawReference {
         start: f64,
     },
     Table {
+        #[serde(default, deserialize_with = "preview_flag")]
+        preview: Option<bool>,
         #[serde(deserialize_with = "crate::scenario::file::reference_points")]
         points: Vec<[f64; 2]>,
         #[serde(default)]
@@ -120,18 +134,103 @@ enum RawReference {
     },
 }
 
-impl From<RawReference> for ReferenceSignal {
-    fn from(r: RawReference) -> Self {
-        match r {
-            RawReference::Eq27 {} => Self::Eq27,
-            RawReference::Eq28 {} => Self::Eq28,
-            RawReference::Constant { value } => Self::Constant { value },
-            RawReference::Step { initial, final_value, time } => Self::Step { initial, final_value, time },
-            RawReference::Sine { amplitude, frequency, phase, offset, start } => {
-                Self::Sine { amplitude, frequency, phase, offset, start }
+fn preview_flag<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<bool>, D::Error> {
+    bool::deserialize(d).map(Some).map_err(|e| serde::de::Error::custom(format_args!("reference.preview: {e}")))
+}
+
+impl RawReference {
+    /// The signal and the `preview` key.
+    fn split(self) -> (ReferenceSignal, Option<bool>) {
+        use ReferenceSignal as R;
+        match self {
+            RawReference::Eq27 { preview } => (R::Eq27, preview),
+            RawReference::Eq28 { preview } => (R::Eq28, preview),
+            RawReference::Constant { preview, value } => (R::Constant { value }, preview),
+            RawReference::Step { preview, initial, final_value, time } => {
+                (R::Step { initial, final_value, time }, preview)
             }
-            RawReference::Table { points, interpolation } => Self::Table { points, interpolation },
+            RawReference::Sine { preview, amplitude, frequency, phase, offset, start } => {
+                (R::Sine { amplitude, frequency, phase, offset, start }, preview)
+            }
+            RawReference::Table { preview, points, interpolation } => (R::Table { points, interpolation }, preview),
         }
+    }
+}
+
+impl TryFrom<RawReference> for ReferenceSignal {
+    type Error = &'static str;
+    fn try_from(r: RawReference) -> Result<Self, Self::Error> {
+        match r.split() {
+            (s, None) => Ok(s),
+            (_, Some(_)) => Err("preview: only in a scenario's [reference] table"),
+        }
+    }
+}
+
+/// A scenario's `[reference]` table: the signal, and whether the controllers may read it
+/// ahead (`preview`, default true: the paper's setting, in which PFC's coincidence points
+/// read the command 70 and 80 ms ahead; SDRE and IOL + ESO never look ahead). With
+/// `preview = false` every controller sees only the command up to the current instant
+/// ([`NoPreview`]): a pilot's stick, not a known trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "RawReference")]
+pub struct ReferenceSpec {
+    /// The signal.
+    #[serde(flatten)]
+    pub signal: ReferenceSignal,
+    /// `preview` as written (absent: true).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub preview: Option<bool>,
+}
+
+impl ReferenceSpec {
+    /// Whether the controllers may read the command ahead.
+    pub fn preview(&self) -> bool {
+        self.preview.unwrap_or(true)
+    }
+}
+
+impl From<RawReference> for ReferenceSpec {
+    fn from(r: RawReference) -> Self {
+        let (signal, preview) = r.split();
+        Self { signal, preview }
+    }
+}
+
+impl From<ReferenceSignal> for ReferenceSpec {
+    fn from(signal: ReferenceSignal) -> Self {
+        Self { signal, preview: None }
+    }
+}
+
+/// A controller that sees the command only up to the current instant: `reference(t')`
+/// for `t' > t` is `reference(t)`.
+#[derive(Debug, Clone)]
+pub struct NoPreview<C>(pub C);
+
+/// The reference frozen at `now`.
+pub struct Frozen<'a> {
+    /// The signal.
+    pub reference: &'a dyn rpfc_core::Reference,
+    /// The current instant (s).
+    pub now: f64,
+}
+
+impl rpfc_core::Reference for Frozen<'_> {
+    fn value(&self, t: f64) -> f64 {
+        self.reference.value(t.min(self.now))
+    }
+}
+
+impl<C: rpfc_core::Controller> rpfc_core::Controller for NoPreview<C> {
+    fn update(&mut self, t: f64, meas: &rpfc_core::Measurement, reference: &dyn rpfc_core::Reference) -> f64 {
+        self.0.update(t, meas, &Frozen { reference, now: t })
+    }
+    fn reset(&mut self) {
+        self.0.reset();
+    }
+    fn telemetry(&self) -> rpfc_core::Telemetry {
+        self.0.telemetry()
     }
 }
 

@@ -112,9 +112,20 @@ pub fn ndo_error_split(scenario: &Scenario, e: &Entry) -> [(Option<f64>, Option<
     changes.extend(scenario.reference.step_times());
     let near = |t: f64| changes.iter().any(|&c| t >= c - ANTICIPATION - 1e-9 && t < c + TRANSIENT);
     let mut out = [(None, None, None); 3];
+    // (t, d_hat, the disturbance over the period the observer has seen)
+    let pairs: Vec<(f64, [f64; 3], [f64; 3])> = e
+        .run
+        .samples
+        .iter()
+        .enumerate()
+        .filter_map(|(k, s)| {
+            let prev = k.checked_sub(1).and_then(|p| e.run.samples.get(p));
+            Some((s.t, s.d_hat?, s.d_seen(prev)?))
+        })
+        .collect();
     for (ch, slot) in out.iter_mut().enumerate() {
-        let away = || e.run.samples.iter().filter(|s| !near(s.t)).filter_map(|s| s.d_hat.map(|h| (h[ch], s.d[ch])));
-        let close = || e.run.samples.iter().filter(|s| near(s.t)).filter_map(|s| s.d_hat.map(|h| (h[ch], s.d[ch])));
+        let away = || pairs.iter().filter(|p| !near(p.0)).map(|p| (p.1[ch], p.2[ch]));
+        let close = || pairs.iter().filter(|p| near(p.0)).map(|p| (p.1[ch], p.2[ch]));
         *slot = (rms(away().map(|(h, d)| h - d)), rms(away().map(|(_, d)| d)), rms(close().map(|(h, d)| h - d)));
     }
     out

@@ -13,8 +13,6 @@
 //!    ahead; SDRE and IOL + ESO see only the command at t): PFC + NDO on fig2 flown again
 //!    with the reference frozen at the current instant ([`NoPreview`]).
 
-use rpfc_core::{Controller, Measurement, Reference, Telemetry};
-
 use crate::closed_loop::simulate;
 use crate::controllers::ControllerKind;
 use crate::metrics::{self, Metrics};
@@ -30,33 +28,7 @@ pub struct Finding {
     pub text: String,
 }
 
-/// A controller that sees the command only up to the current instant: `reference(t')`
-/// for `t' > t` is `reference(t)` (a pilot's stick, not a known trajectory).
-#[derive(Debug, Clone)]
-pub struct NoPreview<C>(pub C);
-
-struct Frozen<'a> {
-    reference: &'a dyn Reference,
-    now: f64,
-}
-
-impl Reference for Frozen<'_> {
-    fn value(&self, t: f64) -> f64 {
-        self.reference.value(t.min(self.now))
-    }
-}
-
-impl<C: Controller> Controller for NoPreview<C> {
-    fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
-        self.0.update(t, meas, &Frozen { reference, now: t })
-    }
-    fn reset(&mut self) {
-        self.0.reset();
-    }
-    fn telemetry(&self) -> Telemetry {
-        self.0.telemetry()
-    }
-}
+pub use crate::reference::NoPreview;
 
 fn metric<'a>(runs: &'a [PresetRuns], preset: &str, kind: ControllerKind) -> Option<&'a Metrics> {
     runs.iter().find(|r| r.scenario.name == preset)?.entries.iter().find(|e| e.kind == kind).map(|e| &e.metrics)
@@ -190,7 +162,8 @@ pub fn findings_markdown(findings: &[Finding]) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use crate::reference::Frozen;
+    use rpfc_core::Reference;
 
     #[test]
     fn frozen_reference_never_looks_ahead() {

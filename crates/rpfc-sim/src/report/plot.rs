@@ -487,6 +487,7 @@ mod tests {
                     u: 0.0,
                     meas: [0.0; 3],
                     d: [f64::MAX; 3],
+                    d_end: [f64::MAX; 3],
                     d_hat: Some([-f64::MAX, 0.0, 1e-300]),
                 })
                 .collect(),

@@ -100,6 +100,7 @@ fn parse_row(file: &Path, line: u64, rec: &csv::StringRecord) -> Result<Sample, 
         u: v[5],
         meas: [v[6], v[7], v[8]],
         d: [v[9], v[10], v[11]],
+        d_end: [v[9], v[10], v[11]],
         d_hat,
     })
 }

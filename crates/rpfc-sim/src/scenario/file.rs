@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use super::hardware::{DisturbanceFile, Gust, SensorSettings};
 use super::{IolEsoSettings, LoopSettings, MetricsSettings, NdoSettings, Noise, PfcSettings, SdreSettings};
 use crate::plant::{ServoLimits, Uncertainty};
-use crate::reference::ReferenceSignal;
+use crate::reference::{ReferenceSignal, ReferenceSpec};
 
 /// A scenario file, as written.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -43,7 +43,7 @@ pub struct ScenarioFile {
     pub seed: u64,
     /// The command alpha_c(t). Default: eq 27.
     #[serde(default = "default_reference")]
-    pub reference: ReferenceSignal,
+    pub reference: ReferenceSpec,
     /// Airframe parameters (Table 1 by default): the `[airframe]` table, keys as the
     /// fields of [`AirframeParams`] (SI units, aerodynamic coefficients per degree).
     /// Accepted: the coefficients `a_n b_n c_n d_n a_m b_m c_m d_m` and `g` finite within
@@ -106,8 +106,8 @@ pub const DEFAULT_INTEGRATION_STEP: f64 = 0.001;
 fn default_seed() -> u64 {
     1
 }
-fn default_reference() -> ReferenceSignal {
-    ReferenceSignal::Eq27
+fn default_reference() -> ReferenceSpec {
+    ReferenceSignal::Eq27.into()
 }
 
 /// Read a fixed-size array of numbers that must have exactly `N` elements; `field` (e.g.

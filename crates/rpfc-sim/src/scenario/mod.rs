@@ -69,6 +69,9 @@ pub struct Scenario {
     pub seed: u64,
     /// The command.
     pub reference: ReferenceSignal,
+    /// Whether the controllers may read the command ahead (`[reference] preview`,
+    /// default true, the paper's setting; false: each sees the command only up to now).
+    pub preview: bool,
     /// Airframe parameters.
     pub airframe: AirframeParams,
     /// Uncertainties of the truth plant.
@@ -371,7 +374,7 @@ impl Scenario {
             ));
         }
         file.integration_step = Some(h);
-        validate_reference(&c, &file.reference)?;
+        validate_reference(&c, &file.reference.signal)?;
         let a = &file.airframe;
         for (field, v) in [
             ("airframe.a_n", a.a_n),
@@ -485,6 +488,7 @@ impl Scenario {
             // the reference's default windows that fit in the run
             None => file
                 .reference
+                .signal
                 .default_offset_windows(duration)
                 .into_iter()
                 .filter(|w| w[1] <= duration + 1e-9)
@@ -511,10 +515,12 @@ impl Scenario {
                 }
                 let until = match m.recovery_until {
                     Some(u) => u,
-                    None => match file.reference.step_times().into_iter().find(|&t| t > from + RECOVERY_LOOKAHEAD) {
-                        Some(t) => (t - RECOVERY_LOOKAHEAD).min(duration),
-                        None => duration,
-                    },
+                    None => {
+                        match file.reference.signal.step_times().into_iter().find(|&t| t > from + RECOVERY_LOOKAHEAD) {
+                            Some(t) => (t - RECOVERY_LOOKAHEAD).min(duration),
+                            None => duration,
+                        }
+                    }
                 };
                 if !(until.is_finite() && until > from && until <= duration) {
                     return Err(c.fail(
@@ -545,7 +551,8 @@ impl Scenario {
             control_period: ts,
             integration_step: h,
             seed: file.seed,
-            reference: file.reference.clone(),
+            reference: file.reference.signal.clone(),
+            preview: file.reference.preview(),
             airframe: file.airframe,
             uncertainty: file.uncertainty,
             disturbance: file.disturbance.constants(),
