@@ -119,3 +119,30 @@ fn report_tables_parse_and_tick_labels_are_short() {
         assert!(labels > 50, "{}: {labels} numeric labels", r.scenario.name);
     }
 }
+
+/// The robustness section: PFC + NDO, on fig2, fails with less than one control period
+/// (10 ms) of transport delay (the margins review's finding, seen in the nonlinear loop),
+/// and hiding the preview costs it its lead over IOL + ESO (the 9.8 -> 24.7 deg s).
+#[test]
+fn robustness_section_shows_the_latency_and_preview_weaknesses() {
+    use rpfc_sim::controllers::ControllerKind;
+    let r = rpfc_sim::report::robustness::run().unwrap();
+    let first = r.first_failures();
+    let pfc_ndo = first.iter().find(|f| f.0 == ControllerKind::PfcNdo).unwrap().1.unwrap();
+    assert!(pfc_ndo < 10, "PFC + NDO fails from {pfc_ndo} ms");
+    let iae = |cond: &str, k: ControllerKind| {
+        r.rows.iter().find(|row| row.condition == cond && row.kind == k).unwrap().metrics.iae
+    };
+    assert!((iae("paper", ControllerKind::PfcNdo) - 9.8).abs() < 0.1);
+    assert!((iae("no-preview", ControllerKind::PfcNdo) - 24.7).abs() < 0.1);
+    assert!(iae("no-preview", ControllerKind::PfcNdo) > iae("no-preview", ControllerKind::IolEso));
+    // SDRE and IOL + ESO never read ahead: the preview flag does not change them
+    for k in [ControllerKind::Sdre, ControllerKind::IolEso] {
+        assert_eq!(iae("paper", k), iae("no-preview", k), "{k}");
+    }
+    let csv = r.csv();
+    assert!(
+        csv.starts_with("condition,controller,iae,max_abs_offset,u_total_variation,max_abs_u,diverged,diverged_at\n")
+    );
+    assert_eq!(csv.lines().count(), 1 + 4 * (7 + 31));
+}

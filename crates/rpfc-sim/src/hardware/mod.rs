@@ -16,7 +16,7 @@ pub mod exogenous;
 pub mod sensors;
 pub mod servo;
 
-use crate::plant::ServoModel;
+use crate::plant::{Plant, ServoModel};
 use crate::scenario::Scenario;
 use crate::sensor::{NoiseStream, Purpose};
 
@@ -36,9 +36,10 @@ pub struct Hardware {
 }
 
 impl Hardware {
-    /// The hardware of `scenario` for the run whose noise is `noise` (its siblings give
-    /// the dropout and gust streams).
-    pub fn new(scenario: &Scenario, noise: &NoiseStream) -> Self {
+    /// The hardware of `scenario` flown with the truth `plant` (its servo time-constant
+    /// uncertainty scales the second-order servo) for the run whose noise is `noise` (its
+    /// siblings give the dropout and gust streams).
+    pub fn new(scenario: &Scenario, plant: &Plant, noise: &NoiseStream) -> Self {
         let ts = scenario.control_period;
         let h = scenario.integration_step;
         let sensors = Sensors::new(scenario.sensor.channels(), ts, h, noise.sibling(Purpose::Dropouts));
@@ -52,7 +53,7 @@ impl Hardware {
         let s = &scenario.servo;
         let servo = match (s.model, s.natural_frequency, s.damping) {
             (ServoModel::SecondOrder, Some(wn), Some(zeta)) => {
-                Some(SecondOrder::new(wn, zeta, scenario.uncertainty.tau))
+                Some(SecondOrder::new(wn, zeta, plant.uncertainty().tau))
             }
             _ => None,
         };

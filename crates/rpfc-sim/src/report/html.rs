@@ -102,13 +102,24 @@ table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:
 svg{width:100%;max-width:1600px;height:auto;border:1px solid #ddd}nav ol{columns:2}code{background:#f4f4f4;padding:0 3px}\n\
 @media (max-width:900px){body{margin:0.5em auto;padding:0 0.4em}td,th{padding:2px 4px;font-size:13px}nav ol{columns:1}}\n";
 
+/// A section of `index.html` between the findings and the presets: its anchor, its entry
+/// in the contents, and its HTML (with its own `<h2 id=...>`).
+pub struct Section {
+    /// The anchor.
+    pub id: &'static str,
+    /// The contents entry.
+    pub title: &'static str,
+    /// The HTML.
+    pub html: String,
+}
+
 /// `index.html`. `files`: every file of the report (relative paths), for the links.
 pub fn index_html(
     results: &[PresetResult],
     svgs: &[String],
     claims: &[Claim],
     findings: &[Finding],
-    margins: &[crate::report::review_margins::MarginRow],
+    sections: &[Section],
     provenance: &Provenance,
     files: &[String],
 ) -> String {
@@ -116,7 +127,10 @@ pub fn index_html(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<title>rpfc reproduce</title>\n<style>\n{STYLE}</style></head><body>\n<h1>rpfc reproduce: robust PFC + NDO, the paper's Section 4</h1>\n"
     );
     // contents
-    out.push_str("<nav><h2>Contents</h2><ol>\n<li><a href=\"#provenance\">Provenance</a></li>\n<li><a href=\"#claims\">The paper's claims</a></li>\n<li><a href=\"#findings\">Findings beyond the paper</a></li>\n<li><a href=\"#margins\">Stability margins</a></li>\n");
+    out.push_str("<nav><h2>Contents</h2><ol>\n<li><a href=\"#provenance\">Provenance</a></li>\n<li><a href=\"#claims\">The paper's claims</a></li>\n<li><a href=\"#findings\">Findings beyond the paper</a></li>\n");
+    for sec in sections {
+        let _ = writeln!(out, "<li><a href=\"#{}\">{}</a></li>", esc(sec.id), esc(sec.title));
+    }
     for r in results {
         let _ = writeln!(
             out,
@@ -165,9 +179,10 @@ pub fn index_html(
         let _ = writeln!(out, "<li><strong>{}.</strong> {}</li>", esc(f.title), esc(&f.text));
     }
     out.push_str("</ol>\n");
-    // margins
-    out.push_str("<h2 id=\"margins\">Stability margins at the plant input (alpha = 0)</h2>\n<p>The loop broken at the servo input, linearized at the operating point of the noise-free loop (definitions in the README's Margins section; <a href=\"margins.csv\">margins.csv</a>). The classical requirement is 6 dB and 45 deg.</p>\n");
-    out.push_str(&crate::report::review_margins::margins_html(margins));
+    // analysis sections (margins, robustness)
+    for sec in sections {
+        out.push_str(&sec.html);
+    }
     // presets
     for (r, svg) in results.iter().zip(svgs) {
         let rows: Vec<Metrics> = r.entries.iter().map(|e| e.metrics.clone()).collect();

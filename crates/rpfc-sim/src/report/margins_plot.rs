@@ -52,7 +52,7 @@ pub struct LoopFigure<'a> {
     pub margins: &'a Margins,
 }
 
-fn svg_of(
+pub(crate) fn svg_of(
     size: (u32, u32),
     f: impl FnOnce(DrawingArea<SVGBackend, Shift>) -> Result<(), PlotError>,
 ) -> Result<String, PlotError> {
@@ -65,7 +65,7 @@ fn svg_of(
     Ok(svg)
 }
 
-fn png_of(
+pub(crate) fn png_of(
     size: (u32, u32),
     f: impl FnOnce(DrawingArea<BitMapBackend, Shift>) -> Result<(), PlotError>,
 ) -> Result<Vec<u8>, PlotError> {
@@ -142,7 +142,7 @@ fn margins_line(m: &Margins) -> String {
     )
 }
 
-fn titled<DB: DrawingBackend>(
+pub(crate) fn titled<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
     line: &str,

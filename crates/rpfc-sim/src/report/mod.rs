@@ -15,6 +15,8 @@ pub mod plot;
 pub mod replot;
 pub mod reproduce;
 pub mod review_margins;
+pub mod robustness;
+pub mod robustness_plot;
 
 /// Text for one cell of a Markdown table: `|` escaped (`\|`), line breaks and other
 /// control characters as spaces, so a cell never splits a row.

@@ -25,7 +25,7 @@ use crate::report::findings;
 use crate::report::html::{self, Provenance};
 use crate::report::output::{self, OutputError, StagedDir};
 use crate::report::plot::{self, FigureInput, PlotError};
-use crate::report::review_margins;
+use crate::report::{review_margins, robustness, robustness_plot};
 use crate::scenario::{presets, Scenario, ScenarioError};
 
 /// Why a report could not be made.
@@ -157,12 +157,21 @@ pub fn write_report(
         results.iter().map(|r| PresetRuns { scenario: &r.scenario, entries: &r.entries }).collect();
     let claims = claims::evaluate(&runs);
     let margins = review_margins::paper_margins()?;
+    let robust = robustness::run()?;
     let mut findings = findings::findings(&runs);
     findings.extend(review_margins::delay_finding(&margins));
+    findings.extend(robust.findings());
+    dir.write("robustness.csv", robust.csv())?;
+    dir.write("robustness.svg", robustness_plot::svg(&robust)?)?;
+    dir.write("robustness.png", robustness_plot::png(&robust)?)?;
+    for c in robustness::conditions()? {
+        dir.write(format!("robustness/{}.toml", c.name), c.scenario.to_toml())?;
+    }
     let all: Vec<Metrics> = results.iter().flat_map(|r| r.entries.iter().map(|e| e.metrics.clone())).collect();
     dir.write("summary.csv", compare::summary_csv(&all))?;
     let mut summary_md = summary_markdown(results);
     summary_md.push_str(&review_margins::margins_markdown(&margins));
+    summary_md.push_str(&robust.markdown());
     dir.write("summary.md", summary_md)?;
     dir.write("margins.csv", review_margins::margins_csv(&margins))?;
     let mut claims_md = claims::claims_markdown(&claims);
@@ -171,7 +180,15 @@ pub fn write_report(
     let mut files = dir.files();
     files.push("index.html".into());
     files.sort();
-    dir.write("index.html", html::index_html(results, &svgs, &claims, &findings, &margins, provenance, &files))?;
+    let sections = [
+        html::Section {
+            id: "margins",
+            title: "Stability margins",
+            html: review_margins::margins_section_html(&margins),
+        },
+        html::Section { id: "robustness", title: "Robustness beyond the paper", html: robust.html() },
+    ];
+    dir.write("index.html", html::index_html(results, &svgs, &claims, &findings, &sections, provenance, &files))?;
     dir.write("provenance.json", provenance.json())?;
     Ok(claims)
 }

@@ -124,7 +124,14 @@ pub fn margins_markdown(rows: &[MarginRow]) -> String {
     out
 }
 
-/// The table as HTML.
+/// The margins section of `index.html`: heading, definitions and the table.
+pub fn margins_section_html(rows: &[MarginRow]) -> String {
+    let mut out = String::from("<h2 id=\"margins\">Stability margins at the plant input (alpha = 0)</h2>\n<p>The loop broken at the servo input, linearized at the operating point of the noise-free loop (definitions in the README's Margins section; <a href=\"margins.csv\">margins.csv</a>). The classical requirement is 6 dB and 45 deg.</p>\n");
+    out.push_str(&margins_html(rows));
+    out
+}
+
+/// The margins table alone, as HTML.
 pub fn margins_html(rows: &[MarginRow]) -> String {
     let mut out = String::from("<div class=\"wide\"><table><tr>");
     for h in HEADER {

@@ -1,0 +1,357 @@
+//! The robustness section of `rpfc reproduce`, beyond the paper: the four controllers
+//! on fig2 under the hardware a flight computer has ([`crate::hardware`]), one condition
+//! at a time, and a scan of the command's transport delay.
+//!
+//! Conditions (each fig2 plus one change; their scenario files are written to
+//! `robustness/<name>.toml`): the paper's loop; 5 and 10 ms of latency between the
+//! command and the servo (`[loop] input_delay`); a second-order servo of 150 rad/s and
+//! damping 0.7 (the controllers keep their first-order model); Dryden turbulence of
+//! sigma = 3 m/s, L = 533.4 m (MIL-F-8785C's scale above 2000 ft; a moderate intensity);
+//! d2 a 2 Hz sine of the paper's amplitude (232 deg/s²) instead of the constant; and the
+//! preview off (every controller sees the command only up to now).
+//!
+//! The delay scan flies fig2 with `input_delay` = 0, 1, ..., 30 ms. A run **fails**
+//! when it diverges, when its command oscillates (total variation of u more than three
+//! times the undelayed run's: a limit cycle) or when its largest steady offset grows by
+//! more than 1 deg over the undelayed run's. The first failing delay of each controller
+//! is reported.
+
+use std::fmt::Write as _;
+
+use crate::closed_loop::simulate_into;
+use crate::controllers::ControllerKind;
+use crate::metrics::{Metrics, Online};
+use crate::report::findings::Finding;
+use crate::report::html::esc;
+use crate::report::reproduce::ReportError;
+use crate::scenario::Scenario;
+use crate::sensor::NoiseStream;
+
+/// A condition: its name, what it is, and the TOML that fig2 is changed by.
+pub struct Condition {
+    /// Short name (a file stem).
+    pub name: &'static str,
+    /// In words.
+    pub what: &'static str,
+    /// The scenario.
+    pub scenario: Scenario,
+}
+
+/// The largest delay scanned (ms).
+pub const SCAN_MAX_MS: u32 = 30;
+
+/// fig2 with `edit` applied to its text (lines replaced) and `extra` appended.
+fn fig2_with(name: &str, edit: &[(&str, &str)], extra: &str) -> Result<Scenario, ReportError> {
+    let mut text = crate::scenario::presets::get("fig2").unwrap_or_default().to_string();
+    for (from, to) in edit {
+        text = text.replacen(from, to, 1);
+    }
+    text = text.replacen("name = \"fig2\"", &format!("name = \"fig2-{name}\""), 1);
+    text.push_str(extra);
+    Ok(Scenario::from_toml(&text, &format!("robustness/{name}.toml"), name)?)
+}
+
+/// The conditions, in order.
+pub fn conditions() -> Result<Vec<Condition>, ReportError> {
+    let c = |name, what, s: Result<Scenario, ReportError>| s.map(|scenario| Condition { name, what, scenario });
+    Ok(vec![
+        c("paper", "the paper's loop (fig2)", fig2_with("paper", &[], ""))?,
+        c(
+            "latency-5ms",
+            "5 ms between command and servo",
+            fig2_with("latency-5ms", &[], "\n[loop]\ninput_delay = 0.005\n"),
+        )?,
+        c(
+            "latency-10ms",
+            "10 ms between command and servo",
+            fig2_with("latency-10ms", &[], "\n[loop]\ninput_delay = 0.010\n"),
+        )?,
+        c(
+            "servo-2nd-order",
+            "second-order servo, 150 rad/s, damping 0.7",
+            fig2_with(
+                "servo-2nd-order",
+                &[(
+                    "command_limit = 20.0",
+                    "command_limit = 20.0\nmodel = \"second-order\"\nnatural_frequency = 150.0\ndamping = 0.7",
+                )],
+                "",
+            ),
+        )?,
+        c(
+            "dryden",
+            "Dryden turbulence, sigma 3 m/s, L 533.4 m",
+            fig2_with("dryden", &[], "\n[gust]\nkind = \"dryden\"\nsigma = 3.0\nlength = 533.4\n"),
+        )?,
+        c(
+            "sine-d2",
+            "d2 a 2 Hz sine of amplitude 232 deg/s^2",
+            fig2_with("sine-d2", &[("d2 = 232.0", "d2 = { kind = \"sine\", amplitude = 232.0, frequency = 2.0 }")], ""),
+        )?,
+        c(
+            "no-preview",
+            "preview off: the command only up to now",
+            fig2_with("no-preview", &[("kind = \"eq27\"", "kind = \"eq27\"\npreview = false")], ""),
+        )?,
+    ])
+}
+
+/// Fly `kind` on `scenario` (its own noise stream) and return the metrics only.
+fn fly(scenario: &Scenario, kind: ControllerKind) -> Result<Metrics, ReportError> {
+    let mut c = kind.build(scenario).map_err(ReportError::Param)?;
+    let mut noise = NoiseStream::new(scenario.seed, scenario.noise.stream);
+    let mut online = Online::new(scenario);
+    let end = simulate_into(scenario, &scenario.plant(), &mut c, kind.noise_std(scenario), &mut noise, &mut online);
+    Ok(online.finish(kind.name(), scenario.seed, &end))
+}
+
+/// One row of the table.
+#[derive(Debug, Clone)]
+pub struct Row {
+    /// The condition's name.
+    pub condition: &'static str,
+    /// In words.
+    pub what: &'static str,
+    /// The controller.
+    pub kind: ControllerKind,
+    /// The metrics.
+    pub metrics: Metrics,
+}
+
+/// The robustness results: the table and the delay scan.
+#[derive(Debug, Clone)]
+pub struct Robustness {
+    /// Every condition x controller.
+    pub rows: Vec<Row>,
+    /// Per controller, the scan: `(delay ms, metrics)`.
+    pub scan: Vec<(ControllerKind, Vec<(u32, Metrics)>)>,
+}
+
+/// Fly every condition and the delay scan (in parallel threads; each run deterministic).
+pub fn run() -> Result<Robustness, ReportError> {
+    let conds = conditions()?;
+    let mut scan_scenarios = Vec::new();
+    for ms in 0..=SCAN_MAX_MS {
+        let extra = format!("\n[loop]\ninput_delay = {}\n", ms as f64 / 1000.0);
+        scan_scenarios.push((ms, fig2_with(&format!("delay-{ms}ms"), &[], &extra)?));
+    }
+    let cases: Vec<(usize, ControllerKind)> =
+        (0..conds.len() + scan_scenarios.len()).flat_map(|i| ControllerKind::ALL.map(|k| (i, k))).collect();
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).min(8);
+    let chunk = cases.len().div_ceil(threads);
+    let scenario_of = |i: usize| if i < conds.len() { &conds[i].scenario } else { &scan_scenarios[i - conds.len()].1 };
+    let results: Vec<Result<Metrics, ReportError>> = std::thread::scope(|s| {
+        let handles: Vec<_> = cases
+            .chunks(chunk.max(1))
+            .map(|part| s.spawn(move || part.iter().map(|&(i, k)| fly(scenario_of(i), k)).collect::<Vec<_>>()))
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))).collect()
+    });
+    let mut rows = Vec::new();
+    let mut scan: Vec<(ControllerKind, Vec<(u32, Metrics)>)> = ControllerKind::ALL.map(|k| (k, Vec::new())).to_vec();
+    for (&(i, kind), m) in cases.iter().zip(results) {
+        let m = m?;
+        if i < conds.len() {
+            rows.push(Row { condition: conds[i].name, what: conds[i].what, kind, metrics: m });
+        } else if let Some(slot) = scan.iter_mut().find(|(k, _)| *k == kind) {
+            slot.1.push((scan_scenarios[i - conds.len()].0, m));
+        }
+    }
+    Ok(Robustness { rows, scan })
+}
+
+/// Whether a delayed run failed against the undelayed one (see the module docs).
+pub fn failed(m: &Metrics, base: &Metrics) -> bool {
+    let offset = |m: &Metrics| m.max_abs_offset.unwrap_or(0.0);
+    m.diverged || m.u_total_variation > 3.0 * base.u_total_variation || offset(m) > offset(base) + 1.0
+}
+
+impl Robustness {
+    /// Per controller, the first failing delay of the scan (ms), if any.
+    pub fn first_failures(&self) -> Vec<(ControllerKind, Option<u32>)> {
+        self.scan
+            .iter()
+            .map(|(k, runs)| {
+                let first = runs.first().and_then(|(_, base)| runs.iter().find(|(_, m)| failed(m, base)).map(|r| r.0));
+                (*k, first)
+            })
+            .collect()
+    }
+
+    fn row(&self, condition: &str, kind: ControllerKind) -> Option<&Metrics> {
+        self.rows.iter().find(|r| r.condition == condition && r.kind == kind).map(|r| &r.metrics)
+    }
+
+    /// `robustness.csv`: `condition,controller,iae,max_abs_offset,u_total_variation,
+    /// max_abs_u,diverged,diverged_at` and, for the scan, `delay-<ms>ms` conditions.
+    pub fn csv(&self) -> String {
+        let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
+        let _ = w.write_record([
+            "condition",
+            "controller",
+            "iae",
+            "max_abs_offset",
+            "u_total_variation",
+            "max_abs_u",
+            "diverged",
+            "diverged_at",
+        ]);
+        let num = crate::compare::csv_number;
+        let opt = |v: Option<f64>| v.map(num).unwrap_or_default();
+        let mut put = |cond: &str, m: &Metrics| {
+            let _ = w.write_record([
+                cond.to_string(),
+                m.controller.clone(),
+                num(m.iae),
+                opt(m.max_abs_offset),
+                num(m.u_total_variation),
+                num(m.max_abs_u),
+                m.diverged.to_string(),
+                opt(m.diverged_at),
+            ]);
+        };
+        for r in &self.rows {
+            put(r.condition, &r.metrics);
+        }
+        for (_, runs) in &self.scan {
+            for (ms, m) in runs {
+                put(&format!("delay-{ms}ms"), m);
+            }
+        }
+        String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
+    }
+
+    fn cell(m: Option<&Metrics>) -> String {
+        match m {
+            None => "-".into(),
+            Some(m) if m.diverged => format!("diverged at {:.2} s", m.diverged_at.unwrap_or(0.0)),
+            Some(m) => format!(
+                "{:.1} / {} / {:.0}",
+                m.iae,
+                m.max_abs_offset.map_or("-".into(), |o| format!("{o:.2}")),
+                m.u_total_variation
+            ),
+        }
+    }
+
+    fn conditions(&self) -> Vec<(&'static str, &'static str)> {
+        let mut out: Vec<(&'static str, &'static str)> = Vec::new();
+        for r in &self.rows {
+            if !out.iter().any(|c| c.0 == r.condition) {
+                out.push((r.condition, r.what));
+            }
+        }
+        out
+    }
+
+    /// The Markdown section (for `summary.md`).
+    pub fn markdown(&self) -> String {
+        let mut out = String::from(
+            "\n## Robustness beyond the paper (fig2)\n\nEach cell: IAE (deg s) / max |offset| (deg) / total variation of u (deg). \
+             Preview on (the paper's setting) except in the no-preview row.\n\n| condition |",
+        );
+        for k in ControllerKind::ALL {
+            let _ = write!(out, " {} |", k.label());
+        }
+        out.push_str("\n|---|");
+        out.push_str(&"---|".repeat(ControllerKind::ALL.len()));
+        out.push('\n');
+        for (name, what) in self.conditions() {
+            let _ = write!(out, "| {what} (`{name}`) |");
+            for k in ControllerKind::ALL {
+                let _ = write!(out, " {} |", Self::cell(self.row(name, k)));
+            }
+            out.push('\n');
+        }
+        out.push_str("\nFirst failing transport delay on fig2 (scan 0..30 ms in 1 ms; diverged, u oscillating with 3x the total variation, or the offset 1 deg larger):\n\n");
+        for (k, first) in self.first_failures() {
+            let _ = writeln!(
+                out,
+                "- {}: {}",
+                k.label(),
+                first.map_or(format!("none up to {SCAN_MAX_MS} ms"), |ms| format!("{ms} ms"))
+            );
+        }
+        out
+    }
+
+    /// The HTML section (for `index.html`).
+    pub fn html(&self) -> String {
+        let mut out = String::from(
+            "<h2 id=\"robustness\">Robustness beyond the paper</h2>\n<p>fig2 flown under one change at a time \
+             (<a href=\"robustness.csv\">robustness.csv</a>, scenario files in <code>robustness/</code>). Each cell: \
+             IAE (deg s) / max |offset| (deg) / total variation of u (deg). Preview on (the paper's setting) except in \
+             the no-preview row.</p>\n<table>\n<tr><th>condition</th>",
+        );
+        for k in ControllerKind::ALL {
+            let _ = write!(out, "<th>{}</th>", esc(k.label()));
+        }
+        out.push_str("</tr>\n");
+        for (name, what) in self.conditions() {
+            let _ = write!(out, "<tr><td>{} (<code>{}</code>)</td>", esc(what), esc(name));
+            for k in ControllerKind::ALL {
+                let _ = write!(out, "<td>{}</td>", esc(&Self::cell(self.row(name, k))));
+            }
+            out.push_str("</tr>\n");
+        }
+        out.push_str("</table>\n<p><img src=\"robustness.svg\" alt=\"IAE and total variation of u against the transport delay\" style=\"max-width:100%\"></p>\n");
+        out
+    }
+
+    /// The findings in numbers.
+    pub fn findings(&self) -> Vec<Finding> {
+        use ControllerKind::*;
+        let mut out = Vec::new();
+        let failures = self.first_failures();
+        let fail_of = |k: ControllerKind| failures.iter().find(|f| f.0 == k).and_then(|f| f.1);
+        let words = |k: ControllerKind| {
+            fail_of(k).map_or(format!("no failure up to {SCAN_MAX_MS} ms"), |ms| format!("fails from {ms} ms"))
+        };
+        out.push(Finding {
+            title: "Latency",
+            text: format!(
+                "With a transport delay between the command and the servo, on fig2: PFC + NDO {}, PFC {}, SDRE {}, IOL + ESO {} \
+                 (diverged, a limit cycle of u, or a 1 deg larger offset). At 10 ms PFC + NDO gives {}; at 5 ms {} (the paper's \
+                 loop: {}).",
+                words(PfcNdo),
+                words(Pfc),
+                words(Sdre),
+                words(IolEso),
+                Self::cell(self.row("latency-10ms", PfcNdo)),
+                Self::cell(self.row("latency-5ms", PfcNdo)),
+                Self::cell(self.row("paper", PfcNdo)),
+            ),
+        });
+        let pair = |cond: &str| {
+            ControllerKind::ALL
+                .iter()
+                .map(|&k| format!("{} {}", k.label(), Self::cell(self.row(cond, k))))
+                .collect::<Vec<_>>()
+                .join("; ")
+        };
+        out.push(Finding {
+            title: "Unmodelled servo dynamics, gusts and a fast disturbance",
+            text: format!(
+                "IAE / max |offset| / TV(u) on fig2 with a second-order servo (150 rad/s, 0.7): {}. With Dryden turbulence \
+                 (3 m/s): {}. With d2 a 2 Hz sine: {}.",
+                pair("servo-2nd-order"),
+                pair("dryden"),
+                pair("sine-d2")
+            ),
+        });
+        if let (Some(on), Some(off)) = (self.row("paper", PfcNdo), self.row("no-preview", PfcNdo)) {
+            out.push(Finding {
+                title: "Preview off for everyone",
+                text: format!(
+                    "With every controller seeing only the command up to now, PFC + NDO's IAE on fig2 goes from {:.1} to {:.1} \
+                     deg s (IOL + ESO: {}; SDRE: {}): part of PFC + NDO's advantage in the paper's tables is its 80 ms look ahead.",
+                    on.iae,
+                    off.iae,
+                    Self::cell(self.row("no-preview", IolEso)),
+                    Self::cell(self.row("no-preview", Sdre)),
+                ),
+            });
+        }
+        out
+    }
+}
