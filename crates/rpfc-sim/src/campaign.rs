@@ -174,7 +174,7 @@ impl Campaign {
                 let mut c = kind.build(sc).map_err(CampaignError::Param)?;
                 let mut noise = batch::noise_stream(self.seed, i);
                 let std = if self.equal_noise { sc.noise.std() } else { kind.noise_std(sc) };
-                let mut online = metrics::Online::new(sc);
+                let mut online = metrics::Online::for_plant(sc, &plant);
                 let end = simulate_into(sc, &plant, &mut c, std, &mut noise, &mut online);
                 let m = online.finish(kind.name(), self.seed, &end);
                 Ok(RunRecord {
@@ -193,6 +193,7 @@ impl Campaign {
                     recovery_time: m.recovery_time,
                     diverged: m.diverged,
                     diverged_at: m.diverged_at,
+                    trim_feasible: m.trim_feasible,
                 })
             })
             .collect()

@@ -43,6 +43,14 @@ pub struct Offset {
     /// Mean tracking error in the window (deg); `null` when no sample falls in it (a
     /// diverged run).
     pub mean_error: Option<f64>,
+    /// The command in the window (deg; at its midpoint).
+    pub command: f64,
+    /// The fin that holds the command steady on the truth plant (deg,
+    /// [`Plant::trim_delta`](crate::plant::Plant::trim_delta)).
+    pub trim_delta: f64,
+    /// Whether that fin is within the servo's position limit: if not, an offset in the
+    /// window is the fin's authority, not a control failure.
+    pub trim_feasible: bool,
 }
 
 /// One command step's time-domain response (see the module documentation).
@@ -176,6 +184,9 @@ pub struct Metrics {
     pub fallbacks: u32,
     /// Controller steps with a non-finite measurement.
     pub bad_measurements: u32,
+    /// Whether every command level of the offset windows can be trimmed on the truth plant
+    /// (true without windows).
+    pub trim_feasible: bool,
     /// The time-domain specs of each command step.
     pub steps: Vec<StepInfo>,
 }
@@ -210,6 +221,8 @@ impl Sum {
 #[derive(Debug, Clone)]
 pub struct Online<'a> {
     scenario: &'a Scenario,
+    /// Per offset window: (command, trim fin, feasible) on the truth plant.
+    trims: Vec<(f64, f64, bool)>,
     n: usize,
     iae: f64,
     ise: f64,
@@ -249,8 +262,23 @@ pub struct Online<'a> {
 const TOL: f64 = 1e-9;
 
 impl<'a> Online<'a> {
-    /// Start the metrics of a run of `scenario`.
+    /// Start the metrics of a run of `scenario` on its own truth plant.
     pub fn new(scenario: &'a Scenario) -> Self {
+        Self::for_plant(scenario, &scenario.plant())
+    }
+
+    /// Start the metrics of a run of `scenario` flown on `plant` (a campaign's draw): the
+    /// trim feasibility of each command level is the plant's.
+    pub fn for_plant(scenario: &'a Scenario, plant: &crate::plant::Plant) -> Self {
+        let trims = scenario
+            .offset_windows
+            .iter()
+            .map(|w| {
+                let command = scenario.reference.value(0.5 * (w[0] + w[1]));
+                let delta = plant.trim_delta(command);
+                (command, delta, plant.trim_feasible(command))
+            })
+            .collect();
         let w = &scenario.offset_windows;
         let mut by_start: Vec<usize> = (0..w.len()).collect();
         by_start.sort_by(|&a, &b| w[a][0].total_cmp(&w[b][0]));
@@ -258,6 +286,7 @@ impl<'a> Online<'a> {
         by_end.sort_by(|&a, &b| w[a][1].total_cmp(&w[b][1]));
         Self {
             scenario,
+            trims,
             n: 0,
             iae: 0.0,
             ise: 0.0,
@@ -355,7 +384,8 @@ impl<'a> Online<'a> {
                     (Some((s0, c0)), Some((s1, c1))) if c1 > c0 => Some(s1.minus(s0) / (c1 - c0) as f64),
                     _ => None,
                 };
-                Offset { t0: w[0], t1: w[1], mean_error }
+                let (command, trim_delta, trim_feasible) = self.trims.get(i).copied().unwrap_or((0.0, 0.0, true));
+                Offset { t0: w[0], t1: w[1], mean_error, command, trim_delta, trim_feasible }
             })
             .collect();
         let max_abs_offset = offsets
@@ -402,6 +432,7 @@ impl<'a> Online<'a> {
             samples: n,
             fallbacks: end.telemetry.fallbacks,
             bad_measurements: end.telemetry.bad_measurements,
+            trim_feasible: self.trims.iter().all(|t| t.2),
             steps: self.steps,
         }
     }
@@ -489,7 +520,13 @@ impl Metrics {
             && opt(self.diverged_at)
             && self.ndo_rms_error.is_none_or(|e| e.iter().all(|v| v.is_finite()))
             && self.ndo_rms_error_steady.is_none_or(|e| e.iter().all(|v| v.is_finite()))
-            && self.offsets.iter().all(|o| o.t0.is_finite() && o.t1.is_finite() && opt(o.mean_error))
+            && self.offsets.iter().all(|o| {
+                o.t0.is_finite()
+                    && o.t1.is_finite()
+                    && opt(o.mean_error)
+                    && o.command.is_finite()
+                    && o.trim_delta.is_finite()
+            })
             && self.steps.iter().all(|s| {
                 [s.t, s.from, s.to].iter().all(|v| v.is_finite())
                     && [s.rise_time, s.overshoot_percent, s.settling_time, s.peak_time].into_iter().all(opt)

@@ -222,6 +222,21 @@ impl Plant {
         self.with_command(u).rk4_step(x, h)
     }
 
+    /// The fin deflection that holds `alpha` steady on this truth plant (deg): `q' = 0`,
+    /// `delta = -((1+Δf2) f2(alpha) + Δd2) / ((1+Δb2) b2)`. Beyond the position limit the
+    /// command `alpha` cannot be trimmed: an offset there is the fin's authority, not the
+    /// controller's failure.
+    pub fn trim_delta(&self, alpha: f64) -> f64 {
+        let c2 = &self.c2;
+        let f2 = (c2[0] * alpha * alpha + c2[1] * alpha.abs() + c2[2]) * alpha;
+        -(f2 + self.disturbance.d2) / self.bb2
+    }
+
+    /// Whether `alpha` can be held within the servo's position limit ([`trim_delta`](Self::trim_delta)).
+    pub fn trim_feasible(&self, alpha: f64) -> bool {
+        self.trim_delta(alpha).abs() <= self.servo.position_limit
+    }
+
     /// The lumped disturbance `d_eff = x'_true - f_nominal(x) - g u` (deg/s, deg/s^2, deg/s).
     pub fn lumped_disturbance(&self, x: &Vector3, u: f64) -> Vector3 {
         self.lumped_disturbance_from(x, &self.derivative(x, u), u)

@@ -12,9 +12,9 @@ use std::io::{Read, Write};
 use crate::controllers::ControllerKind;
 
 /// The `runs.csv` header.
-pub const RUNS_HEADER: &str = "run,signs,controller,f1,b1,f2,b2,tau,d1,d2,d3,iae,ise,rms_error,max_abs_error,max_abs_offset,max_abs_u,u_total_variation,u_at_limit_fraction,recovery_time,diverged,diverged_at";
+pub const RUNS_HEADER: &str = "run,signs,controller,f1,b1,f2,b2,tau,d1,d2,d3,iae,ise,rms_error,max_abs_error,max_abs_offset,max_abs_u,u_total_variation,u_at_limit_fraction,recovery_time,diverged,diverged_at,trim_feasible";
 
-const FIELDS: usize = 22;
+const FIELDS: usize = 23;
 
 /// One row of `runs.csv`.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,6 +49,9 @@ pub struct RunRecord {
     pub diverged: bool,
     /// When (s).
     pub diverged_at: Option<f64>,
+    /// Whether every command level can be trimmed on the run's plant (the fin for it
+    /// within the position limit): an offset of a run that cannot is authority-limited.
+    pub trim_feasible: bool,
 }
 
 /// Writes `runs.csv` rows (the header first) to `W`.
@@ -96,6 +99,7 @@ impl<W: Write> RunsWriter<W> {
         self.opt(r.recovery_time)?;
         self.field(r.diverged)?;
         self.opt(r.diverged_at)?;
+        self.field(r.trim_feasible)?;
         self.csv.write_record(None::<&[u8]>)
     }
 
@@ -215,11 +219,13 @@ fn parse(f: &csv::StringRecord) -> Result<RunRecord, String> {
     for (j, p) in params.iter_mut().enumerate() {
         *p = number(names[3 + j], get(3 + j))?;
     }
-    let diverged = match get(20) {
-        "true" => true,
-        "false" => false,
-        s => return Err(format!("diverged = {}: expected true or false", quoted(s))),
+    let flag = |name: &str, s: &str| match s {
+        "true" => Ok(true),
+        "false" => Ok(false),
+        s => Err(format!("{name} = {}: expected true or false", quoted(s))),
     };
+    let diverged = flag("diverged", get(20))?;
+    let trim_feasible = flag("trim_feasible", get(22))?;
     let diverged_at = optional("diverged_at", get(21))?;
     if diverged != diverged_at.is_some() {
         return Err(format!(
@@ -247,6 +253,7 @@ fn parse(f: &csv::StringRecord) -> Result<RunRecord, String> {
         recovery_time: optional("recovery_time", get(19))?,
         diverged,
         diverged_at,
+        trim_feasible,
     })
 }
 
@@ -271,6 +278,7 @@ mod tests {
             recovery_time: Some(0.5),
             diverged: true,
             diverged_at: Some(1.25),
+            trim_feasible: false,
         }
     }
 
@@ -301,7 +309,8 @@ mod tests {
             (row.replace(",true,", ",yes,"), "expected true or false"),
             (row.replace("pfc-ndo", "lqr"), "not a controller name"),
             (row.replace("3,+", "03,+"), "expected a run index"),
-            (format!("{row},1"), "23 fields"),
+            (format!("{row},1"), "24 fields"),
+            (row.replace(",false", ",maybe"), "trim_feasible = 'maybe': expected true or false"),
         ] {
             let text = format!("{RUNS_HEADER}\n{row}\n{bad}\n");
             let mut r = RunsReader::new(text.as_bytes());

@@ -77,6 +77,14 @@ pub struct ControllerSummary {
     pub iae: Spread,
     /// Max |steady offset| (deg).
     pub abs_offset: Spread,
+    /// Runs whose command levels cannot all be trimmed within the fin's position limit
+    /// (`trim_feasible = false`): their offsets are the fin's authority, not control.
+    pub trim_infeasible: usize,
+    /// Of the diverged runs, those that cannot be trimmed.
+    pub diverged_trim_infeasible: usize,
+    /// Max |steady offset| (deg) over the runs that did not diverge and can be trimmed:
+    /// the controller's own offsets.
+    pub abs_offset_trim_feasible: Spread,
     /// Max |u| (deg).
     pub max_abs_u: Spread,
     /// Total variation of u (deg).
@@ -171,6 +179,9 @@ struct Acc {
     diverged: usize,
     iae: Vec<f64>,
     abs_offset: Vec<f64>,
+    abs_offset_trimmable: Vec<f64>,
+    trim_infeasible: usize,
+    diverged_trim_infeasible: usize,
     max_abs_u: Vec<f64>,
     u_total_variation: Vec<f64>,
     worst: Option<WorstRun>,
@@ -194,6 +205,9 @@ impl Stats {
                 diverged: 0,
                 iae: Vec::new(),
                 abs_offset: Vec::new(),
+                abs_offset_trimmable: Vec::new(),
+                trim_infeasible: 0,
+                diverged_trim_infeasible: 0,
                 max_abs_u: Vec::new(),
                 u_total_variation: Vec::new(),
                 worst: None,
@@ -210,11 +224,16 @@ impl Stats {
             return;
         };
         a.runs += 1;
+        a.trim_infeasible += usize::from(!r.trim_feasible);
         if r.diverged {
             a.diverged += 1;
+            a.diverged_trim_infeasible += usize::from(!r.trim_feasible);
         } else {
             a.iae.push(r.iae);
             a.abs_offset.extend(r.max_abs_offset);
+            if r.trim_feasible {
+                a.abs_offset_trimmable.extend(r.max_abs_offset);
+            }
             a.max_abs_u.push(r.max_abs_u);
             a.u_total_variation.push(r.u_total_variation);
             keep_worst(&mut a.worst_by.iae, r, Some(r.iae));
@@ -246,6 +265,9 @@ impl Stats {
                 divergence_ci95: wilson95(a.diverged, a.runs),
                 iae: Spread::of(&mut a.iae),
                 abs_offset: Spread::of(&mut a.abs_offset),
+                trim_infeasible: a.trim_infeasible,
+                diverged_trim_infeasible: a.diverged_trim_infeasible,
+                abs_offset_trim_feasible: Spread::of(&mut std::mem::take(&mut a.abs_offset_trimmable)),
                 max_abs_u: Spread::of(&mut std::mem::take(&mut a.max_abs_u)),
                 u_total_variation: Spread::of(&mut std::mem::take(&mut a.u_total_variation)),
                 worst: a.worst.take().map(|w| Worst {
@@ -333,6 +355,17 @@ pub fn summary_markdown(s: &Summary) -> String {
             sp(&c.abs_offset),
             sp(&c.max_abs_u),
             sp(&c.u_total_variation)
+        );
+    }
+    out.push_str("\nAuthority against control: runs whose command levels the fin cannot trim within its position limit (`trim_feasible = false` in runs.csv) are separated out.\n\n| controller | runs that cannot be trimmed | of them diverged | abs offset of the trimmable runs p50 / p95 / p99 / max (deg) |\n|---|---:|---:|---|\n");
+    for c in &s.controllers {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} |",
+            c.controller,
+            c.trim_infeasible,
+            c.diverged_trim_infeasible,
+            sp(&c.abs_offset_trim_feasible)
         );
     }
     out.push_str("\nWorst run per controller (the first diverged run, else the largest IAE):\n\n");
