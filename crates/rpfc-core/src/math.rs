@@ -34,6 +34,12 @@ pub fn pow(x: f64, y: f64) -> f64 {
     libm::pow(x, y)
 }
 
+/// `x` rounded to the nearest integer, halves away from zero.
+#[inline]
+pub fn round(x: f64) -> f64 {
+    libm::round(x)
+}
+
 /// Base-2 logarithm.
 #[inline]
 pub fn log2(x: f64) -> f64 {

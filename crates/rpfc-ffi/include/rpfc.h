@@ -66,6 +66,9 @@ typedef struct RpfcTelemetry {
   uint32_t fallbacks;
   // Steps with a non-finite measurement (the last command was held).
   uint32_t bad_measurements;
+  // Calls off the fixed-rate contract: a time since the last valid sample that is not
+  // a whole number of periods within 1 % of ts, or that does not advance.
+  uint32_t timing_faults;
 } RpfcTelemetry;
 
 #ifdef __cplusplus
@@ -94,6 +97,14 @@ int32_t rpfc_pfc_ndo_init(struct RpfcPfcNdo *storage,
 // One control period: the command u (deg) from the measured state at time `t` (s).
 // `reference(t, user)` gives alpha_c (deg) at any time (the controller reads it ahead,
 // at its coincidence points). Returns 0 on a null pointer.
+//
+// Timing contract: one call per control period ts, `t` on a clock that advances. On a
+// non-finite value the last command is returned (counted in `bad_measurements`) and the
+// disturbance observer keeps its time: the next valid sample spans the whole time since
+// the last valid one. A call whose time since the last valid sample is not a whole
+// number of periods within 1 % of ts, or does not advance, is counted in
+// `timing_faults` (the observer still uses the true elapsed time; a time that does not
+// advance holds its estimate and restarts its time origin there).
 //
 // # Safety
 // `ctrl` must have been initialized by [`rpfc_pfc_ndo_init`]; `reference` must be

@@ -1,6 +1,7 @@
 //! The C API from C: a closed loop written in C (tests/c/closed_loop.c), compiled with the
 //! system C compiler against the static library and the committed header, run, and
-//! checked against the same loop in Rust.
+//! checked against the same loop in Rust (one dropped sample included; the C program
+//! checks the telemetry counters and the timing contract itself).
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -50,7 +51,9 @@ fn rust_loop() -> (Vec<f64>, Vector3) {
     let mut us = Vec::new();
     for k in 0..300 {
         let t = k as f64 * 0.01;
-        let u = c.update(t, &Measurement::from_vector(&x), &eq27);
+        // one dropped sample, as in the C file
+        let alpha = if k == 150 { f64::NAN } else { x[0] };
+        let u = c.update(t, &Measurement { alpha, ..Measurement::from_vector(&x) }, &eq27);
         us.push(u);
         for _ in 0..10 {
             let h = 0.001;
@@ -115,4 +118,33 @@ fn header_is_up_to_date_with_the_constants() {
         assert!(h.contains(f), "{f} missing from the header");
     }
     assert!(rpfc_ffi::rpfc_pfc_ndo_size() <= 8 * rpfc_ffi::RPFC_PFC_NDO_WORDS);
+    // every field of the telemetry struct, in the order of the Rust one
+    let fields = ["double d_hat[3];", "uint32_t fallbacks;", "uint32_t bad_measurements;", "uint32_t timing_faults;"];
+    let start = h.find("typedef struct RpfcTelemetry {").expect("RpfcTelemetry in the header");
+    let body = &h[start..start + h[start..].find("} RpfcTelemetry;").unwrap()];
+    let found: Vec<&str> = body.lines().map(str::trim).filter(|l| !l.starts_with("//") && l.ends_with(';')).collect();
+    assert_eq!(found, fields);
+    assert_eq!(std::mem::size_of::<rpfc_ffi::RpfcTelemetry>(), 40);
+}
+
+/// Through the Rust side of the C API: a jittered call and a time that does not advance
+/// are counted in the telemetry struct's `timing_faults`.
+#[test]
+fn timing_faults_reach_the_c_telemetry() {
+    use rpfc_ffi::*;
+    unsafe extern "C" fn zero(_t: f64, _user: *mut std::ffi::c_void) -> f64 {
+        0.0
+    }
+    let mut storage = RpfcPfcNdo { opaque: [0; RPFC_PFC_NDO_WORDS] };
+    let p = rpfc_pfc_ndo_default_params();
+    let mut tel = RpfcTelemetry::default();
+    // SAFETY: storage and params are valid, the reference is callable with a null user.
+    unsafe {
+        assert_eq!(rpfc_pfc_ndo_init(&mut storage, std::mem::size_of_val(&storage), &p), RPFC_OK);
+        for t in [0.0, 0.01, 0.02, 0.0305, 0.0305] {
+            rpfc_pfc_ndo_step(&mut storage, t, 1.0, 0.0, 0.0, Some(zero), std::ptr::null_mut());
+        }
+        assert_eq!(rpfc_pfc_ndo_telemetry(&storage, &mut tel), RPFC_OK);
+    }
+    assert_eq!((tel.timing_faults, tel.bad_measurements), (2, 0));
 }

@@ -20,6 +20,18 @@
 //!   `[alpha, alpha', alpha'']`, so the reference restarts from where the airframe is
 //!   instead of running away from it; the ESO is fed the applied (clipped) command.
 //!
+//! Time: the controller keeps the time of its last valid sample (a [`SampleClock`]). On
+//! a bad sample it holds its command; at the next valid one, `n` periods later, the ESO
+//! advances `n` periods ([`Eso::advance`]: `n - 1` predictions with the held command, then
+//! predict + correct) and so does the prefilter (its input at each missed instant is the
+//! command `alpha_c` there, read from the reference), so neither the estimate nor the
+//! reference the law tracks slips. A gap of more than [`MAX_CATCH_UP`] periods
+//! re-initializes the prefilter to the ESO's estimate instead (as the anti-windup does:
+//! the reference restarts from where the airframe is), which bounds the work of a step.
+//! A call off the fixed rate is counted in [`Telemetry::timing_faults`] and advances the
+//! nearest whole number of periods, at least one; a time that does not advance holds the
+//! command and restarts the time origin there (see [`crate::control`]).
+//!
 //! Bandwidths: the paper gives "10 Hz" (control) and "100 Hz" (ESO) at Ts = 0.01 s. A
 //! 100 Hz (628 rad/s) observer lies beyond the 50 Hz Nyquist frequency of a 100 Hz
 //! loop, so the values are read as rad/s: `ω_c = 10 rad/s`, `ω_o = 100 rad/s`. Both are
@@ -32,8 +44,13 @@ use crate::control::{
     StateVector, Telemetry,
 };
 use crate::linalg::zoh;
+use crate::observer::clock::SampleClock;
 use crate::observer::eso::{Eso, EsoParams};
 use crate::{Matrix3, Vector3};
+
+/// Most missed periods the prefilter catches up on one step by one; a longer gap
+/// re-initializes it to the ESO's estimate.
+pub const MAX_CATCH_UP: u32 = 100;
 
 /// IOL + ESO parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,6 +102,8 @@ pub struct IolEso {
     filt_h: Vector3,
     started: bool,
     state: CommandState,
+    /// Time of the last valid sample, timing faults.
+    clock: SampleClock,
 }
 
 impl IolEso {
@@ -112,17 +131,43 @@ impl IolEso {
             filt_h,
             started: false,
             state: CommandState::default(),
+            clock: SampleClock::default(),
         })
+    }
+
+    /// Advance the prefilter over the `n - 1` periods missed before the sample at `t`
+    /// (inputs: the reference at each missed instant, `alpha_c` where it is not finite),
+    /// or re-initialize it to the ESO's estimate `z` after a gap longer than
+    /// [`MAX_CATCH_UP`] periods.
+    fn catch_up(&mut self, t: f64, n: u32, alpha_c: f64, z: &[f64; 4], reference: &dyn Reference) {
+        let missed = n.saturating_sub(1);
+        if missed > MAX_CATCH_UP {
+            self.filt = Vector3::new(z[0], z[1], z[2]);
+            return;
+        }
+        let ts = self.params.ts;
+        for j in (1..=missed).rev() {
+            let r = reference.value(t - j as f64 * ts);
+            let r = if r.is_finite() { r } else { alpha_c };
+            let next = self.filt_g * self.filt + self.filt_h * r;
+            if crate::linalg::all_finite(&next) {
+                self.filt = next;
+            }
+        }
     }
 }
 
 impl Controller for IolEso {
     fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
         let Some(alpha_c) = self.state.admit(t, meas, reference) else { return self.state.last_u };
-        let z = self.eso.update(meas.alpha, self.state.last_u);
+        // periods since the last valid sample (a time that does not advance: hold)
+        let Some(n) = self.clock.tick(t, self.params.ts).periods() else { return self.state.last_u };
+        let z = self.eso.advance(n, meas.alpha, self.state.last_u);
         if !self.started {
             self.filt = Vector3::new(meas.alpha, 0.0, 0.0);
             self.started = true;
+        } else if n > 1 {
+            self.catch_up(t, n, alpha_c, &z, reference);
         }
         let wf = self.params.prefilter_bandwidth;
         let wc = self.params.control_bandwidth;
@@ -148,10 +193,11 @@ impl Controller for IolEso {
         self.filt = Vector3::zeros();
         self.started = false;
         self.state = CommandState::default();
+        self.clock.reset();
     }
 
     fn telemetry(&self) -> Telemetry {
-        Telemetry { eso: Some(self.eso.estimate()), ..self.state.telemetry() }
+        Telemetry { eso: Some(self.eso.estimate()), timing_faults: self.clock.faults(), ..self.state.telemetry() }
     }
 }
 
@@ -190,6 +236,87 @@ impl InternalState for IolEso {
         self.eso.import_state(&[get(1), get(2), get(3), get(4)]);
         self.filt = Vector3::new(get(5), get(6), get(7));
         self.started = true;
+        // the snapshot carries no time: the next update counts as one period later
+        self.clock.forget();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The eq (27)-like command, and a measured alpha moving smoothly.
+    fn reference(t: f64) -> f64 {
+        if t < 0.3 {
+            5.0
+        } else {
+            5.0 + 10.0 * libm::sin(2.0 * t)
+        }
+    }
+
+    fn meas(k: usize) -> Measurement {
+        let t = k as f64 * 0.01;
+        Measurement { alpha: 3.0 * libm::sin(1.5 * t) + t, q: 0.0, delta: 0.0 }
+    }
+
+    /// A bad sample at k = 40: the command is held, and at k = 41 the ESO advances two
+    /// periods with the held command (a standalone ESO given the same inputs; its
+    /// prediction is checked against the exact chain in the ESO's tests) and the
+    /// prefilter runs over the missed instant with the reference there (by hand).
+    #[test]
+    fn a_dropped_sample_advances_the_observer_and_the_prefilter() {
+        let af = Airframe::default();
+        // open loop (the measurements do not answer the command): no limit, no anti-windup
+        let p = IolEsoParams { u_limit: 1e9, anti_windup: false, ..IolEsoParams::default() };
+        let mut c = IolEso::new(af, p).unwrap();
+        let mut eso =
+            Eso::new(EsoParams { bandwidth: p.observer_bandwidth, b0: af.b2() / af.tau(), ts: p.ts }).unwrap();
+        let mut u = 0.0_f64;
+        for k in 0..60usize {
+            let t = k as f64 * 0.01;
+            if k == 40 {
+                let bad = Measurement { alpha: f64::NAN, ..meas(k) };
+                assert_eq!(c.update(t, &bad, &reference).to_bits(), u.to_bits());
+                continue;
+            }
+            let filt_before = c.filt;
+            let want = eso.advance(if k == 41 { 2 } else { 1 }, meas(k).alpha, u);
+            u = c.update(t, &meas(k), &reference);
+            assert_eq!(c.eso.estimate(), want, "k {k}");
+            if k == 41 {
+                // the prefilter ran over 0.40 (missed) and 0.41
+                let mut f = filt_before;
+                for tk in [0.40, 0.41] {
+                    f = c.filt_g * f + c.filt_h * reference(tk);
+                }
+                assert!((c.filt - f).norm() < 1e-12 * (1.0 + f.norm()), "{} vs {f}", c.filt);
+            }
+        }
+        let tel = c.telemetry();
+        assert_eq!((tel.bad_measurements, tel.timing_faults), (1, 0));
+    }
+
+    /// Jitter beyond 1 % of Ts is counted; a time that does not advance holds the command.
+    #[test]
+    fn a_jittered_call_is_counted() {
+        let mut c = IolEso::new(Airframe::default(), IolEsoParams::default()).unwrap();
+        c.update(0.0, &meas(0), &reference);
+        c.update(0.01, &meas(1), &reference);
+        c.update(0.02005, &meas(2), &reference); // 0.5 % late: within the contract
+        assert_eq!(c.telemetry().timing_faults, 0);
+        let u = c.update(0.0326, &meas(3), &reference); // 25.5 % late
+        assert!(u.is_finite());
+        assert_eq!(c.telemetry().timing_faults, 1);
+        let held = c.update(0.0326, &meas(4), &reference); // no time passed
+        assert_eq!(held.to_bits(), u.to_bits());
+        assert_eq!(c.telemetry().timing_faults, 2);
+        // a snapshot restored: the next call counts as one period later, whatever its time
+        let s = c.export_state().unwrap();
+        c.import_state(s.as_slice()).unwrap();
+        c.update(100.0, &meas(5), &reference);
+        assert_eq!(c.telemetry().timing_faults, 2);
+        c.reset();
+        assert_eq!(c.telemetry().timing_faults, 0);
     }
 }

@@ -6,6 +6,21 @@
 //! coincidence points). It returns the command `u` (deg), already clipped to its soft
 //! limit, and always finite: on a non-finite measurement or an internal numerical failure
 //! it holds its last command and counts the fault in its telemetry.
+//!
+//! # Timing contract
+//! The controllers are fixed-rate designs: call `update` once per control period `Ts`,
+//! with `t` the sample's time (s) on a clock that advances. A rejected sample (a
+//! non-finite measurement) does not stop the observers' clocks: PFC + NDO and IOL + ESO
+//! hold their last command, and at the next valid sample their observers account for
+//! the whole time elapsed since the last valid one (the NDO differences and filters over
+//! the true elapsed time, the ESO and the IOL prefilter advance by the whole number of
+//! periods; see [`crate::observer::clock`]). A call whose time since the last valid sample
+//! is not a whole number of periods within 1 % of `Ts`, or does not advance, is a
+//! contract violation, counted in [`Telemetry::timing_faults`]; the controller proceeds
+//! (the NDO with the true elapsed time, the ESO with the nearest whole number of periods,
+//! at least one; a time that does not advance restarts the observers' time origin there,
+//! the estimates held). Plain PFC and SDRE keep no time (their command depends on the
+//! current sample only) and never count one.
 
 pub mod iol;
 pub mod pfc;
@@ -76,6 +91,10 @@ pub struct Telemetry {
     pub fallbacks: u32,
     /// Steps with a non-finite measurement (the last command was held).
     pub bad_measurements: u32,
+    /// Calls off the fixed-rate contract (see the module docs): a time since the last
+    /// valid sample that is not a whole number of periods within 1 % of `Ts`, or that
+    /// does not advance. Counted by the controllers that keep time (PFC + NDO, IOL + ESO).
+    pub timing_faults: u32,
 }
 
 /// A robust pitch autopilot: one call per control period.

@@ -24,6 +24,12 @@
 //! than informative coincidence points) falls back to the step basis alone; a failed
 //! discretization, a non-finite measurement or a non-finite result holds the previous
 //! command. Each such event is counted in the telemetry.
+//!
+//! Time: PFC re-aligns to each measurement and keeps no time itself. PFC + NDO holds its
+//! command on a bad sample, and its NDO keeps the time of the last valid sample (it is
+//! given `t` with each sample): across the gap it differences and filters over the true
+//! elapsed time ([`Ndo::update_at`]); calls off the fixed rate are counted in
+//! [`Telemetry::timing_faults`] (see [`crate::control`]).
 
 use crate::airframe::Airframe;
 use crate::control::state::{auxiliary, check, dynamic};
@@ -317,7 +323,9 @@ impl Controller for Pfc {
         let a = self.airframe.sdc_a(x.x);
         let d = match self.ndo.as_mut() {
             // the SDC factorization is exact: f(x) = A(x) x
-            Some(ndo) => ndo.update_with_drift(&x, &(a * x), self.state.last_u),
+            // the NDO spans the time since its last valid sample; the command held over it
+            // is the last one (a bad sample holds it)
+            Some(ndo) => ndo.update_at(t, &x, &(a * x), self.state.last_u),
             None => Vector3::zeros(),
         };
         let raw = self.optimal(t, &x, &a, &d, yc0, reference);
@@ -332,7 +340,11 @@ impl Controller for Pfc {
     }
 
     fn telemetry(&self) -> Telemetry {
-        Telemetry { d_hat: self.ndo.as_ref().map(Ndo::estimate), ..self.state.telemetry() }
+        Telemetry {
+            d_hat: self.ndo.as_ref().map(Ndo::estimate),
+            timing_faults: self.ndo.as_ref().map_or(0, Ndo::timing_faults),
+            ..self.state.telemetry()
+        }
     }
 }
 
@@ -496,6 +508,52 @@ mod tests {
         assert_eq!(pfc.telemetry().bad_measurements, 1);
         let u2 = pfc.update(0.02, &Measurement { alpha: 1e300, q: -1e300, delta: f64::INFINITY }, &r);
         assert!(u2.is_finite() && u2.abs() <= 20.0);
+        assert_eq!(pfc.telemetry().timing_faults, 0);
+    }
+
+    /// A bad sample holds the command and the NDO spans the gap: at the next valid
+    /// sample the estimate is the hand formula over two periods,
+    /// `d_s = (x(4) - x(2)) / 2Ts - (f(x(2)) + f(x(4))) / 2 - g u(2)`,
+    /// `d_hat(4) = e^{-2 L Ts} d_hat(2) + (1 - e^{-2 L Ts}) d_s`.
+    #[test]
+    fn the_ndo_spans_a_dropped_sample() {
+        let af = Airframe::default();
+        let mut pfc = Pfc::new(af, PfcParams::default(), Some(NdoParams::default())).unwrap();
+        let r = |_t: f64| 10.0;
+        let x = |k: usize| Vector3::new(0.3 * k as f64, 1.0 - 0.1 * k as f64, 0.05 * (k * k) as f64);
+        let mut us = [0.0_f64; 5];
+        let mut d2 = Vector3::zeros();
+        for k in 0..5usize {
+            let t = k as f64 * 0.01;
+            if k == 3 {
+                let held = pfc.update(t, &Measurement { alpha: f64::NAN, ..Measurement::from_vector(&x(k)) }, &r);
+                assert_eq!(held.to_bits(), us[2].to_bits());
+                continue;
+            }
+            us[k] = pfc.update(t, &Measurement::from_vector(&x(k)), &r);
+            if k == 2 {
+                d2 = pfc.telemetry().d_hat.unwrap();
+            }
+        }
+        let ds = (x(4) - x(2)) / 0.02 - (af.f(&x(2)) + af.f(&x(4))) * 0.5 - af.g() * us[2];
+        let l = NdoParams::default().gains;
+        let want = Vector3::from_fn(|i, _| {
+            let a = libm::exp(-l[i] * 0.02);
+            a * d2[i] + (1.0 - a) * ds[i]
+        });
+        let got = pfc.telemetry().d_hat.unwrap();
+        assert!((got - want).norm() < 1e-9 * (1.0 + want.norm()), "{got} vs {want}");
+        let tel = pfc.telemetry();
+        assert_eq!((tel.bad_measurements, tel.timing_faults), (1, 0));
+        // a late call (half a period off) is counted, the command still finite
+        let u = pfc.update(0.055, &Measurement::from_vector(&x(5)), &r);
+        assert!(u.is_finite());
+        assert_eq!(pfc.telemetry().timing_faults, 1);
+        // plain PFC keeps no time
+        let mut plain = Pfc::new(af, PfcParams::default(), None).unwrap();
+        plain.update(0.0, &Measurement::default(), &r);
+        plain.update(0.0, &Measurement::default(), &r);
+        assert_eq!(plain.telemetry().timing_faults, 0);
     }
 
     #[test]

@@ -24,8 +24,14 @@
 //! on it beyond the solver's tolerance). They are part of the snapshot but not states of
 //! a linearization (their Jacobian columns are zero; rpfc-sim's tests check it).
 //!
-//! Not in the vector: parameters and precomputed constants, and the fault counters of
-//! [`Telemetry`](crate::Telemetry) (importing keeps the controller's own counters). The
+//! Not in the vector: parameters and precomputed constants, the fault counters of
+//! [`Telemetry`](crate::Telemetry) (importing keeps the controller's own counters), and
+//! the time of the last valid sample that PFC + NDO and IOL + ESO keep
+//! ([`crate::observer::clock`]). A snapshot is time-free: it is not a dynamic state (the
+//! loop's state is the same whatever the clock reads), and a linearization or a run
+//! restarted at another time imports it and carries on. After an import the next
+//! `update` counts as one control period after the last sample, whatever its `t`; so
+//! `import(export(c))` continues exactly as `c` would at the regular rate. The
 //! "started" flags (the NDO's first sample, the ESO's and the prefilter's
 //! initialization) are implied: [`InternalState::export_state`] returns `None` before the
 //! controller has completed the updates that set every memory, and

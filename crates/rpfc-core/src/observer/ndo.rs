@@ -32,10 +32,37 @@
 //!
 //! The first update only stores the state (`d_hat = 0` until a period has passed).
 //! Non-finite inputs are ignored (the estimate is held).
+//!
+//! # Time between samples (a dropped sample)
+//! [`Ndo::update`] is the fixed-rate form: one period `Ts` since the previous update.
+//! [`Ndo::update_at`], what the controllers call, takes the sample's time `t` and uses
+//! the time `dt` elapsed since the last *valid* sample (the observer's
+//! [`SampleClock`]): after a rejected sample (a non-finite measurement, on which the
+//! controller holds its command) the next valid one is differenced over the true `dt`,
+//!
+//! ```text
+//! d_s(k)   = (x(k) - x(j)) / dt - (f(x(j)) + f(x(k))) / 2 - g u(j),     dt = t(k) - t(j)
+//! d_hat(k) = e^{-L dt} d_hat(j) + (1 - e^{-L dt}) d_s(k)
+//! ```
+//! with `j` the last valid sample. This is still the exact mean of `x'` over the gap and
+//! the exact filter for a disturbance held over it; `u(j)`, the command computed at `j`,
+//! is the command held over the whole gap since the controllers hold their command on a
+//! bad sample. (Before, the difference over two periods was divided by one: a single NaN
+//! at 7 s on fig2 moved `d1_hat` by 1.8 deg/s.) When `dt` is within
+//! [`SNAP_TOLERANCE`](super::clock::SNAP_TOLERANCE) of a whole number `n` of periods the
+//! observer uses exactly `n Ts` and, for `n = 1`, the precomputed `e^{-L Ts}`: at a regular
+//! rate its outputs are bit for bit those of the fixed-rate form. Any other `dt > 0`
+//! (jitter) is used as it is; jitter beyond
+//! [`JITTER_TOLERANCE`](super::clock::JITTER_TOLERANCE) is counted as a timing fault
+//! ([`Ndo::timing_faults`]): the estimate is right, but the PFC that uses it predicts
+//! with commands held for `Ts`. A time that does not advance (`dt <= 0`) or is not
+//! finite is counted too; the estimate is then held and the sample becomes the new
+//! origin of the difference.
 
 use crate::airframe::Airframe;
 use crate::control::{positive, ParamError};
 use crate::math::exp;
+use crate::observer::clock::{Elapsed, SampleClock};
 use crate::Vector3;
 
 /// NDO parameters.
@@ -75,6 +102,17 @@ pub struct Ndo {
     prev_x: Option<Vector3>,
     prev_f: Vector3,
     d_hat: Vector3,
+    /// Time of the last valid sample of [`update_at`](Self::update_at), timing faults.
+    clock: SampleClock,
+}
+
+/// The time a difference spans.
+#[derive(Debug, Clone, Copy)]
+enum Span {
+    /// Whole control periods.
+    Periods(u32),
+    /// Seconds, not a whole number of periods.
+    Seconds(f64),
 }
 
 impl Ndo {
@@ -85,7 +123,15 @@ impl Ndo {
         positive("ndo.gains[2]", params.gains[2])?;
         let ts = positive("control_period", params.ts)?;
         let decay = Vector3::new(exp(-params.gains[0] * ts), exp(-params.gains[1] * ts), exp(-params.gains[2] * ts));
-        Ok(Self { airframe, params, decay, prev_x: None, prev_f: Vector3::zeros(), d_hat: Vector3::zeros() })
+        Ok(Self {
+            airframe,
+            params,
+            decay,
+            prev_x: None,
+            prev_f: Vector3::zeros(),
+            d_hat: Vector3::zeros(),
+            clock: SampleClock::default(),
+        })
     }
 
     /// The parameters.
@@ -93,8 +139,10 @@ impl Ndo {
         &self.params
     }
 
-    /// Feed the state measured now and the command held since the previous update;
-    /// returns the new estimate.
+    /// Feed the state measured now and the command held since the previous update, one
+    /// control period after the previous update (the fixed-rate form; see
+    /// [`update_at`](Self::update_at) for samples at given times); returns the new
+    /// estimate.
     pub fn update(&mut self, x: &Vector3, u_prev: f64) -> Vector3 {
         self.update_with_drift(x, &self.airframe.f(x), u_prev)
     }
@@ -102,15 +150,71 @@ impl Ndo {
     /// [`update`](Self::update) given the nominal drift `fx = f(x)` (a caller that has
     /// the SDC matrix has it as `A(x) x`, since the SDC factorization is exact).
     pub fn update_with_drift(&mut self, x: &Vector3, fx: &Vector3, u_prev: f64) -> Vector3 {
-        if !crate::linalg::all_finite(x) || !crate::linalg::all_finite(fx) || !u_prev.is_finite() {
+        if !Self::valid(x, fx, u_prev) {
             return self.d_hat;
         }
+        self.step(x, fx, u_prev, Span::Periods(1))
+    }
+
+    /// The sample `x` (with its drift `fx = f(x)`) taken at time `t` (s), and the command
+    /// held since the last valid sample: the difference and the filter span the time
+    /// elapsed since that sample (see the module docs). A non-finite input is ignored (the
+    /// estimate is held, the time origin kept); a time that does not advance is counted as
+    /// a timing fault, the estimate held and the sample taken as the new origin.
+    ///
+    /// ```
+    /// use rpfc_core::{Airframe, Vector3, observer::{Ndo, NdoParams}};
+    /// let af = Airframe::default();
+    /// let mut ndo = Ndo::new(af, NdoParams::default()).unwrap();
+    /// // a plant at rest under a constant disturbance, one sample in ten lost
+    /// let x = Vector3::new(2.0, 0.0, 0.5);
+    /// let d = -af.derivative(&x, 0.5);
+    /// for k in (0..300).filter(|k| k % 10 != 5) {
+    ///     ndo.update_at(k as f64 * 0.01, &x, &af.f(&x), 0.5);
+    /// }
+    /// assert!((ndo.estimate() - d).norm() < 1e-6);
+    /// assert_eq!(ndo.timing_faults(), 0);
+    /// ndo.update_at(2.995, &x, &af.f(&x), 0.5); // half a period late: off the rate
+    /// assert_eq!(ndo.timing_faults(), 1);
+    /// ```
+    pub fn update_at(&mut self, t: f64, x: &Vector3, fx: &Vector3, u_prev: f64) -> Vector3 {
+        if !Self::valid(x, fx, u_prev) {
+            return self.d_hat;
+        }
+        let span = match self.clock.tick(t, self.params.ts) {
+            Elapsed::Periods(n) => Span::Periods(n),
+            Elapsed::Off { dt, .. } => Span::Seconds(dt),
+            Elapsed::Invalid => {
+                if t.is_finite() {
+                    // the time did not advance: hold the estimate, restart the difference here
+                    self.prev_x = Some(*x);
+                    self.prev_f = *fx;
+                }
+                return self.d_hat;
+            }
+        };
+        self.step(x, fx, u_prev, span)
+    }
+
+    /// All inputs finite.
+    fn valid(x: &Vector3, fx: &Vector3, u_prev: f64) -> bool {
+        crate::linalg::all_finite(x) && crate::linalg::all_finite(fx) && u_prev.is_finite()
+    }
+
+    /// One update over `span` (the inputs are finite).
+    fn step(&mut self, x: &Vector3, fx: &Vector3, u_prev: f64, span: Span) -> Vector3 {
         let fx = *fx;
         if let Some(px) = self.prev_x {
             let ts = self.params.ts;
-            let sample = (x - px) / ts - (self.prev_f + fx) * 0.5 - self.airframe.g() * u_prev;
+            let (dt, decay) = match span {
+                // the fixed-rate case, bit for bit as it always was
+                Span::Periods(1) => (ts, self.decay),
+                Span::Periods(n) => self.decay_over(n as f64 * ts),
+                Span::Seconds(dt) => self.decay_over(dt),
+            };
+            let sample = (x - px) / dt - (self.prev_f + fx) * 0.5 - self.airframe.g() * u_prev;
             let one = Vector3::repeat(1.0);
-            let next = self.decay.component_mul(&self.d_hat) + (one - self.decay).component_mul(&sample);
+            let next = decay.component_mul(&self.d_hat) + (one - decay).component_mul(&sample);
             if crate::linalg::all_finite(&next) {
                 self.d_hat = next;
             }
@@ -118,6 +222,19 @@ impl Ndo {
         self.prev_x = Some(*x);
         self.prev_f = fx;
         self.d_hat
+    }
+
+    /// `(dt, e^{-L dt})`.
+    fn decay_over(&self, dt: f64) -> (f64, Vector3) {
+        let g = self.params.gains;
+        (dt, Vector3::new(exp(-g[0] * dt), exp(-g[1] * dt), exp(-g[2] * dt)))
+    }
+
+    /// Calls of [`update_at`](Self::update_at) off the fixed rate: a time that did not
+    /// advance or was not finite, or jitter beyond
+    /// [`JITTER_TOLERANCE`](super::clock::JITTER_TOLERANCE) of `Ts`.
+    pub fn timing_faults(&self) -> u32 {
+        self.clock.faults()
     }
 
     /// The current estimate `d_hat` (deg/s, deg/s^2, deg/s).
@@ -134,16 +251,19 @@ impl Ndo {
     }
 
     /// Set the memory exported by [`export_state`](Self::export_state) (the caller checks
-    /// that it is finite).
+    /// that it is finite). The memory carries no time: the next
+    /// [`update_at`](Self::update_at) counts as one period after the sample `x(k-1)`.
     pub fn import_state(&mut self, s: &[f64; 9]) {
+        self.clock.forget();
         let [a, q, de, f1, f2, f3, d1, d2, d3] = *s;
         self.prev_x = Some(Vector3::new(a, q, de));
         self.prev_f = Vector3::new(f1, f2, f3);
         self.d_hat = Vector3::new(d1, d2, d3);
     }
 
-    /// Forget the past (estimate back to 0).
+    /// Forget the past (estimate back to 0, no time origin, no timing fault).
     pub fn reset(&mut self) {
+        self.clock.reset();
         self.prev_x = None;
         self.prev_f = Vector3::zeros();
         self.d_hat = Vector3::zeros();
@@ -218,6 +338,100 @@ mod tests {
         let mean = sum_err / n as f64;
         assert!(mean.abs() < 1e-6, "bias {mean}");
         assert!(worst < 0.01 * max_rate, "worst error {worst} vs max |x'| {max_rate}");
+    }
+
+    /// At rest under a constant disturbance, from `d_hat = 0`, the estimate is the closed
+    /// form `(1 - e^{-l (t - t0)}) d` whatever samples are lost (the filter decays over
+    /// the true elapsed time); treating each late sample as one period (the code before
+    /// the fix) lags behind it.
+    #[test]
+    fn at_rest_the_estimate_follows_the_closed_form_across_gaps() {
+        let af = Airframe::default();
+        let l = NdoParams::default().gains;
+        let x = Vector3::new(4.0, -1.0, 0.7);
+        let u = 0.3;
+        let d = -af.derivative(&x, u);
+        let mut timed = Ndo::new(af, NdoParams::default()).unwrap();
+        let mut fixed = Ndo::new(af, NdoParams::default()).unwrap();
+        let mut lag = 0.0_f64;
+        for k in (0..40usize).filter(|k| ![5, 12, 13, 14, 30].contains(k)) {
+            let t = k as f64 * 0.01;
+            let est = timed.update_at(t, &x, &af.f(&x), u);
+            let old = fixed.update(&x, u);
+            for i in 0..3 {
+                let want = (1.0 - libm::exp(-l[i] * t)) * d[i];
+                assert!((est[i] - want).abs() < 1e-12 * (1.0 + d[i].abs()), "k {k} ch {i}: {} vs {want}", est[i]);
+                lag = lag.max((old[i] - want).abs() / d[i].abs());
+            }
+        }
+        assert!(lag > 0.03, "the fixed-rate form was expected to lag: {lag}");
+        assert_eq!(timed.timing_faults(), 0);
+    }
+
+    /// The servo channel under a constant disturbance, a sinusoidal command held over each
+    /// period and the exact solution of `delta' = (u - delta)/tau + d3`: one lost sample
+    /// (its command not computed: the last one held for two periods) leaves the estimate
+    /// as close to `d3` as it is without the loss; the code before the fix (the late
+    /// sample taken as one period) is off by about `delta'`.
+    #[test]
+    fn one_lost_sample_in_motion_keeps_the_estimate() {
+        let af = Airframe::default();
+        let (ts, tau, d3) = (0.01, af.tau(), 2.0);
+        let w = 2.0 * core::f64::consts::PI / 3.0;
+        let run = |skip: Option<usize>, timed: bool| {
+            let mut ndo = Ndo::new(af, NdoParams::default()).unwrap();
+            let decay = libm::exp(-ts / tau);
+            let (mut delta, mut u_prev) = (0.0, 0.0);
+            let mut errors = std::vec::Vec::new();
+            let mut max_rate = 0.0_f64;
+            for k in 0..700usize {
+                let t = k as f64 * ts;
+                if Some(k) != skip {
+                    let x = Vector3::new(0.0, 0.0, delta);
+                    let est = if timed { ndo.update_at(t, &x, &af.f(&x), u_prev) } else { ndo.update(&x, u_prev) };
+                    u_prev = 10.0 * sin(w * t);
+                    if k > 600 {
+                        errors.push((k, est[2] - d3));
+                    }
+                }
+                max_rate = max_rate.max(((u_prev - delta) / tau + d3).abs());
+                delta = delta * decay + (u_prev + tau * d3) * (1.0 - decay);
+            }
+            (errors, max_rate)
+        };
+        extern crate std;
+        let (clean, max_rate) = run(None, true);
+        let worst_clean = clean.iter().map(|(_, e)| e.abs()).fold(0.0, f64::max);
+        let (lost, _) = run(Some(620), true);
+        let worst_lost = lost.iter().map(|(_, e)| e.abs()).fold(0.0, f64::max);
+        let (old, _) = run(Some(620), false);
+        let worst_old = old.iter().map(|(_, e)| e.abs()).fold(0.0, f64::max);
+        // the trapezoid's O(dt^2) error: the two-period difference across the loss may be
+        // up to four times the one-period error
+        assert!(worst_clean < 2e-3 * max_rate, "{worst_clean} vs {max_rate}");
+        assert!(worst_lost < 4.0 * worst_clean, "lost {worst_lost} vs clean {worst_clean}");
+        assert!(worst_old > 0.1 * max_rate, "old {worst_old} vs max rate {max_rate}");
+    }
+
+    #[test]
+    fn a_time_that_does_not_advance_is_counted() {
+        let af = Airframe::default();
+        let mut ndo = Ndo::new(af, NdoParams::default()).unwrap();
+        let x = Vector3::new(1.0, 0.5, 0.2);
+        ndo.update_at(0.0, &x, &af.f(&x), 0.0);
+        let a = ndo.update_at(0.01, &x, &af.f(&x), 0.0);
+        let y = Vector3::new(1.5, 0.5, 0.2);
+        // same time again, and back in time: held, counted, new origin
+        assert_eq!(ndo.update_at(0.01, &y, &af.f(&y), 0.0), a);
+        assert_eq!(ndo.update_at(-5.0, &y, &af.f(&y), 0.0), a);
+        assert_eq!(ndo.update_at(f64::NAN, &y, &af.f(&y), 0.0), a);
+        assert_eq!(ndo.timing_faults(), 3);
+        // the next difference starts at the new origin (y at -5 s): no jump from x to y
+        let mut reference = Ndo::new(af, NdoParams::default()).unwrap();
+        reference.import_state(&ndo.export_state().unwrap());
+        assert_eq!(ndo.update_at(-4.99, &y, &af.f(&y), 0.0), reference.update(&y, 0.0));
+        ndo.reset();
+        assert_eq!(ndo.timing_faults(), 0);
     }
 
     #[test]

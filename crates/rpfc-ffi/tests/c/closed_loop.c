@@ -1,6 +1,7 @@
 /* A closed loop in C against the rpfc PFC + NDO library: the nominal airframe of the
  * paper (Table 1, eq 2) under a constant external disturbance, integrated with RK4 at
- * 1 ms, the command held over each 10 ms control period, the eq (27) reference for 3 s.
+ * 1 ms, the command held over each 10 ms control period, the eq (27) reference for 3 s,
+ * one sample (k = 150) with a NaN angle of attack.
  * Prints one command per line (%.17g); exits non-zero on an API error. */
 #include <math.h>
 #include <stdio.h>
@@ -76,13 +77,20 @@ int main(void) {
     }
     for (k = 0; k < 300; k++) {
         double t = k * 0.01;
-        double u = rpfc_pfc_ndo_step(&ctrl, t, x[0], x[1], x[2], eq27, NULL);
+        /* one dropped sample at k = 150: the last command is held, the observer keeps time */
+        double alpha = k == 150 ? NAN : x[0];
+        double u = rpfc_pfc_ndo_step(&ctrl, t, alpha, x[1], x[2], eq27, NULL);
         printf("%.17g\n", u);
         for (j = 0; j < 10; j++) rk4(&a, x, u, 0.001);
     }
     if (rpfc_pfc_ndo_telemetry(&ctrl, &tel) != RPFC_OK) return 15;
     /* the NDO has found the external disturbance */
     printf("dhat %.17g %.17g %.17g\n", tel.d_hat[0], tel.d_hat[1], tel.d_hat[2]);
+    if (tel.bad_measurements != 1 || tel.timing_faults != 0) return 17;
     if (rpfc_pfc_ndo_reset(&ctrl) != RPFC_OK) return 16;
+    /* the timing contract: a call 1.5 periods after the last is counted */
+    rpfc_pfc_ndo_step(&ctrl, 0.0, 0.0, 0.0, 0.0, eq27, NULL);
+    rpfc_pfc_ndo_step(&ctrl, 0.015, 0.0, 0.0, 0.0, eq27, NULL);
+    if (rpfc_pfc_ndo_telemetry(&ctrl, &tel) != RPFC_OK || tel.timing_faults != 1) return 18;
     return 0;
 }

@@ -27,7 +27,7 @@
 //! loop oscillates at the Nyquist frequency, which the airframe filters out of alpha; the
 //! command then chatters between its limits while `e` looks small.)
 
-use rpfc_core::control::ParamError;
+use rpfc_core::control::{InternalState, ParamError};
 
 use super::{Analysis, AnalysisError, Verification};
 use crate::closed_loop::{simulate_from, Recorder, Sample, Start, Termination};
@@ -101,6 +101,14 @@ pub fn fly(scenario: &Scenario, plant: &Plant, a: &Analysis, settings: LoopSetti
         interpolation: Interpolation::Hold,
     };
     let mut controller = op.controller.clone();
+    // the run's clock restarts at 0, behind the operating point's last sample: restore the
+    // controller's own (time-free) snapshot, so that its first call counts as the period
+    // after the operating point's last, not as a time that went back
+    if let Some(s) = controller.export_state() {
+        // its own snapshot: the layout matches, the import cannot fail
+        let restored = controller.import_state(s.as_slice());
+        debug_assert!(restored.is_ok(), "{restored:?}");
+    }
     let mut w = Windows { ranges: [(f64::INFINITY, f64::NEG_INFINITY); 4] };
     let start = Start { x: op.x, u_before: op.u };
     let end = simulate_from(&sc, plant, &mut controller, &start, [0.0; 3], &mut NoiseStream::new(0, 0), &mut w);
