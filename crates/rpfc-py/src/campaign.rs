@@ -52,7 +52,7 @@ pub(crate) struct PyCampaign {
     /// runs.csv as columns: run (int64), signs and controller (str arrays), the sampled
     /// f1 b1 f2 b2 tau d1 d2 d3, iae ise rms_error max_abs_error max_abs_offset max_abs_u
     /// u_total_variation u_at_limit_fraction recovery_time (float64, NaN where runs.csv is
-    /// empty), diverged (bool), diverged_at (float64, NaN when not diverged).
+    /// empty), diverged (bool), diverged_at (float64, NaN when not diverged), trim_feasible (bool).
     #[pyo3(get)]
     pub(crate) runs: Py<PyDict>,
     /// summary.json as a dict.
@@ -124,6 +124,7 @@ pub(crate) fn runs_columns<'py>(py: Python<'py>, rows: &[RunRecord]) -> PyResult
         ("recovery_time", f(&|r| nan(r.recovery_time))),
         ("diverged", PyArray1::from_vec(py, rows.iter().map(|r| r.diverged).collect()).into_any()),
         ("diverged_at", f(&|r| nan(r.diverged_at))),
+        ("trim_feasible", PyArray1::from_vec(py, rows.iter().map(|r| r.trim_feasible).collect()).into_any()),
     ]);
     // the names are runs.csv's header, in its order
     let names: Vec<&str> = cols.iter().map(|c| c.0).collect();

@@ -55,7 +55,7 @@ pub fn findings(runs: &[PresetRuns]) -> Vec<Finding> {
             text: format!(
                 "The total variation of the PFC + NDO command is {:.0} deg in fig4 (noise 0.1 deg, 1 deg/s, 0.1 deg) \
                  against {:.0} deg in fig2, the same plant without noise ({}), and {} that of plain PFC in fig4 ({:.0} deg). \
-                 The NDO differentiates the measured state (x(k) - x(k-2)), so its estimate, and the command that cancels \
+                 The NDO differentiates the measured state (x(k) - x(k-1)), so its estimate, and the command that cancels \
                  it, carry the noise at the full control rate: a servo and its power supply would see this activity. The \
                  paper's tracking numbers hold; its figures do not show this cost.",
                 n.u_total_variation,

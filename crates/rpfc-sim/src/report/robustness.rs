@@ -339,19 +339,6 @@ impl Robustness {
                 pair("sine-d2")
             ),
         });
-        if let (Some(on), Some(off)) = (self.row("paper", PfcNdo), self.row("no-preview", PfcNdo)) {
-            out.push(Finding {
-                title: "Preview off for everyone",
-                text: format!(
-                    "With every controller seeing only the command up to now, PFC + NDO's IAE on fig2 goes from {:.1} to {:.1} \
-                     deg s (IOL + ESO: {}; SDRE: {}): part of PFC + NDO's advantage in the paper's tables is its 80 ms look ahead.",
-                    on.iae,
-                    off.iae,
-                    Self::cell(self.row("no-preview", IolEso)),
-                    Self::cell(self.row("no-preview", Sdre)),
-                ),
-            });
-        }
         out
     }
 }
