@@ -40,7 +40,7 @@ enum GustState {
         chol: [f64; 3],
         /// `sigma sqrt(T)` (m/s).
         gain: f64,
-        noise: NoiseStream,
+        noise: Box<NoiseStream>,
     },
     OneMinusCosine {
         amplitude: f64,
@@ -98,7 +98,7 @@ impl Exogenous {
                     cross: a * e,
                     chol: [l11, l21, l22],
                     gain: sigma * tc.sqrt(),
-                    noise,
+                    noise: Box::new(noise),
                 }
             }
             Gust::OneMinusCosine { amplitude, length, start } => GustState::OneMinusCosine { amplitude, length, start },
