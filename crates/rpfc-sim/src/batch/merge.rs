@@ -45,7 +45,7 @@ fn limit(m: &Manifest, file: &str) -> u64 {
 
 /// A regular file of at most `limit` bytes, opened for reading (at most `limit + 1`
 /// bytes are ever read from it: a file that grows changes its digest).
-fn open_checked(path: &Path, limit: u64) -> Result<std::io::Take<File>, String> {
+pub(crate) fn open_checked(path: &Path, limit: u64) -> Result<std::io::Take<File>, String> {
     let f = File::open(path).map_err(|e| format!("cannot read: {e}"))?;
     let meta = f.metadata().map_err(|e| format!("cannot read: {e}"))?;
     if !meta.is_file() {
@@ -57,10 +57,36 @@ fn open_checked(path: &Path, limit: u64) -> Result<std::io::Take<File>, String> 
     Ok(f.take(limit + 1))
 }
 
-fn digest_of(path: &Path, limit: u64) -> Result<String, String> {
+pub(crate) fn digest_of(path: &Path, limit: u64) -> Result<String, String> {
     let mut h = Hashing::new(open_checked(path, limit)?);
     std::io::copy(&mut h, &mut std::io::sink()).map_err(|e| format!("cannot read: {e}"))?;
     Ok(h.finish().1)
+}
+
+/// Check the SHA-256 of each of `files` in the shard directory `dir` against `digests`
+/// (from its manifest `manifest_file`), reading at most `limit(file)` bytes of each.
+pub(crate) fn verify_digests(
+    dir: &Path,
+    shown: &str,
+    manifest_file: &str,
+    digests: &std::collections::BTreeMap<String, String>,
+    files: &[&str],
+    limit: impl Fn(&str) -> u64,
+) -> Result<(), BatchError> {
+    let err = |file: &str, reason: String| BatchError::Shard { dir: shown.to_string(), file: file.into(), reason };
+    for name in files {
+        let actual = digest_of(&dir.join(name), limit(name)).map_err(|e| err(name, e))?;
+        if digests.get(*name) != Some(&actual) {
+            return Err(err(
+                name,
+                format!(
+                    "its SHA-256 differs from the digest in {manifest_file} (changed since the {} wrote it)",
+                    manifest_file.trim_end_matches(".json")
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// One shard directory, its manifest checked and its files' digests verified.
@@ -81,7 +107,7 @@ pub struct Shards {
     controllers: Vec<ControllerKind>,
 }
 
-fn read_limited(path: &Path, limit: u64) -> Result<Vec<u8>, String> {
+pub(crate) fn read_limited(path: &Path, limit: u64) -> Result<Vec<u8>, String> {
     let mut bytes = Vec::new();
     open_checked(path, limit)?.read_to_end(&mut bytes).map_err(|e| format!("cannot read: {e}"))?;
     if bytes.len() as u64 > limit {
@@ -102,15 +128,7 @@ impl Shard {
         let text = std::str::from_utf8(&bytes).map_err(|_| err("campaign.json", "not UTF-8".into()))?;
         let manifest = Manifest::from_json(text).map_err(|e| err("campaign.json", e))?;
         let (_, controllers) = manifest.check().map_err(|e| err("campaign.json", e))?;
-        for name in DIGESTED {
-            let actual = digest_of(&dir.join(name), limit(&manifest, name)).map_err(|e| err(name, e))?;
-            if manifest.digests.get(name) != Some(&actual) {
-                return Err(err(
-                    name,
-                    "its SHA-256 differs from the digest in campaign.json (changed since the campaign wrote it)".into(),
-                ));
-            }
-        }
+        verify_digests(dir, &shown, "campaign.json", &manifest.digests, &DIGESTED, |name| limit(&manifest, name))?;
         Ok(Self { dir: dir.to_path_buf(), shown, manifest, controllers })
     }
 
@@ -186,6 +204,31 @@ impl Shard {
     }
 }
 
+/// Check that the ranges `[a, b)` of the shards (sorted, each with its directory as
+/// shown) tile `[0, total)`: no gap, no overlap. `file` names the manifest, `what` the
+/// unit (`runs`, `points`) in the messages.
+pub(crate) fn check_tiling(ranges: &[([usize; 2], &str)], total: usize, file: &str, what: &str) -> Result<(), BatchError> {
+    let err = |dir: &str, reason: String| BatchError::Shard { dir: dir.to_string(), file: file.into(), reason };
+    let mut next = 0;
+    for (j, &([a, b], shown)) in ranges.iter().enumerate() {
+        if a < next {
+            return Err(err(
+                shown,
+                format!("{what} {a}..{} are in more than one shard (also in {})", next.min(b), ranges[j - 1].1),
+            ));
+        }
+        if a > next {
+            return Err(err(shown, format!("{what} {next}..{a} are missing (no shard before this one has them)")));
+        }
+        next = b;
+    }
+    if next != total {
+        let last = ranges.last().map(|r| r.1).unwrap_or_default();
+        return Err(err(last, format!("{what} {next}..{total} are missing (no shard after this one)")));
+    }
+    Ok(())
+}
+
 /// Flies run `i` of a manifest's campaign again (the campaign front end provides it).
 pub type Refly = dyn Fn(&Manifest, usize) -> Result<Vec<RunRecord>, BatchError> + Sync;
 
@@ -253,31 +296,8 @@ impl Shards {
         }
         parts.sort_by_key(|p| p.manifest.runs);
         let total = reference.mode.total();
-        let mut next = 0;
-        for (j, p) in parts.iter().enumerate() {
-            let [a, b] = p.manifest.runs;
-            if a < next {
-                return Err(p.err(
-                    "campaign.json",
-                    format!("runs {a}..{} are in more than one shard (also in {})", next.min(b), parts[j - 1].shown),
-                ));
-            }
-            if a > next {
-                return Err(p.err(
-                    "campaign.json",
-                    format!("runs {next}..{a} are missing (no shard before this one has them)"),
-                ));
-            }
-            next = b;
-        }
-        if next != total {
-            let last = parts.last().map(|p| p.shown.clone()).unwrap_or_default();
-            return Err(BatchError::Shard {
-                dir: last,
-                file: "campaign.json".into(),
-                reason: format!("runs {next}..{total} are missing (no shard after this one)"),
-            });
-        }
+        let ranges: Vec<([usize; 2], &str)> = parts.iter().map(|p| (p.manifest.runs, p.shown.as_str())).collect();
+        check_tiling(&ranges, total, "campaign.json", "runs")?;
         let whole = Manifest { runs: [0, total], shard: None, ..reference };
         let controllers = parts[0].controllers.clone();
         Ok(Self { parts, whole, controllers })

@@ -235,8 +235,30 @@ impl Stats {
 
     /// The summary, and the figure's panels (the values they need move into them).
     pub fn finish(mut self, manifest: &Manifest) -> (Summary, Vec<EcdfPanel>) {
-        let controllers = self
-            .per
+        let controllers = self.summaries();
+        let summary = Summary {
+            scenario: manifest.scenario.clone(),
+            seed: manifest.seed,
+            mode: manifest.mode,
+            bounds: manifest.bounds,
+            controllers,
+        };
+        let (iae, offset) = self.per.into_iter().map(|a| ((a.kind, a.iae), (a.kind, a.abs_offset))).unzip();
+        let panels = vec![
+            EcdfPanel { title: "IAE: empirical distribution".into(), x_label: "IAE (deg s)".into(), series: iae },
+            EcdfPanel {
+                title: "Max |steady offset|: empirical distribution".into(),
+                x_label: "max |offset| (deg)".into(),
+                series: offset,
+            },
+        ];
+        (summary, panels)
+    }
+
+    /// The statistics of each controller so far (the envelope's per grid point); the
+    /// IAE and offset values stay (sorted) for [`Stats::finish`]'s figure.
+    pub fn summaries(&mut self) -> Vec<ControllerSummary> {
+        self.per
             .iter_mut()
             .map(|a| ControllerSummary {
                 controller: a.kind.name().to_string(),
@@ -257,24 +279,7 @@ impl Stats {
                 }),
                 worst_by: std::mem::take(&mut a.worst_by),
             })
-            .collect();
-        let summary = Summary {
-            scenario: manifest.scenario.clone(),
-            seed: manifest.seed,
-            mode: manifest.mode,
-            bounds: manifest.bounds,
-            controllers,
-        };
-        let (iae, offset) = self.per.into_iter().map(|a| ((a.kind, a.iae), (a.kind, a.abs_offset))).unzip();
-        let panels = vec![
-            EcdfPanel { title: "IAE: empirical distribution".into(), x_label: "IAE (deg s)".into(), series: iae },
-            EcdfPanel {
-                title: "Max |steady offset|: empirical distribution".into(),
-                x_label: "max |offset| (deg)".into(),
-                series: offset,
-            },
-        ];
-        (summary, panels)
+            .collect()
     }
 }
 

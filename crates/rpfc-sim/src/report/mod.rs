@@ -6,6 +6,7 @@ pub mod claims;
 pub mod columns;
 pub mod ecdf;
 pub mod findings;
+pub mod heatmap;
 pub mod fly;
 pub mod html;
 pub mod margins_plot;

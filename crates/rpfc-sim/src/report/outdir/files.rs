@@ -105,7 +105,7 @@ pub fn write_new_file(file: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 
 /// Write `bytes` to a temporary file in `dir` (registered for the signal handler), sync
 /// it, then `place` it (a rename); the temporary is gone whatever happens.
-fn write_through_temp(
+pub(super) fn write_through_temp(
     dir: &Path,
     bytes: &[u8],
     place: impl FnOnce(tempfile::NamedTempFile) -> io::Result<()>,

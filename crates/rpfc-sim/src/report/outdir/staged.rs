@@ -89,6 +89,28 @@ impl StagedDir {
         Ok(staged)
     }
 
+    /// Start writing files to add to the existing rpfc output `dir` (see
+    /// [`StagedDir::commit_adding`]): `dir` must be a complete rpfc output holding only the
+    /// files its marker lists. The files are staged in a temporary sibling, as always.
+    pub fn adding_to(dir: &Path) -> Result<Self, OutputError> {
+        let target = check_target(dir, true)?;
+        match inspect(&target.given, &target.path)? {
+            State::Own(..) => Self::at(target),
+            State::Absent => Err(OutputError::Io { path: target.given.clone(), source: io::ErrorKind::NotFound.into() }),
+            State::Empty => {
+                Err(OutputError::Foreign { path: target.given.clone(), example: "(nothing: it is empty)".into() })
+            }
+        }
+    }
+
+    /// Declare a file that a later process (a job of `--slurm`) writes into this output:
+    /// the marker lists it, so that the output holding it stays rpfc's (nothing is written).
+    pub fn expect(&self, relative: impl AsRef<Path>) -> Result<(), OutputError> {
+        self.checked_relative(relative.as_ref())?;
+        self.record(relative.as_ref());
+        Ok(())
+    }
+
     /// The temporary directory being written.
     pub fn path(&self) -> &Path {
         &self.temp
@@ -199,6 +221,67 @@ impl StagedDir {
         guard.retain(|(t, _)| t != &self.temp);
         self.committed = true;
         Ok(Committed { path: self.target.path.clone(), kept })
+    }
+}
+
+impl StagedDir {
+    /// Add the staged files to the existing output at the target (a [`StagedDir::adding_to`]),
+    /// instead of replacing it: under an exclusive `flock` of the output, it must still be a
+    /// complete rpfc output holding only the files its marker lists, and every staged file
+    /// must be one its marker lists (declared by [`StagedDir::expect`] when the output was
+    /// written: the merge job of `--slurm` writes only the files that command declared).
+    /// Each file is renamed into place (atomically, replacing the same file of an earlier
+    /// merge), `last` last; then the marker is rewritten (the command appended). Nothing
+    /// else in the output is touched.
+    pub fn commit_adding(mut self, last: &str) -> Result<Committed, OutputError> {
+        let root = self.target.path.clone();
+        let given = self.target.given.clone();
+        let lock = File::open(&root).map_err(io_err(&root))?;
+        #[cfg(unix)]
+        rustix::fs::flock(&lock, rustix::fs::FlockOperation::LockExclusive)
+            .map_err(|e| OutputError::Io { path: given.clone(), source: e.into() })?;
+        let (listed, kind) = match inspect(&given, &root)? {
+            State::Own(listed, kind) => (listed, kind),
+            _ => return Err(OutputError::Raced(given)),
+        };
+        let mut files = self.files();
+        if let Some(f) = files.iter().find(|f| !listed.contains(f)) {
+            return Err(OutputError::ForeignInOwn {
+                path: given,
+                example: format!(
+                    "{} (a file this output was not prepared for: only the files its marker lists are added)",
+                    escape_controls(f)
+                ),
+            });
+        }
+        files.sort_by_key(|f| f == last);
+        let guard = live();
+        for f in &files {
+            let to = root.join(f);
+            if let Some(parent) = to.parent() {
+                fs::create_dir_all(parent).map_err(io_err(parent))?;
+            }
+            fs::rename(self.temp.join(f), &to).map_err(io_err(&to))?;
+        }
+        drop(guard);
+        let old: Option<Marker> =
+            fs::read_to_string(root.join(MARKER)).ok().and_then(|t| serde_json::from_str(&t).ok());
+        let mut marker = Marker::new(listed, true);
+        marker.kind = kind;
+        if let Some(old) = old {
+            marker.command = format!("{}; then {}", old.command, marker.command);
+        }
+        let marker_path = root.join(MARKER);
+        super::files::write_through_temp(&root, marker.json().as_bytes(), |tmp| {
+            tmp.persist(&marker_path).map(drop).map_err(|e| e.error)
+        })
+        .map_err(|source| OutputError::Io { path: shown(&marker_path), source })?;
+        drop(lock);
+        let mut guard = live();
+        remove_staged(&self.temp, &self.created);
+        guard.retain(|(t, _)| t != &self.temp);
+        self.committed = true;
+        Ok(Committed { path: root, kept: None })
     }
 }
 

@@ -1,0 +1,430 @@
+//! The files of an envelope directory: `envelope.csv` (written and read strictly),
+//! `summary.md`, the heatmaps, and `envelope.json` (the manifest, with the SHA-256 of
+//! every other file), written by one [`EnvelopeWriter`] for a whole envelope, a shard or
+//! a merge.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::fs::File;
+use std::io::{BufWriter, Write as _};
+
+use serde::{Deserialize, Serialize};
+
+use crate::batch::manifest::{sha256_hex, Hashing};
+use crate::batch::{BatchError, ControllerSummary, Mode};
+use crate::controllers::ControllerKind;
+use crate::output::StagedDir;
+use crate::report::heatmap::{heatmap_png, heatmap_svg, Cell, Heatmap};
+
+/// The `envelope.csv` header.
+pub const ENVELOPE_HEADER: &str =
+    "mach,altitude,controller,runs,diverged,iae_p50,iae_max,max_abs_offset_max,max_abs_u_max,trim_feasible";
+
+/// The metrics drawn as heatmaps (`<metric>.svg`, `<metric>.png`), with what the colour
+/// shows. `diverged` is drawn as the fraction of the point's runs that diverged.
+pub const METRICS: [(&str, &str); 5] = [
+    ("diverged", "diverged runs (fraction)"),
+    ("iae_p50", "IAE p50 over the runs that did not diverge (deg s)"),
+    ("iae_max", "IAE max over the runs that did not diverge (deg s)"),
+    ("max_abs_offset_max", "max |steady offset| over the runs (deg)"),
+    ("max_abs_u_max", "max |u| over the runs (deg)"),
+];
+
+/// The files of an envelope directory with a digest in `envelope.json`, in the order they
+/// are written (then `envelope.json`).
+pub const ENVELOPE_FILES: [&str; 12] = [
+    "envelope.csv",
+    "diverged.svg",
+    "diverged.png",
+    "iae_p50.svg",
+    "iae_p50.png",
+    "iae_max.svg",
+    "iae_max.png",
+    "max_abs_offset_max.svg",
+    "max_abs_offset_max.png",
+    "max_abs_u_max.svg",
+    "max_abs_u_max.png",
+    "summary.md",
+];
+
+/// One row of `envelope.csv`: one controller at one grid point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvelopeRow {
+    /// Mach number.
+    pub mach: f64,
+    /// Altitude (m).
+    pub altitude: f64,
+    /// The controller.
+    pub controller: ControllerKind,
+    /// Runs at this point.
+    pub runs: usize,
+    /// Runs that diverged.
+    pub diverged: usize,
+    /// IAE median over the runs that did not diverge (deg s).
+    pub iae_p50: Option<f64>,
+    /// IAE max over the runs that did not diverge (deg s).
+    pub iae_max: Option<f64>,
+    /// Largest max |steady offset| (deg).
+    pub max_abs_offset_max: Option<f64>,
+    /// Largest max |u| (deg).
+    pub max_abs_u_max: Option<f64>,
+    /// The steady fin of every command level within the servo limit.
+    pub trim_feasible: bool,
+}
+
+impl EnvelopeRow {
+    /// The rows of one point from its campaign statistics (in `controllers` order).
+    pub fn of_point(
+        mach: f64,
+        altitude: f64,
+        trim_feasible: bool,
+        controllers: &[ControllerKind],
+        summaries: Vec<ControllerSummary>,
+    ) -> Vec<Self> {
+        controllers
+            .iter()
+            .zip(summaries)
+            .map(|(&controller, s)| EnvelopeRow {
+                mach,
+                altitude,
+                controller,
+                runs: s.runs,
+                diverged: s.diverged,
+                iae_p50: s.iae.p50,
+                iae_max: s.iae.max,
+                max_abs_offset_max: s.abs_offset.max,
+                max_abs_u_max: s.max_abs_u.max,
+                trim_feasible,
+            })
+            .collect()
+    }
+
+    /// The value of a heatmap metric ([`METRICS`]).
+    pub fn metric(&self, name: &str) -> Option<f64> {
+        match name {
+            "diverged" => Some(if self.runs == 0 { 0.0 } else { self.diverged as f64 / self.runs as f64 }),
+            "iae_p50" => self.iae_p50,
+            "iae_max" => self.iae_max,
+            "max_abs_offset_max" => self.max_abs_offset_max,
+            "max_abs_u_max" => self.max_abs_u_max,
+            _ => None,
+        }
+    }
+
+    /// The CSV line (no newline).
+    pub fn line(&self) -> String {
+        let o = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
+        format!(
+            "{},{},{},{},{},{},{},{},{},{}",
+            self.mach,
+            self.altitude,
+            self.controller.name(),
+            self.runs,
+            self.diverged,
+            o(self.iae_p50),
+            o(self.iae_max),
+            o(self.max_abs_offset_max),
+            o(self.max_abs_u_max),
+            self.trim_feasible
+        )
+    }
+
+    /// Parse a line strictly: 10 fields, canonical numbers (as [`EnvelopeRow::line`]
+    /// writes them), finite, `diverged <= runs`.
+    pub fn parse(line: &str) -> Result<Self, String> {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 10 {
+            return Err(format!("{} fields, expected 10", f.len()));
+        }
+        let cut = |s: &str| crate::output::escape_controls(&s.chars().take(40).collect::<String>());
+        let num = |name: &str, s: &str| match s.parse::<f64>() {
+            Ok(v) if v.is_finite() && v.to_string() == s => Ok(v),
+            _ => Err(format!("{name} = '{}': expected a finite number as rpfc writes it", cut(s))),
+        };
+        let opt = |name: &str, s: &str| if s.is_empty() { Ok(None) } else { num(name, s).map(Some) };
+        let count = |name: &str, s: &str| {
+            s.parse::<usize>()
+                .ok()
+                .filter(|v| v.to_string() == s)
+                .ok_or_else(|| format!("{name} = '{}': expected a count", cut(s)))
+        };
+        let row = EnvelopeRow {
+            mach: num("mach", f[0])?,
+            altitude: num("altitude", f[1])?,
+            controller: f[2].parse().map_err(|_| format!("controller = '{}': not a controller name", cut(f[2])))?,
+            runs: count("runs", f[3])?,
+            diverged: count("diverged", f[4])?,
+            iae_p50: opt("iae_p50", f[5])?,
+            iae_max: opt("iae_max", f[6])?,
+            max_abs_offset_max: opt("max_abs_offset_max", f[7])?,
+            max_abs_u_max: opt("max_abs_u_max", f[8])?,
+            trim_feasible: match f[9] {
+                "true" => true,
+                "false" => false,
+                s => return Err(format!("trim_feasible = '{}': expected true or false", cut(s))),
+            },
+        };
+        if row.diverged > row.runs {
+            return Err(format!("diverged = {} > runs = {}", row.diverged, row.runs));
+        }
+        Ok(row)
+    }
+}
+
+/// `envelope.json`: every setting that changes a result, the point range, the digests.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvelopeManifest {
+    /// Scenario name (plain).
+    pub scenario: String,
+    /// The scenario as TOML (every field).
+    pub scenario_toml: String,
+    /// Seed.
+    pub seed: u64,
+    /// The runs of each point.
+    pub mode: Mode,
+    /// The controllers, in order.
+    pub controllers: Vec<String>,
+    /// The bounds `[Δf1, Δb1, Δf2, Δb2, Δτ, Δd1, Δd2, Δd3]` (absolute values).
+    pub bounds: [f64; 8],
+    /// The Mach values.
+    pub mach: Vec<f64>,
+    /// The altitudes (m).
+    pub altitude: Vec<f64>,
+    /// `[first, end)` grid points in this directory.
+    pub points: [usize; 2],
+    /// `[K, N]` for a shard, `null` for a whole envelope.
+    pub shard: Option<[usize; 2]>,
+    /// IOL + ESO got the same noise as the others.
+    pub equal_noise: bool,
+    /// The rpfc version that ran it.
+    pub rpfc_version: String,
+    /// SHA-256 (lowercase hex) of each file of [`ENVELOPE_FILES`].
+    pub digests: BTreeMap<String, String>,
+}
+
+impl EnvelopeManifest {
+    /// `envelope.json` text.
+    pub fn json(&self) -> String {
+        let mut m = serde_json::to_string_pretty(self).unwrap_or_else(|_| "{}".into());
+        m.push('\n');
+        m
+    }
+
+    /// Parse strictly.
+    pub fn from_json(text: &str) -> Result<Self, String> {
+        serde_json::from_str(text).map_err(|e| format!("not an envelope manifest: {e}"))
+    }
+
+    /// The settings (without point range, shard and digests): shards merge when equal.
+    pub fn settings(&self) -> Self {
+        Self { points: [0, 0], shard: None, digests: BTreeMap::new(), ..self.clone() }
+    }
+
+    /// Check a manifest against itself: the envelope it describes is valid and gives
+    /// exactly this manifest (scenario TOML as rpfc writes it, bounds, point range of the
+    /// shard, this rpfc version), and there is a well-formed digest for each file.
+    pub fn check(&self) -> Result<super::Envelope, String> {
+        let e = super::Envelope::from_manifest(self)?;
+        e.validate().map_err(|e| e.to_string())?;
+        let again = e.manifest();
+        if again != (Self { digests: BTreeMap::new(), ..self.clone() }) {
+            let what = if again.scenario_toml != self.scenario_toml || again.scenario != self.scenario {
+                "scenario_toml"
+            } else if again.bounds != self.bounds {
+                "bounds"
+            } else if again.points != self.points {
+                "points"
+            } else {
+                "rpfc_version"
+            };
+            return Err(format!("{what} is not what its settings give (edited, or written by another rpfc)"));
+        }
+        let mut wanted: Vec<&str> = ENVELOPE_FILES.to_vec();
+        wanted.sort_unstable();
+        if self.digests.keys().map(String::as_str).ne(wanted.iter().copied())
+            || self.digests.values().any(|d| d.len() != 64 || !d.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f')))
+        {
+            return Err(format!("digests: expected 64 lowercase hex digits for exactly the files {wanted:?}"));
+        }
+        Ok(e)
+    }
+}
+
+fn io(file: &str) -> impl FnOnce(std::io::Error) -> BatchError + '_ {
+    move |source| BatchError::Io { file: file.to_string(), source }
+}
+
+/// Writes one envelope directory: `envelope.csv` row by row, then the rest.
+pub struct EnvelopeWriter<'a> {
+    staged: &'a StagedDir,
+    manifest: EnvelopeManifest,
+    controllers: Vec<ControllerKind>,
+    csv: Hashing<BufWriter<File>>,
+    rows: Vec<EnvelopeRow>,
+}
+
+impl<'a> EnvelopeWriter<'a> {
+    /// Start writing the directory of `manifest`.
+    pub fn new(
+        staged: &'a StagedDir,
+        manifest: EnvelopeManifest,
+        controllers: &[ControllerKind],
+    ) -> Result<Self, BatchError> {
+        let mut csv = Hashing::new(staged.create("envelope.csv")?);
+        writeln!(csv, "{ENVELOPE_HEADER}").map_err(io("envelope.csv"))?;
+        Ok(Self { staged, manifest, controllers: controllers.to_vec(), csv, rows: Vec::new() })
+    }
+
+    /// Append one row (points in order, each point's controllers in the manifest's order).
+    pub fn push(&mut self, r: &EnvelopeRow) -> Result<(), BatchError> {
+        writeln!(self.csv, "{}", r.line()).map_err(io("envelope.csv"))?;
+        self.rows.push(r.clone());
+        Ok(())
+    }
+
+    /// Write the heatmaps, `summary.md` and `envelope.json`; returns the rows.
+    pub fn finish(self) -> Result<Vec<EnvelopeRow>, BatchError> {
+        let Self { staged, mut manifest, controllers, csv, rows } = self;
+        let (file, digest) = csv.finish();
+        file.into_inner().map_err(|e| io("envelope.csv")(e.into_error()))?;
+        manifest.digests.clear();
+        manifest.digests.insert("envelope.csv".into(), digest);
+        let mut files: Vec<(String, Vec<u8>)> = Vec::new();
+        for (metric, label) in METRICS {
+            let h = heatmap(&manifest, &controllers, &rows, metric, label);
+            let plot = |e: crate::report::plot::PlotError| BatchError::Plot(e.to_string());
+            files.push((format!("{metric}.svg"), heatmap_svg(&h).map_err(plot)?.into_bytes()));
+            files.push((format!("{metric}.png"), heatmap_png(&h).map_err(plot)?));
+        }
+        files.push(("summary.md".into(), summary_markdown(&manifest, &controllers, &rows).into_bytes()));
+        for (name, bytes) in files {
+            manifest.digests.insert(name.clone(), sha256_hex(&bytes));
+            staged.write(&name, bytes)?;
+        }
+        staged.write("envelope.json", manifest.json())?;
+        Ok(rows)
+    }
+}
+
+fn mode_text(m: &EnvelopeManifest) -> String {
+    match m.mode {
+        Mode::Corners => "256 corners + centre per point".into(),
+        Mode::MonteCarlo { samples, distribution } => {
+            format!("{samples} Monte Carlo samples per point ({distribution:?}), seed {}", m.seed)
+        }
+    }
+}
+
+/// The index of a row's point in the grid.
+fn grid_index(m: &EnvelopeManifest, r: &EnvelopeRow) -> Option<usize> {
+    let im = m.mach.iter().position(|v| v.to_bits() == r.mach.to_bits())?;
+    let ia = m.altitude.iter().position(|v| v.to_bits() == r.altitude.to_bits())?;
+    Some(im * m.altitude.len() + ia)
+}
+
+fn heatmap<'m>(
+    m: &'m EnvelopeManifest,
+    controllers: &[ControllerKind],
+    rows: &[EnvelopeRow],
+    metric: &str,
+    label: &str,
+) -> Heatmap<'m> {
+    let n = m.mach.len() * m.altitude.len();
+    let panels = controllers
+        .iter()
+        .map(|&k| {
+            let mut cells = vec![None; n];
+            for r in rows.iter().filter(|r| r.controller == k) {
+                if let Some(g) = grid_index(m, r) {
+                    cells[g] = Some(Cell { value: r.metric(metric), diverged: r.diverged > 0, no_trim: !r.trim_feasible });
+                }
+            }
+            (k, cells)
+        })
+        .collect();
+    let shard = m.shard.map(|[k, n]| format!(" (shard {k}/{n})")).unwrap_or_default();
+    Heatmap {
+        title: format!("{}: envelope, {}{shard}: {metric}", m.scenario, mode_text(m)),
+        label: label.to_string(),
+        mach: &m.mach,
+        altitude: &m.altitude,
+        panels,
+    }
+}
+
+/// `summary.md`: the grid, the points whose trim is infeasible, and per controller the
+/// worst point (the most diverged runs, then the largest IAE max; the first of equals).
+pub fn summary_markdown(m: &EnvelopeManifest, controllers: &[ControllerKind], rows: &[EnvelopeRow]) -> String {
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+    let mut s = String::new();
+    let _ = writeln!(s, "# Envelope: {}\n", crate::report::md_cell(&m.scenario));
+    let points = m.points[1] - m.points[0];
+    let _ = writeln!(
+        s,
+        "Mach {:?}, altitude {:?} m: {} grid points{}, {}, controllers {}.\n",
+        m.mach,
+        m.altitude,
+        m.mach.len() * m.altitude.len(),
+        m.shard.map(|[k, n]| format!(" (this is shard {k}/{n}: points {}..{}, {points})", m.points[0], m.points[1])).unwrap_or_default(),
+        mode_text(m),
+        m.controllers.join(", ")
+    );
+    let first = controllers.first().copied();
+    let infeasible: Vec<String> = rows
+        .iter()
+        .filter(|r| Some(r.controller) == first && !r.trim_feasible)
+        .map(|r| format!("(M {}, {} m)", r.mach, r.altitude))
+        .collect();
+    if infeasible.is_empty() {
+        let _ = writeln!(s, "The trim is feasible at every point (every command level within the servo limit).\n");
+    } else {
+        let _ = writeln!(
+            s,
+            "The trim is infeasible (a command level's steady fin beyond the servo limit) at {} points: {}.\n",
+            infeasible.len(),
+            infeasible.join(", ")
+        );
+    }
+    let _ = writeln!(
+        s,
+        "| controller | points with divergences | runs diverged | worst point (Mach, altitude m) | diverged there | IAE p50 there (deg s) | IAE max there (deg s) | max abs u there (deg) |"
+    );
+    let _ = writeln!(s, "|---|---:|---:|---|---:|---:|---:|---:|");
+    for &k in controllers {
+        let mine: Vec<&EnvelopeRow> = rows.iter().filter(|r| r.controller == k).collect();
+        let with = mine.iter().filter(|r| r.diverged > 0).count();
+        let diverged: usize = mine.iter().map(|r| r.diverged).sum();
+        let runs: usize = mine.iter().map(|r| r.runs).sum();
+        let worst = mine.iter().copied().reduce(|w, r| {
+            let key = |r: &EnvelopeRow| (r.diverged, r.iae_max.unwrap_or(f64::NEG_INFINITY));
+            let (a, b) = (key(w), key(r));
+            if b.0 > a.0 || (b.0 == a.0 && b.1.total_cmp(&a.1).is_gt()) {
+                r
+            } else {
+                w
+            }
+        });
+        match worst {
+            Some(w) => {
+                let _ = writeln!(
+                    s,
+                    "| {} | {with} of {} | {diverged} of {runs} | ({}, {}) | {} of {} | {} | {} | {} |",
+                    k.name(),
+                    mine.len(),
+                    w.mach,
+                    w.altitude,
+                    w.diverged,
+                    w.runs,
+                    f(w.iae_p50),
+                    f(w.iae_max),
+                    f(w.max_abs_u_max)
+                );
+            }
+            None => {
+                let _ = writeln!(s, "| {} | 0 of 0 | 0 of 0 | - | - | - | - | - |", k.name());
+            }
+        }
+    }
+    s
+}
