@@ -74,6 +74,16 @@ pub(crate) enum Command {
         #[command(flatten)]
         args: CampaignArgs,
     },
+    /// Flight envelope: a campaign (corners or Monte Carlo) at every point of a Mach x
+    /// altitude grid; envelope.csv, heatmaps per metric, summary.md, envelope.json;
+    /// shardable (`rpfc envelope merge`).
+    #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+    Envelope {
+        #[command(subcommand)]
+        action: Option<EnvelopeAction>,
+        #[command(flatten)]
+        args: EnvelopeArgs,
+    },
     /// Draw the figure of an existing `run` or `compare` output again, from its CSV files
     /// (no simulation), optionally over a time window.
     Plot {
@@ -179,6 +189,79 @@ pub(crate) struct CampaignArgs {
     pub(crate) equal_noise: bool,
     #[command(flatten)]
     pub(crate) x_scale: XScaleArgs,
+    /// Do not run: write DIR/slurm/submit.sh, which submits N shards as a Slurm job array
+    /// and a merge job into DIR (`bash DIR/slurm/submit.sh`).
+    #[arg(long, value_name = "N", conflicts_with = "shard", value_parser = clap::value_parser!(u64).range(1..=100000))]
+    pub(crate) slurm: Option<u64>,
+}
+
+#[derive(clap::Args, Debug)]
+pub(crate) struct EnvelopeArgs {
+    /// A preset name or a scenario TOML file; its uncertainties and disturbances are the
+    /// bounds at every point.
+    #[arg(long, short, required = true, value_parser = ScenarioArg)]
+    pub(crate) scenario: Option<String>,
+    /// Mach numbers: one value or lo:hi:step (e.g. 1.5:3.5:0.25).
+    #[arg(long, required = true)]
+    pub(crate) mach: Option<String>,
+    /// Geometric altitudes (m): one value or lo:hi:step (e.g. 0:20000:2500).
+    #[arg(long, required = true, allow_hyphen_values = true)]
+    pub(crate) altitude: Option<String>,
+    /// Comma-separated controllers.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "pfc,pfc-ndo,sdre,iol-eso")]
+    pub(crate) controllers: Vec<Ctrl>,
+    /// The 256 corners of the uncertainty box and its centre at every point (the default).
+    #[arg(long, conflicts_with = "samples")]
+    pub(crate) corners: bool,
+    /// N Monte Carlo samples at every point instead of the corners (the same N samples
+    /// at every point).
+    #[arg(long, value_name = "N")]
+    pub(crate) samples: Option<usize>,
+    /// Distribution of the Monte Carlo samples.
+    #[arg(long, value_enum, default_value = "uniform", requires = "samples")]
+    pub(crate) distribution: DistributionArg,
+    /// Seed (default: the scenario's `seed`).
+    #[arg(long)]
+    pub(crate) seed: Option<u64>,
+    /// Worker threads (default: all cores). The output does not depend on it.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub(crate) threads: Option<u64>,
+    /// Fly only shard K of N (0-based) of the grid points, e.g. 1/3.
+    #[arg(long, value_parser = parse_shard)]
+    pub(crate) shard: Option<(usize, usize)>,
+    /// Output directory.
+    #[arg(long, short, required = true)]
+    pub(crate) out: Option<PathBuf>,
+    /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
+    #[arg(long)]
+    pub(crate) force: bool,
+    /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
+    #[arg(long)]
+    pub(crate) equal_noise: bool,
+    /// Do not run: write DIR/slurm/submit.sh, which submits N shards as a Slurm job array
+    /// and a merge job into DIR (`bash DIR/slurm/submit.sh`).
+    #[arg(long, value_name = "N", conflicts_with = "shard", value_parser = clap::value_parser!(u64).range(1..=100000))]
+    pub(crate) slurm: Option<u64>,
+}
+
+#[derive(Subcommand, Debug)]
+pub(crate) enum EnvelopeAction {
+    /// Merge envelope shard directories into the files one machine would have written.
+    Merge {
+        /// The shard directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
+        #[arg(long)]
+        force: bool,
+        /// (The merge job of `--slurm`: add the merged files to the output directory that
+        /// `--slurm` prepared, which holds the shards.)
+        #[arg(long, hide = true, conflicts_with = "force")]
+        slurm_merge: bool,
+    },
 }
 
 /// The x scale of a campaign figure's distributions.
@@ -271,6 +354,10 @@ pub(crate) enum CampaignAction {
         force: bool,
         #[command(flatten)]
         x_scale: XScaleArgs,
+        /// (The merge job of `--slurm`: add the merged files to the output directory that
+        /// `--slurm` prepared, which holds the shards.)
+        #[arg(long, hide = true, conflicts_with = "force")]
+        slurm_merge: bool,
     },
     /// Print one run's complete scenario as TOML (its sampled parameters and noise stream
     /// written in): `rpfc campaign show-run camp 106 > worst.toml && rpfc run -s worst.toml -c pfc-ndo`

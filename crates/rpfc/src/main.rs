@@ -32,6 +32,8 @@ macro_rules! out {
     }};
 }
 
+mod envelope;
+
 static STDOUT_ERROR: std::sync::OnceLock<String> = std::sync::OnceLock::new();
 
 fn note_stdout(r: std::io::Result<()>) {
@@ -115,12 +117,13 @@ fn main() -> ExitCode {
 fn help_pointer() -> String {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let subs =
-        ["run", "compare", "reproduce", "timing", "campaign", "scenarios", "plot", "flight-condition", "margins"];
+        ["run", "compare", "reproduce", "timing", "campaign", "envelope", "scenarios", "plot", "flight-condition", "margins"];
     match args.iter().find(|a| !a.starts_with('-')) {
         Some(sub) if subs.contains(&sub.as_str()) => {
             let nested = args.iter().skip_while(|a| *a != sub).nth(1);
             match (sub.as_str(), nested.map(String::as_str)) {
                 ("campaign", Some("merge")) => "rpfc campaign merge --help".into(),
+                ("envelope", Some("merge")) => "rpfc envelope merge --help".into(),
                 ("campaign", Some("show-run")) => "rpfc campaign show-run --help".into(),
                 ("scenarios", Some(n @ ("list" | "show"))) => format!("rpfc scenarios {n} --help"),
                 _ => format!("rpfc {sub} --help"),
@@ -136,10 +139,15 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Compare { controllers, opts } => cmd_compare(&kinds(&controllers), opts),
         Command::Reproduce { out, seed, force } => cmd_reproduce(&out, seed, force),
         Command::Campaign {
-            action: Some(CampaignAction::Merge { dirs, out, requirements, force, x_scale }), ..
-        } => cmd_merge(&dirs, &out, &requirements, force, x_scale.scale()),
+            action: Some(CampaignAction::Merge { dirs, out, requirements, force, x_scale, slurm_merge }),
+            ..
+        } => cmd_merge(&dirs, &out, &requirements, force, x_scale.scale(), slurm_merge),
         Command::Campaign { action: Some(CampaignAction::ShowRun { dir, run }), .. } => cmd_show_run(&dir, run),
         Command::Campaign { action: None, args } => cmd_campaign(args),
+        Command::Envelope { action: Some(EnvelopeAction::Merge { dirs, out, force, slurm_merge }), .. } => {
+            envelope::cmd_merge(&dirs, &out, force, slurm_merge)
+        }
+        Command::Envelope { action: None, args } => envelope::cmd_envelope(args),
         Command::Timing { scenario, controllers, repeats } => {
             cmd_timing(&scenario, &kinds(&controllers), repeats as usize)
         }
@@ -289,6 +297,9 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
     };
     c.validate()?;
     check_requirement_controllers(&args.requirements, &c.controllers)?;
+    if let Some(n) = args.slurm {
+        return envelope::prepare_slurm(out, args.force, &envelope::campaign_jobs(&args, &c), n as usize, c.mode.total());
+    }
     let staged = StagedDir::new(out, args.force)?;
     let [first, end] = c.range();
     let total = end - first;
@@ -316,19 +327,21 @@ fn cmd_merge(
     reqs: &[campaign::Requirement],
     force: bool,
     x_scale: rpfc_sim::report::plot::XScale,
+    slurm_merge: bool,
 ) -> Result<ExitCode> {
-    let target = output::check_target(out, force)?;
-    for d in dirs {
-        if let Ok(shard) = std::fs::canonicalize(d) {
-            if shard.starts_with(target.path()) || target.path().starts_with(&shard) {
-                anyhow::bail!(
-                    "--out {}: it is (or holds, or is inside) the shard directory {}; merge into a new directory",
-                    output::shown(out),
-                    output::shown(d)
-                );
-            }
-        }
+    if slurm_merge {
+        // the merge job of --slurm: the shards are inside the output, which --slurm prepared
+        let shards = campaign::Shards::open(dirs)?;
+        let kinds: Vec<ControllerKind> = shards.manifest().controllers.iter().filter_map(|n| n.parse().ok()).collect();
+        check_requirement_controllers(reqs, &kinds)?;
+        let staged = StagedDir::adding_to(out)?;
+        let summary = shards.merge_checked(&staged, x_scale, Some(&campaign::refly))?;
+        staged.commit_adding("campaign.json")?;
+        out!("{}", campaign::summary_markdown(&summary));
+        outln!("\nmerged {} shards into {}", dirs.len(), out.display());
+        return Ok(report_requirements(&summary, reqs));
     }
+    check_merge_target(dirs, out, force)?;
     // every shard checked (manifest, digests, settings, ranges) before anything is written
     let shards = campaign::Shards::open(dirs)?;
     let staged = StagedDir::new(out, force)?;
@@ -341,6 +354,24 @@ fn cmd_merge(
     out!("{}", campaign::summary_markdown(&summary));
     outln!("\nmerged {} shards into {}", dirs.len(), out.display());
     Ok(report_requirements(&summary, reqs))
+}
+
+/// `--out` of a merge may be written and is not (and does not hold, and is not inside)
+/// one of the shard directories.
+fn check_merge_target(dirs: &[PathBuf], out: &std::path::Path, force: bool) -> Result<()> {
+    let target = output::check_target(out, force)?;
+    for d in dirs {
+        if let Ok(shard) = std::fs::canonicalize(d) {
+            if shard.starts_with(target.path()) || target.path().starts_with(&shard) {
+                anyhow::bail!(
+                    "--out {}: it is (or holds, or is inside) the shard directory {}; merge into a new directory",
+                    output::shown(out),
+                    output::shown(d)
+                );
+            }
+        }
+    }
+    Ok(())
 }
 
 fn cmd_timing(spec: &str, kinds: &[ControllerKind], repeats: usize) -> Result<ExitCode> {

@@ -1,6 +1,7 @@
 //! The one engine for many runs: run indexing, per-run seeds, the thread pool, shards,
 //! chunked ordered execution, streamed rows, verified merge and digests. Campaigns
-//! ([`crate::campaign`]) are its front end; envelopes and sweeps are to be others.
+//! ([`crate::campaign`]), envelopes ([`crate::envelope`]) and the margins sweep
+//! ([`crate::analysis::sweep`]) are its front ends.
 //!
 //! # Execution
 //! [`for_each_ordered`] runs the indices `[first, end)` in chunks of [`Exec::chunk`]
@@ -13,7 +14,7 @@
 //! parameters; [`records`]: `runs.csv` rows; [`stats`]: summary, percentiles, Wilson
 //! interval, figure; [`requirements`]: acceptance checks; [`manifest`]: `campaign.json`
 //! and SHA-256 digests; [`dir`]: a campaign directory written in a stream; [`merge`]:
-//! verified merge of shards.
+//! verified merge of shards; [`slurm`]: a batch prepared as Slurm jobs (`--slurm N`).
 
 pub mod cancel;
 pub mod dir;
@@ -22,6 +23,7 @@ pub mod merge;
 pub mod plan;
 pub mod records;
 pub mod requirements;
+pub mod slurm;
 pub mod stats;
 
 use std::sync::atomic::{AtomicUsize, Ordering};

@@ -53,7 +53,7 @@ use crate::output::StagedDir;
 use crate::reference::{Interpolation, ReferenceSignal};
 use crate::scenario::Scenario;
 
-pub use files::{EnvelopeManifest, EnvelopeRow, EnvelopeWriter, ENVELOPE_FILES, ENVELOPE_HEADER, METRICS};
+pub use files::{summary_markdown, EnvelopeManifest, EnvelopeRow, EnvelopeWriter, ENVELOPE_FILES, ENVELOPE_HEADER, METRICS};
 pub use merge::EnvelopeShards;
 
 /// The most values of one grid axis.

@@ -1,0 +1,111 @@
+//! `--slurm N`: a batch (campaign or envelope) prepared for a Slurm cluster instead of
+//! run. The output directory `DIR` (a staged, marked rpfc output) gets
+//!
+//! * `slurm/shard.sh`: one shard, `rpfc <command> ... --shard K/N --out DIR/slurm/shard-K`
+//!   with `K = $SLURM_ARRAY_TASK_ID` (a task of a job array);
+//! * `slurm/merge.sh`: `rpfc <command> merge --slurm-merge DIR/slurm/shard-0 ... --out DIR`,
+//!   which verifies the shards (as `merge` always does) and adds the merged files to `DIR`;
+//! * `slurm/submit.sh`: `sbatch --array=0-(N-1) shard.sh`, then `sbatch
+//!   --dependency=afterok:<array> merge.sh`; prints both job ids.
+//!
+//! The scripts hold the absolute path of the rpfc binary and every argument (a scenario
+//! file is copied to `slurm/scenario/`, so that the jobs read what was given, from any
+//! directory); the jobs run with `--chdir=/`. Every file the jobs write (the shards and
+//! their markers, the logs `slurm/shard-K.log` and `slurm/merge.log`, the merged files)
+//! is declared in `DIR`'s marker ([`StagedDir::expect`]), so `DIR` stays an rpfc output
+//! throughout, and the merge job writes only those files
+//! ([`StagedDir::commit_adding`]).
+
+use std::path::Path;
+
+use super::BatchError;
+use crate::output::{StagedDir, MARKER};
+
+/// A batch prepared for Slurm.
+#[derive(Debug, Clone)]
+pub struct SlurmBatch<'a> {
+    /// The command (`campaign`, `envelope`).
+    pub command: &'a str,
+    /// The absolute path of the rpfc binary the jobs run.
+    pub binary: &'a Path,
+    /// The absolute path of the output directory.
+    pub dir: &'a Path,
+    /// Shards (array tasks).
+    pub shards: usize,
+    /// The arguments of every shard after the command (without `--shard`, `--out`).
+    pub shard_args: Vec<String>,
+    /// The arguments of the merge after `<command> merge` (without the directories, `--out`).
+    pub merge_args: Vec<String>,
+    /// The files a shard directory holds.
+    pub shard_files: &'a [&'a str],
+    /// The files the merge adds to the output directory.
+    pub merged_files: &'a [&'a str],
+}
+
+/// `s` quoted for a POSIX shell (single quotes; a quote inside as `'\''`).
+///
+/// ```
+/// assert_eq!(rpfc_sim::batch::slurm::quote("a b'c"), r#"'a b'\''c'"#);
+/// ```
+pub fn quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', r"'\''"))
+}
+
+fn text(p: &Path) -> Result<&str, BatchError> {
+    p.to_str().filter(|s| !s.chars().any(char::is_control)).ok_or_else(|| {
+        super::invalid("--out", crate::output::shown(p), "a path of printable UTF-8 for the job scripts")
+    })
+}
+
+impl SlurmBatch<'_> {
+    /// Write the three scripts into `staged` and declare every file the jobs write.
+    pub fn write(&self, staged: &StagedDir) -> Result<(), BatchError> {
+        let n = self.shards;
+        let dir = text(self.dir)?;
+        let rpfc = quote(text(self.binary)?);
+        let what = self.command;
+        let args = |v: &[String]| v.iter().map(|a| quote(a)).collect::<Vec<_>>().join(" ");
+        let shard = format!(
+            "#!/usr/bin/env bash\n# One shard of `rpfc {what} --slurm {n}` (a task of the job array submit.sh submits).\nset -euo pipefail\nk=${{SLURM_ARRAY_TASK_ID:?run as a task of the job array of submit.sh}}\nexec {rpfc} {what} {} --shard \"$k/{n}\" --out {}\"$k\" --force\n",
+            args(&self.shard_args),
+            quote(&format!("{dir}/slurm/shard-")),
+        );
+        let dirs: Vec<String> = (0..n).map(|k| format!("{dir}/slurm/shard-{k}")).collect();
+        let merge = format!(
+            "#!/usr/bin/env bash\n# The merge of `rpfc {what} --slurm {n}`: verifies the {n} shards and adds the merged files to the output directory.\nset -euo pipefail\nexec {rpfc} {what} merge --slurm-merge {} --out {}{}\n",
+            args(&dirs),
+            quote(dir),
+            if self.merge_args.is_empty() { String::new() } else { format!(" {}", args(&self.merge_args)) },
+        );
+        let q = quote(dir);
+        let submit = format!(
+            r#"#!/usr/bin/env bash
+# Written by `rpfc {what} --slurm {n}`: submits the {n} shards as a Slurm job array and the
+# merge as a job that starts when every shard has succeeded (afterok). Run it with
+# `bash {dir}/slurm/submit.sh`, from any directory; it prints both job ids.
+set -euo pipefail
+dir={q}
+array=$(sbatch --parsable --job-name=rpfc-{what}-shards --array=0-{last} --chdir=/ --output="$dir/slurm/shard-%a.log" "$dir/slurm/shard.sh")
+array=${{array%%;*}}
+merge=$(sbatch --parsable --job-name=rpfc-{what}-merge --dependency="afterok:$array" --kill-on-invalid-dep=yes --chdir=/ --output="$dir/slurm/merge.log" "$dir/slurm/merge.sh")
+merge=${{merge%%;*}}
+echo "shards: job $array (array 0-{last}); merge: job $merge (after every shard succeeded)"
+"#,
+            last = n - 1,
+        );
+        staged.write("slurm/shard.sh", shard)?;
+        staged.write("slurm/merge.sh", merge)?;
+        staged.write("slurm/submit.sh", submit)?;
+        for k in 0..n {
+            staged.expect(format!("slurm/shard-{k}.log"))?;
+            for f in self.shard_files.iter().chain([&MARKER]) {
+                staged.expect(format!("slurm/shard-{k}/{f}"))?;
+            }
+        }
+        staged.expect("slurm/merge.log")?;
+        for f in self.merged_files {
+            staged.expect(f)?;
+        }
+        Ok(())
+    }
+}
