@@ -6,10 +6,10 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use rpfc_sim::batch::{slurm::SlurmBatch, Distribution, Exec, Mode};
+use rpfc_sim::campaign;
 use rpfc_sim::envelope::{self, Envelope, EnvelopeShards, ENVELOPE_FILES};
 use rpfc_sim::output::{self, StagedDir};
 use rpfc_sim::scenario::presets;
-use rpfc_sim::campaign;
 
 use crate::args::{CampaignArgs, DistributionArg, EnvelopeArgs};
 use crate::{commit, kinds, load, progress};

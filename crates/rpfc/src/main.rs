@@ -116,8 +116,18 @@ fn main() -> ExitCode {
 /// named (`rpfc run --help`, `rpfc campaign merge --help`), else `rpfc --help`.
 fn help_pointer() -> String {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let subs =
-        ["run", "compare", "reproduce", "timing", "campaign", "envelope", "scenarios", "plot", "flight-condition", "margins"];
+    let subs = [
+        "run",
+        "compare",
+        "reproduce",
+        "timing",
+        "campaign",
+        "envelope",
+        "scenarios",
+        "plot",
+        "flight-condition",
+        "margins",
+    ];
     match args.iter().find(|a| !a.starts_with('-')) {
         Some(sub) if subs.contains(&sub.as_str()) => {
             let nested = args.iter().skip_while(|a| *a != sub).nth(1);
@@ -298,7 +308,13 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
     c.validate()?;
     check_requirement_controllers(&args.requirements, &c.controllers)?;
     if let Some(n) = args.slurm {
-        return envelope::prepare_slurm(out, args.force, &envelope::campaign_jobs(&args, &c), n as usize, c.mode.total());
+        return envelope::prepare_slurm(
+            out,
+            args.force,
+            &envelope::campaign_jobs(&args, &c),
+            n as usize,
+            c.mode.total(),
+        );
     }
     let staged = StagedDir::new(out, args.force)?;
     let [first, end] = c.range();

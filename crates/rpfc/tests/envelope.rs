@@ -117,13 +117,7 @@ fn bad_input_is_one_line_and_exit_2() {
         (vec!["--mach", "2", "--altitude", "0", "--slurm", "2"], "--slurm = 2"),
         (vec!["--mach", "2", "--altitude", "0", "--samples", "0"], "--samples = 0"),
     ] {
-        let o = rpfc()
-            .args(["envelope", "-s", "fig2"])
-            .args(&args)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
+        let o = rpfc().args(["envelope", "-s", "fig2"]).args(&args).arg("--out").arg(&out).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(fragment) && err.lines().count() == 1, "{args:?}: {err}");

@@ -25,7 +25,8 @@ fn slurm_usable() -> Result<(), String> {
     if !o.status.success() {
         return Err(format!("sinfo failed: {}", String::from_utf8_lossy(&o.stderr).trim()));
     }
-    if !states.lines().any(|s| matches!(s.trim().trim_end_matches('*'), "idle" | "mixed" | "allocated" | "completing")) {
+    if !states.lines().any(|s| matches!(s.trim().trim_end_matches('*'), "idle" | "mixed" | "allocated" | "completing"))
+    {
         return Err(format!("no node is up (sinfo: {:?})", states.trim()));
     }
     Command::new("sbatch").arg("--version").output().map_err(|e| format!("sbatch cannot be run: {e}"))?;
@@ -73,11 +74,8 @@ fn through_slurm(tmp: &Path, name: &str, args: &[String]) -> PathBuf {
     let said = String::from_utf8_lossy(&o.stdout).to_string();
     assert!(o.status.success(), "submit.sh: {said} {}", String::from_utf8_lossy(&o.stderr));
     // "shards: job 12 (array 0-2); merge: job 13 (...)"
-    let ids: Vec<&str> = said
-        .split("job ")
-        .skip(1)
-        .map(|s| s.split(|c: char| !c.is_ascii_digit()).next().unwrap_or(""))
-        .collect();
+    let ids: Vec<&str> =
+        said.split("job ").skip(1).map(|s| s.split(|c: char| !c.is_ascii_digit()).next().unwrap_or("")).collect();
     assert!(ids.len() == 2 && ids.iter().all(|i| !i.is_empty()), "{said}");
     let start = Instant::now();
     loop {
@@ -114,8 +112,19 @@ fn campaign_and_envelope_through_slurm_equal_one_machine() {
 
     let campaign = s(&["campaign", "--scenario", &sc, "--samples", "7", "--controllers", "pfc,pfc-ndo", "--seed", "3"]);
     let envelope = s(&[
-        "envelope", "--scenario", &sc, "--mach", "2:3:1", "--altitude", "0:10000:5000", "--samples", "2",
-        "--controllers", "pfc-ndo", "--seed", "3",
+        "envelope",
+        "--scenario",
+        &sc,
+        "--mach",
+        "2:3:1",
+        "--altitude",
+        "0:10000:5000",
+        "--samples",
+        "2",
+        "--controllers",
+        "pfc-ndo",
+        "--seed",
+        "3",
     ]);
     for (name, args) in [("campaign", &campaign), ("envelope", &envelope)] {
         let via = through_slurm(tmp.path(), &format!("{name}-slurm"), args);

@@ -207,7 +207,12 @@ impl Shard {
 /// Check that the ranges `[a, b)` of the shards (sorted, each with its directory as
 /// shown) tile `[0, total)`: no gap, no overlap. `file` names the manifest, `what` the
 /// unit (`runs`, `points`) in the messages.
-pub(crate) fn check_tiling(ranges: &[([usize; 2], &str)], total: usize, file: &str, what: &str) -> Result<(), BatchError> {
+pub(crate) fn check_tiling(
+    ranges: &[([usize; 2], &str)],
+    total: usize,
+    file: &str,
+    what: &str,
+) -> Result<(), BatchError> {
     let err = |dir: &str, reason: String| BatchError::Shard { dir: dir.to_string(), file: file.into(), reason };
     let mut next = 0;
     for (j, &([a, b], shown)) in ranges.iter().enumerate() {

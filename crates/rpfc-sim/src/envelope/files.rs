@@ -243,7 +243,10 @@ impl EnvelopeManifest {
         let mut wanted: Vec<&str> = ENVELOPE_FILES.to_vec();
         wanted.sort_unstable();
         if self.digests.keys().map(String::as_str).ne(wanted.iter().copied())
-            || self.digests.values().any(|d| d.len() != 64 || !d.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f')))
+            || self
+                .digests
+                .values()
+                .any(|d| d.len() != 64 || !d.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f')))
         {
             return Err(format!("digests: expected 64 lowercase hex digits for exactly the files {wanted:?}"));
         }
@@ -337,7 +340,8 @@ fn heatmap<'m>(
             let mut cells = vec![None; n];
             for r in rows.iter().filter(|r| r.controller == k) {
                 if let Some(g) = grid_index(m, r) {
-                    cells[g] = Some(Cell { value: r.metric(metric), diverged: r.diverged > 0, no_trim: !r.trim_feasible });
+                    cells[g] =
+                        Some(Cell { value: r.metric(metric), diverged: r.diverged > 0, no_trim: !r.trim_feasible });
                 }
             }
             (k, cells)
@@ -366,7 +370,9 @@ pub fn summary_markdown(m: &EnvelopeManifest, controllers: &[ControllerKind], ro
         m.mach,
         m.altitude,
         m.mach.len() * m.altitude.len(),
-        m.shard.map(|[k, n]| format!(" (this is shard {k}/{n}: points {}..{}, {points})", m.points[0], m.points[1])).unwrap_or_default(),
+        m.shard
+            .map(|[k, n]| format!(" (this is shard {k}/{n}: points {}..{}, {points})", m.points[0], m.points[1]))
+            .unwrap_or_default(),
         mode_text(m),
         m.controllers.join(", ")
     );

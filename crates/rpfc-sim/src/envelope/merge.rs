@@ -78,7 +78,10 @@ impl Shard {
             let (mach, altitude) = e.condition(g);
             let feasible = trim_feasible(&super::scenario_at(&e.scenario, mach, altitude)?);
             let flown = if refly && g == first {
-                Some(e.fly_point(g).map_err(|x| self.err("envelope.json", format!("point {g} cannot be flown again: {x}")))?)
+                Some(
+                    e.fly_point(g)
+                        .map_err(|x| self.err("envelope.json", format!("point {g} cannot be flown again: {x}")))?,
+                )
             } else {
                 None
             };
@@ -88,7 +91,9 @@ impl Shard {
                 }
                 let at = 2 + (g - first) * e.controllers.len() + j;
                 let r = EnvelopeRow::parse(&line).map_err(|x| bad(format!("line {at}: {x}")))?;
-                if r.mach.to_bits() != mach.to_bits() || r.altitude.to_bits() != altitude.to_bits() || r.controller != kind
+                if r.mach.to_bits() != mach.to_bits()
+                    || r.altitude.to_bits() != altitude.to_bits()
+                    || r.controller != kind
                 {
                     return Err(bad(format!(
                         "line {at}: Mach {}, {} m, {}: expected point {g} (Mach {mach}, {altitude} m) of {kind} (rows reordered, missing or relabelled)",
@@ -96,7 +101,10 @@ impl Shard {
                     )));
                 }
                 if r.trim_feasible != feasible {
-                    return Err(bad(format!("line {at}: trim_feasible = {}, but the settings give {feasible}", r.trim_feasible)));
+                    return Err(bad(format!(
+                        "line {at}: trim_feasible = {}, but the settings give {feasible}",
+                        r.trim_feasible
+                    )));
                 }
                 if r.runs != e.mode.total() {
                     return Err(bad(format!("line {at}: runs = {}, expected {}", r.runs, e.mode.total())));

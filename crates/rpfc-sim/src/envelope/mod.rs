@@ -53,7 +53,9 @@ use crate::output::StagedDir;
 use crate::reference::{Interpolation, ReferenceSignal};
 use crate::scenario::Scenario;
 
-pub use files::{summary_markdown, EnvelopeManifest, EnvelopeRow, EnvelopeWriter, ENVELOPE_FILES, ENVELOPE_HEADER, METRICS};
+pub use files::{
+    summary_markdown, EnvelopeManifest, EnvelopeRow, EnvelopeWriter, ENVELOPE_FILES, ENVELOPE_HEADER, METRICS,
+};
 pub use merge::EnvelopeShards;
 
 /// The most values of one grid axis.
@@ -109,8 +111,13 @@ pub fn parse_axis(field: &str, text: &str, min: f64, max: f64) -> Result<Vec<f64
 /// in parallel) is on this branch: the lead replaces the body of this function by a call
 /// of it at the merge; the envelope calls nothing else for the condition.
 pub fn scenario_at(scenario: &Scenario, mach: f64, altitude: f64) -> Result<Scenario, BatchError> {
-    let params = condition::airframe_at(scenario.airframe, mach, altitude)
-        .map_err(|e| invalid(if mach.is_finite() && mach > 0.0 && mach <= 20.0 { "--altitude" } else { "--mach" }, e, "a flight condition of the standard atmosphere"))?;
+    let params = condition::airframe_at(scenario.airframe, mach, altitude).map_err(|e| {
+        invalid(
+            if mach.is_finite() && mach > 0.0 && mach <= 20.0 { "--altitude" } else { "--mach" },
+            e,
+            "a flight condition of the standard atmosphere",
+        )
+    })?;
     let mut file = scenario.file.clone();
     file.airframe = params;
     Scenario::validate(file, "envelope point", &scenario.name)

@@ -59,7 +59,8 @@ pub fn colormap(t: f64) -> RGBColor {
 
 /// The colour scale's range: the smallest and largest finite value of every panel.
 fn value_range(h: &Heatmap) -> Option<(f64, f64)> {
-    let mut it = h.panels.iter().flat_map(|(_, c)| c.iter().flatten().filter_map(|c| c.value)).filter(|v| v.is_finite());
+    let mut it =
+        h.panels.iter().flat_map(|(_, c)| c.iter().flatten().filter_map(|c| c.value)).filter(|v| v.is_finite());
     let first = it.next()?;
     Some(it.fold((first, first), |(lo, hi), v| (lo.min(v), hi.max(v))))
 }
@@ -161,7 +162,8 @@ where
             if text_ok {
                 let ink = if t.is_some_and(|t| t > 0.55) { BLACK } else { WHITE };
                 let ink = if t.is_none() { BLACK } else { ink };
-                let centre = TextStyle::from((FONT, 17).into_font()).color(&ink).pos(Pos::new(HPos::Center, VPos::Center));
+                let centre =
+                    TextStyle::from((FONT, 17).into_font()).color(&ink).pos(Pos::new(HPos::Center, VPos::Center));
                 let text = c.value.map_or_else(|| "-".to_string(), short);
                 chart.draw_series([Text::new(text, (ix, iy + 0.12), centre.clone())]).map_err(err)?;
                 if c.no_trim {

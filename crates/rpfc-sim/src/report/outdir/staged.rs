@@ -96,7 +96,9 @@ impl StagedDir {
         let target = check_target(dir, true)?;
         match inspect(&target.given, &target.path)? {
             State::Own(..) => Self::at(target),
-            State::Absent => Err(OutputError::Io { path: target.given.clone(), source: io::ErrorKind::NotFound.into() }),
+            State::Absent => {
+                Err(OutputError::Io { path: target.given.clone(), source: io::ErrorKind::NotFound.into() })
+            }
             State::Empty => {
                 Err(OutputError::Foreign { path: target.given.clone(), example: "(nothing: it is empty)".into() })
             }
