@@ -223,6 +223,10 @@ pub(crate) struct EnvelopeArgs {
     /// Seed (default: the scenario's `seed`).
     #[arg(long)]
     pub(crate) seed: Option<u64>,
+    /// Also the stability margins at every point (nominal plant, the worst over the
+    /// reference's command levels): gm_lower_db, gm_upper_db, pm_deg, dm_s.
+    #[arg(long)]
+    pub(crate) margins: bool,
     /// Worker threads (default: all cores). The output does not depend on it.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub(crate) threads: Option<u64>,

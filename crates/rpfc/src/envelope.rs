@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use rpfc_sim::batch::{slurm::SlurmBatch, Distribution, Exec, Mode};
 use rpfc_sim::campaign;
-use rpfc_sim::envelope::{self, Envelope, EnvelopeShards, ENVELOPE_FILES};
+use rpfc_sim::envelope::{self, Envelope, EnvelopeShards};
 use rpfc_sim::output::{self, StagedDir};
 use rpfc_sim::scenario::presets;
 
@@ -24,7 +24,7 @@ pub(crate) struct Jobs {
     /// The merge arguments.
     merge_args: Vec<String>,
     /// The files of a shard and of the merged output.
-    files: Vec<&'static str>,
+    files: Vec<String>,
 }
 
 fn mode_args(mode: Mode) -> Vec<String> {
@@ -69,8 +69,8 @@ pub(crate) fn campaign_jobs(args: &CampaignArgs, c: &campaign::Campaign) -> Jobs
     if args.x_scale.linear_x {
         merge.push("--linear-x".into());
     }
-    let mut files = rpfc_sim::batch::DIGESTED.to_vec();
-    files.push("campaign.json");
+    let mut files: Vec<String> = rpfc_sim::batch::DIGESTED.iter().map(|f| f.to_string()).collect();
+    files.push("campaign.json".into());
     Jobs {
         command: "campaign",
         scenario: args.scenario.clone().unwrap_or_default(),
@@ -108,6 +108,7 @@ pub(crate) fn prepare_slurm(out: &Path, force: bool, jobs: &Jobs, n: usize, max:
     let mut shard_args = vec!["--scenario".to_string(), scenario];
     shard_args.extend(jobs.args.iter().cloned());
     let binary = std::env::current_exe()?;
+    let files: Vec<&str> = jobs.files.iter().map(String::as_str).collect();
     let batch = SlurmBatch {
         command: jobs.command,
         binary: &binary,
@@ -115,8 +116,8 @@ pub(crate) fn prepare_slurm(out: &Path, force: bool, jobs: &Jobs, n: usize, max:
         shards: n,
         shard_args,
         merge_args: jobs.merge_args.clone(),
-        shard_files: &jobs.files,
-        merged_files: &jobs.files,
+        shard_files: &files,
+        merged_files: &files,
     };
     batch.write(&staged)?;
     commit(staged)?;
@@ -160,6 +161,7 @@ pub(crate) fn cmd_envelope(args: EnvelopeArgs) -> Result<ExitCode> {
         altitude,
         shard: args.shard,
         equal_noise: args.equal_noise,
+        margins: args.margins,
     };
     e.validate()?;
     if let Some(n) = args.slurm {
@@ -174,8 +176,11 @@ pub(crate) fn cmd_envelope(args: EnvelopeArgs) -> Result<ExitCode> {
         if let Some(t) = args.threads {
             shard.extend(["--threads".into(), t.to_string()]);
         }
-        let mut files = ENVELOPE_FILES.to_vec();
-        files.push("envelope.json");
+        if e.margins {
+            shard.push("--margins".into());
+        }
+        let mut files: Vec<String> = envelope::files_of(e.margins);
+        files.push("envelope.json".into());
         let jobs = Jobs { command: "envelope", scenario: spec.to_string(), args: shard, merge_args: vec![], files };
         return prepare_slurm(out, args.force, &jobs, n as usize, e.points());
     }

@@ -124,3 +124,42 @@ fn bad_input_is_one_line_and_exit_2() {
         assert!(!out.exists(), "{args:?}");
     }
 }
+
+#[test]
+fn margins_columns_and_heatmaps_merge_identically() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = tmp.path().join("short.toml");
+    std::fs::write(&sc, SHORT).unwrap();
+    let mut args = base(&sc);
+    args.extend(["--margins".to_string()]);
+    let one = tmp.path().join("one");
+    ok(&run(&args, &["--out", one.to_str().unwrap()]));
+    let shards: Vec<_> = (0..2).map(|k| tmp.path().join(format!("m{k}"))).collect();
+    for (k, d) in shards.iter().enumerate() {
+        ok(&run(&args, &["--shard", &format!("{k}/2"), "--out", d.to_str().unwrap()]));
+    }
+    let merged = tmp.path().join("merged");
+    ok(&rpfc().args(["envelope", "merge"]).args(&shards).arg("--out").arg(&merged).output().unwrap());
+    let want = files(&one);
+    assert!(files(&merged) == want);
+    let names: Vec<&str> = want.iter().map(|(n, _)| n.as_str()).collect();
+    for f in ["gm_lower_db.svg", "gm_upper_db.png", "pm_deg.svg", "dm_s.png"] {
+        assert!(names.contains(&f), "{names:?}");
+    }
+    let csv = std::fs::read_to_string(one.join("envelope.csv")).unwrap();
+    assert!(csv.starts_with(&rpfc_sim::envelope::header(true)));
+    assert!(csv.lines().skip(1).all(|l| l.split(',').count() == 14), "{csv}");
+    // a shard with margins does not merge with one without
+    let plain = tmp.path().join("plain1");
+    ok(&run(&base(&sc), &["--shard", "1/2", "--out", plain.to_str().unwrap()]));
+    let o = rpfc()
+        .args(["envelope", "merge"])
+        .arg(&shards[0])
+        .arg(&plain)
+        .arg("--out")
+        .arg(tmp.path().join("x"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(2) && err.contains("other settings"), "{err}");
+}

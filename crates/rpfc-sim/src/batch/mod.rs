@@ -87,6 +87,9 @@ pub enum BatchError {
     /// A figure could not be drawn.
     #[error("figure: {0}")]
     Plot(String),
+    /// A linear analysis (margins) could not be made.
+    #[error("margins: {0}")]
+    Analysis(String),
 }
 
 pub(crate) fn invalid(field: &str, value: impl std::fmt::Display, expected: &str) -> BatchError {

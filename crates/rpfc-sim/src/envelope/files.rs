@@ -16,6 +16,8 @@ use crate::controllers::ControllerKind;
 use crate::output::StagedDir;
 use crate::report::heatmap::{heatmap_png, heatmap_svg, Cell, Heatmap};
 
+use super::margins::{PointMargins, MARGIN_COLUMNS, MARGIN_METRICS};
+
 /// The `envelope.csv` header.
 pub const ENVELOPE_HEADER: &str =
     "mach,altitude,controller,runs,diverged,iae_p50,iae_max,max_abs_offset_max,max_abs_u_max,trim_feasible";
@@ -30,8 +32,39 @@ pub const METRICS: [(&str, &str); 5] = [
     ("max_abs_u_max", "max |u| over the runs (deg)"),
 ];
 
-/// The files of an envelope directory with a digest in `envelope.json`, in the order they
-/// are written (then `envelope.json`).
+/// The `envelope.csv` header (with `--margins`, the margin columns after the others).
+pub fn header(margins: bool) -> String {
+    if margins {
+        format!("{ENVELOPE_HEADER},{}", MARGIN_COLUMNS.join(","))
+    } else {
+        ENVELOPE_HEADER.to_string()
+    }
+}
+
+/// The heatmap metrics of an envelope (with `--margins`, the margins too).
+pub fn metrics(margins: bool) -> Vec<(&'static str, &'static str)> {
+    let mut v = METRICS.to_vec();
+    if margins {
+        v.extend(MARGIN_METRICS);
+    }
+    v
+}
+
+/// The files with a digest in `envelope.json`, in the order they are written (then
+/// `envelope.json`): [`ENVELOPE_FILES`], and with `--margins` the margins' heatmaps before
+/// `summary.md`.
+pub fn files_of(margins: bool) -> Vec<String> {
+    let mut v = vec!["envelope.csv".to_string()];
+    for (m, _) in metrics(margins) {
+        v.push(format!("{m}.svg"));
+        v.push(format!("{m}.png"));
+    }
+    v.push("summary.md".into());
+    v
+}
+
+/// The files of an envelope directory (without `--margins`) with a digest in
+/// `envelope.json`, in the order they are written (then `envelope.json`).
 pub const ENVELOPE_FILES: [&str; 12] = [
     "envelope.csv",
     "diverged.svg",
@@ -70,6 +103,8 @@ pub struct EnvelopeRow {
     pub max_abs_u_max: Option<f64>,
     /// The steady fin of every command level within the servo limit.
     pub trim_feasible: bool,
+    /// With `--margins`: `[gm_lower_db, gm_upper_db, pm_deg, dm_s]`.
+    pub margins: Option<PointMargins>,
 }
 
 impl EnvelopeRow {
@@ -80,11 +115,13 @@ impl EnvelopeRow {
         trim_feasible: bool,
         controllers: &[ControllerKind],
         summaries: Vec<ControllerSummary>,
+        margins: Option<&[PointMargins]>,
     ) -> Vec<Self> {
         controllers
             .iter()
             .zip(summaries)
-            .map(|(&controller, s)| EnvelopeRow {
+            .enumerate()
+            .map(|(j, (&controller, s))| EnvelopeRow {
                 mach,
                 altitude,
                 controller,
@@ -95,6 +132,7 @@ impl EnvelopeRow {
                 max_abs_offset_max: s.abs_offset.max,
                 max_abs_u_max: s.max_abs_u.max,
                 trim_feasible,
+                margins: margins.map(|m| m[j]),
             })
             .collect()
     }
@@ -107,14 +145,14 @@ impl EnvelopeRow {
             "iae_max" => self.iae_max,
             "max_abs_offset_max" => self.max_abs_offset_max,
             "max_abs_u_max" => self.max_abs_u_max,
-            _ => None,
+            m => MARGIN_COLUMNS.iter().position(|c| *c == m).and_then(|j| self.margins.and_then(|v| v[j])),
         }
     }
 
     /// The CSV line (no newline).
     pub fn line(&self) -> String {
         let o = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
-        format!(
+        let mut line = format!(
             "{},{},{},{},{},{},{},{},{},{}",
             self.mach,
             self.altitude,
@@ -126,15 +164,21 @@ impl EnvelopeRow {
             o(self.max_abs_offset_max),
             o(self.max_abs_u_max),
             self.trim_feasible
-        )
+        );
+        for v in self.margins.iter().flatten() {
+            line.push(',');
+            line.push_str(&o(*v));
+        }
+        line
     }
 
-    /// Parse a line strictly: 10 fields, canonical numbers (as [`EnvelopeRow::line`]
-    /// writes them), finite, `diverged <= runs`.
-    pub fn parse(line: &str) -> Result<Self, String> {
+    /// Parse a line strictly: 10 fields (14 with `margins`), canonical numbers (as
+    /// [`EnvelopeRow::line`] writes them), finite, `diverged <= runs`.
+    pub fn parse(line: &str, margins: bool) -> Result<Self, String> {
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 10 {
-            return Err(format!("{} fields, expected 10", f.len()));
+        let want = if margins { 14 } else { 10 };
+        if f.len() != want {
+            return Err(format!("{} fields, expected {want}", f.len()));
         }
         let cut = |s: &str| crate::output::escape_controls(&s.chars().take(40).collect::<String>());
         let num = |name: &str, s: &str| match s.parse::<f64>() {
@@ -163,6 +207,16 @@ impl EnvelopeRow {
                 "false" => false,
                 s => return Err(format!("trim_feasible = '{}': expected true or false", cut(s))),
             },
+            margins: None,
+        };
+        let row = if margins {
+            let mut m = [None; 4];
+            for (j, v) in m.iter_mut().enumerate() {
+                *v = opt(MARGIN_COLUMNS[j], f[10 + j])?;
+            }
+            EnvelopeRow { margins: Some(m), ..row }
+        } else {
+            row
         };
         if row.diverged > row.runs {
             return Err(format!("diverged = {} > runs = {}", row.diverged, row.runs));
@@ -197,9 +251,11 @@ pub struct EnvelopeManifest {
     pub shard: Option<[usize; 2]>,
     /// IOL + ESO got the same noise as the others.
     pub equal_noise: bool,
+    /// The margins were computed (`--margins`).
+    pub margins: bool,
     /// The rpfc version that ran it.
     pub rpfc_version: String,
-    /// SHA-256 (lowercase hex) of each file of [`ENVELOPE_FILES`].
+    /// SHA-256 (lowercase hex) of each file of [`files_of`].
     pub digests: BTreeMap<String, String>,
 }
 
@@ -240,9 +296,9 @@ impl EnvelopeManifest {
             };
             return Err(format!("{what} is not what its settings give (edited, or written by another rpfc)"));
         }
-        let mut wanted: Vec<&str> = ENVELOPE_FILES.to_vec();
+        let mut wanted = files_of(self.margins);
         wanted.sort_unstable();
-        if self.digests.keys().map(String::as_str).ne(wanted.iter().copied())
+        if self.digests.keys().ne(wanted.iter())
             || self
                 .digests
                 .values()
@@ -275,7 +331,7 @@ impl<'a> EnvelopeWriter<'a> {
         controllers: &[ControllerKind],
     ) -> Result<Self, BatchError> {
         let mut csv = Hashing::new(staged.create("envelope.csv")?);
-        writeln!(csv, "{ENVELOPE_HEADER}").map_err(io("envelope.csv"))?;
+        writeln!(csv, "{}", header(manifest.margins)).map_err(io("envelope.csv"))?;
         Ok(Self { staged, manifest, controllers: controllers.to_vec(), csv, rows: Vec::new() })
     }
 
@@ -294,7 +350,7 @@ impl<'a> EnvelopeWriter<'a> {
         manifest.digests.clear();
         manifest.digests.insert("envelope.csv".into(), digest);
         let mut files: Vec<(String, Vec<u8>)> = Vec::new();
-        for (metric, label) in METRICS {
+        for (metric, label) in metrics(manifest.margins) {
             let h = heatmap(&manifest, &controllers, &rows, metric, label);
             let plot = |e: crate::report::plot::PlotError| BatchError::Plot(e.to_string());
             files.push((format!("{metric}.svg"), heatmap_svg(&h).map_err(plot)?.into_bytes()));
@@ -430,6 +486,36 @@ pub fn summary_markdown(m: &EnvelopeManifest, controllers: &[ControllerKind], ro
             None => {
                 let _ = writeln!(s, "| {} | 0 of 0 | 0 of 0 | - | - | - | - | - |", k.name());
             }
+        }
+    }
+    if m.margins {
+        let _ = writeln!(
+            s,
+            "\nStability margins (loop broken at the plant input, nominal plant, the worst over the command levels), the worst point of the grid:\n"
+        );
+        let _ = writeln!(
+            s,
+            "| controller | lower GM nearest 0 dB (dB) | smallest upper GM (dB) | smallest PM (deg) | smallest DM (s) | points without margins |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---:|");
+        for &k in controllers {
+            let mine: Vec<&EnvelopeRow> = rows.iter().filter(|r| r.controller == k).collect();
+            let at = |j: usize, largest: bool| {
+                mine.iter()
+                    .filter_map(|r| r.margins.and_then(|v| v[j]).map(|v| (v, *r)))
+                    .reduce(|a, b| if (largest && b.0 > a.0) || (!largest && b.0 < a.0) { b } else { a })
+                    .map_or("-".to_string(), |(v, r)| format!("{v:.4} (M {}, {} m)", r.mach, r.altitude))
+            };
+            let none = mine.iter().filter(|r| r.margins.is_none_or(|v| v.iter().all(Option::is_none))).count();
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {none} |",
+                k.name(),
+                at(0, true),
+                at(1, false),
+                at(2, false),
+                at(3, false)
+            );
         }
     }
     s

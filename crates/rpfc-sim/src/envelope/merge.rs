@@ -9,7 +9,7 @@
 use std::io::{BufRead as _, BufReader};
 use std::path::{Path, PathBuf};
 
-use super::files::{summary_markdown, EnvelopeManifest, EnvelopeRow, EnvelopeWriter, ENVELOPE_FILES, ENVELOPE_HEADER};
+use super::files::{files_of, header, summary_markdown, EnvelopeManifest, EnvelopeRow, EnvelopeWriter};
 use super::{trim_feasible, Envelope};
 use crate::batch::merge::{check_tiling, open_checked, read_limited, verify_digests};
 use crate::batch::BatchError;
@@ -46,7 +46,9 @@ impl Shard {
         let text = std::str::from_utf8(&bytes).map_err(|_| err("not UTF-8".into()))?;
         let manifest = EnvelopeManifest::from_json(text).map_err(err)?;
         let envelope = manifest.check().map_err(err)?;
-        verify_digests(dir, &shown, "envelope.json", &manifest.digests, &ENVELOPE_FILES, |f| limit(&manifest, f))?;
+        let files = files_of(manifest.margins);
+        let files: Vec<&str> = files.iter().map(String::as_str).collect();
+        verify_digests(dir, &shown, "envelope.json", &manifest.digests, &files, |f| limit(&manifest, f))?;
         Ok(Self { dir: dir.to_path_buf(), shown, manifest, envelope })
     }
 
@@ -68,7 +70,7 @@ impl Shard {
             line.pop();
             Ok(read > 0)
         };
-        if !next(&mut line)? || line != ENVELOPE_HEADER {
+        if !next(&mut line)? || line != header(m.margins) {
             return Err(bad("line 1: not the envelope.csv header".into()));
         }
         let mut rows = Vec::new();
@@ -90,7 +92,7 @@ impl Shard {
                     return Err(bad(format!("ends before point {g} of {kind}: rows are missing")));
                 }
                 let at = 2 + (g - first) * e.controllers.len() + j;
-                let r = EnvelopeRow::parse(&line).map_err(|x| bad(format!("line {at}: {x}")))?;
+                let r = EnvelopeRow::parse(&line, m.margins).map_err(|x| bad(format!("line {at}: {x}")))?;
                 if r.mach.to_bits() != mach.to_bits()
                     || r.altitude.to_bits() != altitude.to_bits()
                     || r.controller != kind

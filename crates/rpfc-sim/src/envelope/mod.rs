@@ -40,6 +40,7 @@
 //! machine writes, byte for byte.
 
 mod files;
+pub mod margins;
 mod merge;
 
 use std::sync::atomic::AtomicUsize;
@@ -54,7 +55,8 @@ use crate::reference::{Interpolation, ReferenceSignal};
 use crate::scenario::Scenario;
 
 pub use files::{
-    summary_markdown, EnvelopeManifest, EnvelopeRow, EnvelopeWriter, ENVELOPE_FILES, ENVELOPE_HEADER, METRICS,
+    files_of, header, metrics, summary_markdown, EnvelopeManifest, EnvelopeRow, EnvelopeWriter, ENVELOPE_FILES,
+    ENVELOPE_HEADER, METRICS,
 };
 pub use merge::EnvelopeShards;
 
@@ -169,6 +171,7 @@ pub fn trim_feasible(scenario: &Scenario) -> bool {
 ///     altitude: vec![6096.0],
 ///     shard: None,
 ///     equal_noise: false,
+///     margins: false,
 /// };
 /// let rows = e.run(&Exec::threads(Some(1)), &AtomicUsize::new(0)).unwrap();
 /// assert_eq!(rows.len(), 2);
@@ -192,6 +195,8 @@ pub struct Envelope {
     pub shard: Option<(usize, usize)>,
     /// Give IOL + ESO the same measurement noise as the others.
     pub equal_noise: bool,
+    /// Also the stability margins at every point ([`margins`]).
+    pub margins: bool,
 }
 
 /// One grid point, set up once: its condition, its campaign, its trim.
@@ -200,6 +205,7 @@ struct Point {
     altitude: f64,
     campaign: Campaign,
     trim_feasible: bool,
+    margins: Option<Vec<margins::PointMargins>>,
 }
 
 impl Envelope {
@@ -293,19 +299,28 @@ impl Envelope {
             points: self.point_range(),
             shard: self.shard.map(|(k, n)| [k, n]),
             equal_noise: self.equal_noise,
+            margins: self.margins,
             rpfc_version: crate::batch::RPFC_VERSION.to_string(),
             digests: Default::default(),
         }
     }
 
-    fn setup(&self, [first, end]: [usize; 2]) -> Result<Vec<Point>, BatchError> {
-        (first..end)
+    fn setup(&self, [first, end]: [usize; 2], exec: &Exec) -> Result<Vec<Point>, BatchError> {
+        let mut set = (first..end)
             .map(|g| {
                 let campaign = self.campaign_at(g)?;
                 let (mach, altitude) = self.condition(g);
-                Ok(Point { mach, altitude, trim_feasible: trim_feasible(&campaign.scenario), campaign })
+                Ok(Point { mach, altitude, trim_feasible: trim_feasible(&campaign.scenario), campaign, margins: None })
             })
-            .collect()
+            .collect::<Result<Vec<_>, BatchError>>()?;
+        if self.margins {
+            let scenarios: Vec<&Scenario> = set.iter().map(|p| &p.campaign.scenario).collect();
+            let m = margins::point_margins(&scenarios, &self.controllers, exec)?;
+            for (p, m) in set.iter_mut().zip(m) {
+                p.margins = Some(m);
+            }
+        }
+        Ok(set)
     }
 
     /// Fly the points `[first, end)`, handing each point's rows (in controller order) to
@@ -317,7 +332,7 @@ impl Envelope {
         progress: &AtomicUsize,
         mut sink: impl FnMut(Vec<EnvelopeRow>) -> Result<(), BatchError>,
     ) -> Result<(), BatchError> {
-        let set = self.setup(points)?;
+        let set = self.setup(points, exec)?;
         let per = self.mode.total();
         let first = points[0];
         let mut stats = Stats::new(&self.controllers);
@@ -331,7 +346,8 @@ impl Envelope {
                 if i % per == per - 1 {
                     let p = &set[i / per - first];
                     let summaries = std::mem::replace(&mut stats, Stats::new(&self.controllers)).summaries();
-                    sink(EnvelopeRow::of_point(p.mach, p.altitude, p.trim_feasible, &self.controllers, summaries))?;
+                    let m = p.margins.as_deref();
+                    sink(EnvelopeRow::of_point(p.mach, p.altitude, p.trim_feasible, &self.controllers, summaries, m))?;
                 }
                 Ok(())
             },
@@ -387,6 +403,7 @@ impl Envelope {
             altitude: m.altitude.clone(),
             shard: m.shard.map(|[k, n]| (k, n)),
             equal_noise: m.equal_noise,
+            margins: m.margins,
         })
     }
 

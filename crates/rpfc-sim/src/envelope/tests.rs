@@ -22,6 +22,7 @@ fn envelope(samples: usize) -> Envelope {
         altitude: vec![0.0, 15000.0],
         shard: None,
         equal_noise: false,
+        margins: false,
     }
 }
 
@@ -125,7 +126,7 @@ fn independent_of_threads_chunks_and_shards() {
 fn rows_round_trip_and_bad_rows_are_refused() {
     let rows = envelope(2).run(&Exec::threads(Some(2)), &AtomicUsize::new(0)).unwrap();
     for r in &rows {
-        assert_eq!(&EnvelopeRow::parse(&r.line()).unwrap(), r);
+        assert_eq!(&EnvelopeRow::parse(&r.line(), false).unwrap(), r);
     }
     let line = rows[0].line();
     for (bad, what) in [
@@ -135,7 +136,7 @@ fn rows_round_trip_and_bad_rows_are_refused() {
         (line.replace(",false", ",no").replace(",true", ",no"), "trim_feasible"),
         (line.replacen(",2,", ",x,", 1), "runs"),
     ] {
-        let e = EnvelopeRow::parse(&bad).unwrap_err();
+        let e = EnvelopeRow::parse(&bad, false).unwrap_err();
         assert!(e.contains(what), "{bad}: {e}");
     }
 }
@@ -157,4 +158,38 @@ fn manifest_check_refuses_edits() {
     assert!(edited.check().is_err());
     let edited = EnvelopeManifest { digests: Default::default(), ..ok };
     assert!(edited.check().unwrap_err().contains("digests"));
+}
+
+/// `--margins`: a point's margins are those of `rpfc margins` on the scenario at that
+/// condition without its uncertainties (the nominal plant) at the one command level.
+#[test]
+fn margins_are_the_nominal_loops_at_the_command() {
+    let e = Envelope { margins: true, mach: vec![2.0, 3.0], altitude: vec![6096.0], ..envelope(1) };
+    let rows = e.run(&Exec::threads(Some(2)), &AtomicUsize::new(0)).unwrap();
+    for (g, pair) in rows.chunks(2).enumerate() {
+        let (mach, altitude) = e.condition(g);
+        let mut file = scenario_at(&e.scenario, mach, altitude).unwrap().file;
+        file.uncertainty = Default::default();
+        file.disturbance = Default::default();
+        let nominal = Scenario::validate(file, "test", "nominal").unwrap();
+        for r in pair {
+            let m = crate::analysis::margins_at(&nominal, r.controller, 5.0).unwrap();
+            let want = [m.gain_margin.lower_db, m.gain_margin.upper_db, m.phase_margin.deg, m.delay_margin.s];
+            assert_eq!(m.stable, Some(true), "{} at M {mach}", r.controller);
+            assert_eq!(r.margins, Some(want), "{} at M {mach}", r.controller);
+            assert!(want[1].is_some() && want[2].is_some() && want[3].is_some(), "{want:?}");
+            assert_eq!(&EnvelopeRow::parse(&r.line(), true).unwrap(), r);
+        }
+    }
+    // an envelope without --margins has none, and its header has no margin column
+    assert!(envelope(1)
+        .run(&Exec::threads(Some(1)), &AtomicUsize::new(0))
+        .unwrap()
+        .iter()
+        .all(|r| r.margins.is_none()));
+    assert!(
+        header(true).ends_with(",trim_feasible,gm_lower_db,gm_upper_db,pm_deg,dm_s")
+            && header(false) == ENVELOPE_HEADER
+    );
+    assert_eq!(files_of(true).len(), ENVELOPE_FILES.len() + 8);
 }
