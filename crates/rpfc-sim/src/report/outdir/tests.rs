@@ -146,3 +146,44 @@ fn stale_temporaries_of_dead_processes_are_removed() {
     assert!(other.exists());
     drop(s);
 }
+
+/// `--slurm`'s rules: declared files keep the output rpfc's, the merge adds only declared
+/// files to an rpfc output, and never touches anything else.
+#[test]
+fn declared_files_and_adding_to_an_output() {
+    let d = scratch("adding");
+    let out = d.path().join("out");
+    let s = StagedDir::new(&out, false).unwrap();
+    s.write("slurm/submit.sh", "x").unwrap();
+    s.expect("slurm/shard-0/runs.csv").unwrap();
+    s.expect("runs.csv").unwrap();
+    assert!(s.expect("../evil").is_err() && s.expect(MARKER).is_err());
+    s.commit().unwrap();
+    // a later job writes a declared file: the output is still rpfc's
+    fs::create_dir_all(out.join("slurm/shard-0")).unwrap();
+    fs::write(out.join("slurm/shard-0/runs.csv"), "shard").unwrap();
+    let a = StagedDir::adding_to(&out).unwrap();
+    a.write("runs.csv", "merged").unwrap();
+    a.commit_adding("runs.csv").unwrap();
+    assert_eq!(fs::read_to_string(out.join("runs.csv")).unwrap(), "merged");
+    assert_eq!(fs::read_to_string(out.join("slurm/shard-0/runs.csv")).unwrap(), "shard");
+    assert_eq!(fs::read_to_string(out.join("slurm/submit.sh")).unwrap(), "x");
+    // nothing but the output is left in its parent (the staging directory is gone)
+    assert_eq!(fs::read_dir(d.path()).unwrap().count(), 1);
+    // a file that was not declared is refused, and nothing is added
+    let a = StagedDir::adding_to(&out).unwrap();
+    a.write("other.csv", "no").unwrap();
+    let e = a.commit_adding("other.csv").unwrap_err();
+    assert!(matches!(e, OutputError::ForeignInOwn { .. }), "{e}");
+    assert!(!out.join("other.csv").exists());
+    // a file nobody declared appearing in the output makes it foreign to the merge
+    fs::write(out.join("slurm/notes.txt"), "mine").unwrap();
+    let e = StagedDir::adding_to(&out).unwrap_err();
+    assert!(matches!(e, OutputError::ForeignInOwn { .. }), "{e}");
+    // not an output at all
+    let plain = d.path().join("plain");
+    fs::create_dir(&plain).unwrap();
+    fs::write(plain.join("thesis.tex"), "mine").unwrap();
+    assert!(matches!(StagedDir::adding_to(&plain).unwrap_err(), OutputError::Foreign { .. }));
+    assert!(StagedDir::adding_to(&d.path().join("absent")).is_err());
+}
