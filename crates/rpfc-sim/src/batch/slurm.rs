@@ -109,3 +109,50 @@ echo "shards: job $array (array 0-{last}); merge: job $merge (after every shard 
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scripts_hold_absolute_paths_and_the_dependency() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("it's here");
+        let staged = StagedDir::new(&dir, false).unwrap();
+        let batch = SlurmBatch {
+            command: "campaign",
+            binary: Path::new("/opt/rpfc/bin/rpfc"),
+            dir: &dir,
+            shards: 3,
+            shard_args: vec!["--scenario".into(), "fig2".into(), "--require".into(), "a b".into()],
+            merge_args: vec!["--log-x".into()],
+            shard_files: &["runs.csv"],
+            merged_files: &["runs.csv", "campaign.json"],
+        };
+        batch.write(&staged).unwrap();
+        let read = |f: &str| std::fs::read_to_string(staged.path().join(f)).unwrap();
+        let d = dir.to_str().unwrap();
+        let submit = read("slurm/submit.sh");
+        assert!(submit.contains("--array=0-2") && submit.contains("--dependency=\"afterok:$array\""), "{submit}");
+        assert!(submit.contains(&format!("dir={}", quote(d))) && submit.contains("--chdir=/"), "{submit}");
+        let shard = read("slurm/shard.sh");
+        assert!(
+            shard.contains("exec '/opt/rpfc/bin/rpfc' campaign '--scenario' 'fig2' '--require' 'a b' --shard \"$k/3\"")
+        );
+        assert!(shard.contains(&format!("--out {}\"$k\" --force", quote(&format!("{d}/slurm/shard-")))), "{shard}");
+        let merge = read("slurm/merge.sh");
+        assert!(merge.contains(&format!("merge --slurm-merge {} ", quote(&format!("{d}/slurm/shard-0")))), "{merge}");
+        assert!(merge.contains(&format!("--out {} '--log-x'", quote(d))), "{merge}");
+        let files = staged.files();
+        for f in [
+            "slurm/shard-2/runs.csv",
+            "slurm/shard-2/.rpfc-output",
+            "slurm/shard-0.log",
+            "slurm/merge.log",
+            "campaign.json",
+        ] {
+            assert!(files.contains(&f.to_string()), "{f}: {files:?}");
+        }
+        assert!(!staged.path().join("campaign.json").exists(), "declared, not written");
+    }
+}

@@ -123,7 +123,6 @@ impl Shard {
             }
         }
         let extra = next(&mut line)?;
-        drop(next);
         if extra {
             return Err(bad(format!("line {n}: a row beyond the shard's points {first}..{end}")));
         }
