@@ -61,7 +61,10 @@ pub fn point_margins(
             }
         }
     }
-    let mut all = Vec::with_capacity(index.len());
+    // reduced per (point, controller) as soon as its levels are in: memory holds one
+    // group's margins, not the grid's
+    let mut out: Vec<Vec<PointMargins>> = per_point.iter().map(|_| Vec::with_capacity(controllers.len())).collect();
+    let mut group = Vec::new();
     for_each_ordered(
         exec,
         [0, index.len()],
@@ -70,24 +73,18 @@ pub fn point_margins(
             let (p, case) = &index[i];
             run_case(scenarios[*p], case).map_err(|e| BatchError::Analysis(e.to_string()))
         },
-        |_, m| {
-            all.push(m);
+        |i, m| {
+            group.push(m);
+            let p = index[i].0;
+            if group.len() == per_point[p].len() {
+                let w = worst_cases(&group, &Requirements::default());
+                out[p].push(w.first().map_or([None; 4], |w| {
+                    [w.gm_lower.map(|v| v.0), w.gm_upper.map(|v| v.0), w.pm.map(|v| v.0), w.dm.map(|v| v.0)]
+                }));
+                group.clear();
+            }
             Ok(())
         },
     )?;
-    let mut out = Vec::with_capacity(scenarios.len());
-    let mut at = 0;
-    for lv in &per_point {
-        let mut row = Vec::with_capacity(controllers.len());
-        for _ in controllers {
-            let cases = &all[at..at + lv.len()];
-            at += lv.len();
-            let w = worst_cases(cases, &Requirements::default());
-            row.push(w.first().map_or([None; 4], |w| {
-                [w.gm_lower.map(|v| v.0), w.gm_upper.map(|v| v.0), w.pm.map(|v| v.0), w.dm.map(|v| v.0)]
-            }));
-        }
-        out.push(row);
-    }
     Ok(out)
 }

@@ -63,7 +63,7 @@ pub use merge::EnvelopeShards;
 /// The most values of one grid axis.
 pub const MAX_AXIS: usize = 1000;
 /// The most grid points.
-pub const MAX_POINTS: usize = 100_000;
+pub const MAX_POINTS: usize = 10_000;
 
 /// `--mach` / `--altitude`: one value or `lo:hi:step` (`lo`, `lo + step`, ... up to `hi`
 /// inclusive, within 1e-9 step; each value rounded to 1e-9), each value in `[min, max]`.
