@@ -5,8 +5,8 @@
 //! ([`plant`]), seeded measurement noise ([`sensor`]), reference signals ([`mod@reference`]),
 //! validated TOML scenarios and the built-in presets ([`scenario`]), the closed loop
 //! ([`closed_loop`]), the metrics of PAPER-NOTES ([`metrics`]), the output files
-//! ([`output`]), and many runs at once: the batch engine ([`batch`]) and its campaign
-//! front end ([`campaign`]).
+//! ([`output`]), and many runs at once: the batch engine ([`batch`]) and its front ends,
+//! campaigns ([`campaign`]) and flight envelopes ([`envelope`]).
 //!
 //! ```
 //! use rpfc_sim::{scenario::Scenario, controllers::ControllerKind, closed_loop, metrics};
