@@ -7,6 +7,7 @@ pub mod columns;
 pub mod ecdf;
 pub mod findings;
 pub mod fly;
+pub mod heatmap;
 pub mod html;
 pub mod margins_plot;
 pub mod outdir;
