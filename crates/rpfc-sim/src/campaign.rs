@@ -29,6 +29,7 @@
 
 use std::sync::atomic::AtomicUsize;
 
+use crate::batch::vary::{self, Vary, VaryPlan};
 use crate::batch::{self, for_each_ordered, invalid, DirWriter};
 use crate::closed_loop::simulate_into;
 use crate::controllers::ControllerKind;
@@ -57,6 +58,7 @@ pub use crate::batch::{
 ///     controllers: vec![ControllerKind::PfcNdo],
 ///     shard: None,
 ///     equal_noise: false,
+///     vary: vec![],
 /// };
 /// let records = c.run(Some(1), &AtomicUsize::new(0)).unwrap();
 /// assert_eq!(records.len(), 4);
@@ -80,6 +82,9 @@ pub struct Campaign {
     /// Give IOL + ESO the same measurement noise as the others (ignore the scenario's
     /// `noise.iol_eso_alpha`); recorded in `campaign.json`.
     pub equal_noise: bool,
+    /// Varied scenario keys (`--vary KEY=LO:HI`, [`crate::batch::vary`]); empty: the
+    /// eight paper parameters only.
+    pub vary: Vec<Vary>,
 }
 
 impl Campaign {
@@ -109,7 +114,7 @@ impl Campaign {
             if n == 0 || k >= n {
                 return Err(invalid("--shard", format!("{k}/{n}"), "K/N with 0 <= K < N"));
             }
-            if n > self.mode.total() {
+            if n > self.total() {
                 return Err(invalid("--shard", format!("{k}/{n}"), "at most as many shards as runs"));
             }
         }
@@ -126,11 +131,16 @@ impl Campaign {
         Ok(())
     }
 
+    /// Runs of the whole campaign (per controller).
+    pub fn total(&self) -> usize {
+        self.mode.total_with(VaryPlan::new(&self.vary).extra.len())
+    }
+
     /// The run indices this campaign (or shard) runs.
     pub fn range(&self) -> [usize; 2] {
         match self.shard {
-            Some((k, n)) => shard_range(self.mode.total(), k, n),
-            None => [0, self.mode.total()],
+            Some((k, n)) => shard_range(self.total(), k, n),
+            None => [0, self.total()],
         }
     }
 
@@ -147,21 +157,29 @@ impl Campaign {
             runs: self.range(),
             shard: self.shard.map(|(k, n)| [k, n]),
             equal_noise: self.equal_noise,
+            vary: self.vary.clone(),
             rpfc_version: batch::RPFC_VERSION.to_string(),
             digests: Default::default(),
         }
     }
 
-    /// The parameters and the signs label of run `i`.
-    pub fn sample(&self, i: usize) -> ([f64; 8], String) {
-        batch::sample(self.seed, self.mode, &bounds(&self.scenario), i)
+    /// The parameters, the values of the other varied keys and the signs label of run `i`.
+    pub fn sample(&self, i: usize) -> ([f64; 8], Vec<f64>, String) {
+        batch::plan::sample_varied(self.seed, self.mode, &bounds(&self.scenario), &VaryPlan::new(&self.vary), i)
     }
 
     /// Run run `i` with every controller (no trace is kept: the samples stream into the
     /// online metrics).
     pub fn run_one(&self, i: usize) -> Result<Vec<RunRecord>, CampaignError> {
-        let (p, signs) = self.sample(i);
-        let sc = &self.scenario;
+        let (p, extra, signs) = self.sample(i);
+        let varied;
+        let sc = if extra.is_empty() {
+            &self.scenario
+        } else {
+            let plan = VaryPlan::new(&self.vary);
+            varied = vary::scenario_at(&self.scenario, &plan.extra, &extra).map_err(|e| invalid("--vary", i, &e))?;
+            &varied
+        };
         let plant = Plant::new(
             sc.nominal_airframe(),
             Uncertainty { f1: p[0], b1: p[1], f2: p[2], b2: p[3], tau: p[4] },
@@ -194,6 +212,7 @@ impl Campaign {
                     diverged: m.diverged,
                     diverged_at: m.diverged_at,
                     trim_feasible: m.trim_feasible,
+                    varied: extra.clone(),
                 })
             })
             .collect()
@@ -254,12 +273,13 @@ impl Campaign {
 /// `rpfc run --scenario` on it reproduces the run's row of `runs.csv` exactly.
 pub fn run_scenario_toml(manifest: &Manifest, i: usize) -> Result<String, CampaignError> {
     let (scenario, _) = manifest.check().map_err(CampaignError::Manifest)?;
-    let total = manifest.mode.total();
+    let total = manifest.total();
     if i >= total {
         return Err(invalid("run", i, &format!("a run index in 0..{total} (this campaign has {total} runs)")));
     }
-    let (p, signs) = batch::sample(manifest.seed, manifest.mode, &manifest.bounds, i);
-    let mut file = scenario.file.clone();
+    let plan = VaryPlan::new(&manifest.vary);
+    let (p, extra, signs) = batch::plan::sample_varied(manifest.seed, manifest.mode, &manifest.bounds, &plan, i);
+    let mut file = vary::apply(&scenario.file, &plan.extra, &extra).map_err(|e| invalid("run", i, &e))?;
     file.uncertainty = Uncertainty { f1: p[0], b1: p[1], f2: p[2], b2: p[3], tau: p[4] };
     file.disturbance = file.disturbance.with_constants(Disturbance { d1: p[5], d2: p[6], d3: p[7] });
     file.seed = manifest.seed;
@@ -271,7 +291,7 @@ pub fn run_scenario_toml(manifest: &Manifest, i: usize) -> Result<String, Campai
     file.name = Some(name.clone());
     let what = match manifest.mode {
         Mode::Corners if signs == "centre" => "the centre of the uncertainty box".to_string(),
-        Mode::Corners => format!("corner {signs} (f1 b1 f2 b2 tau d1 d2 d3)"),
+        Mode::Corners => format!("corner {signs} (f1 b1 f2 b2 tau d1 d2 d3{})", plan.columns().iter().map(|c| format!(" {c}")).collect::<String>()),
         Mode::MonteCarlo { samples, distribution } => format!("Monte Carlo sample of {samples} ({distribution:?})"),
     };
     file.description = format!("run {i} of the campaign on {}: {what}, seed {}", scenario.name, manifest.seed);
@@ -294,6 +314,7 @@ pub fn from_manifest(manifest: &Manifest) -> Result<Campaign, CampaignError> {
         controllers,
         shard: None,
         equal_noise: manifest.equal_noise,
+        vary: manifest.vary.clone(),
     })
 }
 

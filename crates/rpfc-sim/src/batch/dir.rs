@@ -32,7 +32,8 @@ impl<'a> DirWriter<'a> {
     /// Start writing the directory of `manifest` (its digests are filled in at the end).
     pub fn new(staged: &'a StagedDir, manifest: Manifest, controllers: &[ControllerKind]) -> Result<Self, BatchError> {
         let file = staged.create("runs.csv")?;
-        let runs = RunsWriter::new(Hashing::new(file)).map_err(|e| io("runs.csv")(e.into()))?;
+        let columns = super::vary::VaryPlan::new(&manifest.vary).columns();
+        let runs = RunsWriter::with_columns(Hashing::new(file), &columns).map_err(|e| io("runs.csv")(e.into()))?;
         Ok(Self { staged, manifest, runs, stats: Stats::new(controllers), rows: 0, x_scale: plot::XScale::Auto })
     }
 

@@ -42,6 +42,9 @@ pub struct Manifest {
     /// IOL + ESO got the same measurement noise as the others (`--equal-noise`: the
     /// scenario's `noise.iol_eso_alpha` was ignored).
     pub equal_noise: bool,
+    /// The varied keys (`--vary`); absent when none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub vary: Vec<super::vary::Vary>,
     /// The rpfc version that ran it.
     pub rpfc_version: String,
     /// SHA-256 (lowercase hex) of each file in [`DIGESTED`], by file name.
@@ -59,6 +62,11 @@ pub fn is_plain_name(name: &str) -> bool {
 }
 
 impl Manifest {
+    /// Runs of the whole campaign (per controller): corners with varied keys have more.
+    pub fn total(&self) -> usize {
+        self.mode.total_with(super::vary::VaryPlan::new(&self.vary).extra.len())
+    }
+
     /// `campaign.json` text.
     pub fn json(&self) -> String {
         let mut m = serde_json::to_string_pretty(self).unwrap_or_else(|_| "{}".into());
@@ -117,7 +125,8 @@ impl Manifest {
         if kinds.is_empty() {
             return Err("controllers: empty".into());
         }
-        let total = self.mode.total();
+        super::vary::check(&scenario, &self.vary, self.mode == Mode::Corners).map_err(|e| format!("vary: {e}"))?;
+        let total = self.total();
         let expected = match self.shard {
             None => [0, total],
             Some([k, n]) if n > 0 && k < n && n <= total => shard_range(total, k, n),

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use super::dir::DirWriter;
 use super::manifest::{Hashing, Manifest, DIGESTED};
-use super::plan::sample;
+use super::plan::sample_varied;
 use super::records::RunRecord;
 use super::records::RunsReader;
 use super::stats::{summary_json, summary_markdown, Stats, Summary};
@@ -138,11 +138,12 @@ impl Shard {
         let m = &self.manifest;
         let bad = |reason: String| self.err("runs.csv", reason);
         let file = open_checked(&self.dir.join("runs.csv"), limit(m, "runs.csv")).map_err(bad)?;
-        let mut rows = RunsReader::new(Hashing::new(file));
+        let plan = super::vary::VaryPlan::new(&m.vary);
+        let mut rows = RunsReader::with_columns(Hashing::new(file), &plan.columns());
         let mut stats = Stats::new(&self.controllers);
         let [first, end] = m.runs;
         for i in first..end {
-            let (params, signs) = sample(m.seed, m.mode, &m.bounds, i);
+            let (params, varied, signs) = sample_varied(m.seed, m.mode, &m.bounds, &plan, i);
             // the shard's first run is flown again from campaign.json's settings: an edited
             // scenario, seed or setting, or a forged metric of that run, shows
             let flown = match (i == first, refly) {
@@ -164,6 +165,14 @@ impl Shard {
                 }
                 if r.signs != signs {
                     return Err(bad(format!("line {line}: signs {:?}, but run {i} is {signs:?}", r.signs)));
+                }
+                for (k, (got, want)) in r.varied.iter().zip(&varied).enumerate() {
+                    if got.to_bits() != want.to_bits() {
+                        return Err(bad(format!(
+                            "line {line}: {} = {got}, but seed {} samples {want} for run {i}",
+                            plan.extra[k].key, m.seed
+                        )));
+                    }
                 }
                 for (j, (got, want)) in r.params.iter().zip(&params).enumerate() {
                     if got.to_bits() != want.to_bits() {
@@ -300,7 +309,7 @@ impl Shards {
             }
         }
         parts.sort_by_key(|p| p.manifest.runs);
-        let total = reference.mode.total();
+        let total = reference.total();
         let ranges: Vec<([usize; 2], &str)> = parts.iter().map(|p| (p.manifest.runs, p.shown.as_str())).collect();
         check_tiling(&ranges, total, "campaign.json", "runs")?;
         let whole = Manifest { runs: [0, total], shard: None, ..reference };

@@ -25,6 +25,7 @@ pub mod records;
 pub mod requirements;
 pub mod slurm;
 pub mod stats;
+pub mod vary;
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 

@@ -9,6 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::vary::VaryPlan;
 use crate::scenario::Scenario;
 use crate::sensor::NoiseStream;
 
@@ -74,9 +75,15 @@ impl TryFrom<ModeFile> for Mode {
 impl Mode {
     /// Total number of runs (per controller).
     pub fn total(&self) -> usize {
+        self.total_with(0)
+    }
+
+    /// Total number of runs with `extra` varied keys beside the eight: corners `2^(8 +
+    /// extra) + 1`.
+    pub fn total_with(&self, extra: usize) -> usize {
         match self {
             Mode::MonteCarlo { samples, .. } => *samples,
-            Mode::Corners => 257,
+            Mode::Corners => (1usize << (8 + extra.min(super::vary::MAX_CORNER_KEYS))) + 1,
         }
     }
 }
@@ -108,42 +115,81 @@ pub fn noise_stream(seed: u64, i: usize) -> NoiseStream {
 
 /// The parameters and the signs label of run `i` (see [`crate::campaign`] for the rules).
 pub fn sample(seed: u64, mode: Mode, b: &[f64; 8], i: usize) -> ([f64; 8], String) {
+    let (p, _, signs) = sample_varied(seed, mode, b, &VaryPlan::new(&[]), i);
+    (p, signs)
+}
+
+/// One draw in (-1, 1]: uniform, or the normal of σ = 1/2 truncated to [-1, 1] (rejection,
+/// at most 64 tries, then the uniform draw).
+fn unit_draw(rng: &mut NoiseStream, distribution: Distribution) -> f64 {
+    let u = 2.0 * rng.uniform() - 1.0; // (-1, 1]
+    match distribution {
+        Distribution::Uniform => u,
+        Distribution::TruncatedNormal => {
+            for _ in 0..64 {
+                let z = 0.5 * rng.standard_normal();
+                if z.abs() <= 1.0 {
+                    return z;
+                }
+            }
+            u
+        }
+    }
+}
+
+/// [`sample`] with varied keys ([`super::vary`]): the eight parameters (a varied one in
+/// its own range), the values of the other varied keys, and the signs label (one sign per
+/// dimension in corner mode).
+pub fn sample_varied(seed: u64, mode: Mode, b: &[f64; 8], plan: &VaryPlan, i: usize) -> ([f64; 8], Vec<f64>, String) {
+    let n = plan.extra.len();
+    let mid = |r: [f64; 2]| 0.5 * (r[0] + r[1]);
     match mode {
         Mode::Corners => {
-            if i >= 256 {
-                return ([0.0; 8], "centre".into());
+            let dims = 8 + n;
+            if i >= 1 << dims {
+                let p = std::array::from_fn(|j| plan.ranges[j].map_or(0.0, mid) + 0.0);
+                return (p, plan.extra.iter().map(|v| mid([v.lo, v.hi]) + 0.0).collect(), "centre".into());
             }
             let mut p = [0.0; 8];
-            let mut signs = String::with_capacity(8);
+            let mut signs = String::with_capacity(dims);
             for j in 0..8 {
                 let neg = (i >> j) & 1 == 1;
-                p[j] = if neg { -b[j] } else { b[j] };
+                p[j] = match plan.ranges[j] {
+                    None if neg => -b[j],
+                    None => b[j],
+                    Some(r) => r[usize::from(!neg)],
+                };
                 signs.push(if neg { '-' } else { '+' });
             }
+            let extra = plan
+                .extra
+                .iter()
+                .enumerate()
+                .map(|(k, v)| {
+                    let neg = (i >> (8 + k)) & 1 == 1;
+                    signs.push(if neg { '-' } else { '+' });
+                    (if neg { v.lo } else { v.hi }) + 0.0
+                })
+                .collect();
             // a zero bound gives 0, never -0 (runs.csv would print "-0")
-            (p.map(|v| v + 0.0), signs)
+            (p.map(|v| v + 0.0), extra, signs)
         }
         Mode::MonteCarlo { distribution, .. } => {
             let mut rng = param_stream(seed, i);
             let mut p = [0.0; 8];
             for j in 0..8 {
-                let u = 2.0 * rng.uniform() - 1.0; // (-1, 1]
-                p[j] = match distribution {
-                    Distribution::Uniform => b[j] * u,
-                    Distribution::TruncatedNormal => {
-                        let mut v = None;
-                        for _ in 0..64 {
-                            let z = 0.5 * rng.standard_normal();
-                            if z.abs() <= 1.0 {
-                                v = Some(z);
-                                break;
-                            }
-                        }
-                        b[j] * v.unwrap_or(u)
-                    }
+                let v = unit_draw(&mut rng, distribution);
+                p[j] = match plan.ranges[j] {
+                    None => b[j] * v,
+                    Some(r) => mid(r) + 0.5 * (r[1] - r[0]) * v,
                 };
             }
-            (p.map(|v| v + 0.0), String::new())
+            let extra = plan
+                .extra
+                .iter()
+                .map(|k| mid([k.lo, k.hi]) + 0.5 * (k.hi - k.lo) * unit_draw(&mut rng, distribution) + 0.0)
+                .collect();
+            (p.map(|v| v + 0.0), extra, String::new())
         }
     }
 }

@@ -52,6 +52,9 @@ pub struct RunRecord {
     /// Whether every command level can be trimmed on the run's plant (the fin for it
     /// within the position limit): an offset of a run that cannot is authority-limited.
     pub trim_feasible: bool,
+    /// The values of the varied keys beside the eight (`--vary`), in the manifest's
+    /// order: `runs.csv` columns after `trim_feasible`, named by the keys.
+    pub varied: Vec<f64>,
 }
 
 /// Writes `runs.csv` rows (the header first) to `W`.
@@ -63,8 +66,13 @@ pub struct RunsWriter<W: Write> {
 impl<W: Write> RunsWriter<W> {
     /// Start a `runs.csv`: writes the header.
     pub fn new(w: W) -> csv::Result<Self> {
+        Self::with_columns(w, &[])
+    }
+
+    /// Start a `runs.csv` with the varied keys' columns after the standard ones.
+    pub fn with_columns(w: W, varied: &[String]) -> csv::Result<Self> {
         let mut csv = csv::WriterBuilder::new().has_headers(false).from_writer(w);
-        csv.write_record(RUNS_HEADER.split(','))?;
+        csv.write_record(RUNS_HEADER.split(',').chain(varied.iter().map(String::as_str)))?;
         Ok(Self { csv, buf: String::with_capacity(32) })
     }
 
@@ -100,6 +108,9 @@ impl<W: Write> RunsWriter<W> {
         self.field(r.diverged)?;
         self.opt(r.diverged_at)?;
         self.field(r.trim_feasible)?;
+        for v in &r.varied {
+            self.field(v)?;
+        }
         self.csv.write_record(None::<&[u8]>)
     }
 
@@ -132,13 +143,19 @@ pub struct RunsReader<R: Read> {
     csv: csv::Reader<R>,
     record: csv::StringRecord,
     header_checked: bool,
+    varied: Vec<String>,
 }
 
 impl<R: Read> RunsReader<R> {
     /// Read from `r`.
     pub fn new(r: R) -> Self {
+        Self::with_columns(r, &[])
+    }
+
+    /// Read a `runs.csv` with the varied keys' columns `varied` after the standard ones.
+    pub fn with_columns(r: R, varied: &[String]) -> Self {
         let csv = csv::ReaderBuilder::new().has_headers(false).flexible(true).from_reader(r);
-        Self { csv, record: csv::StringRecord::new(), header_checked: false }
+        Self { csv, record: csv::StringRecord::new(), header_checked: false, varied: varied.to_vec() }
     }
 
     /// The inner reader (e.g. to finish a digest).
@@ -164,7 +181,9 @@ impl<R: Read> RunsReader<R> {
     /// row or a bad header.
     pub fn next_record(&mut self) -> Result<Option<RunRecord>, String> {
         if !self.header_checked {
-            if !self.read()? || self.record.iter().ne(RUNS_HEADER.split(',')) {
+            let read = self.read()?;
+            let want = RUNS_HEADER.split(',').chain(self.varied.iter().map(String::as_str));
+            if !read || self.record.iter().ne(want) {
                 return Err(format!("line 1: the header is not '{}...'", &RUNS_HEADER[..40]));
             }
             self.header_checked = true;
@@ -172,7 +191,7 @@ impl<R: Read> RunsReader<R> {
         if !self.read()? {
             return Ok(None);
         }
-        parse(&self.record).map(Some).map_err(|e| format!("line {}: {e}", self.line()))
+        parse(&self.record, &self.varied).map(Some).map_err(|e| format!("line {}: {e}", self.line()))
     }
 }
 
@@ -202,9 +221,9 @@ fn optional(name: &str, s: &str) -> Result<Option<f64>, String> {
     }
 }
 
-fn parse(f: &csv::StringRecord) -> Result<RunRecord, String> {
-    if f.len() != FIELDS {
-        return Err(format!("{} fields, expected {FIELDS}", f.len()));
+fn parse(f: &csv::StringRecord, varied: &[String]) -> Result<RunRecord, String> {
+    if f.len() != FIELDS + varied.len() {
+        return Err(format!("{} fields, expected {}", f.len(), FIELDS + varied.len()));
     }
     let names: Vec<&str> = RUNS_HEADER.split(',').collect();
     let get = |j: usize| f.get(j).unwrap_or_default();
@@ -254,6 +273,7 @@ fn parse(f: &csv::StringRecord) -> Result<RunRecord, String> {
         diverged,
         diverged_at,
         trim_feasible,
+        varied: varied.iter().enumerate().map(|(k, name)| number(name, get(FIELDS + k))).collect::<Result<_, _>>()?,
     })
 }
 
@@ -279,6 +299,7 @@ mod tests {
             diverged: true,
             diverged_at: Some(1.25),
             trim_feasible: false,
+            varied: vec![],
         }
     }
 

@@ -239,6 +239,7 @@ impl Envelope {
             controllers: self.controllers.clone(),
             shard: None,
             equal_noise: self.equal_noise,
+            vary: Vec::new(),
         })
     }
 
@@ -250,6 +251,7 @@ impl Envelope {
             controllers: self.controllers.clone(),
             shard: None,
             equal_noise: self.equal_noise,
+            vary: Vec::new(),
         }
     }
 

@@ -1,0 +1,208 @@
+//! Campaigns over any numeric scenario key: `rpfc campaign --vary loop.input_delay=0:0.02
+//! --vary uncertainty.f2=-0.3:0.3`.
+//!
+//! A varied key is drawn in `[lo, hi]` like the eight paper parameters (uniform, or the
+//! truncated normal centred on the midpoint with `σ = (hi - lo) / 4`), from the same
+//! per-run stream after them, so that run `i` still depends only on `(seed, i)`:
+//!
+//! - one of the eight (`uncertainty.f1 b1 f2 b2 tau`, `disturbance.d1 d2 d3`) replaces
+//!   that parameter's default range `[-|b|, +|b|]`; it stays in its own `runs.csv` column;
+//! - any other numeric (floating-point) key of the scenario file is written into run `i`'s
+//!   scenario (checked like a file: both ends of the range must give a valid scenario) and
+//!   gets a `runs.csv` column of its own, named by the key, after the standard ones.
+//!
+//! Corners: each other key adds a dimension (bit `8 + k` of the run index set: `lo`,
+//! clear: `hi`), so a corner campaign has `2^(8 + n) + 1` runs, the last the centre (every
+//! range at its midpoint, the eight paper parameters at 0 unless varied); at most 8 other
+//! keys. `campaign show-run` writes every varied value back into the run's scenario.
+
+use serde::{Deserialize, Serialize};
+
+use super::{invalid, BatchError};
+use crate::scenario::{Scenario, ScenarioFile};
+
+/// The scenario keys of the eight sampled parameters, in [`super::PARAMS`] order.
+pub const PAPER_KEYS: [&str; 8] = [
+    "uncertainty.f1",
+    "uncertainty.b1",
+    "uncertainty.f2",
+    "uncertainty.b2",
+    "uncertainty.tau",
+    "disturbance.d1",
+    "disturbance.d2",
+    "disturbance.d3",
+];
+
+/// Most varied keys beside the eight in a corner campaign.
+pub const MAX_CORNER_KEYS: usize = 8;
+
+/// Most varied keys.
+pub const MAX_KEYS: usize = 32;
+
+/// One `--vary KEY=LO:HI`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Vary {
+    /// The dotted scenario key (`loop.input_delay`).
+    pub key: String,
+    /// Lower end.
+    pub lo: f64,
+    /// Upper end (`>= lo`).
+    pub hi: f64,
+}
+
+impl std::str::FromStr for Vary {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = |why: &str| format!("--vary {}: {why}", crate::output::escape_controls(s));
+        let (key, range) = s.split_once('=').ok_or_else(|| bad("expected KEY=LO:HI (e.g. loop.input_delay=0:0.02)"))?;
+        let key = key.trim();
+        let plain = |part: &str| !part.is_empty() && part.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
+        if key.len() > 100 || !key.split('.').all(plain) || !key.contains('.') && key.is_empty() {
+            return Err(bad("the key is a dotted scenario key of lowercase letters, digits and '_' (e.g. uncertainty.f2)"));
+        }
+        let (lo, hi) = range.split_once(':').ok_or_else(|| bad("expected KEY=LO:HI"))?;
+        let num = |v: &str| v.trim().parse::<f64>().ok().filter(|v| v.is_finite());
+        let (Some(lo), Some(hi)) = (num(lo), num(hi)) else {
+            return Err(bad("LO and HI must be finite numbers"));
+        };
+        if lo > hi {
+            return Err(bad("expected LO <= HI"));
+        }
+        Ok(Self { key: key.to_string(), lo, hi })
+    }
+}
+
+impl std::fmt::Display for Vary {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(f, "{}={}:{}", self.key, self.lo, self.hi)
+    }
+}
+
+/// Which of the eight a key is.
+pub fn paper_index(key: &str) -> Option<usize> {
+    PAPER_KEYS.iter().position(|k| *k == key)
+}
+
+/// The varied keys resolved against the bounds: the eight parameters' ranges and the
+/// other keys.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VaryPlan {
+    /// `Some([lo, hi])` for a varied paper parameter.
+    pub ranges: [Option<[f64; 2]>; 8],
+    /// The other keys, in the order given.
+    pub extra: Vec<Vary>,
+}
+
+impl VaryPlan {
+    /// Resolve `vary` (checked by [`check`]).
+    pub fn new(vary: &[Vary]) -> Self {
+        let mut ranges = [None; 8];
+        let mut extra = Vec::new();
+        for v in vary {
+            match paper_index(&v.key) {
+                Some(j) => ranges[j] = Some([v.lo, v.hi]),
+                None => extra.push(v.clone()),
+            }
+        }
+        Self { ranges, extra }
+    }
+
+    /// The names of the extra `runs.csv` columns.
+    pub fn columns(&self) -> Vec<String> {
+        self.extra.iter().map(|v| v.key.clone()).collect()
+    }
+}
+
+/// Set the dotted `key` of a scenario file to `value`.
+fn set_key(value: &mut toml::Value, key: &str, v: f64) -> Result<(), String> {
+    let mut parts = key.split('.').peekable();
+    let mut at = value;
+    while let Some(part) = parts.next() {
+        let table = at.as_table_mut().ok_or_else(|| format!("{key}: {part} is inside a value, not a table"))?;
+        if parts.peek().is_none() {
+            match table.get(part) {
+                None | Some(toml::Value::Float(_)) | Some(toml::Value::Integer(_)) => {
+                    table.insert(part.to_string(), toml::Value::Float(v));
+                    return Ok(());
+                }
+                Some(_) => return Err(format!("{key} is not a number in the scenario")),
+            }
+        }
+        at = table.entry(part.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+    }
+    Err(format!("{key}: an empty key"))
+}
+
+/// The scenario file with the extra keys set to `values`.
+pub fn apply(file: &ScenarioFile, extra: &[Vary], values: &[f64]) -> Result<ScenarioFile, String> {
+    let mut v = toml::Value::try_from(file).map_err(|e| e.to_string())?;
+    for (k, x) in extra.iter().zip(values) {
+        set_key(&mut v, &k.key, *x)?;
+    }
+    v.try_into().map_err(|e: toml::de::Error| e.message().to_string())
+}
+
+/// The scenario of a run: `scenario` with the extra keys at `values`, validated.
+pub fn scenario_at(scenario: &Scenario, extra: &[Vary], values: &[f64]) -> Result<Scenario, String> {
+    let file = apply(&scenario.file, extra, values)?;
+    Scenario::validate(file, "--vary", &scenario.name).map_err(|e| e.to_string())
+}
+
+/// Check `vary` for a campaign on `scenario`: known, numeric keys, each once; paper
+/// uncertainties within (-1, 1); every other key valid at both ends of its range.
+pub fn check(scenario: &Scenario, vary: &[Vary], corners: bool) -> Result<(), BatchError> {
+    if vary.len() > MAX_KEYS {
+        return Err(invalid("--vary", format!("{} keys", vary.len()), &format!("at most {MAX_KEYS} keys")));
+    }
+    for (i, v) in vary.iter().enumerate() {
+        if vary[..i].iter().any(|w| w.key == v.key) {
+            return Err(invalid("--vary", &v.key, "each key once"));
+        }
+        if !(v.lo.is_finite() && v.hi.is_finite() && v.lo <= v.hi) {
+            return Err(invalid("--vary", v, "LO <= HI, both finite"));
+        }
+        if paper_index(&v.key).is_some_and(|j| j < 5) && !(v.lo > -1.0 && v.hi < 1.0) {
+            return Err(invalid("--vary", v, "an uncertainty range inside (-1, 1) (a sample of -1 or less is not a plant)"));
+        }
+        // both ends written into the scenario file must give a valid scenario
+        for x in [v.lo, v.hi] {
+            scenario_at(scenario, std::slice::from_ref(v), &[x])
+                .map_err(|e| invalid("--vary", v, &format!("a range the scenario accepts ({e})")))?;
+        }
+    }
+    let extra = VaryPlan::new(vary).extra.len();
+    if corners && extra > MAX_CORNER_KEYS {
+        return Err(invalid(
+            "--vary",
+            format!("{extra} keys beside the eight"),
+            &format!("at most {MAX_CORNER_KEYS} with --corners (2^(8 + n) + 1 runs)"),
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parse_and_apply() {
+        let v: Vary = "loop.input_delay=0:0.02".parse().unwrap();
+        assert_eq!((v.key.as_str(), v.lo, v.hi), ("loop.input_delay", 0.0, 0.02));
+        assert!("loop.input_delay=0.02:0".parse::<Vary>().unwrap_err().contains("LO <= HI"));
+        assert!("x".parse::<Vary>().is_err());
+        assert!("Loop.x=0:1".parse::<Vary>().is_err());
+        let sc = Scenario::load("fig2").unwrap();
+        let at = scenario_at(&sc, &[v.clone()], &[0.01]).unwrap();
+        assert_eq!(at.loop_settings.input_delay, 0.01);
+        assert_eq!(at.uncertainty, sc.uncertainty);
+        check(&sc, &[v], true).unwrap();
+        // a key that is not a number, an unknown key, a value the scenario refuses
+        let bad = |s: &str| check(&sc, &[s.parse().unwrap()], false).unwrap_err().to_string();
+        assert!(bad("reference.kind=0:1").contains("not a number"), "{}", bad("reference.kind=0:1"));
+        assert!(bad("loop.nothing=0:1").contains("unknown field"), "{}", bad("loop.nothing=0:1"));
+        assert!(bad("loop.input_delay=0:5").contains("loop.input_delay = 5"), "{}", bad("loop.input_delay=0:5"));
+        assert!(bad("uncertainty.f2=-1:0.3").contains("inside (-1, 1)"));
+    }
+}
