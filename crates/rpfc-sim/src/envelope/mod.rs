@@ -19,6 +19,10 @@
 //! nominal airframe ([`crate::analysis::trim::nominal_trim`]), is within the servo's
 //! position limit.
 //!
+//! With `margins` ([`margins`]), the stability margins of each point and controller
+//! (the nominal plant at that condition, the worst over the command levels) are computed
+//! on the engine before the point's runs and written as four more columns and heatmaps.
+//!
 //! # Execution
 //! The runs of the shard's points go through [`crate::batch::for_each_ordered`] (chunks
 //! of runs across points, in parallel, results in index order); a point's rows are
