@@ -191,6 +191,7 @@ pub(crate) fn campaign(
             controllers: kinds.clone(),
             shard: None,
             equal_noise,
+            vary: Vec::new(),
         };
         c.validate().map_err(batch_error)?;
         let exec = sim_campaign::Exec::threads(threads);

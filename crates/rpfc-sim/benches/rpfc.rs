@@ -171,6 +171,7 @@ fn campaign_1000_runs(threads: usize) -> usize {
         controllers: vec![ControllerKind::PfcNdo],
         shard: None,
         equal_noise: false,
+        vary: Vec::new(),
     };
     c.run(Some(threads), &AtomicUsize::new(0)).unwrap().len()
 }

@@ -98,6 +98,7 @@ impl Campaign {
         if self.controllers.is_empty() {
             return Err(invalid("--controllers", "(none)", "at least one controller"));
         }
+        vary::check(&self.scenario, &self.vary, self.mode == Mode::Corners)?;
         if let Some(k) =
             self.controllers.iter().enumerate().find_map(|(j, k)| self.controllers[..j].contains(k).then_some(k))
         {
@@ -163,15 +164,21 @@ impl Campaign {
         }
     }
 
+    /// The parameters and the signs label of run `i`.
+    pub fn sample(&self, i: usize) -> ([f64; 8], String) {
+        let (p, _, signs) = self.sample_varied(i);
+        (p, signs)
+    }
+
     /// The parameters, the values of the other varied keys and the signs label of run `i`.
-    pub fn sample(&self, i: usize) -> ([f64; 8], Vec<f64>, String) {
+    pub fn sample_varied(&self, i: usize) -> ([f64; 8], Vec<f64>, String) {
         batch::plan::sample_varied(self.seed, self.mode, &bounds(&self.scenario), &VaryPlan::new(&self.vary), i)
     }
 
     /// Run run `i` with every controller (no trace is kept: the samples stream into the
     /// online metrics).
     pub fn run_one(&self, i: usize) -> Result<Vec<RunRecord>, CampaignError> {
-        let (p, extra, signs) = self.sample(i);
+        let (p, extra, signs) = self.sample_varied(i);
         let varied;
         let sc = if extra.is_empty() {
             &self.scenario
@@ -291,7 +298,10 @@ pub fn run_scenario_toml(manifest: &Manifest, i: usize) -> Result<String, Campai
     file.name = Some(name.clone());
     let what = match manifest.mode {
         Mode::Corners if signs == "centre" => "the centre of the uncertainty box".to_string(),
-        Mode::Corners => format!("corner {signs} (f1 b1 f2 b2 tau d1 d2 d3{})", plan.columns().iter().map(|c| format!(" {c}")).collect::<String>()),
+        Mode::Corners => format!(
+            "corner {signs} (f1 b1 f2 b2 tau d1 d2 d3{})",
+            plan.columns().iter().map(|c| format!(" {c}")).collect::<String>()
+        ),
         Mode::MonteCarlo { samples, distribution } => format!("Monte Carlo sample of {samples} ({distribution:?})"),
     };
     file.description = format!("run {i} of the campaign on {}: {what}, seed {}", scenario.name, manifest.seed);

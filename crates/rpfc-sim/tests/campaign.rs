@@ -18,6 +18,7 @@ fn campaign(samples: usize, shard: Option<(usize, usize)>) -> Campaign {
         controllers: vec![ControllerKind::Sdre, ControllerKind::IolEso],
         shard,
         equal_noise: false,
+        vary: Vec::new(),
     }
 }
 

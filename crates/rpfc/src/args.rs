@@ -187,6 +187,11 @@ pub(crate) struct CampaignArgs {
     /// Give IOL + ESO the same noise as the others (ignore `noise.iol_eso_alpha`).
     #[arg(long)]
     pub(crate) equal_noise: bool,
+    /// Vary a numeric scenario key in [LO, HI] (repeatable), e.g. loop.input_delay=0:0.02 or
+    /// uncertainty.f2=-0.3:0.3 (one of the eight replaces its range); each other key gets a
+    /// runs.csv column and, with --corners, a dimension (2^(8+n) + 1 runs).
+    #[arg(long, value_name = "KEY=LO:HI", value_parser = |s: &str| s.parse::<rpfc_sim::batch::vary::Vary>())]
+    pub(crate) vary: Vec<rpfc_sim::batch::vary::Vary>,
     #[command(flatten)]
     pub(crate) x_scale: XScaleArgs,
     /// Do not run: write DIR/slurm/submit.sh, which submits N shards as a Slurm job array

@@ -62,6 +62,9 @@ pub(crate) fn campaign_jobs(args: &CampaignArgs, c: &campaign::Campaign) -> Jobs
     if let Some(t) = args.threads {
         shard.extend(["--threads".into(), t.to_string()]);
     }
+    for v in &c.vary {
+        shard.extend(["--vary".into(), v.to_string()]);
+    }
     let mut merge: Vec<String> = args.requirements.iter().flat_map(|r| ["--require".into(), r.text.clone()]).collect();
     if args.x_scale.log_x {
         merge.push("--log-x".into());

@@ -304,17 +304,12 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
         controllers: kinds,
         shard: args.shard,
         equal_noise: args.equal_noise,
+        vary: args.vary.clone(),
     };
     c.validate()?;
     check_requirement_controllers(&args.requirements, &c.controllers)?;
     if let Some(n) = args.slurm {
-        return envelope::prepare_slurm(
-            out,
-            args.force,
-            &envelope::campaign_jobs(&args, &c),
-            n as usize,
-            c.mode.total(),
-        );
+        return envelope::prepare_slurm(out, args.force, &envelope::campaign_jobs(&args, &c), n as usize, c.total());
     }
     let staged = StagedDir::new(out, args.force)?;
     let [first, end] = c.range();

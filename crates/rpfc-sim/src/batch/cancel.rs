@@ -122,6 +122,7 @@ mod tests {
             controllers: vec![ControllerKind::Pfc, ControllerKind::PfcNdo],
             shard: None,
             equal_noise: false,
+            vary: Vec::new(),
         }
     }
 

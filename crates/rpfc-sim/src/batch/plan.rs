@@ -147,8 +147,12 @@ pub fn sample_varied(seed: u64, mode: Mode, b: &[f64; 8], plan: &VaryPlan, i: us
         Mode::Corners => {
             let dims = 8 + n;
             if i >= 1 << dims {
-                let p = std::array::from_fn(|j| plan.ranges[j].map_or(0.0, mid) + 0.0);
-                return (p, plan.extra.iter().map(|v| mid([v.lo, v.hi]) + 0.0).collect(), "centre".into());
+                let p = std::array::from_fn(|j| match (&plan.grid[j], plan.ranges[j]) {
+                    (Some(g), Some(r)) => g.on_grid(mid(r)),
+                    (None, r) => r.map_or(0.0, mid) + 0.0,
+                    (Some(_), None) => 0.0,
+                });
+                return (p, plan.extra.iter().map(|v| v.on_grid(mid([v.lo, v.hi])) + 0.0).collect(), "centre".into());
             }
             let mut p = [0.0; 8];
             let mut signs = String::with_capacity(dims);
@@ -181,13 +185,15 @@ pub fn sample_varied(seed: u64, mode: Mode, b: &[f64; 8], plan: &VaryPlan, i: us
                 let v = unit_draw(&mut rng, distribution);
                 p[j] = match plan.ranges[j] {
                     None => b[j] * v,
-                    Some(r) => mid(r) + 0.5 * (r[1] - r[0]) * v,
+                    Some(r) => plan.grid[j]
+                        .as_ref()
+                        .map_or(mid(r) + 0.5 * (r[1] - r[0]) * v, |g| g.on_grid(mid(r) + 0.5 * (r[1] - r[0]) * v)),
                 };
             }
             let extra = plan
                 .extra
                 .iter()
-                .map(|k| mid([k.lo, k.hi]) + 0.5 * (k.hi - k.lo) * unit_draw(&mut rng, distribution) + 0.0)
+                .map(|k| k.on_grid(mid([k.lo, k.hi]) + 0.5 * (k.hi - k.lo) * unit_draw(&mut rng, distribution)) + 0.0)
                 .collect();
             (p.map(|v| v + 0.0), extra, String::new())
         }

@@ -11,6 +11,9 @@
 //!   scenario (checked like a file: both ends of the range must give a valid scenario) and
 //!   gets a `runs.csv` column of its own, named by the key, after the standard ones.
 //!
+//! A key whose values must lie on a grid (`loop.input_delay`: whole integration steps)
+//! takes a step, `KEY=LO:HI:STEP`: draws are rounded to the nearest `lo + k step`.
+//!
 //! Corners: each other key adds a dimension (bit `8 + k` of the run index set: `lo`,
 //! clear: `hi`), so a corner campaign has `2^(8 + n) + 1` runs, the last the centre (every
 //! range at its midpoint, the eight paper parameters at 0 unless varied); at most 8 other
@@ -49,6 +52,24 @@ pub struct Vary {
     pub lo: f64,
     /// Upper end (`>= lo`).
     pub hi: f64,
+    /// A grid step: values are `lo + k step` (a draw is rounded to the nearest), for keys
+    /// such as `loop.input_delay` that must be whole multiples of something. Absent: any
+    /// value in the range.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step: Option<f64>,
+}
+
+impl Vary {
+    /// `v` on this key's grid (the nearest grid point within the range), or `v` itself.
+    pub fn on_grid(&self, v: f64) -> f64 {
+        match self.step {
+            Some(s) if s > 0.0 => {
+                let k = ((v - self.lo) / s).round();
+                (self.lo + k * s).clamp(self.lo, self.hi) + 0.0
+            }
+            _ => v,
+        }
+    }
 }
 
 impl std::str::FromStr for Vary {
@@ -57,25 +78,42 @@ impl std::str::FromStr for Vary {
         let bad = |why: &str| format!("--vary {}: {why}", crate::output::escape_controls(s));
         let (key, range) = s.split_once('=').ok_or_else(|| bad("expected KEY=LO:HI (e.g. loop.input_delay=0:0.02)"))?;
         let key = key.trim();
-        let plain = |part: &str| !part.is_empty() && part.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
-        if key.len() > 100 || !key.split('.').all(plain) || !key.contains('.') && key.is_empty() {
-            return Err(bad("the key is a dotted scenario key of lowercase letters, digits and '_' (e.g. uncertainty.f2)"));
+        let plain = |part: &str| {
+            !part.is_empty() && part.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+        };
+        if key.len() > 100 || !key.split('.').all(plain) {
+            return Err(bad(
+                "the key is a dotted scenario key of lowercase letters, digits and '_' (e.g. uncertainty.f2)",
+            ));
         }
-        let (lo, hi) = range.split_once(':').ok_or_else(|| bad("expected KEY=LO:HI"))?;
+        let parts: Vec<&str> = range.split(':').collect();
         let num = |v: &str| v.trim().parse::<f64>().ok().filter(|v| v.is_finite());
-        let (Some(lo), Some(hi)) = (num(lo), num(hi)) else {
+        let (lo, hi, step) = match parts.as_slice() {
+            [lo, hi] => (num(lo), num(hi), None),
+            [lo, hi, step] => (
+                num(lo),
+                num(hi),
+                Some(num(step).filter(|s| *s > 0.0).ok_or_else(|| bad("STEP must be a number > 0"))?),
+            ),
+            _ => return Err(bad("expected KEY=LO:HI or KEY=LO:HI:STEP")),
+        };
+        let (Some(lo), Some(hi)) = (lo, hi) else {
             return Err(bad("LO and HI must be finite numbers"));
         };
         if lo > hi {
             return Err(bad("expected LO <= HI"));
         }
-        Ok(Self { key: key.to_string(), lo, hi })
+        Ok(Self { key: key.to_string(), lo, hi, step })
     }
 }
 
 impl std::fmt::Display for Vary {
     fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-        write!(f, "{}={}:{}", self.key, self.lo, self.hi)
+        write!(f, "{}={}:{}", self.key, self.lo, self.hi)?;
+        match self.step {
+            Some(s) => write!(f, ":{s}"),
+            None => Ok(()),
+        }
     }
 }
 
@@ -90,6 +128,8 @@ pub fn paper_index(key: &str) -> Option<usize> {
 pub struct VaryPlan {
     /// `Some([lo, hi])` for a varied paper parameter.
     pub ranges: [Option<[f64; 2]>; 8],
+    /// Its `--vary` (for its grid), for a varied paper parameter.
+    pub grid: [Option<Vary>; 8],
     /// The other keys, in the order given.
     pub extra: Vec<Vary>,
 }
@@ -98,14 +138,18 @@ impl VaryPlan {
     /// Resolve `vary` (checked by [`check`]).
     pub fn new(vary: &[Vary]) -> Self {
         let mut ranges = [None; 8];
+        let mut grid: [Option<Vary>; 8] = Default::default();
         let mut extra = Vec::new();
         for v in vary {
             match paper_index(&v.key) {
-                Some(j) => ranges[j] = Some([v.lo, v.hi]),
+                Some(j) => {
+                    ranges[j] = Some([v.lo, v.hi]);
+                    grid[j] = v.step.is_some().then(|| v.clone());
+                }
                 None => extra.push(v.clone()),
             }
         }
-        Self { ranges, extra }
+        Self { ranges, grid, extra }
     }
 
     /// The names of the extra `runs.csv` columns.
@@ -163,12 +207,22 @@ pub fn check(scenario: &Scenario, vary: &[Vary], corners: bool) -> Result<(), Ba
             return Err(invalid("--vary", v, "LO <= HI, both finite"));
         }
         if paper_index(&v.key).is_some_and(|j| j < 5) && !(v.lo > -1.0 && v.hi < 1.0) {
-            return Err(invalid("--vary", v, "an uncertainty range inside (-1, 1) (a sample of -1 or less is not a plant)"));
+            return Err(invalid(
+                "--vary",
+                v,
+                "an uncertainty range inside (-1, 1) (a sample of -1 or less is not a plant)",
+            ));
         }
-        // both ends written into the scenario file must give a valid scenario
-        for x in [v.lo, v.hi] {
-            scenario_at(scenario, std::slice::from_ref(v), &[x])
-                .map_err(|e| invalid("--vary", v, &format!("a range the scenario accepts ({e})")))?;
+        // both ends and a point inside, written into the scenario file, must give a valid
+        // scenario (a key on a grid, such as loop.input_delay, needs a STEP)
+        // (corners fly only the ends and the midpoint)
+        let fraction = if corners { 0.5 } else { 0.3819660112501051 };
+        let inside = v.on_grid(v.lo + fraction * (v.hi - v.lo));
+        for x in [v.lo, v.hi, inside] {
+            scenario_at(scenario, std::slice::from_ref(v), &[x]).map_err(|e| {
+                let hint = if x == inside && v.step.is_none() { "; a key on a grid needs KEY=LO:HI:STEP" } else { "" };
+                invalid("--vary", v, &format!("a range the scenario accepts ({e}{hint})"))
+            })?;
         }
     }
     let extra = VaryPlan::new(vary).extra.len();
@@ -191,13 +245,21 @@ mod tests {
         let v: Vary = "loop.input_delay=0:0.02".parse().unwrap();
         assert_eq!((v.key.as_str(), v.lo, v.hi), ("loop.input_delay", 0.0, 0.02));
         assert!("loop.input_delay=0.02:0".parse::<Vary>().unwrap_err().contains("LO <= HI"));
+        let g: Vary = "loop.input_delay=0:0.02:0.001".parse().unwrap();
+        assert_eq!(
+            (g.on_grid(0.01749), g.on_grid(0.0171), g.to_string()),
+            (0.017, 0.017, "loop.input_delay=0:0.02:0.001".into())
+        );
         assert!("x".parse::<Vary>().is_err());
         assert!("Loop.x=0:1".parse::<Vary>().is_err());
         let sc = Scenario::load("fig2").unwrap();
-        let at = scenario_at(&sc, &[v.clone()], &[0.01]).unwrap();
+        let at = scenario_at(&sc, std::slice::from_ref(&v), &[0.01]).unwrap();
         assert_eq!(at.loop_settings.input_delay, 0.01);
         assert_eq!(at.uncertainty, sc.uncertainty);
-        check(&sc, &[v], true).unwrap();
+        // Monte Carlo needs the grid step; corners fly only 0, 0.02 and 0.01
+        assert!(check(&sc, std::slice::from_ref(&v), false).unwrap_err().to_string().contains("KEY=LO:HI:STEP"));
+        check(&sc, std::slice::from_ref(&v), true).unwrap();
+        check(&sc, &[g], false).unwrap();
         // a key that is not a number, an unknown key, a value the scenario refuses
         let bad = |s: &str| check(&sc, &[s.parse().unwrap()], false).unwrap_err().to_string();
         assert!(bad("reference.kind=0:1").contains("not a number"), "{}", bad("reference.kind=0:1"));
