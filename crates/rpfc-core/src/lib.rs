@@ -18,6 +18,7 @@
 //! * [`linalg`]: matrix exponential, zero-order-hold discretization (eq 8, corrected).
 //! * [`observer`]: the nonlinear disturbance observer (eqs 22-25).
 //! * [`control`]: the `Controller` trait and PFC / PFC + NDO (eqs 9-21).
+//! * [`schedule`]: gain scheduling on the told flight condition (air data), tables over Mach.
 #![no_std]
 #![deny(missing_docs)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
@@ -32,6 +33,7 @@ pub mod control;
 pub mod linalg;
 pub mod math;
 pub mod observer;
+pub mod schedule;
 
 pub use airframe::{Airframe, AirframeParams};
 pub use control::{Controller, Measurement, Reference, Telemetry};

@@ -7,6 +7,9 @@
 //!    `d_eff(x, u_k)` and the controller's `d_hat`;
 //! 4. hold `u_k` and integrate the truth plant over `[t_k, t_k + Ts]` with RK4 sub-steps.
 //!
+//! With `[flight]`, before step 2 the truth plant is taken at the condition of `t_k` and
+//! the controller told the measured condition ([`crate::flight`]).
+//!
 //! The truth plant receives the command itself, or with the scenario's `[loop]` table
 //! `input_gain * u(t - input_delay)` (stability-margin checks).
 //!
@@ -277,6 +280,7 @@ pub fn simulate_from(
     let mut x = start.x;
     let mut input = PlantInput::new(scenario, start.u_before);
     let mut termination = Termination::Completed;
+    let mut flight = scenario.flight.as_ref().map(|plan| crate::flight::FlightRun::new(plan, plant, noise));
     'outer: for k in 0..n {
         let t = instant(k, ts);
         let z = noise.triple();
@@ -285,6 +289,16 @@ pub fn simulate_from(
             q: x[1] + noise_std[1] * z[1],
             delta: x[2] + noise_std[2] * z[2],
         };
+        // [flight] (crate::flight): the truth plant at the condition of t, the controller
+        // scheduled on the measured condition
+        let flown = flight.as_mut().map(|f| f.at(t));
+        let plant = match &flown {
+            Some((Some(moved), _)) => *moved,
+            _ => plant,
+        };
+        if let Some((_, air)) = &flown {
+            controller.schedule(air);
+        }
         let u = controller.update(t, &meas, reference);
         let nominal = input.is_identity();
         if !nominal {

@@ -69,9 +69,14 @@ impl ControllerKind {
     /// Build the controller from a scenario's settings.
     pub fn build(self, scenario: &Scenario) -> Result<AnyController, ParamError> {
         let af = scenario.nominal_airframe();
+        let pfc = |ndo| -> Result<Pfc, ParamError> {
+            let mut c = Pfc::new(af, scenario.pfc_params(), ndo)?;
+            c.set_rise_time_schedule(scenario.pfc_rise_time_schedule());
+            Ok(c)
+        };
         Ok(match self {
-            Self::Pfc => AnyController::Pfc(Pfc::new(af, scenario.pfc_params(), None)?),
-            Self::PfcNdo => AnyController::Pfc(Pfc::new(af, scenario.pfc_params(), Some(scenario.ndo_params()))?),
+            Self::Pfc => AnyController::Pfc(pfc(None)?),
+            Self::PfcNdo => AnyController::Pfc(pfc(Some(scenario.ndo_params()))?),
             Self::Sdre => AnyController::Sdre(Sdre::new(af, scenario.sdre_params())?),
             Self::IolEso => AnyController::IolEso(IolEso::new(af, scenario.iol_eso_params())?),
         })
@@ -137,6 +142,13 @@ impl Controller for AnyController {
             Self::Pfc(c) => c.telemetry(),
             Self::Sdre(c) => c.telemetry(),
             Self::IolEso(c) => c.telemetry(),
+        }
+    }
+    fn schedule(&mut self, air: &rpfc_core::schedule::AirData) {
+        match self {
+            Self::Pfc(c) => c.schedule(air),
+            Self::Sdre(c) => c.schedule(air),
+            Self::IolEso(c) => c.schedule(air),
         }
     }
 }

@@ -23,6 +23,7 @@ pub mod campaign;
 pub mod closed_loop;
 pub mod compare;
 pub mod controllers;
+pub mod flight;
 pub mod metrics;
 pub mod plant;
 pub mod reference;

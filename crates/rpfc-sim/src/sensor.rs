@@ -23,6 +23,8 @@ pub struct NoiseStream {
     rng: ChaCha8Rng,
     /// The sine branch of the last Box-Muller pair, not yet used.
     spare: Option<f64>,
+    /// `(seed, run)` it was made from.
+    origin: (u64, u64),
 }
 
 impl NoiseStream {
@@ -31,7 +33,20 @@ impl NoiseStream {
     pub fn new(seed: u64, run: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(run);
-        Self { rng, spare: None }
+        Self { rng, spare: None, origin: (seed, run) }
+    }
+
+    /// The air-data noise stream of the same `(seed, run)` ([`crate::flight`]): ChaCha8
+    /// keyed by the seed's bytes and the tag `rpfc air-data noise`, stream number `run`.
+    /// A key of its own: drawing air data never moves this (state-noise) stream.
+    pub fn air_data(&self) -> NoiseStream {
+        let (seed, run) = self.origin;
+        let mut key = [0u8; 32];
+        key[..8].copy_from_slice(&seed.to_le_bytes());
+        key[8..27].copy_from_slice(b"rpfc air-data noise");
+        let mut rng = ChaCha8Rng::from_seed(key);
+        rng.set_stream(run);
+        Self { rng, spare: None, origin: (seed, run) }
     }
 
     /// A uniform number in (0, 1].

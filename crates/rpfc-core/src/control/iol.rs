@@ -20,6 +20,10 @@
 //!   `[alpha, alpha', alpha'']`, so the reference restarts from where the airframe is
 //!   instead of running away from it; the ESO is fed the applied (clipped) command.
 //!
+//! Scheduling ([`crate::schedule`]): told a flight condition, the airframe model is
+//! re-evaluated there when the condition moved and `b0 = b2 / tau` (of the law and of
+//! the ESO's prediction) follows it; the ESO's estimates, `F` included, carry over.
+//!
 //! Bandwidths: the paper gives "10 Hz" (control) and "100 Hz" (ESO) at Ts = 0.01 s. A
 //! 100 Hz (628 rad/s) observer lies beyond the 50 Hz Nyquist frequency of a 100 Hz
 //! loop, so the values are read as rad/s: `ω_c = 10 rad/s`, `ω_o = 100 rad/s`. Both are
@@ -33,6 +37,7 @@ use crate::control::{
 };
 use crate::linalg::zoh;
 use crate::observer::eso::{Eso, EsoParams};
+use crate::schedule::{AirData, Memo};
 use crate::{Matrix3, Vector3};
 
 /// IOL + ESO parameters.
@@ -77,6 +82,8 @@ impl Default for IolEsoParams {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IolEso {
     params: IolEsoParams,
+    /// The design model (scheduled).
+    airframe: Airframe,
     b0: f64,
     eso: Eso,
     /// prefilter: state [r, r', r''], its ZOH matrices
@@ -85,6 +92,7 @@ pub struct IolEso {
     filt_h: Vector3,
     started: bool,
     state: CommandState,
+    memo: Memo,
 }
 
 impl IolEso {
@@ -105,6 +113,7 @@ impl IolEso {
         let filt_h = z.h(&Vector3::new(0.0, 0.0, wf * wf * wf));
         Ok(Self {
             params,
+            airframe,
             b0,
             eso,
             filt: Vector3::zeros(),
@@ -112,7 +121,18 @@ impl IolEso {
             filt_h,
             started: false,
             state: CommandState::default(),
+            memo: Memo::default(),
         })
+    }
+
+    /// The airframe model the controller currently uses (the scheduled one).
+    pub fn airframe(&self) -> &Airframe {
+        &self.airframe
+    }
+
+    /// The input gain `b0 = b2 / tau` of the current model (deg/s³ per deg).
+    pub fn b0(&self) -> f64 {
+        self.b0
     }
 }
 
@@ -152,6 +172,25 @@ impl Controller for IolEso {
 
     fn telemetry(&self) -> Telemetry {
         Telemetry { eso: Some(self.eso.estimate()), ..self.state.telemetry() }
+    }
+
+    fn schedule(&mut self, air: &AirData) {
+        if !air.is_finite() {
+            self.state.bad_air_data();
+            return;
+        }
+        let Some(c) = self.memo.moved(air) else { return };
+        let Some(af) = self.airframe.at_condition(&c) else {
+            self.state.fallback();
+            return;
+        };
+        let b0 = af.b2() / af.tau();
+        if self.eso.set_b0(b0) {
+            self.airframe = af;
+            self.b0 = b0;
+        } else {
+            self.state.fallback();
+        }
     }
 }
 

@@ -14,6 +14,7 @@ pub mod state;
 
 use core::fmt;
 
+use crate::schedule::AirData;
 use crate::{RowVector3, Vector3};
 
 pub use iol::{IolEso, IolEsoParams};
@@ -74,7 +75,8 @@ pub struct Telemetry {
     /// Steps in which a numerical step failed and a fallback was used (last good gain,
     /// reduced basis, or the previous command).
     pub fallbacks: u32,
-    /// Steps with a non-finite measurement (the last command was held).
+    /// Steps with a non-finite measurement (the last command was held), and non-finite
+    /// air data told to [`Controller::schedule`] (ignored).
     pub bad_measurements: u32,
 }
 
@@ -87,6 +89,13 @@ pub trait Controller {
     fn reset(&mut self);
     /// Values worth plotting (see [`Telemetry`]).
     fn telemetry(&self) -> Telemetry;
+    /// Tell the controller the flight condition (the air data), before its
+    /// [`update`](Self::update): a scheduled controller re-evaluates its design model
+    /// there when the condition moved (see [`crate::schedule`]). The default ignores it
+    /// (a controller designed for one condition).
+    fn schedule(&mut self, air: &AirData) {
+        let _ = air;
+    }
 }
 
 /// An invalid controller or observer parameter: which one, the value given, what is
@@ -155,6 +164,11 @@ impl CommandState {
         };
         self.last_u = u;
         u
+    }
+
+    /// Count a told condition that is not finite (it is ignored).
+    pub fn bad_air_data(&mut self) {
+        self.bad_measurements = self.bad_measurements.saturating_add(1);
     }
 
     /// The counters as telemetry (other fields empty).

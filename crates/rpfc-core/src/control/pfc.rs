@@ -20,6 +20,10 @@
 //! 6. Minimize `J = Σ_h [M(h) + μ θ(h)]^2` (eq 15): `μ = -M Θ' (Θ Θ')^{-1}` (eq 20), and
 //!    apply `u(k) = μ F`, `F = [f_l(0)]` (eq 21), clipped to the soft limit.
 //!
+//! Scheduling ([`crate::schedule`]): told a flight condition, PFC re-evaluates its airframe
+//! model (and the NDO's) there when the condition moved, and with a rise-time table over
+//! Mach ([`Pfc::set_rise_time_schedule`]) its `T_r` (and `β^h`) at the told Mach.
+//!
 //! Robustness of the implementation: a singular `Θ Θ'` (possible with more base functions
 //! than informative coincidence points) falls back to the step basis alone; a failed
 //! discretization, a non-finite measurement or a non-finite result holds the previous
@@ -34,6 +38,7 @@ use crate::control::{
 use crate::linalg::{solve, zoh};
 use crate::math::exp;
 use crate::observer::{Ndo, NdoParams};
+use crate::schedule::{AirData, MachTable, Memo};
 use crate::{Matrix3, RowVector3, Vector3};
 use nalgebra::SMatrix;
 
@@ -180,6 +185,20 @@ pub struct Pfc {
     /// `β^h` for each coincidence point.
     beta_powers: [f64; MAX_COINCIDENCE_POINTS],
     state: CommandState,
+    /// The last told condition.
+    memo: Memo,
+    /// `T_r` over Mach, applied when scheduled.
+    rise_time_schedule: Option<MachTable>,
+}
+
+/// `β^h` for each coincidence point, `β = e^{-Ts/T_r}`.
+fn beta_powers(ts: f64, rise_time: f64, coincidence: &CoincidencePoints) -> [f64; MAX_COINCIDENCE_POINTS] {
+    let beta = exp(-ts / rise_time);
+    let mut out = [0.0; MAX_COINCIDENCE_POINTS];
+    for (bp, &h) in out.iter_mut().zip(coincidence.as_slice()) {
+        *bp = crate::math::pow(beta, h as f64);
+    }
+    out
 }
 
 impl Pfc {
@@ -199,12 +218,29 @@ impl Pfc {
             Some(p) => Some(Ndo::new(airframe, NdoParams { ts, ..p })?),
             None => None,
         };
-        let beta = exp(-ts / tr);
-        let mut beta_powers = [0.0; MAX_COINCIDENCE_POINTS];
-        for (bp, &h) in beta_powers.iter_mut().zip(params.coincidence.as_slice()) {
-            *bp = crate::math::pow(beta, h as f64);
-        }
-        Ok(Self { airframe, params, ndo, beta_powers, state: CommandState::default() })
+        let beta_powers = beta_powers(ts, tr, &params.coincidence);
+        Ok(Self {
+            airframe,
+            params,
+            ndo,
+            beta_powers,
+            state: CommandState::default(),
+            memo: Memo::default(),
+            rise_time_schedule: None,
+        })
+    }
+
+    /// Schedule the rise time `T_r` over Mach: from the next [`schedule`](Controller::schedule)
+    /// on, `T_r` is `table.at(mach)` of the told Mach (`None`: `T_r` stays
+    /// [`PfcParams::rise_time`]). The current `T_r` is unchanged until then: build the
+    /// controller with `rise_time = table.at(design Mach)` for a consistent start.
+    pub fn set_rise_time_schedule(&mut self, table: Option<MachTable>) {
+        self.rise_time_schedule = table;
+    }
+
+    /// The airframe model the controller currently uses (the scheduled one).
+    pub fn airframe(&self) -> &Airframe {
+        &self.airframe
     }
 
     /// The parameters.
@@ -333,6 +369,29 @@ impl Controller for Pfc {
 
     fn telemetry(&self) -> Telemetry {
         Telemetry { d_hat: self.ndo.as_ref().map(Ndo::estimate), ..self.state.telemetry() }
+    }
+
+    fn schedule(&mut self, air: &AirData) {
+        if !air.is_finite() {
+            self.state.bad_air_data();
+            return;
+        }
+        let Some(c) = self.memo.moved(air) else { return };
+        let Some(af) = self.airframe.at_condition(&c) else {
+            self.state.fallback();
+            return;
+        };
+        self.airframe = af;
+        if let Some(ndo) = self.ndo.as_mut() {
+            ndo.set_airframe(af);
+        }
+        if let Some(table) = &self.rise_time_schedule {
+            let tr = table.at(c.mach);
+            if tr.is_finite() && tr > 0.0 {
+                self.params.rise_time = tr;
+                self.beta_powers = beta_powers(self.params.ts, tr, &self.params.coincidence);
+            }
+        }
     }
 }
 

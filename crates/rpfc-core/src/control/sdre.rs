@@ -12,6 +12,10 @@
 //! loop keeps a steady offset. On a solver failure the last good gain is kept and the
 //! fallback counted in the telemetry; before any success the gain is zero (`u = u*`).
 //! The paper: `Q = diag(100, 4, 1)`, `R = 10`.
+//!
+//! Scheduling ([`crate::schedule`]): told a flight condition, the airframe model of the
+//! SDC form and of the trim is re-evaluated there when the condition moved; the next
+//! Riccati solve warm-starts from the previous solution as usual.
 
 use nalgebra::Matrix1;
 
@@ -22,6 +26,7 @@ use crate::control::{
     StateVector, Telemetry,
 };
 use crate::linalg::{solve_care, solve_care_warm};
+use crate::schedule::{AirData, Memo};
 use crate::{Matrix3, RowVector3, Vector3};
 
 /// SDRE parameters. Defaults are the paper's.
@@ -60,6 +65,7 @@ pub struct Sdre {
     p: Option<Matrix3>,
     k: RowVector3,
     state: CommandState,
+    memo: Memo,
 }
 
 impl Sdre {
@@ -71,7 +77,7 @@ impl Sdre {
         positive("sdre.r", params.r)?;
         positive("servo.command_limit", params.u_limit)?;
         let q = Matrix3::from_diagonal(&Vector3::new(params.q[0], params.q[1], params.q[2]));
-        Ok(Self { airframe, params, q, p: None, k: RowVector3::zeros(), state: CommandState::default() })
+        Ok(Self { airframe, params, q, p: None, k: RowVector3::zeros(), state: CommandState::default(), memo: Memo::default() })
     }
 
     /// The nominal trim `(x*, u*)` holding `alpha_c` (deg).
@@ -80,6 +86,11 @@ impl Sdre {
         let delta = -af.f2(alpha_c) / af.b2();
         let q = -af.f1(alpha_c) - af.b1(alpha_c) * delta;
         (Vector3::new(alpha_c, q, delta), delta)
+    }
+
+    /// The airframe model the controller currently uses (the scheduled one).
+    pub fn airframe(&self) -> &Airframe {
+        &self.airframe
     }
 
     /// The current gain `K`.
@@ -128,6 +139,18 @@ impl Controller for Sdre {
 
     fn telemetry(&self) -> Telemetry {
         Telemetry { gain: Some(self.k), ..self.state.telemetry() }
+    }
+
+    fn schedule(&mut self, air: &AirData) {
+        if !air.is_finite() {
+            self.state.bad_air_data();
+            return;
+        }
+        let Some(c) = self.memo.moved(air) else { return };
+        match self.airframe.at_condition(&c) {
+            Some(af) => self.airframe = af,
+            None => self.state.fallback(),
+        }
     }
 }
 

@@ -88,7 +88,7 @@ impl Eso {
             0.0,
             1.0,
         );
-        let gamma = SVector::<f64, 4>::new(1.0 / 6.0, 0.5, 1.0, 0.0) * (params.b0 * ts * ts * ts);
+        let gamma = Self::input_column(params.b0, ts);
         // Ackermann for the pair (Φ, C Φ): L = p(Φ) O^-1 e4, p(s) = (s - λ)^4
         let lambda = exp(-w * ts);
         let c = nalgebra::RowSVector::<f64, 4>::new(1.0, 0.0, 0.0, 0.0);
@@ -133,6 +133,23 @@ impl Eso {
     pub fn estimate(&self) -> [f64; 4] {
         let s = &self.scale;
         [self.w.x, self.w.y / s[1], self.w.z / s[2], self.w.w / s[3]]
+    }
+
+    /// Use the input gain `b0` from now on (gain scheduling; the estimate carries over).
+    /// Returns `false` (and keeps the old gain) for a `b0` that is not finite and non-zero.
+    pub fn set_b0(&mut self, b0: f64) -> bool {
+        if !b0.is_finite() || b0 == 0.0 {
+            return false;
+        }
+        let ts = self.params.ts;
+        self.gamma = Self::input_column(b0, ts);
+        self.params.b0 = b0;
+        true
+    }
+
+    /// Γ in scaled coordinates for `b0` and `ts`.
+    fn input_column(b0: f64, ts: f64) -> SVector<f64, 4> {
+        SVector::<f64, 4>::new(1.0 / 6.0, 0.5, 1.0, 0.0) * (b0 * ts * ts * ts)
     }
 
     /// The parameters.

@@ -88,6 +88,12 @@ impl Ndo {
         Ok(Self { airframe, params, decay, prev_x: None, prev_f: Vector3::zeros(), d_hat: Vector3::zeros() })
     }
 
+    /// Use `airframe` as the nominal model from now on (gain scheduling: the memory of
+    /// the last period, `f(x(k-1))`, stays as evaluated then).
+    pub fn set_airframe(&mut self, airframe: Airframe) {
+        self.airframe = airframe;
+    }
+
     /// The parameters.
     pub fn params(&self) -> &NdoParams {
         &self.params

@@ -6,10 +6,11 @@
 //! are read by the helpers at the end of this module, which require exactly the right
 //! number of elements: serde's own array visitor ignores extra elements.
 
-use rpfc_core::AirframeParams;
 use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
+use super::flight::{AirframeTable, FlightSettings};
+use super::sensor::SensorSettings;
 use super::{IolEsoSettings, LoopSettings, MetricsSettings, NdoSettings, Noise, PfcSettings, SdreSettings};
 use crate::plant::{Disturbance, ServoLimits, Uncertainty};
 use crate::reference::ReferenceSignal;
@@ -44,13 +45,15 @@ pub struct ScenarioFile {
     #[serde(default = "default_reference")]
     pub reference: ReferenceSignal,
     /// Airframe parameters (Table 1 by default): the `[airframe]` table, keys as the
-    /// fields of [`AirframeParams`] (SI units, aerodynamic coefficients per degree).
+    /// fields of [`rpfc_core::AirframeParams`] (SI units, aerodynamic coefficients per degree).
     /// Accepted: the coefficients `a_n b_n c_n d_n a_m b_m c_m d_m` and `g` finite within
     /// ±1e6; `s d mass iyy tau` in (0, 1e9]; `v` in (0, 1e4] m/s; `rho` in (0, 10]
     /// kg/m^3; `mach` in (0, 20]; and the derived coefficients K1, K2, b2, 1/tau finite
     /// and non-zero.
+    /// With `[flight]`, `v`, `rho` and `mach` come from the flight condition and may not
+    /// be given (see [`super::flight`]).
     #[serde(default)]
-    pub airframe: AirframeParams,
+    pub airframe: AirframeTable,
     /// Parameter uncertainties of the truth plant (fractions).
     #[serde(default)]
     pub uncertainty: Uncertainty,
@@ -83,6 +86,15 @@ pub struct ScenarioFile {
     /// written back when absent.
     #[serde(default, rename = "loop", skip_serializing_if = "LoopSettings::is_default")]
     pub loop_settings: LoopSettings,
+    /// The flight condition from the standard atmosphere (`[flight]`: `mach`, `altitude`
+    /// or `profile`; see [`super::flight`]). Absent: `[airframe]`'s condition, not written
+    /// back.
+    #[serde(default, skip_serializing_if = "FlightSettings::is_empty")]
+    pub flight: FlightSettings,
+    /// Sensors (`[sensor.mach]`, `[sensor.altitude]`: air data). Absent: exact, not
+    /// written back.
+    #[serde(default, skip_serializing_if = "SensorSettings::is_empty")]
+    pub sensor: SensorSettings,
 }
 
 fn default_duration() -> f64 {
@@ -120,9 +132,9 @@ pub(crate) fn number_pairs<'de, D: Deserializer<'de>>(
     d.deserialize_seq(NumberPairs { field, what })
 }
 
-struct ExactNumbers<'a, const N: usize> {
-    field: &'a str,
-    what: &'a str,
+pub(crate) struct ExactNumbers<'a, const N: usize> {
+    pub(crate) field: &'a str,
+    pub(crate) what: &'a str,
 }
 
 impl<'de, const N: usize> Visitor<'de> for ExactNumbers<'_, N> {
@@ -171,9 +183,9 @@ impl<'de, const N: usize> DeserializeSeed<'de> for ExactNumbers<'_, N> {
     }
 }
 
-struct NumberPairs<'a> {
-    field: &'a str,
-    what: &'a str,
+pub(crate) struct NumberPairs<'a> {
+    pub(crate) field: &'a str,
+    pub(crate) what: &'a str,
 }
 
 impl<'de> Visitor<'de> for NumberPairs<'_> {

@@ -28,8 +28,10 @@
 
 mod error;
 pub(crate) mod file;
+pub mod flight;
 pub mod presets;
 pub mod replace;
+pub mod sensor;
 mod settings;
 
 use error::{clip, line_column, num, parse_error, MAX_MESSAGE_CHARS, MAX_VALUE_CHARS};
@@ -39,6 +41,8 @@ pub use settings::{
 };
 
 pub use file::ScenarioFile;
+pub use flight::{AirframeTable, FlightSettings, Scheduled};
+pub use sensor::{AirDataSensor, SensorSettings};
 
 use std::path::Path;
 
@@ -47,6 +51,7 @@ use rpfc_core::observer::NdoParams;
 use rpfc_core::{Airframe, AirframeParams};
 use serde::{Deserialize, Serialize};
 
+use crate::flight::FlightPlan;
 use crate::plant::{Disturbance, Plant, ServoLimits, Uncertainty};
 use crate::reference::ReferenceSignal;
 
@@ -91,6 +96,10 @@ pub struct Scenario {
     pub recovery: Option<Recovery>,
     /// The plant-input perturbation (`[loop]`).
     pub loop_settings: LoopSettings,
+    /// The flight condition from the atmosphere and the air data (`[flight]`,
+    /// `[sensor.mach]`, `[sensor.altitude]`), if any: then `airframe` is the condition at
+    /// `t = 0` and the controllers are scheduled (see [`crate::flight`]).
+    pub flight: Option<FlightPlan>,
     /// The file as read (validated), for reproducibility.
     pub file: ScenarioFile,
 }
@@ -363,7 +372,7 @@ impl Scenario {
         }
         file.integration_step = Some(h);
         validate_reference(&c, &file.reference)?;
-        let a = &file.airframe;
+        let a = &file.airframe.params;
         for (field, v) in [
             ("airframe.a_n", a.a_n),
             ("airframe.b_n", a.b_n),
@@ -391,7 +400,7 @@ impl Scenario {
         }
         // the derived coefficients of eq (2) must be finite and non-zero too (e.g. a
         // subnormal tau or mass would make them infinite)
-        let af = Airframe::new(file.airframe);
+        let af = Airframe::new(file.airframe.params);
         for (what, v) in [
             ("K1 = 180 Q S / (pi m V)", af.k1()),
             ("K2 = 180 Q S d / (pi Iyy)", af.k2()),
@@ -406,6 +415,13 @@ impl Scenario {
                 ));
             }
         }
+        let (airframe, flight) = match flight::validate_flight(&c, &mut file)? {
+            Some((design, plan)) => {
+                flight::check_plan_coefficients(&c, &file.airframe.params, &plan)?;
+                (design, Some(plan))
+            }
+            None => (file.airframe.params, None),
+        };
         let u = &file.uncertainty;
         c.fraction("uncertainty.f1", u.f1)?;
         c.fraction("uncertainty.b1", u.b1)?;
@@ -428,7 +444,7 @@ impl Scenario {
         c.positive("servo.rate_limit", s.rate_limit, 1e5, "deg/s")?;
         c.positive("servo.command_limit", s.command_limit, 90.0, "deg")?;
         let p = &file.pfc;
-        c.positive("pfc.rise_time", p.rise_time, 100.0, "s")?;
+        flight::check_scheduled(&c, "pfc.rise_time", &p.rise_time, 100.0, "s")?;
         let cp = CoincidencePoints::new(&p.coincidence)
             .map_err(|e| c.fail("pfc.coincidence", format!("{:?}", p.coincidence), e.expected))?;
         let bf = BaseFunctions::from_count(p.base_functions)
@@ -535,7 +551,7 @@ impl Scenario {
             integration_step: h,
             seed: file.seed,
             reference: file.reference.clone(),
-            airframe: file.airframe,
+            airframe,
             uncertainty: file.uncertainty,
             disturbance: file.disturbance,
             noise: file.noise,
@@ -547,8 +563,27 @@ impl Scenario {
             offset_windows,
             recovery,
             loop_settings: lp,
+            flight,
             file,
         })
+    }
+
+    /// This scenario at the flight condition `mach`, `altitude` (m) of the standard
+    /// atmosphere, validated like a file: `[flight] mach`, `altitude` set (a profile
+    /// replaced by the constant condition), `[airframe]`'s `v`, `rho`, `mach` dropped; the
+    /// truth plant and the controllers' design model are at that condition, the
+    /// air-data sensors kept. Errors name `flight.mach` or `flight.altitude`.
+    ///
+    /// ```
+    /// use rpfc_sim::scenario::Scenario;
+    /// let s = Scenario::load("nominal").unwrap().with_flight_condition(2.0, 12_000.0).unwrap();
+    /// assert_eq!(s.airframe.mach, 2.0);
+    /// assert!((s.airframe.v - 2.0 * 295.07).abs() < 0.01);
+    /// assert!(Scenario::load("nominal").unwrap().with_flight_condition(2.0, 40_000.0).is_err());
+    /// ```
+    pub fn with_flight_condition(&self, mach: f64, altitude: f64) -> Result<Scenario, ScenarioError> {
+        let file = flight::with_condition(&self.file, mach, altitude);
+        Self::validate(file, &self.name, &self.name)
     }
 
     /// The number of control periods simulated.
@@ -575,11 +610,17 @@ impl Scenario {
     pub fn pfc_params(&self) -> PfcParams {
         PfcParams {
             ts: self.control_period,
-            rise_time: self.pfc.rise_time,
+            rise_time: self.pfc.rise_time.at(self.airframe.mach),
             coincidence: CoincidencePoints::new(&self.pfc.coincidence).unwrap_or_default(),
             base_functions: BaseFunctions::from_count(self.pfc.base_functions).unwrap_or_default(),
             u_limit: self.servo.command_limit,
         }
+    }
+
+    /// PFC's rise time over Mach (`[pfc] rise_time` given as a table), for
+    /// [`rpfc_core::control::Pfc::set_rise_time_schedule`].
+    pub fn pfc_rise_time_schedule(&self) -> Option<rpfc_core::schedule::MachTable> {
+        self.pfc.rise_time.table("pfc.rise_time")
     }
 
     /// The core NDO parameters.

@@ -1,6 +1,7 @@
 //! The settings tables of a scenario file (`[noise]`, `[pfc]`, `[ndo]`, `[sdre]`,
 //! `[iol_eso]`, `[loop]`, `[metrics]`), each with its documented defaults.
 
+use super::flight::Scheduled;
 use super::*;
 
 /// Measurement noise: standard deviations of zero-mean Gaussian white noise, one sample
@@ -39,8 +40,10 @@ impl Noise {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PfcSettings {
-    /// Settling time of the reference trajectory T_r (s), in (0, 100]. The paper: 0.2.
-    pub rise_time: f64,
+    /// Settling time of the reference trajectory T_r (s), in (0, 100], or a table over
+    /// Mach `[[mach, T_r], ...]` (see [`super::flight`]). The paper: 0.2.
+    #[serde(deserialize_with = "super::flight::pfc_rise_time")]
+    pub rise_time: Scheduled,
     /// Coincidence points (control periods), strictly increasing, 1 to 8 of them, each
     /// in 1..=200. The paper: [7, 8].
     pub coincidence: Vec<u16>,
@@ -51,7 +54,7 @@ pub struct PfcSettings {
 
 impl Default for PfcSettings {
     fn default() -> Self {
-        Self { rise_time: 0.2, coincidence: vec![7, 8], base_functions: 1 }
+        Self { rise_time: Scheduled::Value(0.2), coincidence: vec![7, 8], base_functions: 1 }
     }
 }
 
