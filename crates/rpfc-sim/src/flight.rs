@@ -11,7 +11,7 @@
 //!    condition moves over seconds, the period is milliseconds);
 //! 3. the measured condition `M + bias + noise z1`, `h + bias + noise z2`
 //!    (`[sensor.mach]`, `[sensor.altitude]`), `z` from the run's own air-data stream
-//!    ([`NoiseStream::air_data`]: two draws every instant, whatever the noise levels), told
+//!    ([`Purpose::AirData`]: two draws every instant, whatever the noise levels), told
 //!    to the controller ([`rpfc_core::Controller::schedule`]) before its update.
 //!
 //! The controllers are built for the condition at `t = 0` (the scenario's airframe), so
@@ -23,7 +23,7 @@ use rpfc_core::AirframeParams;
 
 use crate::plant::Plant;
 use crate::scenario::sensor::AirDataSensor;
-use crate::sensor::NoiseStream;
+use crate::sensor::{NoiseStream, Purpose};
 
 /// The validated `[flight]` plan of a scenario.
 #[derive(Debug, Clone, PartialEq)]
@@ -97,7 +97,7 @@ impl<'a> FlightRun<'a> {
     /// The run of `plan` with the truth plant `plant` (built at the condition at `t = 0`),
     /// the air-data noise drawn from the companion of the run's noise stream `noise`.
     pub fn new(plan: &'a FlightPlan, plant: &Plant, noise: &NoiseStream) -> Self {
-        Self { plan, base: *plant, current: None, noise: noise.air_data() }
+        Self { plan, base: *plant, current: None, noise: noise.sibling(Purpose::AirData) }
     }
 
     /// At control instant `t` (s): the truth plant when the profile moves it (`None`: the

@@ -24,7 +24,19 @@ pub struct NoiseStream {
     /// The sine branch of the last Box-Muller pair, not yet used.
     spare: Option<f64>,
     /// `(seed, run)` it was made from.
-    origin: (u64, u64),
+    id: (u64, u64),
+}
+
+/// What a [`NoiseStream::sibling`] is for: each purpose has its own key.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u64)]
+pub enum Purpose {
+    /// Random sensor dropouts.
+    Dropouts = 0xD809_0075_5EED_0001,
+    /// The Dryden gust's white noise.
+    Gust = 0x6057_0D27_DE11_0002,
+    /// The air-data noise (`[sensor.mach]`, `[sensor.altitude]`: [`crate::flight`]).
+    AirData = 0xA1D0_DA7A_5EED_0003,
 }
 
 impl NoiseStream {
@@ -33,20 +45,28 @@ impl NoiseStream {
     pub fn new(seed: u64, run: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(run);
-        Self { rng, spare: None, origin: (seed, run) }
+        Self { rng, spare: None, id: (seed, run) }
     }
 
-    /// The air-data noise stream of the same `(seed, run)` ([`crate::flight`]): ChaCha8
-    /// keyed by the seed's bytes and the tag `rpfc air-data noise`, stream number `run`.
-    /// A key of its own: drawing air data never moves this (state-noise) stream.
-    pub fn air_data(&self) -> NoiseStream {
-        let (seed, run) = self.origin;
-        let mut key = [0u8; 32];
-        key[..8].copy_from_slice(&seed.to_le_bytes());
-        key[8..27].copy_from_slice(b"rpfc air-data noise");
-        let mut rng = ChaCha8Rng::from_seed(key);
+    /// An independent stream for `purpose`, of the same `(seed, run)` (ChaCha8 keyed by
+    /// the seed mixed with the purpose, same stream number): whatever this stream has
+    /// drawn, the sibling starts from its beginning, and the noise draws are never shifted
+    /// by it.
+    ///
+    /// ```
+    /// use rpfc_sim::sensor::{NoiseStream, Purpose};
+    /// let mut a = NoiseStream::new(1, 5);
+    /// let mut d1 = a.sibling(Purpose::Dropouts);
+    /// a.triple();
+    /// let mut d2 = a.sibling(Purpose::Dropouts);
+    /// assert_eq!(d1.uniform(), d2.uniform());
+    /// assert_ne!(NoiseStream::new(1, 5).uniform(), NoiseStream::new(1, 5).sibling(Purpose::Gust).uniform());
+    /// ```
+    pub fn sibling(&self, purpose: Purpose) -> Self {
+        let (seed, run) = self.id;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ purpose as u64);
         rng.set_stream(run);
-        Self { rng, spare: None, origin: (seed, run) }
+        Self { rng, spare: None, id: (seed ^ purpose as u64, run) }
     }
 
     /// A uniform number in (0, 1].

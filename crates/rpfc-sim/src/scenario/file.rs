@@ -10,9 +10,9 @@ use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, SeqAccess, Visi
 use serde::{Deserialize, Serialize};
 
 use super::flight::{AirframeTable, FlightSettings};
-use super::sensor::SensorSettings;
+use super::hardware::{DisturbanceFile, Gust, SensorSettings};
 use super::{IolEsoSettings, LoopSettings, MetricsSettings, NdoSettings, Noise, PfcSettings, SdreSettings};
-use crate::plant::{Disturbance, ServoLimits, Uncertainty};
+use crate::plant::{ServoLimits, Uncertainty};
 use crate::reference::ReferenceSignal;
 
 /// A scenario file, as written.
@@ -57,9 +57,10 @@ pub struct ScenarioFile {
     /// Parameter uncertainties of the truth plant (fractions).
     #[serde(default)]
     pub uncertainty: Uncertainty,
-    /// External disturbances of the truth plant.
+    /// External disturbances of the truth plant: each channel a constant (the paper) or
+    /// a time-varying signal ([`DisturbanceSignal`](super::hardware::DisturbanceSignal)).
     #[serde(default)]
-    pub disturbance: Disturbance,
+    pub disturbance: DisturbanceFile,
     /// Measurement noise.
     #[serde(default)]
     pub noise: Noise,
@@ -86,15 +87,20 @@ pub struct ScenarioFile {
     /// written back when absent.
     #[serde(default, rename = "loop", skip_serializing_if = "LoopSettings::is_default")]
     pub loop_settings: LoopSettings,
+    /// The sensors between the state and the controller (`[sensor.alpha]`, `[sensor.q]`,
+    /// `[sensor.delta]`) and the air data of scheduled controllers (`[sensor.mach]`,
+    /// `[sensor.altitude]`, with `[flight]`). Absent: ideal (state plus `[noise]`, exact air
+    /// data); not written back when absent.
+    #[serde(default, skip_serializing_if = "SensorSettings::is_empty")]
+    pub sensor: SensorSettings,
+    /// A vertical gust (`[gust]`). Absent: still air.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gust: Option<Gust>,
     /// The flight condition from the standard atmosphere (`[flight]`: `mach`, `altitude`
     /// or `profile`; see [`super::flight`]). Absent: `[airframe]`'s condition, not written
     /// back.
     #[serde(default, skip_serializing_if = "FlightSettings::is_empty")]
     pub flight: FlightSettings,
-    /// Sensors (`[sensor.mach]`, `[sensor.altitude]`: air data). Absent: exact, not
-    /// written back.
-    #[serde(default, skip_serializing_if = "SensorSettings::is_empty")]
-    pub sensor: SensorSettings,
 }
 
 fn default_duration() -> f64 {

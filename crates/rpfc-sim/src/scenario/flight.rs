@@ -283,11 +283,10 @@ pub(super) fn validate_flight(
     c: &Checker,
     file: &mut ScenarioFile,
 ) -> Result<Option<(AirframeParams, FlightPlan)>, ScenarioError> {
-    let sensor = file.sensor;
+    let sensor = &file.sensor;
     let f = &file.flight;
-    let any_sensor = !sensor.is_empty();
     if f.is_empty() {
-        if any_sensor {
+        if sensor.mach.is_some() || sensor.altitude.is_some() {
             let key = if sensor.mach.is_some() { "sensor.mach" } else { "sensor.altitude" };
             return Err(c.fail(key, "(given)", "a flight condition ([flight] mach and altitude, or profile) to measure"));
         }
