@@ -9,6 +9,7 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("fig5", include_str!("../../../../scenarios/fig5.toml")),
     ("fig6", include_str!("../../../../scenarios/fig6.toml")),
     ("fig7", include_str!("../../../../scenarios/fig7.toml")),
+    ("climb", include_str!("../../../../scenarios/climb.toml")),
 ];
 
 /// The TOML text of a preset.
