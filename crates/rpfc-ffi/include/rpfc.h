@@ -46,6 +46,22 @@ typedef struct RpfcPfcNdoParams {
   double speed;
   // Air density (kg/m^3). Default 0.654.
   double rho;
+  // Geometric altitude (m), in [-2000, 32161]: with `use_atmosphere`, the design
+  // condition is `mach` at this altitude of the ICAO standard atmosphere. Default 6096
+  // (20 000 ft, the paper's).
+  double altitude;
+  // Rise time `T_r` over Mach: `[mach, T_r (s)]` points, Mach strictly increasing,
+  // interpolated linearly and clamped at the ends (the first `n_rise_time_table`
+  // are used). Default: none.
+  double rise_time_table[8][2];
+  // How many points of `rise_time_table` are used (0 to 8; 0: `rise_time` at every
+  // Mach). With points, `rise_time` is ignored: `T_r` starts at the table's value at
+  // `mach` and follows the Mach number told by [`rpfc_pfc_ndo_schedule`]. Default 0.
+  uint32_t n_rise_time_table;
+  // 0: the design model at `mach`, `speed`, `rho` as given (the paper's Table 1 by
+  // default); 1: `speed = mach a(altitude)` and `rho = rho(altitude)` from the standard
+  // atmosphere (`speed` and `rho` ignored). Default 0.
+  uint32_t use_atmosphere;
 } RpfcPfcNdoParams;
 
 // Storage for one controller, to declare statically or on the stack: opaque, at least
@@ -105,6 +121,18 @@ double rpfc_pfc_ndo_step(struct RpfcPfcNdo *ctrl,
                          double delta,
                          RpfcReferenceFn reference,
                          void *user);
+
+// Tell the controller the flight condition (air data: Mach number, geometric altitude
+// in m), before its [`rpfc_pfc_ndo_step`]: the design model (and a rise-time table) is
+// re-evaluated there when the condition moved, with the standard atmosphere; told the
+// condition it was designed for, the controller is unchanged. A condition outside the
+// envelope is clamped into it (Mach to [0.1, 20], altitude to [-2000, 32161] m). Returns
+// [`RPFC_OK`], [`RPFC_ERR_NULL`], or [`RPFC_ERR_PARAM`] for a value that is not finite
+// (ignored, and counted in `bad_measurements`).
+//
+// # Safety
+// `ctrl` initialized by [`rpfc_pfc_ndo_init`].
+int32_t rpfc_pfc_ndo_schedule(struct RpfcPfcNdo *ctrl, double mach, double altitude);
 
 // Read the telemetry. Returns [`RPFC_OK`] or [`RPFC_ERR_NULL`].
 //

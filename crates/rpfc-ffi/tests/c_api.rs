@@ -101,6 +101,45 @@ fn c_program_matches_rust() {
     assert!((dhat[1] - 50.0).abs() < 1.0, "d2 estimate {}", dhat[1]);
 }
 
+/// Through the C API: the design condition from the atmosphere is the Rust controller
+/// built at `AirframeParams::at_condition`, and scheduled at that condition it flies bit
+/// for bit as the unscheduled one; told another condition, as the one built there.
+#[test]
+fn scheduling_through_the_c_api_matches_rust() {
+    use rpfc_core::AirframeParams;
+    use rpfc_ffi::*;
+    let mut p = rpfc_pfc_ndo_default_params();
+    assert_eq!((p.use_atmosphere, p.n_rise_time_table, p.altitude), (0, 0, 6096.0));
+    p.use_atmosphere = 1;
+    let build = |mach: f64, alt: f64| {
+        let af = Airframe::new(AirframeParams::default().at_condition(mach, alt).unwrap());
+        Pfc::new(af, PfcParams::default(), Some(NdoParams::default())).unwrap()
+    };
+    let mut storage = RpfcPfcNdo { opaque: [0; RPFC_PFC_NDO_WORDS] };
+    assert_eq!(unsafe { rpfc_pfc_ndo_init(&mut storage, std::mem::size_of::<RpfcPfcNdo>(), &p) }, RPFC_OK);
+    extern "C" fn r(t: f64, _: *mut std::ffi::c_void) -> f64 {
+        eq27(t)
+    }
+    let x = Measurement { alpha: 0.5, q: 1.0, delta: -0.2 };
+    let step = |c: &mut RpfcPfcNdo, t: f64| unsafe { rpfc_pfc_ndo_step(c, t, x.alpha, x.q, x.delta, Some(r), std::ptr::null_mut()) };
+    // at the design condition
+    let mut design = build(3.0, 6096.0);
+    for k in 0..20 {
+        let t = k as f64 * 0.01;
+        assert_eq!(unsafe { rpfc_pfc_ndo_schedule(&mut storage, 3.0, 6096.0) }, RPFC_OK);
+        assert_eq!(step(&mut storage, t).to_bits(), design.update(t, &x, &eq27).to_bits(), "step {k}");
+    }
+    // a fresh controller told another condition is the one built there
+    let mut fresh = RpfcPfcNdo { opaque: [0; RPFC_PFC_NDO_WORDS] };
+    assert_eq!(unsafe { rpfc_pfc_ndo_init(&mut fresh, std::mem::size_of::<RpfcPfcNdo>(), &p) }, RPFC_OK);
+    assert_eq!(unsafe { rpfc_pfc_ndo_schedule(&mut fresh, 2.0, 12_000.0) }, RPFC_OK);
+    let mut there = build(2.0, 12_000.0);
+    for k in 0..5 {
+        let t = k as f64 * 0.01;
+        assert_eq!(step(&mut fresh, t).to_bits(), there.update(t, &x, &eq27).to_bits(), "step {k}");
+    }
+}
+
 #[test]
 fn header_is_up_to_date_with_the_constants() {
     let h = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/include/rpfc.h")).unwrap();
@@ -111,6 +150,9 @@ fn header_is_up_to_date_with_the_constants() {
         "rpfc_pfc_ndo_telemetry",
         "rpfc_pfc_ndo_reset",
         "rpfc_pfc_ndo_default_params",
+        "rpfc_pfc_ndo_schedule",
+        "double rise_time_table[8][2];",
+        "uint32_t use_atmosphere;",
     ] {
         assert!(h.contains(f), "{f} missing from the header");
     }

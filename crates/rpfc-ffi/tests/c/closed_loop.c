@@ -84,5 +84,30 @@ int main(void) {
     /* the NDO has found the external disturbance */
     printf("dhat %.17g %.17g %.17g\n", tel.d_hat[0], tel.d_hat[1], tel.d_hat[2]);
     if (rpfc_pfc_ndo_reset(&ctrl) != RPFC_OK) return 16;
+    /* the design condition from the atmosphere, a rise-time table, the schedule */
+    {
+        RpfcPfcNdoParams s = p;
+        RpfcPfcNdo c2;
+        double u;
+        s.use_atmosphere = 1;
+        s.altitude = 6096.0;
+        s.n_rise_time_table = 2;
+        s.rise_time_table[0][0] = 2.0;
+        s.rise_time_table[0][1] = 0.25;
+        s.rise_time_table[1][0] = 3.0;
+        s.rise_time_table[1][1] = 0.2;
+        if (rpfc_pfc_ndo_init(&c2, sizeof c2, &s) != RPFC_OK) return 17;
+        if (rpfc_pfc_ndo_schedule(&c2, 2.5, 10000.0) != RPFC_OK) return 18;
+        if (rpfc_pfc_ndo_schedule(&c2, NAN, 0.0) != RPFC_ERR_PARAM) return 19;
+        if (rpfc_pfc_ndo_schedule(NULL, 2.5, 0.0) != RPFC_ERR_NULL) return 20;
+        u = rpfc_pfc_ndo_step(&c2, 0.0, 1.0, 0.0, 0.0, eq27, NULL);
+        if (!(u == u) || u > 20.0 || u < -20.0) return 21;
+        if (rpfc_pfc_ndo_telemetry(&c2, &tel) != RPFC_OK || tel.bad_measurements != 1) return 22;
+        s.altitude = 40000.0;
+        if (rpfc_pfc_ndo_init(&c2, sizeof c2, &s) != RPFC_ERR_PARAM) return 23;
+        s.altitude = 6096.0;
+        s.rise_time_table[1][0] = 1.0; /* Mach not increasing */
+        if (rpfc_pfc_ndo_init(&c2, sizeof c2, &s) != RPFC_ERR_PARAM) return 24;
+    }
     return 0;
 }

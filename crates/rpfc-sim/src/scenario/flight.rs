@@ -293,12 +293,13 @@ pub(super) fn validate_flight(
         return Ok(None);
     }
     // one way to give the condition
-    for (given, key) in file.airframe.given.iter().zip(["airframe.v", "airframe.rho", "airframe.mach"]) {
+    let a = &file.airframe.params;
+    for ((given, key), v) in file.airframe.given.iter().zip(["airframe.v", "airframe.rho", "airframe.mach"]).zip([a.v, a.rho, a.mach]) {
         if *given {
             let flight_key = if f.profile.is_some() { "flight.profile" } else { "flight.mach/altitude" };
             return Err(c.fail(
                 key,
-                "(given)",
+                num(v),
                 &format!("either [airframe] v/rho/mach (Table 1) or {flight_key} (the standard atmosphere), not both"),
             ));
         }
