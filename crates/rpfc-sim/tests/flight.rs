@@ -236,3 +236,48 @@ fn flight_scenarios_round_trip() {
     let e = Scenario::load("fig4").unwrap().with_flight_condition(0.0, 9000.0).unwrap_err().to_string();
     assert!(e.contains("flight.mach = 0"), "{e}");
 }
+
+/// Scheduling matters on the climb: without noise, the controllers told the condition
+/// hold every step of the climb with a small offset; frozen at the design condition
+/// (Mach 3 / 6 km) PFC and SDRE, which have no integral action, drift by degrees as the
+/// dynamic pressure falls ninefold; PFC + NDO absorbs the model error into its
+/// disturbance estimate either way (the paper's robustness claim).
+#[test]
+fn scheduling_removes_the_offset_an_unscheduled_controller_builds_up_on_the_climb() {
+    let text = presets_climb_without_noise();
+    let sc = load(&text);
+    for kind in ControllerKind::ALL {
+        let scheduled = closed_loop::run(&sc, kind, 1).unwrap();
+        let mut c = Unscheduled(kind.build(&sc).unwrap());
+        let frozen = simulate(&sc, &sc.plant(), &mut c, [0.0; 3], &mut NoiseStream::new(1, 0));
+        let off = |run: &closed_loop::RunOutput| {
+            let m = metrics::compute(&sc, kind.name(), 1, run);
+            assert!(!m.diverged, "{kind}");
+            m.max_abs_offset.unwrap()
+        };
+        let (on, off_) = (off(&scheduled), off(&frozen));
+        assert!(on < 0.15, "{kind} scheduled: offset {on}");
+        match kind {
+            ControllerKind::PfcNdo => assert!(off_ < 0.15, "{kind} unscheduled: offset {off_}"),
+            _ => assert!(off_ > 0.25 && off_ > 2.0 * on, "{kind} unscheduled: offset {off_} vs {on}"),
+        }
+    }
+}
+
+/// The climb preset without any noise (state or air data).
+fn presets_climb_without_noise() -> String {
+    let text = rpfc_sim::scenario::presets::get("climb").unwrap();
+    let mut out = String::new();
+    let mut table = "";
+    for line in text.lines() {
+        let t = line.trim();
+        if t.starts_with('[') {
+            table = if t.starts_with("[noise]") || t.starts_with("[sensor") { "skip" } else { "" };
+        }
+        if table != "skip" {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
+}

@@ -102,7 +102,8 @@ pub fn airframe_at(base: AirframeParams, mach: f64, altitude: f64) -> Result<Air
             expected: "a Mach number in (0, 20]".into(),
         });
     }
-    let air = atmosphere::standard(altitude).ok_or_else(|| ConditionError::Invalid {
+    // the scenario's `[flight]` and the scheduled controllers use the same function
+    base.at_condition(mach, altitude).ok_or_else(|| ConditionError::Invalid {
         field: "altitude",
         value: altitude,
         expected: format!(
@@ -110,8 +111,7 @@ pub fn airframe_at(base: AirframeParams, mach: f64, altitude: f64) -> Result<Air
             atmosphere::MIN_ALTITUDE,
             atmosphere::MAX_ALTITUDE
         ),
-    })?;
-    Ok(AirframeParams { mach, v: mach * air.speed_of_sound, rho: air.density, ..base })
+    })
 }
 
 /// The flight condition at `mach`, `altitude` (m) and `alpha` (deg), with `position_limit`
