@@ -121,7 +121,9 @@ fn scheduling_through_the_c_api_matches_rust() {
         eq27(t)
     }
     let x = Measurement { alpha: 0.5, q: 1.0, delta: -0.2 };
-    let step = |c: &mut RpfcPfcNdo, t: f64| unsafe { rpfc_pfc_ndo_step(c, t, x.alpha, x.q, x.delta, Some(r), std::ptr::null_mut()) };
+    let step = |c: &mut RpfcPfcNdo, t: f64| unsafe {
+        rpfc_pfc_ndo_step(c, t, x.alpha, x.q, x.delta, Some(r), std::ptr::null_mut())
+    };
     // at the design condition
     let mut design = build(3.0, 6096.0);
     for k in 0..20 {

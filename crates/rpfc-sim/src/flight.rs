@@ -67,7 +67,7 @@ impl FlightPlan {
         let (Some(first), Some(last)) = (pts.first(), pts.last()) else {
             return AirData { mach: f64::NAN, altitude: f64::NAN };
         };
-        if !(t > first[0]) {
+        if t <= first[0] || t.is_nan() {
             return at(first);
         }
         if t >= last[0] {
@@ -106,10 +106,8 @@ impl<'a> FlightRun<'a> {
         let truth = self.plan.condition(t);
         let (zm, zh) = (self.noise.standard_normal(), self.noise.standard_normal());
         let (ms, hs) = (self.plan.mach_sensor, self.plan.altitude_sensor);
-        let told = AirData {
-            mach: truth.mach + ms.bias + ms.noise * zm,
-            altitude: truth.altitude + hs.bias + hs.noise * zh,
-        };
+        let told =
+            AirData { mach: truth.mach + ms.bias + ms.noise * zm, altitude: truth.altitude + hs.bias + hs.noise * zh };
         if !self.plan.is_profile() {
             return (None, told);
         }

@@ -150,7 +150,8 @@ fn a_profile_runs_the_truth_plant_at_the_profiles_condition() {
     }
     // and the profile really changes the airframe: the open-loop motion differs from the
     // same run at the fixed initial condition
-    let fixed = load("duration = 10.0\n[reference]\nkind = \"constant\"\nvalue = 0.0\n[flight]\nmach = 3.0\naltitude = 6000.0");
+    let fixed =
+        load("duration = 10.0\n[reference]\nkind = \"constant\"\nvalue = 0.0\n[flight]\nmach = 3.0\naltitude = 6000.0");
     let mut other: Vec<Sample> = Vec::new();
     simulate_from(&fixed, &fixed.plant(), &mut Zero, &start, [0.0; 3], &mut NoiseStream::new(1, 0), &mut other);
     assert_eq!(samples[1].x, other[1].x);
@@ -177,7 +178,9 @@ fn air_data_are_the_truth_plus_bias_and_own_noise() {
     }
     let text = "duration = 2.0\n[noise]\nalpha = 0.1\n[flight]\nprofile = [[0.0, 3.0, 6000.0], [2.0, 2.0, 8000.0]]";
     let exact = load(text);
-    let noisy = load(&format!("{text}\n[sensor.mach]\nbias = 0.05\nnoise = 0.01\n[sensor.altitude]\nbias = -30.0\nnoise = 10.0"));
+    let noisy = load(&format!(
+        "{text}\n[sensor.mach]\nbias = 0.05\nnoise = 0.01\n[sensor.altitude]\nbias = -30.0\nnoise = 10.0"
+    ));
     let fly = |sc: &Scenario| {
         let mut c = Told(Vec::new());
         let out = simulate(sc, &sc.plant(), &mut c, [0.1, 0.0, 0.0], &mut NoiseStream::new(4, 2));

@@ -77,7 +77,15 @@ impl Sdre {
         positive("sdre.r", params.r)?;
         positive("servo.command_limit", params.u_limit)?;
         let q = Matrix3::from_diagonal(&Vector3::new(params.q[0], params.q[1], params.q[2]));
-        Ok(Self { airframe, params, q, p: None, k: RowVector3::zeros(), state: CommandState::default(), memo: Memo::default() })
+        Ok(Self {
+            airframe,
+            params,
+            q,
+            p: None,
+            k: RowVector3::zeros(),
+            state: CommandState::default(),
+            memo: Memo::default(),
+        })
     }
 
     /// The nominal trim `(x*, u*)` holding `alpha_c` (deg).

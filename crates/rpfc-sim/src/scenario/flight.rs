@@ -288,13 +288,19 @@ pub(super) fn validate_flight(
     if f.is_empty() {
         if sensor.mach.is_some() || sensor.altitude.is_some() {
             let key = if sensor.mach.is_some() { "sensor.mach" } else { "sensor.altitude" };
-            return Err(c.fail(key, "(given)", "a flight condition ([flight] mach and altitude, or profile) to measure"));
+            return Err(c.fail(
+                key,
+                "(given)",
+                "a flight condition ([flight] mach and altitude, or profile) to measure",
+            ));
         }
         return Ok(None);
     }
     // one way to give the condition
     let a = &file.airframe.params;
-    for ((given, key), v) in file.airframe.given.iter().zip(["airframe.v", "airframe.rho", "airframe.mach"]).zip([a.v, a.rho, a.mach]) {
+    for ((given, key), v) in
+        file.airframe.given.iter().zip(["airframe.v", "airframe.rho", "airframe.mach"]).zip([a.v, a.rho, a.mach])
+    {
         if *given {
             let flight_key = if f.profile.is_some() { "flight.profile" } else { "flight.mach/altitude" };
             return Err(c.fail(
@@ -363,9 +369,10 @@ fn check_condition(c: &Checker, field: &str, mach: f64, altitude: f64, shown: &s
         return Err(c.fail(field, shown, "a Mach number in (0, 20]"));
     }
     if !(altitude.is_finite() && (atmosphere::MIN_ALTITUDE..=atmosphere::MAX_ALTITUDE).contains(&altitude)) {
-        let (field, shown) = if field == "flight.mach" { ("flight.altitude", num(altitude)) } else { (field, shown.to_string()) };
+        let (field, shown) =
+            if field == "flight.mach" { ("flight.altitude", num(altitude)) } else { (field, shown.to_string()) };
         return Err(c.fail(
-            &field,
+            field,
             shown,
             &format!(
                 "an altitude in [{}, {}] m (the standard atmosphere)",
@@ -380,7 +387,13 @@ fn check_condition(c: &Checker, field: &str, mach: f64, altitude: f64, shown: &s
 /// Check a parameter that may be a table over Mach: a number in `(0, max]`, or 1 to 8
 /// `[mach, value]` points with Mach in (0, 20] strictly increasing and values in
 /// `(0, max]`.
-pub(super) fn check_scheduled(c: &Checker, field: &str, v: &Scheduled, max: f64, unit: &str) -> Result<(), ScenarioError> {
+pub(super) fn check_scheduled(
+    c: &Checker,
+    field: &str,
+    v: &Scheduled,
+    max: f64,
+    unit: &str,
+) -> Result<(), ScenarioError> {
     match v {
         Scheduled::Value(x) => c.positive(field, *x, max, unit).map(|_| ()),
         Scheduled::Table(points) => {
@@ -405,7 +418,11 @@ pub(super) fn check_scheduled(c: &Checker, field: &str, v: &Scheduled, max: f64,
                 last = p[0];
                 if !(p[1].is_finite() && p[1] > 0.0 && p[1] <= max) {
                     let unit = if unit.is_empty() { String::new() } else { format!(" {unit}") };
-                    return Err(c.fail(&f, format!("{p:?}"), &format!("[mach, value] with value in (0, {}]{unit}", num(max))));
+                    return Err(c.fail(
+                        &f,
+                        format!("{p:?}"),
+                        &format!("[mach, value] with value in (0, {}]{unit}", num(max)),
+                    ));
                 }
             }
             Ok(())
@@ -414,13 +431,18 @@ pub(super) fn check_scheduled(c: &Checker, field: &str, v: &Scheduled, max: f64,
 }
 
 /// The derived coefficients of eq (2) at every point of `plan`: finite and non-zero.
-pub(super) fn check_plan_coefficients(c: &Checker, base: &AirframeParams, plan: &FlightPlan) -> Result<(), ScenarioError> {
+pub(super) fn check_plan_coefficients(
+    c: &Checker,
+    base: &AirframeParams,
+    plan: &FlightPlan,
+) -> Result<(), ScenarioError> {
     for (i, p) in plan.points().iter().enumerate() {
         let Some(params) = base.at_condition(p[1], p[2]) else { continue };
         let af = Airframe::new(params);
         for (what, v) in [("K1", af.k1()), ("K2", af.k2()), ("b2", af.b2())] {
             if !v.is_finite() || v == 0.0 {
-                let field = if plan.points().len() == 1 { "flight.mach".to_string() } else { format!("flight.profile[{i}]") };
+                let field =
+                    if plan.points().len() == 1 { "flight.mach".to_string() } else { format!("flight.profile[{i}]") };
                 return Err(c.fail(
                     &field,
                     format!("{what} = {}", num(v)),
