@@ -110,7 +110,7 @@ impl PyRun {
     }
 }
 
-/// The built-in preset names: "nominal", "fig2" ... "fig7".
+/// The built-in preset names: "nominal", "fig2" ... "fig7", "climb".
 #[pyfunction]
 pub(crate) fn presets() -> Vec<&'static str> {
     sim_presets::names()

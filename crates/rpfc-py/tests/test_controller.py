@@ -7,7 +7,9 @@ import pytest
 import rpfc
 from conftest import cell_value, read_trace_csv, run_cli
 
-CASES = [(p, c) for p in rpfc.presets() for c in rpfc.controllers()]
+# the climb's controllers are scheduled on the flight condition, which Controller.step is
+# not told (the Python API has no air data yet): its loop is not replayed here
+CASES = [(p, c) for p in rpfc.presets() if p != "climb" for c in rpfc.controllers()]
 QUIET = {"noise.alpha": 0.0, "noise.q": 0.0, "noise.delta": 0.0, "noise.iol_eso_alpha": None}
 
 

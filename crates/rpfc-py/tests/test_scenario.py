@@ -9,11 +9,13 @@ import rpfc
 
 
 def test_presets_and_controllers():
-    assert rpfc.presets() == ["nominal", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7"]
+    assert rpfc.presets() == ["nominal", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "climb"]
     assert rpfc.controllers() == ["pfc", "pfc-ndo", "sdre", "iol-eso"]
     for name in rpfc.presets():
         s = rpfc.Scenario.preset(name)
-        assert s.name == name and s.steps == 1000 and s.duration == 10.0
+        # the paper's runs take 10 s, the climb 20 s
+        duration = 20.0 if name == "climb" else 10.0
+        assert s.name == name and s.steps == round(duration / 0.01) and s.duration == duration
         assert s.control_period == 0.01 and s.integration_step == 0.001 and s.seed == 1
         assert s.description and repr(s).startswith(f'Scenario("{name}"')
 

@@ -103,7 +103,7 @@ fn scenarios_list_and_show() {
     let st = rpfc().arg("scenarios").output().unwrap();
     assert!(st.status.success());
     let s = String::from_utf8_lossy(&st.stdout);
-    for name in ["nominal", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7"] {
+    for name in ["nominal", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "climb"] {
         assert!(s.contains(name), "{s}");
     }
     let st = rpfc().args(["scenarios", "show", "fig4"]).output().unwrap();

@@ -33,7 +33,7 @@ class ScenarioError(ValueError):
     is the CLI's one line, naming the file and field."""
 
 def presets() -> List[str]:
-    """The built-in preset names: "nominal", "fig2" ... "fig7"."""
+    """The built-in preset names: "nominal", "fig2" ... "fig7", "climb"."""
 
 def controllers() -> List[str]:
     """The controller names: "pfc", "pfc-ndo", "sdre", "iol-eso"."""

@@ -582,24 +582,6 @@ impl Scenario {
         })
     }
 
-    /// This scenario at the flight condition `mach`, `altitude` (m) of the standard
-    /// atmosphere, validated like a file: `[flight] mach`, `altitude` set (a profile
-    /// replaced by the constant condition), `[airframe]`'s `v`, `rho`, `mach` dropped; the
-    /// truth plant and the controllers' design model are at that condition, the
-    /// air-data sensors kept. Errors name `flight.mach` or `flight.altitude`.
-    ///
-    /// ```
-    /// use rpfc_sim::scenario::Scenario;
-    /// let s = Scenario::load("nominal").unwrap().with_flight_condition(2.0, 12_000.0).unwrap();
-    /// assert_eq!(s.airframe.mach, 2.0);
-    /// assert!((s.airframe.v - 2.0 * 295.07).abs() < 0.01);
-    /// assert!(Scenario::load("nominal").unwrap().with_flight_condition(2.0, 40_000.0).is_err());
-    /// ```
-    pub fn with_flight_condition(&self, mach: f64, altitude: f64) -> Result<Scenario, ScenarioError> {
-        let file = flight::with_condition(&self.file, mach, altitude);
-        Self::validate(file, &self.name, &self.name)
-    }
-
     /// The number of control periods simulated.
     pub fn steps(&self) -> usize {
         (self.duration / self.control_period).round() as usize
@@ -629,12 +611,6 @@ impl Scenario {
             base_functions: BaseFunctions::from_count(self.pfc.base_functions).unwrap_or_default(),
             u_limit: self.servo.command_limit,
         }
-    }
-
-    /// PFC's rise time over Mach (`[pfc] rise_time` given as a table), for
-    /// [`rpfc_core::control::Pfc::set_rise_time_schedule`].
-    pub fn pfc_rise_time_schedule(&self) -> Option<rpfc_core::schedule::MachTable> {
-        self.pfc.rise_time.table("pfc.rise_time")
     }
 
     /// The core NDO parameters.

@@ -7,7 +7,8 @@ fn presets_load() {
     for name in presets::names() {
         let s = Scenario::load(name).unwrap();
         assert_eq!(s.name, name);
-        assert_eq!(s.steps(), 1000);
+        // the paper's 10 s runs; the climb takes 20 s
+        assert_eq!(s.steps(), if name == "climb" { 2000 } else { 1000 });
         assert_eq!(s.substeps(), 10);
     }
     let fig4 = Scenario::load("fig4").unwrap();
