@@ -18,6 +18,8 @@
 //!   counted as a bad measurement); a finite one outside the envelope is clamped into it
 //!   (Mach to [`MACH_ENVELOPE`], altitude to the atmosphere's range), as a saturated
 //!   air-data sensor would read.
+//! * [`Controller::reset`](crate::Controller::reset) clears the observers and memories
+//!   but keeps the scheduled model: the condition is an input, not a memory.
 //! * [`MachTable`]: a controller parameter given as a table over Mach (at most
 //!   [`MAX_TABLE_POINTS`] `[mach, value]` points, Mach strictly increasing), interpolated
 //!   linearly and clamped at the ends. PFC supports it for its rise time `T_r`

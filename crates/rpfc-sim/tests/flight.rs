@@ -232,6 +232,12 @@ fn flight_scenarios_round_trip() {
     assert_eq!(back.airframe, sc.airframe);
     let plain = Scenario::load("fig4").unwrap().to_toml();
     assert!(plain.contains("\nv = 947.6") && plain.contains("\nrho = 0.654") && !plain.contains("[flight]"));
+    // a rise-time table is written as a table and read back
+    let tab = load("[pfc]\nrise_time = [[2.0, 0.25], [3.0, 0.2]]\n[flight]\nmach = 2.4\naltitude = 9000.0");
+    let text = tab.to_toml();
+    assert!(text.contains("rise_time = [[2.0, 0.25], [3.0, 0.2]]"), "{text}");
+    assert_eq!(Scenario::from_toml(&text, "back.toml", "t").unwrap().file, tab.file);
+    assert!((tab.pfc_params().rise_time - 0.23).abs() < 1e-15);
     // with_flight_condition replaces the profile by the constant condition
     let at = sc.with_flight_condition(2.5, 9000.0).unwrap();
     assert!(at.flight.as_ref().is_some_and(|f| !f.is_profile()));
