@@ -7,6 +7,9 @@
 //!    `d_eff(x, u_k)` and the controller's `d_hat`;
 //! 4. hold `u_k` and integrate the truth plant over `[t_k, t_k + Ts]` with RK4 sub-steps.
 //!
+//! With `[flight]`, before step 2 the truth plant is taken at the condition of `t_k` and
+//! the controller told the measured condition ([`crate::flight`]).
+//!
 //! The truth plant receives the command itself, or with the scenario's `[loop]` table
 //! `input_gain * u(t - input_delay)` (stability-margin checks).
 //!
@@ -303,6 +306,7 @@ pub fn simulate_from(
     let mut termination = Termination::Completed;
     // d_eff(x(t_k), u(k-1)), from the derivative the last sub-step's plant gives at x(t_k)
     let mut d_end = plant.lumped_disturbance(&x, start.u_before);
+    let mut flight = scenario.flight.as_ref().map(|plan| crate::flight::FlightRun::new(plan, plant, noise));
     'outer: for k in 0..n {
         let t = instant(k, ts);
         let z = noise.triple();
@@ -318,6 +322,16 @@ pub fn simulate_from(
             }
         };
         let meas = Measurement { alpha: meas[0], q: meas[1], delta: meas[2] };
+        // [flight] (crate::flight): the truth plant at the condition of t, the controller
+        // scheduled on the measured condition
+        let flown = flight.as_mut().map(|f| f.at(t));
+        let plant = match &flown {
+            Some((Some(moved), _)) => *moved,
+            _ => plant,
+        };
+        if let Some((_, air)) = &flown {
+            controller.schedule(air);
+        }
         let u = if scenario.preview {
             controller.update(t, &meas, reference)
         } else {

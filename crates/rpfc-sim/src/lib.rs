@@ -24,6 +24,7 @@ pub mod closed_loop;
 pub mod compare;
 pub mod controllers;
 pub mod envelope;
+pub mod flight;
 pub mod hardware;
 pub mod metrics;
 pub mod plant;

@@ -32,6 +32,10 @@
 //! nearest whole number of periods, at least one; a time that does not advance holds the
 //! command and restarts the time origin there (see [`crate::control`]).
 //!
+//! Scheduling ([`crate::schedule`]): told a flight condition, the airframe model is
+//! re-evaluated there when the condition moved and `b0 = b2 / tau` (of the law and of
+//! the ESO's prediction) follows it; the ESO's estimates, `F` included, carry over.
+//!
 //! Bandwidths: the paper gives "10 Hz" (control) and "100 Hz" (ESO) at Ts = 0.01 s. A
 //! 100 Hz (628 rad/s) observer lies beyond the 50 Hz Nyquist frequency of a 100 Hz
 //! loop, so the values are read as rad/s: `ω_c = 10 rad/s`, `ω_o = 100 rad/s`. Both are
@@ -46,6 +50,7 @@ use crate::control::{
 use crate::linalg::zoh;
 use crate::observer::clock::SampleClock;
 use crate::observer::eso::{Eso, EsoParams};
+use crate::schedule::{AirData, Memo};
 use crate::{Matrix3, Vector3};
 
 /// Most missed periods the prefilter catches up on one step by one; a longer gap
@@ -94,6 +99,8 @@ impl Default for IolEsoParams {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IolEso {
     params: IolEsoParams,
+    /// The design model (scheduled).
+    airframe: Airframe,
     b0: f64,
     eso: Eso,
     /// prefilter: state [r, r', r''], its ZOH matrices
@@ -104,6 +111,7 @@ pub struct IolEso {
     state: CommandState,
     /// Time of the last valid sample, timing faults.
     clock: SampleClock,
+    memo: Memo,
 }
 
 impl IolEso {
@@ -124,6 +132,7 @@ impl IolEso {
         let filt_h = z.h(&Vector3::new(0.0, 0.0, wf * wf * wf));
         Ok(Self {
             params,
+            airframe,
             b0,
             eso,
             filt: Vector3::zeros(),
@@ -132,7 +141,18 @@ impl IolEso {
             started: false,
             state: CommandState::default(),
             clock: SampleClock::default(),
+            memo: Memo::default(),
         })
+    }
+
+    /// The airframe model the controller currently uses (the scheduled one).
+    pub fn airframe(&self) -> &Airframe {
+        &self.airframe
+    }
+
+    /// The input gain `b0 = b2 / tau` of the current model (deg/s³ per deg).
+    pub fn b0(&self) -> f64 {
+        self.b0
     }
 
     /// Advance the prefilter over the `n - 1` periods missed before the sample at `t`
@@ -198,6 +218,25 @@ impl Controller for IolEso {
 
     fn telemetry(&self) -> Telemetry {
         Telemetry { eso: Some(self.eso.estimate()), timing_faults: self.clock.faults(), ..self.state.telemetry() }
+    }
+
+    fn schedule(&mut self, air: &AirData) {
+        if !air.is_finite() {
+            self.state.bad_air_data();
+            return;
+        }
+        let Some(c) = self.memo.moved(air) else { return };
+        let Some(af) = self.airframe.at_condition(&c) else {
+            self.state.fallback();
+            return;
+        };
+        let b0 = af.b2() / af.tau();
+        if self.eso.set_b0(b0) {
+            self.airframe = af;
+            self.b0 = b0;
+        } else {
+            self.state.fallback();
+        }
     }
 }
 

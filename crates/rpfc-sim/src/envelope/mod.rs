@@ -49,7 +49,6 @@ mod merge;
 
 use std::sync::atomic::AtomicUsize;
 
-use crate::analysis::condition;
 use crate::analysis::trim::nominal_trim;
 use crate::batch::{for_each_ordered, invalid, shard_range, BatchError, Exec, Mode, Stats};
 use crate::campaign::Campaign;
@@ -108,26 +107,22 @@ pub fn parse_axis(field: &str, text: &str, min: f64, max: f64) -> Result<Vec<f64
     }
 }
 
-/// The scenario at Mach `mach` and geometric altitude `altitude` (m): the airframe's
-/// `mach`, `v = M a(h)` and `rho = rho(h)` of the standard atmosphere
-/// ([`condition::airframe_at`]), everything else the scenario's (validated again).
-///
-/// This is the envelope's own flight-condition step until the scenario API
-/// `Scenario::with_flight_condition` (the `[flight] mach / altitude` keys, being added
-/// in parallel) is on this branch: the lead replaces the body of this function by a call
-/// of it at the merge; the envelope calls nothing else for the condition.
+/// The scenario at Mach `mach` and geometric altitude `altitude` (m):
+/// [`Scenario::with_flight_condition`] (`[flight] mach / altitude`: `v = M a(h)` and `rho =
+/// rho(h)` of the standard atmosphere, the controllers designed there), everything else
+/// the scenario's (validated again).
 pub fn scenario_at(scenario: &Scenario, mach: f64, altitude: f64) -> Result<Scenario, BatchError> {
-    let params = condition::airframe_at(scenario.airframe, mach, altitude).map_err(|e| {
-        invalid(
-            if mach.is_finite() && mach > 0.0 && mach <= 20.0 { "--altitude" } else { "--mach" },
-            e,
-            "a flight condition of the standard atmosphere",
-        )
-    })?;
-    let mut file = scenario.file.clone();
-    file.airframe = params;
-    Scenario::validate(file, "envelope point", &scenario.name)
-        .map_err(|e| invalid("flight condition", format!("Mach {mach}, {altitude} m"), &e.to_string()))
+    scenario.with_flight_condition(mach, altitude).map_err(|e| {
+        let text = e.to_string();
+        let field = if text.contains("flight.mach") {
+            "--mach"
+        } else if text.contains("flight.altitude") {
+            "--altitude"
+        } else {
+            "flight condition"
+        };
+        invalid(field, format!("Mach {mach}, {altitude} m"), &text)
+    })
 }
 
 /// The command levels of a reference (deg): the values it holds (at the start and after

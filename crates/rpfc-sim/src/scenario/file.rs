@@ -6,10 +6,10 @@
 //! are read by the helpers at the end of this module, which require exactly the right
 //! number of elements: serde's own array visitor ignores extra elements.
 
-use rpfc_core::AirframeParams;
 use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
+use super::flight::{AirframeTable, FlightSettings};
 use super::hardware::{DisturbanceFile, Gust, SensorSettings};
 use super::{IolEsoSettings, LoopSettings, MetricsSettings, NdoSettings, Noise, PfcSettings, SdreSettings};
 use crate::plant::{ServoLimits, Uncertainty};
@@ -45,13 +45,15 @@ pub struct ScenarioFile {
     #[serde(default = "default_reference")]
     pub reference: ReferenceSpec,
     /// Airframe parameters (Table 1 by default): the `[airframe]` table, keys as the
-    /// fields of [`AirframeParams`] (SI units, aerodynamic coefficients per degree).
+    /// fields of [`rpfc_core::AirframeParams`] (SI units, aerodynamic coefficients per degree).
     /// Accepted: the coefficients `a_n b_n c_n d_n a_m b_m c_m d_m` and `g` finite within
     /// ±1e6; `s d mass iyy tau` in (0, 1e9]; `v` in (0, 1e4] m/s; `rho` in (0, 10]
     /// kg/m^3; `mach` in (0, 20]; and the derived coefficients K1, K2, b2, 1/tau finite
     /// and non-zero.
+    /// With `[flight]`, `v`, `rho` and `mach` come from the flight condition and may not
+    /// be given (see [`super::flight`]).
     #[serde(default)]
-    pub airframe: AirframeParams,
+    pub airframe: AirframeTable,
     /// Parameter uncertainties of the truth plant (fractions).
     #[serde(default)]
     pub uncertainty: Uncertainty,
@@ -86,12 +88,19 @@ pub struct ScenarioFile {
     #[serde(default, rename = "loop", skip_serializing_if = "LoopSettings::is_default")]
     pub loop_settings: LoopSettings,
     /// The sensors between the state and the controller (`[sensor.alpha]`, `[sensor.q]`,
-    /// `[sensor.delta]`). Absent: ideal (state plus `[noise]`); not written back when absent.
+    /// `[sensor.delta]`) and the air data of scheduled controllers (`[sensor.mach]`,
+    /// `[sensor.altitude]`, with `[flight]`). Absent: ideal (state plus `[noise]`, exact air
+    /// data); not written back when absent.
     #[serde(default, skip_serializing_if = "SensorSettings::is_empty")]
     pub sensor: SensorSettings,
     /// A vertical gust (`[gust]`). Absent: still air.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gust: Option<Gust>,
+    /// The flight condition from the standard atmosphere (`[flight]`: `mach`, `altitude`
+    /// or `profile`; see [`super::flight`]). Absent: `[airframe]`'s condition, not written
+    /// back.
+    #[serde(default, skip_serializing_if = "FlightSettings::is_empty")]
+    pub flight: FlightSettings,
 }
 
 fn default_duration() -> f64 {
@@ -129,9 +138,9 @@ pub(crate) fn number_pairs<'de, D: Deserializer<'de>>(
     d.deserialize_seq(NumberPairs { field, what })
 }
 
-struct ExactNumbers<'a, const N: usize> {
-    field: &'a str,
-    what: &'a str,
+pub(crate) struct ExactNumbers<'a, const N: usize> {
+    pub(crate) field: &'a str,
+    pub(crate) what: &'a str,
 }
 
 impl<'de, const N: usize> Visitor<'de> for ExactNumbers<'_, N> {
@@ -180,9 +189,9 @@ impl<'de, const N: usize> DeserializeSeed<'de> for ExactNumbers<'_, N> {
     }
 }
 
-struct NumberPairs<'a> {
-    field: &'a str,
-    what: &'a str,
+pub(crate) struct NumberPairs<'a> {
+    pub(crate) field: &'a str,
+    pub(crate) what: &'a str,
 }
 
 impl<'de> Visitor<'de> for NumberPairs<'_> {

@@ -67,6 +67,13 @@ pub struct SensorSettings {
     /// Fin deflection (deg).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub delta: Option<SensorChannel>,
+    /// Air data: the Mach number told to scheduled controllers (needs `[flight]`; see
+    /// [`super::sensor`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mach: Option<super::sensor::AirDataSensor>,
+    /// Air data: the altitude (m) told to scheduled controllers (needs `[flight]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub altitude: Option<super::sensor::AirDataSensor>,
 }
 
 impl SensorSettings {
@@ -75,7 +82,18 @@ impl SensorSettings {
         *self == Self::default()
     }
 
-    /// No table, or only ideal ones.
+    /// The Mach sensor (exact when absent).
+    pub fn mach_sensor(&self) -> super::sensor::AirDataSensor {
+        self.mach.unwrap_or_default()
+    }
+
+    /// The altitude sensor (exact when absent).
+    pub fn altitude_sensor(&self) -> super::sensor::AirDataSensor {
+        self.altitude.unwrap_or_default()
+    }
+
+    /// No table, or only ideal ones (of the state sensors; air data acts only with
+    /// `[flight]`).
     pub fn is_ideal(&self) -> bool {
         self.channels().iter().all(|c| c.is_none_or(SensorChannel::is_ideal))
     }

@@ -28,9 +28,11 @@
 
 mod error;
 pub(crate) mod file;
+pub mod flight;
 pub mod hardware;
 pub mod presets;
 pub mod replace;
+pub mod sensor;
 mod settings;
 mod validate_hardware;
 
@@ -41,6 +43,8 @@ pub use settings::{
 };
 
 pub use file::ScenarioFile;
+pub use flight::{AirframeTable, FlightSettings, Scheduled};
+pub use sensor::AirDataSensor;
 
 use std::path::Path;
 
@@ -49,6 +53,7 @@ use rpfc_core::observer::NdoParams;
 use rpfc_core::{Airframe, AirframeParams};
 use serde::{Deserialize, Serialize};
 
+use crate::flight::FlightPlan;
 use crate::plant::{Disturbance, Plant, ServoLimits, Uncertainty};
 use crate::reference::ReferenceSignal;
 
@@ -103,6 +108,10 @@ pub struct Scenario {
     pub disturbance_signals: [Option<hardware::DisturbanceSignal>; 3],
     /// A vertical gust.
     pub gust: Option<hardware::Gust>,
+    /// The flight condition from the atmosphere and the air data (`[flight]`,
+    /// `[sensor.mach]`, `[sensor.altitude]`), if any: then `airframe` is the condition at
+    /// `t = 0` and the controllers are scheduled (see [`crate::flight`]).
+    pub flight: Option<FlightPlan>,
     /// The file as read (validated), for reproducibility.
     pub file: ScenarioFile,
 }
@@ -375,7 +384,7 @@ impl Scenario {
         }
         file.integration_step = Some(h);
         validate_reference(&c, &file.reference.signal)?;
-        let a = &file.airframe;
+        let a = &file.airframe.params;
         for (field, v) in [
             ("airframe.a_n", a.a_n),
             ("airframe.b_n", a.b_n),
@@ -403,7 +412,7 @@ impl Scenario {
         }
         // the derived coefficients of eq (2) must be finite and non-zero too (e.g. a
         // subnormal tau or mass would make them infinite)
-        let af = Airframe::new(file.airframe);
+        let af = Airframe::new(file.airframe.params);
         for (what, v) in [
             ("K1 = 180 Q S / (pi m V)", af.k1()),
             ("K2 = 180 Q S d / (pi Iyy)", af.k2()),
@@ -418,6 +427,13 @@ impl Scenario {
                 ));
             }
         }
+        let (airframe, flight) = match flight::validate_flight(&c, &mut file)? {
+            Some((design, plan)) => {
+                flight::check_plan_coefficients(&c, &file.airframe.params, &plan)?;
+                (design, Some(plan))
+            }
+            None => (file.airframe.params, None),
+        };
         let u = &file.uncertainty;
         c.fraction("uncertainty.f1", u.f1)?;
         c.fraction("uncertainty.b1", u.b1)?;
@@ -442,7 +458,7 @@ impl Scenario {
             validate_hardware::gust(&c, g)?;
         }
         let p = &file.pfc;
-        c.positive("pfc.rise_time", p.rise_time, 100.0, "s")?;
+        flight::check_scheduled(&c, "pfc.rise_time", &p.rise_time, 100.0, "s")?;
         let cp = CoincidencePoints::new(&p.coincidence)
             .map_err(|e| c.fail("pfc.coincidence", format!("{:?}", p.coincidence), e.expected))?;
         let bf = BaseFunctions::from_count(p.base_functions)
@@ -553,7 +569,7 @@ impl Scenario {
             seed: file.seed,
             reference: file.reference.signal.clone(),
             preview: file.reference.preview(),
-            airframe: file.airframe,
+            airframe,
             uncertainty: file.uncertainty,
             disturbance: file.disturbance.constants(),
             disturbance_signals: file.disturbance.signals(),
@@ -568,6 +584,7 @@ impl Scenario {
             offset_windows,
             recovery,
             loop_settings: lp,
+            flight,
             file,
         })
     }
@@ -596,7 +613,7 @@ impl Scenario {
     pub fn pfc_params(&self) -> PfcParams {
         PfcParams {
             ts: self.control_period,
-            rise_time: self.pfc.rise_time,
+            rise_time: self.pfc.rise_time.at(self.airframe.mach),
             coincidence: CoincidencePoints::new(&self.pfc.coincidence).unwrap_or_default(),
             base_functions: BaseFunctions::from_count(self.pfc.base_functions).unwrap_or_default(),
             u_limit: self.servo.command_limit,
