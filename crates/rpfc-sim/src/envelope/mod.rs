@@ -231,15 +231,7 @@ impl Envelope {
     /// runs, controllers and noise setting).
     pub fn campaign_at(&self, g: usize) -> Result<Campaign, BatchError> {
         let (mach, altitude) = self.condition(g);
-        Ok(Campaign {
-            scenario: scenario_at(&self.scenario, mach, altitude)?,
-            seed: self.seed,
-            mode: self.mode,
-            controllers: self.controllers.clone(),
-            shard: None,
-            equal_noise: self.equal_noise,
-            vary: Vec::new(),
-        })
+        Ok(Campaign { scenario: scenario_at(&self.scenario, mach, altitude)?, ..self.base_campaign() })
     }
 
     fn base_campaign(&self) -> Campaign {
