@@ -38,7 +38,7 @@ impl PyController {
 
     /// What the controller exposes: d_hat (the NDO's [d1, d2, d3] estimate), eso (ESO
     /// states), gain (SDRE's K), each None when the controller has none, and the counts
-    /// fallbacks and bad_measurements.
+    /// fallbacks, bad_measurements and timing_faults (calls off the fixed rate).
     fn telemetry<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let t = self.inner.telemetry();
         let d = PyDict::new(py);
@@ -47,6 +47,7 @@ impl PyController {
         d.set_item("gain", t.gain.map(|v| vec![v[0], v[1], v[2]]))?;
         d.set_item("fallbacks", t.fallbacks)?;
         d.set_item("bad_measurements", t.bad_measurements)?;
+        d.set_item("timing_faults", t.timing_faults)?;
         Ok(d)
     }
 

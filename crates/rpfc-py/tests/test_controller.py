@@ -59,7 +59,7 @@ def test_noisy_replay_and_telemetry():
         us = [c.step(*(float(tr[k][i]) for k in ("t", "alpha_meas", "q_meas", "delta_meas"))) for i in range(len(tr["t"]))]
         assert us == tr["u"].tolist(), name
         tel = c.telemetry()
-        assert set(tel) == {"d_hat", "eso", "gain", "fallbacks", "bad_measurements"}
+        assert set(tel) == {"d_hat", "eso", "gain", "fallbacks", "bad_measurements", "timing_faults"}
         assert (tel["d_hat"] is not None) == (name == "pfc-ndo")
         assert (tel["gain"] is not None) == (name == "sdre")
         assert (tel["eso"] is not None) == (name == "iol-eso")
@@ -69,5 +69,8 @@ def test_noisy_replay_and_telemetry():
     # a non-finite measurement holds the last command and is counted
     u = c.step(0.0, 1.0, 0.0, 0.0)
     assert c.step(0.01, float("nan"), 0.0, 0.0) == u and c.telemetry()["bad_measurements"] == 1
+    # a call 2.5 periods after the last valid sample breaks the fixed-rate contract: counted
+    c.step(0.025, 1.0, 0.0, 0.0)
+    assert c.telemetry()["timing_faults"] == 1
     with pytest.raises(ValueError, match="unknown controller"):
         rpfc.Controller(fig4, "lqr")

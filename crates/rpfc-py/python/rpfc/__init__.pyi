@@ -134,7 +134,7 @@ class Controller:
         """The command u (deg) at time t (s) from the measured alpha (deg), q (deg/s),
         delta (deg); once per control period, t = k Ts."""
     def telemetry(self) -> Dict[str, Any]:
-        """d_hat, eso, gain (lists or None), fallbacks, bad_measurements."""
+        """d_hat, eso, gain (lists or None), fallbacks, bad_measurements, timing_faults."""
     def reset(self) -> None:
         """Back to the initial state."""
     @property
