@@ -31,7 +31,7 @@ def assert_runs_equal_csv(runs, path):
                 assert col[k] == cell
             elif name == "run":
                 assert col.dtype == np.int64 and col[k] == int(cell)
-            elif name == "diverged":
+            elif name in ("diverged", "trim_feasible"):
                 assert col.dtype == np.bool_ and bool(col[k]) == (cell == "true")
             else:
                 want = math.nan if cell == "" else float(cell)
