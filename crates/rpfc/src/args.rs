@@ -100,11 +100,11 @@ pub(crate) enum Command {
     /// The airframe at a Mach number and altitude of the ICAO standard atmosphere: air
     /// data, speed, dynamic pressure, eq (2)'s coefficients, trim and open-loop poles.
     FlightCondition {
-        /// Mach number, in (0, 20] (the model is given for 1.5 to 3).
+        /// Mach number, in [0.05, 20] (the model is given for 1.5 to 3).
         #[arg(long)]
         mach: f64,
         /// Geometric altitude above mean sea level (m), in [-2000, 32161].
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         altitude: f64,
         /// Angle of attack of the trim and the coefficients (deg).
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]

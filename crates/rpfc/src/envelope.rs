@@ -130,7 +130,7 @@ pub(crate) fn prepare_slurm(out: &Path, force: bool, jobs: &Jobs, n: usize, max:
     Ok(ExitCode::SUCCESS)
 }
 
-/// `--mach`'s accepted range (the flight-condition model accepts (0, 20]).
+/// `--mach`'s accepted range (the flight-condition model accepts [0.05, 20]).
 const MACH_RANGE: [f64; 2] = [0.1, 20.0];
 
 pub(crate) fn cmd_envelope(args: EnvelopeArgs) -> Result<ExitCode> {

@@ -92,14 +92,19 @@ fn short(v: f64) -> String {
     }
 }
 
+/// The Mach numbers a flight condition accepts (the model itself is given for 1.5 to 3:
+/// [`MACH_RANGE`]); below 0.05 the dynamic pressure is so small that the trim and the poles
+/// stop being numbers.
+pub const MACH_ACCEPTED: [f64; 2] = [0.05, 20.0];
+
 /// `base` (Table 1's coefficients and geometry) at Mach `mach` and geometric altitude
 /// `altitude` (m): `v`, `rho` and `mach` replaced.
 pub fn airframe_at(base: AirframeParams, mach: f64, altitude: f64) -> Result<AirframeParams, ConditionError> {
-    if !(mach.is_finite() && mach > 0.0 && mach <= 20.0) {
+    if !(mach.is_finite() && (MACH_ACCEPTED[0]..=MACH_ACCEPTED[1]).contains(&mach)) {
         return Err(ConditionError::Invalid {
             field: "mach",
             value: mach,
-            expected: "a Mach number in (0, 20]".into(),
+            expected: format!("a Mach number in [{}, {}]", MACH_ACCEPTED[0], MACH_ACCEPTED[1]),
         });
     }
     // the scenario's `[flight]` and the scheduled controllers use the same function

@@ -15,7 +15,7 @@
 //! stored file (`rpfc run --out`'s `scenario.toml`) does not write `v`, `rho`, `mach`
 //! (they are derived), so it reads back to the same scenario.
 //!
-//! Accepted: `mach` in (0, 20] (the model is the paper's for Mach 1.5 to 3: outside it is
+//! Accepted: `mach` in [0.05, 20] (the model is the paper's for Mach 1.5 to 3: outside it is
 //! extrapolation); `altitude` in the atmosphere's [-2000, 32161] m; a profile of 1 to
 //! [`MAX_PROFILE_POINTS`] points with times in [0, 1e6] s strictly increasing; at every
 //! point the derived coefficients K1, K2, b2 finite and non-zero.
@@ -47,7 +47,7 @@ const MAX_PROFILE_TIME: f64 = 1e6;
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FlightSettings {
-    /// Mach number, in (0, 20], with `altitude`. Absent: `[airframe]`'s condition.
+    /// Mach number, in [0.05, 20], with `altitude`. Absent: `[airframe]`'s condition.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mach: Option<f64>,
     /// Geometric altitude (m), in [-2000, 32161], with `mach`.
@@ -365,8 +365,9 @@ pub(super) fn validate_flight(
 /// Mach and altitude of a condition (`field` names it, `shown` is the value as given),
 /// and the derived coefficients there.
 fn check_condition(c: &Checker, field: &str, mach: f64, altitude: f64, shown: &str) -> Result<(), ScenarioError> {
-    if !(mach.is_finite() && mach > 0.0 && mach <= 20.0) {
-        return Err(c.fail(field, shown, "a Mach number in (0, 20]"));
+    let [lo, hi] = crate::analysis::condition::MACH_ACCEPTED;
+    if !(mach.is_finite() && (lo..=hi).contains(&mach)) {
+        return Err(c.fail(field, shown, &format!("a Mach number in [{}, {}]", num(lo), num(hi))));
     }
     if !(altitude.is_finite() && (atmosphere::MIN_ALTITUDE..=atmosphere::MAX_ALTITUDE).contains(&altitude)) {
         let (field, shown) =

@@ -369,7 +369,7 @@ impl Scenario {
         c.positive("servo.position_limit", s.position_limit, 90.0, "deg")?;
         c.positive("servo.rate_limit", s.rate_limit, 1e5, "deg/s")?;
         c.positive("servo.command_limit", s.command_limit, 90.0, "deg")?;
-        validate_hardware::servo(&c, s, h)?;
+        validate_hardware::servo(&c, s, h, file.uncertainty.tau)?;
         validate_hardware::sensors(&c, &file.sensor, duration)?;
         if let Some(g) = &file.gust {
             validate_hardware::gust(&c, g)?;

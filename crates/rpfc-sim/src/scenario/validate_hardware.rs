@@ -92,7 +92,7 @@ fn signal(
 
 /// `[servo] model`: the second-order servo needs its natural frequency and damping, and
 /// the RK4 step must resolve it; the first-order one takes neither.
-pub(super) fn servo(c: &Checker, s: &ServoLimits, h: f64) -> Result<(), ScenarioError> {
+pub(super) fn servo(c: &Checker, s: &ServoLimits, h: f64, tau_uncertainty: f64) -> Result<(), ScenarioError> {
     match s.model {
         ServoModel::FirstOrder => {
             for (name, v) in [("servo.natural_frequency", s.natural_frequency), ("servo.damping", s.damping)] {
@@ -122,17 +122,26 @@ pub(super) fn servo(c: &Checker, s: &ServoLimits, h: f64) -> Result<(), Scenario
                 ));
             };
             c.positive("servo.natural_frequency", wn, 1e4, "rad/s")?;
-            if wn * h > 0.5 {
+            c.positive("servo.damping", zeta, 10.0, "")?;
+            // RK4 must resolve the servo's fastest pole, wn (zeta + sqrt(zeta^2 - 1)) for an
+            // overdamped servo, at the fastest servo the time-constant uncertainty gives
+            // (1 - |Δτ|, also a campaign's worst draw)
+            let t = tau_uncertainty;
+            let scale = if t.abs() < 1.0 { 1.0 - t.abs() } else { 1.0 + t };
+            let fast = wn / scale * (zeta + (zeta * zeta - 1.0).max(0.0).sqrt()).max(1.0);
+            if fast * h > 0.5 {
                 return Err(c.fail(
                     "servo.natural_frequency",
                     num(wn),
                     &format!(
-                        "at most 0.5 / integration_step = {} rad/s (RK4 resolves the servo; lower integration_step)",
+                        "a servo whose fastest pole, {} rad/s with damping {} and Δτ = ±{}, is at most 0.5 / integration_step = {} rad/s (RK4 resolves the servo; lower integration_step)",
+                        num((fast * 1e3).round() / 1e3),
+                        num(zeta),
+                        num(tau_uncertainty.abs()),
                         num(0.5 / h)
                     ),
                 ));
             }
-            c.positive("servo.damping", zeta, 10.0, "")?;
             Ok(())
         }
     }
@@ -153,6 +162,9 @@ pub(super) fn sensors(c: &Checker, s: &SensorSettings, duration: f64) -> Result<
             return Err(c.fail(&f("delay"), ch.delay, "a whole number of control periods in 0..=1000"));
         }
         c.range(&f("quantization"), ch.quantization, B::In(0.0), B::In(10.0), unit)?;
+        if ch.quantization > 0.0 && ch.quantization < 1e-9 {
+            return Err(c.fail(&f("quantization"), num(ch.quantization), &format!("0 (none) or a step in [1e-9, 10] {unit}")));
+        }
         c.range(&f("dropout_rate"), ch.dropout_rate, B::In(0.0), B::In(1.0), "")?;
         if ch.dropouts.len() > MAX_DROPOUTS {
             return Err(c.fail(&f("dropouts"), format!("{} times", ch.dropouts.len()), "at most 100000 times"));
