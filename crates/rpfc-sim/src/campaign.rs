@@ -184,7 +184,11 @@ impl Campaign {
             &self.scenario
         } else {
             let plan = VaryPlan::new(&self.vary);
-            varied = vary::scenario_at(&self.scenario, &plan.extra, &extra).map_err(|e| invalid("--vary", i, &e))?;
+            varied = vary::scenario_at(&self.scenario, &plan.extra, &extra).map_err(|e| {
+                let values: Vec<String> =
+                    plan.extra.iter().zip(&extra).map(|(k, v)| format!("{}={v:?}", k.key)).collect();
+                invalid(&format!("--vary (run {i})"), values.join(" "), &format!("a value the scenario accepts ({e})"))
+            })?;
             &varied
         };
         let plant = Plant::new(

@@ -68,6 +68,40 @@ pub enum AnalysisError {
     /// The batch engine could not run the sweep (e.g. its thread pool).
     #[error("{0}")]
     Batch(String),
+    /// The scenario has hardware the linear model does not have ([`unmodelled`]).
+    #[error("the linear analysis models the paper's loop (ideal sensors, the first-order servo, no transport delay, constant disturbances, still air, a fixed flight condition); this scenario has {0}: remove these for the margins, or fly the scenario with rpfc run")]
+    Unmodelled(String),
+}
+
+/// The scenario keys that the linearization does not model (`[sensor.*]` tables, a
+/// second-order servo, `[loop]`, time-varying disturbances, a gust, a `[flight]` profile),
+/// or `None`: margins of such a scenario would silently be the ideal loop's.
+pub fn unmodelled(scenario: &Scenario) -> Option<String> {
+    let mut found = Vec::new();
+    let s = &scenario.sensor;
+    for (name, ch) in [("alpha", &s.alpha), ("q", &s.q), ("delta", &s.delta)] {
+        if ch.as_ref().is_some_and(|c| !c.is_ideal()) {
+            found.push(format!("[sensor.{name}]"));
+        }
+    }
+    if !scenario.servo.model.is_first_order() {
+        found.push("[servo] model = \"second-order\"".into());
+    }
+    if !scenario.loop_settings.is_default() {
+        found.push("[loop] input_gain / input_delay".into());
+    }
+    for (i, d) in scenario.disturbance_signals.iter().enumerate() {
+        if d.is_some() {
+            found.push(format!("a time-varying [disturbance] d{}", i + 1));
+        }
+    }
+    if scenario.gust.is_some() {
+        found.push("[gust]".into());
+    }
+    if scenario.flight.as_ref().is_some_and(|f| f.is_profile()) {
+        found.push("a [flight] profile".into());
+    }
+    (!found.is_empty()).then(|| found.join(", "))
 }
 
 /// The operating point as reported.
@@ -229,6 +263,9 @@ pub fn analyze_plant(
     kind: ControllerKind,
     alpha: f64,
 ) -> Result<Analysis, AnalysisError> {
+    if let Some(what) = unmodelled(scenario) {
+        return Err(AnalysisError::Unmodelled(what));
+    }
     let op = trim::settle(scenario, plant, kind, alpha, &TrimSettings::default())?;
     analyze_at(scenario, plant, signs, kind, op)
 }
@@ -242,6 +279,9 @@ pub fn analyze_at(
     kind: ControllerKind,
     op: OperatingPoint,
 ) -> Result<Analysis, AnalysisError> {
+    if let Some(what) = unmodelled(scenario) {
+        return Err(AnalysisError::Unmodelled(what));
+    }
     let alpha = op.alpha_c;
     let trim = TrimReport {
         settled: op.settled,
@@ -332,6 +372,28 @@ pub fn margins_at(scenario: &Scenario, kind: ControllerKind, alpha: f64) -> Resu
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Margins refuse a scenario whose hardware the linear model does not have (they would
+    /// silently be the ideal loop's), and name what it has.
+    #[test]
+    fn unmodelled_hardware_is_refused() {
+        let base = crate::scenario::presets::get("fig2").unwrap();
+        assert_eq!(unmodelled(&Scenario::load("fig2").unwrap()), None);
+        for (extra, name) in [
+            ("[loop]\ninput_delay = 0.005\n", "[loop]"),
+            ("[sensor.alpha]\ndelay = 2\n", "[sensor.alpha]"),
+            ("[gust]\nkind = \"dryden\"\nsigma = 3.0\nlength = 533.4\n", "[gust]"),
+        ] {
+            let sc = Scenario::from_toml(&format!("{base}\n{extra}"), "t.toml", "t").unwrap();
+            match margins_at(&sc, ControllerKind::PfcNdo, 0.0) {
+                Err(AnalysisError::Unmodelled(what)) => assert!(what.contains(name), "{what}"),
+                other => panic!("{extra}: {other:?}"),
+            }
+        }
+        // an ideal sensor table is the ideal loop
+        let sc = Scenario::from_toml(&format!("{base}\n[sensor.q]\nbias = 0.0\n"), "t.toml", "t").unwrap();
+        assert_eq!(unmodelled(&sc), None);
+    }
 
     /// The linearization of each controller equals the nonlinear loop's frequency
     /// response measured with a small sine at the plant input: magnitude within 2 %,

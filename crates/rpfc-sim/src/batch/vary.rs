@@ -109,9 +109,9 @@ impl std::str::FromStr for Vary {
 
 impl std::fmt::Display for Vary {
     fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-        write!(f, "{}={}:{}", self.key, self.lo, self.hi)?;
+        write!(f, "{}={:?}:{:?}", self.key, self.lo, self.hi)?;
         match self.step {
-            Some(s) => write!(f, ":{s}"),
+            Some(s) => write!(f, ":{s:?}"),
             None => Ok(()),
         }
     }
@@ -166,7 +166,20 @@ fn set_key(value: &mut toml::Value, key: &str, v: f64) -> Result<(), String> {
         let table = at.as_table_mut().ok_or_else(|| format!("{key}: {part} is inside a value, not a table"))?;
         if parts.peek().is_none() {
             match table.get(part) {
-                None | Some(toml::Value::Float(_)) | Some(toml::Value::Integer(_)) => {
+                // a whole-number key stays whole (the value is rounded: give a STEP of 1)
+                Some(toml::Value::Integer(_)) => {
+                    if !(v.is_finite() && v.abs() < 9.0e15) {
+                        return Err(format!("{key} = {v:?}: not a whole number the scenario can hold"));
+                    }
+                    table.insert(part.to_string(), toml::Value::Integer(v.round() as i64));
+                    return Ok(());
+                }
+                // an absent key: a whole value is written whole (a float key reads it too)
+                None if v.fract() == 0.0 && v.abs() < 9.0e15 => {
+                    table.insert(part.to_string(), toml::Value::Integer(v as i64));
+                    return Ok(());
+                }
+                None | Some(toml::Value::Float(_)) => {
                     table.insert(part.to_string(), toml::Value::Float(v));
                     return Ok(());
                 }
@@ -184,13 +197,18 @@ pub fn apply(file: &ScenarioFile, extra: &[Vary], values: &[f64]) -> Result<Scen
     for (k, x) in extra.iter().zip(values) {
         set_key(&mut v, &k.key, *x)?;
     }
-    v.try_into().map_err(|e: toml::de::Error| e.message().to_string())
+    v.try_into().map_err(|e: toml::de::Error| one_line(e.message()))
+}
+
+/// A message on one line (toml's may span several).
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
 /// The scenario of a run: `scenario` with the extra keys at `values`, validated.
 pub fn scenario_at(scenario: &Scenario, extra: &[Vary], values: &[f64]) -> Result<Scenario, String> {
     let file = apply(&scenario.file, extra, values)?;
-    Scenario::validate(file, "--vary", &scenario.name).map_err(|e| e.to_string())
+    Scenario::validate(file, "--vary", &scenario.name).map_err(|e| one_line(&e.to_string()))
 }
 
 /// Check `vary` for a campaign on `scenario`: known, numeric keys, each once; paper
@@ -248,8 +266,9 @@ mod tests {
         let g: Vary = "loop.input_delay=0:0.02:0.001".parse().unwrap();
         assert_eq!(
             (g.on_grid(0.01749), g.on_grid(0.0171), g.to_string()),
-            (0.017, 0.017, "loop.input_delay=0:0.02:0.001".into())
+            (0.017, 0.017, "loop.input_delay=0.0:0.02:0.001".into())
         );
+        assert_eq!("k.x=1:1e308".parse::<Vary>().unwrap().to_string(), "k.x=1.0:1e308", "no 309-digit echo");
         assert!("x".parse::<Vary>().is_err());
         assert!("Loop.x=0:1".parse::<Vary>().is_err());
         let sc = Scenario::load("fig2").unwrap();
@@ -260,6 +279,11 @@ mod tests {
         assert!(check(&sc, std::slice::from_ref(&v), false).unwrap_err().to_string().contains("KEY=LO:HI:STEP"));
         check(&sc, std::slice::from_ref(&v), true).unwrap();
         check(&sc, &[g], false).unwrap();
+        // a whole-number key takes whole values; errors stay on one line
+        let d: Vary = "sensor.alpha.delay=0:10:1".parse().unwrap();
+        assert_eq!(scenario_at(&sc, &[d], &[3.0]).unwrap().sensor.alpha.unwrap().delay, 3);
+        let e = check(&sc, &["reference.preview=0:1".parse().unwrap()], false).unwrap_err().to_string();
+        assert!(!e.contains('\n'), "{e}");
         // a key that is not a number, an unknown key, a value the scenario refuses
         let bad = |s: &str| check(&sc, &[s.parse().unwrap()], false).unwrap_err().to_string();
         assert!(bad("reference.kind=0:1").contains("not a number"), "{}", bad("reference.kind=0:1"));

@@ -249,6 +249,13 @@ impl Envelope {
     /// Check the settings (the campaign's, the grid, the shard, every point's condition).
     pub fn validate(&self) -> Result<(), BatchError> {
         self.base_campaign().validate()?;
+        if self.scenario.flight.as_ref().is_some_and(|f| f.is_profile()) {
+            return Err(invalid(
+                "--scenario",
+                &self.scenario.name,
+                "a scenario without a [flight] profile (an envelope flies each grid point at a fixed condition)",
+            ));
+        }
         if self.mach.is_empty() || self.altitude.is_empty() {
             return Err(invalid("--mach / --altitude", "(none)", "at least one value each"));
         }

@@ -163,7 +163,11 @@ pub(super) fn sensors(c: &Checker, s: &SensorSettings, duration: f64) -> Result<
         }
         c.range(&f("quantization"), ch.quantization, B::In(0.0), B::In(10.0), unit)?;
         if ch.quantization > 0.0 && ch.quantization < 1e-9 {
-            return Err(c.fail(&f("quantization"), num(ch.quantization), &format!("0 (none) or a step in [1e-9, 10] {unit}")));
+            return Err(c.fail(
+                &f("quantization"),
+                num(ch.quantization),
+                &format!("0 (none) or a step in [1e-9, 10] {unit}"),
+            ));
         }
         c.range(&f("dropout_rate"), ch.dropout_rate, B::In(0.0), B::In(1.0), "")?;
         if ch.dropouts.len() > MAX_DROPOUTS {
