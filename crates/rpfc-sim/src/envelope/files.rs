@@ -221,6 +221,22 @@ impl EnvelopeRow {
         if row.diverged > row.runs {
             return Err(format!("diverged = {} > runs = {}", row.diverged, row.runs));
         }
+        // the statistics are magnitudes (never -0), and a median is not above its maximum
+        for (name, v) in [
+            ("iae_p50", row.iae_p50),
+            ("iae_max", row.iae_max),
+            ("max_abs_offset_max", row.max_abs_offset_max),
+            ("max_abs_u_max", row.max_abs_u_max),
+        ] {
+            if v.is_some_and(|v| v.is_sign_negative()) {
+                return Err(format!("{name} = {}: expected a magnitude >= 0", v.unwrap_or_default()));
+            }
+        }
+        if let (Some(p50), Some(max)) = (row.iae_p50, row.iae_max) {
+            if p50 > max {
+                return Err(format!("iae_p50 = {p50} > iae_max = {max}"));
+            }
+        }
         Ok(row)
     }
 }

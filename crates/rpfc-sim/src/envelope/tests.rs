@@ -139,6 +139,17 @@ fn rows_round_trip_and_bad_rows_are_refused() {
         let e = EnvelopeRow::parse(&bad, false).unwrap_err();
         assert!(e.contains(what), "{bad}: {e}");
     }
+    // a forged -0 maximum, and a median above its maximum
+    let f: Vec<&str> = line.split(',').collect();
+    let with = |j: usize, v: &str| {
+        let mut g = f.clone();
+        g[j] = v;
+        g.join(",")
+    };
+    assert!(EnvelopeRow::parse(&with(6, "-0"), false).unwrap_err().contains("iae_max"));
+    let p50: f64 = f[5].parse().unwrap();
+    let lower = format!("{}", p50 / 2.0);
+    assert!(EnvelopeRow::parse(&with(6, &lower), false).unwrap_err().contains("iae_p50"));
 }
 
 #[test]
