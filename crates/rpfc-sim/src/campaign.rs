@@ -178,12 +178,12 @@ impl Campaign {
     /// Run run `i` with every controller (no trace is kept: the samples stream into the
     /// online metrics).
     pub fn run_one(&self, i: usize) -> Result<Vec<RunRecord>, CampaignError> {
-        let (p, extra, signs) = self.sample_varied(i);
+        let plan = VaryPlan::new(&self.vary);
+        let (p, extra, signs) = batch::plan::sample_varied(self.seed, self.mode, &bounds(&self.scenario), &plan, i);
         let varied;
         let sc = if extra.is_empty() {
             &self.scenario
         } else {
-            let plan = VaryPlan::new(&self.vary);
             varied = vary::scenario_at(&self.scenario, &plan.extra, &extra).map_err(|e| {
                 let values: Vec<String> =
                     plan.extra.iter().zip(&extra).map(|(k, v)| format!("{}={v:?}", k.key)).collect();

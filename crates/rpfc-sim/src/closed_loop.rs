@@ -300,7 +300,7 @@ pub fn simulate_from(
     let mut x = start.x;
     let mut input = PlantInput::new(scenario, start.u_before);
     // the realism tables, if the scenario has any (none: the paper's loop, unchanged)
-    let mut hw = Some(Hardware::new(scenario, plant, noise)).filter(|hw| !hw.is_ideal());
+    let mut hw = Hardware::of(scenario, plant, noise);
     // the second-order servo's velocity state (deg/s), from rest
     let mut servo_rate = 0.0;
     let mut termination = Termination::Completed;

@@ -221,15 +221,7 @@ impl Controller for IolEso {
     }
 
     fn schedule(&mut self, air: &AirData) {
-        if !air.is_finite() {
-            self.state.bad_air_data();
-            return;
-        }
-        let Some(c) = self.memo.moved(air) else { return };
-        let Some(af) = self.airframe.at_condition(&c) else {
-            self.state.fallback();
-            return;
-        };
+        let Some(af) = self.state.rescheduled(&mut self.memo, &self.airframe, air) else { return };
         let b0 = af.b2() / af.tau();
         if self.eso.set_b0(b0) {
             self.airframe = af;

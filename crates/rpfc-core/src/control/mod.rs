@@ -190,6 +190,29 @@ impl CommandState {
         self.bad_measurements = self.bad_measurements.saturating_add(1);
     }
 
+    /// The design model at the told condition `air`, the one step every scheduled
+    /// controller shares: `None` when there is nothing to change (the condition did not move
+    /// since `memo` last saw it), when the condition is not finite (counted as a bad
+    /// measurement, ignored) or when the model cannot be evaluated there (counted as a
+    /// fallback: the current model is kept).
+    pub fn rescheduled(
+        &mut self,
+        memo: &mut crate::schedule::Memo,
+        airframe: &crate::Airframe,
+        air: &AirData,
+    ) -> Option<crate::Airframe> {
+        if !air.is_finite() {
+            self.bad_air_data();
+            return None;
+        }
+        let c = memo.moved(air)?;
+        let af = airframe.at_condition(&c);
+        if af.is_none() {
+            self.fallback();
+        }
+        af
+    }
+
     /// The counters as telemetry (other fields empty).
     pub fn telemetry(&self) -> Telemetry {
         Telemetry { fallbacks: self.fallbacks, bad_measurements: self.bad_measurements, ..Telemetry::default() }

@@ -384,21 +384,13 @@ impl Controller for Pfc {
     }
 
     fn schedule(&mut self, air: &AirData) {
-        if !air.is_finite() {
-            self.state.bad_air_data();
-            return;
-        }
-        let Some(c) = self.memo.moved(air) else { return };
-        let Some(af) = self.airframe.at_condition(&c) else {
-            self.state.fallback();
-            return;
-        };
+        let Some(af) = self.state.rescheduled(&mut self.memo, &self.airframe, air) else { return };
         self.airframe = af;
         if let Some(ndo) = self.ndo.as_mut() {
             ndo.set_airframe(af);
         }
         if let Some(table) = &self.rise_time_schedule {
-            let tr = table.at(c.mach);
+            let tr = table.at(af.params().mach);
             if tr.is_finite() && tr > 0.0 {
                 self.params.rise_time = tr;
                 self.beta_powers = beta_powers(self.params.ts, tr, &self.params.coincidence);

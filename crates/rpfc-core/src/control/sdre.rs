@@ -150,14 +150,8 @@ impl Controller for Sdre {
     }
 
     fn schedule(&mut self, air: &AirData) {
-        if !air.is_finite() {
-            self.state.bad_air_data();
-            return;
-        }
-        let Some(c) = self.memo.moved(air) else { return };
-        match self.airframe.at_condition(&c) {
-            Some(af) => self.airframe = af,
-            None => self.state.fallback(),
+        if let Some(af) = self.state.rescheduled(&mut self.memo, &self.airframe, air) {
+            self.airframe = af;
         }
     }
 }

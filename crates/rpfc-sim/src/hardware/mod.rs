@@ -60,8 +60,18 @@ impl Hardware {
         Self { sensors, exogenous, servo }
     }
 
-    /// Whether the scenario has none of it (the ideal loop).
-    pub fn is_ideal(&self) -> bool {
-        self.sensors.is_ideal() && !self.exogenous.is_active() && self.servo.is_none()
+    /// The hardware of `scenario`, or `None` when it has none (the paper's loop: nothing is
+    /// built, no stream is seeded).
+    pub fn of(scenario: &Scenario, plant: &Plant, noise: &NoiseStream) -> Option<Self> {
+        (!Self::is_ideal_scenario(scenario)).then(|| Self::new(scenario, plant, noise))
+    }
+
+    /// Whether `scenario` has none of it: ideal sensors, no time-varying disturbance, still
+    /// air, the first-order servo.
+    pub fn is_ideal_scenario(scenario: &Scenario) -> bool {
+        scenario.sensor.is_ideal()
+            && scenario.disturbance_signals.iter().all(Option::is_none)
+            && scenario.gust.is_none()
+            && scenario.servo.model.is_first_order()
     }
 }

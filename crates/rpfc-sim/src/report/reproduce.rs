@@ -164,8 +164,8 @@ pub fn write_report(
     dir.write("robustness.csv", robust.csv())?;
     dir.write("robustness.svg", robustness_plot::svg(&robust)?)?;
     dir.write("robustness.png", robustness_plot::png(&robust)?)?;
-    for c in robustness::conditions()? {
-        dir.write(format!("robustness/{}.toml", c.name), c.scenario.to_toml())?;
+    for (name, toml) in &robust.files {
+        dir.write(format!("robustness/{name}.toml"), toml)?;
     }
     let all: Vec<Metrics> = results.iter().flat_map(|r| r.entries.iter().map(|e| e.metrics.clone())).collect();
     dir.write("summary.csv", compare::summary_csv(&all))?;

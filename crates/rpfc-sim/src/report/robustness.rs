@@ -97,8 +97,8 @@ pub fn conditions() -> Result<Vec<Condition>, ReportError> {
 }
 
 /// Fly `kind` on `scenario` (its own noise stream) and return the metrics only.
-fn fly(scenario: &Scenario, kind: ControllerKind) -> Result<Metrics, ReportError> {
-    let mut c = kind.build(scenario).map_err(ReportError::Param)?;
+fn fly(scenario: &Scenario, kind: ControllerKind) -> Result<Metrics, rpfc_core::control::ParamError> {
+    let mut c = kind.build(scenario)?;
     let mut noise = NoiseStream::new(scenario.seed, scenario.noise.stream);
     let mut online = Online::new(scenario);
     let end = simulate_into(scenario, &scenario.plant(), &mut c, kind.noise_std(scenario), &mut noise, &mut online);
@@ -125,6 +125,8 @@ pub struct Robustness {
     pub rows: Vec<Row>,
     /// Per controller, the scan: `(delay ms, metrics)`.
     pub scan: Vec<(ControllerKind, Vec<(u32, Metrics)>)>,
+    /// Each condition's name and scenario file (`robustness/<name>.toml`).
+    pub files: Vec<(&'static str, String)>,
 }
 
 /// Fly every condition and the delay scan (in parallel threads; each run deterministic).
@@ -137,27 +139,37 @@ pub fn run() -> Result<Robustness, ReportError> {
     }
     let cases: Vec<(usize, ControllerKind)> =
         (0..conds.len() + scan_scenarios.len()).flat_map(|i| ControllerKind::ALL.map(|k| (i, k))).collect();
-    let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).min(8);
-    let chunk = cases.len().div_ceil(threads);
     let scenario_of = |i: usize| if i < conds.len() { &conds[i].scenario } else { &scan_scenarios[i - conds.len()].1 };
-    let results: Vec<Result<Metrics, ReportError>> = std::thread::scope(|s| {
-        let handles: Vec<_> = cases
-            .chunks(chunk.max(1))
-            .map(|part| s.spawn(move || part.iter().map(|&(i, k)| fly(scenario_of(i), k)).collect::<Vec<_>>()))
-            .collect();
-        handles.into_iter().flat_map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))).collect()
-    });
+    // the batch engine runs them (threads, results in order)
+    let mut results = Vec::with_capacity(cases.len());
+    crate::batch::for_each_ordered(
+        &crate::batch::Exec::threads(None),
+        [0, cases.len()],
+        &std::sync::atomic::AtomicUsize::new(0),
+        |j| {
+            let (i, k) = cases[j];
+            fly(scenario_of(i), k).map_err(crate::batch::BatchError::Param)
+        },
+        |_, m| {
+            results.push(m);
+            Ok(())
+        },
+    )
+    .map_err(|e| match e {
+        crate::batch::BatchError::Param(p) => ReportError::Param(p),
+        other => ReportError::Analysis(format!("robustness runs: {other}")),
+    })?;
     let mut rows = Vec::new();
     let mut scan: Vec<(ControllerKind, Vec<(u32, Metrics)>)> = ControllerKind::ALL.map(|k| (k, Vec::new())).to_vec();
     for (&(i, kind), m) in cases.iter().zip(results) {
-        let m = m?;
         if i < conds.len() {
             rows.push(Row { condition: conds[i].name, what: conds[i].what, kind, metrics: m });
         } else if let Some(slot) = scan.iter_mut().find(|(k, _)| *k == kind) {
             slot.1.push((scan_scenarios[i - conds.len()].0, m));
         }
     }
-    Ok(Robustness { rows, scan })
+    let files = conds.iter().map(|c| (c.name, c.scenario.to_toml())).collect();
+    Ok(Robustness { rows, scan, files })
 }
 
 /// Whether a delayed run failed against the undelayed one (see the module docs).
