@@ -158,6 +158,14 @@ fn table(md: &str, first: &[&str]) -> Table {
         .unwrap_or_else(|| panic!("no table with header {first:?}"))
 }
 
+/// The table of `md` whose header starts with `first`, which must have `rows` rows (a
+/// table that lost or gained a row no longer matches what this file checks).
+fn table_of(md: &str, first: &[&str], rows: usize) -> Table {
+    let t = table(md, first);
+    assert_eq!(t.rows.len(), rows, "the table {first:?} has {} rows: update tests/docs.rs", t.rows.len());
+    t
+}
+
 // ---------------------------------------------------------------------------------------
 // Numbers as printed
 
@@ -292,6 +300,32 @@ fn scenario_file(tmp: &Path, preset: &str, name: &str, edits: &[(&str, &str)], e
     path.to_str().unwrap().to_string()
 }
 
+/// `text` (a scenario) without the tables whose header starts with one of `tables`.
+fn drop_tables(text: &str, tables: &[&str]) -> String {
+    let mut out = String::new();
+    let mut skip = false;
+    for line in text.lines() {
+        let l = line.trim();
+        if l.starts_with('[') {
+            skip = tables.iter().any(|t| l.starts_with(t));
+        }
+        if !skip {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// The rows of a CSV file, each a map from column to cell.
+fn csv_rows(path: &Path) -> Vec<BTreeMap<String, String>> {
+    let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let head = r.headers().unwrap().clone();
+    r.records()
+        .map(|rec| head.iter().zip(rec.unwrap().iter()).map(|(h, v)| (h.to_string(), v.to_string())).collect())
+        .collect()
+}
+
 /// The docs' label of a controller.
 fn kind_of(label: &str) -> &'static str {
     match label {
@@ -377,8 +411,7 @@ fn results_and_findings_are_the_commands() {
     for p in ["fig2", "fig3", "fig4", "fig5", "fig6", "fig7"] {
         runs.insert(p, compare(t, p, p, &[]));
     }
-    let tab = table(&doc, &["preset", "PFC max abs offset"]);
-    assert_eq!(tab.rows.len(), 6);
+    let tab = table_of(&doc, &["preset", "PFC max abs offset"], 6);
     for row in &tab.rows {
         let m = &runs[row[0].as_str()];
         let what = |c: usize| format!("results.md {} {}", row[0], tab.header[c]);
@@ -406,17 +439,13 @@ fn results_and_findings_are_the_commands() {
             .iter()
             .map(|o| (o["t0"].as_f64().unwrap(), o["t1"].as_f64().unwrap()))
             .collect();
-        let mut r = csv::Reader::from_path(t.join("fig4/pfc-ndo/trace.csv")).unwrap();
-        let head = r.headers().unwrap().clone();
-        let (it, ic) = (head.iter().position(|h| h == "t").unwrap(), head.iter().position(|h| h == ch).unwrap());
-        let v: Vec<f64> = r
-            .records()
-            .map(|rec| rec.unwrap())
-            .filter(|rec| {
-                let tt: f64 = rec[it].parse().unwrap();
+        let v: Vec<f64> = csv_rows(&t.join("fig4/pfc-ndo/trace.csv"))
+            .iter()
+            .filter(|row| {
+                let tt: f64 = row["t"].parse().unwrap();
                 windows.iter().any(|(a, b)| tt >= a - 1e-9 && tt <= b + 1e-9)
             })
-            .map(|rec| rec[ic].parse().unwrap())
+            .map(|row| row[ch].parse().unwrap())
             .collect();
         (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
     };
@@ -489,8 +518,7 @@ fn robustness_and_latency_are_the_commands() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
     let doc = read("docs/results.md");
-    let tab = table(&doc, &["condition", "PFC", "PFC + NDO"]);
-    assert_eq!(tab.rows.len(), 7);
+    let tab = table_of(&doc, &["condition", "PFC", "PFC + NDO"], 7);
     let mut by = BTreeMap::new();
     for (i, row) in tab.rows.iter().enumerate() {
         let m = compare(t, &format!("cond-{i}"), &condition(t, &row[0]), &[]);
@@ -594,24 +622,12 @@ fn the_climb_is_the_command() {
     // the climb without measurement noise: the [noise] table dropped (the air data keep
     // their bias and noise)
     let climb = rpfc(&["scenarios", "show", "climb"]);
-    let mut quiet = String::new();
-    let mut skip = false;
-    for line in climb.lines() {
-        let l = line.trim();
-        if l.starts_with('[') {
-            skip = l.starts_with("[noise]");
-        }
-        if !skip {
-            quiet.push_str(line);
-            quiet.push('\n');
-        }
-    }
+    let quiet = drop_tables(&climb, &["[noise]"]);
     let quiet_file = t.join("climb-quiet.toml");
     std::fs::write(&quiet_file, &quiet).unwrap();
     let calm = compare(t, "climb-quiet", quiet_file.to_str().unwrap(), &[]);
     let (frozen_noisy, frozen_calm) = (frozen(&climb), frozen(&quiet));
-    let tab = table(&doc, &["controller", "IAE (deg s)", "max offset (deg)"]);
-    assert_eq!(tab.rows.len(), 4);
+    let tab = table_of(&doc, &["controller", "IAE (deg s)", "max offset (deg)"], 4);
     for row in &tab.rows {
         let k = kind_of(&row[0]);
         let m = &noisy[k];
@@ -697,19 +713,7 @@ fn corner_file(t: &Path, signs: &str) -> String {
         signs.chars().map(|c| if c == '-' { -1.0 } else { 1.0 }).collect()
     };
     assert_eq!(sign.len(), 8, "{signs}");
-    let text = rpfc(&["scenarios", "show", "fig2"]);
-    let mut out = String::new();
-    let mut skip = false;
-    for line in text.lines() {
-        let l = line.trim();
-        if l.starts_with('[') {
-            skip = l.starts_with("[uncertainty]") || l.starts_with("[disturbance]");
-        }
-        if !skip {
-            out.push_str(line);
-            out.push('\n');
-        }
-    }
+    let mut out = drop_tables(&rpfc(&["scenarios", "show", "fig2"]), &["[uncertainty]", "[disturbance]"]);
     out.push_str("\n[uncertainty]\n");
     for j in 0..5 {
         out.push_str(&format!("{} = {:?}\n", keys[j], sign[j] * bounds[j]));
@@ -752,18 +756,12 @@ fn the_margins_tables_are_the_command() {
     for plant in ["nominal", "fig2", "fig3"] {
         let out = t.join(format!("m0-{plant}"));
         rpfc(&["margins", "-s", plant, "--alpha", "0", "--out", out.to_str().unwrap()]);
-        let mut r = csv::Reader::from_path(out.join("margins.csv")).unwrap();
-        let head = r.headers().unwrap().clone();
-        for rec in r.records() {
-            let rec = rec.unwrap();
-            let row: BTreeMap<String, String> =
-                head.iter().zip(rec.iter()).map(|(h, v)| (h.to_string(), v.to_string())).collect();
+        for row in csv_rows(&out.join("margins.csv")) {
             csvs.insert((plant.to_string(), row["controller"].clone()), row);
         }
     }
     let num = |row: &BTreeMap<String, String>, k: &str| row[k].parse::<f64>().ok();
-    let tab = table(&doc, &["plant", "controller", "lower GM (dB)"]);
-    assert_eq!(tab.rows.len(), 12);
+    let tab = table_of(&doc, &["plant", "controller", "lower GM (dB)"], 12);
     for r in &tab.rows {
         let row = &csvs[&(r[0].clone(), kind_of(&r[1]).to_string())];
         let w = |c: usize| format!("margins {} {} {}", r[0], r[1], tab.header[c]);
@@ -822,8 +820,7 @@ fn the_worst_corners_are_the_command() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
     let doc = read("docs/margins.md");
-    let tab = table(&doc, &["controller", "alpha (deg)", "lower GM (dB)"]);
-    assert_eq!(tab.rows.len(), 8);
+    let tab = table_of(&doc, &["controller", "alpha (deg)", "lower GM (dB)"], 8);
     let mut at: BTreeMap<(String, String, String), String> = BTreeMap::new();
     for r in &tab.rows {
         let (kind, alpha) = (kind_of(&r[0]), r[1].clone());
@@ -851,12 +848,7 @@ fn the_worst_corners_are_the_command() {
     // operating point
     let out = t.join("pfc-10");
     rpfc(&["margins", "-s", "fig2", "-c", "pfc", "--alpha", "10", "--corners", "--out", out.to_str().unwrap()]);
-    let mut r = csv::Reader::from_path(out.join("margins.csv")).unwrap();
-    let head = r.headers().unwrap().clone();
-    let rows: Vec<BTreeMap<String, String>> = r
-        .records()
-        .map(|rec| head.iter().zip(rec.unwrap().iter()).map(|(h, v)| (h.to_string(), v.to_string())).collect())
-        .collect();
+    let rows = csv_rows(&out.join("margins.csv"));
     assert_eq!(rows.len(), 257);
     let infeasible: Vec<&String> = rows.iter().filter(|r| r["trim_feasible"] == "false").map(|r| &r["signs"]).collect();
     let text = flat(&doc);
