@@ -8,7 +8,7 @@ use super::*;
 ///
 /// Immutable: `replace` returns a new scenario. Make one with `Scenario.preset("fig4")`,
 /// `Scenario.from_toml(text)` or `Scenario.from_file(path)`; the keys, units and ranges
-/// are those of the scenario TOML files (see the README, `rpfc scenarios show fig4`).
+/// are those of the scenario TOML files (see `docs/scenario-format.md`, `rpfc scenarios show fig4`).
 #[pyclass(module = "rpfc", name = "Scenario", frozen)]
 pub(crate) struct PyScenario {
     pub(crate) inner: SimScenario,

@@ -44,7 +44,7 @@ fn hostile_number() -> impl Strategy<Value = String> {
 }
 
 /// `(table, key, lo, hi, integer)`: the keys the hostile scenarios set, with the range
-/// validation accepts (README, scenario format), so that values at and inside the bounds
+/// validation accepts (`docs/scenario-format.md`), so that values at and inside the bounds
 /// are flown too: an accepted scenario must still record only finite numbers.
 const KEYS: &[(&str, &str, f64, f64, bool)] = &[
     ("", "duration", 0.01, 3600.0, false),

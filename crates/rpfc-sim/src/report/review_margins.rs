@@ -1,6 +1,6 @@
 //! The margins section of `rpfc reproduce`: the four controllers' stability margins at
 //! the plant input, alpha = 0, on the nominal, fig2 and fig3 plants
-//! ([`crate::analysis::margins_at`]; definitions in the README's Margins section), as
+//! ([`crate::analysis::margins_at`]; definitions in `docs/margins.md`), as
 //! `margins.csv`, a Markdown table in `summary.md`, a table in `index.html`, and the
 //! delay-margin finding (PFC + NDO's delay margin against the control period).
 
@@ -115,7 +115,7 @@ pub fn margins_csv(rows: &[MarginRow]) -> String {
 /// The table as Markdown (a section of `summary.md`).
 pub fn margins_markdown(rows: &[MarginRow]) -> String {
     let mut out = String::from(
-        "\n## Stability margins at the plant input (alpha = 0)\n\nThe loop broken at the servo input, linearized at the operating point of the noise-free loop (see the README's Margins section; `rpfc margins` gives the crossings and the figures).\n\n",
+        "\n## Stability margins at the plant input (alpha = 0)\n\nThe loop broken at the servo input, linearized at the operating point of the noise-free loop (definitions in rpfc's `docs/margins.md`; `rpfc margins` gives the crossings and the figures).\n\n",
     );
     let _ = writeln!(out, "| {} |\n|---|---|---:|---:|---:|---:|---:|---:|", HEADER.join(" | "));
     for r in rows {
@@ -126,7 +126,7 @@ pub fn margins_markdown(rows: &[MarginRow]) -> String {
 
 /// The margins section of `index.html`: heading, definitions and the table.
 pub fn margins_section_html(rows: &[MarginRow]) -> String {
-    let mut out = String::from("<h2 id=\"margins\">Stability margins at the plant input (alpha = 0)</h2>\n<p>The loop broken at the servo input, linearized at the operating point of the noise-free loop (definitions in the README's Margins section; <a href=\"margins.csv\">margins.csv</a>). The classical requirement is 6 dB and 45 deg.</p>\n");
+    let mut out = String::from("<h2 id=\"margins\">Stability margins at the plant input (alpha = 0)</h2>\n<p>The loop broken at the servo input, linearized at the operating point of the noise-free loop (definitions in rpfc's <code>docs/margins.md</code>; <a href=\"margins.csv\">margins.csv</a>). The classical requirement is 6 dB and 45 deg.</p>\n");
     out.push_str(&margins_html(rows));
     out
 }

@@ -1,8 +1,8 @@
 //! Scenarios: everything one simulation needs, read from TOML and validated once.
 //!
-//! A scenario is a TOML file (see `scenarios/*.toml` and the README for every key, its
-//! unit and default) or the name of a built-in preset (`nominal`, `fig2` ... `fig7`:
-//! the same files, compiled into the binary).
+//! A scenario is a TOML file (see `scenarios/*.toml` and `docs/scenario-format.md` for
+//! every key, its unit and default) or the name of a built-in preset (`nominal`, `fig2`
+//! ... `fig7`, `climb`: the same files, compiled into the binary).
 //!
 //! ```
 //! use rpfc_sim::scenario::Scenario;
@@ -237,7 +237,7 @@ impl Scenario {
     }
 
     /// Validate a parsed file. The first field outside its documented range is reported
-    /// (see [`ScenarioFile`] and the README for every range); the stored file gets the
+    /// (see [`ScenarioFile`] and `docs/scenario-format.md` for every range); the stored file gets the
     /// defaults filled in (`integration_step`).
     pub fn validate(mut file: ScenarioFile, origin: &str, default_name: &str) -> Result<Self, ScenarioError> {
         let c = Checker { origin };
