@@ -30,6 +30,7 @@ pub use nalgebra;
 pub mod airframe;
 pub mod atmosphere;
 pub mod control;
+mod error;
 pub mod linalg;
 pub mod math;
 pub mod observer;

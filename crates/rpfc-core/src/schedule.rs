@@ -26,7 +26,7 @@
 //!   ([`Pfc::set_rise_time_schedule`](crate::control::Pfc::set_rise_time_schedule)).
 
 use crate::atmosphere;
-use crate::control::ParamError;
+use crate::error::ParamError;
 use crate::AirframeParams;
 
 /// The Mach range a told condition is clamped to.

@@ -44,9 +44,9 @@
 use crate::airframe::Airframe;
 use crate::control::state::{check, dynamic};
 use crate::control::{
-    positive, CommandState, Controller, InternalState, Measurement, ParamError, Reference, StateEntry, StateError,
-    StateVector, Telemetry,
+    CommandState, Controller, InternalState, Measurement, Reference, StateEntry, StateError, StateVector, Telemetry,
 };
+use crate::error::{positive, ParamError};
 use crate::linalg::zoh;
 use crate::observer::clock::SampleClock;
 use crate::observer::eso::{Eso, EsoParams};

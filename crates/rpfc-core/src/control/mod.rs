@@ -27,8 +27,7 @@ pub mod pfc;
 pub mod sdre;
 pub mod state;
 
-use core::fmt;
-
+pub use crate::error::ParamError;
 use crate::schedule::AirData;
 use crate::{RowVector3, Vector3};
 
@@ -117,27 +116,6 @@ pub trait Controller {
     }
 }
 
-/// An invalid controller or observer parameter: which one, the value given, what is
-/// accepted.
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[non_exhaustive]
-pub struct ParamError {
-    /// The parameter's name, as in the scenario file (e.g. `pfc.rise_time`).
-    pub field: &'static str,
-    /// The value given.
-    pub value: f64,
-    /// What is accepted (e.g. "a finite number > 0").
-    pub expected: &'static str,
-}
-
-impl fmt::Display for ParamError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} = {}: expected {}", self.field, self.value, self.expected)
-    }
-}
-
-impl core::error::Error for ParamError {}
-
 /// The fault handling every controller shares: the last command (held on a fault) and
 /// the fault counters of [`Telemetry`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -216,14 +194,5 @@ impl CommandState {
     /// The counters as telemetry (other fields empty).
     pub fn telemetry(&self) -> Telemetry {
         Telemetry { fallbacks: self.fallbacks, bad_measurements: self.bad_measurements, ..Telemetry::default() }
-    }
-}
-
-/// Check `value` is finite and `> 0`.
-pub(crate) fn positive(field: &'static str, value: f64) -> Result<f64, ParamError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(ParamError { field, value, expected: "a finite number > 0" })
     }
 }

@@ -38,9 +38,9 @@
 use crate::airframe::Airframe;
 use crate::control::state::{auxiliary, check, dynamic};
 use crate::control::{
-    positive, CommandState, Controller, InternalState, Measurement, ParamError, Reference, StateEntry, StateError,
-    StateVector, Telemetry,
+    CommandState, Controller, InternalState, Measurement, Reference, StateEntry, StateError, StateVector, Telemetry,
 };
+use crate::error::{positive, ParamError};
 use crate::linalg::{solve, zoh};
 use crate::math::exp;
 use crate::observer::{Ndo, NdoParams};

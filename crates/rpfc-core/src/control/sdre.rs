@@ -22,9 +22,9 @@ use nalgebra::Matrix1;
 use crate::airframe::Airframe;
 use crate::control::state::{auxiliary, check};
 use crate::control::{
-    positive, CommandState, Controller, InternalState, Measurement, ParamError, Reference, StateEntry, StateError,
-    StateVector, Telemetry,
+    CommandState, Controller, InternalState, Measurement, Reference, StateEntry, StateError, StateVector, Telemetry,
 };
+use crate::error::{positive, ParamError};
 use crate::linalg::{solve_care, solve_care_warm};
 use crate::schedule::{AirData, Memo};
 use crate::{Matrix3, RowVector3, Vector3};

@@ -48,7 +48,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::control::{positive, ParamError};
+use crate::error::{positive, ParamError};
 use crate::linalg::solve;
 use crate::math::exp;
 

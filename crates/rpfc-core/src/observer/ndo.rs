@@ -60,7 +60,7 @@
 //! origin of the difference.
 
 use crate::airframe::Airframe;
-use crate::control::{positive, ParamError};
+use crate::error::{positive, ParamError};
 use crate::math::exp;
 use crate::observer::clock::{Elapsed, SampleClock};
 use crate::Vector3;
