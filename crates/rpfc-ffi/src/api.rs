@@ -211,18 +211,19 @@ pub(crate) unsafe fn telemetry<S: CApi>(ctrl: *const S, out: *mut RpfcTelemetry)
     }
 }
 
-/// One controller's storage type and its eight C functions, each a call to the generic
-/// function of the same name above. The arguments: the controller's label (for the
-/// docs), its storage type and words constant (`NAME = words`), its parameter struct,
-/// the core controller, its tag, its default and build functions, the paragraph of the
-/// step function's docs on time; then the eight function names.
+/// Each controller's storage type and its eight C functions, each a call to the generic
+/// function of the same name above. An entry a controller: the paragraph of the step
+/// function's docs on time (doc comments), then on one line the controller's label (for
+/// the docs), its storage type and words constant (`NAME = words`), its parameter struct,
+/// the core controller, its tag, its default and build functions, and the eight function
+/// names.
 macro_rules! c_api {
-    (
+    ($(
+        $(#[$timing:meta])+
         $label:literal, $storage:ident, $words:ident = $n:literal, $params:ident, $controller:ty, $tag:literal,
-        $defaults:path, $build:path, [$($timing:literal),+ $(,)?];
-        $default_params:ident, $size:ident, $align:ident, $init:ident, $step:ident, $schedule:ident,
-        $telemetry:ident, $reset:ident
-    ) => {
+        $defaults:path, $build:path, [$default_params:ident, $size:ident, $align:ident, $init:ident, $step:ident,
+        $schedule:ident, $telemetry:ident, $reset:ident];
+    )+) => {$(
         #[doc = concat!(" 64-bit words of ", $label, " storage (checked against the Rust type at compile time).")]
         pub const $words: usize = $n;
 
@@ -282,7 +283,7 @@ macro_rules! c_api {
         #[doc = concat!(" initialized ", $label, " controller.")]
         ///
         /// Timing contract: one call per control period, `t` on a clock that advances.
-        $(#[doc = concat!(" ", $timing)])+
+        $(#[$timing])+
         ///
         /// # Safety
         #[doc = concat!(" `ctrl` must point to storage passed to [`", stringify!($init), "`] (or to at least")]
@@ -334,5 +335,5 @@ macro_rules! c_api {
         pub unsafe extern "C" fn $reset(ctrl: *mut $storage) -> i32 {
             unsafe { $crate::api::reset(ctrl) }
         }
-    };
+    )+};
 }

@@ -92,56 +92,36 @@ pub struct RpfcTelemetry {
 /// A reference signal: returns alpha_c (deg) at time `t` (s). `user` is passed through.
 pub type RpfcReferenceFn = Option<unsafe extern "C" fn(t: f64, user: *mut c_void) -> f64>;
 
+// One entry a controller, on one line (see `api::c_api!`).
+#[rustfmt::skip]
 c_api! {
-    "PFC", RpfcPfc, RPFC_PFC_WORDS = 128, RpfcPfcParams, Pfc, b"rpfc:pfc",
-    params::pfc_defaults, params::build_pfc, [
-        "PFC keeps no time: its command depends on the current sample only, and",
-        "`timing_faults` stays 0. On a non-finite value the last command is returned (counted",
-        "in `bad_measurements`).",
-    ];
-    rpfc_pfc_default_params, rpfc_pfc_size, rpfc_pfc_align, rpfc_pfc_init, rpfc_pfc_step, rpfc_pfc_schedule,
-    rpfc_pfc_telemetry, rpfc_pfc_reset
-}
+    /// PFC keeps no time: its command depends on the current sample only, and
+    /// `timing_faults` stays 0. On a non-finite value the last command is returned (counted
+    /// in `bad_measurements`).
+    "PFC", RpfcPfc, RPFC_PFC_WORDS = 128, RpfcPfcParams, Pfc, b"rpfc:pfc", params::pfc_defaults, params::build_pfc, [rpfc_pfc_default_params, rpfc_pfc_size, rpfc_pfc_align, rpfc_pfc_init, rpfc_pfc_step, rpfc_pfc_schedule, rpfc_pfc_telemetry, rpfc_pfc_reset];
 
-c_api! {
-    "PFC + NDO", RpfcPfcNdo, RPFC_PFC_NDO_WORDS = 128, RpfcPfcNdoParams, Pfc, b"rpfc:ndo",
-    params::pfc_defaults, params::build_pfc_ndo, [
-        "On a non-finite value the last command is returned (counted in `bad_measurements`)",
-        "and the disturbance observer keeps its time: the next valid sample spans the whole",
-        "time since the last valid one. A call whose time since the last valid sample is not a",
-        "whole number of periods within 1 % of ts, or does not advance, is counted in",
-        "`timing_faults` (the observer still uses the true elapsed time; a time that does not",
-        "advance holds its estimate and restarts its time origin there).",
-    ];
-    rpfc_pfc_ndo_default_params, rpfc_pfc_ndo_size, rpfc_pfc_ndo_align, rpfc_pfc_ndo_init, rpfc_pfc_ndo_step,
-    rpfc_pfc_ndo_schedule, rpfc_pfc_ndo_telemetry, rpfc_pfc_ndo_reset
-}
+    /// On a non-finite value the last command is returned (counted in `bad_measurements`)
+    /// and the disturbance observer keeps its time: the next valid sample spans the whole
+    /// time since the last valid one. A call whose time since the last valid sample is not a
+    /// whole number of periods within 1 % of ts, or does not advance, is counted in
+    /// `timing_faults` (the observer still uses the true elapsed time; a time that does not
+    /// advance holds its estimate and restarts its time origin there).
+    "PFC + NDO", RpfcPfcNdo, RPFC_PFC_NDO_WORDS = 128, RpfcPfcNdoParams, Pfc, b"rpfc:ndo", params::pfc_defaults, params::build_pfc_ndo, [rpfc_pfc_ndo_default_params, rpfc_pfc_ndo_size, rpfc_pfc_ndo_align, rpfc_pfc_ndo_init, rpfc_pfc_ndo_step, rpfc_pfc_ndo_schedule, rpfc_pfc_ndo_telemetry, rpfc_pfc_ndo_reset];
 
-c_api! {
-    "SDRE", RpfcSdre, RPFC_SDRE_WORDS = 96, RpfcSdreParams, Sdre, b"rpfc:sdr",
-    params::sdre_defaults, params::build_sdre, [
-        "SDRE keeps no time: its command depends on the current sample only (the Riccati",
-        "solve warm-starts from the last period's solution), and `timing_faults` stays 0. On",
-        "a non-finite value the last command is returned (counted in `bad_measurements`).",
-    ];
-    rpfc_sdre_default_params, rpfc_sdre_size, rpfc_sdre_align, rpfc_sdre_init, rpfc_sdre_step, rpfc_sdre_schedule,
-    rpfc_sdre_telemetry, rpfc_sdre_reset
-}
+    /// SDRE keeps no time: its command depends on the current sample only (the Riccati
+    /// solve warm-starts from the last period's solution), and `timing_faults` stays 0. On
+    /// a non-finite value the last command is returned (counted in `bad_measurements`).
+    "SDRE", RpfcSdre, RPFC_SDRE_WORDS = 96, RpfcSdreParams, Sdre, b"rpfc:sdr", params::sdre_defaults, params::build_sdre, [rpfc_sdre_default_params, rpfc_sdre_size, rpfc_sdre_align, rpfc_sdre_init, rpfc_sdre_step, rpfc_sdre_schedule, rpfc_sdre_telemetry, rpfc_sdre_reset];
 
-c_api! {
-    "IOL + ESO", RpfcIolEso, RPFC_IOL_ESO_WORDS = 128, RpfcIolEsoParams, IolEso, b"rpfc:iol",
-    params::iol_eso_defaults, params::build_iol_eso, [
-        "On a non-finite value the last command is returned (counted in `bad_measurements`);",
-        "at the next valid sample, n periods after the last valid one, the ESO and the",
-        "reference prefilter advance n periods (the prefilter reads the reference at the",
-        "missed instants; after a gap of more than 100 periods it restarts from the ESO's",
-        "estimate). A call whose time since the last valid sample is not a whole number of",
-        "periods within 1 % of ts, or does not advance, is counted in `timing_faults` (it",
-        "advances the nearest whole number of periods, at least one; a time that does not",
-        "advance holds the command and restarts the time origin there).",
-    ];
-    rpfc_iol_eso_default_params, rpfc_iol_eso_size, rpfc_iol_eso_align, rpfc_iol_eso_init, rpfc_iol_eso_step,
-    rpfc_iol_eso_schedule, rpfc_iol_eso_telemetry, rpfc_iol_eso_reset
+    /// On a non-finite value the last command is returned (counted in `bad_measurements`);
+    /// at the next valid sample, n periods after the last valid one, the ESO and the
+    /// reference prefilter advance n periods (the prefilter reads the reference at the
+    /// missed instants; after a gap of more than 100 periods it restarts from the ESO's
+    /// estimate). A call whose time since the last valid sample is not a whole number of
+    /// periods within 1 % of ts, or does not advance, is counted in `timing_faults` (it
+    /// advances the nearest whole number of periods, at least one; a time that does not
+    /// advance holds the command and restarts the time origin there).
+    "IOL + ESO", RpfcIolEso, RPFC_IOL_ESO_WORDS = 128, RpfcIolEsoParams, IolEso, b"rpfc:iol", params::iol_eso_defaults, params::build_iol_eso, [rpfc_iol_eso_default_params, rpfc_iol_eso_size, rpfc_iol_eso_align, rpfc_iol_eso_init, rpfc_iol_eso_step, rpfc_iol_eso_schedule, rpfc_iol_eso_telemetry, rpfc_iol_eso_reset];
 }
 
 /// SDRE's current state-feedback gain K (deg/deg, deg/(deg/s), deg/deg) into `out[0..3]`

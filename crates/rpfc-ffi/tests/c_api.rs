@@ -292,22 +292,11 @@ fn schedule_matches_rust<S, P, C: Controller>(
 
 #[test]
 fn scheduling_through_the_c_api_matches_rust() {
-    let pfc = api!(rpfc_pfc_default_params, rpfc_pfc_init, rpfc_pfc_step, rpfc_pfc_schedule, rpfc_pfc_telemetry);
-    let ndo = api!(
-        rpfc_pfc_ndo_default_params,
-        rpfc_pfc_ndo_init,
-        rpfc_pfc_ndo_step,
-        rpfc_pfc_ndo_schedule,
-        rpfc_pfc_ndo_telemetry
-    );
-    let sdre = api!(rpfc_sdre_default_params, rpfc_sdre_init, rpfc_sdre_step, rpfc_sdre_schedule, rpfc_sdre_telemetry);
-    let iol = api!(
-        rpfc_iol_eso_default_params,
-        rpfc_iol_eso_init,
-        rpfc_iol_eso_step,
-        rpfc_iol_eso_schedule,
-        rpfc_iol_eso_telemetry
-    );
+    let pfc = api! { rpfc_pfc_default_params, rpfc_pfc_init, rpfc_pfc_step, rpfc_pfc_schedule, rpfc_pfc_telemetry };
+    let ndo = api! { rpfc_pfc_ndo_default_params, rpfc_pfc_ndo_init, rpfc_pfc_ndo_step, rpfc_pfc_ndo_schedule, rpfc_pfc_ndo_telemetry };
+    let sdre =
+        api! { rpfc_sdre_default_params, rpfc_sdre_init, rpfc_sdre_step, rpfc_sdre_schedule, rpfc_sdre_telemetry };
+    let iol = api! { rpfc_iol_eso_default_params, rpfc_iol_eso_init, rpfc_iol_eso_step, rpfc_iol_eso_schedule, rpfc_iol_eso_telemetry };
     let pfc_atmosphere = |p: &mut RpfcPfcNdoParams| {
         assert_eq!((p.use_atmosphere, p.n_rise_time_table, p.altitude), (0, 0, 6096.0));
         p.use_atmosphere = 1;
