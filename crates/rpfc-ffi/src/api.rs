@@ -337,3 +337,85 @@ macro_rules! c_api {
         }
     )+};
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use rpfc_core::Telemetry;
+
+    #[test]
+    fn a_panic_becomes_the_fallback_value() {
+        assert_eq!(guard(RPFC_ERR_INTERNAL, || panic!("inside the C API")), RPFC_ERR_INTERNAL);
+        assert_eq!(guard(RPFC_ERR_INTERNAL, || RPFC_OK), RPFC_OK);
+    }
+
+    /// A controller that counts its steps and panics on a negative angle of attack or a
+    /// non-finite told Mach number, behind the generic functions.
+    #[derive(Clone, Copy)]
+    struct Fragile {
+        steps: u32,
+    }
+
+    impl Controller for Fragile {
+        fn update(&mut self, _t: f64, meas: &Measurement, _reference: &dyn Reference) -> f64 {
+            self.steps += 1;
+            assert!(meas.alpha >= 0.0, "a test panic");
+            self.steps as f64
+        }
+        fn reset(&mut self) {
+            self.steps = 0;
+        }
+        fn telemetry(&self) -> Telemetry {
+            Telemetry { fallbacks: self.steps, ..Telemetry::default() }
+        }
+        fn schedule(&mut self, air: &AirData) {
+            self.steps += 100;
+            assert!(air.mach.is_finite(), "a test panic");
+        }
+    }
+
+    #[repr(C)]
+    struct FragileStorage([u64; 2]);
+
+    impl CApi for FragileStorage {
+        type Controller = Fragile;
+        type Params = u32;
+        const TAG: u64 = u64::from_le_bytes(*b"rpfc:tst");
+        fn build(p: &u32) -> Option<Fragile> {
+            (*p < 10).then_some(Fragile { steps: *p })
+        }
+    }
+
+    extern "C" fn zero(_t: f64, _user: *mut c_void) -> f64 {
+        0.0
+    }
+
+    /// A panic inside a step, a schedule or a build returns its error and leaves the
+    /// controller (or the storage) as it was.
+    #[test]
+    fn a_panic_leaves_the_controller_as_it_was() {
+        let mut s = FragileStorage([0; 2]);
+        let steps = |s: &FragileStorage| {
+            let mut tel = RpfcTelemetry::default();
+            assert_eq!(unsafe { telemetry(s, &mut tel) }, RPFC_OK);
+            tel.fallbacks
+        };
+        let meas = |alpha| Measurement { alpha, q: 0.0, delta: 0.0 };
+        unsafe {
+            assert_eq!(init(&mut s, 16, &10), RPFC_ERR_PARAM);
+            assert_eq!(s.0, [0, 0]);
+            assert_eq!(step(&mut s, 0.0, meas(1.0), Some(zero), core::ptr::null_mut()), 0.0);
+            assert_eq!(init(&mut s, 16, &3), RPFC_OK);
+            assert_eq!(step(&mut s, 0.0, meas(1.0), Some(zero), core::ptr::null_mut()), 4.0);
+            assert_eq!(step(&mut s, 0.01, meas(-1.0), Some(zero), core::ptr::null_mut()), 0.0);
+            assert_eq!(steps(&s), 4);
+            assert_eq!(schedule(&mut s, f64::NAN, 0.0), RPFC_ERR_INTERNAL);
+            assert_eq!(steps(&s), 4);
+            assert_eq!(schedule(&mut s, 3.0, 0.0), RPFC_OK);
+            assert_eq!(steps(&s), 104);
+            assert_eq!(reset(&mut s), RPFC_OK);
+            assert_eq!(steps(&s), 0);
+        }
+    }
+}
