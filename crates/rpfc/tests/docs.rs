@@ -389,6 +389,47 @@ fn every_link_stays_inside_the_repository_and_resolves() {
     }
 }
 
+/// The inline code spans of `md` (outside fenced blocks).
+fn code_spans(md: &str) -> Vec<String> {
+    prose_lines(md)
+        .iter()
+        .flat_map(|l| l.split('`').skip(1).step_by(2).map(str::to_string).collect::<Vec<_>>())
+        .collect()
+}
+
+/// Every repository path and every `rpfc_core::` / `rpfc_sim::` module the docs name in
+/// code exists: when a file or module moves, the docs must follow.
+#[test]
+fn every_path_and_module_named_exists() {
+    let root = root();
+    let prefixes = ["crates/", "docs/", "examples/", "scripts/", "scenarios/", "fuzz/", ".ci/"];
+    for file in user_docs() {
+        let md = std::fs::read_to_string(&file).unwrap();
+        let name = file.strip_prefix(&root).unwrap().display().to_string();
+        for span in code_spans(&md) {
+            for token in span.split_whitespace() {
+                let token = token.trim_matches(|c: char| matches!(c, ',' | ';' | ':' | '(' | ')' | '"' | '\''));
+                if prefixes.iter().any(|p| token.starts_with(p)) && !token.contains(['*', '<', '{', '$']) {
+                    assert!(root.join(token).exists(), "{name}: `{token}` does not exist");
+                }
+                for (krate, dir) in [("rpfc_core::", "crates/rpfc-core/src"), ("rpfc_sim::", "crates/rpfc-sim/src")] {
+                    let Some(path) = token.strip_prefix(krate) else { continue };
+                    let mut at = root.join(dir);
+                    for seg in path.split("::").filter(|s| s.starts_with(|c: char| c.is_ascii_lowercase())) {
+                        let (file_rs, folder) = (at.join(format!("{seg}.rs")), at.join(seg));
+                        assert!(
+                            file_rs.exists() || folder.is_dir(),
+                            "{name}: `{token}`: no module {seg} in {}",
+                            at.display()
+                        );
+                        at = folder;
+                    }
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn every_table_is_well_formed() {
     for file in user_docs() {
