@@ -109,7 +109,7 @@ pub(crate) fn runs_columns<'py>(py: Python<'py>, rows: &[RunRecord]) -> PyResult
         ("signs", strs(&|r| r.signs.clone())?),
         ("controller", strs(&|r| r.controller.name().to_string())?),
     ];
-    for (j, name) in sim_campaign::PARAMS.iter().enumerate() {
+    for (j, name) in rpfc_sim::jobs::campaign::sampling::PARAMS.iter().enumerate() {
         cols.push((name, f(&|r| r.params[j])));
     }
     cols.extend([
@@ -128,7 +128,7 @@ pub(crate) fn runs_columns<'py>(py: Python<'py>, rows: &[RunRecord]) -> PyResult
     ]);
     // the names are runs.csv's header, in its order
     let names: Vec<&str> = cols.iter().map(|c| c.0).collect();
-    if names != sim_campaign::RUNS_HEADER.split(',').collect::<Vec<_>>() {
+    if names != rpfc_sim::jobs::campaign::records::RUNS_HEADER.split(',').collect::<Vec<_>>() {
         return Err(PyRuntimeError::new_err(format!("internal error: runs columns {names:?} are not runs.csv's")));
     }
     let d = PyDict::new(py);
@@ -194,14 +194,14 @@ pub(crate) fn campaign(
             vary: Vec::new(),
         };
         c.validate().map_err(batch_error)?;
-        let exec = sim_campaign::Exec::threads(threads);
+        let exec = rpfc_sim::batch::Exec::threads(threads);
         let records = interruptible(py, |stop, progress| c.run_until(&exec, progress, stop))?.map_err(batch_error)?;
         // a stop without a signal cannot happen (only a signal sets it)
         let records = records.ok_or_else(|| PyRuntimeError::new_err("campaign stopped"))?;
-        let summary = sim_campaign::summarize(&c.manifest(), &records);
+        let summary = rpfc_sim::jobs::campaign::stats::summarize(&c.manifest(), &records);
         Ok(PyCampaign {
             runs: runs_columns(py, &records)?.unbind(),
-            summary: json_loads(py, &sim_campaign::summary_json(&summary))?.unbind(),
+            summary: json_loads(py, &rpfc_sim::jobs::campaign::stats::summary_json(&summary))?.unbind(),
             scenario: scenario.clone_ref(py),
             seed: c.seed,
             controllers: kinds.iter().map(|k| k.name().to_string()).collect(),

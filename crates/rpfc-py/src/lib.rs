@@ -2,8 +2,8 @@
 //!
 //! A front end with no logic of its own: every function goes through `rpfc-sim`'s library
 //! API, as the CLI does (`closed_loop::simulate_into` with the online metrics,
-//! `report::fly::run_into` for `Run.save`, `Campaign::run_until` for campaigns,
-//! `report::reproduce` for `reproduce`). What is here converts: Python values to
+//! `jobs::fly::run_into` for `Run.save`, `Campaign::run_until` for campaigns,
+//! `jobs::reproduce` for `reproduce`). What is here converts: Python values to
 //! scenarios and settings, results to NumPy arrays and dicts (`metrics.json` and
 //! `summary.json` are parsed by Python's `json`, so the dicts hold exactly the files'
 //! numbers), Rust errors to Python exceptions.
@@ -24,13 +24,16 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use rpfc_sim::batch::BatchError;
-use rpfc_sim::campaign::{self as sim_campaign, Campaign as SimCampaign, Distribution, Mode, RunRecord};
 use rpfc_sim::closed_loop::simulate_into;
 use rpfc_sim::controllers::{AnyController, ControllerKind};
+use rpfc_sim::jobs::campaign::records::RunRecord;
+use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
+use rpfc_sim::jobs::campaign::Campaign as SimCampaign;
+use rpfc_sim::jobs::fly;
+use rpfc_sim::jobs::reproduce::{self as sim_reproduce, html, ReportError};
 use rpfc_sim::metrics::{Metrics, Online};
+use rpfc_sim::output::columns::{self, TraceColumns};
 use rpfc_sim::output::{self, OutputError, StagedDir};
-use rpfc_sim::report::columns::{self, TraceColumns};
-use rpfc_sim::report::{fly, html, reproduce as sim_reproduce, reproduce::ReportError};
 use rpfc_sim::rpfc_core::control::ParamError;
 use rpfc_sim::rpfc_core::{Controller as _, Measurement};
 use rpfc_sim::scenario::{presets as sim_presets, replace, Scenario as SimScenario, ScenarioError as SimScenarioError};

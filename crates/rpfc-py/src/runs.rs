@@ -4,7 +4,7 @@
 use super::*;
 
 /// One controller flown on a scenario: the trace as columns and the metrics. The same
-/// loop as `rpfc run` (`report::fly`): noise stream `(seed, noise.stream)`, the
+/// loop as `rpfc run` (`jobs::fly`): noise stream `(seed, noise.stream)`, the
 /// controller's noise, the online metrics, the finiteness check before anything is shown.
 pub(crate) fn fly_columns(sc: &SimScenario, kind: ControllerKind, seed: u64) -> PyResult<(TraceColumns, Metrics)> {
     let mut controller = kind.build(sc).map_err(param_error)?;
@@ -56,7 +56,7 @@ pub(crate) fn make_run(
     for (name, col) in columns::names().zip(cols.into_columns()) {
         trace.set_item(name, PyArray1::from_vec(py, col))?;
     }
-    let metrics = json_loads(py, &output::metrics_json(metrics))?.unbind();
+    let metrics = json_loads(py, &output::trace::metrics_json(metrics))?.unbind();
     Ok(PyRun { scenario, controller: kind.name().to_string(), seed, trace: trace.unbind(), metrics })
 }
 

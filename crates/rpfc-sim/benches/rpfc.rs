@@ -13,9 +13,10 @@ use nalgebra::Matrix1;
 use rpfc_core::linalg::{solve_care, solve_care_warm, zoh, zoh_van_loan};
 use rpfc_core::observer::Ndo;
 use rpfc_core::{Controller, Matrix3, Measurement, Vector3};
-use rpfc_sim::campaign::{Campaign, Distribution, Mode};
 use rpfc_sim::closed_loop::{self, Sample};
 use rpfc_sim::controllers::ControllerKind;
+use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
+use rpfc_sim::jobs::campaign::Campaign;
 use rpfc_sim::scenario::Scenario;
 
 fn main() {

@@ -8,7 +8,7 @@
 //! 4. hold `u_k` and integrate the truth plant over `[t_k, t_k + Ts]` with RK4 sub-steps.
 //!
 //! With `[flight]`, before step 2 the truth plant is taken at the condition of `t_k` and
-//! the controller told the measured condition ([`crate::flight`]).
+//! the controller told the measured condition ([`crate::hardware::flight`]).
 //!
 //! The truth plant receives the command itself, or with the scenario's `[loop]` table
 //! `input_gain * u(t - input_delay)` (stability-margin checks).
@@ -21,7 +21,6 @@
 type Vector4 = rpfc_core::nalgebra::Vector4<f64>;
 use rpfc_core::{Controller, Measurement, Telemetry, Vector3};
 
-use crate::hardware::Hardware;
 use crate::reference::Frozen;
 
 use crate::controllers::ControllerKind;
@@ -107,7 +106,7 @@ impl Termination {
 
 /// Where the recorded control instants go, one at a time, in time order: a `Vec`
 /// (keep them), the online metrics ([`crate::metrics::Online`]), a streaming CSV writer
-/// ([`crate::output::TraceWriter`]), a decimator for figures, or a pair of recorders.
+/// ([`crate::output::trace::TraceWriter`]), a decimator for figures, or a pair of recorders.
 /// Memory then depends on the recorder, not on the run's length.
 pub trait Recorder {
     /// One recorded instant (every number in it finite).
@@ -300,13 +299,13 @@ pub fn simulate_from(
     let mut x = start.x;
     let mut input = PlantInput::new(scenario, start.u_before);
     // the realism tables, if the scenario has any (none: the paper's loop, unchanged)
-    let mut hw = Hardware::of(scenario, plant, noise);
+    let mut hw = scenario.hardware(plant, noise);
     // the second-order servo's velocity state (deg/s), from rest
     let mut servo_rate = 0.0;
     let mut termination = Termination::Completed;
     // d_eff(x(t_k), u(k-1)), from the derivative the last sub-step's plant gives at x(t_k)
     let mut d_end = plant.lumped_disturbance(&x, start.u_before);
-    let mut flight = scenario.flight.as_ref().map(|plan| crate::flight::FlightRun::new(plan, plant, noise));
+    let mut flight = scenario.flight.as_ref().map(|plan| crate::hardware::flight::FlightRun::new(plan, plant, noise));
     'outer: for k in 0..n {
         let t = instant(k, ts);
         let z = noise.triple();
@@ -322,7 +321,7 @@ pub fn simulate_from(
             }
         };
         let meas = Measurement { alpha: meas[0], q: meas[1], delta: meas[2] };
-        // [flight] (crate::flight): the truth plant at the condition of t, the controller
+        // [flight] (crate::hardware::flight): the truth plant at the condition of t, the controller
         // scheduled on the measured condition
         let flown = flight.as_mut().map(|f| f.at(t));
         let plant = match &flown {

@@ -145,7 +145,7 @@ pub const TABLE_HEADER: [&str; 11] = [
 pub fn table_row(m: &Metrics) -> [String; 11] {
     let dash = || "-".to_string();
     [
-        crate::report::md_cell(&m.controller),
+        crate::text::md_cell(&m.controller),
         format!("{:.3}", m.iae),
         format!("{:.3}", m.rms_error),
         m.max_abs_offset.map(|v| format!("{v:.3}")).unwrap_or_else(dash),

@@ -1,12 +1,23 @@
 //! # rpfc-sim: the lab
 //!
-//! Everything around the flight-ready core ([`rpfc_core`]) that a simulation study needs:
-//! the truth plant with the paper's uncertainties, disturbances and servo limits
-//! ([`plant`]), seeded measurement noise ([`sensor`]), reference signals ([`mod@reference`]),
-//! validated TOML scenarios and the built-in presets ([`scenario`]), the closed loop
-//! ([`closed_loop`]), the metrics of PAPER-NOTES ([`metrics`]), the output files
-//! ([`output`]), and many runs at once: the batch engine ([`batch`]) and its front ends,
-//! campaigns ([`campaign`]) and flight envelopes ([`envelope`]).
+//! Everything around the flight-ready core ([`rpfc_core`]) that a simulation study needs,
+//! in layers from the ground up; a file imports only its own layer and the ones below
+//! (each folder's `mod.rs` says what it may import):
+//!
+//! 1. bottom helpers: [`text`] (escaping, Markdown cells), [`de`] (exact serde readers);
+//! 2. the world: the truth plant with the paper's uncertainties, disturbances and servo
+//!    limits ([`plant`]), seeded measurement noise ([`sensor`]), reference signals
+//!    ([`mod@reference`]), hardware realism and the flight condition ([`hardware`]);
+//! 3. validated TOML scenarios and the built-in presets ([`scenario`]), which build the
+//!    world's types, and the controllers they configure ([`controllers`]);
+//! 4. the closed loop ([`closed_loop`]);
+//! 5. what a run measures: the metrics of PAPER-NOTES ([`metrics`]), comparisons
+//!    ([`compare`]), timing ([`timing`]);
+//! 6. output directories and trace writers ([`output`]), pure linear analysis
+//!    ([`analysis`]), the one batch engine ([`batch`]);
+//! 7. every figure ([`plot`]);
+//! 8. one module per command, what the CLI and Python call ([`jobs`]): fly, replot,
+//!    campaigns, envelopes, the paper's reproduction.
 //!
 //! ```
 //! use rpfc_sim::{scenario::Scenario, controllers::ControllerKind, closed_loop, metrics};
@@ -17,23 +28,29 @@
 //! ```
 #![deny(missing_docs)]
 
-pub mod analysis;
-pub mod batch;
-pub mod campaign;
-pub mod closed_loop;
-pub mod compare;
-pub mod controllers;
-pub mod envelope;
-pub mod flight;
+pub mod de;
+pub mod text;
+
 pub mod hardware;
-pub mod metrics;
 pub mod plant;
 pub mod reference;
-pub mod report;
-pub mod scenario;
 pub mod sensor;
+
+pub mod controllers;
+pub mod scenario;
+
+pub mod closed_loop;
+
+pub mod compare;
+pub mod metrics;
 pub mod timing;
 
-pub use analysis::condition;
-pub use report::output;
+pub mod analysis;
+pub mod batch;
+pub mod output;
+
+pub mod plot;
+
+pub mod jobs;
+
 pub use rpfc_core;

@@ -172,7 +172,7 @@ impl Plant {
     }
 
     /// The same plant (uncertainties, disturbances, servo limits) on the airframe `params`
-    /// (another flight condition: Mach, V, rho; see [`crate::flight`]).
+    /// (another flight condition: Mach, V, rho; see [`crate::hardware::flight`]).
     pub fn at_params(&self, params: rpfc_core::AirframeParams) -> Plant {
         Plant::new(Airframe::new(params), self.uncertainty, self.disturbance, self.servo)
     }

@@ -127,11 +127,15 @@ enum RawReference {
     Table {
         #[serde(default, deserialize_with = "preview_flag")]
         preview: Option<bool>,
-        #[serde(deserialize_with = "crate::scenario::file::reference_points")]
+        #[serde(deserialize_with = "reference_points")]
         points: Vec<[f64; 2]>,
         #[serde(default)]
         interpolation: Interpolation,
     },
+}
+
+fn reference_points<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<[f64; 2]>, D::Error> {
+    crate::de::number_pairs(d, "reference.points", "[t, value]")
 }
 
 fn preview_flag<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<bool>, D::Error> {

@@ -35,7 +35,7 @@ pub enum Purpose {
     Dropouts = 0xD809_0075_5EED_0001,
     /// The Dryden gust's white noise.
     Gust = 0x6057_0D27_DE11_0002,
-    /// The air-data noise (`[sensor.mach]`, `[sensor.altitude]`: [`crate::flight`]).
+    /// The air-data noise (`[sensor.mach]`, `[sensor.altitude]`: [`crate::hardware::flight`]).
     AirData = 0xA1D0_DA7A_5EED_0003,
 }
 

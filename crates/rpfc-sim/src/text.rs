@@ -1,23 +1,6 @@
-//! Reports: output files ([`output`]) in safe output directories ([`outdir`]), figures ([`plot`]), the paper's claims checked
-//! from the metrics ([`claims`]), and the reproduction of the paper's Section 4
-//! ([`reproduce`]) with its Markdown and HTML pages.
-
-pub mod claims;
-pub mod columns;
-pub mod ecdf;
-pub mod findings;
-pub mod fly;
-pub mod heatmap;
-pub mod html;
-pub mod margins_plot;
-pub mod outdir;
-pub mod output;
-pub mod plot;
-pub mod replot;
-pub mod reproduce;
-pub mod review_margins;
-pub mod robustness;
-pub mod robustness_plot;
+//! Small text helpers shared by every layer: Markdown table cells.
+//!
+//! A bottom file: it imports nothing of the crate.
 
 /// Text for one cell of a Markdown table: `|` escaped (`\|`), line breaks and other
 /// control characters as spaces, so a cell never splits a row.

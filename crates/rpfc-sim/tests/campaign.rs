@@ -4,11 +4,17 @@
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use rpfc_sim::campaign::{Campaign, Distribution, Exec, Mode, Shards};
+use rpfc_sim::batch::plan::noise_stream;
+use rpfc_sim::batch::Exec;
 use rpfc_sim::controllers::ControllerKind;
+use rpfc_sim::jobs::campaign::manifest::{sha256_hex, Manifest};
+use rpfc_sim::jobs::campaign::merge::Shards;
+use rpfc_sim::jobs::campaign::records::runs_csv;
+use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
+use rpfc_sim::jobs::campaign::Campaign;
 use rpfc_sim::output::StagedDir;
 use rpfc_sim::scenario::Scenario;
-use rpfc_sim::{batch, closed_loop, metrics};
+use rpfc_sim::{closed_loop, metrics};
 
 fn campaign(samples: usize, shard: Option<(usize, usize)>) -> Campaign {
     Campaign {
@@ -60,13 +66,12 @@ fn output_bytes_do_not_depend_on_threads_or_chunks() {
     // the in-memory rows are the streamed file
     let rows = c.run(Some(2), &AtomicUsize::new(0)).unwrap();
     let runs = std::fs::read(reference.join("runs.csv")).unwrap();
-    assert_eq!(batch::runs_csv(&rows).into_bytes(), runs);
+    assert_eq!(runs_csv(&rows).into_bytes(), runs);
     // and the digests in campaign.json are those of the files
-    let m: batch::Manifest =
-        batch::Manifest::from_json(&std::fs::read_to_string(reference.join("campaign.json")).unwrap()).unwrap();
+    let m: Manifest = Manifest::from_json(&std::fs::read_to_string(reference.join("campaign.json")).unwrap()).unwrap();
     for (name, bytes) in &expected {
         if name != "campaign.json" {
-            assert_eq!(m.digests[name], batch::sha256_hex(bytes), "{name}");
+            assert_eq!(m.digests[name], sha256_hex(bytes), "{name}");
         }
     }
     m.check().unwrap();
@@ -107,7 +112,7 @@ fn a_streamed_run_equals_a_run_that_keeps_its_trace() {
         );
         for (row, kind) in rows.iter().zip(&c.controllers) {
             let mut ctrl = kind.build(sc).unwrap();
-            let mut noise = batch::noise_stream(c.seed, i);
+            let mut noise = noise_stream(c.seed, i);
             let run = closed_loop::simulate(sc, &plant, &mut ctrl, kind.noise_std(sc), &mut noise);
             let m = metrics::compute(sc, kind.name(), c.seed, &run);
             assert_eq!(

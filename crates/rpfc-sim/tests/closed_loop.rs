@@ -4,7 +4,7 @@ use proptest::prelude::*;
 use rpfc_sim::closed_loop::{self, simulate, RunOutput};
 use rpfc_sim::controllers::ControllerKind;
 use rpfc_sim::metrics;
-use rpfc_sim::output::trace_csv;
+use rpfc_sim::output::trace::trace_csv;
 use rpfc_sim::plant::{Disturbance, Uncertainty};
 use rpfc_sim::scenario::Scenario;
 use rpfc_sim::sensor::NoiseStream;

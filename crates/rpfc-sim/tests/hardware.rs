@@ -6,9 +6,9 @@
 use rpfc_core::{Controller, Measurement, Reference, Telemetry};
 use rpfc_sim::closed_loop::{simulate, Sample};
 use rpfc_sim::controllers::ControllerKind;
-use rpfc_sim::hardware::Exogenous;
+use rpfc_sim::hardware::exogenous::Exogenous;
+use rpfc_sim::hardware::settings::Gust;
 use rpfc_sim::plant::Plant;
-use rpfc_sim::scenario::hardware::Gust;
 use rpfc_sim::scenario::Scenario;
 use rpfc_sim::sensor::NoiseStream;
 

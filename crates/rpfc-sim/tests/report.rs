@@ -2,9 +2,9 @@
 
 use rpfc_sim::compare;
 use rpfc_sim::controllers::ControllerKind;
-use rpfc_sim::report::claims::{self, PresetRuns};
-use rpfc_sim::report::plot::{self, PANEL_TITLES};
-use rpfc_sim::report::reproduce;
+use rpfc_sim::jobs::reproduce;
+use rpfc_sim::jobs::reproduce::claims::{self, PresetRuns};
+use rpfc_sim::plot::{self, PANEL_TITLES};
 use rpfc_sim::scenario::Scenario;
 
 fn png_size(bytes: &[u8]) -> (u32, u32) {
@@ -92,7 +92,7 @@ fn report_tables_parse_and_tick_labels_are_short() {
                 width = None;
                 continue;
             }
-            let cells = rpfc_sim::report::md_row_cells(line).len();
+            let cells = rpfc_sim::text::md_row_cells(line).len();
             match width {
                 None => {
                     width = Some(cells);
@@ -126,7 +126,7 @@ fn report_tables_parse_and_tick_labels_are_short() {
 #[test]
 fn robustness_section_shows_the_latency_and_preview_weaknesses() {
     use rpfc_sim::controllers::ControllerKind;
-    let r = rpfc_sim::report::robustness::run().unwrap();
+    let r = rpfc_sim::jobs::reproduce::robustness::run().unwrap();
     let first = r.first_failures();
     let pfc_ndo = first.iter().find(|f| f.0 == ControllerKind::PfcNdo).unwrap().1.unwrap();
     assert!(pfc_ndo < 10, "PFC + NDO fails from {pfc_ndo} ms");

@@ -177,7 +177,7 @@ pub(crate) struct CampaignArgs {
     pub(crate) shard: Option<(usize, usize)>,
     /// Acceptance check, e.g. "pfc-ndo.divergence_rate <= 0" (repeatable): exit 1 when one fails.
     #[arg(long = "require", value_parser = parse_requirement)]
-    pub(crate) requirements: Vec<rpfc_sim::campaign::Requirement>,
+    pub(crate) requirements: Vec<rpfc_sim::jobs::campaign::requirements::Requirement>,
     /// Output directory.
     #[arg(long, short, required = true)]
     pub(crate) out: Option<PathBuf>,
@@ -190,8 +190,8 @@ pub(crate) struct CampaignArgs {
     /// Vary a numeric scenario key in [LO, HI] (repeatable), e.g. loop.input_delay=0:0.02 or
     /// uncertainty.f2=-0.3:0.3 (one of the eight replaces its range); each other key gets a
     /// runs.csv column and, with --corners, a dimension (2^(8+n) + 1 runs).
-    #[arg(long, value_name = "KEY=LO:HI", value_parser = |s: &str| s.parse::<rpfc_sim::batch::vary::Vary>())]
-    pub(crate) vary: Vec<rpfc_sim::batch::vary::Vary>,
+    #[arg(long, value_name = "KEY=LO:HI", value_parser = |s: &str| s.parse::<rpfc_sim::jobs::campaign::vary::Vary>())]
+    pub(crate) vary: Vec<rpfc_sim::jobs::campaign::vary::Vary>,
     #[command(flatten)]
     pub(crate) x_scale: XScaleArgs,
     /// Do not run: write DIR/slurm/submit.sh, which submits N shards as a Slurm job array
@@ -285,8 +285,8 @@ pub(crate) struct XScaleArgs {
 }
 
 impl XScaleArgs {
-    pub(crate) fn scale(self) -> rpfc_sim::report::plot::XScale {
-        use rpfc_sim::report::plot::XScale;
+    pub(crate) fn scale(self) -> rpfc_sim::plot::ecdf::XScale {
+        use rpfc_sim::plot::ecdf::XScale;
         match (self.log_x, self.linear_x) {
             (true, _) => XScale::Log,
             (_, true) => XScale::Linear,
@@ -357,7 +357,7 @@ pub(crate) enum CampaignAction {
         out: PathBuf,
         /// Acceptance checks, as for `rpfc campaign`.
         #[arg(long = "require", value_parser = parse_requirement)]
-        requirements: Vec<rpfc_sim::campaign::Requirement>,
+        requirements: Vec<rpfc_sim::jobs::campaign::requirements::Requirement>,
         /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
         #[arg(long)]
         force: bool,
@@ -389,7 +389,7 @@ pub(crate) fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     Ok((k, n))
 }
 
-pub(crate) fn parse_requirement(s: &str) -> Result<rpfc_sim::campaign::Requirement, String> {
+pub(crate) fn parse_requirement(s: &str) -> Result<rpfc_sim::jobs::campaign::requirements::Requirement, String> {
     s.parse()
 }
 

@@ -5,9 +5,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Result;
-use rpfc_sim::batch::{slurm::SlurmBatch, Distribution, Exec, Mode};
-use rpfc_sim::campaign;
-use rpfc_sim::envelope::{self, Envelope, EnvelopeShards};
+use rpfc_sim::batch::{slurm::SlurmBatch, Exec};
+use rpfc_sim::jobs::campaign;
+use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
+use rpfc_sim::jobs::envelope::{self, Envelope, EnvelopeShards};
 use rpfc_sim::output::{self, StagedDir};
 use rpfc_sim::scenario::presets;
 
@@ -72,7 +73,7 @@ pub(crate) fn campaign_jobs(args: &CampaignArgs, c: &campaign::Campaign) -> Jobs
     if args.x_scale.linear_x {
         merge.push("--linear-x".into());
     }
-    let mut files: Vec<String> = rpfc_sim::batch::DIGESTED.iter().map(|f| f.to_string()).collect();
+    let mut files: Vec<String> = rpfc_sim::jobs::campaign::manifest::DIGESTED.iter().map(|f| f.to_string()).collect();
     files.push("campaign.json".into());
     Jobs {
         command: "campaign",

@@ -53,12 +53,19 @@ fn stdout_failed() -> Option<String> {
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use rpfc_sim::batch::Exec;
 use rpfc_sim::controllers::ControllerKind;
+use rpfc_sim::jobs::campaign::manifest::Manifest;
+use rpfc_sim::jobs::campaign::merge::Shards;
+use rpfc_sim::jobs::campaign::requirements::{check_requirements, Requirement};
+use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
+use rpfc_sim::jobs::campaign::stats::{summary_markdown, Summary};
+use rpfc_sim::jobs::campaign::{self, Campaign};
+use rpfc_sim::jobs::{fly, reproduce};
 use rpfc_sim::metrics::Metrics;
 use rpfc_sim::output::{self, StagedDir};
-use rpfc_sim::report::{fly, reproduce};
 use rpfc_sim::scenario::{presets, Scenario};
-use rpfc_sim::{analysis, campaign, compare};
+use rpfc_sim::{analysis, compare};
 
 fn main() -> ExitCode {
     // SIGINT / SIGTERM: remove this run's temporary output, then exit 130
@@ -254,7 +261,7 @@ fn commit(staged: StagedDir) -> Result<()> {
 
 /// A requirement on a controller that is not run is a typo, not a failed design: exit 2
 /// before the campaign.
-fn check_requirement_controllers(reqs: &[campaign::Requirement], kinds: &[ControllerKind]) -> Result<()> {
+fn check_requirement_controllers(reqs: &[Requirement], kinds: &[ControllerKind]) -> Result<()> {
     for r in reqs {
         if !kinds.contains(&r.controller) {
             anyhow::bail!(
@@ -268,8 +275,8 @@ fn check_requirement_controllers(reqs: &[campaign::Requirement], kinds: &[Contro
     Ok(())
 }
 
-fn report_requirements(summary: &campaign::Summary, reqs: &[campaign::Requirement]) -> ExitCode {
-    let results = campaign::check_requirements(summary, reqs);
+fn report_requirements(summary: &Summary, reqs: &[Requirement]) -> ExitCode {
+    let results = check_requirements(summary, reqs);
     for r in &results {
         let v = r.value.map(|v| format!("{v}")).unwrap_or_else(|| "not available".into());
         outln!("{} {} (value {v})", if r.pass { "PASS" } else { "FAIL" }, r.requirement.text);
@@ -288,16 +295,16 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
     let out = args.out.as_ref().ok_or_else(|| anyhow::anyhow!("--out is required"))?;
     let scenario = load(spec, args.equal_noise)?;
     let mode = if args.corners {
-        campaign::Mode::Corners
+        Mode::Corners
     } else {
         let distribution = match args.distribution {
-            DistributionArg::Uniform => campaign::Distribution::Uniform,
-            DistributionArg::Normal => campaign::Distribution::TruncatedNormal,
+            DistributionArg::Uniform => Distribution::Uniform,
+            DistributionArg::Normal => Distribution::TruncatedNormal,
         };
-        campaign::Mode::MonteCarlo { samples: args.samples, distribution }
+        Mode::MonteCarlo { samples: args.samples, distribution }
     };
     let kinds = kinds(&args.controllers);
-    let c = campaign::Campaign {
+    let c = Campaign {
         seed: args.seed.unwrap_or(scenario.seed),
         scenario,
         mode,
@@ -315,14 +322,14 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
     let [first, end] = c.range();
     let total = end - first;
     let start = std::time::Instant::now();
-    let exec = campaign::Exec::threads(args.threads.map(|t| t as usize));
+    let exec = Exec::threads(args.threads.map(|t| t as usize));
     // runs.csv is streamed into the staged directory, one chunk of runs at a time
     let summary = progress::with_progress("campaign", "runs", total, |p| {
         c.run_into_drawn(&staged, &exec, p, args.x_scale.scale())
     })?;
     commit(staged)?;
     let elapsed = start.elapsed().as_secs_f64();
-    out!("{}", campaign::summary_markdown(&summary));
+    out!("{}", summary_markdown(&summary));
     outln!(
         "\n{} runs x {} controllers in {elapsed:.2} s; wrote {}/runs.csv, summary.json, summary.md, figure.svg, figure.png, campaign.json",
         total,
@@ -335,26 +342,26 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
 fn cmd_merge(
     dirs: &[PathBuf],
     out: &std::path::Path,
-    reqs: &[campaign::Requirement],
+    reqs: &[Requirement],
     force: bool,
-    x_scale: rpfc_sim::report::plot::XScale,
+    x_scale: rpfc_sim::plot::ecdf::XScale,
     slurm_merge: bool,
 ) -> Result<ExitCode> {
     if slurm_merge {
         // the merge job of --slurm: the shards are inside the output, which --slurm prepared
-        let shards = campaign::Shards::open(dirs)?;
+        let shards = Shards::open(dirs)?;
         let kinds: Vec<ControllerKind> = shards.manifest().controllers.iter().filter_map(|n| n.parse().ok()).collect();
         check_requirement_controllers(reqs, &kinds)?;
         let staged = StagedDir::adding_to(out)?;
         let summary = shards.merge_checked(&staged, x_scale, Some(&campaign::refly))?;
         staged.commit_adding("campaign.json")?;
-        out!("{}", campaign::summary_markdown(&summary));
+        out!("{}", summary_markdown(&summary));
         outln!("\nmerged {} shards into {}", dirs.len(), out.display());
         return Ok(report_requirements(&summary, reqs));
     }
     check_merge_target(dirs, out, force)?;
     // every shard checked (manifest, digests, settings, ranges) before anything is written
-    let shards = campaign::Shards::open(dirs)?;
+    let shards = Shards::open(dirs)?;
     let staged = StagedDir::new(out, force)?;
     // rows verified while they are streamed into the staged directory: nothing is
     // committed unless every shard passes
@@ -362,7 +369,7 @@ fn cmd_merge(
     check_requirement_controllers(reqs, &kinds)?;
     let summary = shards.merge_checked(&staged, x_scale, Some(&campaign::refly))?;
     commit(staged)?;
-    out!("{}", campaign::summary_markdown(&summary));
+    out!("{}", summary_markdown(&summary));
     outln!("\nmerged {} shards into {}", dirs.len(), out.display());
     Ok(report_requirements(&summary, reqs))
 }
@@ -428,7 +435,7 @@ fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>, force: bool) -> Resul
     let results = progress::with_progress("reproduce", "runs", reproduce::paper_runs(), |p| {
         reproduce::run_paper_counted(seed, p)
     })?;
-    let provenance = rpfc_sim::report::html::Provenance::capture(seed);
+    let provenance = rpfc_sim::jobs::reproduce::html::Provenance::capture(seed);
     let claims = reproduce::write_report(&staged, &results, &provenance)?;
     commit(staged)?;
     for r in &results {
@@ -491,7 +498,7 @@ fn print_summary(m: &Metrics) {
 }
 
 fn cmd_flight_condition(mach: f64, altitude: f64, alpha: f64, json: bool) -> Result<ExitCode> {
-    use rpfc_sim::condition;
+    use rpfc_sim::analysis::condition;
     let servo = rpfc_sim::plant::ServoLimits::default();
     let fc =
         condition::flight_condition(rpfc_core::AirframeParams::default(), mach, altitude, alpha, servo.position_limit)?;
@@ -554,14 +561,13 @@ fn cmd_show_run(dir: &std::path::Path, run: usize) -> Result<ExitCode> {
         anyhow::bail!("{}: expected a campaign.json file of at most 16 MiB", output::shown(&path));
     }
     let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", output::shown(&path)))?;
-    let manifest =
-        campaign::Manifest::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", output::shown(&path)))?;
+    let manifest = Manifest::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", output::shown(&path)))?;
     out!("{}", campaign::run_scenario_toml(&manifest, run)?);
     Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_plot(dir: &std::path::Path, window: Option<&str>, out: Option<&std::path::Path>) -> Result<ExitCode> {
-    use rpfc_sim::report::{plot, replot};
+    use rpfc_sim::{jobs::replot, plot};
     let window = window.map(replot::parse_window).transpose()?;
     let traces = replot::load(dir, window)?;
     let input = traces.figure_input();

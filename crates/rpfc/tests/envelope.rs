@@ -73,7 +73,7 @@ fn three_by_three_is_identical_on_threads_and_merged_shards() {
     ok(&o);
     let want = files(&one);
     let names: Vec<&str> = want.iter().map(|(n, _)| n.as_str()).collect();
-    let mut expected: Vec<&str> = rpfc_sim::envelope::ENVELOPE_FILES.to_vec();
+    let mut expected: Vec<&str> = rpfc_sim::jobs::envelope::ENVELOPE_FILES.to_vec();
     expected.push("envelope.json");
     expected.sort_unstable();
     assert_eq!(names, expected);
@@ -83,7 +83,7 @@ fn three_by_three_is_identical_on_threads_and_merged_shards() {
     // envelope.csv: the header, 9 points x 2 controllers, in grid order
     let csv = String::from_utf8(want[names.iter().position(|n| *n == "envelope.csv").unwrap()].1.clone()).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
-    assert_eq!(lines[0], rpfc_sim::envelope::ENVELOPE_HEADER);
+    assert_eq!(lines[0], rpfc_sim::jobs::envelope::ENVELOPE_HEADER);
     assert_eq!(lines.len(), 1 + 9 * 2);
     assert!(lines[1].starts_with("1.5,0,pfc,3,") && lines[18].starts_with("3.5,20000,sdre,3,"), "{csv}");
     let summary = std::fs::read_to_string(one.join("summary.md")).unwrap();
@@ -147,7 +147,7 @@ fn margins_columns_and_heatmaps_merge_identically() {
         assert!(names.contains(&f), "{names:?}");
     }
     let csv = std::fs::read_to_string(one.join("envelope.csv")).unwrap();
-    assert!(csv.starts_with(&rpfc_sim::envelope::header(true)));
+    assert!(csv.starts_with(&rpfc_sim::jobs::envelope::header(true)));
     assert!(csv.lines().skip(1).all(|l| l.split(',').count() == 14), "{csv}");
     // a shard with margins does not merge with one without
     let plain = tmp.path().join("plain1");

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-use rpfc_sim::batch::sha256_hex;
+use rpfc_sim::jobs::campaign::manifest::sha256_hex;
 
 fn rpfc() -> Command {
     Command::new(env!("CARGO_BIN_EXE_rpfc"))

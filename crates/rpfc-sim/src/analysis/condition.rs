@@ -21,6 +21,8 @@ use rpfc_core::atmosphere;
 use rpfc_core::{Airframe, AirframeParams, Vector3};
 use serde::Serialize;
 
+use crate::hardware::flight::MACH_ACCEPTED;
+
 /// The Mach range of the model's validity.
 pub const MACH_RANGE: [f64; 2] = [1.5, 3.0];
 /// The largest |alpha| of the model's validity (deg).
@@ -91,11 +93,6 @@ fn short(v: f64) -> String {
         format!("{v}")
     }
 }
-
-/// The Mach numbers a flight condition accepts (the model itself is given for 1.5 to 3:
-/// [`MACH_RANGE`]); below 0.05 the dynamic pressure is so small that the trim and the poles
-/// stop being numbers.
-pub const MACH_ACCEPTED: [f64; 2] = [0.05, 20.0];
 
 /// `base` (Table 1's coefficients and geometry) at Mach `mach` and geometric altitude
 /// `altitude` (m): `v`, `rho` and `mach` replaced.

@@ -268,7 +268,7 @@ fn at(v: Option<(f64, &Margins)>, digits: usize, scale: f64) -> String {
 pub fn summary_md(scenario: &str, rows: &[Margins], req: &Requirements) -> (String, bool) {
     let worst = worst_cases(rows, req);
     let mut out = String::new();
-    let _ = writeln!(out, "# Stability margins: {}\n", crate::report::md_cell(scenario));
+    let _ = writeln!(out, "# Stability margins: {}\n", crate::text::md_cell(scenario));
     let _ = writeln!(
         out,
         "Loop broken at the plant input, discrete time. Worst case per controller over {} case{} (each value: the worst, then its `(alpha, corner)`); margins over the cases whose linearized closed loop is stable.\n",
@@ -319,7 +319,7 @@ pub fn summary_md(scenario: &str, rows: &[Margins], req: &Requirements) -> (Stri
                 "| {} | {verdict} | {} | {} |",
                 w.controller,
                 w.failing.len(),
-                crate::report::md_cell(&first)
+                crate::text::md_cell(&first)
             );
         }
     }
@@ -332,8 +332,8 @@ pub fn summary_md(scenario: &str, rows: &[Margins], req: &Requirements) -> (Stri
 pub fn single_point_files(
     a: &super::Analysis,
     m: &Margins,
-) -> Result<Vec<(&'static str, Vec<u8>)>, crate::report::plot::PlotError> {
-    use crate::report::margins_plot as mp;
+) -> Result<Vec<(&'static str, Vec<u8>)>, crate::plot::PlotError> {
+    use crate::plot::margins as mp;
     let mut out = vec![("margins.json", margins_json(m).into_bytes())];
     if let (Some(linear), Some(resp)) = (&a.linear, &a.response) {
         out.push(("loop.json", loop_json(linear).into_bytes()));
@@ -362,11 +362,8 @@ pub fn single_point_files(
 
 /// The files of a sweep: `margins.csv` and the sweep figure (`summary.md` is written by
 /// the caller, with its requirements).
-pub fn sweep_files(
-    scenario: &str,
-    rows: &[Margins],
-) -> Result<Vec<(&'static str, Vec<u8>)>, crate::report::plot::PlotError> {
-    use crate::report::margins_plot as mp;
+pub fn sweep_files(scenario: &str, rows: &[Margins]) -> Result<Vec<(&'static str, Vec<u8>)>, crate::plot::PlotError> {
+    use crate::plot::margins as mp;
     let title = format!("{scenario}: stability margins against the command (loop broken at the plant input)");
     Ok(vec![
         ("margins.csv", margins_csv(rows).into_bytes()),

@@ -1,4 +1,8 @@
 //! Linear analysis and stability margins: the first question of every design review.
+//! Computation only: it may import the bottom helpers, the world, the scenario, the
+//! controllers, the closed loop (to settle a trim and to verify on the nonlinear loop)
+//! and the batch engine (to run a sweep in parallel); never a figure or a job. (Stage 2
+//! of the layout moves the rendering and figure assembly of [`files`] out of it.)
 //!
 //! For a scenario, a controller and a constant command `alpha` (deg):
 //! 1. [`trim`]: the **operating point**, the steady state of the noise-free closed loop

@@ -9,8 +9,7 @@
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use super::{for_each_ordered, BatchError, Exec, RunRecord};
-use crate::campaign::Campaign;
+use super::{for_each_ordered, BatchError, Exec};
 
 /// How a stoppable batch ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -76,86 +75,25 @@ pub fn for_each_ordered_until<T: Send>(
     }
 }
 
-impl Campaign {
-    /// [`Campaign::run`] on `exec` that stops soon after `stop` is set: `Ok(None)` when
-    /// stopped (the partial rows are dropped), else every row in run order, the same rows
-    /// as [`Campaign::run`].
-    pub fn run_until(
-        &self,
-        exec: &Exec,
-        progress: &AtomicUsize,
-        stop: &AtomicBool,
-    ) -> Result<Option<Vec<RunRecord>>, BatchError> {
-        self.validate()?;
-        let [first, end] = self.range();
-        let mut out = Vec::with_capacity((end - first) * self.controllers.len());
-        let completion = for_each_ordered_until(
-            exec,
-            [first, end],
-            progress,
-            stop,
-            |i| self.run_one(i),
-            |_, rows| {
-                out.extend(rows);
-                Ok(())
-            },
-        )?;
-        Ok(match completion {
-            Completion::Finished => Some(out),
-            Completion::Stopped { .. } => None,
-        })
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::campaign::{Distribution, Mode};
-    use crate::controllers::ControllerKind;
-    use crate::scenario::Scenario;
-
-    fn campaign(samples: usize) -> Campaign {
-        Campaign {
-            scenario: Scenario::load("fig4").unwrap(),
-            seed: 3,
-            mode: Mode::MonteCarlo { samples, distribution: Distribution::Uniform },
-            controllers: vec![ControllerKind::Pfc, ControllerKind::PfcNdo],
-            shard: None,
-            equal_noise: false,
-            vary: Vec::new(),
-        }
-    }
 
     #[test]
-    fn unstopped_runs_equal_run() {
-        let c = campaign(6);
-        let stop = AtomicBool::new(false);
-        let exec = Exec { threads: Some(2), chunk: 4 };
-        let rows = c.run_until(&exec, &AtomicUsize::new(0), &stop).unwrap().unwrap();
-        assert_eq!(rows, c.run(Some(1), &AtomicUsize::new(0)).unwrap());
-    }
-
-    #[test]
-    fn a_stop_ends_the_batch_within_a_run() {
-        let c = campaign(10_000);
-        let stop = AtomicBool::new(false);
-        let progress = AtomicUsize::new(0);
-        let exec = Exec { threads: Some(2), chunk: 4096 };
-        let start = std::time::Instant::now();
-        let result = std::thread::scope(|s| {
-            let h = s.spawn(|| c.run_until(&exec, &progress, &stop));
-            while progress.load(Ordering::Relaxed) < 4 {
-                std::thread::yield_now();
-            }
-            stop.store(true, Ordering::Relaxed);
-            h.join().unwrap()
-        });
-        assert_eq!(result.unwrap(), None);
-        // 10 000 runs of two controllers take tens of seconds; the stop came after 4
-        assert!(start.elapsed().as_secs_f64() < 5.0, "{:?}", start.elapsed());
-        // a bad setting is still an error, not a stop
-        let mut bad = campaign(0);
-        bad.controllers.clear();
-        assert!(bad.run_until(&exec, &progress, &AtomicBool::new(true)).is_err());
+    fn an_unset_flag_runs_everything_and_a_set_one_nothing() {
+        let exec = Exec { threads: Some(2), chunk: 3 };
+        let mut seen = Vec::new();
+        let end = for_each_ordered_until(&exec, [0, 10], &AtomicUsize::new(0), &AtomicBool::new(false), Ok, |i, _| {
+            seen.push(i);
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!((end, seen), (Completion::Finished, (0..10).collect::<Vec<_>>()));
+        let end =
+            for_each_ordered_until(&exec, [0, 10], &AtomicUsize::new(0), &AtomicBool::new(true), Ok, |_, _: usize| {
+                panic!("nothing runs once stopped")
+            })
+            .unwrap();
+        assert_eq!(end, Completion::Stopped { done: 0 });
     }
 }

@@ -1,7 +1,10 @@
-//! The one engine for many runs: run indexing, per-run seeds, the thread pool, shards,
-//! chunked ordered execution, streamed rows, verified merge and digests. Campaigns
-//! ([`crate::campaign`]), envelopes ([`crate::envelope`]) and the margins sweep
-//! ([`crate::analysis::sweep`]) are its front ends.
+//! The one engine for many runs: run indexing, per-run seeds, shard ranges, the thread
+//! pool, chunked ordered execution, stopping, Slurm job scripts. It computes nothing of
+//! its own: campaigns ([`crate::jobs::campaign`]), envelopes ([`crate::jobs::envelope`]),
+//! the report's robustness runs and the margins sweep ([`crate::analysis::sweep`]) hand it
+//! their jobs. It may import the bottom helpers, the world's noise streams
+//! ([`crate::sensor`]) and output directories ([`crate::output`]); nothing of analysis,
+//! figures or jobs.
 //!
 //! # Execution
 //! [`for_each_ordered`] runs the indices `[first, end)` in chunks of [`Exec::chunk`]
@@ -10,36 +13,16 @@
 //! so every output byte) depends neither on the threads nor on the chunk size.
 //!
 //! # Modules
-//! [`plan`]: modes, bounds, shard ranges, the per-run random streams and the sampled
-//! parameters; [`records`]: `runs.csv` rows; [`stats`]: summary, percentiles, Wilson
-//! interval, figure; [`requirements`]: acceptance checks; [`manifest`]: `campaign.json`
-//! and SHA-256 digests; [`dir`]: a campaign directory written in a stream; [`merge`]:
-//! verified merge of shards; [`slurm`]: a batch prepared as Slurm jobs (`--slurm N`).
+//! [`plan`]: shard ranges and the per-run random streams; [`cancel`]: batches that stop
+//! when asked; [`slurm`]: a batch prepared as Slurm jobs (`--slurm N`).
 
 pub mod cancel;
-pub mod dir;
-pub mod manifest;
-pub mod merge;
 pub mod plan;
-pub mod records;
-pub mod requirements;
 pub mod slurm;
-pub mod stats;
-pub mod vary;
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
-
-pub use dir::DirWriter;
-pub use manifest::{sha256_hex, Manifest, DIGESTED, RPFC_VERSION};
-pub use merge::Shards;
-pub use plan::{bounds, noise_stream, param_stream, sample, shard_range, Distribution, Mode, PARAMS};
-pub use records::{runs_csv, RunRecord, RunsReader, RunsWriter, RUNS_HEADER};
-pub use requirements::{check_requirements, Requirement, RequirementResult, STATISTICS};
-pub use stats::{
-    summarize, summary_json, summary_markdown, wilson95, ControllerSummary, Spread, Stats, Summary, Worst,
-};
 
 /// Why a batch could not run or merge.
 #[derive(Debug, thiserror::Error)]

@@ -1,6 +1,6 @@
-//! The air-data sensors of the `[sensor]` table ([`super::hardware::SensorSettings`]).
+//! The air-data sensors of the `[sensor]` table ([`super::settings::SensorSettings`]).
 //!
-//! The air data a scheduled controller is told ([`crate::flight`]): `[sensor.mach]`
+//! The air data a scheduled controller is told ([`crate::hardware::flight`]): `[sensor.mach]`
 //! and `[sensor.altitude]`, each a constant `bias` and zero-mean Gaussian white `noise`
 //! (standard deviation), one sample per control period. They need a flight condition
 //! (`[flight]`): without one there is nothing to measure. Their noise is drawn from a

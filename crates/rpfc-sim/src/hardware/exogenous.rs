@@ -24,7 +24,7 @@
 //! angular frequency is `Φ(ω) = sigma^2 (L / (pi V)) (1 + 3 (T ω)^2) / (1 + (T ω)^2)^2`;
 //! its half-power frequency is `ω = sqrt(2 + sqrt(5)) / T ≈ 2.058 V / L`.
 
-use crate::scenario::hardware::{DisturbanceSignal, Gust};
+use super::settings::{DisturbanceSignal, Gust};
 use crate::sensor::NoiseStream;
 
 /// The gust's generator.

@@ -21,9 +21,14 @@
 use rpfc_core::schedule::AirData;
 use rpfc_core::AirframeParams;
 
+use super::air_data::AirDataSensor;
 use crate::plant::Plant;
-use crate::scenario::sensor::AirDataSensor;
 use crate::sensor::{NoiseStream, Purpose};
+
+/// The Mach numbers a flight condition accepts (the model itself is given for 1.5 to 3:
+/// [`MACH_RANGE`](crate::analysis::condition::MACH_RANGE)); below 0.05 the dynamic
+/// pressure is so small that the trim and the poles stop being numbers.
+pub const MACH_ACCEPTED: [f64; 2] = [0.05, 20.0];
 
 /// The validated `[flight]` plan of a scenario.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,7 +60,7 @@ impl FlightPlan {
     /// The true condition at `t` (s): linear between points, the end points' beyond them.
     ///
     /// ```
-    /// use rpfc_sim::flight::FlightPlan;
+    /// use rpfc_sim::hardware::flight::FlightPlan;
     /// let plan = FlightPlan::new(vec![[0.0, 3.0, 6000.0], [10.0, 2.0, 15000.0]], Default::default(), Default::default());
     /// let c = plan.condition(2.5);
     /// assert_eq!((c.mach, c.altitude), (2.75, 8250.0));

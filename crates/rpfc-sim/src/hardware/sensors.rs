@@ -17,7 +17,7 @@
 //!    the same (what was lost on the bus); the controller counts the lost samples
 //!    (`bad_measurements`).
 
-use crate::scenario::hardware::SensorChannel;
+use super::settings::SensorChannel;
 use crate::sensor::NoiseStream;
 
 /// One channel's state.

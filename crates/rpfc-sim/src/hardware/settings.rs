@@ -68,12 +68,12 @@ pub struct SensorSettings {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub delta: Option<SensorChannel>,
     /// Air data: the Mach number told to scheduled controllers (needs `[flight]`; see
-    /// [`super::sensor`]).
+    /// [`super::air_data`]).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub mach: Option<super::sensor::AirDataSensor>,
+    pub mach: Option<super::air_data::AirDataSensor>,
     /// Air data: the altitude (m) told to scheduled controllers (needs `[flight]`).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub altitude: Option<super::sensor::AirDataSensor>,
+    pub altitude: Option<super::air_data::AirDataSensor>,
 }
 
 impl SensorSettings {
@@ -83,12 +83,12 @@ impl SensorSettings {
     }
 
     /// The Mach sensor (exact when absent).
-    pub fn mach_sensor(&self) -> super::sensor::AirDataSensor {
+    pub fn mach_sensor(&self) -> super::air_data::AirDataSensor {
         self.mach.unwrap_or_default()
     }
 
     /// The altitude sensor (exact when absent).
-    pub fn altitude_sensor(&self) -> super::sensor::AirDataSensor {
+    pub fn altitude_sensor(&self) -> super::air_data::AirDataSensor {
         self.altitude.unwrap_or_default()
     }
 
@@ -148,7 +148,7 @@ pub enum DisturbanceSignal {
 }
 
 fn disturbance_points<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<[f64; 2]>, D::Error> {
-    super::file::number_pairs(d, "disturbance points", "[t, value]")
+    crate::de::number_pairs(d, "disturbance points", "[t, value]")
 }
 
 impl DisturbanceSignal {

@@ -6,10 +6,11 @@
 use crate::closed_loop::{simulate_into, Recorder, RunOutput, Sample};
 use crate::compare::{self, Entry};
 use crate::controllers::ControllerKind;
+use crate::jobs::reproduce::{self, ReportError};
 use crate::metrics::{Metrics, Online};
-use crate::report::output::{self, OutputError, StagedDir, TraceWriter};
-use crate::report::plot;
-use crate::report::reproduce::{self, ReportError};
+use crate::output::trace::{self, TraceWriter};
+use crate::output::{self, OutputError, StagedDir};
+use crate::plot;
 use crate::scenario::Scenario;
 use crate::sensor::NoiseStream;
 
@@ -213,7 +214,7 @@ pub fn fly(
         return Err(ReportError::NonFinite(format!("{} / {}", scenario.name, kind.name())));
     }
     if let (Some(dir), Some((_, metrics_file))) = (dir, files) {
-        dir.write(metrics_file, output::metrics_json(&metrics))?;
+        dir.write(metrics_file, trace::metrics_json(&metrics))?;
     }
     Ok(Flown { kind, metrics, figure_run: decimator.map(|d| d.into_run(end)) })
 }

@@ -10,9 +10,10 @@ use std::path::{Path, PathBuf};
 
 use crate::closed_loop::{Recorder, RunEnd, RunOutput, Sample, Termination};
 use crate::controllers::ControllerKind;
-use crate::report::fly::Decimator;
-use crate::report::output::{shown, TRACE_HEADER};
-use crate::report::plot::FigureInput;
+use crate::jobs::fly::Decimator;
+use crate::output::shown;
+use crate::output::trace::TRACE_HEADER;
+use crate::plot::FigureInput;
 
 /// Why a figure could not be drawn again.
 #[derive(Debug, thiserror::Error)]
@@ -200,5 +201,5 @@ pub fn load(dir: &Path, window: Option<(f64, f64)>) -> Result<Traces, ReplotErro
         None => (0.0_f64.min(span.0), span.1),
     };
     let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    Ok(Traces { scenario: crate::report::output::escape_controls(&scenario.unwrap_or(name)), runs, window })
+    Ok(Traces { scenario: crate::output::escape_controls(&scenario.unwrap_or(name)), runs, window })
 }

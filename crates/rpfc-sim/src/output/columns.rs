@@ -1,6 +1,6 @@
 //! The trace as columns of numbers: `trace.csv` for array front ends (NumPy, Arrow).
 //!
-//! Column `j` holds field `j` of [`TRACE_HEADER`](crate::output::TRACE_HEADER) (`t`,
+//! Column `j` holds field `j` of [`TRACE_HEADER`](crate::output::trace::TRACE_HEADER) (`t`,
 //! `alpha_ref`, `alpha`, ... `d3_hat`, same units), one value per control instant; where
 //! `trace.csv`'s cell is empty (the `_hat` columns of a controller without an NDO) the
 //! value is NaN. Every other number is the `f64` that `trace.csv` writes (it reads back to
@@ -8,7 +8,7 @@
 //!
 //! ```
 //! use rpfc_sim::{closed_loop, controllers::ControllerKind, scenario::Scenario};
-//! use rpfc_sim::report::columns::{TraceColumns, TRACE_COLUMNS};
+//! use rpfc_sim::output::columns::{TraceColumns, TRACE_COLUMNS};
 //! let sc = Scenario::load("fig2").unwrap();
 //! let mut cols = TraceColumns::with_capacity(sc.steps());
 //! let mut c = ControllerKind::Pfc.build(&sc).unwrap();
@@ -27,7 +27,7 @@ pub const TRACE_COLUMNS: usize = 15;
 
 /// The `trace.csv` column names, in order.
 pub fn names() -> impl Iterator<Item = &'static str> {
-    crate::output::TRACE_HEADER.split(',')
+    crate::output::trace::TRACE_HEADER.split(',')
 }
 
 /// One sample as a `trace.csv` row of numbers (NaN for an empty cell).
@@ -106,7 +106,7 @@ mod tests {
             }
             assert_eq!(cols.len(), run.samples.len());
             let cols = cols.into_columns();
-            let csv = crate::output::trace_csv(&run);
+            let csv = crate::output::trace::trace_csv(&run);
             let mut lines = csv.lines();
             assert_eq!(lines.next().unwrap(), names().collect::<Vec<_>>().join(","));
             for (k, line) in lines.enumerate() {

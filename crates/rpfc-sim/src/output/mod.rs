@@ -1,4 +1,8 @@
-//! Output directories that never lose a user's data.
+//! Output: directories that never lose a user's data (this file), the `trace.csv` and
+//! `metrics.json` writers ([`trace`]) and the trace's columns for in-memory users
+//! ([`columns`]). It may import the bottom helpers, the world, the scenario, the closed
+//! loop and the metrics (what a trace row holds); nothing of analysis, the batch engine,
+//! figures or jobs.
 //!
 //! # The rules
 //! * **rpfc never deletes a file it did not write.** Every output directory holds a
@@ -31,10 +35,12 @@ use std::io::{self, Write as _};
 use std::path::{Component, Path, PathBuf};
 use std::sync::{Mutex, MutexGuard};
 
+pub mod columns;
 mod files;
 mod staged;
 #[cfg(test)]
 mod tests;
+pub mod trace;
 
 pub use files::{add_files, write_new_file};
 pub use staged::{Committed, StagedDir};

@@ -1,4 +1,4 @@
-//! Output files: `trace.csv`, `metrics.json`, and all-or-nothing output directories.
+//! Output files: `trace.csv` and `metrics.json`.
 //!
 //! `trace.csv` has one row per control instant and the header
 //! `t,alpha_ref,alpha,q,delta,u,alpha_meas,q_meas,delta_meas,d1,d2,d3,d1_hat,d2_hat,d3_hat`
@@ -9,17 +9,12 @@
 //! byte-identical files. [`TraceWriter`] streams the rows as the run goes (memory does
 //! not grow with the run).
 //!
-//! Directories are written through [`StagedDir`] (see [`crate::report::outdir`] for the
-//! rules that keep a user's files safe).
+//! Directories are written through [`StagedDir`](crate::output::StagedDir) (see
+//! [`crate::output`] for the rules that keep a user's files safe).
 
 use std::io::{self, Write};
 
 use crate::closed_loop::{Recorder, RunOutput, Sample};
-
-pub use crate::report::outdir::{
-    add_files, check_target, escape_controls, remove_staged_dirs_and_exit, shown, write_new_file, Committed,
-    OutputError, StagedDir, Target, MARKER,
-};
 
 /// The `trace.csv` header (a contract: users' scripts rely on it).
 pub const TRACE_HEADER: &str = "t,alpha_ref,alpha,q,delta,u,alpha_meas,q_meas,delta_meas,d1,d2,d3,d1_hat,d2_hat,d3_hat";
@@ -87,7 +82,7 @@ impl<W: Write> Recorder for TraceWriter<W> {
         self.line.clear();
         // the row's layout is defined once, in `columns::trace_row`; its NaN (no d_hat)
         // is an empty cell: a recorded sample holds no other non-finite number
-        for (i, v) in crate::report::columns::trace_row(s).into_iter().enumerate() {
+        for (i, v) in crate::output::columns::trace_row(s).into_iter().enumerate() {
             if i > 0 {
                 self.line.push(b',');
             }
@@ -134,7 +129,7 @@ mod tests {
             w.write_record(TRACE_HEADER.split(',')).unwrap();
             for s in &run.samples {
                 let f: Vec<Option<f64>> =
-                    crate::report::columns::trace_row(s).into_iter().map(|v| (!v.is_nan()).then_some(v)).collect();
+                    crate::output::columns::trace_row(s).into_iter().map(|v| (!v.is_nan()).then_some(v)).collect();
                 w.serialize(f).unwrap();
             }
             let theirs = String::from_utf8(w.into_inner().unwrap()).unwrap();

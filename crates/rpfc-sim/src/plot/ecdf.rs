@@ -1,12 +1,12 @@
 //! Campaign figures: empirical distribution functions (ECDFs) of a statistic per
-//! controller, one panel per statistic, in the house style of [`crate::report::plot`];
+//! controller, one panel per statistic, in the house style of [`crate::plot`];
 //! the x axis is linear or logarithmic ([`XScale`]).
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::controllers::ControllerKind;
-use crate::report::plot::{
+use crate::plot::{
     axes_with, color, draw_curve, draw_legend, encode_png, err, finite_range, panel_axes, register_fonts, simplify,
     tick_label, Chart, PlotError, FONT,
 };

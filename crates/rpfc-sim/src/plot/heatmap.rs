@@ -4,14 +4,14 @@
 //! them), its value written in it. Marks: a black **X** over a point where some run
 //! diverged, a magenta frame and "no trim" where the steady fin of a command level is
 //! beyond the servo position limit, grey where there is no value (every run diverged, or
-//! a shard that does not hold the point). In the house style of [`super::plot`]
+//! a shard that does not hold the point). In the house style of [`crate::plot`]
 //! (embedded DejaVu Sans, SVG and PNG).
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::plot::{color, encode_png, err, register_fonts, tick_label, PlotError, FONT};
+use super::{color, encode_png, err, register_fonts, tick_label, PlotError, FONT};
 use crate::controllers::ControllerKind;
 
 /// One grid point of one controller's panel.

@@ -1,4 +1,4 @@
-//! Figures of `rpfc margins`, in the house style of [`super::plot`] (embedded DejaVu
+//! Figures of `rpfc margins`, in the house style of [`crate::plot`] (embedded DejaVu
 //! Sans, text at least 19 px, light grid, each controller in its colour), as SVG and PNG:
 //!
 //! * **Bode** (`bode.svg/png`): `|L|` (dB) and the unwrapped phase (deg) against `ω`
@@ -20,7 +20,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::plot::{
+use super::{
     color, draw_curve, draw_legend, encode_png, err, finite_range, panel_axes, register_fonts, tick_label, PlotError,
     FONT,
 };

@@ -1,6 +1,13 @@
-//! Figures in the paper's panel layout, as SVG and PNG, with an embedded font (DejaVu
-//! Sans through plotters' `ab_glyph` backend), so text renders the same on any machine
-//! without system font libraries.
+//! Every figure, as SVG and PNG, with an embedded font (DejaVu Sans through plotters'
+//! `ab_glyph` backend), so text renders the same on any machine without system font
+//! libraries: the paper's panel layout (this file), the campaigns' empirical CDFs
+//! ([`ecdf`]), the envelopes' heatmaps ([`heatmap`]), the loop's Bode, Nichols and
+//! Nyquist figures and the margins sweep ([`margins`]) and the report's robustness figure
+//! ([`robustness`]). A figure takes the data it draws (runs, metrics, margins); this
+//! folder may import the bottom helpers, the world, the closed loop, the metrics and
+//! analysis' result types, never the batch engine or a job.
+//!
+//! # The paper's figure
 //!
 //! Layout (5 rows x 2 columns; PAPER-NOTES: the OCR lost the figures, (a) to (h) are the
 //! layout the text implies; (i) and (j) are rpfc's additions):
@@ -17,8 +24,7 @@
 //! figure 800 px wide.
 //! The disturbance panels show the run of the first controller with an NDO (PFC + NDO);
 //! the true lumped disturbance is the `d_eff` of that run. Each controller keeps its
-//! colour in every figure. The campaign figures (empirical distributions) are in
-//! [`crate::report::ecdf`], re-exported here.
+//! colour in every figure.
 
 use std::sync::Once;
 
@@ -27,7 +33,11 @@ use plotters::prelude::*;
 
 use crate::closed_loop::RunOutput;
 use crate::controllers::ControllerKind;
-pub use crate::report::ecdf::{ecdf_png, ecdf_png_scaled, ecdf_svg, ecdf_svg_scaled, EcdfPanel, XScale, ECDF_SIZE};
+
+pub mod ecdf;
+pub mod heatmap;
+pub mod margins;
+pub mod robustness;
 
 /// Figure width (px).
 pub const WIDTH: u32 = 1600;

@@ -8,7 +8,7 @@
 //!   `V = M a(h)` and `rho = rho(h)` from the ICAO standard atmosphere. The controllers
 //!   are built for the condition at `t = 0` and scheduled on the measured condition at
 //!   every control instant (air data: `[sensor.mach]`, `[sensor.altitude]`); a profile
-//!   also moves the truth plant's condition along the run ([`crate::flight`]).
+//!   also moves the truth plant's condition along the run ([`crate::hardware::flight`]).
 //!
 //! Giving `[flight]` and any of `[airframe] v`, `rho`, `mach` is an error naming both
 //! keys, and so is `[flight] profile` with `mach` or `altitude`. With `[flight]`, the
@@ -34,9 +34,9 @@ use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::ser::{SerializeStruct, Serializer};
 use serde::{Deserialize, Serialize};
 
-use super::sensor::{ALTITUDE_SENSOR_MAX, MACH_SENSOR_MAX};
 use super::{num, Checker, Scenario, ScenarioError, ScenarioFile, B};
-use crate::flight::FlightPlan;
+use crate::hardware::air_data::{ALTITUDE_SENSOR_MAX, MACH_SENSOR_MAX};
+use crate::hardware::flight::{FlightPlan, MACH_ACCEPTED};
 
 /// Most points of a `[flight] profile`.
 pub const MAX_PROFILE_POINTS: usize = 10_000;
@@ -77,7 +77,7 @@ fn profile_points<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 3]
             let mut out = Vec::new();
             loop {
                 let field = format!("flight.profile[{}]", out.len());
-                let row = super::file::ExactNumbers::<3> { field: &field, what: "[t, mach, altitude]" };
+                let row = crate::de::ExactNumbers::<3> { field: &field, what: "[t, mach, altitude]" };
                 match seq.next_element_seed(row)? {
                     Some(p) => out.push(p),
                     None => return Ok(out),
@@ -153,7 +153,7 @@ impl<'de> Visitor<'de> for ScheduledVisitor<'_> {
         Ok(Scheduled::Value(v as f64))
     }
     fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<Scheduled, A::Error> {
-        super::file::NumberPairs { field: self.field, what: "[mach, value]" }.visit_seq(seq).map(Scheduled::Table)
+        crate::de::NumberPairs { field: self.field, what: "[mach, value]" }.visit_seq(seq).map(Scheduled::Table)
     }
 }
 
@@ -365,7 +365,7 @@ pub(super) fn validate_flight(
 /// Mach and altitude of a condition (`field` names it, `shown` is the value as given),
 /// and the derived coefficients there.
 fn check_condition(c: &Checker, field: &str, mach: f64, altitude: f64, shown: &str) -> Result<(), ScenarioError> {
-    let [lo, hi] = crate::analysis::condition::MACH_ACCEPTED;
+    let [lo, hi] = MACH_ACCEPTED;
     if !(mach.is_finite() && (lo..=hi).contains(&mach)) {
         return Err(c.fail(field, shown, &format!("a Mach number in [{}, {}]", num(lo), num(hi))));
     }

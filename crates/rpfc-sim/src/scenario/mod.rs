@@ -1,4 +1,8 @@
-//! Scenarios: everything one simulation needs, read from TOML and validated once.
+//! Scenarios: everything one simulation needs, read from TOML and validated once, and the
+//! world's types built from them (the plant, the hardware, the controllers' parameters).
+//! It may import the bottom helpers ([`crate::text`], [`crate::de`]) and the world
+//! ([`crate::plant`], [`crate::sensor`], [`crate::reference`], [`crate::hardware`], which
+//! own their settings types); nothing above it.
 //!
 //! A scenario is a TOML file (see `scenarios/*.toml` and the README for every key, its
 //! unit and default) or the name of a built-in preset (`nominal`, `fig2` ... `fig7`:
@@ -30,12 +34,11 @@ mod checker;
 mod error;
 pub(crate) mod file;
 pub mod flight;
-pub mod hardware;
 pub mod presets;
 pub mod replace;
-pub mod sensor;
 mod settings;
 mod validate_hardware;
+mod world;
 
 use checker::{Checker, B};
 use error::{clip, line_column, num, parse_error, MAX_MESSAGE_CHARS, MAX_VALUE_CHARS};
@@ -45,8 +48,6 @@ pub use settings::{
 };
 
 pub use file::ScenarioFile;
-pub use flight::{AirframeTable, FlightSettings, Scheduled};
-pub use sensor::AirDataSensor;
 
 use std::path::Path;
 
@@ -55,7 +56,8 @@ use rpfc_core::observer::NdoParams;
 use rpfc_core::{Airframe, AirframeParams};
 use serde::{Deserialize, Serialize};
 
-use crate::flight::FlightPlan;
+use crate::hardware::flight::FlightPlan;
+use crate::hardware::settings::{DisturbanceSignal, Gust, SensorSettings};
 use crate::plant::{Disturbance, Plant, ServoLimits, Uncertainty};
 use crate::reference::ReferenceSignal;
 
@@ -104,15 +106,15 @@ pub struct Scenario {
     /// The plant-input perturbation (`[loop]`).
     pub loop_settings: LoopSettings,
     /// The sensors (`[sensor.*]`).
-    pub sensor: hardware::SensorSettings,
+    pub sensor: SensorSettings,
     /// The time-varying parts of the disturbances, `[d1, d2, d3]` (added to the constants
     /// of [`disturbance`](Self::disturbance), which are 0 on those channels).
-    pub disturbance_signals: [Option<hardware::DisturbanceSignal>; 3],
+    pub disturbance_signals: [Option<DisturbanceSignal>; 3],
     /// A vertical gust.
-    pub gust: Option<hardware::Gust>,
+    pub gust: Option<Gust>,
     /// The flight condition from the atmosphere and the air data (`[flight]`,
     /// `[sensor.mach]`, `[sensor.altitude]`), if any: then `airframe` is the condition at
-    /// `t = 0` and the controllers are scheduled (see [`crate::flight`]).
+    /// `t = 0` and the controllers are scheduled (see [`crate::hardware::flight`]).
     pub flight: Option<FlightPlan>,
     /// The file as read (validated), for reproducibility.
     pub file: ScenarioFile,

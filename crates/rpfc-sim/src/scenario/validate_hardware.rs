@@ -1,8 +1,8 @@
-//! Validation of the hardware-realism keys ([`super::hardware`], `[servo] model`).
+//! Validation of the hardware-realism keys ([`crate::hardware::settings`], `[servo] model`).
 
 use super::error::num;
-use super::hardware::{DisturbanceFile, DisturbanceSignal, DisturbanceValue, Gust, SensorSettings};
 use super::{Checker, ScenarioError, B, MAX_REFERENCE_TIME};
+use crate::hardware::settings::{DisturbanceFile, DisturbanceSignal, DisturbanceValue, Gust, SensorSettings};
 use crate::plant::{ServoLimits, ServoModel};
 
 /// Most listed dropout times per channel.

@@ -9,10 +9,10 @@ use std::io::BufWriter;
 use super::manifest::{sha256_hex, Hashing, Manifest, DIGESTED};
 use super::records::{RunRecord, RunsWriter};
 use super::stats::{figure_title, summary_json, summary_markdown, Stats, Summary};
-use super::BatchError;
+use crate::batch::BatchError;
 use crate::controllers::ControllerKind;
 use crate::output::StagedDir;
-use crate::report::plot;
+use crate::plot::ecdf as plot;
 
 /// Writes one campaign directory (a whole campaign, a shard, or a merge).
 pub struct DirWriter<'a> {

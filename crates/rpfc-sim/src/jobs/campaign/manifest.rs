@@ -8,7 +8,8 @@ use std::io::{Read, Write};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use super::plan::{bounds, shard_range, Mode, MAX_SAMPLES};
+use super::sampling::{bounds, Mode, MAX_SAMPLES};
+use crate::batch::plan::shard_range;
 use crate::controllers::ControllerKind;
 use crate::scenario::Scenario;
 
@@ -171,7 +172,7 @@ fn hex(bytes: &[u8]) -> String {
 ///
 /// ```
 /// assert_eq!(
-///     rpfc_sim::batch::sha256_hex(b"abc"),
+///     rpfc_sim::jobs::campaign::manifest::sha256_hex(b"abc"),
 ///     "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
 /// );
 /// ```

@@ -16,11 +16,11 @@ use std::path::{Path, PathBuf};
 
 use super::dir::DirWriter;
 use super::manifest::{Hashing, Manifest, DIGESTED};
-use super::plan::sample_varied;
 use super::records::RunRecord;
 use super::records::RunsReader;
+use super::sampling::sample_varied;
 use super::stats::{summary_json, summary_markdown, Stats, Summary};
-use super::BatchError;
+use crate::batch::BatchError;
 use crate::controllers::ControllerKind;
 use crate::output::{shown, StagedDir};
 
@@ -178,7 +178,7 @@ impl Shard {
                     if got.to_bits() != want.to_bits() {
                         return Err(bad(format!(
                             "line {line}: {} = {got}, but seed {} samples {want} for run {i}",
-                            super::PARAMS[j],
+                            super::sampling::PARAMS[j],
                             m.seed
                         )));
                     }
@@ -325,14 +325,14 @@ impl Shards {
     /// Verify every shard's rows while writing the merged directory into `staged`; returns
     /// the merged summary. On an error, the staged directory must not be committed.
     pub fn merge_into(&self, staged: &StagedDir) -> Result<Summary, BatchError> {
-        self.merge_into_drawn(staged, crate::report::plot::XScale::Auto)
+        self.merge_into_drawn(staged, crate::plot::ecdf::XScale::Auto)
     }
 
     /// [`Shards::merge_into`] with the figure's x scale chosen.
     pub fn merge_into_drawn(
         &self,
         staged: &StagedDir,
-        x_scale: crate::report::plot::XScale,
+        x_scale: crate::plot::ecdf::XScale,
     ) -> Result<Summary, BatchError> {
         self.merge_checked(staged, x_scale, None)
     }
@@ -342,7 +342,7 @@ impl Shards {
     pub fn merge_checked(
         &self,
         staged: &StagedDir,
-        x_scale: crate::report::plot::XScale,
+        x_scale: crate::plot::ecdf::XScale,
         refly: Option<&Refly>,
     ) -> Result<Summary, BatchError> {
         let mut out = DirWriter::new(staged, self.whole.clone(), &self.controllers)?.x_scale(x_scale);

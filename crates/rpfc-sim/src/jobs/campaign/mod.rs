@@ -1,5 +1,9 @@
-//! Robustness campaigns: Monte Carlo over the uncertainty box and its corners, parallel,
-//! reproducible, shardable, streamed. The front end of [`crate::batch`] (the engine).
+//! `rpfc campaign`: Monte Carlo over the uncertainty box and its corners, parallel,
+//! reproducible, shardable, streamed, on the one batch engine ([`crate::batch`]). This
+//! folder holds everything of a campaign: what it samples ([`sampling`], [`vary`]), its
+//! files (`runs.csv`: [`records`]; `campaign.json`: [`manifest`]; the directory:
+//! [`dir`]), its statistics ([`stats`]) and acceptance checks ([`requirements`]), and the
+//! verified merge of shards ([`merge`]). A job: it may import every layer below the jobs.
 //!
 //! # Sampling
 //! The scenario's uncertainties and disturbances are the **bounds**: each of the eight
@@ -27,29 +31,39 @@
 //! of each other file, for `merge`). Statistics are computed from the numbers exactly as
 //! written to `runs.csv`, so merged shards give the same files as one machine.
 
-use std::sync::atomic::AtomicUsize;
+pub mod dir;
+pub mod manifest;
+pub mod merge;
+pub mod records;
+pub mod requirements;
+pub mod sampling;
+pub mod stats;
+pub mod vary;
 
-use crate::batch::vary::{self, Vary, VaryPlan};
-use crate::batch::{self, for_each_ordered, invalid, DirWriter};
+use std::sync::atomic::{AtomicBool, AtomicUsize};
+
+use crate::batch::cancel::{for_each_ordered_until, Completion};
+use crate::batch::plan::shard_range;
+use crate::batch::{self, for_each_ordered, invalid, BatchError, Exec};
 use crate::closed_loop::simulate_into;
 use crate::controllers::ControllerKind;
 use crate::metrics;
 use crate::output::StagedDir;
 use crate::plant::{Disturbance, Plant, Uncertainty};
 use crate::scenario::Scenario;
-
-pub use crate::batch::manifest::is_plain_name;
-pub use crate::batch::{
-    bounds, check_requirements, shard_range, summarize, summary_json, summary_markdown, wilson95,
-    BatchError as CampaignError, ControllerSummary, Distribution, Exec, Manifest, Mode, Requirement, RequirementResult,
-    RunRecord, Shards, Spread, Summary, Worst, PARAMS, RUNS_HEADER, STATISTICS,
-};
+use dir::DirWriter;
+use manifest::{is_plain_name, Manifest};
+use records::RunRecord;
+use sampling::{bounds, Mode, PARAMS};
+use stats::Summary;
+use vary::{Vary, VaryPlan};
 
 /// A campaign to run.
 ///
 /// ```
 /// use std::sync::atomic::AtomicUsize;
-/// use rpfc_sim::campaign::{Campaign, Distribution, Mode, Requirement, check_requirements, summarize};
+/// use rpfc_sim::jobs::campaign::{requirements::{check_requirements, Requirement}, stats::summarize, Campaign};
+/// use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
 /// use rpfc_sim::{controllers::ControllerKind, scenario::Scenario};
 /// let c = Campaign {
 ///     scenario: Scenario::load("fig2").unwrap(),
@@ -82,16 +96,16 @@ pub struct Campaign {
     /// Give IOL + ESO the same measurement noise as the others (ignore the scenario's
     /// `noise.iol_eso_alpha`); recorded in `campaign.json`.
     pub equal_noise: bool,
-    /// Varied scenario keys (`--vary KEY=LO:HI`, [`crate::batch::vary`]); empty: the
+    /// Varied scenario keys (`--vary KEY=LO:HI`, [`vary`]); empty: the
     /// eight paper parameters only.
     pub vary: Vec<Vary>,
 }
 
 impl Campaign {
     /// Check the settings.
-    pub fn validate(&self) -> Result<(), CampaignError> {
+    pub fn validate(&self) -> Result<(), BatchError> {
         if let Mode::MonteCarlo { samples, .. } = self.mode {
-            if samples == 0 || samples > batch::plan::MAX_SAMPLES {
+            if samples == 0 || samples > sampling::MAX_SAMPLES {
                 return Err(invalid("--samples", samples, "between 1 and 10000000"));
             }
         }
@@ -159,7 +173,7 @@ impl Campaign {
             shard: self.shard.map(|(k, n)| [k, n]),
             equal_noise: self.equal_noise,
             vary: self.vary.clone(),
-            rpfc_version: batch::RPFC_VERSION.to_string(),
+            rpfc_version: manifest::RPFC_VERSION.to_string(),
             digests: Default::default(),
         }
     }
@@ -172,14 +186,14 @@ impl Campaign {
 
     /// The parameters, the values of the other varied keys and the signs label of run `i`.
     pub fn sample_varied(&self, i: usize) -> ([f64; 8], Vec<f64>, String) {
-        batch::plan::sample_varied(self.seed, self.mode, &bounds(&self.scenario), &VaryPlan::new(&self.vary), i)
+        sampling::sample_varied(self.seed, self.mode, &bounds(&self.scenario), &VaryPlan::new(&self.vary), i)
     }
 
     /// Run run `i` with every controller (no trace is kept: the samples stream into the
     /// online metrics).
-    pub fn run_one(&self, i: usize) -> Result<Vec<RunRecord>, CampaignError> {
+    pub fn run_one(&self, i: usize) -> Result<Vec<RunRecord>, BatchError> {
         let plan = VaryPlan::new(&self.vary);
-        let (p, extra, signs) = batch::plan::sample_varied(self.seed, self.mode, &bounds(&self.scenario), &plan, i);
+        let (p, extra, signs) = sampling::sample_varied(self.seed, self.mode, &bounds(&self.scenario), &plan, i);
         let varied;
         let sc = if extra.is_empty() {
             &self.scenario
@@ -200,8 +214,8 @@ impl Campaign {
         self.controllers
             .iter()
             .map(|&kind| {
-                let mut c = kind.build(sc).map_err(CampaignError::Param)?;
-                let mut noise = batch::noise_stream(self.seed, i);
+                let mut c = kind.build(sc).map_err(BatchError::Param)?;
+                let mut noise = batch::plan::noise_stream(self.seed, i);
                 let std = if self.equal_noise { sc.noise.std() } else { kind.noise_std(sc) };
                 let mut online = metrics::Online::for_plant(sc, &plant);
                 let end = simulate_into(sc, &plant, &mut c, std, &mut noise, &mut online);
@@ -232,7 +246,7 @@ impl Campaign {
     /// Run the campaign (or shard) on `threads` threads (`None`: all cores), keeping every
     /// row in memory (see [`Campaign::run_into`] to stream them to a directory); `progress`
     /// is incremented after each run.
-    pub fn run(&self, threads: Option<usize>, progress: &AtomicUsize) -> Result<Vec<RunRecord>, CampaignError> {
+    pub fn run(&self, threads: Option<usize>, progress: &AtomicUsize) -> Result<Vec<RunRecord>, BatchError> {
         self.validate()?;
         let [first, end] = self.range();
         let mut out = Vec::with_capacity((end - first) * self.controllers.len());
@@ -252,8 +266,8 @@ impl Campaign {
     /// Run the campaign (or shard) into `staged`: `runs.csv` streamed in run order, one
     /// chunk at a time, then the summaries, the figure and `campaign.json`. Returns the
     /// summary; commit `staged` afterwards.
-    pub fn run_into(&self, staged: &StagedDir, exec: &Exec, progress: &AtomicUsize) -> Result<Summary, CampaignError> {
-        self.run_into_drawn(staged, exec, progress, crate::report::plot::XScale::Auto)
+    pub fn run_into(&self, staged: &StagedDir, exec: &Exec, progress: &AtomicUsize) -> Result<Summary, BatchError> {
+        self.run_into_drawn(staged, exec, progress, crate::plot::ecdf::XScale::Auto)
     }
 
     /// [`Campaign::run_into`] with the figure's x scale chosen.
@@ -262,8 +276,8 @@ impl Campaign {
         staged: &StagedDir,
         exec: &Exec,
         progress: &AtomicUsize,
-        x_scale: crate::report::plot::XScale,
-    ) -> Result<Summary, CampaignError> {
+        x_scale: crate::plot::ecdf::XScale,
+    ) -> Result<Summary, BatchError> {
         self.validate()?;
         let mut out = DirWriter::new(staged, self.manifest(), &self.controllers)?.x_scale(x_scale);
         for_each_ordered(
@@ -282,14 +296,14 @@ impl Campaign {
 /// and disturbances, the campaign seed, run `i`'s noise stream (`noise.stream = 2 i + 1`),
 /// and the IOL + ESO noise exception removed when the campaign ran with `--equal-noise`.
 /// `rpfc run --scenario` on it reproduces the run's row of `runs.csv` exactly.
-pub fn run_scenario_toml(manifest: &Manifest, i: usize) -> Result<String, CampaignError> {
-    let (scenario, _) = manifest.check().map_err(CampaignError::Manifest)?;
+pub fn run_scenario_toml(manifest: &Manifest, i: usize) -> Result<String, BatchError> {
+    let (scenario, _) = manifest.check().map_err(BatchError::Manifest)?;
     let total = manifest.total();
     if i >= total {
         return Err(invalid("run", i, &format!("a run index in 0..{total} (this campaign has {total} runs)")));
     }
     let plan = VaryPlan::new(&manifest.vary);
-    let (p, extra, signs) = batch::plan::sample_varied(manifest.seed, manifest.mode, &manifest.bounds, &plan, i);
+    let (p, extra, signs) = sampling::sample_varied(manifest.seed, manifest.mode, &manifest.bounds, &plan, i);
     let mut file = vary::apply(&scenario.file, &plan.extra, &extra).map_err(|e| invalid("run", i, &e))?;
     file.uncertainty = Uncertainty { f1: p[0], b1: p[1], f2: p[2], b2: p[3], tau: p[4] };
     file.disturbance = file.disturbance.with_constants(Disturbance { d1: p[5], d2: p[6], d3: p[7] });
@@ -319,8 +333,8 @@ pub fn run_scenario_toml(manifest: &Manifest, i: usize) -> Result<String, Campai
 
 /// The campaign a manifest describes (its scenario, seed, mode, controllers and noise
 /// setting; the whole campaign, not the shard).
-pub fn from_manifest(manifest: &Manifest) -> Result<Campaign, CampaignError> {
-    let (scenario, controllers) = manifest.check().map_err(CampaignError::Manifest)?;
+pub fn from_manifest(manifest: &Manifest) -> Result<Campaign, BatchError> {
+    let (scenario, controllers) = manifest.check().map_err(BatchError::Manifest)?;
     Ok(Campaign {
         scenario,
         seed: manifest.seed,
@@ -332,7 +346,93 @@ pub fn from_manifest(manifest: &Manifest) -> Result<Campaign, CampaignError> {
     })
 }
 
-/// Fly run `i` of a manifest's campaign again (for [`Shards::merge_checked`]).
-pub fn refly(manifest: &Manifest, i: usize) -> Result<Vec<RunRecord>, CampaignError> {
+/// Fly run `i` of a manifest's campaign again (for [`merge::Shards::merge_checked`]).
+pub fn refly(manifest: &Manifest, i: usize) -> Result<Vec<RunRecord>, BatchError> {
     from_manifest(manifest)?.run_one(i)
+}
+
+impl Campaign {
+    /// [`Campaign::run`] on `exec` that stops soon after `stop` is set: `Ok(None)` when
+    /// stopped (the partial rows are dropped), else every row in run order, the same rows
+    /// as [`Campaign::run`].
+    pub fn run_until(
+        &self,
+        exec: &Exec,
+        progress: &AtomicUsize,
+        stop: &AtomicBool,
+    ) -> Result<Option<Vec<RunRecord>>, BatchError> {
+        self.validate()?;
+        let [first, end] = self.range();
+        let mut out = Vec::with_capacity((end - first) * self.controllers.len());
+        let completion = for_each_ordered_until(
+            exec,
+            [first, end],
+            progress,
+            stop,
+            |i| self.run_one(i),
+            |_, rows| {
+                out.extend(rows);
+                Ok(())
+            },
+        )?;
+        Ok(match completion {
+            Completion::Finished => Some(out),
+            Completion::Stopped { .. } => None,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    use super::*;
+    use crate::controllers::ControllerKind;
+    use crate::scenario::Scenario;
+    use sampling::Distribution;
+
+    fn campaign(samples: usize) -> Campaign {
+        Campaign {
+            scenario: Scenario::load("fig4").unwrap(),
+            seed: 3,
+            mode: Mode::MonteCarlo { samples, distribution: Distribution::Uniform },
+            controllers: vec![ControllerKind::Pfc, ControllerKind::PfcNdo],
+            shard: None,
+            equal_noise: false,
+            vary: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn unstopped_runs_equal_run() {
+        let c = campaign(6);
+        let stop = AtomicBool::new(false);
+        let exec = Exec { threads: Some(2), chunk: 4 };
+        let rows = c.run_until(&exec, &AtomicUsize::new(0), &stop).unwrap().unwrap();
+        assert_eq!(rows, c.run(Some(1), &AtomicUsize::new(0)).unwrap());
+    }
+
+    #[test]
+    fn a_stop_ends_the_batch_within_a_run() {
+        let c = campaign(10_000);
+        let stop = AtomicBool::new(false);
+        let progress = AtomicUsize::new(0);
+        let exec = Exec { threads: Some(2), chunk: 4096 };
+        let start = std::time::Instant::now();
+        let result = std::thread::scope(|s| {
+            let h = s.spawn(|| c.run_until(&exec, &progress, &stop));
+            while progress.load(Ordering::Relaxed) < 4 {
+                std::thread::yield_now();
+            }
+            stop.store(true, Ordering::Relaxed);
+            h.join().unwrap()
+        });
+        assert_eq!(result.unwrap(), None);
+        // 10 000 runs of two controllers take tens of seconds; the stop came after 4
+        assert!(start.elapsed().as_secs_f64() < 5.0, "{:?}", start.elapsed());
+        // a bad setting is still an error, not a stop
+        let mut bad = campaign(0);
+        bad.controllers.clear();
+        assert!(bad.run_until(&exec, &progress, &AtomicBool::new(true)).is_err());
+    }
 }

@@ -25,7 +25,7 @@ pub struct RunRecord {
     pub signs: String,
     /// The controller.
     pub controller: ControllerKind,
-    /// The sampled parameters (see [`super::PARAMS`]).
+    /// The sampled parameters (see [`super::sampling::PARAMS`]).
     pub params: [f64; 8],
     /// IAE (deg s).
     pub iae: f64,

@@ -1,15 +1,16 @@
-//! What a batch runs: run indices, shards, per-run random streams, and the sampled
-//! parameters of run `i`.
+//! What a campaign samples: its modes (Monte Carlo, corners), the bounds of the
+//! uncertainty box, and the sampled parameters of run `i`.
 //!
 //! Run `i`'s randomness depends only on `(seed, i)`: its parameters come from ChaCha8
 //! stream `2 i` ([`param_stream`]), its measurement noise from stream `2 i + 1`
-//! ([`noise_stream`]). So the parameters of any run can be recomputed from the manifest
-//! alone (which is how `merge` checks a shard's `runs.csv`), and neither the threads nor
-//! the shards change a result.
+//! ([`crate::batch::plan::noise_stream`]). So the parameters of any run can be recomputed
+//! from the manifest alone (which is how `merge` checks a shard's `runs.csv`), and neither
+//! the threads nor the shards change a result.
 
 use serde::{Deserialize, Serialize};
 
 use super::vary::VaryPlan;
+use crate::batch::plan::param_stream;
 use crate::scenario::Scenario;
 use crate::sensor::NoiseStream;
 
@@ -95,25 +96,7 @@ pub fn bounds(scenario: &Scenario) -> [f64; 8] {
     [u.f1, u.b1, u.f2, u.b2, u.tau, d.d1, d.d2, d.d3].map(f64::abs)
 }
 
-/// The run indices `[first, end)` of shard `k` of `n` over `total` runs (contiguous blocks).
-pub fn shard_range(total: usize, k: usize, n: usize) -> [usize; 2] {
-    // u128: no overflow for any usize inputs
-    let at = |j: usize| (j as u128 * total as u128 / n.max(1) as u128) as usize;
-    [at(k), at(k + 1)]
-}
-
-/// The random stream of run `i`'s sampled parameters.
-pub fn param_stream(seed: u64, i: usize) -> NoiseStream {
-    NoiseStream::new(seed, 2 * i as u64)
-}
-
-/// The random stream of run `i`'s measurement noise (every controller of the run gets
-/// the same draws).
-pub fn noise_stream(seed: u64, i: usize) -> NoiseStream {
-    NoiseStream::new(seed, 2 * i as u64 + 1)
-}
-
-/// The parameters and the signs label of run `i` (see [`crate::campaign`] for the rules).
+/// The parameters and the signs label of run `i` (see [`crate::jobs::campaign`] for the rules).
 pub fn sample(seed: u64, mode: Mode, b: &[f64; 8], i: usize) -> ([f64; 8], String) {
     let (p, _, signs) = sample_varied(seed, mode, b, &VaryPlan::new(&[]), i);
     (p, signs)
@@ -203,22 +186,6 @@ pub fn sample_varied(seed: u64, mode: Mode, b: &[f64; 8], plan: &VaryPlan, i: us
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn shard_ranges_tile() {
-        for total in [1, 7, 257, 10000] {
-            for n in 1..=8.min(total) {
-                let mut next = 0;
-                for k in 0..n {
-                    let [a, b] = shard_range(total, k, n);
-                    assert_eq!(a, next);
-                    next = b;
-                }
-                assert_eq!(next, total);
-            }
-        }
-        assert_eq!(shard_range(usize::MAX, 1, 2)[1], usize::MAX);
-    }
 
     #[test]
     fn mode_json_is_strict() {

@@ -12,10 +12,10 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use super::manifest::Manifest;
-use super::plan::{Mode, PARAMS};
 use super::records::RunRecord;
+use super::sampling::{Mode, PARAMS};
 use crate::controllers::ControllerKind;
-use crate::report::plot::EcdfPanel;
+use crate::plot::ecdf::EcdfPanel;
 use crate::timing::percentile_sorted;
 
 /// p50 / p95 / p99 / max of a metric over the runs that did not diverge.
@@ -145,7 +145,7 @@ pub struct Summary {
 ///
 /// ```
 /// // no divergence in 10 000 runs still allows a rate up to about 3.8e-4
-/// let [lo, hi] = rpfc_sim::campaign::wilson95(0, 10_000);
+/// let [lo, hi] = rpfc_sim::jobs::campaign::stats::wilson95(0, 10_000);
 /// assert_eq!(lo, 0.0);
 /// assert!((hi - 3.84e-4).abs() < 1e-6);
 /// ```

@@ -21,10 +21,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{invalid, BatchError};
+use crate::batch::{invalid, BatchError};
 use crate::scenario::{Scenario, ScenarioFile};
 
-/// The scenario keys of the eight sampled parameters, in [`super::PARAMS`] order.
+/// The scenario keys of the eight sampled parameters, in [`super::sampling::PARAMS`] order.
 pub const PAPER_KEYS: [&str; 8] = [
     "uncertainty.f1",
     "uncertainty.b1",

@@ -10,11 +10,13 @@ use std::io::{BufWriter, Write as _};
 
 use serde::{Deserialize, Serialize};
 
-use crate::batch::manifest::{sha256_hex, Hashing};
-use crate::batch::{BatchError, ControllerSummary, Mode};
+use crate::batch::BatchError;
 use crate::controllers::ControllerKind;
+use crate::jobs::campaign::manifest::{sha256_hex, Hashing};
+use crate::jobs::campaign::sampling::Mode;
+use crate::jobs::campaign::stats::ControllerSummary;
 use crate::output::StagedDir;
-use crate::report::heatmap::{heatmap_png, heatmap_svg, Cell, Heatmap};
+use crate::plot::heatmap::{heatmap_png, heatmap_svg, Cell, Heatmap};
 
 use super::margins::{PointMargins, MARGIN_COLUMNS, MARGIN_METRICS};
 
@@ -368,7 +370,7 @@ impl<'a> EnvelopeWriter<'a> {
         let mut files: Vec<(String, Vec<u8>)> = Vec::new();
         for (metric, label) in metrics(manifest.margins) {
             let h = heatmap(&manifest, &controllers, &rows, metric, label);
-            let plot = |e: crate::report::plot::PlotError| BatchError::Plot(e.to_string());
+            let plot = |e: crate::plot::PlotError| BatchError::Plot(e.to_string());
             files.push((format!("{metric}.svg"), heatmap_svg(&h).map_err(plot)?.into_bytes()));
             files.push((format!("{metric}.png"), heatmap_png(&h).map_err(plot)?));
         }
@@ -434,7 +436,7 @@ fn heatmap<'m>(
 pub fn summary_markdown(m: &EnvelopeManifest, controllers: &[ControllerKind], rows: &[EnvelopeRow]) -> String {
     let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     let mut s = String::new();
-    let _ = writeln!(s, "# Envelope: {}\n", crate::report::md_cell(&m.scenario));
+    let _ = writeln!(s, "# Envelope: {}\n", crate::text::md_cell(&m.scenario));
     let points = m.points[1] - m.points[0];
     let _ = writeln!(
         s,

@@ -1,4 +1,4 @@
-//! Verified merge of envelope shards, with the engine's checks ([`crate::batch::merge`]:
+//! Verified merge of envelope shards, with the engine's checks ([`crate::jobs::campaign::merge`]:
 //! bounded reads, digests, tiling): each shard's `envelope.json` strictly
 //! ([`EnvelopeManifest::check`]), the SHA-256 of each of its files, the settings equal
 //! across shards, the point ranges tiling the grid, every row of its `envelope.csv`
@@ -11,9 +11,9 @@ use std::path::{Path, PathBuf};
 
 use super::files::{files_of, header, summary_markdown, EnvelopeManifest, EnvelopeRow, EnvelopeWriter};
 use super::{trim_feasible, Envelope};
-use crate::batch::merge::{check_tiling, open_checked, read_limited, verify_digests};
 use crate::batch::BatchError;
 use crate::controllers::ControllerKind;
+use crate::jobs::campaign::merge::{check_tiling, open_checked, read_limited, verify_digests};
 use crate::output::{shown, StagedDir};
 
 /// The largest `envelope.json` read.
@@ -57,7 +57,7 @@ impl Shard {
         let m = &self.manifest;
         let bad = |reason: String| self.err("envelope.csv", reason);
         let file = open_checked(&self.dir.join("envelope.csv"), self.limit("envelope.csv")).map_err(bad)?;
-        let mut lines = BufReader::new(crate::batch::manifest::Hashing::new(file));
+        let mut lines = BufReader::new(crate::jobs::campaign::manifest::Hashing::new(file));
         let mut line = String::new();
         let mut n = 0u64;
         let mut next = |line: &mut String| -> Result<bool, BatchError> {

@@ -1,6 +1,7 @@
 //! Flight envelopes (`rpfc envelope`): a campaign at every point of a Mach x altitude
-//! grid. A front end of the one batch engine ([`crate::batch`]), like
-//! [`crate::campaign`].
+//! grid, on the one batch engine ([`crate::batch`]). A job: it may import every layer
+//! below the jobs and the campaign job ([`crate::jobs::campaign`]: each point is a
+//! campaign, with the campaign's sampling, statistics and shard checks).
 //!
 //! # What is flown
 //! Grid point `g` (Mach-major: `g = im * n_alt + ia`) flies the scenario at that flight
@@ -37,7 +38,7 @@
 //! `envelope.json` (every setting, the point range, the SHA-256 of each other file).
 //!
 //! # Shards and merge
-//! `--shard K/N` flies a contiguous block of grid points ([`crate::batch::shard_range`]
+//! `--shard K/N` flies a contiguous block of grid points ([`crate::batch::plan::shard_range`]
 //! over the points); [`EnvelopeShards`] checks shards (manifests, digests, settings,
 //! tiling, every row against the grid and the recomputed trim, summaries against the
 //! rows, and the first point of each shard flown again) and writes the directory one
@@ -50,9 +51,12 @@ mod merge;
 use std::sync::atomic::AtomicUsize;
 
 use crate::analysis::trim::nominal_trim;
-use crate::batch::{for_each_ordered, invalid, shard_range, BatchError, Exec, Mode, Stats};
-use crate::campaign::Campaign;
+use crate::batch::plan::shard_range;
+use crate::batch::{for_each_ordered, invalid, BatchError, Exec};
 use crate::controllers::ControllerKind;
+use crate::jobs::campaign::sampling::Mode;
+use crate::jobs::campaign::stats::Stats;
+use crate::jobs::campaign::Campaign;
 use crate::output::StagedDir;
 use crate::reference::{Interpolation, ReferenceSignal};
 use crate::scenario::Scenario;
@@ -72,10 +76,10 @@ pub const MAX_POINTS: usize = 10_000;
 /// inclusive, within 1e-9 step; each value rounded to 1e-9), each value in `[min, max]`.
 ///
 /// ```
-/// let m = rpfc_sim::envelope::parse_axis("--mach", "1.5:3.5:0.25", 0.1, 20.0).unwrap();
+/// let m = rpfc_sim::jobs::envelope::parse_axis("--mach", "1.5:3.5:0.25", 0.1, 20.0).unwrap();
 /// assert_eq!(m.len(), 9);
 /// assert_eq!((m[0], m[8]), (1.5, 3.5));
-/// assert!(rpfc_sim::envelope::parse_axis("--mach", "3:1:0.5", 0.1, 20.0).is_err());
+/// assert!(rpfc_sim::jobs::envelope::parse_axis("--mach", "3:1:0.5", 0.1, 20.0).is_err());
 /// ```
 pub fn parse_axis(field: &str, text: &str, min: f64, max: f64) -> Result<Vec<f64>, BatchError> {
     let bad = || {
@@ -159,7 +163,8 @@ pub fn trim_feasible(scenario: &Scenario) -> bool {
 ///
 /// ```
 /// use std::sync::atomic::AtomicUsize;
-/// use rpfc_sim::{batch::{Exec, Mode, Distribution}, controllers::ControllerKind, envelope::Envelope};
+/// use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
+/// use rpfc_sim::{batch::Exec, controllers::ControllerKind, jobs::envelope::Envelope};
 /// use rpfc_sim::scenario::Scenario;
 /// let e = Envelope {
 ///     scenario: Scenario::load("fig2").unwrap(),
@@ -300,7 +305,7 @@ impl Envelope {
             shard: self.shard.map(|(k, n)| [k, n]),
             equal_noise: self.equal_noise,
             margins: self.margins,
-            rpfc_version: crate::batch::RPFC_VERSION.to_string(),
+            rpfc_version: crate::jobs::campaign::manifest::RPFC_VERSION.to_string(),
             digests: Default::default(),
         }
     }
@@ -382,7 +387,7 @@ impl Envelope {
 
     /// The envelope a manifest describes (the whole grid, not the shard).
     pub fn from_manifest(m: &EnvelopeManifest) -> Result<Self, String> {
-        if !crate::batch::manifest::is_plain_name(&m.scenario) {
+        if !crate::jobs::campaign::manifest::is_plain_name(&m.scenario) {
             return Err(format!(
                 "scenario = {:?}: expected a plain name (no '/', '\\', '..' or control characters)",
                 m.scenario.chars().take(60).collect::<String>()

@@ -1,8 +1,9 @@
 use std::sync::atomic::AtomicUsize;
 
 use super::*;
-use crate::batch::{summarize, Distribution};
-use crate::condition::flight_condition;
+use crate::analysis::condition::flight_condition;
+use crate::jobs::campaign::sampling::Distribution;
+use crate::jobs::campaign::stats::summarize;
 
 /// A 1 s variant of fig2 (a short constant command), for quick envelopes.
 fn short(reference: &str) -> Scenario {

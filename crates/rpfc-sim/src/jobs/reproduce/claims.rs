@@ -13,8 +13,8 @@ use std::fmt::Write as _;
 
 use crate::compare::Entry;
 use crate::controllers::ControllerKind;
-use crate::report::md_cell;
 use crate::scenario::Scenario;
+use crate::text::md_cell;
 
 /// A steady offset that counts as "kept" (deg).
 pub const OFFSET_KEPT: f64 = 0.5;

@@ -15,8 +15,8 @@
 
 use crate::closed_loop::simulate;
 use crate::controllers::ControllerKind;
+use crate::jobs::reproduce::claims::{ndo_error_split, PresetRuns};
 use crate::metrics::{self, Metrics};
-use crate::report::claims::{ndo_error_split, PresetRuns};
 use crate::sensor::NoiseStream;
 
 /// One finding: a title and a paragraph with its numbers.
@@ -28,7 +28,7 @@ pub struct Finding {
     pub text: String,
 }
 
-pub use crate::reference::NoPreview;
+use crate::reference::NoPreview;
 
 fn metric<'a>(runs: &'a [PresetRuns], preset: &str, kind: ControllerKind) -> Option<&'a Metrics> {
     runs.iter().find(|r| r.scenario.name == preset)?.entries.iter().find(|e| e.kind == kind).map(|e| &e.metrics)

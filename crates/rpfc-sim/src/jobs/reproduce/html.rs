@@ -14,11 +14,11 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use crate::compare;
+use crate::jobs::reproduce::claims::Claim;
+use crate::jobs::reproduce::findings::Finding;
+use crate::jobs::reproduce::PresetResult;
 use crate::metrics::Metrics;
-use crate::report::claims::Claim;
-use crate::report::findings::Finding;
-use crate::report::output::escape_controls;
-use crate::report::reproduce::PresetResult;
+use crate::output::escape_controls;
 
 /// Where a report came from.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -8,9 +8,9 @@ use std::fmt::Write as _;
 
 use crate::analysis::{self, Margins};
 use crate::controllers::ControllerKind;
-use crate::report::findings::Finding;
-use crate::report::html::esc;
-use crate::report::reproduce::ReportError;
+use crate::jobs::reproduce::findings::Finding;
+use crate::jobs::reproduce::html::esc;
+use crate::jobs::reproduce::ReportError;
 use crate::scenario::Scenario;
 
 /// The plants of the table, in order.

@@ -1,5 +1,7 @@
-//! The paper's Section 4 in one call: `fig2` ... `fig7` with all four controllers,
-//! figures, tables, claims, and a self-contained HTML page.
+//! `rpfc reproduce`: the paper's Section 4 in one call: `fig2` ... `fig7` with all four
+//! controllers, figures, tables, claims ([`claims`]), the findings beyond the paper
+//! ([`findings`], [`robustness`], [`margins`]), and a self-contained HTML page
+//! ([`html`]). A job: it may import every layer below the jobs.
 //!
 //! Layout of the report directory:
 //! ```text
@@ -15,18 +17,23 @@
 //! provenance.json                                 version, commit, seed, command, date
 //! ```
 
+pub mod claims;
+pub mod findings;
+pub mod html;
+pub mod margins;
+pub mod robustness;
+
 use std::fmt::Write as _;
 
 use crate::compare::{self, Entry};
 use crate::controllers::ControllerKind;
 use crate::metrics::Metrics;
-use crate::report::claims::{self, Claim, PresetRuns};
-use crate::report::findings;
-use crate::report::html::{self, Provenance};
-use crate::report::output::{self, OutputError, StagedDir};
-use crate::report::plot::{self, FigureInput, PlotError};
-use crate::report::{review_margins, robustness, robustness_plot};
+use crate::output::{self, OutputError, StagedDir};
+use crate::plot::robustness as robustness_plot;
+use crate::plot::{self, FigureInput, PlotError};
 use crate::scenario::{presets, Scenario, ScenarioError};
+use claims::{Claim, PresetRuns};
+use html::Provenance;
 
 /// Why a report could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -122,8 +129,8 @@ pub fn write_comparison(
 ) -> Result<Option<String>, ReportError> {
     let join = |name: &str| if prefix.is_empty() { name.to_string() } else { format!("{prefix}/{name}") };
     for e in entries {
-        dir.write(join(&format!("{}/trace.csv", e.kind.name())), output::trace_csv(&e.run))?;
-        dir.write(join(&format!("{}/metrics.json", e.kind.name())), output::metrics_json(&e.metrics))?;
+        dir.write(join(&format!("{}/trace.csv", e.kind.name())), output::trace::trace_csv(&e.run))?;
+        dir.write(join(&format!("{}/metrics.json", e.kind.name())), output::trace::metrics_json(&e.metrics))?;
     }
     let rows: Vec<Metrics> = entries.iter().map(|e| e.metrics.clone()).collect();
     dir.write(join("summary.csv"), compare::summary_csv(&rows))?;
@@ -156,24 +163,24 @@ pub fn write_report(
     let runs: Vec<PresetRuns> =
         results.iter().map(|r| PresetRuns { scenario: &r.scenario, entries: &r.entries }).collect();
     let claims = claims::evaluate(&runs);
-    let margins = review_margins::paper_margins()?;
+    let margins = margins::paper_margins()?;
     let robust = robustness::run()?;
     let mut findings = findings::findings(&runs);
-    findings.extend(review_margins::delay_finding(&margins));
+    findings.extend(margins::delay_finding(&margins));
     findings.extend(robust.findings());
     dir.write("robustness.csv", robust.csv())?;
-    dir.write("robustness.svg", robustness_plot::svg(&robust)?)?;
-    dir.write("robustness.png", robustness_plot::png(&robust)?)?;
+    dir.write("robustness.svg", robustness_plot::svg(&robust.scan)?)?;
+    dir.write("robustness.png", robustness_plot::png(&robust.scan)?)?;
     for (name, toml) in &robust.files {
         dir.write(format!("robustness/{name}.toml"), toml)?;
     }
     let all: Vec<Metrics> = results.iter().flat_map(|r| r.entries.iter().map(|e| e.metrics.clone())).collect();
     dir.write("summary.csv", compare::summary_csv(&all))?;
     let mut summary_md = summary_markdown(results);
-    summary_md.push_str(&review_margins::margins_markdown(&margins));
+    summary_md.push_str(&margins::margins_markdown(&margins));
     summary_md.push_str(&robust.markdown());
     dir.write("summary.md", summary_md)?;
-    dir.write("margins.csv", review_margins::margins_csv(&margins))?;
+    dir.write("margins.csv", margins::margins_csv(&margins))?;
     let mut claims_md = claims::claims_markdown(&claims);
     claims_md.push_str(&findings::findings_markdown(&findings));
     dir.write("claims.md", claims_md)?;
@@ -181,11 +188,7 @@ pub fn write_report(
     files.push("index.html".into());
     files.sort();
     let sections = [
-        html::Section {
-            id: "margins",
-            title: "Stability margins",
-            html: review_margins::margins_section_html(&margins),
-        },
+        html::Section { id: "margins", title: "Stability margins", html: margins::margins_section_html(&margins) },
         html::Section { id: "robustness", title: "Robustness beyond the paper", html: robust.html() },
     ];
     dir.write("index.html", html::index_html(results, &svgs, &claims, &findings, &sections, provenance, &files))?;

@@ -20,10 +20,10 @@ use std::fmt::Write as _;
 
 use crate::closed_loop::simulate_into;
 use crate::controllers::ControllerKind;
+use crate::jobs::reproduce::findings::Finding;
+use crate::jobs::reproduce::html::esc;
+use crate::jobs::reproduce::ReportError;
 use crate::metrics::{Metrics, Online};
-use crate::report::findings::Finding;
-use crate::report::html::esc;
-use crate::report::reproduce::ReportError;
 use crate::scenario::Scenario;
 use crate::sensor::NoiseStream;
 
