@@ -52,7 +52,9 @@ pub(crate) struct PyCampaign {
     /// runs.csv as columns: run (int64), signs and controller (str arrays), the sampled
     /// f1 b1 f2 b2 tau d1 d2 d3, iae ise rms_error max_abs_error max_abs_offset max_abs_u
     /// u_total_variation u_at_limit_fraction recovery_time (float64, NaN where runs.csv is
-    /// empty), diverged (bool), diverged_at (float64, NaN when not diverged), trim_feasible (bool).
+    /// empty), diverged (bool), diverged_at (float64, NaN when not diverged), trim_feasible (bool), limit_cycle (bool),
+    /// limit_cycle_signal (str, empty without one), limit_cycle_frequency / _amplitude / _start / _end
+    /// (float64, NaN without one).
     #[pyo3(get)]
     pub(crate) runs: Py<PyDict>,
     /// summary.json as a dict.
@@ -125,6 +127,12 @@ pub(crate) fn runs_columns<'py>(py: Python<'py>, rows: &[RunRecord]) -> PyResult
         ("diverged", PyArray1::from_vec(py, rows.iter().map(|r| r.diverged).collect()).into_any()),
         ("diverged_at", f(&|r| nan(r.diverged_at))),
         ("trim_feasible", PyArray1::from_vec(py, rows.iter().map(|r| r.trim_feasible).collect()).into_any()),
+        ("limit_cycle", PyArray1::from_vec(py, rows.iter().map(|r| r.limit_cycle.is_some()).collect()).into_any()),
+        ("limit_cycle_signal", strs(&|r| r.limit_cycle.as_ref().map_or("", |c| c.signal.name()).to_string())?),
+        ("limit_cycle_frequency", f(&|r| nan(r.limit_cycle.as_ref().map(|c| c.frequency)))),
+        ("limit_cycle_amplitude", f(&|r| nan(r.limit_cycle.as_ref().map(|c| c.amplitude)))),
+        ("limit_cycle_start", f(&|r| nan(r.limit_cycle.as_ref().map(|c| c.start)))),
+        ("limit_cycle_end", f(&|r| nan(r.limit_cycle.as_ref().map(|c| c.end)))),
     ]);
     // the names are runs.csv's header, in its order
     let names: Vec<&str> = cols.iter().map(|c| c.0).collect();
@@ -214,17 +222,24 @@ pub(crate) fn campaign(
 
 /// Reproduce the paper's Section 4, as `rpfc reproduce --out OUT`: fig2 ... fig7 with
 /// all four controllers, figures, tables, claims.md, index.html, all or nothing (an
-/// earlier rpfc report in OUT is replaced; a directory rpfc did not write is refused).
+/// earlier rpfc report in OUT is replaced, as by the CLI; any other rpfc output there only
+/// with `force=True`; a directory rpfc did not write is refused: the library's one policy,
+/// `rpfc_sim::output::permit`).
 /// `seed`: None is each preset's. Returns {"out": path, "passed": bool, "claims": [...]}
 /// (each claim: id, statement, criterion, pass). The GIL is released.
 #[pyfunction]
-#[pyo3(signature = (out = PathBuf::from("report"), seed = None))]
-#[pyo3(text_signature = "(out='report', seed=None)")]
-pub(crate) fn reproduce<'py>(py: Python<'py>, out: PathBuf, seed: Option<u64>) -> PyResult<Bound<'py, PyDict>> {
+#[pyo3(signature = (out = PathBuf::from("report"), seed = None, force = false))]
+#[pyo3(text_signature = "(out='report', seed=None, force=False)")]
+pub(crate) fn reproduce<'py>(
+    py: Python<'py>,
+    out: PathBuf,
+    seed: Option<u64>,
+    force: bool,
+) -> PyResult<Bound<'py, PyDict>> {
     guard(|| {
         let (path, claims) = py.detach(|| -> PyResult<_> {
             // the CLI's cmd_reproduce
-            let staged = StagedDir::new(&out, true).map_err(output_error)?;
+            let staged = StagedDir::new(&out, output::OutputKind::Reproduce, force).map_err(output_error)?;
             let results = sim_reproduce::run_paper(seed).map_err(report_error)?;
             let provenance = html::Provenance::capture(seed);
             let claims = sim_reproduce::write_report(&staged, &results, &provenance).map_err(report_error)?;

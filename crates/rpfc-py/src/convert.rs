@@ -89,7 +89,34 @@ pub(crate) fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py
 // ---------------------------------------------------------------------------------------
 // Python values <-> TOML values (scenario keys)
 
+/// The deepest nesting of a value converted from Python (a scenario's deepest table is
+/// three levels; a dict nested 10 000 deep, or one that holds itself, is refused instead
+/// of exhausting the stack).
+const MAX_DEPTH: usize = 32;
+/// The most items (dict entries, list elements, characters / 64) one conversion visits.
+const MAX_ITEMS: usize = 1 << 20;
+
+/// A Python value as a TOML value for the scenario key `key`, bounded in depth and size
+/// (a `ScenarioError` beyond either).
 pub(crate) fn to_toml(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
+    let mut budget = MAX_ITEMS;
+    to_toml_bounded(v, key, 0, &mut budget)
+}
+
+fn to_toml_bounded(v: &Bound<'_, PyAny>, key: &str, depth: usize, budget: &mut usize) -> PyResult<toml::Value> {
+    let key_shown = rpfc_sim::text::quoted(key);
+    if depth > MAX_DEPTH {
+        return Err(ScenarioError::new_err(format!(
+            "{key_shown}: nested more than {MAX_DEPTH} levels deep (or a dict / list that holds itself): not a scenario value"
+        )));
+    }
+    if *budget == 0 {
+        return Err(ScenarioError::new_err(format!(
+            "{key_shown}: more than {MAX_ITEMS} items: not a scenario value"
+        )));
+    }
+    *budget -= 1;
+    let key = key_shown.as_str();
     let bad = |what: &str| {
         ScenarioError::new_err(format!(
             "{key}: a {what} is not a scenario value (expected a number, bool, str, list or dict)"
@@ -108,32 +135,47 @@ pub(crate) fn to_toml(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> 
         return Ok(toml::Value::Float(v.extract()?));
     }
     if let Ok(s) = v.cast::<PyString>() {
-        return Ok(toml::Value::String(s.extract()?));
+        let text: String = s.extract()?;
+        let cost = text.len() / 64;
+        if cost > *budget {
+            return Err(ScenarioError::new_err(format!("{key}: a string of {} bytes: too long for a scenario", text.len())));
+        }
+        *budget -= cost;
+        return Ok(toml::Value::String(text));
     }
     if let Ok(d) = v.cast::<PyDict>() {
         let mut t = toml::Table::new();
         for (k, item) in d.iter() {
             let k: String = k.extract().map_err(|_| bad("dict with a key that is not a str"))?;
             if !item.is_none() {
-                t.insert(k.clone(), to_toml(&item, &format!("{key}.{k}"))?);
+                t.insert(k.clone(), to_toml_bounded(&item, &format!("{key}.{k}"), depth + 1, budget)?);
             }
         }
         return Ok(toml::Value::Table(t));
     }
     if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        let n = v.len()?;
+        if n > *budget {
+            return Err(ScenarioError::new_err(format!("{key}: a list of {n} items: too long for a scenario")));
+        }
         let items: Vec<Bound<'_, PyAny>> = v.extract()?;
         return items
             .iter()
             .enumerate()
-            .map(|(i, item)| to_toml(item, &format!("{key}[{i}]")))
+            .map(|(i, item)| to_toml_bounded(item, &format!("{key}[{i}]"), depth + 1, budget))
             .collect::<PyResult<Vec<_>>>()
             .map(toml::Value::Array);
     }
-    // NumPy scalars and arrays
+    // NumPy scalars and arrays (bounded by their size before converting)
     if v.hasattr("tolist")? {
+        if let Ok(size) = v.getattr("size").and_then(|s| s.extract::<usize>()) {
+            if size > *budget {
+                return Err(ScenarioError::new_err(format!("{key}: an array of {size} items: too long for a scenario")));
+            }
+        }
         let plain = v.call_method0("tolist")?;
         if !plain.is(v) {
-            return to_toml(&plain, key);
+            return to_toml_bounded(&plain, key, depth + 1, budget);
         }
     }
     Err(bad(&v.get_type().name()?.to_string()))

@@ -1,7 +1,7 @@
 //! `rpfc` for Python: the native module `rpfc._rpfc` (re-exported by the `rpfc` package).
 //!
 //! A front end with no logic of its own: every function goes through `rpfc-sim`'s library
-//! API, as the CLI does (`closed_loop::simulate_into` with the online metrics,
+//! API, as the CLI does (`jobs::fly::fly_into`, the one run assembly,
 //! `jobs::fly::run_into` for `Run.save`, `Campaign::run_until` for campaigns,
 //! `jobs::reproduce` for `reproduce`). What is here converts: Python values to
 //! scenarios and settings, results to NumPy arrays and dicts (`metrics.json` and
@@ -24,20 +24,18 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use rpfc_sim::batch::BatchError;
-use rpfc_sim::closed_loop::simulate_into;
 use rpfc_sim::controllers::{AnyController, ControllerKind};
 use rpfc_sim::jobs::campaign::records::RunRecord;
 use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
 use rpfc_sim::jobs::campaign::Campaign as SimCampaign;
 use rpfc_sim::jobs::fly;
 use rpfc_sim::jobs::reproduce::{self as sim_reproduce, html, ReportError};
-use rpfc_sim::metrics::{Metrics, Online};
+use rpfc_sim::metrics::Metrics;
 use rpfc_sim::output::columns::{self, TraceColumns};
 use rpfc_sim::output::{self, OutputError, StagedDir};
 use rpfc_sim::rpfc_core::control::ParamError;
 use rpfc_sim::rpfc_core::{Controller as _, Measurement};
 use rpfc_sim::scenario::{presets as sim_presets, replace, Scenario as SimScenario, ScenarioError as SimScenarioError};
-use rpfc_sim::sensor::NoiseStream;
 
 pyo3::create_exception!(
     rpfc,

@@ -55,7 +55,7 @@ impl PyMargins {
             let (a, m) = (&self.analysis, &self.report);
             let committed = py.detach(|| -> PyResult<output::Committed> {
                 use rpfc_sim::analysis::files;
-                let staged = StagedDir::new(&dir, force).map_err(output_error)?;
+                let staged = StagedDir::new(&dir, output::OutputKind::Margins, force).map_err(output_error)?;
                 for (file, bytes) in
                     files::single_point_files(a, m).map_err(|e| PyRuntimeError::new_err(e.to_string()))?
                 {

@@ -3,20 +3,11 @@
 #![allow(unused_imports)]
 use super::*;
 
-/// One controller flown on a scenario: the trace as columns and the metrics. The same
-/// loop as `rpfc run` (`jobs::fly`): noise stream `(seed, noise.stream)`, the
-/// controller's noise, the online metrics, the finiteness check before anything is shown.
+/// One controller flown on a scenario: the trace as columns and the metrics, by the CLI's
+/// own job (`jobs::fly::fly_into`: the one run assembly, the finiteness check).
 pub(crate) fn fly_columns(sc: &SimScenario, kind: ControllerKind, seed: u64) -> PyResult<(TraceColumns, Metrics)> {
-    let mut controller = kind.build(sc).map_err(param_error)?;
-    let mut noise = NoiseStream::new(seed, sc.noise.stream);
-    let plant = sc.plant();
-    let mut online = Online::new(sc);
     let mut cols = TraceColumns::with_capacity(sc.steps().min(1 << 20));
-    let end = simulate_into(sc, &plant, &mut controller, kind.noise_std(sc), &mut noise, &mut (&mut online, &mut cols));
-    let metrics = online.finish(kind.name(), seed, &end);
-    if !metrics.is_finite() {
-        return Err(report_error(ReportError::NonFinite(format!("{} / {}", sc.name, kind.name()))));
-    }
+    let metrics = fly::fly_into(sc, kind, seed, &mut cols).map_err(report_error)?;
     Ok((cols, metrics))
 }
 
@@ -82,7 +73,7 @@ impl PyRun {
             let kind = controller_kind(&self.controller)?;
             let seed = self.seed;
             let committed = py.detach(|| -> PyResult<output::Committed> {
-                let staged = StagedDir::new(&dir, force).map_err(output_error)?;
+                let staged = StagedDir::new(&dir, output::OutputKind::Run, force).map_err(output_error)?;
                 fly::run_into(Some(&staged), sc, kind, seed, plot).map_err(report_error)?;
                 staged.commit().map_err(output_error)
             })?;

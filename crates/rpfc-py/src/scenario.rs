@@ -101,8 +101,11 @@ impl PyScenario {
     }
 
     /// The command alpha_c(t) (deg) at time `t` (s): the scenario's reference signal.
-    fn reference(&self, t: f64) -> f64 {
-        rpfc_sim::rpfc_core::Reference::value(&self.inner.reference, t)
+    fn reference(&self, t: f64) -> PyResult<f64> {
+        if !t.is_finite() {
+            return Err(PyValueError::new_err(format!("t = {t}: expected a finite time (s)")));
+        }
+        Ok(rpfc_sim::rpfc_core::Reference::value(&self.inner.reference, t))
     }
 
     /// Name (the preset, the file's stem, or its `name` key).

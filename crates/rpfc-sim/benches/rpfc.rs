@@ -13,7 +13,7 @@ use nalgebra::Matrix1;
 use rpfc_core::linalg::{solve_care, solve_care_warm, zoh, zoh_van_loan};
 use rpfc_core::observer::Ndo;
 use rpfc_core::{Controller, Matrix3, Measurement, Vector3};
-use rpfc_sim::closed_loop::{self, Sample};
+use rpfc_sim::closed_loop::Sample;
 use rpfc_sim::controllers::ControllerKind;
 use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
 use rpfc_sim::jobs::campaign::Campaign;
@@ -31,7 +31,7 @@ fn fig4() -> &'static Scenario {
 /// The recorded fig4 run (PFC + NDO).
 fn recorded() -> &'static Vec<Sample> {
     static R: OnceLock<Vec<Sample>> = OnceLock::new();
-    R.get_or_init(|| closed_loop::run(fig4(), ControllerKind::PfcNdo, 1).unwrap().samples)
+    R.get_or_init(|| rpfc_sim::run::traced(fig4(), ControllerKind::PfcNdo, 1).unwrap().0.samples)
 }
 
 fn step_bench(bencher: Bencher, kind: ControllerKind) {
@@ -143,7 +143,7 @@ fn plant_rk4_step(bencher: Bencher) {
 #[divan::bench(args = ["pfc", "pfc-ndo", "sdre", "iol-eso"], sample_count = 30)]
 fn fig4_closed_loop(name: &str) -> usize {
     let kind: ControllerKind = name.parse().unwrap();
-    closed_loop::run(fig4(), kind, 1).unwrap().samples.len()
+    rpfc_sim::run::traced(fig4(), kind, 1).unwrap().0.samples.len()
 }
 
 /// One operating point of `rpfc margins` without the settling simulation: the

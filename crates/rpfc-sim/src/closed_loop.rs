@@ -11,7 +11,12 @@
 //! the controller told the measured condition ([`crate::hardware::flight`]).
 //!
 //! The truth plant receives the command itself, or with the scenario's `[loop]` table
-//! `input_gain * u(t - input_delay)` (stability-margin checks).
+//! `input_gain * u(t - input_delay)` (stability-margin checks, latency): the input at `t`
+//! is `input_gain * u(k)` for the latest control instant `t_k <= t - input_delay`, the
+//! command before the run until the first one arrives. Any delay is exact: when the
+//! delayed command changes inside an RK4 sub-step (a delay that is not a whole number of
+//! sub-steps), the sub-step is integrated in two RK4 steps split at that instant; a whole
+//! number of sub-steps integrates exactly as it always has (the same bytes).
 //!
 //! `x(0) = 0` ([`simulate_from`] starts elsewhere). The run stops early, as a result, when a state becomes non-finite or
 //! `|alpha| > 90 deg`, or when any value of a row would be non-finite
@@ -23,7 +28,6 @@ use rpfc_core::{Controller, Measurement, Telemetry, Vector3};
 
 use crate::reference::Frozen;
 
-use crate::controllers::ControllerKind;
 use crate::plant::Plant;
 use crate::scenario::Scenario;
 use crate::sensor::NoiseStream;
@@ -117,6 +121,11 @@ impl Recorder for Vec<Sample> {
     fn record(&mut self, sample: &Sample) {
         self.push(*sample);
     }
+}
+
+/// Nothing kept (a run whose online metrics are all that is wanted).
+impl Recorder for () {
+    fn record(&mut self, _: &Sample) {}
 }
 
 impl<A: Recorder, B: Recorder> Recorder for (A, B) {
@@ -233,10 +242,19 @@ impl Start {
 
 /// The plant input `input_gain * u(t - input_delay)` of the scenario's `[loop]` table, per
 /// RK4 sub-step: the commands of the last periods it still needs.
+///
+/// The delay is `delay` whole sub-steps plus `frac` seconds (`0 <= frac < h`; 0 when the
+/// delay is a whole number of sub-steps, within 1e-9 relative: then every sub-step holds
+/// one command, as it always has). With `frac > 0`, the delayed command changes inside
+/// the sub-steps `n` with `n - delay` a multiple of the sub-steps per period, `frac` after
+/// their start: [`PlantInput::split`] says where, and the loop integrates the sub-step in
+/// two RK4 steps, to that instant and on.
 struct PlantInput {
     gain: f64,
-    /// The delay in sub-steps.
+    /// The whole part of the delay in sub-steps.
     delay: usize,
+    /// The rest of the delay (s), in `[0, h)`.
+    frac: f64,
     sub: usize,
     before: f64,
     /// `(period, command)` of the recent periods, oldest first.
@@ -247,36 +265,59 @@ impl PlantInput {
     fn new(scenario: &Scenario, before: f64) -> Self {
         let lp = &scenario.loop_settings;
         let sub = scenario.substeps();
-        let delay = lp.delay_steps(scenario.control_period / sub as f64);
-        Self { gain: lp.input_gain, delay, sub, before, past: std::collections::VecDeque::new() }
+        let h = scenario.control_period / sub as f64;
+        let steps = lp.input_delay / h;
+        let (delay, frac) = if (steps - steps.round()).abs() <= 1e-9 * steps.max(1.0) {
+            (lp.delay_steps(h), 0.0)
+        } else {
+            let whole = steps.floor().max(0.0) as usize;
+            (whole, (lp.input_delay - whole as f64 * h).clamp(0.0, h))
+        };
+        Self { gain: lp.input_gain, delay, frac, sub, before, past: std::collections::VecDeque::new() }
     }
 
     /// The plant receives the command itself.
     fn is_identity(&self) -> bool {
-        self.gain == 1.0 && self.delay == 0
+        self.gain == 1.0 && self.delay == 0 && self.frac == 0.0
     }
 
     /// Remember the command of period `k`.
     fn push(&mut self, k: usize, u: f64) {
         self.past.push_back((k, u));
-        let keep = self.delay / self.sub + 2;
+        let keep = self.delay / self.sub + 3;
         while self.past.len() > keep {
             self.past.pop_front();
         }
     }
 
-    /// The plant input during sub-step `j` of period `k` (after [`push`](Self::push) of
-    /// period `k`).
+    /// `input_gain` times the command of period `p` (`None`: before the run).
+    fn command(&self, p: Option<usize>) -> f64 {
+        let u =
+            p.map_or(self.before, |p| self.past.iter().rev().find(|(q, _)| *q == p).map_or(self.before, |(_, u)| *u));
+        self.gain * u
+    }
+
+    /// The plant input at the start of sub-step `j` of period `k` (after
+    /// [`push`](Self::push) of period `k`).
     fn at(&self, k: usize, j: usize) -> f64 {
         let n = k * self.sub + j;
-        let u = match n.checked_sub(self.delay) {
-            None => self.before,
-            Some(m) => {
-                let p = m / self.sub;
-                self.past.iter().rev().find(|(q, _)| *q == p).map_or(self.before, |(_, u)| *u)
-            }
+        let p = match n.checked_sub(self.delay) {
+            None => None,
+            // a change `frac` into this sub-step: the command before it holds at its start
+            Some(m) if self.frac > 0.0 && m % self.sub == 0 => (m / self.sub).checked_sub(1),
+            Some(m) => Some(m / self.sub),
         };
-        self.gain * u
+        self.command(p)
+    }
+
+    /// Where the delayed command changes inside sub-step `j` of period `k`, if it does:
+    /// `(frac, the input from then on)`.
+    fn split(&self, k: usize, j: usize) -> Option<(f64, f64)> {
+        if self.frac == 0.0 {
+            return None;
+        }
+        let m = (k * self.sub + j).checked_sub(self.delay)?;
+        (m % self.sub == 0).then(|| (self.frac, self.command(Some(m / self.sub))))
     }
 }
 
@@ -382,30 +423,59 @@ pub fn simulate_from(
         let mut last = (held, u0);
         for j in 0..sub {
             let before = x;
-            x = match hw.as_mut() {
-                // the first stage of the first sub-step is the derivative recorded above
-                None if j == 0 => held.rk4_step_from(&x, &xdot, h),
-                None if nominal => held.rk4_step(&x, h),
-                None => {
-                    let uj = input.at(k, j);
-                    last = (plant.with_command(uj), uj);
-                    last.0.rk4_step(&x, h)
-                }
-                Some(hw) => {
-                    let uj = if nominal { u } else { input.at(k, j) };
-                    let held_j = if j == 0 {
-                        held
-                    } else {
-                        plant.with_command_plus(uj, &hw.exogenous.step(t + j as f64 * h, h))
-                    };
-                    last = (held_j, uj);
-                    match &servo2 {
-                        None if j == 0 => held_j.rk4_step_from(&x, &xdot, h),
-                        None => held_j.rk4_step(&x, h),
-                        Some(s) => {
-                            let y = s.rk4_step(&held_j, uj, &Vector4::new(x[0], x[1], x[2], servo_rate), h);
-                            servo_rate = y.w;
-                            Vector3::new(y.x, y.y, y.z)
+            let split = if nominal { None } else { input.split(k, j) };
+            x = if let Some((r, u_after)) = split {
+                // the delayed command changes r into this sub-step: integrate to that
+                // instant and on (the exogenous inputs held over the whole sub-step)
+                let u_first = input.at(k, j);
+                let extra = match hw.as_mut() {
+                    None => None,
+                    Some(_) if j == 0 => extra0,
+                    Some(hw) => Some(hw.exogenous.step(t + j as f64 * h, h)),
+                };
+                let held_of = |u: f64| match &extra {
+                    None => plant.with_command(u),
+                    Some(e) => plant.with_command_plus(u, e),
+                };
+                let (first, then) = (held_of(u_first), held_of(u_after));
+                let mut piece = |held: &crate::plant::HeldPlant, u: f64, x: &Vector3, len: f64| match &servo2 {
+                    None => held.rk4_step(x, len),
+                    Some(s) => {
+                        let y = s.rk4_step(held, u, &Vector4::new(x[0], x[1], x[2], servo_rate), len);
+                        servo_rate = y.w;
+                        Vector3::new(y.x, y.y, y.z)
+                    }
+                };
+                let mid = piece(&first, u_first, &x, r);
+                let end = piece(&then, u_after, &mid, h - r);
+                last = (then, u_after);
+                end
+            } else {
+                match hw.as_mut() {
+                    // the first stage of the first sub-step is the derivative recorded above
+                    None if j == 0 => held.rk4_step_from(&x, &xdot, h),
+                    None if nominal => held.rk4_step(&x, h),
+                    None => {
+                        let uj = input.at(k, j);
+                        last = (plant.with_command(uj), uj);
+                        last.0.rk4_step(&x, h)
+                    }
+                    Some(hw) => {
+                        let uj = if nominal { u } else { input.at(k, j) };
+                        let held_j = if j == 0 {
+                            held
+                        } else {
+                            plant.with_command_plus(uj, &hw.exogenous.step(t + j as f64 * h, h))
+                        };
+                        last = (held_j, uj);
+                        match &servo2 {
+                            None if j == 0 => held_j.rk4_step_from(&x, &xdot, h),
+                            None => held_j.rk4_step(&x, h),
+                            Some(s) => {
+                                let y = s.rk4_step(&held_j, uj, &Vector4::new(x[0], x[1], x[2], servo_rate), h);
+                                servo_rate = y.w;
+                                Vector3::new(y.x, y.y, y.z)
+                            }
                         }
                     }
                 }
@@ -431,12 +501,4 @@ pub fn simulate_from(
         d_end = plant.lumped_disturbance_from(&x, &xdot_end, u);
     }
     RunEnd { termination, telemetry: controller.telemetry() }
-}
-
-/// Run one controller on a scenario with the scenario's plant and noise stream
-/// `(seed, noise.stream)` (stream 0 unless the scenario says otherwise).
-pub fn run(scenario: &Scenario, kind: ControllerKind, seed: u64) -> Result<RunOutput, rpfc_core::control::ParamError> {
-    let mut controller = kind.build(scenario)?;
-    let mut noise = NoiseStream::new(seed, scenario.noise.stream);
-    Ok(simulate(scenario, &scenario.plant(), &mut controller, kind.noise_std(scenario), &mut noise))
 }

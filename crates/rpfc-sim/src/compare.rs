@@ -2,9 +2,10 @@
 
 use std::fmt::Write as _;
 
-use crate::closed_loop::{self, RunOutput};
+use crate::closed_loop::RunOutput;
 use crate::controllers::ControllerKind;
-use crate::metrics::{self, Metrics};
+use crate::metrics::Metrics;
+use crate::run;
 use crate::scenario::Scenario;
 
 /// One controller's run in a comparison.
@@ -28,8 +29,7 @@ pub fn compare(
     kinds
         .iter()
         .map(|&kind| {
-            let run = closed_loop::run(scenario, kind, seed)?;
-            let metrics = metrics::compute(scenario, kind.name(), seed, &run);
+            let (run, metrics) = run::traced(scenario, kind, seed)?;
             Ok(Entry { kind, run, metrics })
         })
         .collect()
@@ -43,7 +43,9 @@ pub fn compare(
 /// step1_overshoot_percent, step1_settling_time` (the first command step's time-domain
 /// specs, s, %, s; `metrics.json` `steps` has every step), `ndo_rms_error_steady_d1,
 /// ndo_rms_error_steady_d2, ndo_rms_error_steady_d3` (the NDO's error inside the offset
-/// windows). Empty cells are nulls; fields
+/// windows), `limit_cycle, limit_cycle_signal, limit_cycle_frequency,
+/// limit_cycle_amplitude, limit_cycle_start, limit_cycle_end`
+/// ([`crate::metrics::limit_cycle`]). Empty cells are nulls; fields
 /// are quoted where needed (the `csv` crate), so any scenario name is one field.
 pub fn summary_csv(rows: &[Metrics]) -> String {
     let windows = rows.iter().map(|m| m.offsets.len()).max().unwrap_or(0);
@@ -70,6 +72,12 @@ pub fn summary_csv(rows: &[Metrics]) -> String {
             "ndo_rms_error_steady_d1",
             "ndo_rms_error_steady_d2",
             "ndo_rms_error_steady_d3",
+            "limit_cycle",
+            "limit_cycle_signal",
+            "limit_cycle_frequency",
+            "limit_cycle_amplitude",
+            "limit_cycle_start",
+            "limit_cycle_end",
         ]
         .map(String::from),
     );
@@ -107,6 +115,12 @@ pub fn summary_csv(rows: &[Metrics]) -> String {
             opt(steady[0]),
             opt(steady[1]),
             opt(steady[2]),
+            m.limit_cycle.to_string(),
+            m.limit_cycle_signal.map(|s| s.name().to_string()).unwrap_or_default(),
+            opt(m.limit_cycle_frequency),
+            opt(m.limit_cycle_amplitude),
+            opt(m.limit_cycle_start),
+            opt(m.limit_cycle_end),
         ]);
         let _ = w.write_record(&rec);
     }
@@ -127,7 +141,7 @@ pub fn summary_json(rows: &[Metrics]) -> String {
 }
 
 /// Column headers of the comparison table.
-pub const TABLE_HEADER: [&str; 11] = [
+pub const TABLE_HEADER: [&str; 12] = [
     "controller",
     "IAE (deg s)",
     "RMS e (deg)",
@@ -139,10 +153,11 @@ pub const TABLE_HEADER: [&str; 11] = [
     "NDO RMS d1 / d2 / d3",
     "first step: rise / overshoot / settling",
     "diverged",
+    "limit cycle",
 ];
 
 /// The cells of one controller's row of the comparison table.
-pub fn table_row(m: &Metrics) -> [String; 11] {
+pub fn table_row(m: &Metrics) -> [String; 12] {
     let dash = || "-".to_string();
     [
         crate::text::md_cell(&m.controller),
@@ -165,12 +180,24 @@ pub fn table_row(m: &Metrics) -> [String; 11] {
             Some(t) => format!("yes ({t:.2} s)"),
             None => "no".into(),
         },
+        limit_cycle_cell(m),
     ]
+}
+
+/// A run's limit cycle in words: `no`, or `fin 33.1 Hz ±1.03 deg, 0.40-1.91 s`.
+pub fn limit_cycle_cell(m: &Metrics) -> String {
+    match m.limit_cycle_summary() {
+        None => "no".into(),
+        Some(c) => {
+            format!("{} {:.1} Hz ±{:.2} deg, {:.2}-{:.2} s", c.signal.name(), c.frequency, c.amplitude, c.start, c.end)
+        }
+    }
 }
 
 /// The comparison as a Markdown table (also readable in a terminal).
 pub fn table(rows: &[Metrics]) -> String {
-    let mut out = format!("| {} |\n|---|---:|---:|---:|---:|---:|---:|---:|---|---|---|\n", TABLE_HEADER.join(" | "));
+    let mut out =
+        format!("| {} |\n|---|---:|---:|---:|---:|---:|---:|---:|---|---|---|---|\n", TABLE_HEADER.join(" | "));
     for m in rows {
         let _ = writeln!(out, "| {} |", table_row(m).join(" | "));
     }

@@ -12,7 +12,8 @@
 //!    world's types, and the controllers they configure ([`controllers`]);
 //! 4. the closed loop ([`closed_loop`]);
 //! 5. what a run measures: the metrics of PAPER-NOTES ([`metrics`]), comparisons
-//!    ([`compare`]), timing ([`timing`]);
+//!    ([`compare`]), timing ([`timing`]), and THE one function that assembles a run
+//!    (controller, noise, plant, online metrics) and flies it ([`run`]), which every job calls;
 //! 6. output directories and trace writers ([`output`]), pure linear analysis
 //!    ([`analysis`]), the one batch engine ([`batch`]);
 //! 7. every figure ([`plot`]);
@@ -22,9 +23,9 @@
 //! ```
 //! use rpfc_sim::{scenario::Scenario, controllers::ControllerKind, closed_loop, metrics};
 //! let sc = Scenario::load("fig2").unwrap();
-//! let run = closed_loop::run(&sc, ControllerKind::PfcNdo, sc.seed).unwrap();
-//! let m = metrics::compute(&sc, "pfc-ndo", sc.seed, &run);
-//! assert!(!m.diverged);
+//! let (trace, m) = rpfc_sim::run::traced(&sc, ControllerKind::PfcNdo, sc.seed).unwrap();
+//! assert_eq!(m, metrics::compute(&sc, "pfc-ndo", sc.seed, &trace));
+//! assert!(!m.diverged && trace.termination == closed_loop::Termination::Completed);
 //! ```
 #![deny(missing_docs)]
 
@@ -40,6 +41,7 @@ pub mod controllers;
 pub mod scenario;
 
 pub mod closed_loop;
+pub mod run;
 
 pub mod compare;
 pub mod metrics;

@@ -27,6 +27,11 @@
 //!   step) after which `|y - 1| <= 0.05` until the segment ends (`null` when the last
 //!   sample is outside, or a milestone is never reached). Steps smaller than 1e-9 deg are
 //!   not steps.
+//! * Limit cycle (`limit_cycle`, its signal, frequency, amplitude, start and end): a
+//!   sustained oscillation of one frequency in the tracking error or in the fin
+//!   ([`limit_cycle`] defines it).
+
+pub mod limit_cycle;
 
 use serde::Serialize;
 
@@ -189,6 +194,18 @@ pub struct Metrics {
     pub trim_feasible: bool,
     /// The time-domain specs of each command step.
     pub steps: Vec<StepInfo>,
+    /// Whether the run limit-cycles ([`limit_cycle`]).
+    pub limit_cycle: bool,
+    /// The signal that oscillates (`fin` or `tracking_error`), or `null`.
+    pub limit_cycle_signal: Option<limit_cycle::Signal>,
+    /// The limit cycle's frequency (Hz), or `null`.
+    pub limit_cycle_frequency: Option<f64>,
+    /// Its amplitude: half its mean peak-to-peak (deg), or `null`.
+    pub limit_cycle_amplitude: Option<f64>,
+    /// When it starts (s), or `null`.
+    pub limit_cycle_start: Option<f64>,
+    /// When it ends (s; its last extremum), or `null`.
+    pub limit_cycle_end: Option<f64>,
 }
 
 fn error(s: &Sample) -> f64 {
@@ -257,6 +274,7 @@ pub struct Online<'a> {
     last_ref: Option<f64>,
     step: Option<StepRun>,
     steps: Vec<StepInfo>,
+    cycles: limit_cycle::LimitCycles,
 }
 
 const TOL: f64 = 1e-9;
@@ -320,6 +338,7 @@ impl<'a> Online<'a> {
             last_ref: None,
             step: None,
             steps: Vec::new(),
+            cycles: limit_cycle::LimitCycles::new(scenario.control_period, limit_cycle::forced_frequencies(scenario)),
         }
     }
 
@@ -406,6 +425,7 @@ impl<'a> Online<'a> {
         if let Some(done) = self.step.take() {
             self.steps.push(done.finish(ts));
         }
+        let cycle = self.cycles.finish();
         let (diverged, diverged_at) = match end.termination {
             Termination::Completed => (false, None),
             Termination::Diverged { t, .. } => (true, Some(t)),
@@ -434,6 +454,12 @@ impl<'a> Online<'a> {
             bad_measurements: end.telemetry.bad_measurements,
             trim_feasible: self.trims.iter().all(|t| t.2),
             steps: self.steps,
+            limit_cycle: cycle.is_some(),
+            limit_cycle_signal: cycle.map(|c| c.signal),
+            limit_cycle_frequency: cycle.map(|c| c.frequency),
+            limit_cycle_amplitude: cycle.map(|c| c.amplitude),
+            limit_cycle_start: cycle.map(|c| c.start),
+            limit_cycle_end: cycle.map(|c| c.end),
         }
     }
 }
@@ -481,6 +507,7 @@ impl Recorder for Online<'_> {
             }
         }
         self.track_steps(p);
+        self.cycles.record(p.t, e, p.x[2]);
         if let (Some(h), Some(seen)) = (p.d_hat, p.d_seen(self.previous.as_ref())) {
             // inside a window now: opened (start <= t) and not yet closed (end >= t)
             let steady = self.next_start > self.next_end;
@@ -508,6 +535,17 @@ pub fn compute(scenario: &Scenario, controller: &str, seed: u64, run: &RunOutput
 }
 
 impl Metrics {
+    /// The limit cycle, if the run has one.
+    pub fn limit_cycle_summary(&self) -> Option<limit_cycle::LimitCycle> {
+        Some(limit_cycle::LimitCycle {
+            signal: self.limit_cycle_signal?,
+            frequency: self.limit_cycle_frequency?,
+            amplitude: self.limit_cycle_amplitude?,
+            start: self.limit_cycle_start?,
+            end: self.limit_cycle_end?,
+        })
+    }
+
     /// Whether every number in the metrics is finite (nothing else is ever written).
     pub fn is_finite(&self) -> bool {
         let opt = |v: Option<f64>| v.is_none_or(f64::is_finite);
@@ -518,6 +556,9 @@ impl Metrics {
             && opt(self.max_abs_offset)
             && opt(self.recovery_time)
             && opt(self.diverged_at)
+            && [self.limit_cycle_frequency, self.limit_cycle_amplitude, self.limit_cycle_start, self.limit_cycle_end]
+                .into_iter()
+                .all(opt)
             && self.ndo_rms_error.is_none_or(|e| e.iter().all(|v| v.is_finite()))
             && self.ndo_rms_error_steady.is_none_or(|e| e.iter().all(|v| v.is_finite()))
             && self.offsets.iter().all(|o| {
@@ -575,6 +616,14 @@ mod tests {
     }
 
     /// The definitions written out naively (O(windows x samples)), as a reference.
+    /// `kind` flown on `sc` as `rpfc run` does, every sample kept (the one run assembly,
+    /// `crate::run`, is a layer above the metrics).
+    fn flown(sc: &Scenario, kind: crate::controllers::ControllerKind, seed: u64) -> RunOutput {
+        let mut c = kind.build(sc).unwrap();
+        let mut noise = crate::sensor::NoiseStream::new(seed, sc.noise.stream);
+        crate::closed_loop::simulate(sc, &sc.plant(), &mut c, kind.noise_std(sc), &mut noise)
+    }
+
     fn naive_offsets(sc: &Scenario, run: &RunOutput) -> Vec<Option<f64>> {
         sc.offset_windows
             .iter()
@@ -592,7 +641,7 @@ mod tests {
         let mut sc = Scenario::load("fig6").unwrap();
         sc.offset_windows =
             vec![[1.5, 1.9], [0.0, 10.0], [0.333, 0.334], [3.5, 3.9], [0.2, 0.25], [9.995, 10.0], [1.0, 6.0]];
-        let run = crate::closed_loop::run(&sc, crate::controllers::ControllerKind::PfcNdo, 1).unwrap();
+        let run = flown(&sc, crate::controllers::ControllerKind::PfcNdo, 1);
         let m = compute(&sc, "x", 1, &run);
         for (o, want) in m.offsets.iter().zip(naive_offsets(&sc, &run)) {
             match (o.mean_error, want) {
@@ -617,7 +666,7 @@ mod tests {
         let sc = Scenario::load("fig7").unwrap();
         let r = sc.recovery.unwrap();
         for kind in crate::controllers::ControllerKind::ALL {
-            let run = crate::closed_loop::run(&sc, kind, 1).unwrap();
+            let run = flown(&sc, kind, 1);
             let seg: Vec<&Sample> = run.samples.iter().filter(|p| p.t >= r.from - TOL && p.t < r.until - TOL).collect();
             let want = if error(seg.last().unwrap()).abs() > r.band {
                 None
@@ -637,7 +686,7 @@ mod tests {
     fn step_specs_match_the_definition() {
         let sc = Scenario::load("fig2").unwrap();
         for kind in crate::controllers::ControllerKind::ALL {
-            let run = crate::closed_loop::run(&sc, kind, 1).unwrap();
+            let run = flown(&sc, kind, 1);
             let m = compute(&sc, "x", 1, &run);
             let got: Vec<(f64, f64, f64)> = m.steps.iter().map(|s| (s.t, s.from, s.to)).collect();
             assert_eq!(got, vec![(0.0, 0.0, 15.0), (2.0, 15.0, -10.0), (4.0, -10.0, 0.0)], "{kind:?}");

@@ -6,9 +6,8 @@ use std::time::Instant;
 
 use rpfc_core::{Controller, Measurement, Reference, Telemetry};
 
-use crate::closed_loop::simulate_into;
 use crate::controllers::ControllerKind;
-use crate::metrics::Online;
+use crate::run::Run;
 use crate::scenario::Scenario;
 use crate::sensor::NoiseStream;
 
@@ -84,14 +83,15 @@ pub fn time_controllers(
         let mut all = Vec::with_capacity(scenario.steps() * repeats);
         let mut best_loop = u64::MAX;
         for _ in 0..repeats {
-            let mut c = Timed { inner: kind.build(scenario)?, ns: Vec::with_capacity(scenario.steps()) };
-            let mut noise = NoiseStream::new(scenario.seed, 0);
+            let run = Run::new(scenario, kind, scenario.seed)?
+                .with_plant(plant)
+                .with_noise(NoiseStream::new(scenario.seed, 0))
+                .map_controller(|inner| Timed { inner, ns: Vec::with_capacity(scenario.steps()) });
             let start = Instant::now();
-            let mut metrics = Online::new(scenario);
-            let end = simulate_into(scenario, &plant, &mut c, kind.noise_std(scenario), &mut noise, &mut metrics);
-            std::hint::black_box(metrics.finish(kind.name(), scenario.seed, &end));
+            let flown = run.fly(&mut ());
+            std::hint::black_box(&flown.metrics);
             best_loop = best_loop.min(start.elapsed().as_nanos() as u64);
-            all.extend_from_slice(&c.ns);
+            all.extend_from_slice(&flown.controller.ns);
         }
         all.sort_unstable();
         out.push(StepTiming {

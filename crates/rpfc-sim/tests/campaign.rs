@@ -40,7 +40,7 @@ fn files_of(dir: &Path) -> Vec<(String, Vec<u8>)> {
 }
 
 fn write(c: &Campaign, dir: &Path, exec: Exec) -> usize {
-    let staged = StagedDir::new(dir, false).unwrap();
+    let staged = StagedDir::new(dir, rpfc_sim::output::OutputKind::Campaign, false).unwrap();
     let progress = AtomicUsize::new(0);
     c.run_into(&staged, &exec, &progress).unwrap();
     staged.commit().unwrap();
@@ -91,7 +91,7 @@ fn shards_merge_into_the_same_bytes() {
         .collect();
     let shards = Shards::open(&[dirs[1].clone(), dirs[2].clone(), dirs[0].clone()]).unwrap();
     let merged = tmp.path().join("merged");
-    let staged = StagedDir::new(&merged, false).unwrap();
+    let staged = StagedDir::new(&merged, rpfc_sim::output::OutputKind::Campaign, false).unwrap();
     shards.merge_into(&staged).unwrap();
     staged.commit().unwrap();
     assert_eq!(files_of(&merged), files_of(&whole));

@@ -1,7 +1,7 @@
 //! Closed-loop checks against the paper's claims and the loop's invariants.
 
 use proptest::prelude::*;
-use rpfc_sim::closed_loop::{self, simulate, RunOutput};
+use rpfc_sim::closed_loop::{simulate, RunOutput};
 use rpfc_sim::controllers::ControllerKind;
 use rpfc_sim::metrics;
 use rpfc_sim::output::trace::trace_csv;
@@ -11,7 +11,7 @@ use rpfc_sim::sensor::NoiseStream;
 
 fn offsets(preset: &str, kind: ControllerKind) -> Vec<f64> {
     let sc = Scenario::load(preset).unwrap();
-    let run = closed_loop::run(&sc, kind, sc.seed).unwrap();
+    let run = rpfc_sim::run::traced(&sc, kind, sc.seed).unwrap().0;
     let m = metrics::compute(&sc, kind.name(), sc.seed, &run);
     assert!(!m.diverged, "{preset} {kind} diverged");
     m.offsets.iter().map(|o| o.mean_error.unwrap()).collect()
@@ -44,7 +44,7 @@ fn baselines_fly_all_presets() {
     for preset in rpfc_sim::scenario::presets::PAPER_FIGURES {
         let sc = Scenario::load(preset).unwrap();
         for kind in [ControllerKind::Sdre, ControllerKind::IolEso] {
-            let run = closed_loop::run(&sc, kind, sc.seed).unwrap();
+            let run = rpfc_sim::run::traced(&sc, kind, sc.seed).unwrap().0;
             let m = metrics::compute(&sc, kind.name(), sc.seed, &run);
             assert!(!m.diverged, "{preset} {kind} diverged at {:?}", m.diverged_at);
             assert_eq!(m.samples, 1000);
@@ -69,8 +69,8 @@ fn iol_eso_noise_exception() {
     let sc = Scenario::load("fig4").unwrap();
     assert_eq!(ControllerKind::IolEso.noise_std(&sc), [0.01, 1.0, 0.1]);
     assert_eq!(ControllerKind::PfcNdo.noise_std(&sc), [0.1, 1.0, 0.1]);
-    let a = closed_loop::run(&sc, ControllerKind::IolEso, 1).unwrap();
-    let b = closed_loop::run(&sc, ControllerKind::Pfc, 1).unwrap();
+    let a = rpfc_sim::run::traced(&sc, ControllerKind::IolEso, 1).unwrap().0;
+    let b = rpfc_sim::run::traced(&sc, ControllerKind::Pfc, 1).unwrap().0;
     let (na, nb) = (a.samples[0].meas[0] - a.samples[0].x[0], b.samples[0].meas[0] - b.samples[0].x[0]);
     assert!((na * 10.0 - nb).abs() < 1e-12, "same draw, a tenth of the size: {na} {nb}");
 }
@@ -78,10 +78,10 @@ fn iol_eso_noise_exception() {
 #[test]
 fn same_scenario_and_seed_give_identical_trace() {
     let sc = Scenario::load("fig4").unwrap();
-    let a = trace_csv(&closed_loop::run(&sc, ControllerKind::PfcNdo, 7).unwrap());
-    let b = trace_csv(&closed_loop::run(&sc, ControllerKind::PfcNdo, 7).unwrap());
+    let a = trace_csv(&rpfc_sim::run::traced(&sc, ControllerKind::PfcNdo, 7).unwrap().0);
+    let b = trace_csv(&rpfc_sim::run::traced(&sc, ControllerKind::PfcNdo, 7).unwrap().0);
     assert_eq!(a.as_bytes(), b.as_bytes());
-    let c = trace_csv(&closed_loop::run(&sc, ControllerKind::PfcNdo, 8).unwrap());
+    let c = trace_csv(&rpfc_sim::run::traced(&sc, ControllerKind::PfcNdo, 8).unwrap().0);
     assert_ne!(a, c, "a different seed must change the noise");
     assert!(a.lines().all(|l| !l.contains("NaN") && !l.contains("inf")));
 }
@@ -103,7 +103,7 @@ fn ndo_unbiased_in_closed_loop_sinusoidal_motion() {
         d3 = 1.0
     "#;
     let sc = Scenario::from_toml(toml, "test", "sine").unwrap();
-    let run = closed_loop::run(&sc, ControllerKind::PfcNdo, 1).unwrap();
+    let run = rpfc_sim::run::traced(&sc, ControllerKind::PfcNdo, 1).unwrap().0;
     let d = [0.5, 50.0, 1.0];
     let tail: Vec<_> = run.samples.iter().filter(|s| s.t >= 6.0).collect(); // two whole periods
     for (ch, &dc) in d.iter().enumerate() {

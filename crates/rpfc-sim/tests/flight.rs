@@ -71,7 +71,7 @@ fn scheduled_controllers_equal_unscheduled_ones_at_the_design_condition() {
     );
     assert!((sc.pfc_params().rise_time - 0.225).abs() < 1e-15);
     for kind in ControllerKind::ALL {
-        let scheduled = closed_loop::run(&sc, kind, 3).unwrap();
+        let scheduled = rpfc_sim::run::traced(&sc, kind, 3).unwrap().0;
         let mut plain = Unscheduled(kind.build(&sc).unwrap());
         let mut noise = NoiseStream::new(3, 0);
         let unscheduled = simulate(&sc, &sc.plant(), &mut plain, kind.noise_std(&sc), &mut noise);
@@ -213,7 +213,7 @@ fn the_climb_preset_flies_with_every_controller() {
     let sc = Scenario::load("climb").unwrap();
     assert!(sc.flight.as_ref().is_some_and(|f| f.is_profile()));
     for kind in ControllerKind::ALL {
-        let run = closed_loop::run(&sc, kind, sc.seed).unwrap();
+        let run = rpfc_sim::run::traced(&sc, kind, sc.seed).unwrap().0;
         let m = metrics::compute(&sc, kind.name(), sc.seed, &run);
         assert!(!m.diverged, "{kind} diverged");
         assert!(m.max_abs_offset.is_some_and(|o| o < 1.0), "{kind}: max offset {:?}", m.max_abs_offset);
@@ -256,7 +256,7 @@ fn scheduling_removes_the_offset_an_unscheduled_controller_builds_up_on_the_clim
     let text = presets_climb_without_noise();
     let sc = load(&text);
     for kind in ControllerKind::ALL {
-        let scheduled = closed_loop::run(&sc, kind, 1).unwrap();
+        let scheduled = rpfc_sim::run::traced(&sc, kind, 1).unwrap().0;
         let mut c = Unscheduled(kind.build(&sc).unwrap());
         let frozen = simulate(&sc, &sc.plant(), &mut c, [0.0; 3], &mut NoiseStream::new(1, 0));
         let off = |run: &closed_loop::RunOutput| {

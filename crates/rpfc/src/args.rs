@@ -295,6 +295,11 @@ impl XScaleArgs {
     }
 }
 
+fn parse_break(s: &str) -> Result<rpfc_sim::analysis::breaks::BreakPoint, String> {
+    s.parse::<rpfc_sim::analysis::breaks::BreakPoint>()
+        .map_err(|e| e.trim_start_matches(&format!("--loop = {s}: ")).to_string())
+}
+
 #[derive(clap::Args, Debug)]
 pub(crate) struct MarginsArgs {
     /// A preset name or a scenario TOML file (its truth plant; its bounds for --corners).
@@ -313,6 +318,11 @@ pub(crate) struct MarginsArgs {
     /// scenario's own plant.
     #[arg(long)]
     pub(crate) corners: bool,
+    /// Where the loop is broken: plant-input (the command to the servo), alpha-sensor,
+    /// q-sensor, delta-sensor (that measurement, the others closed), or sensors (every
+    /// measurement at once: the multi-loop disk margin, and each alone).
+    #[arg(long = "loop", value_name = "POINT", default_value = "plant-input", value_parser = parse_break)]
+    pub(crate) at: rpfc_sim::analysis::breaks::BreakPoint,
     /// Check the margins on the nonlinear loop (one controller, one alpha): fly it at
     /// 0.8x and 1.25x of each gain margin and of the delay margin.
     #[arg(long)]

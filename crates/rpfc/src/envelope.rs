@@ -9,7 +9,7 @@ use rpfc_sim::batch::{slurm::SlurmBatch, Exec};
 use rpfc_sim::jobs::campaign;
 use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
 use rpfc_sim::jobs::envelope::{self, Envelope, EnvelopeShards};
-use rpfc_sim::output::{self, StagedDir};
+use rpfc_sim::output::{self, OutputKind, StagedDir};
 use rpfc_sim::scenario::presets;
 
 use crate::args::{CampaignArgs, DistributionArg, EnvelopeArgs};
@@ -90,7 +90,8 @@ pub(crate) fn prepare_slurm(out: &Path, force: bool, jobs: &Jobs, n: usize, max:
     if n > max {
         anyhow::bail!("--slurm = {n}: expected between 1 and {max} (at most one shard per unit of the batch)");
     }
-    let target = output::check_target(out, force)?;
+    let kind = if jobs.command == "envelope" { OutputKind::Envelope } else { OutputKind::Campaign };
+    let target = output::check_target(out, kind, force)?;
     let dir = target.path().to_path_buf();
     let staged = StagedDir::at(target)?;
     let spec = &jobs.scenario;
@@ -104,8 +105,8 @@ pub(crate) fn prepare_slurm(out: &Path, force: bool, jobs: &Jobs, n: usize, max:
             .map(|n| n.to_string_lossy().into_owned())
             .filter(|n| !n.is_empty() && !n.starts_with('.'))
             .ok_or_else(|| anyhow::anyhow!("--scenario {}: not a file name", output::escape_controls(spec)))?;
-        let bytes = std::fs::read(spec)
-            .map_err(|e| anyhow::anyhow!("--scenario {}: cannot read: {e}", output::escape_controls(spec)))?;
+        let bytes = rpfc_sim::de::read_regular(Path::new(spec), rpfc_sim::scenario::MAX_FILE_BYTES)
+            .map_err(|e| anyhow::anyhow!("--scenario {}: {e}", rpfc_sim::text::quoted(spec)))?;
         staged.write(format!("slurm/scenario/{name}"), bytes)?;
         dir.join("slurm/scenario").join(name).to_string_lossy().into_owned()
     };
@@ -188,7 +189,7 @@ pub(crate) fn cmd_envelope(args: EnvelopeArgs) -> Result<ExitCode> {
         let jobs = Jobs { command: "envelope", scenario: spec.to_string(), args: shard, merge_args: vec![], files };
         return prepare_slurm(out, args.force, &jobs, n as usize, e.points());
     }
-    let staged = StagedDir::new(out, args.force)?;
+    let staged = StagedDir::new(out, OutputKind::Envelope, args.force)?;
     let [first, end] = e.point_range();
     let total = (end - first) * e.mode.total();
     let start = std::time::Instant::now();
@@ -213,10 +214,15 @@ pub(crate) fn cmd_merge(dirs: &[PathBuf], out: &Path, force: bool, slurm_merge: 
     }
     // every shard checked (manifest, digests, settings, tiling) before anything is written
     let shards = EnvelopeShards::open(dirs)?;
-    let staged = if slurm_merge { StagedDir::adding_to(out)? } else { StagedDir::new(out, force)? };
+    let staged = if slurm_merge {
+        StagedDir::adding_to(out, OutputKind::Envelope, Some("envelope"))?
+    } else {
+        StagedDir::new(out, OutputKind::Envelope, force)?
+    };
     let rows = shards.merge_into(&staged, true)?;
     if slurm_merge {
         staged.commit_adding("envelope.json")?;
+        crate::committed();
     } else {
         commit(staged)?;
     }

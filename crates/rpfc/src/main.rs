@@ -63,7 +63,7 @@ use rpfc_sim::jobs::campaign::stats::{summary_markdown, Summary};
 use rpfc_sim::jobs::campaign::{self, Campaign};
 use rpfc_sim::jobs::{fly, reproduce};
 use rpfc_sim::metrics::Metrics;
-use rpfc_sim::output::{self, StagedDir};
+use rpfc_sim::output::{self, OutputKind, StagedDir};
 use rpfc_sim::scenario::{presets, Scenario};
 use rpfc_sim::{analysis, compare};
 
@@ -99,24 +99,44 @@ fn main() -> ExitCode {
                 .filter(|l| !l.is_empty())
                 .collect();
             let reason = if reason.is_empty() { "error: bad arguments".to_string() } else { reason.join(" ") };
-            eprintln!("{reason} (see '{}')", help_pointer());
+            eprintln!("{} (see '{}')", rpfc_sim::text::bounded_message(&reason), help_pointer());
             return ExitCode::from(2);
         }
     };
-    let code = match dispatch(cli) {
+    let result = dispatch(cli);
+    for n in output::take_notes() {
+        eprintln!("warning: {}", rpfc_sim::text::bounded_message(&n));
+    }
+    let code = match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // one line, whatever the input it quotes
+            eprintln!("error: {}", rpfc_sim::text::bounded_message(&format!("{e:#}")));
             return ExitCode::from(2);
         }
     };
     match stdout_failed() {
+        // the output directory is the command's product: it is in place, so the exit code
+        // stays the run's (exit 2 always means that nothing was written)
+        Some(e) if COMMITTED.get().is_some() => {
+            eprintln!(
+                "warning: writing to standard output: {e}; the output directory was written (its files hold what was not printed)"
+            );
+            code
+        }
         Some(e) => {
             eprintln!("error: writing to standard output: {e}");
             ExitCode::from(2)
         }
         None => code,
     }
+}
+
+/// Set once an output directory is in place.
+static COMMITTED: std::sync::OnceLock<()> = std::sync::OnceLock::new();
+
+fn committed() {
+    let _ = COMMITTED.set(());
 }
 
 /// Where a user with bad arguments should look: the subcommand's help when one was
@@ -201,7 +221,7 @@ fn cmd_compare(kinds: &[ControllerKind], opts: FlyOpts) -> Result<ExitCode> {
     if kinds.is_empty() {
         anyhow::bail!("--controllers: give at least one of {}", ControllerKind::valid_names());
     }
-    let staged = out.as_deref().map(|dir| StagedDir::new(dir, force)).transpose()?;
+    let staged = out.as_deref().map(|dir| StagedDir::new(dir, OutputKind::Compare, force)).transpose()?;
     let seed = seed.unwrap_or(scenario.seed);
     let rows = fly::compare_into(staged.as_ref(), scenario, &kinds, seed, plot)?;
     if let Some(staged) = staged {
@@ -230,7 +250,7 @@ fn cmd_compare(kinds: &[ControllerKind], opts: FlyOpts) -> Result<ExitCode> {
 fn cmd_run(kind: ControllerKind, opts: FlyOpts) -> Result<ExitCode> {
     let FlyOpts { scenario, seed, out, force, equal_noise, plot } = opts;
     let scenario = &load(&scenario, equal_noise)?;
-    let staged = out.as_deref().map(|dir| StagedDir::new(dir, force)).transpose()?;
+    let staged = out.as_deref().map(|dir| StagedDir::new(dir, OutputKind::Run, force)).transpose()?;
     let seed = seed.unwrap_or(scenario.seed);
     let m = fly::run_into(staged.as_ref(), scenario, kind, seed, plot)?;
     if let Some(staged) = staged {
@@ -250,6 +270,7 @@ fn cmd_run(kind: ControllerKind, opts: FlyOpts) -> Result<ExitCode> {
 /// Move a finished output into place; say so when an old output had to be kept.
 fn commit(staged: StagedDir) -> Result<()> {
     let c = staged.commit()?;
+    committed();
     if let Some(kept) = c.kept {
         eprintln!(
             "warning: the previous output could not be removed whole (a file appeared in it or cannot be deleted); what is left of it is in {}",
@@ -318,7 +339,7 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
     if let Some(n) = args.slurm {
         return envelope::prepare_slurm(out, args.force, &envelope::campaign_jobs(&args, &c), n as usize, c.total());
     }
-    let staged = StagedDir::new(out, args.force)?;
+    let staged = StagedDir::new(out, OutputKind::Campaign, args.force)?;
     let [first, end] = c.range();
     let total = end - first;
     let start = std::time::Instant::now();
@@ -352,9 +373,10 @@ fn cmd_merge(
         let shards = Shards::open(dirs)?;
         let kinds: Vec<ControllerKind> = shards.manifest().controllers.iter().filter_map(|n| n.parse().ok()).collect();
         check_requirement_controllers(reqs, &kinds)?;
-        let staged = StagedDir::adding_to(out)?;
+        let staged = StagedDir::adding_to(out, OutputKind::Campaign, Some("campaign"))?;
         let summary = shards.merge_checked(&staged, x_scale, Some(&campaign::refly))?;
         staged.commit_adding("campaign.json")?;
+        committed();
         out!("{}", summary_markdown(&summary));
         outln!("\nmerged {} shards into {}", dirs.len(), out.display());
         return Ok(report_requirements(&summary, reqs));
@@ -362,7 +384,7 @@ fn cmd_merge(
     check_merge_target(dirs, out, force)?;
     // every shard checked (manifest, digests, settings, ranges) before anything is written
     let shards = Shards::open(dirs)?;
-    let staged = StagedDir::new(out, force)?;
+    let staged = StagedDir::new(out, OutputKind::Campaign, force)?;
     // rows verified while they are streamed into the staged directory: nothing is
     // committed unless every shard passes
     let kinds: Vec<ControllerKind> = shards.manifest().controllers.iter().filter_map(|n| n.parse().ok()).collect();
@@ -377,7 +399,7 @@ fn cmd_merge(
 /// `--out` of a merge may be written and is not (and does not hold, and is not inside)
 /// one of the shard directories.
 fn check_merge_target(dirs: &[PathBuf], out: &std::path::Path, force: bool) -> Result<()> {
-    let target = output::check_target(out, force)?;
+    let target = output::check_target(out, OutputKind::Campaign, force)?;
     for d in dirs {
         if let Ok(shard) = std::fs::canonicalize(d) {
             if shard.starts_with(target.path()) || target.path().starts_with(&shard) {
@@ -431,7 +453,7 @@ fn cmd_timing(spec: &str, kinds: &[ControllerKind], repeats: usize) -> Result<Ex
 fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>, force: bool) -> Result<ExitCode> {
     let start = std::time::Instant::now();
     // the main job is re-runnable: it replaces its own earlier report (never anything else)
-    let staged = StagedDir::new_as(out, force, "reproduce")?;
+    let staged = StagedDir::new(out, OutputKind::Reproduce, force)?;
     let results = progress::with_progress("reproduce", "runs", reproduce::paper_runs(), |p| {
         reproduce::run_paper_counted(seed, p)
     })?;
@@ -495,6 +517,7 @@ fn print_summary(m: &Metrics) {
         outln!("  NDO RMS error d1 {:.4} deg/s, d2 {:.3} deg/s^2, d3 {:.4} deg/s", e[0], e[1], e[2]);
     }
     outln!("  diverged: {}", if m.diverged { "yes" } else { "no" });
+    outln!("  limit cycle: {}", rpfc_sim::compare::limit_cycle_cell(m));
 }
 
 fn cmd_flight_condition(mach: f64, altitude: f64, alpha: f64, json: bool) -> Result<ExitCode> {
@@ -556,11 +579,11 @@ fn cmd_flight_condition(mach: f64, altitude: f64, alpha: f64, json: bool) -> Res
 
 fn cmd_show_run(dir: &std::path::Path, run: usize) -> Result<ExitCode> {
     let path = dir.join("campaign.json");
-    let meta = std::fs::metadata(&path).with_context(|| format!("reading {}", output::shown(&path)))?;
-    if !meta.is_file() || meta.len() > 16 << 20 {
-        anyhow::bail!("{}: expected a campaign.json file of at most 16 MiB", output::shown(&path));
-    }
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", output::shown(&path)))?;
+    // the campaign.json rpfc wrote, unchanged (its marker proves it), like merge
+    output::verify_written(dir, "campaign.json")?;
+    let text = rpfc_sim::de::read_text(&path, 64 << 20).map_err(|e| {
+        anyhow::anyhow!("{}: {e} (expected the campaign.json of a campaign output)", output::shown(&path))
+    })?;
     let manifest = Manifest::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", output::shown(&path)))?;
     out!("{}", campaign::run_scenario_toml(&manifest, run)?);
     Ok(ExitCode::SUCCESS)
@@ -576,6 +599,7 @@ fn cmd_plot(dir: &std::path::Path, window: Option<&str>, out: Option<&std::path:
             let svg = plot::figure_svg(&input)?;
             let png = plot::figure_png(&input)?;
             output::add_files(dir, &[("figure.svg", svg.as_bytes()), ("figure.png", &png)])?;
+            committed();
             outln!("wrote {}/: figure.svg, figure.png", output::shown(dir));
         }
         Some(file) => {
@@ -585,6 +609,7 @@ fn cmd_plot(dir: &std::path::Path, window: Option<&str>, out: Option<&std::path:
                 _ => anyhow::bail!("--out {}: expected a file name ending in .svg or .png", output::shown(file)),
             };
             output::write_new_file(file, &bytes)?;
+            committed();
             outln!("wrote {}", output::shown(file));
         }
     }
@@ -623,14 +648,23 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
     if args.verify && !single {
         anyhow::bail!("--verify: expected one controller and one --alpha value, without --corners");
     }
-    let staged = args.out.as_deref().map(|dir| StagedDir::new(dir, args.force)).transpose()?;
+    let staged = args.out.as_deref().map(|dir| StagedDir::new(dir, OutputKind::Margins, args.force)).transpose()?;
     let start = std::time::Instant::now();
     let mut written: Vec<&str> = vec![];
+    let mut unverified = false;
     let (rows, text) = if single {
-        let a = analysis::analyze(&scenario, kinds[0], alphas[0])?;
+        let options = analysis::Options { at: args.at, extras: true };
+        let a = analysis::analyze_loop(&scenario, kinds[0], alphas[0], &options)?;
         let mut m = a.margins.clone();
         if args.verify {
-            m.verification = Some(analysis::verify::verify(&scenario, &a)?);
+            if args.at != analysis::breaks::BreakPoint::PlantInput {
+                anyhow::bail!("--verify: the nonlinear checks perturb the plant input; use --loop plant-input");
+            }
+            let v = analysis::verify::verify(&scenario, &a)?;
+            // nothing to verify on a loop without margins (unstable, or no trim): said, exit 1
+            unverified = v.is_empty();
+            m.verification = Some(v);
+            m.nonlinear_margins = analysis::verify::bisect(&scenario, &scenario.plant(), &a)?;
         }
         if let Some(staged) = &staged {
             for (name, bytes) in analysis::files::single_point_files(&a, &m)? {
@@ -641,7 +675,7 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
         let text = files::text_summary(&m);
         (vec![m], text)
     } else {
-        let cases = analysis::sweep::cases(&kinds, &alphas, args.corners);
+        let cases = analysis::sweep::cases_at(&kinds, &alphas, args.corners, args.at);
         let progress = std::sync::atomic::AtomicUsize::new(0);
         let rows = analysis::sweep::run(&scenario, &cases, args.threads.map(|t| t as usize), &progress)?;
         if let Some(staged) = &staged {
@@ -671,6 +705,10 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
     let verified = rows.iter().flat_map(|m| m.verification.iter().flatten()).all(|v| v.stable == v.predicted_stable);
     if !verified {
         eprintln!("the nonlinear loop disagrees with the linear margins");
+    }
+    if unverified {
+        eprintln!("--verify: not verified: the linear loop at this point is unstable or cannot be trimmed, so it has no margins to fly");
+        return Ok(ExitCode::from(1));
     }
     if pass && verified {
         Ok(ExitCode::SUCCESS)

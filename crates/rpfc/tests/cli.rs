@@ -436,9 +436,9 @@ fn plot_redraws_from_the_csv_files() {
     let st = rpfc().arg("plot").arg(&c).args(["--window", "1.5:4", "--out"]).arg(&zoom).output().unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     assert_eq!(&std::fs::read(&zoom).unwrap()[..4], b"\x89PNG");
+    // plot recognises its own (sealed) figure and replaces it
     let st = rpfc().arg("plot").arg(&c).arg("--out").arg(&zoom).output().unwrap();
-    assert_eq!(st.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&st.stderr).contains("exists"));
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     // a run output too; a damaged trace names its file and line
     let r = dir.join("r");
     assert!(rpfc().args(["run", "-s", "fig2", "-c", "sdre", "-o"]).arg(&r).status().unwrap().success());

@@ -145,11 +145,11 @@ fn sweeps_and_corners() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next(),
-        Some("controller,alpha,signs,trim_feasible,stable,gm_lower_db,gm_upper_db,pm_deg,dm_s,disk_alpha,disk_gm_db,disk_pm_deg,crossover_rad_s")
+        Some("controller,alpha,signs,trim_feasible,stable,gm_lower_db,gm_upper_db,pm_deg,dm_s,disk_alpha,disk_gm_db,disk_pm_deg,crossover_rad_s,loop,pm_over_omega_s,ms_db,mt_db")
     );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 28);
-    assert!(rows.iter().all(|r| r.split(',').count() == 13));
+    assert!(rows.iter().all(|r| r.split(',').count() == 17 && r.contains(",plant-input,")));
     assert!(rows[0].starts_with("pfc,-15,scenario,true,true,"), "{}", rows[0]);
     for f in ["margins.svg", "margins.png", "summary.md"] {
         assert!(dir.join(f).exists(), "{f}");

@@ -105,6 +105,40 @@ fn corners_over_a_key_add_a_dimension() {
     }
 }
 
+/// A continuous latency: `--vary loop.input_delay=0:0.02` without a step flies a Monte
+/// Carlo campaign whose delays are not on any grid, and `show-run` replays a row exactly.
+#[test]
+fn continuous_latency_monte_carlo() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("lat");
+    let o = rpfc()
+        .args([
+            "campaign",
+            "-s",
+            "fig2",
+            "--samples",
+            "6",
+            "--controllers",
+            "pfc-ndo",
+            "--vary",
+            "loop.input_delay=0:0.02",
+            "-o",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    assert_eq!(header.last(), Some(&"loop.input_delay"));
+    assert!(header.contains(&"limit_cycle") && header.contains(&"limit_cycle_frequency"));
+    let delays: Vec<f64> = text.lines().skip(1).map(|l| l.rsplit(',').next().unwrap().parse().unwrap()).collect();
+    assert_eq!(delays.len(), 6);
+    // off the 1 ms integration grid
+    assert!(delays.iter().any(|d| ((d / 0.001) - (d / 0.001).round()).abs() > 1e-3), "{delays:?}");
+    assert!(delays.iter().all(|d| (0.0..=0.02).contains(d)));
+}
+
 /// Bad `--vary` values: one line naming the option and what is accepted, exit 2, nothing
 /// written.
 #[test]
@@ -114,7 +148,7 @@ fn bad_vary_is_refused_before_anything_runs() {
         ("loop.nothing=0:1", "unknown field"),
         ("reference.kind=0:1", "not a number"),
         ("loop.input_delay=0:5:0.001", "loop.input_delay = 5"),
-        ("loop.input_delay=0:0.02", "KEY=LO:HI:STEP"),
+        ("sensor.alpha.delay=0:10", "KEY=LO:HI:STEP"),
         ("uncertainty.f1=-1.5:0", "inside (-1, 1)"),
         ("uncertainty.f1=0.3:0", "LO <= HI"),
         ("x=0:1", "unknown field `x`"),

@@ -187,5 +187,5 @@ def campaign(
     """A robustness campaign, as `rpfc campaign` (samples None: 1000; corners: 257 runs);
     Ctrl-C stops it with KeyboardInterrupt."""
 
-def reproduce(out: _PathLike = "report", seed: Optional[int] = None) -> Dict[str, Any]:
+def reproduce(out: _PathLike = "report", seed: Optional[int] = None, force: bool = False) -> Dict[str, Any]:
     """The paper's Section 4, as `rpfc reproduce --out OUT`: {"out", "passed", "claims"}."""

@@ -24,7 +24,7 @@ use super::Margins;
 pub const FREQ_HEADER: &str = "omega_rad_s,magnitude_db,phase_deg,real,imag";
 
 /// The `margins.csv` header.
-pub const MARGINS_HEADER: &str = "controller,alpha,signs,trim_feasible,stable,gm_lower_db,gm_upper_db,pm_deg,dm_s,disk_alpha,disk_gm_db,disk_pm_deg,crossover_rad_s";
+pub const MARGINS_HEADER: &str = "controller,alpha,signs,trim_feasible,stable,gm_lower_db,gm_upper_db,pm_deg,dm_s,disk_alpha,disk_gm_db,disk_pm_deg,crossover_rad_s,loop,pm_over_omega_s,ms_db,mt_db";
 
 /// Pretty JSON with a trailing newline.
 fn pretty<T: Serialize>(v: &T) -> String {
@@ -61,6 +61,50 @@ pub fn loop_json(l: &LinearLoop) -> String {
         states: &l.states,
     };
     pretty(&file)
+}
+
+/// `loop.json` of the loop broken at every measurement at once: `b` (n x 3), `c` (3 x n),
+/// `d` (3 x 3 zeros), input the measurements the controller receives `[alpha, q, delta]`,
+/// output minus the sensors' measurements (`control.ss(a, b, c, d, dt)`, closed loop
+/// `control.feedback(L, np.eye(3))`).
+pub fn mimo_loop_json(model: &super::Model) -> String {
+    let (a, b, c) = model.asm.sensors_mimo();
+    let n = a.nrows();
+    let states = model.states();
+    let file = LoopFile {
+        dt: model.asm.dt,
+        a: (0..n).map(|i| (0..n).map(|j| a[(i, j)]).collect()).collect(),
+        b: (0..n).map(|i| (0..3).map(|j| b[(i, j)]).collect()).collect(),
+        c: (0..3).map(|i| (0..n).map(|j| c[(i, j)]).collect()).collect(),
+        d: vec![vec![0.0; 3]; 3],
+        states: &states,
+    };
+    pretty(&file)
+}
+
+/// The `sensitivity.csv` header.
+pub const SENSITIVITY_HEADER: &str = "omega_rad_s,s_db,t_db,ks_alpha_db,ks_q_db,ks_delta_db";
+
+/// `sensitivity.csv`: `|S|`, `|T|` at the break point (`sensors`: the largest singular
+/// values) and `|KS_j|` (the command's response to a noise on measurement `j`), in dB.
+pub fn sensitivity_csv(s: &super::sensitivity::Sensitivity) -> String {
+    let db = |v: f64| 20.0 * v.log10();
+    let mut out = String::with_capacity(100 * (s.omega.len() + 1));
+    out.push_str(SENSITIVITY_HEADER);
+    out.push('\n');
+    for i in 0..s.omega.len() {
+        let _ = write!(out, "{}", s.omega[i]);
+        for v in [s.s[i], s.t[i]] {
+            out.push(',');
+            cell(&mut out, v.map(db));
+        }
+        for j in 0..3 {
+            out.push(',');
+            cell(&mut out, s.ks[i].map(|k| db(k[j])));
+        }
+        out.push('\n');
+    }
+    out
 }
 
 /// The phase of each value (deg), unwrapped along the sequence from a first value in
@@ -137,6 +181,11 @@ pub fn margins_csv(rows: &[Margins]) -> String {
             m.disk_margin.phase_deg,
             crossover(m),
         ] {
+            out.push(',');
+            cell(&mut out, v);
+        }
+        let _ = write!(out, ",{}", m.loop_at);
+        for v in [m.delay_margin.pm_over_omega_s, m.sensitivity.ms_db, m.sensitivity.mt_db] {
             out.push(',');
             cell(&mut out, v);
         }
@@ -269,9 +318,11 @@ pub fn summary_md(scenario: &str, rows: &[Margins], req: &Requirements) -> (Stri
     let worst = worst_cases(rows, req);
     let mut out = String::new();
     let _ = writeln!(out, "# Stability margins: {}\n", crate::text::md_cell(scenario));
+    let point = rows.first().map_or("plant-input", |m| m.loop_at);
+    let broken = point.parse::<super::breaks::BreakPoint>().map_or("the plant input", |b| b.describe());
     let _ = writeln!(
         out,
-        "Loop broken at the plant input, discrete time. Worst case per controller over {} case{} (each value: the worst, then its `(alpha, corner)`); margins over the cases whose linearized closed loop is stable.\n",
+        "Loop broken at {broken}, discrete time. Worst case per controller over {} case{} (each value: the worst, then its `(alpha, corner)`); margins over the cases whose linearized closed loop is stable.\n",
         rows.len(),
         if rows.len() == 1 { "" } else { "s" }
     );
@@ -335,17 +386,19 @@ pub fn single_point_files(
 ) -> Result<Vec<(&'static str, Vec<u8>)>, crate::plot::PlotError> {
     use crate::plot::margins as mp;
     let mut out = vec![("margins.json", margins_json(m).into_bytes())];
+    let broken = m.loop_at.parse::<super::breaks::BreakPoint>().map_or("the plant input", |b| b.describe());
+    if let (None, Some(model)) = (&a.linear, &a.model) {
+        out.push(("loop.json", mimo_loop_json(model).into_bytes()));
+    }
+    if let Some(s) = &a.sensitivity {
+        out.push(("sensitivity.csv", sensitivity_csv(s).into_bytes()));
+    }
     if let (Some(linear), Some(resp)) = (&a.linear, &a.response) {
         out.push(("loop.json", loop_json(linear).into_bytes()));
         out.push(("freq.csv", freq_csv(resp).into_bytes()));
         let kind = m.controller.parse().unwrap_or(crate::controllers::ControllerKind::PfcNdo);
         let fig = mp::LoopFigure {
-            title: format!(
-                "{} / {} at alpha = {} deg: loop broken at the plant input",
-                m.scenario,
-                kind.label(),
-                m.alpha
-            ),
+            title: format!("{} / {} at alpha = {} deg: loop broken at {broken}", m.scenario, kind.label(), m.alpha),
             controller: kind,
             response: resp,
             margins: m,
@@ -433,11 +486,11 @@ pub fn text_summary(m: &Margins) -> String {
     let f = |v: Option<f64>, d: usize| v.map_or("-".to_string(), |v| format!("{v:.d$}"));
     let _ = writeln!(
         out,
-        "{} / {} at alpha = {} deg (loop broken at the {}, dt = {} s)",
+        "{} / {} at alpha = {} deg (loop broken at {}, dt = {} s)",
         crate::output::escape_controls(&m.scenario),
         m.controller,
         m.alpha,
-        m.loop_at.replace('-', " "),
+        m.loop_at.parse::<super::breaks::BreakPoint>().map_or("the plant input", |b| b.describe()),
         m.dt
     );
     let x = m.trim.x;
@@ -474,22 +527,55 @@ pub fn text_summary(m: &Margins) -> String {
     );
     let _ = writeln!(
         out,
-        "  phase margin: {} deg at {} rad/s;  delay margin: {} ms at {} rad/s",
+        "  phase margin: {} deg at {} rad/s;  delay margin: {} ms at {} rad/s (PM / omega: {} ms)",
         f(m.phase_margin.deg, 2),
         f(m.phase_margin.frequency_rad_s, 2),
         f(m.delay_margin.s.map(|s| s * 1e3), 2),
-        f(m.delay_margin.frequency_rad_s, 2)
+        f(m.delay_margin.frequency_rad_s, 2),
+        f(m.delay_margin.pm_over_omega_s.map(|s| s * 1e3), 2)
     );
     let d = &m.disk_margin;
     let _ = writeln!(
         out,
-        "  disk margin (balanced): alpha {}, gain [{}, {}] dB, phase {} deg at {} rad/s",
+        "  disk margin ({}): alpha {}, gain [{}, {}] dB, phase {} deg at {} rad/s",
+        if m.loop_at == "sensors" { "multi-loop, every measurement at once" } else { "balanced" },
         f(d.alpha, 3),
         f(d.gain_db[0], 2),
         f(d.gain_db[1], 2),
         f(d.phase_deg, 2),
         f(d.frequency_rad_s, 2)
     );
+    for r in &m.loop_at_a_time {
+        let _ = writeln!(
+            out,
+            "  {} alone: gain [{}, {}] dB, phase {} deg, delay {} ms, disk alpha {}",
+            r.loop_at,
+            f(r.gain_margin.lower_db, 2),
+            f(r.gain_margin.upper_db, 2),
+            f(r.phase_margin.deg, 2),
+            f(r.delay_margin.s.map(|s| s * 1e3), 2),
+            f(r.disk_margin.alpha, 3)
+        );
+    }
+    if !m.linearized.is_empty() {
+        let _ = writeln!(out, "  hardware in the model: {}", m.linearized.join("; "));
+    }
+    if let Some(Some(n)) = &m.noise {
+        let _ = writeln!(
+            out,
+            "  noise (linear prediction): u RMS {:.4} deg, fin rate RMS {:.3} deg/s",
+            n.u_rms_deg, n.fin_rate_rms_deg_s
+        );
+    }
+    if let Some(n) = &m.nonlinear_margins {
+        let show = |b: &super::Bisected, scale: f64, unit: &str| match (b.linear, b.nonlinear) {
+            (l, Some(v)) => format!("linear {} {unit}, nonlinear {:.2} {unit}", f(l.map(|l| l * scale), 2), v * scale),
+            (l, None) => format!("linear {} {unit}, nonlinear -: {}", f(l.map(|l| l * scale), 2), b.note.unwrap_or("")),
+        };
+        let _ = writeln!(out, "  nonlinear margins (bisected): delay {}", show(&n.delay_s, 1e3, "ms"));
+        let _ = writeln!(out, "    upper gain {}", show(&n.gain_upper_db, 1.0, "dB"));
+        let _ = writeln!(out, "    lower gain {}", show(&n.gain_lower_db, 1.0, "dB"));
+    }
     if let Some(v) = &m.verification {
         for r in v {
             let _ = writeln!(

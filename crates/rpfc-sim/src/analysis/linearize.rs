@@ -43,6 +43,9 @@ use nalgebra::{DMatrix, DVector, RowDVector};
 use rpfc_core::control::{InternalState, StateError, StateRole, StateVector};
 use rpfc_core::{Controller, Matrix3, Measurement, Vector3};
 
+use super::breaks::Assembled;
+use super::hardware::{ContinuousModel, LinearHardware};
+use super::sampled::Continuous;
 use super::statespace::StateSpace;
 use super::trim::{advance, OperatingPoint};
 use crate::plant::Plant;
@@ -141,7 +144,7 @@ pub fn controller_jacobian(op: &OperatingPoint) -> Result<ControllerJacobian, Li
         .map(|(i, _)| i)
         .collect();
     let n = indices.len();
-    let (next0, u0) = controller_step(op, &s0, &op.x, &indices)?;
+    let (next0, u0) = controller_step(op, &s0, &op.meas, &indices)?;
     let mut residual = (u0 - op.u).abs();
     for (k, &i) in indices.iter().enumerate() {
         residual = residual.max((next0[k] - s0.as_slice()[i]).abs());
@@ -157,16 +160,16 @@ pub fn controller_jacobian(op: &OperatingPoint) -> Result<ControllerJacobian, Li
         sp.as_mut_slice()[i] = v + h;
         sm.as_mut_slice()[i] = v - h;
         let width = sp.as_slice()[i] - sm.as_slice()[i];
-        let (np, up) = controller_step(op, &sp, &op.x, &indices)?;
-        let (nm, um) = controller_step(op, &sm, &op.x, &indices)?;
+        let (np, up) = controller_step(op, &sp, &op.meas, &indices)?;
+        let (nm, um) = controller_step(op, &sm, &op.meas, &indices)?;
         for r in 0..n {
             fs[(r, col)] = (np[r] - nm[r]) / width;
         }
         gs[col] = (up - um) / width;
     }
     for j in 0..3 {
-        let h = step_for(op.x[j]);
-        let (mut xp, mut xm) = (op.x, op.x);
+        let h = step_for(op.meas[j]);
+        let (mut xp, mut xm) = (op.meas, op.meas);
         xp[j] += h;
         xm[j] -= h;
         let width = xp[j] - xm[j];
@@ -193,22 +196,22 @@ pub struct LoopState {
     pub unit: String,
 }
 
-/// The linearized loop `L(z)`, broken at the plant input.
+/// The linearized loop `L(z)` at its break point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinearLoop {
-    /// `L`: input the plant input `w` (deg), output `-u` (deg).
+    /// `L`: at the plant input, input the plant input `w` (deg), output `-u` (deg); at a
+    /// sensor, input the measurement the controller receives, output minus the sensor's.
     pub ss: StateSpace,
     /// The states, in order.
     pub states: Vec<LoopState>,
-    /// The plant part `(A_p, B_p)`.
-    pub plant: (Matrix3, Vector3),
     /// The controller part.
     pub controller: ControllerJacobian,
 }
 
-/// Linearize the loop of `op` on `plant`.
+/// Linearize the loop of `op` on `plant`, the paper's loop (no hardware) broken at the
+/// plant input: the realization written since the first release (its bytes kept).
 pub fn linearize(scenario: &Scenario, plant: &Plant, op: &OperatingPoint) -> Result<LinearLoop, LinearizeError> {
-    let (ap, bp) = plant_jacobian(scenario, plant, &op.x, op.u);
+    let (ap, bp) = plant_jacobian(scenario, plant, &op.x, op.w);
     if !ap.iter().chain(bp.iter()).all(|v| v.is_finite()) {
         return Err(LinearizeError::NonFinite);
     }
@@ -238,12 +241,59 @@ pub fn linearize(scenario: &Scenario, plant: &Plant, op: &OperatingPoint) -> Res
         .iter()
         .map(|(n, u)| LoopState { name: n.to_string(), unit: u.to_string() })
         .collect();
-    let layout = op.controller.state_layout();
-    for &i in &cj.indices {
-        states.push(LoopState { name: format!("controller.{}", layout[i].name), unit: layout[i].unit.to_string() });
-    }
+    states.extend(controller_states(op, &cj));
     let ss = StateSpace::new(a, b, c, 0.0, scenario.control_period).ok_or(LinearizeError::NonFinite)?;
-    Ok(LinearLoop { ss, states, plant: (ap, bp), controller: cj })
+    Ok(LinearLoop { ss, states, controller: cj })
+}
+
+/// The controller's dynamic states: `controller.<name>` and unit.
+pub fn controller_states(op: &OperatingPoint, cj: &ControllerJacobian) -> Vec<LoopState> {
+    let layout = op.controller.state_layout();
+    cj.indices
+        .iter()
+        .map(|&i| LoopState { name: format!("controller.{}", layout[i].name), unit: layout[i].unit.to_string() })
+        .collect()
+}
+
+/// The continuous model of the plant with the hardware `hw` at the operating point, with
+/// the input the controller's command (`B_c` includes the input gain) and, for the
+/// paper's three states, the RK4 period map as the full-period map.
+pub fn continuous(
+    scenario: &Scenario,
+    plant: &Plant,
+    op: &OperatingPoint,
+    hw: &LinearHardware,
+) -> Result<Continuous, LinearizeError> {
+    let model = ContinuousModel::new(plant, hw);
+    let xc = model.equilibrium(&op.x, op.w);
+    let (a, b) = model.jacobian(&xc, op.w).map_err(|_| LinearizeError::NonFinite)?;
+    let g = hw.input_gain;
+    let full = if model.order() == 3 {
+        let (ap, bp) = plant_jacobian(scenario, plant, &op.x, op.w);
+        if !ap.iter().chain(bp.iter()).all(|v| v.is_finite()) {
+            return Err(LinearizeError::NonFinite);
+        }
+        let ad = DMatrix::from_fn(3, 3, |i, j| ap[(i, j)]);
+        let bd = DVector::from_fn(3, |i, _| if g == 1.0 { bp[i] } else { g * bp[i] });
+        Some((ad, bd))
+    } else {
+        None
+    };
+    let b = if g == 1.0 { b } else { b * g };
+    Ok(Continuous { a, b, taps: model.taps(), names: model.names(), full })
+}
+
+/// The loop of `op` on `plant` with the hardware `hw`, in parts ([`Assembled`]).
+pub fn assemble(
+    scenario: &Scenario,
+    plant: &Plant,
+    op: &OperatingPoint,
+    hw: &LinearHardware,
+) -> Result<Assembled, LinearizeError> {
+    let cont = continuous(scenario, plant, op, hw)?;
+    let sampled = cont.sample(scenario.control_period, &hw.delays());
+    let ctrl = controller_jacobian(op)?;
+    Ok(Assembled { hw: sampled, ctrl, dt: scenario.control_period })
 }
 
 #[cfg(test)]

@@ -30,7 +30,7 @@
 
 use serde::Serialize;
 
-use super::statespace::{Evaluator, Response, C64};
+use super::statespace::{Eval, Response, C64};
 
 /// A gain crossing `|L| = 1`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -135,7 +135,7 @@ fn bisect(mut a: f64, mut b: f64, mut f: impl FnMut(f64) -> Option<f64>) -> Opti
 }
 
 /// Golden-section search for the minimum of `f` on `[a, b]`.
-fn golden_min(mut a: f64, mut b: f64, mut f: impl FnMut(f64) -> f64) -> (f64, f64) {
+pub(crate) fn golden_min(mut a: f64, mut b: f64, mut f: impl FnMut(f64) -> f64) -> (f64, f64) {
     let g = 0.5 * (5f64.sqrt() - 1.0);
     let mut c = b - g * (b - a);
     let mut d = a + g * (b - a);
@@ -183,7 +183,7 @@ fn ln_abs(l: C64) -> f64 {
 
 /// The crossings and margins of the loop whose response is `resp` (evaluated by `eval`);
 /// `stable`: the closed loop `feedback(L, 1)` is stable (decides the disk margin).
-pub fn loop_margins(eval: &Evaluator, resp: &Response, stable: bool) -> LoopMargins {
+pub fn loop_margins(eval: &impl Eval, resp: &Response, stable: bool) -> LoopMargins {
     let mut work = Vec::new();
     let at = |w: f64, work: &mut Vec<C64>| eval.at(w, work);
     let (om, vals) = (&resp.omega, &resp.values);
@@ -256,7 +256,7 @@ pub fn loop_margins(eval: &Evaluator, resp: &Response, stable: bool) -> LoopMarg
     LoopMargins { gain_crossings, phase_crossings, gain_lower, gain_upper, phase, delay, disk }
 }
 
-fn disk_margin(eval: &Evaluator, resp: &Response, stable: bool, work: &mut Vec<C64>) -> Option<DiskMargin> {
+fn disk_margin(eval: &impl Eval, resp: &Response, stable: bool, work: &mut Vec<C64>) -> Option<DiskMargin> {
     let sizes: Vec<Option<f64>> = resp.values.iter().map(|v| v.map(disk_size)).collect();
     let (best, size) =
         sizes.iter().enumerate().filter_map(|(i, s)| s.map(|s| (i, s))).min_by(|x, y| x.1.total_cmp(&y.1))?;

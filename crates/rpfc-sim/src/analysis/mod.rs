@@ -5,22 +5,31 @@
 //! of the layout moves the rendering and figure assembly of [`files`] out of it.)
 //!
 //! For a scenario, a controller and a constant command `alpha` (deg):
-//! 1. [`trim`]: the **operating point**, the steady state of the noise-free closed loop
-//!    under the command, with the scenario's truth plant (settled by simulation; no
-//!    margins when it does not settle or a limit is active: `trim_feasible = false`).
-//! 2. [`linearize`]: the **loop** broken at the plant input (the command from the
-//!    controller to the servo), in discrete time at the control period: the truth plant
-//!    over one period and the controller's real `update`, every internal state included,
-//!    linearized by central differences. Negative feedback: the closed loop is
-//!    `feedback(L, 1)`, its characteristic `1 + L(z)`.
-//! 3. [`statespace`]: the exact frequency response of `L(z) = C (zI - A)^-1 B + D` and
-//!    the poles.
-//! 4. [`margins`]: every gain and phase crossing, gain margins (nearest below and above
-//!    1), phase margin (smallest), delay margin (min PM / ω), balanced disk margin.
+//! 1. [`hardware`]: what of the scenario's hardware is linear (servo, input gain and
+//!    delay, sensor filters, delays and biases) and what is not (named in
+//!    `not_linearized`).
+//! 2. [`trim`]: the **operating point**, the steady state of the noise-free closed loop
+//!    under the command, with the scenario's truth plant and the hardware's static part
+//!    (settled by simulation; no margins when it does not settle or a limit is active:
+//!    `trim_feasible = false`).
+//! 3. [`linearize`], [`sampled`]: the **loop** in discrete time at the control period:
+//!    the truth plant with its hardware over one period (any delay split exactly) and the
+//!    controller's real `update`, every internal state included, linearized by central
+//!    differences. Negative feedback: the closed loop is `feedback(L, 1)`, its
+//!    characteristic `1 + L(z)`.
+//! 4. [`breaks`]: the loop broken at a **break point** (`--loop`): the plant input
+//!    (default), one measurement (the others closed), or all measurements at once.
+//! 5. [`statespace`]: the exact frequency response and the poles.
+//! 6. [`margins`]: every gain and phase crossing, gain margins (nearest below and above
+//!    1), phase margin (smallest), the delay estimate `PM / ω`, balanced disk margin;
+//!    [`delay`]: the exact delay margin of the sampled-data loop; [`multiloop`]: the
+//!    multi-loop disk margin; [`sensitivity`]: `S`, `T`, `KS`, `Ms`, `Mt`; [`noise`]: the
+//!    command's and fin rate's RMS predicted from the sensor noise.
 //!
 //! [`sweep`] runs many `(controller, alpha, corner)` cases in parallel, [`verify`]
-//! checks the margins on the nonlinear loop, [`empirical`] measures the loop's
-//! frequency response on the nonlinear loop, and [`files`] writes the outputs.
+//! checks the margins on the nonlinear loop (and bisects its own), [`empirical`]
+//! measures the loop's frequency response on the nonlinear loop, and [`files`] writes
+//! the outputs.
 //!
 //! ```
 //! use rpfc_sim::analysis;
@@ -32,25 +41,41 @@
 //! assert!(m.phase_margin.deg.unwrap() > 30.0);
 //! ```
 
+pub mod breaks;
 pub mod condition;
+pub mod delay;
 pub mod empirical;
 pub mod files;
+pub mod hardware;
 pub mod linearize;
 pub mod margins;
+pub mod multiloop;
+pub mod noise;
+mod result;
+pub mod sampled;
+pub mod sensitivity;
 pub mod statespace;
 pub mod sweep;
 pub mod trim;
 pub mod verify;
 
-use serde::Serialize;
+pub use result::{
+    Bisected, Crossings, DelayMargin, DiskMarginReport, GainMargin, LoopAtATime, Margins, NonlinearMargins,
+    PhaseMargin, TrimReport, Verification,
+};
 
 use crate::controllers::ControllerKind;
 use crate::plant::Plant;
 use crate::scenario::Scenario;
-use linearize::LinearLoop;
-use margins::{GainCrossing, LoopMargins, PhaseCrossing};
-use statespace::{Response, C64};
-use trim::{OperatingPoint, TrimFailure, TrimSettings};
+use breaks::{Assembled, BreakEval, BreakPoint};
+use delay::{DelayAt, DelayLoop};
+use hardware::LinearHardware;
+use linearize::{LinearLoop, LoopState};
+use margins::LoopMargins;
+use sampled::{Continuous, Delays};
+use sensitivity::{Peaks, Sensitivity};
+use statespace::{Eval, Response, C64};
+use trim::{OperatingPoint, StaticHardware, TrimFailure, TrimSettings};
 
 /// Poles farther than this outside the unit circle count as unstable (the central
 /// differences place an integrator within about 1e-9 of `z = 1`).
@@ -72,166 +97,47 @@ pub enum AnalysisError {
     /// The batch engine could not run the sweep (e.g. its thread pool).
     #[error("{0}")]
     Batch(String),
-    /// The scenario has hardware the linear model does not have ([`unmodelled`]).
-    #[error("the linear analysis models the paper's loop (ideal sensors, the first-order servo, no transport delay, constant disturbances, still air, a fixed flight condition); this scenario has {0}: remove these for the margins, or fly the scenario with rpfc run")]
+    /// The scenario has something that cannot be linearized ([`hardware`]).
+    #[error("the linear analysis cannot model {0}")]
     Unmodelled(String),
 }
 
-/// The scenario keys that the linearization does not model (`[sensor.*]` tables, a
-/// second-order servo, `[loop]`, time-varying disturbances, a gust, a `[flight]` profile),
-/// or `None`: margins of such a scenario would silently be the ideal loop's.
-pub fn unmodelled(scenario: &Scenario) -> Option<String> {
-    let mut found = Vec::new();
-    let s = &scenario.sensor;
-    for (name, ch) in [("alpha", &s.alpha), ("q", &s.q), ("delta", &s.delta)] {
-        if ch.as_ref().is_some_and(|c| !c.is_ideal()) {
-            found.push(format!("[sensor.{name}]"));
-        }
-    }
-    if !scenario.servo.model.is_first_order() {
-        found.push("[servo] model = \"second-order\"".into());
-    }
-    if !scenario.loop_settings.is_default() {
-        found.push("[loop] input_gain / input_delay".into());
-    }
-    for (i, d) in scenario.disturbance_signals.iter().enumerate() {
-        if d.is_some() {
-            found.push(format!("a time-varying [disturbance] d{}", i + 1));
-        }
-    }
-    if scenario.gust.is_some() {
-        found.push("[gust]".into());
-    }
-    if scenario.flight.as_ref().is_some_and(|f| f.is_profile()) {
-        found.push("a [flight] profile".into());
-    }
-    (!found.is_empty()).then(|| found.join(", "))
-}
-
-/// The operating point as reported.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct TrimReport {
-    /// The loop settled.
-    pub settled: bool,
-    /// Why there are no margins (absent when feasible).
-    pub failure: Option<String>,
-    /// The plant state `[alpha (deg), q (deg/s), delta (deg)]` at the end of the search.
-    pub x: [Option<f64>; 3],
-    /// The command (deg).
-    pub u: Option<f64>,
-    /// The simulated time (s).
-    pub time_s: f64,
-}
-
-/// `{lower_db, lower_frequency_rad_s, upper_db, upper_frequency_rad_s}`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct GainMargin {
-    /// The nearest gain margin below 0 dB (dB).
-    pub lower_db: Option<f64>,
-    /// Its frequency (rad/s).
-    pub lower_frequency_rad_s: Option<f64>,
-    /// The nearest gain margin above 0 dB (dB).
-    pub upper_db: Option<f64>,
-    /// Its frequency (rad/s).
-    pub upper_frequency_rad_s: Option<f64>,
-}
-
-/// `{deg, frequency_rad_s}`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct PhaseMargin {
-    /// The phase margin smallest in magnitude (deg).
-    pub deg: Option<f64>,
-    /// Its gain-crossing frequency (rad/s).
-    pub frequency_rad_s: Option<f64>,
-}
-
-/// `{s, frequency_rad_s}`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct DelayMargin {
-    /// The smallest delay margin (s).
-    pub s: Option<f64>,
-    /// Its gain-crossing frequency (rad/s).
-    pub frequency_rad_s: Option<f64>,
-}
-
-/// `{alpha, gain_db: [lo, hi], phase_deg, frequency_rad_s}`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct DiskMarginReport {
-    /// The disk size α.
-    pub alpha: Option<f64>,
-    /// The disk gain margin `[lower, upper]` (dB); null when unbounded.
-    pub gain_db: [Option<f64>; 2],
-    /// The disk phase margin (deg).
-    pub phase_deg: Option<f64>,
-    /// The frequency of the smallest disk (rad/s).
-    pub frequency_rad_s: Option<f64>,
-}
-
-/// Every crossing.
-#[derive(Debug, Clone, PartialEq, Default, Serialize)]
-pub struct Crossings {
-    /// Gain crossings.
-    pub gain: Vec<GainCrossing>,
-    /// Phase crossings.
-    pub phase: Vec<PhaseCrossing>,
-}
-
-/// One nonlinear verification run (see [`verify`]).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Verification {
-    /// `gain-lower`, `gain-upper` or `delay`.
-    pub perturbation: String,
-    /// The factor on the margin (0.8 or 1.25; for a delay, the applied delay over the
-    /// margin after rounding to the integration step).
-    pub factor: f64,
-    /// The applied value: the input gain (-) or the input delay (s).
-    pub value: f64,
-    /// The nonlinear loop was stable (see [`verify`]).
-    pub stable: bool,
-    /// The linear prediction: stable inside the margin.
-    pub predicted_stable: bool,
-}
-
-/// The margins of one operating point: the content of `margins.json`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Margins {
-    /// The scenario's name.
-    pub scenario: String,
-    /// The controller's name.
-    pub controller: String,
-    /// The corner of the uncertainty box (`+-+-++--`, `centre`), or `scenario` for the
-    /// scenario's own plant.
-    pub signs: String,
-    /// The command (deg).
-    pub alpha: f64,
+/// What to compute beyond the margins.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Options {
     /// Where the loop is broken.
-    #[serde(rename = "loop")]
-    pub loop_at: &'static str,
-    /// The sample time of `L` (s).
-    pub dt: f64,
-    /// An operating point with margins exists.
-    pub trim_feasible: bool,
-    /// The operating point.
-    pub trim: TrimReport,
-    /// The closed loop of the linearization is stable (null without a linearization).
-    pub stable: Option<bool>,
-    /// Closed-loop poles `[re, im]` (z-plane), by decreasing modulus.
-    pub closed_loop_poles: Vec<[f64; 2]>,
-    /// Open-loop poles outside the unit circle.
-    pub open_loop_unstable_poles: Option<usize>,
-    /// Gain margins.
-    pub gain_margin: GainMargin,
-    /// Phase margin.
-    pub phase_margin: PhaseMargin,
-    /// Delay margin.
-    pub delay_margin: DelayMargin,
-    /// Balanced disk margin.
-    pub disk_margin: DiskMarginReport,
-    /// Every crossing.
-    pub crossings: Crossings,
-    /// With `--verify`: the nonlinear checks.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub verification: Option<Vec<Verification>>,
+    pub at: BreakPoint,
+    /// One operating point's extras: the sensitivity curves and the noise prediction.
+    pub extras: bool,
+}
+
+/// The linear model of a feasible operating point.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// The continuous model of the plant with its hardware.
+    pub cont: Continuous,
+    /// The hardware's delays.
+    pub delays: Delays,
+    /// The loop in parts.
+    pub asm: Assembled,
+    /// The controller's states.
+    pub controller_states: Vec<LoopState>,
+}
+
+impl Model {
+    /// The loop's states, in order.
+    pub fn states(&self) -> Vec<LoopState> {
+        self.asm.states(&self.controller_states)
+    }
+
+    /// The delay-augmented loop for a delay at `at` (a SISO break).
+    pub fn delay_loop(&self, at: BreakPoint) -> DelayLoop<'_> {
+        let at = match at {
+            BreakPoint::Sensor(c) => DelayAt::Sensor(c),
+            _ => DelayAt::Input,
+        };
+        DelayLoop { cont: &self.cont, ctrl: &self.asm.ctrl, ts: self.asm.dt, base: self.delays, at }
+    }
 }
 
 /// Everything computed for one operating point.
@@ -241,12 +147,19 @@ pub struct Analysis {
     pub margins: Margins,
     /// The operating point.
     pub operating_point: OperatingPoint,
-    /// The linearized loop (feasible trims only).
+    /// The hardware as linearized.
+    pub hardware: LinearHardware,
+    /// The linear model (feasible trims only).
+    pub model: Option<Model>,
+    /// The SISO loop at the break point (feasible trims, not `sensors`).
     pub linear: Option<LinearLoop>,
-    /// The frequency response on the search grid (feasible trims only).
+    /// Its frequency response on the search grid (`sensors`: the grid of the first
+    /// measurement's loop).
     pub response: Option<Response>,
-    /// The crossings and margins (feasible trims only).
+    /// Its crossings and margins.
     pub loop_margins: Option<LoopMargins>,
+    /// With [`Options::extras`]: the sensitivity curves at the break point.
+    pub sensitivity: Option<Sensitivity>,
 }
 
 /// A finite value, else `None` (no NaN or infinity reaches a file).
@@ -258,8 +171,17 @@ fn pole_pairs(poles: &[C64]) -> Vec<[f64; 2]> {
     poles.iter().filter(|p| p.re.is_finite() && p.im.is_finite()).map(|p| [p.re, p.im]).collect()
 }
 
+/// The static part of `hw` for the operating-point search.
+pub fn static_hardware(scenario: &Scenario, hw: &LinearHardware) -> StaticHardware {
+    let air_data = hw.air_data_bias.and_then(|[m, h]| {
+        let c = scenario.flight.as_ref()?.condition(0.0);
+        Some(rpfc_core::schedule::AirData { mach: c.mach + m, altitude: c.altitude + h })
+    });
+    StaticHardware { bias: hw.biases(), gain: hw.input_gain, air_data }
+}
+
 /// Analyze `kind` on `plant` (the scenario's own, or a corner's) under the command
-/// `alpha` (deg); `signs` labels the plant in the report.
+/// `alpha` (deg), broken at the plant input; `signs` labels the plant in the report.
 pub fn analyze_plant(
     scenario: &Scenario,
     plant: &Plant,
@@ -267,11 +189,22 @@ pub fn analyze_plant(
     kind: ControllerKind,
     alpha: f64,
 ) -> Result<Analysis, AnalysisError> {
-    if let Some(what) = unmodelled(scenario) {
-        return Err(AnalysisError::Unmodelled(what));
-    }
-    let op = trim::settle(scenario, plant, kind, alpha, &TrimSettings::default())?;
-    analyze_at(scenario, plant, signs, kind, op)
+    analyze_with(scenario, plant, signs, kind, alpha, &Options::default())
+}
+
+/// [`analyze_plant`] with `options` (the break point, the extras).
+pub fn analyze_with(
+    scenario: &Scenario,
+    plant: &Plant,
+    signs: &str,
+    kind: ControllerKind,
+    alpha: f64,
+    options: &Options,
+) -> Result<Analysis, AnalysisError> {
+    let hw = LinearHardware::of(scenario, plant)?;
+    let stat = static_hardware(scenario, &hw);
+    let op = trim::settle_with(scenario, &hw.trim_plant(plant), kind, alpha, &TrimSettings::default(), &stat)?;
+    analyze_op(scenario, plant, signs, kind, op, hw, options)
 }
 
 /// [`analyze_plant`] from an operating point already found (linearization, frequency
@@ -283,9 +216,131 @@ pub fn analyze_at(
     kind: ControllerKind,
     op: OperatingPoint,
 ) -> Result<Analysis, AnalysisError> {
-    if let Some(what) = unmodelled(scenario) {
-        return Err(AnalysisError::Unmodelled(what));
+    analyze_at_with(scenario, plant, signs, kind, op, &Options::default())
+}
+
+/// [`analyze_at`] with `options`.
+pub fn analyze_at_with(
+    scenario: &Scenario,
+    plant: &Plant,
+    signs: &str,
+    kind: ControllerKind,
+    op: OperatingPoint,
+    options: &Options,
+) -> Result<Analysis, AnalysisError> {
+    let hw = LinearHardware::of(scenario, plant)?;
+    analyze_op(scenario, plant, signs, kind, op, hw, options)
+}
+
+/// The margins of one SISO break.
+struct Siso {
+    response: Response,
+    lm: LoopMargins,
+    report: LoopAtATime,
+}
+
+fn unstable_count(poles: &[C64]) -> usize {
+    poles.iter().filter(|p| p.norm() > 1.0 + UNSTABLE_TOLERANCE).count()
+}
+
+fn disk_report(d: Option<margins::DiskMargin>) -> DiskMarginReport {
+    d.map_or_else(DiskMarginReport::default, |d| DiskMarginReport {
+        alpha: finite(d.alpha),
+        gain_db: d.gain_db,
+        phase_deg: finite(d.phase_deg),
+        frequency_rad_s: d.frequency_rad_s,
+    })
+}
+
+/// The margins of the SISO loop `eval` whose poles are `poles` (closed loop `stable`),
+/// the exact delay margin on `dl`.
+fn siso_margins(at: BreakPoint, eval: &impl Eval, poles: &[C64], stable: bool, dl: &DelayLoop) -> Siso {
+    let response = Response::compute(eval, poles);
+    let lm = margins::loop_margins(eval, &response, stable);
+    let pm_over_omega = lm.delay.and_then(|d| finite(d.0));
+    let exact = dl.margin(pm_over_omega);
+    let report = LoopAtATime {
+        loop_at: at.name(),
+        open_loop_unstable_poles: Some(unstable_count(poles)),
+        gain_margin: GainMargin {
+            lower_db: lm.gain_lower.and_then(|c| finite(c.gain_margin_db)),
+            lower_frequency_rad_s: lm.gain_lower.map(|c| c.frequency_rad_s),
+            upper_db: lm.gain_upper.and_then(|c| finite(c.gain_margin_db)),
+            upper_frequency_rad_s: lm.gain_upper.map(|c| c.frequency_rad_s),
+        },
+        phase_margin: PhaseMargin {
+            deg: lm.phase.map(|c| c.phase_margin_deg),
+            frequency_rad_s: lm.phase.map(|c| c.frequency_rad_s),
+        },
+        delay_margin: DelayMargin {
+            s: exact.and_then(|e| finite(e.0)),
+            frequency_rad_s: exact.and_then(|e| finite(e.1)),
+            pm_over_omega_s: pm_over_omega,
+        },
+        disk_margin: disk_report(lm.disk),
+        sensitivity: sensitivity::siso_peaks(eval, &response, stable),
+        crossings: Crossings {
+            gain: lm.gain_crossings.iter().copied().filter(|c| c.phase_margin_deg.is_finite()).collect(),
+            phase: lm.phase_crossings.iter().copied().filter(|c| c.gain_margin_db.is_finite()).collect(),
+        },
+    };
+    Siso { response, lm, report }
+}
+
+/// Copy a SISO break's margins into the report's top level.
+fn fill(margins: &mut Margins, r: &LoopAtATime) {
+    margins.open_loop_unstable_poles = r.open_loop_unstable_poles;
+    margins.gain_margin = r.gain_margin;
+    margins.phase_margin = r.phase_margin;
+    margins.delay_margin = r.delay_margin;
+    margins.disk_margin = r.disk_margin;
+    margins.sensitivity = r.sensitivity;
+    margins.crossings = r.crossings.clone();
+}
+
+/// The worst of the loop-at-a-time margins: the lower gain margin nearest 0 dB, the
+/// smallest upper gain margin, the phase margin smallest in magnitude, the smallest
+/// delay margin (each with its frequency).
+fn worst_of(rows: &[LoopAtATime]) -> (GainMargin, PhaseMargin, DelayMargin) {
+    let mut g = GainMargin::default();
+    let mut p = PhaseMargin::default();
+    let mut d = DelayMargin::default();
+    for r in rows {
+        let gm = r.gain_margin;
+        if gm.lower_db.is_some_and(|v| g.lower_db.is_none_or(|w| v > w)) {
+            (g.lower_db, g.lower_frequency_rad_s) = (gm.lower_db, gm.lower_frequency_rad_s);
+        }
+        if gm.upper_db.is_some_and(|v| g.upper_db.is_none_or(|w| v < w)) {
+            (g.upper_db, g.upper_frequency_rad_s) = (gm.upper_db, gm.upper_frequency_rad_s);
+        }
+        if r.phase_margin.deg.is_some_and(|v| p.deg.is_none_or(|w| v.abs() < w.abs())) {
+            p = r.phase_margin;
+        }
+        if r.delay_margin.s.is_some_and(|v| d.s.is_none_or(|w| v < w)) {
+            (d.s, d.frequency_rad_s) = (r.delay_margin.s, r.delay_margin.frequency_rad_s);
+        }
+        if r.delay_margin.pm_over_omega_s.is_some_and(|v| d.pm_over_omega_s.is_none_or(|w| v < w)) {
+            d.pm_over_omega_s = r.delay_margin.pm_over_omega_s;
+        }
     }
+    (g, p, d)
+}
+
+fn closed_loop_of(asm: &Assembled) -> Result<(Vec<C64>, bool), AnalysisError> {
+    let cl = statespace::eigenvalues(&asm.closed_loop()).ok_or(AnalysisError::Eigenvalues)?;
+    let stable = cl.iter().all(|p| p.norm() < 1.0);
+    Ok((cl, stable))
+}
+
+fn analyze_op(
+    scenario: &Scenario,
+    plant: &Plant,
+    signs: &str,
+    kind: ControllerKind,
+    op: OperatingPoint,
+    hw: LinearHardware,
+    options: &Options,
+) -> Result<Analysis, AnalysisError> {
     let alpha = op.alpha_c;
     let trim = TrimReport {
         settled: op.settled,
@@ -293,13 +348,15 @@ pub fn analyze_at(
         x: [finite(op.x.x), finite(op.x.y), finite(op.x.z)],
         u: finite(op.u),
         time_s: op.t,
+        measured: [finite(op.meas.x), finite(op.meas.y), finite(op.meas.z)],
     };
+    let at = options.at;
     let mut margins = Margins {
         scenario: scenario.name.clone(),
         controller: kind.name().to_string(),
         signs: signs.to_string(),
         alpha,
-        loop_at: "plant-input",
+        loop_at: at.name(),
         dt: scenario.control_period,
         trim_feasible: op.feasible(),
         trim,
@@ -311,56 +368,140 @@ pub fn analyze_at(
         delay_margin: DelayMargin::default(),
         disk_margin: DiskMarginReport::default(),
         crossings: Crossings::default(),
+        linearized: hw.linearized.clone(),
+        not_linearized: hw.not_linearized.clone(),
+        sensitivity: Peaks::default(),
+        loop_at_a_time: vec![],
+        noise: None,
         verification: None,
+        nonlinear_margins: None,
     };
     if !op.feasible() {
-        return Ok(Analysis { margins, operating_point: op, linear: None, response: None, loop_margins: None });
+        return Ok(Analysis {
+            margins,
+            operating_point: op,
+            hardware: hw,
+            model: None,
+            linear: None,
+            response: None,
+            loop_margins: None,
+            sensitivity: None,
+        });
     }
-    let linear = linearize::linearize(scenario, plant, &op)?;
-    let (response, lm) = margins_of_loop(&linear, &mut margins)?;
+    let cont = linearize::continuous(scenario, plant, &op, &hw)?;
+    let delays = hw.delays();
+    let ctrl = linearize::controller_jacobian(&op)?;
+    let controller_states = linearize::controller_states(&op, &ctrl);
+    let asm = Assembled { hw: cont.sample(scenario.control_period, &delays), ctrl, dt: scenario.control_period };
+    let model = Model { cont, delays, asm, controller_states };
+    let (mut linear, mut loop_margins, mut sens) = (None, None, None);
+    let response;
+    match at {
+        BreakPoint::PlantInput | BreakPoint::Sensor(_) => {
+            let (l, cl, stable, poles) = match at {
+                // the paper's loop keeps the realization (and the bytes) of earlier releases
+                BreakPoint::PlantInput => {
+                    let l = if hw.is_ideal() {
+                        linearize::linearize(scenario, plant, &op)?
+                    } else {
+                        LinearLoop {
+                            ss: model.asm.siso(at),
+                            states: model.states(),
+                            controller: model.asm.ctrl.clone(),
+                        }
+                    };
+                    let cl = l.ss.closed_loop_poles().ok_or(AnalysisError::Eigenvalues)?;
+                    let stable = cl.iter().all(|p| p.norm() < 1.0);
+                    let poles = l.ss.poles().ok_or(AnalysisError::Eigenvalues)?;
+                    (l, cl, stable, poles)
+                }
+                _ => {
+                    let (cl, stable) = closed_loop_of(&model.asm)?;
+                    let ss = model.asm.siso(at);
+                    let poles = ss.poles().ok_or(AnalysisError::Eigenvalues)?;
+                    (LinearLoop { ss, states: model.states(), controller: model.asm.ctrl.clone() }, cl, stable, poles)
+                }
+            };
+            let s = match at {
+                BreakPoint::Sensor(c) => {
+                    let eval = BreakEval::new(model.asm.factors(), c, &l.ss);
+                    let s = siso_margins(at, &eval, &poles, stable, &model.delay_loop(at));
+                    if options.extras {
+                        sens = Some(sensitivity::sensitivity(at, &eval, &model.asm.factors(), &s.response, stable));
+                    }
+                    s
+                }
+                _ => {
+                    let eval = l.ss.response();
+                    let s = siso_margins(at, &eval, &poles, stable, &model.delay_loop(at));
+                    if options.extras {
+                        sens = Some(sensitivity::sensitivity(at, &eval, &model.asm.factors(), &s.response, stable));
+                    }
+                    s
+                }
+            };
+            margins.stable = Some(stable);
+            margins.closed_loop_poles = pole_pairs(&cl);
+            fill(&mut margins, &s.report);
+            (linear, response, loop_margins) = (Some(l), Some(s.response), Some(s.lm));
+        }
+        BreakPoint::Sensors => {
+            let (cl, stable) = closed_loop_of(&model.asm)?;
+            let factors = model.asm.factors();
+            let mut rows = Vec::with_capacity(3);
+            let mut grid = None;
+            for b in BreakPoint::SENSORS {
+                let BreakPoint::Sensor(c) = b else { continue };
+                let ss = model.asm.siso(b);
+                let poles = ss.poles().ok_or(AnalysisError::Eigenvalues)?;
+                let eval = BreakEval::new(factors.clone(), c, &ss);
+                let s = siso_margins(b, &eval, &poles, stable, &model.delay_loop(b));
+                rows.push(s.report);
+                grid.get_or_insert(s.response);
+            }
+            let grid = grid.ok_or(AnalysisError::Eigenvalues)?;
+            let (alpha_mm, w) = multiloop::multiloop_disk_margin(&factors, &grid, stable);
+            let (g, p, d) = worst_of(&rows);
+            let mut open = 0;
+            for m in [&model.asm.hw.a, &model.asm.ctrl.fs] {
+                open += unstable_count(&statespace::eigenvalues(m).ok_or(AnalysisError::Eigenvalues)?);
+            }
+            margins.stable = Some(stable);
+            margins.closed_loop_poles = pole_pairs(&cl);
+            margins.open_loop_unstable_poles = Some(open);
+            margins.gain_margin = g;
+            margins.phase_margin = p;
+            margins.delay_margin = d;
+            margins.disk_margin = disk_report(Some(margins::DiskMargin::from_alpha(alpha_mm, w)));
+            if alpha_mm >= multiloop::UNBOUNDED {
+                margins.disk_margin.gain_db = [None, None];
+            }
+            if options.extras {
+                let first = model.asm.siso(BreakPoint::Sensor(0));
+                let s = sensitivity::sensitivity(at, &first.response(), &factors, &grid, stable);
+                margins.sensitivity = s.peaks;
+                sens = Some(s);
+            } else {
+                margins.sensitivity = sensitivity::sensors_peaks(&factors, &grid, stable);
+            }
+            margins.loop_at_a_time = rows;
+            response = Some(grid);
+        }
+    }
+    if options.extras {
+        let std = kind.noise_std(scenario);
+        margins.noise = Some(noise::predict(&model.asm, &model.cont, &model.delays, std));
+    }
     Ok(Analysis {
         margins,
         operating_point: op,
-        linear: Some(linear),
-        response: Some(response),
-        loop_margins: Some(lm),
+        hardware: hw,
+        model: Some(model),
+        linear,
+        response,
+        loop_margins,
+        sensitivity: sens,
     })
-}
-
-/// Fill `margins` with the poles and margins of `linear`.
-fn margins_of_loop(linear: &LinearLoop, margins: &mut Margins) -> Result<(Response, LoopMargins), AnalysisError> {
-    let poles = linear.ss.poles().ok_or(AnalysisError::Eigenvalues)?;
-    let cl = linear.ss.closed_loop_poles().ok_or(AnalysisError::Eigenvalues)?;
-    let stable = cl.iter().all(|p| p.norm() < 1.0);
-    let eval = linear.ss.response();
-    let response = Response::compute(&eval, &poles);
-    let lm = margins::loop_margins(&eval, &response, stable);
-    margins.stable = Some(stable);
-    margins.closed_loop_poles = pole_pairs(&cl);
-    margins.open_loop_unstable_poles = Some(poles.iter().filter(|p| p.norm() > 1.0 + UNSTABLE_TOLERANCE).count());
-    margins.gain_margin = GainMargin {
-        lower_db: lm.gain_lower.and_then(|c| finite(c.gain_margin_db)),
-        lower_frequency_rad_s: lm.gain_lower.map(|c| c.frequency_rad_s),
-        upper_db: lm.gain_upper.and_then(|c| finite(c.gain_margin_db)),
-        upper_frequency_rad_s: lm.gain_upper.map(|c| c.frequency_rad_s),
-    };
-    margins.phase_margin =
-        PhaseMargin { deg: lm.phase.map(|c| c.phase_margin_deg), frequency_rad_s: lm.phase.map(|c| c.frequency_rad_s) };
-    margins.delay_margin =
-        DelayMargin { s: lm.delay.and_then(|d| finite(d.0)), frequency_rad_s: lm.delay.map(|d| d.1) };
-    if let Some(d) = lm.disk {
-        margins.disk_margin = DiskMarginReport {
-            alpha: finite(d.alpha),
-            gain_db: d.gain_db,
-            phase_deg: finite(d.phase_deg),
-            frequency_rad_s: d.frequency_rad_s,
-        };
-    }
-    margins.crossings = Crossings {
-        gain: lm.gain_crossings.iter().copied().filter(|c| c.phase_margin_deg.is_finite()).collect(),
-        phase: lm.phase_crossings.iter().copied().filter(|c| c.gain_margin_db.is_finite()).collect(),
-    };
-    Ok((response, lm))
 }
 
 /// [`analyze_plant`] with the scenario's own truth plant.
@@ -368,35 +509,193 @@ pub fn analyze(scenario: &Scenario, kind: ControllerKind, alpha: f64) -> Result<
     analyze_plant(scenario, &scenario.plant(), "scenario", kind, alpha)
 }
 
+/// [`analyze_with`] with the scenario's own truth plant.
+pub fn analyze_loop(
+    scenario: &Scenario,
+    kind: ControllerKind,
+    alpha: f64,
+    options: &Options,
+) -> Result<Analysis, AnalysisError> {
+    analyze_with(scenario, &scenario.plant(), "scenario", kind, alpha, options)
+}
+
 /// The margins of `kind` on the scenario's truth plant under the command `alpha` (deg).
 pub fn margins_at(scenario: &Scenario, kind: ControllerKind, alpha: f64) -> Result<Margins, AnalysisError> {
     analyze(scenario, kind, alpha).map(|a| a.margins)
+}
+
+/// `preset` with the TOML `extra`: keys of a table the preset has are put into that
+/// table, other tables appended (tests).
+#[cfg(test)]
+pub(crate) fn scenario_with(preset: &str, extra: &str) -> Scenario {
+    let mut base = crate::scenario::presets::get(preset).unwrap().to_string();
+    let mut rest = String::new();
+    let mut table: Option<String> = None;
+    let mut lines: Vec<&str> = Vec::new();
+    let flush = |table: &Option<String>, lines: &mut Vec<&str>, base: &mut String, rest: &mut String| {
+        if let Some(t) = table {
+            let head = format!("\n{t}\n");
+            match base.find(&head) {
+                Some(i) => base.insert_str(i + head.len(), &format!("{}\n", lines.join("\n"))),
+                None => rest.push_str(&format!("{t}\n{}\n", lines.join("\n"))),
+            }
+        }
+        lines.clear();
+    };
+    for line in extra.lines() {
+        if line.starts_with('[') {
+            flush(&table, &mut lines, &mut base, &mut rest);
+            table = Some(line.to_string());
+        } else if !line.trim().is_empty() {
+            lines.push(line);
+        }
+    }
+    flush(&table, &mut lines, &mut base, &mut rest);
+    Scenario::from_toml(&format!("{base}\n{rest}"), "t.toml", "t").unwrap()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// Margins refuse a scenario whose hardware the linear model does not have (they would
-    /// silently be the ideal loop's), and name what it has.
+    fn with(extra: &str) -> Scenario {
+        scenario_with("fig2", extra)
+    }
+
+    /// Only what cannot be linearized is refused (a `[flight]` profile), and named; the
+    /// hardware goes into the model, the nonlinear rest is listed.
     #[test]
-    fn unmodelled_hardware_is_refused() {
-        let base = crate::scenario::presets::get("fig2").unwrap();
-        assert_eq!(unmodelled(&Scenario::load("fig2").unwrap()), None);
-        for (extra, name) in [
-            ("[loop]\ninput_delay = 0.005\n", "[loop]"),
-            ("[sensor.alpha]\ndelay = 2\n", "[sensor.alpha]"),
-            ("[gust]\nkind = \"dryden\"\nsigma = 3.0\nlength = 533.4\n", "[gust]"),
-        ] {
-            let sc = Scenario::from_toml(&format!("{base}\n{extra}"), "t.toml", "t").unwrap();
-            match margins_at(&sc, ControllerKind::PfcNdo, 0.0) {
-                Err(AnalysisError::Unmodelled(what)) => assert!(what.contains(name), "{what}"),
-                other => panic!("{extra}: {other:?}"),
+    fn only_what_cannot_be_linearized_is_refused() {
+        let sc = with("[flight]\nprofile = [[0.0, 3.0, 6096.0], [5.0, 2.5, 8000.0]]\n");
+        match margins_at(&sc, ControllerKind::PfcNdo, 0.0) {
+            Err(AnalysisError::Unmodelled(what)) => assert!(what.contains("[flight] profile"), "{what}"),
+            other => panic!("{other:?}"),
+        }
+        let sc = with(
+            "[sensor.alpha]\nquantization = 0.01\ndelay = 1\n[gust]\nkind = \"dryden\"\nsigma = 3.0\nlength = 533.4\n",
+        );
+        let m = margins_at(&sc, ControllerKind::PfcNdo, 0.0).unwrap();
+        assert!(m.linearized.iter().any(|s| s.contains("alpha sensor delay 10 ms")), "{:?}", m.linearized);
+        let not = m.not_linearized.join("; ");
+        assert!(not.contains("alpha quantization 0.01 deg") && not.contains("[gust]"), "{not}");
+        // an ideal sensor table is the ideal loop
+        let sc = with("[sensor.q]\nbias = 0.0\n");
+        assert_eq!(
+            margins_at(&sc, ControllerKind::Sdre, 2.0).unwrap().crossings,
+            margins_at(&Scenario::load("fig2").unwrap(), ControllerKind::Sdre, 2.0).unwrap().crossings
+        );
+    }
+
+    /// The sensor-latency finding: fig2 at alpha = 5 with one control period of delay on
+    /// one measurement, the exact input-delay margin (ms) of an independent review's
+    /// linear model: PFC + NDO 0.82 (delta) and 2.17 (q), PFC 9.1 / 12.4, SDRE 11.3 / 15.1.
+    #[test]
+    fn one_period_of_sensor_delay_reproduces_the_review() {
+        let cases = [
+            ("delta", ControllerKind::PfcNdo, 0.82),
+            ("q", ControllerKind::PfcNdo, 2.17),
+            ("delta", ControllerKind::Pfc, 9.13),
+            ("q", ControllerKind::Pfc, 12.44),
+            ("delta", ControllerKind::Sdre, 11.30),
+            ("q", ControllerKind::Sdre, 15.11),
+        ];
+        for (ch, kind, want) in cases {
+            let sc = with(&format!("[sensor.{ch}]\ndelay = 1\n"));
+            let m = margins_at(&sc, kind, 5.0).unwrap();
+            let dm = m.delay_margin.s.unwrap() * 1e3;
+            assert!((dm - want).abs() < 0.01, "{ch} {kind}: {dm} ms vs {want}");
+        }
+    }
+
+    /// `--loop sensors`: the multi-loop disk margin is at most each loop-at-a-time one
+    /// (perturbing every channel includes perturbing one), and the top-level margins are
+    /// the worst loop at a time.
+    #[test]
+    fn multiloop_is_at_most_each_loop_at_a_time() {
+        let sc = Scenario::load("fig2").unwrap();
+        for kind in ControllerKind::ALL {
+            let a = analyze_loop(&sc, kind, 5.0, &Options { at: BreakPoint::Sensors, extras: false }).unwrap();
+            let m = &a.margins;
+            let mm = m.disk_margin.alpha.unwrap();
+            assert_eq!(m.loop_at_a_time.len(), 3);
+            for r in &m.loop_at_a_time {
+                if let Some(alpha) = r.disk_margin.alpha {
+                    assert!(mm <= alpha * (1.0 + 1e-9), "{kind}: multi-loop {mm} > {} alone {alpha}", r.loop_at);
+                }
+                if let (Some(d), Some(w)) = (r.delay_margin.s, m.delay_margin.s) {
+                    assert!(w <= d);
+                }
             }
         }
-        // an ideal sensor table is the ideal loop
-        let sc = Scenario::from_toml(&format!("{base}\n[sensor.q]\nbias = 0.0\n"), "t.toml", "t").unwrap();
-        assert_eq!(unmodelled(&sc), None);
+    }
+
+    /// Every linear element of the hardware against the nonlinear loop: the loop's
+    /// frequency response measured with a small sine injected at the plant input and at
+    /// each measurement on the scenario's own closed loop (its hardware flown by
+    /// `closed_loop`) equals the linear model's within 2 % in magnitude and 2 deg in
+    /// phase, fig2 at alpha = 5, every controller.
+    #[test]
+    fn hardware_linearization_matches_the_nonlinear_loop() {
+        let inj = empirical::Injection::default();
+        let cases = [
+            ("[sensor.alpha]\nfilter_time_constant = 0.004\n[sensor.q]\nfilter_time_constant = 0.002\n[sensor.delta]\nfilter_time_constant = 0.006\n", "filters"),
+            ("[sensor.delta]\ndelay = 1\n[sensor.alpha]\ndelay = 2\n", "sensor delays"),
+            ("[loop]\ninput_delay = 0.003\ninput_gain = 0.8\n", "input delay and gain"),
+            ("[sensor.alpha]\nbias = 0.5\n[sensor.q]\nbias = 0.4\n[sensor.delta]\nbias = -0.3\n", "biases"),
+            ("[servo]\nmodel = \"second-order\"\nnatural_frequency = 40.0\ndamping = 2.5\n", "second-order servo (poles -8.4, -192 rad/s)"),
+        ];
+        let mut worst: (f64, f64) = (0.0, 0.0);
+        let (mut checked, mut unstable) = (0, 0);
+        for (extra, what) in cases {
+            let sc = with(extra);
+            let plant = sc.plant();
+            for kind in ControllerKind::ALL {
+                for at in [BreakPoint::PlantInput, BreakPoint::Sensor(0), BreakPoint::Sensor(1), BreakPoint::Sensor(2)]
+                {
+                    let a = analyze_with(&sc, &plant, "scenario", kind, 5.0, &Options { at, extras: false }).unwrap();
+                    if a.margins.stable != Some(true) {
+                        // no steady state to measure about (a delayed ESO, say)
+                        eprintln!("{what} {kind}: linearly unstable, not measured");
+                        unstable += 1;
+                        continue;
+                    }
+                    checked += 1;
+                    let lin = a.linear.as_ref().unwrap();
+                    let eval: Box<dyn Fn(f64) -> C64> = match at {
+                        BreakPoint::Sensor(c) => {
+                            let e = BreakEval::new(a.model.as_ref().unwrap().asm.factors(), c, &lin.ss);
+                            Box::new(move |w| e.at(w, &mut Vec::new()).unwrap())
+                        }
+                        _ => {
+                            let e = lin.ss.response();
+                            Box::new(move |w| Eval::at(&e, w, &mut Vec::new()).unwrap())
+                        }
+                    };
+                    for cycles in [4usize, 32, 200] {
+                        let w = inj.frequency(cycles, sc.control_period);
+                        let l = eval(w);
+                        if l.norm() < 1e-6 {
+                            continue; // a channel this controller does not read
+                        }
+                        let emp = empirical::measure_at(&sc, &plant, &a.operating_point, at, cycles, &inj);
+                        let ratio = emp / l;
+                        let (mag, ph) = (ratio.norm() - 1.0, ratio.arg().to_degrees());
+                        worst = (worst.0.max(mag.abs()), worst.1.max(ph.abs()));
+                        assert!(
+                            mag.abs() < 0.02 && ph.abs() < 2.0,
+                            "{what} {kind} {at} at {w:.2} rad/s: |L| {:.5} measured {:.5}, phase error {ph:.3} deg",
+                            l.norm(),
+                            emp.norm()
+                        );
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "worst: magnitude {:.2e}, phase {:.2e} deg; {checked} loops checked, {unstable} unstable",
+            worst.0, worst.1
+        );
+        assert!(checked >= 70, "{checked} checked");
     }
 
     /// The linearization of each controller equals the nonlinear loop's frequency

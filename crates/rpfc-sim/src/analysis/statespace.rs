@@ -146,58 +146,7 @@ impl Evaluator {
         if n == 0 {
             return Some(C64::new(self.d, 0.0));
         }
-        if work.len() < n * n + n {
-            work.resize(n * n + n, C64::new(0.0, 0.0));
-        }
-        let (m, rest) = work.split_at_mut(n * n);
-        let y = &mut rest[..n];
-        // M = zI - H, upper Hessenberg: row i from column i - 1 on (the rest is never read)
-        for i in 0..n {
-            let lo = i.saturating_sub(1);
-            let (row, hrow) = (&mut m[i * n..(i + 1) * n], &self.h[i * n..(i + 1) * n]);
-            for (mv, hv) in row[lo..].iter_mut().zip(&hrow[lo..]) {
-                *mv = C64::new(-hv, 0.0);
-            }
-            row[i] += z;
-            y[i] = C64::new(self.qb[i], 0.0);
-        }
-        // |re| + |im|: a norm without a square root, for pivoting and singularity tests
-        let l1 = |c: C64| c.re.abs() + c.im.abs();
-        let tiny = 1e-300_f64.max(1e-18 * (self.h_norm + l1(z)));
-        // elimination: only row k + 1 has an entry below the diagonal in column k
-        for k in 0..n {
-            if k + 1 < n && l1(m[(k + 1) * n + k]) > l1(m[k * n + k]) {
-                for j in k..n {
-                    m.swap(k * n + j, (k + 1) * n + j);
-                }
-                y.swap(k, k + 1);
-            }
-            let p = m[k * n + k];
-            if l1(p) <= tiny {
-                return None;
-            }
-            if k + 1 < n {
-                let below = m[(k + 1) * n + k];
-                if l1(below) != 0.0 {
-                    let f = below / p;
-                    let (upper, lower) = m.split_at_mut((k + 1) * n);
-                    let (rk, rk1) = (&upper[k * n + k + 1..k * n + n], &mut lower[k + 1..n]);
-                    for (a, b) in rk1.iter_mut().zip(rk) {
-                        *a -= f * b;
-                    }
-                    let yk = y[k];
-                    y[k + 1] -= f * yk;
-                }
-            }
-        }
-        for k in (0..n).rev() {
-            let row = &m[k * n..(k + 1) * n];
-            let mut s = y[k];
-            for (a, b) in row[k + 1..].iter().zip(&y[k + 1..]) {
-                s -= a * b;
-            }
-            y[k] = s / row[k];
-        }
+        let y = solve_shifted(n, &self.h, &self.qb, self.h_norm, z, work)?;
         let mut l = C64::new(self.d, 0.0);
         for (c, v) in self.cq.iter().zip(y.iter()) {
             l += v * *c;
@@ -205,23 +154,164 @@ impl Evaluator {
         (l.re.is_finite() && l.im.is_finite()).then_some(l)
     }
 
+    /// `L(e^{j ω dt})` at `ω` (rad/s) ([`Eval::at`]).
+    pub fn at(&self, omega: f64, work: &mut Vec<C64>) -> Option<C64> {
+        Eval::at(self, omega, work)
+    }
+}
+
+/// Solve `(zI - H) y = qb` for the upper Hessenberg `H` (`n x n`, row-major, zero below
+/// the subdiagonal) by Gaussian elimination with partial pivoting (`O(n^2)`); `None` when
+/// `z` is an eigenvalue to working precision. `work` is scratch space; `y` lives in it.
+fn solve_shifted<'w>(
+    n: usize,
+    h: &[f64],
+    qb: &[f64],
+    h_norm: f64,
+    z: C64,
+    work: &'w mut Vec<C64>,
+) -> Option<&'w [C64]> {
+    if work.len() < n * n + n {
+        work.resize(n * n + n, C64::new(0.0, 0.0));
+    }
+    let (m, rest) = work.split_at_mut(n * n);
+    let y = &mut rest[..n];
+    // M = zI - H, upper Hessenberg: row i from column i - 1 on (the rest is never read)
+    for i in 0..n {
+        let lo = i.saturating_sub(1);
+        let (row, hrow) = (&mut m[i * n..(i + 1) * n], &h[i * n..(i + 1) * n]);
+        for (mv, hv) in row[lo..].iter_mut().zip(&hrow[lo..]) {
+            *mv = C64::new(-hv, 0.0);
+        }
+        row[i] += z;
+        y[i] = C64::new(qb[i], 0.0);
+    }
+    // |re| + |im|: a norm without a square root, for pivoting and singularity tests
+    let l1 = |c: C64| c.re.abs() + c.im.abs();
+    let tiny = 1e-300_f64.max(1e-18 * (h_norm + l1(z)));
+    // elimination: only row k + 1 has an entry below the diagonal in column k
+    for k in 0..n {
+        if k + 1 < n && l1(m[(k + 1) * n + k]) > l1(m[k * n + k]) {
+            for j in k..n {
+                m.swap(k * n + j, (k + 1) * n + j);
+            }
+            y.swap(k, k + 1);
+        }
+        let p = m[k * n + k];
+        if l1(p) <= tiny {
+            return None;
+        }
+        if k + 1 < n {
+            let below = m[(k + 1) * n + k];
+            if l1(below) != 0.0 {
+                let f = below / p;
+                let (upper, lower) = m.split_at_mut((k + 1) * n);
+                let (rk, rk1) = (&upper[k * n + k + 1..k * n + n], &mut lower[k + 1..n]);
+                for (a, b) in rk1.iter_mut().zip(rk) {
+                    *a -= f * b;
+                }
+                let yk = y[k];
+                y[k + 1] -= f * yk;
+            }
+        }
+    }
+    for k in (0..n).rev() {
+        let row = &m[k * n..(k + 1) * n];
+        let mut s = y[k];
+        for (a, b) in row[k + 1..].iter().zip(&y[k + 1..]) {
+            s -= a * b;
+        }
+        y[k] = s / row[k];
+    }
+    Some(&rest[..n])
+}
+
+/// Evaluates three outputs of one single-input system, `o_j(z) = c_j' (zI - A)^-1 b + d_j`,
+/// in `O(n^2)` per point (the Hessenberg form of [`Evaluator`]).
+#[derive(Debug, Clone)]
+pub struct Evaluator3 {
+    n: usize,
+    h: Vec<f64>,
+    qb: Vec<f64>,
+    cq: [Vec<f64>; 3],
+    d: [f64; 3],
+    h_norm: f64,
+}
+
+impl Evaluator3 {
+    /// Reduce `a` to Hessenberg form; the outputs `c[j]' x + d[j]`.
+    pub fn new(a: &DMatrix<f64>, b: &DVector<f64>, c: [DVector<f64>; 3], d: [f64; 3]) -> Self {
+        let n = a.nrows();
+        if n == 0 {
+            return Self { n, h: vec![], qb: vec![], cq: [vec![], vec![], vec![]], d, h_norm: 0.0 };
+        }
+        let (q, h) = nalgebra::linalg::Hessenberg::new(a.clone()).unpack();
+        let qb = q.transpose() * b;
+        let cq = c.map(|c| (q.transpose() * c).iter().copied().collect::<Vec<f64>>());
+        let mut hr = Vec::with_capacity(n * n);
+        for i in 0..n {
+            for j in 0..n {
+                hr.push(if i > j + 1 { 0.0 } else { h[(i, j)] });
+            }
+        }
+        let h_norm = hr.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        Self { n, h: hr, qb: qb.iter().copied().collect(), cq, d, h_norm }
+    }
+
+    /// The three outputs at `z`; `None` at a pole.
+    pub fn at_z(&self, z: C64, work: &mut Vec<C64>) -> Option<[C64; 3]> {
+        if self.n == 0 {
+            return Some(self.d.map(|d| C64::new(d, 0.0)));
+        }
+        let y = solve_shifted(self.n, &self.h, &self.qb, self.h_norm, z, work)?;
+        let mut out = self.d.map(|d| C64::new(d, 0.0));
+        for (o, c) in out.iter_mut().zip(&self.cq) {
+            for (cv, v) in c.iter().zip(y.iter()) {
+                *o += v * *cv;
+            }
+        }
+        out.iter().all(|o| o.re.is_finite() && o.im.is_finite()).then_some(out)
+    }
+}
+
+/// A frequency response `L(e^{j ω dt})`: the state-space [`Evaluator`], or a loop
+/// assembled from its parts ([`super::breaks`]).
+pub trait Eval {
+    /// The sample time (s).
+    fn dt(&self) -> f64;
+    /// `L(z)`; `None` at a pole (or where it cannot be evaluated).
+    fn at_z(&self, z: C64, work: &mut Vec<C64>) -> Option<C64>;
     /// `L(e^{j ω dt})` at `ω` (rad/s). At `ω = 0` and at the Nyquist frequency the result
     /// is real (conjugate symmetry); the imaginary part is set to exactly 0 there.
-    pub fn at(&self, omega: f64, work: &mut Vec<C64>) -> Option<C64> {
-        let wt = omega * self.dt;
-        let nyquist = std::f64::consts::PI;
-        let z = if omega == 0.0 {
-            C64::new(1.0, 0.0)
-        } else if (wt - nyquist).abs() <= 1e-12 * nyquist {
-            C64::new(-1.0, 0.0)
-        } else {
-            C64::new(wt.cos(), wt.sin())
-        };
+    fn at(&self, omega: f64, work: &mut Vec<C64>) -> Option<C64> {
+        let z = unit_point(omega, self.dt());
         let mut l = self.at_z(z, work)?;
         if z.im == 0.0 {
             l.im = 0.0;
         }
         Some(l)
+    }
+}
+
+/// `e^{j ω dt}`, exactly `1` at `ω = 0` and `-1` at the Nyquist frequency.
+pub fn unit_point(omega: f64, dt: f64) -> C64 {
+    let wt = omega * dt;
+    let nyquist = std::f64::consts::PI;
+    if omega == 0.0 {
+        C64::new(1.0, 0.0)
+    } else if (wt - nyquist).abs() <= 1e-12 * nyquist {
+        C64::new(-1.0, 0.0)
+    } else {
+        C64::new(wt.cos(), wt.sin())
+    }
+}
+
+impl Eval for Evaluator {
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+    fn at_z(&self, z: C64, work: &mut Vec<C64>) -> Option<C64> {
+        Evaluator::at_z(self, z, work)
     }
 }
 
@@ -253,7 +343,7 @@ pub struct Response {
 impl Response {
     /// Evaluate `eval` on the search grid; `poles` (the poles of `L`) tell where the
     /// response is singular.
-    pub fn compute(eval: &Evaluator, poles: &[C64]) -> Self {
+    pub fn compute(eval: &impl Eval, poles: &[C64]) -> Self {
         let nyquist = std::f64::consts::PI / eval.dt();
         let mut omega = vec![0.0];
         let low = log_grid(SEARCH_MIN, RESPONSE_MIN, SEARCH_LOW_POINTS + 1);

@@ -14,7 +14,8 @@
 
 use std::sync::atomic::AtomicUsize;
 
-use super::{analyze_plant, AnalysisError, Margins};
+use super::breaks::BreakPoint;
+use super::{analyze_with, AnalysisError, Margins, Options};
 use crate::controllers::ControllerKind;
 use crate::plant::{Disturbance, Plant, Uncertainty};
 use crate::scenario::Scenario;
@@ -74,16 +75,23 @@ pub struct Case {
     pub alpha: f64,
     /// The plant.
     pub corner: Corner,
+    /// Where the loop is broken.
+    pub at: BreakPoint,
 }
 
 /// The cases of a sweep, controller-major, then command, then corner.
 pub fn cases(controllers: &[ControllerKind], alphas: &[f64], corners: bool) -> Vec<Case> {
+    cases_at(controllers, alphas, corners, BreakPoint::PlantInput)
+}
+
+/// [`cases`] with the loop broken at `at`.
+pub fn cases_at(controllers: &[ControllerKind], alphas: &[f64], corners: bool, at: BreakPoint) -> Vec<Case> {
     let plants: Vec<Corner> = if corners { (0..BOX_CASES).map(Corner::Box).collect() } else { vec![Corner::Scenario] };
     let mut out = Vec::with_capacity(controllers.len() * alphas.len() * plants.len());
     for &controller in controllers {
         for &alpha in alphas {
             for &corner in &plants {
-                out.push(Case { controller, alpha, corner });
+                out.push(Case { controller, alpha, corner, at });
             }
         }
     }
@@ -93,7 +101,8 @@ pub fn cases(controllers: &[ControllerKind], alphas: &[f64], corners: bool) -> V
 /// The margins of one case.
 pub fn run_case(scenario: &Scenario, case: &Case) -> Result<Margins, AnalysisError> {
     let plant = case.corner.plant(scenario);
-    analyze_plant(scenario, &plant, &case.corner.signs(), case.controller, case.alpha).map(|a| a.margins)
+    let options = Options { at: case.at, extras: false };
+    analyze_with(scenario, &plant, &case.corner.signs(), case.controller, case.alpha, &options).map(|a| a.margins)
 }
 
 /// The margins of every case, in order, on `threads` threads (`None`: rayon's default,
@@ -147,6 +156,7 @@ mod tests {
                 controller: ControllerKind::PfcNdo,
                 alpha: 2.0,
                 corner: Corner::Box(i),
+                at: BreakPoint::PlantInput,
             }))
             .collect();
         let one = run(&sc, &cs, Some(1), &AtomicUsize::new(0)).unwrap();

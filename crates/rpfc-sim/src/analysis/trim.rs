@@ -82,15 +82,19 @@ impl TrimFailure {
 
 /// The operating point: the plant state, the command and the controller (with its
 /// memories) at an instant `t` of the settled loop; the controller's next update is at
-/// `t` with the measurement `x`.
+/// `t` with the measurement `meas`.
 #[derive(Debug, Clone)]
 pub struct OperatingPoint {
     /// The command alpha_c (deg).
     pub alpha_c: f64,
     /// The plant state `[alpha, q, delta]` (deg, deg/s, deg).
     pub x: Vector3,
+    /// The measurement the controller receives there: `x` plus the sensor biases.
+    pub meas: Vector3,
     /// The command the controller applies (deg).
     pub u: f64,
+    /// The plant input there: `input_gain u` (deg).
+    pub w: f64,
     /// The time of the next control update (s).
     pub t: f64,
     /// The controller, its memories at the operating point.
@@ -142,6 +146,42 @@ fn state_change(layout: &[rpfc_core::control::StateEntry], a: &StateVector, b: &
         .fold(0.0, f64::max)
 }
 
+/// The static part of the hardware the operating point is searched with: the sensor
+/// biases (the controller receives `x + bias`) and the plant-input gain (the plant receives
+/// `gain u`). The paper's loop: no bias, gain 1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StaticHardware {
+    /// `[alpha, q, delta]` biases.
+    pub bias: [f64; 3],
+    /// Plant-input gain.
+    pub gain: f64,
+    /// The air data a scheduled controller is told, if it is not the design condition.
+    pub air_data: Option<rpfc_core::schedule::AirData>,
+}
+
+impl StaticHardware {
+    /// The paper's loop.
+    pub const IDEAL: StaticHardware = StaticHardware { bias: [0.0; 3], gain: 1.0, air_data: None };
+
+    /// What the controller receives from the plant state `x`.
+    pub fn measure(&self, x: &Vector3) -> Vector3 {
+        if self.bias == [0.0; 3] {
+            *x
+        } else {
+            Vector3::new(x.x + self.bias[0], x.y + self.bias[1], x.z + self.bias[2])
+        }
+    }
+
+    /// The plant input of the command `u`.
+    pub fn input(&self, u: f64) -> f64 {
+        if self.gain == 1.0 {
+            u
+        } else {
+            self.gain * u
+        }
+    }
+}
+
 /// Settle the loop of `kind` on `plant` under the constant command `alpha_c` (deg).
 pub fn settle(
     scenario: &Scenario,
@@ -150,7 +190,22 @@ pub fn settle(
     alpha_c: f64,
     settings: &TrimSettings,
 ) -> Result<OperatingPoint, rpfc_core::control::ParamError> {
+    settle_with(scenario, plant, kind, alpha_c, settings, &StaticHardware::IDEAL)
+}
+
+/// [`settle`] with the hardware's static part `hw`.
+pub fn settle_with(
+    scenario: &Scenario,
+    plant: &Plant,
+    kind: ControllerKind,
+    alpha_c: f64,
+    settings: &TrimSettings,
+    hw: &StaticHardware,
+) -> Result<OperatingPoint, rpfc_core::control::ParamError> {
     let mut controller = kind.build(scenario)?;
+    if let Some(air) = &hw.air_data {
+        controller.schedule(air);
+    }
     let reference = move |_t: f64| alpha_c;
     let ts = scenario.control_period;
     let sub = scenario.substeps();
@@ -167,8 +222,8 @@ pub fn settle(
     let mut k = 0usize;
     while k < steps {
         let t = instant(k, ts);
-        u = controller.update(t, &Measurement::from_vector(&x), &reference);
-        let next = advance(plant, &x, u, sub, h);
+        u = controller.update(t, &Measurement::from_vector(&hw.measure(&x)), &reference);
+        let next = advance(plant, &x, hw.input(u), sub, h);
         k += 1;
         if !next.iter().all(|v| v.is_finite()) || next.x.abs() > DIVERGENCE_ALPHA {
             failure = Some(TrimFailure::Diverged { t: instant(k, ts) });
@@ -203,7 +258,17 @@ pub fn settle(
             failure = Some(TrimFailure::CommandAtLimit);
         }
     }
-    Ok(OperatingPoint { alpha_c, x, u, t: instant(k, ts), controller, settled, failure })
+    Ok(OperatingPoint {
+        alpha_c,
+        x,
+        meas: hw.measure(&x),
+        u,
+        w: hw.input(u),
+        t: instant(k, ts),
+        controller,
+        settled,
+        failure,
+    })
 }
 
 #[cfg(test)]

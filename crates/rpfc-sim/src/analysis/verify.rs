@@ -29,7 +29,7 @@
 
 use rpfc_core::control::{InternalState, ParamError};
 
-use super::{Analysis, AnalysisError, Verification};
+use super::{Analysis, AnalysisError, Bisected, NonlinearMargins, Verification};
 use crate::closed_loop::{simulate_from, Recorder, Sample, Start, Termination};
 use crate::plant::Plant;
 use crate::reference::{Interpolation, ReferenceSignal};
@@ -55,6 +55,8 @@ pub const FACTORS: [f64; 2] = [0.8, 1.25];
 
 /// The ranges of the error and of the command in the two windows.
 struct Windows {
+    /// The early and the late window (s).
+    windows: [[f64; 2]; 2],
     /// `[error early, error late, command early, command late]` as `(min, max)`.
     ranges: [(f64, f64); 4],
 }
@@ -66,7 +68,7 @@ fn widen(w: &mut (f64, f64), v: f64) {
 impl Recorder for Windows {
     fn record(&mut self, s: &Sample) {
         let e = s.x[0] - s.alpha_ref;
-        for (i, w) in [EARLY, LATE].iter().enumerate() {
+        for (i, w) in self.windows.iter().enumerate() {
             if s.t >= w[0] && s.t < w[1] {
                 widen(&mut self.ranges[i], e);
                 widen(&mut self.ranges[2 + i], s.u);
@@ -87,15 +89,34 @@ pub struct Outcome {
     pub diverged: bool,
 }
 
-/// Fly the loop of `a` on `plant` with the plant-input perturbation `settings`.
+/// Fly the loop of `a` on `plant` with the plant-input perturbation `settings` (on top of
+/// the scenario's own `[loop]`: the gains multiply, the delays add).
 pub fn fly(scenario: &Scenario, plant: &Plant, a: &Analysis, settings: LoopSettings) -> Result<Outcome, ParamError> {
+    fly_for(scenario, plant, a, settings, RUN_TIME, [EARLY, LATE], DECAY)
+}
+
+/// [`fly`] for `duration` s, stable when the oscillation in `windows[1]` is at most
+/// `decay` times that in `windows[0]`.
+fn fly_for(
+    scenario: &Scenario,
+    plant: &Plant,
+    a: &Analysis,
+    settings: LoopSettings,
+    duration: f64,
+    windows: [[f64; 2]; 2],
+    decay: f64,
+) -> Result<Outcome, ParamError> {
     let op = &a.operating_point;
     let mut sc = scenario.clone();
-    sc.duration = RUN_TIME;
+    sc.duration = duration;
     if settings.input_delay > 0.0 {
         sc.integration_step = scenario.integration_step / DELAY_REFINEMENT;
     }
-    sc.loop_settings = settings;
+    let own = scenario.loop_settings;
+    sc.loop_settings = LoopSettings {
+        input_gain: own.input_gain * settings.input_gain,
+        input_delay: own.input_delay + settings.input_delay,
+    };
     sc.reference = ReferenceSignal::Table {
         points: vec![[0.0, op.alpha_c + 1.0], [PULSE, op.alpha_c]],
         interpolation: Interpolation::Hold,
@@ -109,14 +130,14 @@ pub fn fly(scenario: &Scenario, plant: &Plant, a: &Analysis, settings: LoopSetti
         let restored = controller.import_state(s.as_slice());
         debug_assert!(restored.is_ok(), "{restored:?}");
     }
-    let mut w = Windows { ranges: [(f64::INFINITY, f64::NEG_INFINITY); 4] };
+    let mut w = Windows { windows, ranges: [(f64::INFINITY, f64::NEG_INFINITY); 4] };
     let start = Start { x: op.x, u_before: op.u };
     let end = simulate_from(&sc, plant, &mut controller, &start, [0.0; 3], &mut NoiseStream::new(0, 0), &mut w);
     let pp = |(lo, hi): (f64, f64)| (hi >= lo).then_some(hi - lo);
     let peak_to_peak = w.ranges.map(pp);
     let diverged = !matches!(end.termination, Termination::Completed);
     let decays = |early: Option<f64>, late: Option<f64>| match (early, late) {
-        (Some(early), Some(late)) => late <= SETTLED || late <= DECAY * early,
+        (Some(early), Some(late)) => late <= SETTLED || late <= decay * early,
         _ => false,
     };
     let [e0, e1, u0, u1] = peak_to_peak;
@@ -172,6 +193,136 @@ pub fn verify_on(scenario: &Scenario, plant: &Plant, a: &Analysis) -> Result<Vec
         }
     }
     Ok(out)
+}
+
+/// Length of a bisection run (s): the growth is judged between its last two windows,
+/// where the fast modes the pulse excites have died out.
+pub const BISECT_RUN: f64 = 20.0;
+/// The bisection's windows (s): just after the pulse, and the last 5 s.
+pub const BISECT_WINDOWS: [[f64; 2]; 2] = [[1.0, 3.0], [15.0, 20.0]];
+/// The resolution of the bisected delay (s) and gains (dB).
+pub const RESOLUTION: (f64, f64) = (1e-4, 0.1);
+
+/// The nonlinear loop's own margins at the plant input, bisected: the first failing
+/// delay (to 0.1 ms, on the integration grid refined tenfold) and gains (to 0.1 dB), each
+/// from a bracket around the linear margin (0.8x stable, 1.25x unstable, widened when not).
+/// Stable: as in [`fly`], the oscillation of `[15, 20)` s of a 20 s run at most half that
+/// of `[1, 3)` s (a growth criterion alone takes a rate-limited limit cycle for stable);
+/// near the margin a slowly decaying loop then counts as unstable, so the nonlinear value
+/// errs low by the delay that decays by half in 14 s.
+pub fn bisect(scenario: &Scenario, plant: &Plant, a: &Analysis) -> Result<Option<NonlinearMargins>, AnalysisError> {
+    let m = &a.margins;
+    if !m.trim_feasible || m.stable != Some(true) {
+        return Ok(None);
+    }
+    let stable = |s: LoopSettings| -> Result<bool, AnalysisError> {
+        Ok(fly_for(scenario, plant, a, s, BISECT_RUN, BISECT_WINDOWS, DECAY)?.stable)
+    };
+    if !stable(LoopSettings::default())? {
+        let none = |linear| Bisected {
+            linear,
+            nonlinear: None,
+            bracket: [None, None],
+            resolution: 0.0,
+            note: Some("the nonlinear loop is not stable without a perturbation"),
+        };
+        return Ok(Some(NonlinearMargins {
+            delay_s: none(m.delay_margin.s),
+            gain_upper_db: none(m.gain_margin.upper_db),
+            gain_lower_db: none(m.gain_margin.lower_db),
+            perturbation: "[loop] input_delay, input_gain".into(),
+        }));
+    }
+    let step = scenario.integration_step / DELAY_REFINEMENT;
+    let delay = search(
+        m.delay_margin.s,
+        RESOLUTION.0,
+        1.0,
+        |d| (d / step).round() * step,
+        |d| stable(LoopSettings { input_gain: 1.0, input_delay: d }),
+    )?;
+    let gain = |sign: f64, linear: Option<f64>| {
+        search(
+            linear.map(f64::abs),
+            RESOLUTION.1,
+            60.0,
+            |g| g,
+            |g| stable(LoopSettings { input_gain: 10f64.powf(sign * g / 20.0), input_delay: 0.0 }),
+        )
+        .map(|b| Bisected {
+            linear,
+            nonlinear: b.nonlinear.map(|v| sign * v),
+            bracket: b.bracket.map(|v| v.map(|v| sign * v)),
+            ..b
+        })
+    };
+    Ok(Some(NonlinearMargins {
+        delay_s: delay,
+        gain_upper_db: gain(1.0, m.gain_margin.upper_db)?,
+        gain_lower_db: gain(-1.0, m.gain_margin.lower_db)?,
+        perturbation: "[loop] input_delay, input_gain".into(),
+    }))
+}
+
+/// Bisect the first failing value of a perturbation of size `x >= 0` (`stable(0)` holds)
+/// around `linear`, to `resolution`, at most `max`; `round` puts a value on the grid the
+/// loop can fly.
+fn search(
+    linear: Option<f64>,
+    resolution: f64,
+    max: f64,
+    round: impl Fn(f64) -> f64,
+    mut stable: impl FnMut(f64) -> Result<bool, AnalysisError>,
+) -> Result<Bisected, AnalysisError> {
+    let Some(lin) = linear.filter(|v| v.is_finite() && *v > 0.0) else {
+        return Ok(Bisected {
+            linear,
+            nonlinear: None,
+            bracket: [None, None],
+            resolution: 0.0,
+            note: Some("no linear margin to bracket"),
+        });
+    };
+    let (mut lo, mut hi) = (0.0, None);
+    let low = round(0.8 * lin);
+    if low > 0.0 {
+        if stable(low)? {
+            lo = low;
+        } else {
+            hi = Some(low);
+        }
+    }
+    let mut x = round(1.25 * lin);
+    while hi.is_none() {
+        if x > max {
+            return Ok(Bisected {
+                linear,
+                nonlinear: None,
+                bracket: [Some(lo), None],
+                resolution: 0.0,
+                note: Some("stable up to the largest value tried"),
+            });
+        }
+        if stable(x)? {
+            lo = x;
+            x = round(x * 1.5);
+        } else {
+            hi = Some(x);
+        }
+    }
+    let mut hi = hi.unwrap_or(x);
+    while hi - lo > resolution * (1.0 + 1e-9) {
+        let mid = round(0.5 * (lo + hi));
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if stable(mid)? {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(Bisected { linear, nonlinear: Some(hi), bracket: [Some(lo), Some(hi)], resolution: hi - lo, note: None })
 }
 
 #[cfg(test)]

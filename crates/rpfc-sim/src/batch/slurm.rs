@@ -52,8 +52,13 @@ pub fn quote(s: &str) -> String {
 }
 
 fn text(p: &Path) -> Result<&str, BatchError> {
-    p.to_str().filter(|s| !s.chars().any(char::is_control)).ok_or_else(|| {
-        super::invalid("--out", crate::output::shown(p), "a path of printable UTF-8 for the job scripts")
+    // `%` starts one of sbatch's filename patterns (`%j`, `%a`) in `--output`: refused
+    p.to_str().filter(|s| !s.chars().any(crate::text::is_hazard) && !s.contains('%')).ok_or_else(|| {
+        super::invalid(
+            "--out",
+            crate::output::shown(p),
+            "a path of printable UTF-8 without '%' for the job scripts (sbatch reads % as a filename pattern)",
+        )
     })
 }
 
@@ -103,6 +108,7 @@ echo "shards: job $array (array 0-{last}); merge: job $merge (after every shard 
             }
         }
         staged.expect("slurm/merge.log")?;
+        staged.slurm_submission(self.command);
         for f in self.merged_files {
             staged.expect(f)?;
         }
@@ -118,7 +124,7 @@ mod tests {
     fn scripts_hold_absolute_paths_and_the_dependency() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path().join("it's here");
-        let staged = StagedDir::new(&dir, false).unwrap();
+        let staged = StagedDir::new(&dir, crate::output::OutputKind::Campaign, false).unwrap();
         let batch = SlurmBatch {
             command: "campaign",
             binary: Path::new("/opt/rpfc/bin/rpfc"),

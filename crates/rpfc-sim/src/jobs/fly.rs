@@ -3,16 +3,16 @@
 //! decimated copy of the run ([`Decimator`]), so `rpfc run` and `rpfc compare` hold the
 //! same few megabytes whatever the run's length.
 
-use crate::closed_loop::{simulate_into, Recorder, RunOutput, Sample};
+use crate::closed_loop::{Recorder, RunOutput, Sample};
 use crate::compare::{self, Entry};
 use crate::controllers::ControllerKind;
 use crate::jobs::reproduce::{self, ReportError};
-use crate::metrics::{Metrics, Online};
+use crate::metrics::Metrics;
 use crate::output::trace::{self, TraceWriter};
 use crate::output::{self, OutputError, StagedDir};
 use crate::plot;
+use crate::run::Run;
 use crate::scenario::Scenario;
-use crate::sensor::NoiseStream;
 
 /// Runs of at most this many samples are drawn whole; longer ones are decimated.
 pub const DRAW_WHOLE: usize = 20_000;
@@ -146,7 +146,7 @@ pub struct Flown {
     pub figure_run: Option<RunOutput>,
 }
 
-/// Fly `kind` on `scenario` with noise stream `(seed, 0)` (as [`crate::closed_loop::run`]);
+/// Fly `kind` on `scenario` with noise stream `(seed, noise.stream)` ([`Run::new`]);
 /// with `dir`, stream its trace to `trace` inside it and write `metrics` there.
 pub fn fly(
     dir: Option<&StagedDir>,
@@ -156,12 +156,9 @@ pub fn fly(
     seed: u64,
     keep_figure: bool,
 ) -> Result<Flown, ReportError> {
-    let mut controller = kind.build(scenario).map_err(ReportError::Param)?;
-    let mut noise = NoiseStream::new(seed, scenario.noise.stream);
-    let plant = scenario.plant();
-    let mut online = Online::new(scenario);
+    let run = Run::new(scenario, kind, seed).map_err(ReportError::Param)?;
     let mut decimator = keep_figure.then(|| Decimator::new(scenario.steps()));
-    let (end, writer_result) = match (dir, files) {
+    let (flown, writer_result) = match (dir, files) {
         (Some(dir), Some((trace, _))) => {
             let file = dir.create(trace)?;
             let path = dir.path().join(trace);
@@ -176,47 +173,48 @@ pub fn fly(
                             writer.record(sample);
                         }
                     }
-                    writer.finish().and_then(|w| w.into_inner().map_err(|e| e.into_error())).map(drop)
+                    writer.finish().and_then(|w| w.finish())
                 });
                 let mut sender = Batches { tx: Some(tx), batch: Vec::with_capacity(BATCH) };
-                let end = simulate_into(
-                    scenario,
-                    &plant,
-                    &mut controller,
-                    kind.noise_std(scenario),
-                    &mut noise,
-                    &mut (&mut online, (&mut sender, &mut decimator)),
-                );
+                let flown = run.fly(&mut (&mut sender, &mut decimator));
                 sender.close();
                 let result = writing
                     .join()
                     .unwrap_or_else(|_| Err(std::io::Error::other("the trace writer panicked")))
                     .map_err(|source| OutputError::Io { path: output::shown(&path), source });
-                (end, result)
+                (flown, result)
             })
         }
-        _ => {
-            let end = simulate_into(
-                scenario,
-                &plant,
-                &mut controller,
-                kind.noise_std(scenario),
-                &mut noise,
-                &mut (&mut online, &mut decimator),
-            );
-            (end, Ok(()))
-        }
+        _ => (run.fly(&mut decimator), Ok(())),
     };
     writer_result?;
-    let metrics = online.finish(kind.name(), seed, &end);
-    if !metrics.is_finite() {
-        // the closed loop and the scenario bounds make this unreachable; never write it
-        return Err(ReportError::NonFinite(format!("{} / {}", scenario.name, kind.name())));
-    }
+    let metrics = finite(scenario, flown.metrics)?;
     if let (Some(dir), Some((_, metrics_file))) = (dir, files) {
         dir.write(metrics_file, trace::metrics_json(&metrics))?;
     }
-    Ok(Flown { kind, metrics, figure_run: decimator.map(|d| d.into_run(end)) })
+    Ok(Flown { kind, metrics, figure_run: decimator.map(|d| d.into_run(flown.end)) })
+}
+
+/// Fly `kind` on `scenario` with noise seed `seed` as `rpfc run` does ([`Run::new`]'s
+/// defaults), every recorded instant handed to `recorder` (the Python package's trace
+/// columns); the metrics, refused when not finite.
+pub fn fly_into(
+    scenario: &Scenario,
+    kind: ControllerKind,
+    seed: u64,
+    recorder: &mut impl Recorder,
+) -> Result<Metrics, ReportError> {
+    finite(scenario, Run::new(scenario, kind, seed).map_err(ReportError::Param)?.fly(recorder).metrics)
+}
+
+/// The metrics, or an error when a number in them is not finite (the closed loop and the
+/// scenario bounds make this unreachable; never write it).
+fn finite(scenario: &Scenario, metrics: Metrics) -> Result<Metrics, ReportError> {
+    if metrics.is_finite() {
+        Ok(metrics)
+    } else {
+        Err(ReportError::NonFinite(format!("{} / {}", scenario.name, metrics.controller)))
+    }
 }
 
 /// `rpfc compare --out`: every controller flown into `dir` (`<controller>/trace.csv`,

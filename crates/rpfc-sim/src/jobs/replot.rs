@@ -32,6 +32,9 @@ pub enum ReplotError {
         /// What is wrong.
         what: String,
     },
+    /// A file that cannot be read (missing, a FIFO, too large, not JSON).
+    #[error("{0}: {1}")]
+    File(String, String),
     /// The window is empty or backwards.
     #[error("--window {0}: expected t0:t1 (s) with t0 < t1, both within ±1e7, holding at least one sample of the run")]
     Window(String),
@@ -64,10 +67,13 @@ fn bad(file: &Path, line: u64, what: impl Into<String>) -> ReplotError {
     ReplotError::Bad { file: shown(file), line, what: what.into() }
 }
 
-fn reader(file: &Path) -> Result<csv::Reader<BufReader<File>>, ReplotError> {
-    let f = File::open(file).map_err(|e| bad(file, 0, e.to_string()))?;
+/// The largest trace read (an hour at the finest control period is ~2e7 rows of ~300 bytes).
+const MAX_TRACE: u64 = 64 << 30;
+
+fn reader(file: &Path) -> Result<csv::Reader<BufReader<std::io::Take<File>>>, ReplotError> {
+    let (f, _) = crate::de::open_regular(file, MAX_TRACE).map_err(|e| ReplotError::File(shown(file), e.to_string()))?;
     let mut r = csv::ReaderBuilder::new().has_headers(true).from_reader(BufReader::new(f));
-    let header = r.headers().map_err(|e| bad(file, 1, e.to_string()))?;
+    let header = r.headers().map_err(|e| bad(file, 1, quoted_error(&e)))?;
     if header.iter().collect::<Vec<_>>().join(",") != TRACE_HEADER {
         return Err(bad(file, 1, format!("expected the header {TRACE_HEADER}")));
     }
@@ -79,11 +85,20 @@ fn parse_row(file: &Path, line: u64, rec: &csv::StringRecord) -> Result<Sample, 
         return Err(bad(file, line, format!("expected 15 fields, found {}", rec.len())));
     }
     let num = |i: usize| -> Result<f64, ReplotError> {
-        rec[i]
-            .parse::<f64>()
-            .ok()
+        // a number rpfc writes has at most ~25 characters; a longer field is not parsed
+        // (parsing millions of digits is slow)
+        Some(&rec[i])
+            .filter(|f| f.len() <= 64)
+            .and_then(|f| f.parse::<f64>().ok())
             .filter(|v| v.is_finite())
-            .ok_or_else(|| bad(file, line, format!("field {}: '{}' is not a finite number", i + 1, &rec[i])))
+            .filter(|v| v.abs() <= MAX_VALUE)
+            .ok_or_else(|| {
+                bad(
+                    file,
+                    line,
+                    format!("field {}: '{}' is not a finite number within ±{MAX_VALUE:e}", i + 1, quoted(&rec[i])),
+                )
+            })
     };
     let mut v = [0.0; 12];
     for (i, slot) in v.iter_mut().enumerate() {
@@ -116,7 +131,7 @@ pub fn read_trace(file: &Path, window: Option<(f64, f64)>) -> Result<(RunOutput,
     let mut rec = csv::StringRecord::new();
     let mut line = 1;
     let mut last_t = f64::NEG_INFINITY;
-    while r.read_record(&mut rec).map_err(|e| bad(file, line + 1, e.to_string()))? {
+    while r.read_record(&mut rec).map_err(|e| bad(file, line + 1, quoted_error(&e)))? {
         line += 1;
         let s = parse_row(file, line, &rec)?;
         if s.t <= last_t {
@@ -130,7 +145,7 @@ pub fn read_trace(file: &Path, window: Option<(f64, f64)>) -> Result<(RunOutput,
     let mut dec = Decimator::new(count);
     let mut r = reader(file)?;
     let mut line = 1;
-    while r.read_record(&mut rec).map_err(|e| bad(file, line + 1, e.to_string()))? {
+    while r.read_record(&mut rec).map_err(|e| bad(file, line + 1, quoted_error(&e)))? {
         line += 1;
         let s = parse_row(file, line, &rec)?;
         if inside(s.t) {
@@ -141,21 +156,46 @@ pub fn read_trace(file: &Path, window: Option<(f64, f64)>) -> Result<(RunOutput,
     Ok((dec.into_run(end), span))
 }
 
-fn json_field(path: &Path, pick: impl Fn(&serde_json::Value) -> Option<String>) -> Option<String> {
-    let text = std::fs::read_to_string(path).ok()?;
-    pick(&serde_json::from_str(&text).ok()?)
+/// The largest `metrics.json` read.
+const MAX_METRICS: u64 = 16 << 20;
+
+/// A field of a JSON file: `Err` when the file cannot be read (a FIFO, a directory, too
+/// large, not JSON), `Ok(None)` when it has no such field.
+fn json_field(path: &Path, pick: impl Fn(&serde_json::Value) -> Option<String>) -> Result<Option<String>, ReplotError> {
+    let text = crate::de::read_text(path, MAX_METRICS).map_err(|e| ReplotError::File(shown(path), e.to_string()))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| ReplotError::File(shown(path), format!("not JSON ({e})")))?;
+    Ok(pick(&v))
+}
+
+/// A csv error as a message quotes it (bounded).
+fn quoted_error(e: &csv::Error) -> String {
+    crate::text::quoted(&e.to_string())
+}
+
+fn quoted(s: &str) -> String {
+    crate::text::quoted(s)
+}
+
+/// The largest |value| drawn from a trace: beyond it a hand-edited trace would make the
+/// axes meaningless (rpfc's own traces stay far inside: angles within 90 deg, times
+/// within an hour).
+const MAX_VALUE: f64 = 1e9;
+
+fn fs_absent(p: &Path) -> bool {
+    std::fs::symlink_metadata(p).is_err()
 }
 
 /// Parse `t0:t1`.
 pub fn parse_window(s: &str) -> Result<(f64, f64), ReplotError> {
-    let (a, b) = s.split_once(':').ok_or_else(|| ReplotError::Window(s.into()))?;
+    let (a, b) = s.split_once(':').ok_or_else(|| ReplotError::Window(quoted(s)))?;
     let (a, b): (f64, f64) = (
-        a.trim().parse().map_err(|_| ReplotError::Window(s.into()))?,
-        b.trim().parse().map_err(|_| ReplotError::Window(s.into()))?,
+        a.trim().parse().map_err(|_| ReplotError::Window(quoted(s)))?,
+        b.trim().parse().map_err(|_| ReplotError::Window(quoted(s)))?,
     );
     // runs last at most an hour: a window within ±1e7 s keeps every span finite
     if !(a.is_finite() && b.is_finite() && a < b && a.abs() <= 1e7 && b.abs() <= 1e7) {
-        return Err(ReplotError::Window(s.into()));
+        return Err(ReplotError::Window(quoted(s)));
     }
     Ok((a, b))
 }
@@ -167,19 +207,24 @@ pub fn load(dir: &Path, window: Option<(f64, f64)>) -> Result<Traces, ReplotErro
     let mut scenario = None;
     if single.is_file() {
         let meta = dir.join("metrics.json");
-        let kind = json_field(&meta, |v| v.get("controller")?.as_str().map(String::from))
+        if fs_absent(&meta) {
+            return Err(ReplotError::File(
+                shown(&meta),
+                "missing (an rpfc run output holds trace.csv and metrics.json)".into(),
+            ));
+        }
+        let kind = json_field(&meta, |v| v.get("controller")?.as_str().map(String::from))?
             .and_then(|n| n.parse().ok())
-            .ok_or_else(|| bad(&meta, 0, "no controller name (an rpfc run output has one)"))?;
-        scenario = json_field(&meta, |v| v.get("scenario")?.as_str().map(String::from));
+            .ok_or_else(|| ReplotError::File(shown(&meta), "no known controller name in it".into()))?;
+        scenario = json_field(&meta, |v| v.get("scenario")?.as_str().map(String::from))?;
         files.push((kind, single));
     } else {
         for kind in ControllerKind::ALL {
             let f = dir.join(kind.name()).join("trace.csv");
             if f.is_file() {
-                if scenario.is_none() {
-                    scenario = json_field(&dir.join(kind.name()).join("metrics.json"), |v| {
-                        v.get("scenario")?.as_str().map(String::from)
-                    });
+                let meta = dir.join(kind.name()).join("metrics.json");
+                if scenario.is_none() && !fs_absent(&meta) {
+                    scenario = json_field(&meta, |v| v.get("scenario")?.as_str().map(String::from))?;
                 }
                 files.push((kind, f));
             }
@@ -201,5 +246,5 @@ pub fn load(dir: &Path, window: Option<(f64, f64)>) -> Result<Traces, ReplotErro
         None => (0.0_f64.min(span.0), span.1),
     };
     let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    Ok(Traces { scenario: crate::output::escape_controls(&scenario.unwrap_or(name)), runs, window })
+    Ok(Traces { scenario: quoted(&scenario.unwrap_or(name)), runs, window })
 }

@@ -99,7 +99,7 @@ mod tests {
         let sc = crate::scenario::Scenario::load("fig4").unwrap();
         assert_eq!(names().count(), TRACE_COLUMNS);
         for kind in ControllerKind::ALL {
-            let run = crate::closed_loop::run(&sc, kind, 1).unwrap();
+            let run = crate::run::traced(&sc, kind, 1).unwrap().0;
             let mut cols = TraceColumns::with_capacity(run.samples.len());
             for s in &run.samples {
                 cols.record(s);

@@ -1,126 +1,171 @@
 //! Single files: added to an existing rpfc output ([`add_files`]) or written new
-//! ([`write_new_file`]), each through a temporary file and a rename.
+//! ([`write_new_file`]), each through a temporary directory and a rename.
+//!
+//! A figure written outside any rpfc output (`rpfc plot DIR --out FILE`) carries its own
+//! proof: its last bytes are a seal holding the SHA-256 of everything before it (an SVG
+//! comment after the root element; a PNG `tEXt` chunk before `IEND`), so that a second
+//! `plot --out FILE` can tell the figure it wrote (and replace it) from any other file
+//! (refused), and from a figure edited since (refused).
 
-use std::fs::{self, File};
-use std::io::{self, Write as _};
-use std::path::{Component, Path, PathBuf};
+use std::fs;
+use std::io;
+use std::path::{Path, PathBuf};
 
+use super::marker::{rename_exchange, rename_noreplace, sha256_hex, Entry};
+use super::staging::{self, Staging};
 use super::*;
-
-/// A temporary file next to its final name, with the permissions of an ordinary new file
-/// (`0666` less the umask; tempfile's default, `0600`, would stay after the rename).
-fn temp_file_builder() -> tempfile::Builder<'static, 'static> {
-    static PREFIX: std::sync::OnceLock<String> = std::sync::OnceLock::new();
-    let prefix = PREFIX.get_or_init(|| format!("{TEMP_PREFIX}{}-", std::process::id()));
-    let mut b = tempfile::Builder::new();
-    b.prefix(prefix);
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt as _;
-        b.permissions(fs::Permissions::from_mode(0o666));
-    }
-    b
-}
 
 /// Add (or replace) files in an existing rpfc output directory, e.g. a figure drawn again
 /// by `rpfc plot`. `dir` is the output itself or a directory inside one (a preset's
 /// directory of a `reproduce` report, say; the nearest ancestor holding a marker, at most
-/// three levels up, is the output): it must be a complete rpfc output holding nothing but
-/// the files its marker lists, and a file given here must be absent or one of them. Each
-/// file is written to a temporary name and renamed into place, then the marker is
-/// rewritten the same way (keeping the command that wrote the output).
+/// three levels up, is the output): it must be a complete rpfc output whose files are all
+/// proven, and a file given here must be absent or one it lists and proves
+/// ([`permit`]). The files and the marker are moved into place as a
+/// [`StagedDir::commit_adding`] does.
 pub fn add_files(dir: &Path, files: &[(&str, &[u8])]) -> Result<(), OutputError> {
     let path = resolve(dir)?;
-    let given = shown(dir);
-    // the output that holds `dir`: itself or the nearest of three ancestors with a marker
     let root = path.ancestors().take(4).find(|a| fs::symlink_metadata(a.join(MARKER)).is_ok()).unwrap_or(&path);
-    let prefix = path
-        .strip_prefix(root)
-        .map(|p| p.components().map(|c| c.as_os_str().to_string_lossy().into_owned()).collect::<Vec<_>>().join("/"))
-        .unwrap_or_default();
+    let prefix = path.strip_prefix(root).map(Path::to_path_buf).unwrap_or_default();
     let root = root.to_path_buf();
-    let root_given = shown(&root);
-    let (mut listed, kind) = match inspect(&root_given, &root)? {
-        State::Own(list, kind) => (list, kind),
-        State::Absent => {
-            return Err(OutputError::Io { path: given, source: io::ErrorKind::NotFound.into() });
-        }
-        State::Empty => return Err(OutputError::Foreign { path: given, example: "(nothing: it is empty)".into() }),
-    };
-    let lock = File::open(&root).map_err(io_err(&root))?;
-    #[cfg(unix)]
-    rustix::fs::flock(&lock, rustix::fs::FlockOperation::LockExclusive)
-        .map_err(|e| OutputError::Io { path: root_given.clone(), source: e.into() })?;
-    let write_atomic = |dir: &Path, name: &str, bytes: &[u8]| -> Result<(), OutputError> {
-        let target = dir.join(name);
-        write_through_temp(dir, bytes, |tmp| tmp.persist(&target).map(drop).map_err(|e| e.error))
-            .map_err(|source| OutputError::Io { path: shown(&target), source })
-    };
+    let staged = StagedDir::adding_to(&root, OutputKind::Figure, None)?;
     for (name, bytes) in files {
         let ok = Path::new(name).components().count() == 1
-            && matches!(Path::new(name).components().next(), Some(Component::Normal(_)))
-            && *name != MARKER;
+            && matches!(Path::new(name).components().next(), Some(std::path::Component::Normal(_)));
         if !ok {
             return Err(OutputError::Refused { path: escape_controls(name), reason: "not a plain file name" });
         }
-        write_atomic(&path, name, bytes)?;
-        let rel = if prefix.is_empty() { (*name).to_string() } else { format!("{prefix}/{name}") };
-        if !listed.contains(&rel) {
-            listed.push(rel);
-        }
+        staged.write(prefix.join(name), bytes)?;
     }
-    listed.sort();
-    let old: Option<Marker> = fs::read_to_string(root.join(MARKER)).ok().and_then(|t| serde_json::from_str(&t).ok());
-    let mut marker = Marker::new(listed, true);
-    marker.kind = kind;
-    if let Some(old) = old {
-        marker.command = format!("{}; then {}", old.command, marker.command);
-    }
-    write_atomic(&root, MARKER, marker.json().as_bytes())?;
-    drop(lock);
-    Ok(())
+    staged.commit_adding("").map(drop)
 }
 
-/// Write a new single file atomically (temporary sibling, then a rename that never
-/// replaces: an existing file, whoever wrote it, is refused).
+const SVG_SEAL: &str = "<!-- rpfc figure, sha256 ";
+const PNG_KEY: &[u8] = b"rpfc-sha256";
+
+/// `bytes` (an SVG or PNG figure) with its seal appended.
+pub(super) fn seal(bytes: &[u8], png: bool) -> Vec<u8> {
+    let d = sha256_hex(bytes);
+    if !png {
+        let mut v = bytes.to_vec();
+        v.extend_from_slice(format!("{SVG_SEAL}{d} -->\n").as_bytes());
+        return v;
+    }
+    // a tEXt chunk before IEND (the last 12 bytes): keyword, NUL, text; its CRC
+    let at = bytes.len().saturating_sub(12);
+    let mut data = PNG_KEY.to_vec();
+    data.push(0);
+    data.extend_from_slice(sha256_hex(&bytes[..at]).as_bytes());
+    let mut chunk = (data.len() as u32).to_be_bytes().to_vec();
+    let mut typed = b"tEXt".to_vec();
+    typed.extend_from_slice(&data);
+    chunk.extend_from_slice(&typed);
+    chunk.extend_from_slice(&crc32(&typed).to_be_bytes());
+    let mut v = bytes[..at].to_vec();
+    v.extend_from_slice(&chunk);
+    v.extend_from_slice(&bytes[at..]);
+    v
+}
+
+/// Whether `bytes` are a figure [`seal`] sealed, unchanged since.
+pub(super) fn is_sealed(bytes: &[u8]) -> bool {
+    if bytes.starts_with(b"\x89PNG") {
+        // ... tEXt(len 4 | "tEXt" | key NUL 64 hex | crc 4) IEND(12)
+        let n = bytes.len();
+        let chunk = 4 + 4 + PNG_KEY.len() + 1 + 64 + 4;
+        if n < 8 + chunk + 12 {
+            return false;
+        }
+        let start = n - 12 - chunk;
+        let c = &bytes[start..n - 12];
+        let body = &c[8..c.len() - 4];
+        return &c[4..8] == b"tEXt"
+            && body.starts_with(PNG_KEY)
+            && body[PNG_KEY.len()] == 0
+            && body[PNG_KEY.len() + 1..] == *sha256_hex(&bytes[..start]).as_bytes()
+            && &bytes[n - 8..n - 4] == b"IEND";
+    }
+    let Ok(text) = std::str::from_utf8(bytes) else { return false };
+    let Some(at) = text.rfind(SVG_SEAL) else { return false };
+    text[at..] == format!("{SVG_SEAL}{} -->\n", sha256_hex(&bytes[..at]))
+}
+
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &b in bytes {
+        c ^= u32::from(b);
+        for _ in 0..8 {
+            c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+        }
+    }
+    !c
+}
+
+/// Write a single figure file atomically (a temporary directory beside it, then a
+/// rename). A file inside an rpfc output (the nearest ancestor with a marker, at most
+/// three levels up) is added to that output ([`add_files`]: its marker lists it).
+/// Elsewhere the figure is sealed (`seal`); an existing file is replaced only when it
+/// is a sealed rpfc figure, unchanged (any other file, whoever wrote it, is refused).
 pub fn write_new_file(file: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     let given = shown(file);
-    if fs::symlink_metadata(file).is_ok() {
-        return Err(OutputError::Exists(given));
-    }
+    let name = file.file_name().ok_or_else(|| refused(file, "not a file name"))?;
     let parent = match file.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    write_through_temp(&parent, bytes, |tmp| tmp.persist_noclobber(file).map(drop).map_err(|e| e.error)).map_err(
-        |source| {
-            if source.kind() == io::ErrorKind::AlreadyExists {
-                OutputError::Exists(given.clone())
-            } else {
-                OutputError::Io { path: given.clone(), source }
+    let parent = fs::canonicalize(&parent).map_err(io_err(&parent))?;
+    if parent.ancestors().take(4).any(|a| fs::symlink_metadata(a.join(MARKER)).is_ok()) {
+        return add_files(&parent, &[(&name.to_string_lossy(), bytes)]);
+    }
+    let target = parent.join(name);
+    let exists = match fs::symlink_metadata(&target) {
+        Ok(m) if m.is_file() => {
+            let old = crate::de::read_regular(&target, 1 << 30).map_err(|_| OutputError::Exists(given.clone()))?;
+            if !is_sealed(&old) {
+                return Err(OutputError::Exists(given));
             }
-        },
-    )
-}
-
-/// Write `bytes` to a temporary file in `dir` (registered for the signal handler), sync
-/// it, then `place` it (a rename); the temporary is gone whatever happens.
-pub(super) fn write_through_temp(
-    dir: &Path,
-    bytes: &[u8],
-    place: impl FnOnce(tempfile::NamedTempFile) -> io::Result<()>,
-) -> io::Result<()> {
+            true
+        }
+        Ok(_) => return Err(OutputError::Exists(given)),
+        Err(_) => false,
+    };
+    let png = bytes.starts_with(b"\x89PNG");
+    let sealed = seal(bytes, png);
     let mut guard = live();
-    let tmp = temp_file_builder().tempfile_in(dir)?;
-    let tmp_path = tmp.path().to_path_buf();
-    guard.push((tmp_path.clone(), Vec::new()));
+    let staging = std::sync::Arc::new(Staging::new_in(&parent, OutputKind::Figure.name())?);
+    guard.push((std::sync::Arc::downgrade(&staging), Vec::new()));
     drop(guard);
     let result = (|| {
-        let mut f = tmp.as_file();
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        place(tmp)
+        let tmp = staging.path.join("figure");
+        fs::write(&tmp, &sealed).map_err(io_err(&tmp))?;
+        staging.record(Entry::proven("figure".into(), sealed.len() as u64, sha256_hex(&sealed)))?;
+        if exists {
+            rename_exchange(&tmp, &target).map_err(io_err(&target))?;
+            // the old file is now the temporary's: removed when it is (still) a sealed figure
+            let old = crate::de::read_regular(&tmp, 1 << 30).ok();
+            if old.as_deref().is_some_and(is_sealed) {
+                let _ = fs::remove_file(&tmp);
+            } else {
+                let kept = parent.join(format!("{}.rpfc-kept-{}", name.to_string_lossy(), std::process::id()));
+                let _ = rename_noreplace(&tmp, &kept);
+                note(format!("kept the previous {} as {} (it changed while rpfc wrote)", given, shown(&kept)));
+            }
+            Ok(())
+        } else {
+            rename_noreplace(&tmp, &target).map_err(|e| {
+                if e.kind() == io::ErrorKind::AlreadyExists {
+                    OutputError::Exists(given.clone())
+                } else {
+                    OutputError::Io { path: given.clone(), source: e }
+                }
+            })
+        }
     })();
-    live().retain(|(t, _)| t != &tmp_path);
+    let mut guard = live();
+    staging::remove_proven(
+        &staging.path,
+        &staging.entries.lock().unwrap_or_else(|e| e.into_inner()).values().cloned().collect::<Vec<_>>(),
+        false,
+    );
+    guard.retain(|(t, _)| t.upgrade().is_some_and(|t| !std::sync::Arc::ptr_eq(&t, &staging)));
     result
 }

@@ -1,4 +1,5 @@
-//! Tests of the output-directory rules.
+//! Tests of the output-directory rules (the binary's tests in crates/rpfc/tests/hostile*.rs
+//! try them as a hostile user).
 
 use super::*;
 use std::fs;
@@ -8,74 +9,86 @@ fn scratch(name: &str) -> tempfile::TempDir {
     tempfile::Builder::new().prefix(&format!("rpfc-outdir-{name}-")).tempdir().unwrap()
 }
 
+const RUN: OutputKind = OutputKind::Run;
+
 #[test]
-fn new_directory_is_written_with_its_marker() {
+fn new_directory_is_written_with_its_proofs() {
     let d = scratch("new");
     let out = d.path().join("a/b/out");
-    let s = StagedDir::new(&out, false).unwrap();
+    let s = StagedDir::new(&out, RUN, false).unwrap();
     s.write("x/y.txt", "1").unwrap();
     let c = s.commit().unwrap();
     assert_eq!(c.kept, None);
     assert_eq!(fs::read_to_string(out.join("x/y.txt")).unwrap(), "1");
-    let m: Marker = serde_json::from_str(&fs::read_to_string(out.join(MARKER)).unwrap()).unwrap();
-    assert!(m.complete);
-    assert_eq!(m.files, vec!["x/y.txt".to_string()]);
-    // only the output is left in its parent
+    let m = marker::Marker::read(&out).unwrap();
+    assert!(m.complete && m.staging.is_none());
+    assert_eq!(m.files.len(), 1);
+    assert_eq!(m.files[0].sha256.as_deref(), Some(marker::sha256_hex(b"1").as_str()));
     assert_eq!(fs::read_dir(d.path().join("a/b")).unwrap().count(), 1);
 }
 
 #[test]
-fn foreign_directory_is_refused_and_own_is_replaced_only_when_asked() {
+fn foreign_changed_and_own_outputs() {
     let d = scratch("own");
     let foreign = d.path().join("foreign");
     fs::create_dir(&foreign).unwrap();
     fs::write(foreign.join("thesis.tex"), "mine").unwrap();
-    for replace in [false, true] {
-        let e = StagedDir::new(&foreign, replace).unwrap_err();
+    for force in [false, true] {
+        let e = StagedDir::new(&foreign, RUN, force).unwrap_err();
         assert!(matches!(e, OutputError::Foreign { .. }), "{e}");
     }
     let own = d.path().join("own");
-    let s = StagedDir::new(&own, false).unwrap();
+    let s = StagedDir::new(&own, RUN, false).unwrap();
     s.write("f.txt", "old").unwrap();
     s.write("sub/g.txt", "old").unwrap();
     s.commit().unwrap();
-    assert!(matches!(StagedDir::new(&own, false).unwrap_err(), OutputError::NotEmpty(_)));
-    let s = StagedDir::new(&own, true).unwrap();
+    assert!(matches!(StagedDir::new(&own, RUN, false).unwrap_err(), OutputError::NotEmpty(_)));
+    let s = StagedDir::new(&own, RUN, true).unwrap();
     s.write("f.txt", "new").unwrap();
     s.commit().unwrap();
     assert_eq!(fs::read_to_string(own.join("f.txt")).unwrap(), "new");
     assert!(!own.join("sub").exists());
-    // a user's file inside an rpfc output: refused, kept
+    // a changed file: not rpfc's any more
+    fs::write(own.join("f.txt"), "edited").unwrap();
+    let e = StagedDir::new(&own, RUN, true).unwrap_err();
+    assert!(matches!(e, OutputError::Changed { .. }), "{e}");
+    fs::write(own.join("f.txt"), "new").unwrap();
     fs::write(own.join("notes.txt"), "mine").unwrap();
-    let e = StagedDir::new(&own, true).unwrap_err();
+    let e = StagedDir::new(&own, RUN, true).unwrap_err();
     assert!(matches!(e, OutputError::ForeignInOwn { .. }), "{e}");
     assert!(own.join("notes.txt").exists());
     assert_eq!(fs::read_dir(d.path()).unwrap().count(), 2, "no temporary left");
 }
 
 #[test]
-fn empty_directory_is_used_and_drop_cleans_up() {
-    let d = scratch("empty");
+fn an_existing_directory_is_kept() {
+    use std::os::unix::fs::{MetadataExt as _, PermissionsExt as _};
+    let d = scratch("keep");
     let out = d.path().join("empty");
     fs::create_dir(&out).unwrap();
-    let s = StagedDir::new(&out, false).unwrap();
-    s.write("f", "1").unwrap();
-    s.commit().unwrap();
-    assert!(out.join("f").exists());
-    let out2 = d.path().join("p/q/never");
-    let s = StagedDir::new(&out2, false).unwrap();
+    fs::set_permissions(&out, fs::Permissions::from_mode(0o2750)).unwrap();
+    let ino = fs::metadata(&out).unwrap().ino();
+    for force in [false, true] {
+        let s = StagedDir::new(&out, RUN, force).unwrap();
+        s.write("f", if force { "2" } else { "1" }).unwrap();
+        s.commit().unwrap();
+        let m = fs::metadata(&out).unwrap();
+        assert_eq!((m.ino(), m.mode() & 0o7777), (ino, 0o2750));
+    }
+    assert_eq!(fs::read_to_string(out.join("f")).unwrap(), "2");
+    assert_eq!(fs::read_dir(&out).unwrap().count(), 2, "f and the marker");
+    let s = StagedDir::new(&d.path().join("p/q/never"), RUN, false).unwrap();
     s.write("f", "1").unwrap();
     drop(s);
     assert!(!d.path().join("p").exists(), "created parents are removed");
-    assert_eq!(fs::read_dir(d.path()).unwrap().count(), 1);
 }
 
 #[test]
 fn second_writer_to_a_new_directory_loses() {
     let d = scratch("race");
     let out = d.path().join("out");
-    let a = StagedDir::new(&out, false).unwrap();
-    let b = StagedDir::new(&out, false).unwrap();
+    let a = StagedDir::new(&out, RUN, false).unwrap();
+    let b = StagedDir::new(&out, RUN, false).unwrap();
     a.write("f", "a").unwrap();
     b.write("f", "b").unwrap();
     a.commit().unwrap();
@@ -88,102 +101,110 @@ fn second_writer_to_a_new_directory_loses() {
 fn dangerous_paths_are_refused() {
     let d = scratch("paths");
     for p in [".", "..", "/", "./", "sub/..", "a/.", "/.."] {
-        assert!(matches!(check_target(Path::new(p), true), Err(OutputError::Refused { .. })), "{p}");
+        assert!(matches!(check_target(Path::new(p), RUN, true), Err(OutputError::Refused { .. })), "{p}");
     }
     let link = d.path().join("link");
-    #[cfg(unix)]
-    {
-        std::os::unix::fs::symlink(d.path(), &link).unwrap();
-        assert!(matches!(check_target(&link, true), Err(OutputError::Refused { .. })));
+    std::os::unix::fs::symlink(d.path(), &link).unwrap();
+    for l in [link.clone(), d.path().join("link/"), d.path().join("link//")] {
+        assert!(matches!(check_target(&l, RUN, true), Err(OutputError::Refused { .. })), "{}", l.display());
     }
-    assert!(matches!(check_target(Path::new("/proc"), true), Err(OutputError::Refused { .. })));
-    let long = d.path().join("x".repeat(250));
-    let s = StagedDir::new(&long, false).unwrap();
-    s.write("f", "1").unwrap();
-    s.commit().unwrap();
-    assert!(long.join("f").exists());
+    assert!(matches!(check_target(Path::new("/proc"), RUN, true), Err(OutputError::Refused { .. })));
 }
 
 #[test]
-fn files_are_added_to_an_own_output_only() {
+fn figures_and_files_added_to_an_own_output() {
     let d = scratch("add");
     let out = d.path().join("out");
-    let s = StagedDir::new(&out, false).unwrap();
+    let s = StagedDir::new(&out, RUN, false).unwrap();
     s.write("trace.csv", "t\n").unwrap();
     s.commit().unwrap();
     add_files(&out, &[("figure.svg", b"<svg/>")]).unwrap();
     add_files(&out, &[("figure.svg", b"<svg></svg>")]).unwrap();
     assert_eq!(fs::read_to_string(out.join("figure.svg")).unwrap(), "<svg></svg>");
-    // still replaceable as a whole: the marker lists the new file
-    let s = StagedDir::new(&out, true).unwrap();
+    let s = StagedDir::new(&out, RUN, true).unwrap();
     s.write("trace.csv", "t\n").unwrap();
     s.commit().unwrap();
     assert!(!out.join("figure.svg").exists());
-    // a directory that is not rpfc's: refused
-    let foreign = d.path().join("foreign");
-    fs::create_dir(&foreign).unwrap();
-    fs::write(foreign.join("mine.txt"), "x").unwrap();
-    assert!(add_files(&foreign, &[("figure.svg", b"x")]).is_err());
-    assert_eq!(fs::read_dir(&foreign).unwrap().count(), 1);
     assert!(add_files(&out, &[("../escape.svg", b"x")]).is_err());
+    // a sealed figure outside any output: replaced by the next one; anything else refused
+    let f = d.path().join("fig.svg");
+    write_new_file(&f, b"<svg>1</svg>").unwrap();
+    assert!(files::is_sealed(&fs::read(&f).unwrap()));
+    write_new_file(&f, b"<svg>2</svg>").unwrap();
+    assert!(fs::read_to_string(&f).unwrap().starts_with("<svg>2</svg>"));
+    fs::write(&f, "<svg>mine</svg>").unwrap();
+    assert!(matches!(write_new_file(&f, b"<svg>3</svg>"), Err(OutputError::Exists(_))));
+    assert_eq!(fs::read_to_string(&f).unwrap(), "<svg>mine</svg>");
+    let png = crate::plot::encode_png(&[255u8; 3 * 4], 2, 2).unwrap();
+    let sealed = files::seal(&png, true);
+    assert!(files::is_sealed(&sealed) && !files::is_sealed(&png));
+    png::Decoder::new(std::io::Cursor::new(&sealed)).read_info().unwrap();
+    // a file inside an output is added to its marker
+    write_new_file(&out.join("new.svg"), b"<svg/>").unwrap();
+    assert!(marker::Marker::read(&out).unwrap().files.iter().any(|e| e.path == "new.svg"));
 }
 
 #[test]
-fn stale_temporaries_of_dead_processes_are_removed() {
-    let d = scratch("stale");
-    // a temporary of a process that cannot exist (pid beyond pid_max), with our marker
-    let dead = d.path().join(format!("{TEMP_PREFIX}4194305-abc"));
-    fs::create_dir(&dead).unwrap();
-    let mut m = Marker::new(vec![], false);
-    m.pid = 4194305;
-    fs::write(dead.join(MARKER), m.json()).unwrap();
-    fs::write(dead.join("trace.csv"), "x").unwrap();
-    // and one that is not ours (no marker): kept
-    let other = d.path().join(format!("{TEMP_PREFIX}4194306-abc"));
-    fs::create_dir(&other).unwrap();
-    let s = StagedDir::new(&d.path().join("out"), false).unwrap();
-    assert!(!dead.exists());
-    assert!(other.exists());
-    drop(s);
-}
-
-/// `--slurm`'s rules: declared files keep the output rpfc's, the merge adds only declared
-/// files to an rpfc output, and never touches anything else.
-#[test]
-fn declared_files_and_adding_to_an_output() {
+fn slurm_merge_adds_only_to_its_own_submission() {
     let d = scratch("adding");
     let out = d.path().join("out");
-    let s = StagedDir::new(&out, false).unwrap();
+    let s = StagedDir::new(&out, OutputKind::Campaign, false).unwrap();
     s.write("slurm/submit.sh", "x").unwrap();
     s.expect("slurm/shard-0/runs.csv").unwrap();
+    s.expect("slurm/shard-0/.rpfc-output").unwrap();
     s.expect("runs.csv").unwrap();
+    s.slurm_submission("campaign");
     assert!(s.expect("../evil").is_err() && s.expect(MARKER).is_err());
     s.commit().unwrap();
-    // a later job writes a declared file: the output is still rpfc's
-    fs::create_dir_all(out.join("slurm/shard-0")).unwrap();
-    fs::write(out.join("slurm/shard-0/runs.csv"), "shard").unwrap();
-    let a = StagedDir::adding_to(&out).unwrap();
+    // a shard, as its job writes it (its own output inside)
+    let shard = StagedDir::new(&out.join("slurm/shard-0"), OutputKind::Campaign, true).unwrap();
+    shard.write("runs.csv", "shard").unwrap();
+    shard.commit().unwrap();
+    assert!(StagedDir::adding_to(&out, OutputKind::Campaign, Some("envelope")).is_err());
+    let a = StagedDir::adding_to(&out, OutputKind::Campaign, Some("campaign")).unwrap();
     a.write("runs.csv", "merged").unwrap();
     a.commit_adding("runs.csv").unwrap();
     assert_eq!(fs::read_to_string(out.join("runs.csv")).unwrap(), "merged");
     assert_eq!(fs::read_to_string(out.join("slurm/shard-0/runs.csv")).unwrap(), "shard");
-    assert_eq!(fs::read_to_string(out.join("slurm/submit.sh")).unwrap(), "x");
-    // nothing but the output is left in its parent (the staging directory is gone)
     assert_eq!(fs::read_dir(d.path()).unwrap().count(), 1);
-    // a file that was not declared is refused, and nothing is added
-    let a = StagedDir::adding_to(&out).unwrap();
+    let a = StagedDir::adding_to(&out, OutputKind::Campaign, Some("campaign")).unwrap();
     a.write("other.csv", "no").unwrap();
-    let e = a.commit_adding("other.csv").unwrap_err();
-    assert!(matches!(e, OutputError::ForeignInOwn { .. }), "{e}");
+    assert!(matches!(a.commit_adding("other.csv").unwrap_err(), OutputError::ForeignInOwn { .. }));
     assert!(!out.join("other.csv").exists());
-    // a file nobody declared appearing in the output makes it foreign to the merge
-    fs::write(out.join("slurm/notes.txt"), "mine").unwrap();
-    let e = StagedDir::adding_to(&out).unwrap_err();
-    assert!(matches!(e, OutputError::ForeignInOwn { .. }), "{e}");
-    // not an output at all
+    // a plain rpfc output is not a submission: the merge job refuses it
     let plain = d.path().join("plain");
-    fs::create_dir(&plain).unwrap();
-    fs::write(plain.join("thesis.tex"), "mine").unwrap();
-    assert!(matches!(StagedDir::adding_to(&plain).unwrap_err(), OutputError::Foreign { .. }));
-    assert!(StagedDir::adding_to(&d.path().join("absent")).is_err());
+    let s = StagedDir::new(&plain, OutputKind::Campaign, false).unwrap();
+    s.write("runs.csv", "mine").unwrap();
+    s.commit().unwrap();
+    let e = StagedDir::adding_to(&plain, OutputKind::Campaign, Some("campaign")).unwrap_err();
+    assert!(matches!(e, OutputError::NotSlurm { .. }), "{e}");
+    // the whole submission is replaceable with force (the shard proven by its own marker)
+    let s = StagedDir::new(&out, OutputKind::Run, true).unwrap();
+    s.write("f", "1").unwrap();
+    s.commit().unwrap();
+    assert!(!out.join("slurm").exists());
+}
+
+#[test]
+fn temporaries_are_reaped_only_with_proof() {
+    let d = scratch("stale");
+    // a real temporary of a "killed" process: its lock released (dropped), marker kept
+    let st = staging::Staging::new_in(d.path(), "run").unwrap();
+    let path = st.path.clone();
+    fs::write(path.join("done.csv"), "x").unwrap();
+    st.record(marker::Entry::proven("done.csv".into(), 1, marker::sha256_hex(b"x"))).unwrap();
+    fs::write(path.join("user.txt"), "mine").unwrap(); // not listed: kept
+                                                       // while it lives, it is left alone
+    assert!(matches!(staging::reap(&path), staging::Temp::Live));
+    drop(st);
+    let copy = d.path().join(format!("{TEMP_PREFIX}1-copy"));
+    fs::create_dir(&copy).unwrap();
+    for f in [MARKER, staging::LOCK, "done.csv"] {
+        fs::copy(path.join(f), copy.join(f)).unwrap();
+    }
+    let s = StagedDir::new(&d.path().join("out"), RUN, false).unwrap();
+    drop(s);
+    assert!(!path.join("done.csv").exists() && path.join("user.txt").exists(), "proven file removed, user's kept");
+    assert!(copy.join("done.csv").exists(), "a copy proves nothing");
+    assert!(take_notes().iter().any(|n| n.contains("user.txt")));
 }

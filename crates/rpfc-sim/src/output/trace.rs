@@ -123,7 +123,7 @@ mod tests {
     fn rows_equal_the_csv_crate_output() {
         let sc = crate::scenario::Scenario::load("fig4").unwrap();
         for kind in crate::controllers::ControllerKind::ALL {
-            let run = crate::closed_loop::run(&sc, kind, 1).unwrap();
+            let run = crate::run::traced(&sc, kind, 1).unwrap().0;
             let mine = trace_csv(&run);
             let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
             w.write_record(TRACE_HEADER.split(',')).unwrap();

@@ -23,6 +23,9 @@ pub struct Cell {
     pub diverged: bool,
     /// The trim is infeasible here (a frame).
     pub no_trim: bool,
+    /// The point fails the linear check (`--margins`: a command level linearly unstable
+    /// or without an operating point): a red corner triangle and "FAIL".
+    pub failing: bool,
 }
 
 /// A heatmap figure: the grid, the cells of each controller (`cells[c][im * n_alt + ia]`,
@@ -39,10 +42,13 @@ pub struct Heatmap<'a> {
     pub altitude: &'a [f64],
     /// Per controller, its cells.
     pub panels: Vec<(ControllerKind, Vec<Option<Cell>>)>,
+    /// Explain the "FAIL" mark in the key (envelopes with margins).
+    pub failing_key: bool,
 }
 
 const GREY: RGBColor = RGBColor(200, 200, 200);
 const FRAME: RGBColor = RGBColor(220, 0, 160);
+const FAIL: RGBColor = RGBColor(230, 20, 20);
 const VIRIDIS: [(f64, f64, f64); 5] =
     [(68.0, 1.0, 84.0), (59.0, 82.0, 139.0), (33.0, 145.0, 140.0), (94.0, 201.0, 98.0), (253.0, 231.0, 37.0)];
 
@@ -159,6 +165,18 @@ where
                     ])
                     .map_err(err)?;
             }
+            if c.failing {
+                let d = 0.04;
+                chart
+                    .draw_series([Polygon::new(
+                        vec![(x0 + d, y1 - d), (x0 + 0.42, y1 - d), (x0 + d, y1 - 0.42)],
+                        FAIL.filled(),
+                    )])
+                    .map_err(err)?;
+                chart
+                    .draw_series([Rectangle::new([(x0 + d, y0 + d), (x1 - d, y1 - d)], FAIL.stroke_width(2))])
+                    .map_err(err)?;
+            }
             if text_ok {
                 let ink = if t.is_some_and(|t| t > 0.55) { BLACK } else { WHITE };
                 let ink = if t.is_none() { BLACK } else { ink };
@@ -167,7 +185,13 @@ where
                 let text = c.value.map_or_else(|| "-".to_string(), short);
                 chart.draw_series([Text::new(text, (ix, iy + 0.12), centre.clone())]).map_err(err)?;
                 if c.no_trim {
-                    chart.draw_series([Text::new("no trim", (ix, iy - 0.22), centre)]).map_err(err)?;
+                    chart.draw_series([Text::new("no trim", (ix, iy - 0.22), centre.clone())]).map_err(err)?;
+                }
+                if c.failing {
+                    let red =
+                        TextStyle::from((FONT, 17).into_font()).color(&FAIL).pos(Pos::new(HPos::Center, VPos::Center));
+                    let y = if c.no_trim { iy - 0.38 } else { iy - 0.22 };
+                    chart.draw_series([Text::new("FAIL", (ix, y), red)]).map_err(err)?;
                 }
             }
         }
@@ -196,6 +220,15 @@ where
             under(HPos::Center),
         ))
         .map_err(err)?;
+    if h.failing_key {
+        bottom
+            .draw(&Text::new(
+                "red corner, \"FAIL\": a command level linearly unstable or without an operating point (summary.md says why)",
+                ((bx0 + bx1) / 2, by1 + 70),
+                under(HPos::Center),
+            ))
+            .map_err(err)?;
+    }
     root.present().map_err(err)?;
     Ok(())
 }
@@ -249,12 +282,13 @@ mod tests {
     fn draws_marks_and_missing_cells() {
         let mach = [1.5, 2.0];
         let alt = [0.0, 5000.0, 10000.0];
-        let cell = |v: f64| Some(Cell { value: Some(v), diverged: v > 2.0, no_trim: v > 3.0 });
+        let cell = |v: f64| Some(Cell { value: Some(v), diverged: v > 2.0, no_trim: v > 3.0, failing: false });
         let h = Heatmap {
             title: "t".into(),
             label: "IAE (deg s)".into(),
             mach: &mach,
             altitude: &alt,
+            failing_key: false,
             panels: vec![(ControllerKind::Pfc, vec![cell(1.0), cell(2.5), cell(3.5), None, cell(0.5), None])],
         };
         let svg = heatmap_svg(&h).unwrap();

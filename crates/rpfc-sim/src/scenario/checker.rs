@@ -82,7 +82,7 @@ impl Checker<'_> {
                 &format!("at most {max} characters"),
             ));
         }
-        if s.chars().any(char::is_control) {
+        if s.chars().any(crate::text::is_hazard) {
             return Err(self.fail(field, format!("{:?}", clip(s, 60)), "text without control characters (one line)"));
         }
         Ok(())

@@ -83,21 +83,11 @@ impl std::fmt::Display for ScenarioError {
     }
 }
 
-/// `s` with every control character escaped (`\n`, `\t`, `\u{1b}`): nothing in an error
-/// message may move the cursor, change colours or start a new line on a terminal.
+/// `s` with every control character escaped (`\n`, `\t`, `\u{1b}`) and every Unicode
+/// bidirectional control: nothing in an error message may move the cursor, change
+/// colours, start a new line or reverse the text on a terminal ([`crate::text`]).
 pub fn escape_controls(s: &str) -> std::borrow::Cow<'_, str> {
-    if !s.chars().any(char::is_control) {
-        return std::borrow::Cow::Borrowed(s);
-    }
-    let mut out = String::with_capacity(s.len() + 8);
-    for c in s.chars() {
-        if c.is_control() {
-            out.extend(c.escape_default());
-        } else {
-            out.push(c);
-        }
-    }
-    std::borrow::Cow::Owned(out)
+    crate::text::escape_controls(s)
 }
 
 /// At most `max` characters of `s`, with `...` when shortened.

@@ -146,6 +146,25 @@ pub const MAX_FILE_BYTES: u64 = 16 << 20;
 /// Longest scenario name (characters).
 pub const MAX_NAME_CHARS: usize = 200;
 
+/// THE name rule (every scenario name, however it comes in; a campaign's manifest too):
+/// 1 to [`MAX_NAME_CHARS`] characters, none of them a control, bidirectional or invisible
+/// format character ([`crate::text::is_hazard`]: a name is printed to terminals), and not
+/// starting with `=`, `+`, `-` or `@` (a spreadsheet opening a CSV rpfc wrote would run
+/// such a cell as a formula; tab and CR are control characters). Returns what is
+/// expected when `name` breaks it.
+pub fn name_problem(name: &str) -> Option<&'static str> {
+    let n = name.chars().count();
+    if n == 0 || n > MAX_NAME_CHARS {
+        Some("a name of 1 to 200 characters")
+    } else if name.chars().any(crate::text::is_hazard) {
+        Some("a name without control, bidirectional or invisible characters (one line)")
+    } else if name.starts_with(['=', '+', '-', '@']) {
+        Some("a name that does not start with =, +, - or @ (a spreadsheet would run such a CSV cell as a formula)")
+    } else {
+        None
+    }
+}
+
 /// Largest |angle| of any reference value (deg).
 const MAX_ANGLE: f64 = 90.0;
 /// Largest reference time (s).
@@ -160,13 +179,18 @@ fn is_explicit_path(spec: &str) -> bool {
 fn read_limited(path: &Path, origin: &str) -> Result<String, ScenarioError> {
     use std::io::Read;
     let io = |e: std::io::Error| ScenarioError::Io { path: origin.to_string(), message: e.to_string() };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let len = file.metadata().map_err(io)?.len();
-    if len > MAX_FILE_BYTES {
-        return Err(ScenarioError::TooLarge { origin: origin.to_string(), bytes: len, at_least: false });
-    }
+    // without blocking: a FIFO or a device is refused at once, checked on the descriptor
+    let (file, len) = match crate::de::open_regular(path, MAX_FILE_BYTES) {
+        Ok(x) => x,
+        Err(crate::de::InputError::TooLarge { size, .. }) => {
+            return Err(ScenarioError::TooLarge { origin: origin.to_string(), bytes: size, at_least: false })
+        }
+        Err(crate::de::InputError::Io(e)) => return Err(io(e)),
+        Err(e) => return Err(ScenarioError::Io { path: origin.to_string(), message: e.to_string() }),
+    };
     let mut bytes = Vec::with_capacity(len as usize);
-    file.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(io)?;
+    let mut file = file;
+    file.read_to_end(&mut bytes).map_err(io)?;
     if bytes.len() as u64 > MAX_FILE_BYTES {
         return Err(ScenarioError::TooLarge { origin: origin.to_string(), bytes: bytes.len() as u64, at_least: true });
     }
@@ -243,8 +267,20 @@ impl Scenario {
     /// defaults filled in (`integration_step`).
     pub fn validate(mut file: ScenarioFile, origin: &str, default_name: &str) -> Result<Self, ScenarioError> {
         let c = Checker { origin };
-        if let Some(name) = &file.name {
-            c.label("name", name, MAX_NAME_CHARS)?;
+        // the one name rule, for every way a name comes in (the file's `name`, a file's
+        // stem, a preset, Python's `from_toml(name=...)`)
+        let name = file.name.clone().unwrap_or_else(|| default_name.to_string());
+        if let Some(expected) = name_problem(&name) {
+            let chars = name.chars().count();
+            return Err(c.fail(
+                "name",
+                format!(
+                    "{:?} ({chars} characters{})",
+                    crate::text::quoted(&name),
+                    if file.name.is_none() { ", from the file's name: set a `name` key" } else { "" }
+                ),
+                expected,
+            ));
         }
         c.label("description", &file.description, usize::MAX)?;
         let [ts_min, ts_max] = CONTROL_PERIOD_RANGE;
@@ -471,16 +507,8 @@ impl Scenario {
         let lp = file.loop_settings;
         c.positive("loop.input_gain", lp.input_gain, 100.0, "")?;
         c.range("loop.input_delay", lp.input_delay, B::In(0.0), B::In(1.0), "s")?;
-        let steps = lp.input_delay / h;
-        if (steps - steps.round()).abs() > 1e-9 * steps.max(1.0) {
-            return Err(c.fail(
-                "loop.input_delay",
-                num(lp.input_delay),
-                &format!("a whole multiple of integration_step ({} s)", num(h)),
-            ));
-        }
         Ok(Self {
-            name: file.name.clone().unwrap_or_else(|| default_name.to_string()),
+            name,
             description: file.description.clone(),
             duration,
             control_period: ts,

@@ -122,7 +122,7 @@ impl Default for IolEsoSettings {
 pub struct LoopSettings {
     /// Gain on the plant input (-), in (0, 100]. Default 1.
     pub input_gain: f64,
-    /// Delay of the plant input (s), in [0, 1], a whole multiple of `integration_step`.
+    /// Delay of the plant input (s), in [0, 1], any value (exact: [`crate::closed_loop`]).
     /// Default 0.
     pub input_delay: f64,
 }

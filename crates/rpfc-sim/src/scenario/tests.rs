@@ -40,9 +40,10 @@ fn loop_table() {
     assert!(s.to_toml().contains("[loop]"));
     assert!(!Scenario::load("fig2").unwrap().to_toml().contains("[loop]"), "absent: not written");
     let err = |t: &str| Scenario::from_toml(t, "t", "t").unwrap_err().to_string();
+    // any delay: 1.5 integration steps is accepted (exact, split sub-steps)
     assert_eq!(
-        err("[loop]\ninput_delay = 0.0015"),
-        "scenario t: loop.input_delay = 0.0015: expected a whole multiple of integration_step (0.001 s)"
+        Scenario::from_toml("[loop]\ninput_delay = 0.0015", "t", "t").unwrap().loop_settings.input_delay,
+        0.0015
     );
     assert_eq!(err("[loop]\ninput_gain = 0"), "scenario t: loop.input_gain = 0: expected a number in (0, 100]");
     assert_eq!(err("[loop]\ninput_delay = 2"), "scenario t: loop.input_delay = 2: expected a number in [0, 1] s");

@@ -3,22 +3,19 @@
 //! `summary.json`, `summary.md`, `figure.svg`, `figure.png` and last `campaign.json`
 //! with the SHA-256 of each of the others.
 
-use std::fs::File;
-use std::io::BufWriter;
-
 use super::manifest::{sha256_hex, Hashing, Manifest, DIGESTED};
 use super::records::{RunRecord, RunsWriter};
 use super::stats::{figure_title, summary_json, summary_markdown, Stats, Summary};
 use crate::batch::BatchError;
 use crate::controllers::ControllerKind;
-use crate::output::StagedDir;
+use crate::output::{StagedDir, StagedFile};
 use crate::plot::ecdf as plot;
 
 /// Writes one campaign directory (a whole campaign, a shard, or a merge).
 pub struct DirWriter<'a> {
     staged: &'a StagedDir,
     manifest: Manifest,
-    runs: RunsWriter<Hashing<BufWriter<File>>>,
+    runs: RunsWriter<Hashing<StagedFile<'a>>>,
     stats: Stats,
     rows: usize,
     x_scale: plot::XScale,
@@ -61,7 +58,7 @@ impl<'a> DirWriter<'a> {
     pub fn finish(self) -> Result<Summary, BatchError> {
         let Self { staged, mut manifest, runs, stats, x_scale, .. } = self;
         let (file, digest) = runs.finish().map_err(io("runs.csv"))?.finish();
-        file.into_inner().map_err(|e| io("runs.csv")(e.into_error()))?;
+        file.finish().map_err(io("runs.csv"))?;
         manifest.digests.clear();
         manifest.digests.insert(DIGESTED[0].into(), digest);
         let (summary, panels) = stats.finish(&manifest);

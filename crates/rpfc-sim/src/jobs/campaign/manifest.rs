@@ -59,7 +59,7 @@ pub fn is_plain_name(name: &str) -> bool {
         && name.len() <= 200
         && !name.contains(['/', '\\'])
         && !name.contains("..")
-        && !name.chars().any(char::is_control)
+        && crate::scenario::name_problem(name).is_none()
 }
 
 impl Manifest {

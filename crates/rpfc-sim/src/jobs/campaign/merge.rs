@@ -46,15 +46,8 @@ fn limit(m: &Manifest, file: &str) -> u64 {
 /// A regular file of at most `limit` bytes, opened for reading (at most `limit + 1`
 /// bytes are ever read from it: a file that grows changes its digest).
 pub(crate) fn open_checked(path: &Path, limit: u64) -> Result<std::io::Take<File>, String> {
-    let f = File::open(path).map_err(|e| format!("cannot read: {e}"))?;
-    let meta = f.metadata().map_err(|e| format!("cannot read: {e}"))?;
-    if !meta.is_file() {
-        return Err("not a regular file".into());
-    }
-    if meta.len() > limit {
-        return Err(format!("{} bytes: more than the {limit} bytes it can hold", meta.len()));
-    }
-    Ok(f.take(limit + 1))
+    // without blocking (a FIFO is refused at once), checked on the descriptor
+    crate::de::open_regular(path, limit).map(|(f, _)| f).map_err(|e| e.to_string())
 }
 
 pub(crate) fn digest_of(path: &Path, limit: u64) -> Result<String, String> {

@@ -20,7 +20,7 @@
 //!
 //! # Memory
 //! A run keeps no trace: its samples go straight into the online metrics
-//! ([`metrics::Online`]). Runs are executed in chunks ([`Exec::chunk`]) and each chunk's
+//! ([`crate::metrics::Online`]). Runs are executed in chunks ([`Exec::chunk`]) and each chunk's
 //! rows are appended to `runs.csv` at once; only the four numbers per run that the
 //! percentiles and the figure need are kept.
 //!
@@ -45,11 +45,10 @@ use std::sync::atomic::{AtomicBool, AtomicUsize};
 use crate::batch::cancel::{for_each_ordered_until, Completion};
 use crate::batch::plan::shard_range;
 use crate::batch::{self, for_each_ordered, invalid, BatchError, Exec};
-use crate::closed_loop::simulate_into;
 use crate::controllers::ControllerKind;
-use crate::metrics;
 use crate::output::StagedDir;
 use crate::plant::{Disturbance, Plant, Uncertainty};
+use crate::run::Run;
 use crate::scenario::Scenario;
 use dir::DirWriter;
 use manifest::{is_plain_name, Manifest};
@@ -111,6 +110,15 @@ impl Campaign {
         }
         if self.controllers.is_empty() {
             return Err(invalid("--controllers", "(none)", "at least one controller"));
+        }
+        // every run must be writable as a scenario file (`show-run`): TOML integers are
+        // signed 64-bit
+        if self.seed > i64::MAX as u64 {
+            return Err(invalid(
+                "--seed",
+                self.seed,
+                "a seed from 0 to 9223372036854775807 (2^63 - 1: a scenario file holds it)",
+            ));
         }
         vary::check(&self.scenario, &self.vary, self.mode == Mode::Corners)?;
         if let Some(k) =
@@ -214,12 +222,13 @@ impl Campaign {
         self.controllers
             .iter()
             .map(|&kind| {
-                let mut c = kind.build(sc).map_err(BatchError::Param)?;
-                let mut noise = batch::plan::noise_stream(self.seed, i);
-                let std = if self.equal_noise { sc.noise.std() } else { kind.noise_std(sc) };
-                let mut online = metrics::Online::for_plant(sc, &plant);
-                let end = simulate_into(sc, &plant, &mut c, std, &mut noise, &mut online);
-                let m = online.finish(kind.name(), self.seed, &end);
+                let m = Run::new(sc, kind, self.seed)
+                    .map_err(BatchError::Param)?
+                    .with_plant(plant)
+                    .with_noise(batch::plan::noise_stream(self.seed, i))
+                    .with_equal_noise(self.equal_noise)
+                    .fly(&mut ())
+                    .metrics;
                 Ok(RunRecord {
                     run: i,
                     signs: signs.clone(),
@@ -237,6 +246,7 @@ impl Campaign {
                     diverged: m.diverged,
                     diverged_at: m.diverged_at,
                     trim_feasible: m.trim_feasible,
+                    limit_cycle: m.limit_cycle_summary(),
                     varied: extra.clone(),
                 })
             })
@@ -298,6 +308,13 @@ impl Campaign {
 /// `rpfc run --scenario` on it reproduces the run's row of `runs.csv` exactly.
 pub fn run_scenario_toml(manifest: &Manifest, i: usize) -> Result<String, BatchError> {
     let (scenario, _) = manifest.check().map_err(BatchError::Manifest)?;
+    if manifest.seed > i64::MAX as u64 {
+        return Err(invalid(
+            "seed",
+            manifest.seed,
+            "a seed of at most 2^63 - 1 (a scenario file cannot hold a larger one)",
+        ));
+    }
     let total = manifest.total();
     if i >= total {
         return Err(invalid("run", i, &format!("a run index in 0..{total} (this campaign has {total} runs)")));

@@ -2,19 +2,26 @@
 //!
 //! Numbers are written with Rust's `Display` for `f64` (the shortest text that parses
 //! back to the same bits), so a row read back holds exactly the numbers of the run. The
-//! reader is strict: the exact header, 22 fields per row, every number finite and in
+//! reader is strict: the exact header, 29 fields per row, every number finite and in
 //! the canonical form rpfc writes (so a verified file re-written is the same bytes),
-//! `diverged` consistent with `diverged_at`.
+//! `diverged` consistent with `diverged_at`, `limit_cycle` with its five columns.
+//!
+//! The limit-cycle columns (appended after `trim_feasible`, before any varied key's):
+//! `limit_cycle` (true / false), `limit_cycle_signal` (`fin` or `tracking_error`),
+//! `limit_cycle_frequency` (Hz), `limit_cycle_amplitude` (deg, half the peak-to-peak),
+//! `limit_cycle_start`, `limit_cycle_end` (s); empty when there is none
+//! ([`crate::metrics::limit_cycle`]).
 
 use std::fmt::Write as _;
 use std::io::{Read, Write};
 
 use crate::controllers::ControllerKind;
+use crate::metrics::limit_cycle::{LimitCycle, Signal};
 
 /// The `runs.csv` header.
-pub const RUNS_HEADER: &str = "run,signs,controller,f1,b1,f2,b2,tau,d1,d2,d3,iae,ise,rms_error,max_abs_error,max_abs_offset,max_abs_u,u_total_variation,u_at_limit_fraction,recovery_time,diverged,diverged_at,trim_feasible";
+pub const RUNS_HEADER: &str = "run,signs,controller,f1,b1,f2,b2,tau,d1,d2,d3,iae,ise,rms_error,max_abs_error,max_abs_offset,max_abs_u,u_total_variation,u_at_limit_fraction,recovery_time,diverged,diverged_at,trim_feasible,limit_cycle,limit_cycle_signal,limit_cycle_frequency,limit_cycle_amplitude,limit_cycle_start,limit_cycle_end";
 
-const FIELDS: usize = 23;
+const FIELDS: usize = 29;
 
 /// One row of `runs.csv`.
 #[derive(Debug, Clone, PartialEq)]
@@ -52,6 +59,8 @@ pub struct RunRecord {
     /// Whether every command level can be trimmed on the run's plant (the fin for it
     /// within the position limit): an offset of a run that cannot is authority-limited.
     pub trim_feasible: bool,
+    /// The run's limit cycle, if it has one.
+    pub limit_cycle: Option<LimitCycle>,
     /// The values of the varied keys beside the eight (`--vary`), in the manifest's
     /// order: `runs.csv` columns after `trim_feasible`, named by the keys.
     pub varied: Vec<f64>,
@@ -108,6 +117,20 @@ impl<W: Write> RunsWriter<W> {
         self.field(r.diverged)?;
         self.opt(r.diverged_at)?;
         self.field(r.trim_feasible)?;
+        self.field(r.limit_cycle.is_some())?;
+        match &r.limit_cycle {
+            Some(c) => {
+                self.csv.write_field(c.signal.name().as_bytes())?;
+                for v in [c.frequency, c.amplitude, c.start, c.end] {
+                    self.field(v)?;
+                }
+            }
+            None => {
+                for _ in 0..5 {
+                    self.csv.write_field(b"")?;
+                }
+            }
+        }
         for v in &r.varied {
             self.field(v)?;
         }
@@ -256,6 +279,21 @@ fn parse(f: &csv::StringRecord, varied: &[String]) -> Result<RunRecord, String> 
     if u_at_limit_fraction > 1.0 {
         return Err(format!("u_at_limit_fraction = {}: expected a fraction <= 1", quoted(get(18))));
     }
+    let limit_cycle = match (flag("limit_cycle", get(23))?, get(24)) {
+        (false, "") if (25..29).all(|j| get(j).is_empty()) => None,
+        (true, name) => {
+            let signal = Signal::from_name(name)
+                .ok_or_else(|| format!("limit_cycle_signal = {}: expected fin or tracking_error", quoted(name)))?;
+            Some(LimitCycle {
+                signal,
+                frequency: at_least_zero("limit_cycle_frequency", get(25))?,
+                amplitude: at_least_zero("limit_cycle_amplitude", get(26))?,
+                start: at_least_zero("limit_cycle_start", get(27))?,
+                end: at_least_zero("limit_cycle_end", get(28))?,
+            })
+        }
+        (false, _) => return Err("limit_cycle = false but its columns are set".into()),
+    };
     Ok(RunRecord {
         run,
         signs: get(1).to_string(),
@@ -273,6 +311,7 @@ fn parse(f: &csv::StringRecord, varied: &[String]) -> Result<RunRecord, String> 
         diverged,
         diverged_at,
         trim_feasible,
+        limit_cycle,
         varied: varied.iter().enumerate().map(|(k, name)| number(name, get(FIELDS + k))).collect::<Result<_, _>>()?,
     })
 }
@@ -299,6 +338,13 @@ mod tests {
             diverged: true,
             diverged_at: Some(1.25),
             trim_feasible: false,
+            limit_cycle: Some(LimitCycle {
+                signal: Signal::Fin,
+                frequency: 33.1,
+                amplitude: 1.03,
+                start: 0.4,
+                end: 1.91,
+            }),
             varied: vec![],
         }
     }
@@ -330,7 +376,9 @@ mod tests {
             (row.replace(",true,", ",yes,"), "expected true or false"),
             (row.replace("pfc-ndo", "lqr"), "not a controller name"),
             (row.replace("3,+", "03,+"), "expected a run index"),
-            (format!("{row},1"), "24 fields"),
+            (format!("{row},1"), "30 fields"),
+            (row.replace(",fin,", ",u,"), "expected fin or tracking_error"),
+            (row.replace(",true,fin,", ",false,fin,"), "limit_cycle = false but its columns are set"),
             (row.replace(",false", ",maybe"), "trim_feasible = 'maybe': expected true or false"),
         ] {
             let text = format!("{RUNS_HEADER}\n{row}\n{bad}\n");

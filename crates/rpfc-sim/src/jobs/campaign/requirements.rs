@@ -88,6 +88,8 @@ impl std::str::FromStr for Requirement {
             u_total_variation: Spread::of(&mut []),
             worst: None,
             worst_by: Default::default(),
+            limit_cycles: 0,
+            first_limit_cycle: None,
         };
         if statistic_value(&dummy, &statistic).is_none() {
             return Err(format!("requirement '{text}': unknown statistic '{statistic}' (valid: {STATISTICS})"));

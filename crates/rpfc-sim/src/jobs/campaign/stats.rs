@@ -93,6 +93,10 @@ pub struct ControllerSummary {
     pub worst: Option<Worst>,
     /// The worst run by each statistic, over the runs that did not diverge.
     pub worst_by: WorstBy,
+    /// Runs that limit-cycle (`limit_cycle = true` in runs.csv; diverged ones included).
+    pub limit_cycles: usize,
+    /// The first of them (run index), if any.
+    pub first_limit_cycle: Option<usize>,
 }
 
 /// The run with the largest value of one statistic (the earliest of equals).
@@ -186,6 +190,8 @@ struct Acc {
     u_total_variation: Vec<f64>,
     worst: Option<WorstRun>,
     worst_by: WorstBy,
+    limit_cycles: usize,
+    first_limit_cycle: Option<usize>,
 }
 
 /// The statistics being accumulated, row by row in run order.
@@ -212,6 +218,8 @@ impl Stats {
                 u_total_variation: Vec::new(),
                 worst: None,
                 worst_by: WorstBy::default(),
+                limit_cycles: 0,
+                first_limit_cycle: None,
             })
             .collect();
         Self { per }
@@ -225,6 +233,10 @@ impl Stats {
         };
         a.runs += 1;
         a.trim_infeasible += usize::from(!r.trim_feasible);
+        if r.limit_cycle.is_some() {
+            a.limit_cycles += 1;
+            a.first_limit_cycle.get_or_insert(r.run);
+        }
         if r.diverged {
             a.diverged += 1;
             a.diverged_trim_infeasible += usize::from(!r.trim_feasible);
@@ -300,6 +312,8 @@ impl Stats {
                     diverged: w.diverged,
                 }),
                 worst_by: std::mem::take(&mut a.worst_by),
+                limit_cycles: a.limit_cycles,
+                first_limit_cycle: a.first_limit_cycle,
             })
             .collect()
     }
@@ -404,6 +418,11 @@ pub fn summary_markdown(s: &Summary) -> String {
             cell(&c.worst_by.max_abs_offset),
             cell(&c.worst_by.max_abs_u)
         );
+    }
+    out.push_str("\nLimit cycles (a sustained oscillation of the fin or the tracking error, `limit_cycle` in runs.csv):\n\n| controller | runs that limit-cycle | first of them (run) |\n|---|---:|---:|\n");
+    for c in &s.controllers {
+        let first = c.first_limit_cycle.map_or("-".to_string(), |r| r.to_string());
+        let _ = writeln!(out, "| {} | {} of {} | {first} |", c.controller, c.limit_cycles, c.runs);
     }
     out
 }

@@ -11,8 +11,9 @@
 //!   scenario (checked like a file: both ends of the range must give a valid scenario) and
 //!   gets a `runs.csv` column of its own, named by the key, after the standard ones.
 //!
-//! A key whose values must lie on a grid (`loop.input_delay`: whole integration steps)
-//! takes a step, `KEY=LO:HI:STEP`: draws are rounded to the nearest `lo + k step`.
+//! A key whose values must lie on a grid takes a step, `KEY=LO:HI:STEP`: draws are
+//! rounded to the nearest `lo + k step` (`loop.input_delay` takes any value: a
+//! continuous latency, `--vary loop.input_delay=0:0.02`).
 //!
 //! Corners: each other key adds a dimension (bit `8 + k` of the run index set: `lo`,
 //! clear: `hi`), so a corner campaign has `2^(8 + n) + 1` runs, the last the centre (every
@@ -115,6 +116,22 @@ impl std::fmt::Display for Vary {
             None => Ok(()),
         }
     }
+}
+
+/// Keys a campaign sets itself for every run: never varied.
+const NOT_VARIABLE: [&str; 2] = ["seed", "noise.stream"];
+
+/// Whether `key` holds a whole number in the scenario file (varied on a whole grid).
+fn is_whole_key(scenario: &Scenario, key: &str) -> bool {
+    let Ok(v) = toml::Value::try_from(&scenario.file) else { return false };
+    let mut at = &v;
+    for part in key.split('.') {
+        match at.get(part) {
+            Some(x) => at = x,
+            None => return false,
+        }
+    }
+    at.is_integer()
 }
 
 /// Which of the eight a key is.
@@ -224,6 +241,21 @@ pub fn check(scenario: &Scenario, vary: &[Vary], corners: bool) -> Result<(), Ba
         if !(v.lo.is_finite() && v.hi.is_finite() && v.lo <= v.hi) {
             return Err(invalid("--vary", v, "LO <= HI, both finite"));
         }
+        // keys the campaign itself sets per run (a varied value would be overwritten), and
+        // keys that are not numbers of the scenario
+        if NOT_VARIABLE.contains(&v.key.as_str()) {
+            return Err(invalid(
+                "--vary",
+                &v.key,
+                "a key a campaign can vary (the campaign sets seed and noise.stream per run)",
+            ));
+        }
+        if is_whole_key(scenario, &v.key) {
+            let whole = |x: f64| x.fract() == 0.0 && x.abs() < 9.0e15;
+            if !(whole(v.lo) && whole(v.hi) && v.step.is_some_and(whole)) {
+                return Err(invalid("--vary", v, "whole numbers LO:HI:STEP for this whole-number key"));
+            }
+        }
         if paper_index(&v.key).is_some_and(|j| j < 5) && !(v.lo > -1.0 && v.hi < 1.0) {
             return Err(invalid(
                 "--vary",
@@ -236,14 +268,35 @@ pub fn check(scenario: &Scenario, vary: &[Vary], corners: bool) -> Result<(), Ba
         // (corners fly only the ends and the midpoint)
         let fraction = if corners { 0.5 } else { 0.3819660112501051 };
         let inside = v.on_grid(v.lo + fraction * (v.hi - v.lo));
-        for x in [v.lo, v.hi, inside] {
+        // every grid value it can fly (up to 4096 of them), else both ends and a point inside
+        let grid: Vec<f64> = match v.step {
+            Some(step) if step > 0.0 && (v.hi - v.lo) / step <= 4096.0 => {
+                let n = ((v.hi - v.lo) / step).round() as usize;
+                (0..=n).map(|k| v.on_grid(v.lo + k as f64 * step)).collect()
+            }
+            _ => vec![v.lo, v.hi, inside],
+        };
+        for x in grid {
             scenario_at(scenario, std::slice::from_ref(v), &[x]).map_err(|e| {
                 let hint = if x == inside && v.step.is_none() { "; a key on a grid needs KEY=LO:HI:STEP" } else { "" };
                 invalid("--vary", v, &format!("a range the scenario accepts ({e}{hint})"))
             })?;
         }
     }
-    let extra = VaryPlan::new(vary).extra.len();
+    // all the other keys together at their extremes (what the corners, and the tails of a
+    // Monte Carlo, fly at once)
+    let plan = VaryPlan::new(vary);
+    for end in [0, 1] {
+        let values: Vec<f64> = plan.extra.iter().map(|v| if end == 0 { v.lo } else { v.hi }).collect();
+        scenario_at(scenario, &plan.extra, &values).map_err(|e| {
+            invalid(
+                "--vary",
+                if end == 0 { "every key at LO" } else { "every key at HI" },
+                &format!("ranges the scenario accepts together ({e})"),
+            )
+        })?;
+    }
+    let extra = plan.extra.len();
     if corners && extra > MAX_CORNER_KEYS {
         return Err(invalid(
             "--vary",
@@ -275,8 +328,8 @@ mod tests {
         let at = scenario_at(&sc, std::slice::from_ref(&v), &[0.01]).unwrap();
         assert_eq!(at.loop_settings.input_delay, 0.01);
         assert_eq!(at.uncertainty, sc.uncertainty);
-        // Monte Carlo needs the grid step; corners fly only 0, 0.02 and 0.01
-        assert!(check(&sc, std::slice::from_ref(&v), false).unwrap_err().to_string().contains("KEY=LO:HI:STEP"));
+        // a continuous latency: Monte Carlo without a grid step
+        check(&sc, std::slice::from_ref(&v), false).unwrap();
         check(&sc, std::slice::from_ref(&v), true).unwrap();
         check(&sc, &[g], false).unwrap();
         // a whole-number key takes whole values; errors stay on one line

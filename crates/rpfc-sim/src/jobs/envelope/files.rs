@@ -5,8 +5,7 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::fs::File;
-use std::io::{BufWriter, Write as _};
+use std::io::Write as _;
 
 use serde::{Deserialize, Serialize};
 
@@ -15,10 +14,10 @@ use crate::controllers::ControllerKind;
 use crate::jobs::campaign::manifest::{sha256_hex, Hashing};
 use crate::jobs::campaign::sampling::Mode;
 use crate::jobs::campaign::stats::ControllerSummary;
-use crate::output::StagedDir;
+use crate::output::{StagedDir, StagedFile};
 use crate::plot::heatmap::{heatmap_png, heatmap_svg, Cell, Heatmap};
 
-use super::margins::{PointMargins, MARGIN_COLUMNS, MARGIN_METRICS};
+use super::margins::{PointCheck, PointMargins, CHECK_COLUMNS, MARGIN_COLUMNS, MARGIN_METRICS};
 
 /// The `envelope.csv` header.
 pub const ENVELOPE_HEADER: &str =
@@ -37,7 +36,7 @@ pub const METRICS: [(&str, &str); 5] = [
 /// The `envelope.csv` header (with `--margins`, the margin columns after the others).
 pub fn header(margins: bool) -> String {
     if margins {
-        format!("{ENVELOPE_HEADER},{}", MARGIN_COLUMNS.join(","))
+        format!("{ENVELOPE_HEADER},{},{}", MARGIN_COLUMNS.join(","), CHECK_COLUMNS.join(","))
     } else {
         ENVELOPE_HEADER.to_string()
     }
@@ -107,6 +106,9 @@ pub struct EnvelopeRow {
     pub trim_feasible: bool,
     /// With `--margins`: `[gm_lower_db, gm_upper_db, pm_deg, dm_s]`.
     pub margins: Option<PointMargins>,
+    /// With `--margins`: why the point fails the linear check (`None`: it passes), and
+    /// where each worst margin is (`alpha:corner`).
+    pub check: Option<(Option<String>, [Option<String>; 4])>,
 }
 
 impl EnvelopeRow {
@@ -117,7 +119,7 @@ impl EnvelopeRow {
         trim_feasible: bool,
         controllers: &[ControllerKind],
         summaries: Vec<ControllerSummary>,
-        margins: Option<&[PointMargins]>,
+        margins: Option<&[PointCheck]>,
     ) -> Vec<Self> {
         controllers
             .iter()
@@ -134,7 +136,8 @@ impl EnvelopeRow {
                 max_abs_offset_max: s.abs_offset.max,
                 max_abs_u_max: s.max_abs_u.max,
                 trim_feasible,
-                margins: margins.map(|m| m[j]),
+                margins: margins.map(|m| m[j].margins),
+                check: margins.map(|m| (m[j].failure.clone(), m[j].at.clone())),
             })
             .collect()
     }
@@ -171,14 +174,26 @@ impl EnvelopeRow {
             line.push(',');
             line.push_str(&o(*v));
         }
+        if let Some((failure, at)) = &self.check {
+            line.push_str(&format!(",{},{}", failure.is_some(), failure.as_deref().unwrap_or("")));
+            for a in at {
+                line.push(',');
+                line.push_str(a.as_deref().unwrap_or(""));
+            }
+        }
         line
+    }
+
+    /// The point fails the linear check (`--margins`).
+    pub fn failing(&self) -> bool {
+        self.check.as_ref().is_some_and(|c| c.0.is_some())
     }
 
     /// Parse a line strictly: 10 fields (14 with `margins`), canonical numbers (as
     /// [`EnvelopeRow::line`] writes them), finite, `diverged <= runs`.
     pub fn parse(line: &str, margins: bool) -> Result<Self, String> {
         let f: Vec<&str> = line.split(',').collect();
-        let want = if margins { 14 } else { 10 };
+        let want = if margins { 20 } else { 10 };
         if f.len() != want {
             return Err(format!("{} fields, expected {want}", f.len()));
         }
@@ -210,13 +225,26 @@ impl EnvelopeRow {
                 s => return Err(format!("trim_feasible = '{}': expected true or false", cut(s))),
             },
             margins: None,
+            check: None,
         };
         let row = if margins {
             let mut m = [None; 4];
             for (j, v) in m.iter_mut().enumerate() {
                 *v = opt(MARGIN_COLUMNS[j], f[10 + j])?;
             }
-            EnvelopeRow { margins: Some(m), ..row }
+            let text = |s: &str| (!s.is_empty()).then(|| s.to_string());
+            let failure = match (f[14], f[15]) {
+                ("true", r) if !r.is_empty() => Some(r.to_string()),
+                ("false", "") => None,
+                (a, _) => {
+                    return Err(format!(
+                        "margins_failing = '{}': expected true with a reason, or false without",
+                        cut(a)
+                    ))
+                }
+            };
+            let at = [text(f[16]), text(f[17]), text(f[18]), text(f[19])];
+            EnvelopeRow { margins: Some(m), check: Some((failure, at)), ..row }
         } else {
             row
         };
@@ -337,7 +365,7 @@ pub struct EnvelopeWriter<'a> {
     staged: &'a StagedDir,
     manifest: EnvelopeManifest,
     controllers: Vec<ControllerKind>,
-    csv: Hashing<BufWriter<File>>,
+    csv: Hashing<StagedFile<'a>>,
     rows: Vec<EnvelopeRow>,
 }
 
@@ -364,7 +392,7 @@ impl<'a> EnvelopeWriter<'a> {
     pub fn finish(self) -> Result<Vec<EnvelopeRow>, BatchError> {
         let Self { staged, mut manifest, controllers, csv, rows } = self;
         let (file, digest) = csv.finish();
-        file.into_inner().map_err(|e| io("envelope.csv")(e.into_error()))?;
+        file.finish().map_err(io("envelope.csv"))?;
         manifest.digests.clear();
         manifest.digests.insert("envelope.csv".into(), digest);
         let mut files: Vec<(String, Vec<u8>)> = Vec::new();
@@ -414,8 +442,12 @@ fn heatmap<'m>(
             let mut cells = vec![None; n];
             for r in rows.iter().filter(|r| r.controller == k) {
                 if let Some(g) = grid_index(m, r) {
-                    cells[g] =
-                        Some(Cell { value: r.metric(metric), diverged: r.diverged > 0, no_trim: !r.trim_feasible });
+                    cells[g] = Some(Cell {
+                        value: r.metric(metric),
+                        diverged: r.diverged > 0,
+                        no_trim: !r.trim_feasible,
+                        failing: r.failing(),
+                    });
                 }
             }
             (k, cells)
@@ -428,6 +460,7 @@ fn heatmap<'m>(
         mach: &m.mach,
         altitude: &m.altitude,
         panels,
+        failing_key: m.margins,
     }
 }
 
@@ -509,13 +542,14 @@ pub fn summary_markdown(m: &EnvelopeManifest, controllers: &[ControllerKind], ro
     if m.margins {
         let _ = writeln!(
             s,
-            "\nStability margins (loop broken at the plant input, nominal plant, the worst over the command levels), the worst point of the grid:\n"
+            "\nStability margins (loop broken at the plant input, {}, the worst over the command levels), the worst point of the grid:\n",
+            if matches!(m.mode, Mode::Corners) { "the worst over the 256 corners of the uncertainty box and its centre" } else { "nominal plant" }
         );
         let _ = writeln!(
             s,
-            "| controller | lower GM nearest 0 dB (dB) | smallest upper GM (dB) | smallest PM (deg) | smallest DM (s) | points without margins |"
+            "| controller | lower GM nearest 0 dB (dB) | smallest upper GM (dB) | smallest PM (deg) | smallest DM (s) | points without margins | points failing the linear check |"
         );
-        let _ = writeln!(s, "|---|---|---|---|---|---:|");
+        let _ = writeln!(s, "|---|---|---|---|---|---:|---:|");
         for &k in controllers {
             let mine: Vec<&EnvelopeRow> = rows.iter().filter(|r| r.controller == k).collect();
             let at = |j: usize, largest: bool| {
@@ -525,15 +559,40 @@ pub fn summary_markdown(m: &EnvelopeManifest, controllers: &[ControllerKind], ro
                     .map_or("-".to_string(), |(v, r)| format!("{v:.4} (M {}, {} m)", r.mach, r.altitude))
             };
             let none = mine.iter().filter(|r| r.margins.is_none_or(|v| v.iter().all(Option::is_none))).count();
+            let failing = mine.iter().filter(|r| r.failing()).count();
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} | {none} |",
+                "| {} | {} | {} | {} | {} | {none} | {failing} |",
                 k.name(),
                 at(0, true),
                 at(1, false),
                 at(2, false),
                 at(3, false)
             );
+        }
+        let failing: Vec<&EnvelopeRow> = rows.iter().filter(|r| r.failing()).collect();
+        if failing.is_empty() {
+            let _ = writeln!(s, "\nNo point fails the linear check (every command level has a stable linearized loop at an operating point).");
+        } else {
+            let _ = writeln!(
+                s,
+                "\n{} point-controller pairs FAIL the linear check (a command level linearly unstable or without an operating point; marked on every heatmap):\n",
+                failing.len()
+            );
+            for r in failing.iter().take(50) {
+                let why = r.check.as_ref().and_then(|c| c.0.as_deref()).unwrap_or("");
+                let _ = writeln!(
+                    s,
+                    "- M {}, {} m, {}: {}",
+                    r.mach,
+                    r.altitude,
+                    r.controller.name(),
+                    crate::text::md_cell(why)
+                );
+            }
+            if failing.len() > 50 {
+                let _ = writeln!(s, "- and {} more (envelope.csv)", failing.len() - 50);
+            }
         }
     }
     s

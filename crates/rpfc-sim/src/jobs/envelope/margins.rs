@@ -9,9 +9,20 @@
 //! loop is stable; the lower gain margin nearest 0 dB, the smallest upper gain, phase and
 //! delay margins); empty when no level has one. The cases run on the batch engine
 //! ([`crate::batch::for_each_ordered`]), before the point's runs.
+//!
+//! # The envelope never hides instability
+//! A point where any command level's linearized closed loop is unstable, or has no
+//! operating point (the trim fails), **fails** the linear check ([`PointCheck::failure`]:
+//! the reason, e.g. `alpha 0: linearly unstable (spectral radius 1.0213)`), whatever its
+//! other levels' margins: `envelope.csv` says so (`margins_failing`, `margins_failure`),
+//! `summary.md` counts and lists such points, every heatmap marks them. With `--corners`,
+//! each level's margins are those of the 256 corners of the uncertainty box and its
+//! centre, the point's the worst over levels and corners, and `gm_lower_at` ... `dm_at`
+//! name where (`alpha:corner`).
 
 use std::sync::atomic::AtomicUsize;
 
+use crate::analysis::breaks::BreakPoint;
 use crate::analysis::files::{worst_cases, Requirements};
 use crate::analysis::sweep::{run_case, Case, Corner, BOX_CASES};
 use crate::batch::{for_each_ordered, BatchError, Exec};
@@ -32,6 +43,49 @@ pub const MARGIN_METRICS: [(&str, &str); 4] = [
 /// `[gm_lower_db, gm_upper_db, pm_deg, dm_s]` of one controller at one point.
 pub type PointMargins = [Option<f64>; 4];
 
+/// The columns after the margins: the point fails the linear check (some command level
+/// linearly unstable or without an operating point), why, and where each worst margin is
+/// (`alpha:corner`).
+pub const CHECK_COLUMNS: [&str; 6] =
+    ["margins_failing", "margins_failure", "gm_lower_at", "gm_upper_at", "pm_at", "dm_at"];
+
+/// One controller at one point: the worst margins, the failure (if any), where each worst is.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PointCheck {
+    /// `[gm_lower_db, gm_upper_db, pm_deg, dm_s]`.
+    pub margins: PointMargins,
+    /// Why the point fails (`None`: every level has a stable linearized loop).
+    pub failure: Option<String>,
+    /// `alpha:corner` of each worst margin.
+    pub at: [Option<String>; 4],
+}
+
+/// Why the levels `group` fail, one phrase each (no comma: a CSV field).
+fn failures(group: &[crate::analysis::Margins]) -> Option<String> {
+    let mut out: Vec<String> = Vec::new();
+    for m in group {
+        let corner =
+            if m.signs == "centre" || m.signs == "scenario" { String::new() } else { format!(" corner {}", m.signs) };
+        if !m.trim_feasible {
+            let why = m.trim.failure.as_deref().unwrap_or("no operating point");
+            out.push(format!("alpha {}{corner}: no trim ({why})", m.alpha));
+        } else if m.stable != Some(true) {
+            let r = m.closed_loop_poles.first().map_or(f64::NAN, |p| p[0].hypot(p[1]));
+            out.push(format!("alpha {}{corner}: linearly unstable (spectral radius {r:.4})", m.alpha));
+        }
+    }
+    if out.is_empty() {
+        return None;
+    }
+    let n = out.len();
+    out.truncate(3);
+    let mut text = out.join("; ");
+    if n > 3 {
+        text.push_str(&format!("; and {} more", n - 3));
+    }
+    Some(text.replace([',', '\n', '\r', '"'], " "))
+}
+
 /// The distinct command levels of a scenario (first occurrence order).
 pub fn levels(scenario: &Scenario) -> Vec<f64> {
     let mut out: Vec<f64> = Vec::new();
@@ -49,21 +103,26 @@ pub fn levels(scenario: &Scenario) -> Vec<f64> {
 pub fn point_margins(
     scenarios: &[&Scenario],
     controllers: &[ControllerKind],
+    corners: bool,
     exec: &Exec,
-) -> Result<Vec<Vec<PointMargins>>, BatchError> {
+) -> Result<Vec<Vec<PointCheck>>, BatchError> {
     let per_point: Vec<Vec<f64>> = scenarios.iter().map(|s| levels(s)).collect();
-    // cases: point-major, then controller, then level
+    let plants: Vec<Corner> =
+        if corners { (0..BOX_CASES).map(Corner::Box).collect() } else { vec![Corner::Box(BOX_CASES - 1)] };
+    // cases: point-major, then controller, then level, then corner
     let mut index: Vec<(usize, Case)> = Vec::new();
     for (p, lv) in per_point.iter().enumerate() {
         for &controller in controllers {
             for &alpha in lv {
-                index.push((p, Case { controller, alpha, corner: Corner::Box(BOX_CASES - 1) }));
+                for &corner in &plants {
+                    index.push((p, Case { controller, alpha, corner, at: BreakPoint::PlantInput }));
+                }
             }
         }
     }
     // reduced per (point, controller) as soon as its levels are in: memory holds one
     // group's margins, not the grid's
-    let mut out: Vec<Vec<PointMargins>> = per_point.iter().map(|_| Vec::with_capacity(controllers.len())).collect();
+    let mut out: Vec<Vec<PointCheck>> = per_point.iter().map(|_| Vec::with_capacity(controllers.len())).collect();
     let mut group = Vec::new();
     for_each_ordered(
         exec,
@@ -76,11 +135,24 @@ pub fn point_margins(
         |i, m| {
             group.push(m);
             let p = index[i].0;
-            if group.len() == per_point[p].len() {
+            if group.len() == per_point[p].len() * plants.len() {
                 let w = worst_cases(&group, &Requirements::default());
-                out[p].push(w.first().map_or([None; 4], |w| {
-                    [w.gm_lower.map(|v| v.0), w.gm_upper.map(|v| v.0), w.pm.map(|v| v.0), w.dm.map(|v| v.0)]
-                }));
+                let check = w.first().map_or_else(PointCheck::default, |w| {
+                    let at = |v: Option<(f64, &crate::analysis::Margins)>| {
+                        v.map(|(_, m)| format!("{}:{}", m.alpha, m.signs))
+                    };
+                    PointCheck {
+                        margins: [
+                            w.gm_lower.map(|v| v.0),
+                            w.gm_upper.map(|v| v.0),
+                            w.pm.map(|v| v.0),
+                            w.dm.map(|v| v.0),
+                        ],
+                        failure: None,
+                        at: [at(w.gm_lower), at(w.gm_upper), at(w.pm), at(w.dm)],
+                    }
+                });
+                out[p].push(PointCheck { failure: failures(&group), ..check });
                 group.clear();
             }
             Ok(())

@@ -209,7 +209,7 @@ struct Point {
     altitude: f64,
     campaign: Campaign,
     trim_feasible: bool,
-    margins: Option<Vec<margins::PointMargins>>,
+    margins: Option<Vec<margins::PointCheck>>,
 }
 
 impl Envelope {
@@ -320,7 +320,8 @@ impl Envelope {
             .collect::<Result<Vec<_>, BatchError>>()?;
         if self.margins {
             let scenarios: Vec<&Scenario> = set.iter().map(|p| &p.campaign.scenario).collect();
-            let m = margins::point_margins(&scenarios, &self.controllers, exec)?;
+            let corners = matches!(self.mode, Mode::Corners);
+            let m = margins::point_margins(&scenarios, &self.controllers, corners, exec)?;
             for (p, m) in set.iter_mut().zip(m) {
                 p.margins = Some(m);
             }

@@ -200,7 +200,9 @@ fn margins_are_the_nominal_loops_at_the_command() {
         .iter()
         .all(|r| r.margins.is_none()));
     assert!(
-        header(true).ends_with(",trim_feasible,gm_lower_db,gm_upper_db,pm_deg,dm_s")
+        header(true).ends_with(
+            ",trim_feasible,gm_lower_db,gm_upper_db,pm_deg,dm_s,margins_failing,margins_failure,gm_lower_at,gm_upper_at,pm_at,dm_at"
+        )
             && header(false) == ENVELOPE_HEADER
     );
     assert_eq!(files_of(true).len(), ENVELOPE_FILES.len() + 8);

@@ -13,11 +13,10 @@
 //!    ahead; SDRE and IOL + ESO see only the command at t): PFC + NDO on fig2 flown again
 //!    with the reference frozen at the current instant ([`NoPreview`]).
 
-use crate::closed_loop::simulate;
 use crate::controllers::ControllerKind;
 use crate::jobs::reproduce::claims::{ndo_error_split, PresetRuns};
-use crate::metrics::{self, Metrics};
-use crate::sensor::NoiseStream;
+use crate::metrics::Metrics;
+use crate::run::Run;
 
 /// One finding: a title and a paragraph with its numbers.
 #[derive(Debug, Clone, PartialEq)]
@@ -97,8 +96,8 @@ pub fn findings(runs: &[PresetRuns]) -> Vec<Finding> {
             let mut equal = r.scenario.clone();
             equal.noise.iol_eso_alpha = None;
             let seed = paper.seed;
-            if let Ok(run) = crate::closed_loop::run(&equal, IolEso, seed) {
-                let m = metrics::compute(&equal, IolEso.name(), seed, &run);
+            if let Ok(run) = Run::new(&equal, IolEso, seed) {
+                let m = run.fly(&mut ()).metrics;
                 let offset =
                     |m: &Metrics| m.max_abs_offset.map(|v| format!("{v:.3} deg")).unwrap_or_else(|| "-".into());
                 out.push(Finding {
@@ -123,11 +122,9 @@ pub fn findings(runs: &[PresetRuns]) -> Vec<Finding> {
     }
     // 4. preview
     if let Some(r) = runs.iter().find(|r| r.scenario.name == "fig2") {
-        if let (Some(with), Ok(c)) = (metric(runs, "fig2", PfcNdo), PfcNdo.build(r.scenario)) {
-            let mut c = NoPreview(c);
-            let mut noise = NoiseStream::new(with.seed, r.scenario.noise.stream);
-            let run = simulate(r.scenario, &r.scenario.plant(), &mut c, PfcNdo.noise_std(r.scenario), &mut noise);
-            let m = metrics::compute(r.scenario, PfcNdo.name(), with.seed, &run);
+        let flyable = metric(runs, "fig2", PfcNdo).and_then(|w| Some((w, Run::new(r.scenario, PfcNdo, w.seed).ok()?)));
+        if let Some((with, run)) = flyable {
+            let m = run.map_controller(NoPreview).fly(&mut ()).metrics;
             let others = [Sdre, IolEso]
                 .iter()
                 .filter_map(|&k| metric(runs, "fig2", k).map(|x| format!("{} {:.2}", k.label(), x.iae)))

@@ -18,14 +18,13 @@
 
 use std::fmt::Write as _;
 
-use crate::closed_loop::simulate_into;
 use crate::controllers::ControllerKind;
 use crate::jobs::reproduce::findings::Finding;
 use crate::jobs::reproduce::html::esc;
 use crate::jobs::reproduce::ReportError;
-use crate::metrics::{Metrics, Online};
+use crate::metrics::Metrics;
+use crate::run::Run;
 use crate::scenario::Scenario;
-use crate::sensor::NoiseStream;
 
 /// A condition: its name, what it is, and the TOML that fig2 is changed by.
 pub struct Condition {
@@ -68,7 +67,7 @@ pub fn conditions() -> Result<Vec<Condition>, ReportError> {
         )?,
         c(
             "servo-2nd-order",
-            "second-order servo, 150 rad/s, damping 0.7",
+            "second-order servo of 150 rad/s, 0.7 in place of the 0.1 s lag: 15 times faster than the design model (a gross mismatch)",
             fig2_with(
                 "servo-2nd-order",
                 &[(
@@ -98,11 +97,7 @@ pub fn conditions() -> Result<Vec<Condition>, ReportError> {
 
 /// Fly `kind` on `scenario` (its own noise stream) and return the metrics only.
 fn fly(scenario: &Scenario, kind: ControllerKind) -> Result<Metrics, rpfc_core::control::ParamError> {
-    let mut c = kind.build(scenario)?;
-    let mut noise = NoiseStream::new(scenario.seed, scenario.noise.stream);
-    let mut online = Online::new(scenario);
-    let end = simulate_into(scenario, &scenario.plant(), &mut c, kind.noise_std(scenario), &mut noise, &mut online);
-    Ok(online.finish(kind.name(), scenario.seed, &end))
+    Ok(Run::new(scenario, kind, scenario.seed)?.fly(&mut ()).metrics)
 }
 
 /// One row of the table.
@@ -237,12 +232,22 @@ impl Robustness {
         match m {
             None => "-".into(),
             Some(m) if m.diverged => format!("diverged at {:.2} s", m.diverged_at.unwrap_or(0.0)),
-            Some(m) => format!(
-                "{:.1} / {} / {:.0}",
-                m.iae,
-                m.max_abs_offset.map_or("-".into(), |o| format!("{o:.2}")),
-                m.u_total_variation
-            ),
+            Some(m) => {
+                let cycle = m.limit_cycle_summary().map_or(String::new(), |c| {
+                    format!(
+                        ", limit cycle of the {} at {:.1} Hz ±{:.2} deg",
+                        c.signal.name().replace('_', " "),
+                        c.frequency,
+                        c.amplitude
+                    )
+                });
+                format!(
+                    "{:.1} / {} / {:.0}{cycle}",
+                    m.iae,
+                    m.max_abs_offset.map_or("-".into(), |o| format!("{o:.2}")),
+                    m.u_total_variation
+                )
+            }
         }
     }
 
@@ -344,8 +349,9 @@ impl Robustness {
         out.push(Finding {
             title: "Unmodelled servo dynamics, gusts and a fast disturbance",
             text: format!(
-                "IAE / max |offset| / TV(u) on fig2 with a second-order servo (150 rad/s, 0.7): {}. With Dryden turbulence \
-                 (3 m/s): {}. With d2 a 2 Hz sine: {}.",
+                "IAE / max |offset| / TV(u) on fig2 with a second-order servo of 150 rad/s, 0.7 in place of the 0.1 s lag \
+                 (15 times faster than the controllers' design model: a gross mismatch, not unmodelled dynamics; a limit \
+                 cycle is named where the detector finds one): {}. With Dryden turbulence (3 m/s): {}. With d2 a 2 Hz sine: {}.",
                 pair("servo-2nd-order"),
                 pair("dryden"),
                 pair("sine-d2")
