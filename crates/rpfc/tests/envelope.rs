@@ -147,8 +147,11 @@ fn margins_columns_and_heatmaps_merge_identically() {
         assert!(names.contains(&f), "{names:?}");
     }
     let csv = std::fs::read_to_string(one.join("envelope.csv")).unwrap();
-    assert!(csv.starts_with(&rpfc_sim::jobs::envelope::header(true)));
-    assert!(csv.lines().skip(1).all(|l| l.split(',').count() == 14), "{csv}");
+    let header = rpfc_sim::jobs::envelope::header(true);
+    assert!(csv.starts_with(&header));
+    let columns = header.split(',').count();
+    assert!(columns > 14, "{header}");
+    assert!(csv.lines().skip(1).all(|l| l.split(',').count() == columns), "{csv}");
     // a shard with margins does not merge with one without
     let plain = tmp.path().join("plain1");
     ok(&run(&base(&sc), &["--shard", "1/2", "--out", plain.to_str().unwrap()]));

@@ -272,15 +272,13 @@ impl Scenario {
         let name = file.name.clone().unwrap_or_else(|| default_name.to_string());
         if let Some(expected) = name_problem(&name) {
             let chars = name.chars().count();
-            return Err(c.fail(
-                "name",
-                format!(
-                    "{:?} ({chars} characters{})",
-                    crate::text::quoted(&name),
-                    if file.name.is_none() { ", from the file's name: set a `name` key" } else { "" }
-                ),
-                expected,
-            ));
+            let from_file = if file.name.is_none() { ", from the file's name: set a `name` key" } else { "" };
+            // its first 40 characters, escaped, and how many it has
+            let head: String = name.chars().take(40).collect();
+            let more = if chars > 40 { "..." } else { "" };
+            let value =
+                format!("\"{}{more}\" ({chars} characters{from_file})", crate::text::escape_controls(&head));
+            return Err(c.fail("name", value, expected));
         }
         c.label("description", &file.description, usize::MAX)?;
         let [ts_min, ts_max] = CONTROL_PERIOD_RANGE;
