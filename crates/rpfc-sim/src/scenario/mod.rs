@@ -276,8 +276,7 @@ impl Scenario {
             // its first 40 characters, escaped, and how many it has
             let head: String = name.chars().take(40).collect();
             let more = if chars > 40 { "..." } else { "" };
-            let value =
-                format!("\"{}{more}\" ({chars} characters{from_file})", crate::text::escape_controls(&head));
+            let value = format!("\"{}{more}\" ({chars} characters{from_file})", crate::text::escape_controls(&head));
             return Err(c.fail("name", value, expected));
         }
         c.label("description", &file.description, usize::MAX)?;

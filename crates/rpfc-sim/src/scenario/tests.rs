@@ -238,7 +238,10 @@ fn control_characters_never_reach_the_terminal() {
     );
     check(Scenario::from_toml("description = \"a\\tb\"", "t", "t").unwrap_err(), "description = \"a\\tb\"");
     let long = format!("name = \"{}\"", "é".repeat(201));
-    check(Scenario::from_toml(&long, "t", "t").unwrap_err(), "(201 characters): expected a name of 1 to 200 characters");
+    check(
+        Scenario::from_toml(&long, "t", "t").unwrap_err(),
+        "(201 characters): expected a name of 1 to 200 characters",
+    );
     assert!(Scenario::from_toml(&format!("name = \"{}\"", "é".repeat(200)), "t", "t").is_ok());
     // the default name from a file stem is escaped
     let dir = temp_dir("ctl");
