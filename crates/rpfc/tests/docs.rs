@@ -852,6 +852,71 @@ fn the_margins_tables_are_the_command() {
     let n = after(&text, "nonlinear loop: stable with ", 2);
     check("verify, stable delay (ms)", Some(n[0]), f(&delays[0]["value"]).map(|s| 1e3 * s));
     check("verify, unstable delay (ms)", Some(n[1]), f(&delays[1]["value"]).map(|s| 1e3 * s));
+    // --verify: the nonlinear margins, bisected
+    let nl = &v["nonlinear_margins"];
+    let n = after(&text, "On fig2, PFC + NDO, alpha = 0: delay ", 6);
+    for (i, (key, scale)) in [("delay_s", 1e3), ("gain_upper_db", 1.0), ("gain_lower_db", 1.0)].into_iter().enumerate()
+    {
+        check(&format!("nonlinear margins {key} linear"), Some(n[2 * i]), f(&nl[key]["linear"]).map(|x| scale * x));
+        check(
+            &format!("nonlinear margins {key} nonlinear"),
+            Some(n[2 * i + 1]),
+            f(&nl[key]["nonlinear"]).map(|x| scale * x),
+        );
+    }
+    // the noise prediction per unit of sensor noise
+    says(&text, "NDO at alpha = 0: ", f(&v["noise"]["by_sensor"]["alpha"]["u_rms_per_std"]).unwrap());
+    // --loop sensors: the multi-loop disk margin and each sensor alone
+    let s = margins_point(t, "sensors", "fig2", "pfc-ndo", "0", &["--loop", "sensors"]);
+    let n = after(&text, "multi-loop disk α ", 3);
+    check("multi-loop disk alpha", Some(n[0]), f(&s["disk_margin"]["alpha"]));
+    check("multi-loop disk gain", Some(n[1]), f(&s["disk_margin"]["gain_db"][1]));
+    check("multi-loop disk phase", Some(n[2]), f(&s["disk_margin"]["phase_deg"]));
+    let alone = s["loop_at_a_time"].as_array().unwrap();
+    for (i, name) in ["alpha-sensor", "q-sensor", "delta-sensor"].into_iter().enumerate() {
+        assert_eq!(alone[i]["loop"], name);
+    }
+    let n = after(&text, "deg), against ", 3);
+    for (i, d) in n.iter().enumerate() {
+        check(&format!("{} alone disk alpha", alone[i]["loop"]), Some(*d), f(&alone[i]["disk_margin"]["alpha"]));
+    }
+}
+
+/// margins.md: the sensor-latency table (one period of delay on one measurement, fig2 at
+/// alpha = 5) and the PM / omega estimates quoted after it.
+#[test]
+fn the_sensor_latency_table_is_the_command() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let doc = read("docs/margins.md");
+    let tab = table_of(&doc, &["delayed measurement", "PFC", "PFC + NDO", "SDRE", "IOL + ESO"], 3);
+    let mut printed = BTreeMap::new();
+    for r in &tab.rows {
+        let ch = r[0].as_str();
+        let file = scenario_file(t, "fig2", &format!("fig2-{ch}-delay"), &[], &format!("\n[sensor.{ch}]\ndelay = 1\n"));
+        for (c, label) in tab.header.iter().enumerate().skip(1) {
+            let out = rpfc(&["margins", "-s", &file, "-c", kind_of(label), "--alpha", "5"]);
+            check(&format!("latency {ch} {label}"), cell_num(&r[c]), printed_margin(&out, "DM (ms)").map(|n| n.value));
+            printed.insert((ch.to_string(), kind_of(label)), out);
+        }
+    }
+    let text = flat(&doc);
+    let ndo = |ch: &str| &printed[&(ch.to_string(), "pfc-ndo")];
+    let after_key = |out: &str, key: &str| {
+        let at = out.find(key).unwrap_or_else(|| panic!("rpfc margins no longer prints {key:?}"));
+        numbers(&out[at + key.len()..])[0].value
+    };
+    let n = after(&text, "leaves it 0.82 ms of margin (a phase margin of ", 2);
+    check("latency delta PM", Some(n[0]), Some(after_key(ndo("delta"), "phase margin: ")));
+    check("latency delta PM frequency", Some(n[1]), Some(after_key(ndo("delta"), " deg at ")));
+    let n = after(&text, "The classical `PM / ω` estimate is wrong here (", 2);
+    check("latency delta PM / omega", Some(n[0]), Some(after_key(ndo("delta"), "(PM / omega: ")));
+    check("latency q PM / omega", Some(n[1]), Some(after_key(ndo("q"), "(PM / omega: ")));
+    // IOL + ESO reads only alpha: a late q or fin measurement leaves its loop as it is
+    let plain = rpfc(&["margins", "-s", "fig2", "-c", "iol-eso", "--alpha", "5"]);
+    let dm = |out: &str| printed_margin(out, "DM (ms)").map(|n| n.value);
+    assert_eq!(dm(&printed[&("q".to_string(), "iol-eso")]), dm(&plain));
+    assert_eq!(dm(&printed[&("delta".to_string(), "iol-eso")]), dm(&plain));
 }
 
 /// margins.md: the worst corners of fig2's box, each value checked at the corner named
