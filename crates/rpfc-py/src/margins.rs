@@ -90,16 +90,19 @@ impl PyMargins {
 /// command `alpha` (deg, within ±90), as `rpfc margins`: the noise-free loop settled at
 /// its operating point, linearized at the plant input from the real code, its exact
 /// frequency response, gain / phase / delay / disk margins. `verify=True` also flies the
-/// nonlinear loop at 0.8x and 1.25x of each margin (`margins["verification"]`). Returns
+/// nonlinear loop at 0.8x and 1.25x of each margin (`margins["verification"]`) and bisects
+/// its own margins (`margins["nonlinear_margins"]`); `loop` is where the loop is broken
+/// (`rpfc margins --loop`: plant-input, alpha-sensor, q-sensor, delta-sensor). Returns
 /// a Margins (`.margins` dict, `.loop` for python-control). The GIL is released.
 #[pyfunction]
-#[pyo3(signature = (scenario, controller = "pfc-ndo", alpha = 0.0, verify = false))]
+#[pyo3(signature = (scenario, controller = "pfc-ndo", alpha = 0.0, verify = false, r#loop = "plant-input"))]
 pub(crate) fn margins(
     py: Python<'_>,
     scenario: Py<PyScenario>,
     controller: &str,
     alpha: f64,
     verify: bool,
+    r#loop: &str,
 ) -> PyResult<PyMargins> {
     guard(|| {
         use rpfc_sim::analysis;
@@ -111,14 +114,15 @@ pub(crate) fn margins(
             )));
         }
         let sc = &scenario.get().inner;
-        let (a, report) = py.detach(|| -> PyResult<_> {
-            let a = analysis::analyze(sc, kind, alpha).map_err(analysis_error)?;
-            let mut m = a.margins.clone();
-            if verify {
-                m.verification = Some(analysis::verify::verify(sc, &a).map_err(analysis_error)?);
-            }
-            Ok((a, m))
-        })?;
+        let at: analysis::breaks::BreakPoint = r#loop.parse().map_err(|e: String| PyValueError::new_err(e))?;
+        if at == analysis::breaks::BreakPoint::Sensors {
+            // `.loop` is a SISO state space; the 3 x 3 loop is `rpfc margins --loop sensors`'s loop.json
+            return Err(PyValueError::new_err(
+                "loop = 'sensors': expected plant-input, alpha-sensor, q-sensor or delta-sensor (the multi-loop margin is `rpfc margins --loop sensors`)",
+            ));
+        }
+        let options = rpfc_sim::jobs::margins::PointOptions { at, verify };
+        let (a, report) = py.detach(|| rpfc_sim::jobs::margins::point(sc, kind, alpha, options).map_err(analysis_error))?;
         let loop_ = match &a.linear {
             Some(l) => {
                 let ss = &l.ss;

@@ -27,11 +27,11 @@ def assert_runs_equal_csv(runs, path):
         assert len(col) == len(rows)
         for k, row in enumerate(rows):
             cell = row[j]
-            if name in ("signs", "controller"):
+            if name in ("signs", "controller", "limit_cycle_signal"):
                 assert col[k] == cell
             elif name == "run":
                 assert col.dtype == np.int64 and col[k] == int(cell)
-            elif name in ("diverged", "trim_feasible"):
+            elif name in ("diverged", "trim_feasible", "limit_cycle"):
                 assert col.dtype == np.bool_ and bool(col[k]) == (cell == "true")
             else:
                 want = math.nan if cell == "" else float(cell)

@@ -58,3 +58,20 @@ def test_infeasible_trim_and_verification():
         rpfc.margins(fig2, "pfc", alpha=91)
     with pytest.raises(ValueError, match="unknown controller"):
         rpfc.margins(fig2, "pd")
+
+
+@pytest.mark.parametrize("where", ["q-sensor", "delta-sensor"])
+def test_margins_at_a_sensor_equal_the_cli(cli, tmp_path, where):
+    m = rpfc.margins(rpfc.Scenario.preset("fig2"), "pfc-ndo", alpha=5.0, loop=where)
+    out = tmp_path / "cli"
+    run_cli(cli, "margins", "-s", "fig2", "-c", "pfc-ndo", "--alpha", "5", "--loop", where, "--out", str(out))
+    assert m.margins == json.loads((out / "margins.json").read_text())
+    assert m.margins["loop"] == where
+
+
+def test_margins_refuse_an_unknown_or_multi_loop_break():
+    fig2 = rpfc.Scenario.preset("fig2")
+    with pytest.raises(ValueError, match="sensors"):
+        rpfc.margins(fig2, "pfc-ndo", loop="sensors")
+    with pytest.raises(ValueError):
+        rpfc.margins(fig2, "pfc-ndo", loop="elevator")

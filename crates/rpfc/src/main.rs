@@ -653,19 +653,10 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
     let mut written: Vec<&str> = vec![];
     let mut unverified = false;
     let (rows, text) = if single {
-        let options = analysis::Options { at: args.at, extras: true };
-        let a = analysis::analyze_loop(&scenario, kinds[0], alphas[0], &options)?;
-        let mut m = a.margins.clone();
-        if args.verify {
-            if args.at != analysis::breaks::BreakPoint::PlantInput {
-                anyhow::bail!("--verify: the nonlinear checks perturb the plant input; use --loop plant-input");
-            }
-            let v = analysis::verify::verify(&scenario, &a)?;
-            // nothing to verify on a loop without margins (unstable, or no trim): said, exit 1
-            unverified = v.is_empty();
-            m.verification = Some(v);
-            m.nonlinear_margins = analysis::verify::bisect(&scenario, &scenario.plant(), &a)?;
-        }
+        let options = rpfc_sim::jobs::margins::PointOptions { at: args.at, verify: args.verify };
+        let (a, m) = rpfc_sim::jobs::margins::point(&scenario, kinds[0], alphas[0], options)?;
+        // nothing to verify on a loop without margins (unstable, or no trim): said, exit 1
+        unverified = m.verification.as_ref().is_some_and(Vec::is_empty);
         if let Some(staged) = &staged {
             for (name, bytes) in analysis::files::single_point_files(&a, &m)? {
                 staged.write(name, bytes)?;

@@ -163,8 +163,11 @@ class Margins:
     def save(self, dir: _PathLike, force: bool = False) -> str:
         """Write what `rpfc margins --out DIR` writes for one operating point."""
 
-def margins(scenario: Scenario, controller: str = "pfc-ndo", alpha: float = 0.0, verify: bool = False) -> Margins:
-    """The stability margins at the command alpha (deg), as `rpfc margins`."""
+def margins(
+    scenario: Scenario, controller: str = "pfc-ndo", alpha: float = 0.0, verify: bool = False, loop: str = "plant-input"
+) -> Margins:
+    """The stability margins at the command alpha (deg), as `rpfc margins` (`loop`: where
+    the loop is broken, as `--loop`: plant-input, alpha-sensor, q-sensor, delta-sensor)."""
 
 def run(scenario: Scenario, controller: str = "pfc-ndo", seed: Optional[int] = None) -> Run:
     """Fly one controller, as `rpfc run` (seed None: the scenario's)."""

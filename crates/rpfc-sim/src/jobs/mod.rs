@@ -8,5 +8,6 @@
 pub mod campaign;
 pub mod envelope;
 pub mod fly;
+pub mod margins;
 pub mod replot;
 pub mod reproduce;
