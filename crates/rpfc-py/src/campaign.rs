@@ -147,8 +147,9 @@ pub(crate) fn runs_columns<'py>(py: Python<'py>, rows: &[RunRecord]) -> PyResult
 }
 
 /// A robustness campaign, as `rpfc campaign`: Monte Carlo over the scenario's uncertainty
-/// box (`samples` runs, default 1000, uniform or "normal" = truncated normal), or with
-/// `corners=True` its 256 corners and centre. Every run flies every controller (None: all
+/// box (`samples` runs, uniform or "normal" = truncated normal), or with `corners=True`
+/// its 256 corners and centre: one of the two is required, as `--samples` or `--corners`
+/// is for the CLI. Every run flies every controller (None: all
 /// four) with the same noise. `seed`: None is the scenario's seed. `threads`: worker
 /// threads (None: all cores); results never depend on it. `equal_noise`: give IOL + ESO
 /// the others' noise. The GIL is released; Ctrl-C stops it (KeyboardInterrupt) within
@@ -178,11 +179,13 @@ pub(crate) fn campaign(
                 )))
             }
         };
-        let mode = match (corners, samples) {
-            (true, Some(_)) => return Err(PyValueError::new_err("samples: not with corners=True (257 runs)")),
-            (true, None) => Mode::Corners,
-            (false, n) => Mode::MonteCarlo { samples: n.unwrap_or(1000), distribution },
-        };
+        // the CLI's rule (one library function): samples or corners, exactly one
+        let mode = Mode::chosen(samples, corners, distribution).map_err(|e| match e {
+            ModeChoice::Neither => PyValueError::new_err(
+                "samples = None: give samples=N (N Monte Carlo samples, e.g. 1000) or corners=True (the 257 corners and centre)",
+            ),
+            ModeChoice::Both => PyValueError::new_err("samples: not with corners=True (257 runs)"),
+        })?;
         if let Some(t) = threads {
             if !(1..=1024).contains(&t) {
                 return Err(PyValueError::new_err(format!("threads = {t}: expected 1 to 1024 (or None: all cores)")));

@@ -26,7 +26,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use rpfc_sim::batch::BatchError;
 use rpfc_sim::controllers::{AnyController, ControllerKind};
 use rpfc_sim::jobs::campaign::records::RunRecord;
-use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
+use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode, ModeChoice};
 use rpfc_sim::jobs::campaign::Campaign as SimCampaign;
 use rpfc_sim::jobs::fly;
 use rpfc_sim::jobs::reproduce::{self as sim_reproduce, html, ReportError};

@@ -78,6 +78,9 @@ def test_bad_settings():
     fig4 = rpfc.Scenario.preset("fig4")
     with pytest.raises(ValueError, match="corners"):
         rpfc.campaign(fig4, samples=10, corners=True)
+    # as the CLI requires --samples or --corners: no silent 1000-run default
+    with pytest.raises(ValueError, match=r"samples = None: give samples=N .* or corners=True"):
+        rpfc.campaign(fig4)
     with pytest.raises(ValueError, match="--samples = 0: expected between 1 and 10000000"):
         rpfc.campaign(fig4, samples=0)
     with pytest.raises(ValueError, match="threads = 0"):

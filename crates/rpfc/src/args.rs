@@ -92,10 +92,14 @@ pub(crate) enum Command {
         /// Only this time window, `t0:t1` (s), e.g. `1.5:4`.
         #[arg(long)]
         window: Option<String>,
-        /// Write this one file (`.svg` or `.png`; it must not exist) instead of
-        /// DIR/figure.svg and DIR/figure.png (which are added to DIR's list of files).
+        /// Write this one file (`.svg` or `.png`) instead of DIR/figure.svg and
+        /// DIR/figure.png (which are added to DIR's list of files). An existing file is
+        /// replaced only with --force and only when rpfc wrote it.
         #[arg(long, short)]
         out: Option<PathBuf>,
+        /// Replace the --out file when it is a figure rpfc wrote (never another file).
+        #[arg(long, requires = "out")]
+        force: bool,
     },
     /// The airframe at a Mach number and altitude of the ICAO standard atmosphere: air
     /// data, speed, dynamic pressure, eq (2)'s coefficients, trim and open-loop poles.
@@ -154,10 +158,10 @@ pub(crate) struct CampaignArgs {
     /// A preset name or a scenario TOML file; its uncertainties and disturbances are the bounds.
     #[arg(long, short, required = true, value_parser = ScenarioArg)]
     pub(crate) scenario: Option<String>,
-    /// Monte Carlo samples (runs per controller).
-    #[arg(long, default_value_t = 1000, conflicts_with = "corners")]
-    pub(crate) samples: usize,
-    /// Run the 2^8 = 256 corners of the uncertainty box and its centre instead.
+    /// Monte Carlo samples (runs per controller), e.g. 1000; this or --corners is required.
+    #[arg(long)]
+    pub(crate) samples: Option<usize>,
+    /// Run the 2^8 = 256 corners of the uncertainty box and its centre instead of samples.
     #[arg(long)]
     pub(crate) corners: bool,
     /// Distribution of the Monte Carlo samples.

@@ -58,7 +58,7 @@ use rpfc_sim::controllers::ControllerKind;
 use rpfc_sim::jobs::campaign::manifest::Manifest;
 use rpfc_sim::jobs::campaign::merge::Shards;
 use rpfc_sim::jobs::campaign::requirements::{check_requirements, Requirement};
-use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
+use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode, ModeChoice};
 use rpfc_sim::jobs::campaign::stats::{summary_markdown, Summary};
 use rpfc_sim::jobs::campaign::{self, Campaign};
 use rpfc_sim::jobs::{fly, reproduce};
@@ -188,7 +188,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Timing { scenario, controllers, repeats } => {
             cmd_timing(&scenario, &kinds(&controllers), repeats as usize)
         }
-        Command::Plot { dir, window, out } => cmd_plot(&dir, window.as_deref(), out.as_deref()),
+        Command::Plot { dir, window, out, force } => cmd_plot(&dir, window.as_deref(), out.as_deref(), force),
         Command::FlightCondition { mach, altitude, alpha, json } => cmd_flight_condition(mach, altitude, alpha, json),
         Command::Margins(args) => cmd_margins(args),
         Command::Scenarios { action } => cmd_scenarios(action.unwrap_or(ScenariosAction::List)),
@@ -315,15 +315,16 @@ fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
         args.scenario.as_deref().ok_or_else(|| anyhow::anyhow!("--scenario is required (a preset or a TOML file)"))?;
     let out = args.out.as_ref().ok_or_else(|| anyhow::anyhow!("--out is required"))?;
     let scenario = load(spec, args.equal_noise)?;
-    let mode = if args.corners {
-        Mode::Corners
-    } else {
-        let distribution = match args.distribution {
-            DistributionArg::Uniform => Distribution::Uniform,
-            DistributionArg::Normal => Distribution::TruncatedNormal,
-        };
-        Mode::MonteCarlo { samples: args.samples, distribution }
+    let distribution = match args.distribution {
+        DistributionArg::Uniform => Distribution::Uniform,
+        DistributionArg::Normal => Distribution::TruncatedNormal,
     };
+    let mode = Mode::chosen(args.samples, args.corners, distribution).map_err(|e| match e {
+        ModeChoice::Neither => anyhow::anyhow!(
+            "--samples N or --corners is required: N Monte Carlo samples (e.g. --samples 1000) or the 257 corners and centre"
+        ),
+        ModeChoice::Both => anyhow::anyhow!("--samples {}: not with --corners (257 runs)", args.samples.unwrap_or(0)),
+    })?;
     let kinds = kinds(&args.controllers);
     let c = Campaign {
         seed: args.seed.unwrap_or(scenario.seed),
@@ -589,7 +590,12 @@ fn cmd_show_run(dir: &std::path::Path, run: usize) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn cmd_plot(dir: &std::path::Path, window: Option<&str>, out: Option<&std::path::Path>) -> Result<ExitCode> {
+fn cmd_plot(
+    dir: &std::path::Path,
+    window: Option<&str>,
+    out: Option<&std::path::Path>,
+    force: bool,
+) -> Result<ExitCode> {
     use rpfc_sim::{jobs::replot, plot};
     let window = window.map(replot::parse_window).transpose()?;
     let traces = replot::load(dir, window)?;
@@ -608,7 +614,7 @@ fn cmd_plot(dir: &std::path::Path, window: Option<&str>, out: Option<&std::path:
                 Some("png") => plot::figure_png(&input)?,
                 _ => anyhow::bail!("--out {}: expected a file name ending in .svg or .png", output::shown(file)),
             };
-            output::write_new_file(file, &bytes)?;
+            output::write_new_file(file, &bytes, force)?;
             committed();
             outln!("wrote {}", output::shown(file));
         }

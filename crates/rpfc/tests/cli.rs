@@ -365,7 +365,7 @@ fn corner_campaign_and_requirements() {
     assert!(out2.join("summary.json").is_file());
     // a malformed requirement is a usage error (exit 2)
     let st = rpfc()
-        .args(["campaign", "-s", "fig2", "--require", "pfc.bogus < 1", "-o"])
+        .args(["campaign", "-s", "fig2", "--samples", "2", "--require", "pfc.bogus < 1", "-o"])
         .arg(dir.join("x"))
         .output()
         .unwrap();
@@ -410,12 +410,25 @@ fn malformed_scenarios_through_the_binary_leave_nothing() {
         assert_eq!(st.status.code(), Some(2), "{args:?}");
         assert!(String::from_utf8_lossy(&st.stderr).starts_with("error:"), "{args:?}");
     }
+    // a campaign names its runs: --samples N or --corners, exactly one (as Python's)
+    let st = rpfc().args(["campaign", "-s", "fig2", "-o"]).arg(dir.join("y")).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    let msg = String::from_utf8_lossy(&st.stderr);
+    assert!(msg.contains("--samples N or --corners is required") && msg.lines().count() == 1, "{msg}");
+    let st = rpfc()
+        .args(["campaign", "-s", "fig2", "--samples", "3", "--corners", "-o"])
+        .arg(dir.join("y"))
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("not with --corners"));
+    assert!(!dir.join("y").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// `rpfc plot DIR` redraws a run or compare output from its CSV files: into DIR (the
 /// files join its list, so `--force` still replaces the whole output), or into one new
-/// file; an existing file is never replaced.
+/// file; a figure rpfc wrote there is replaced only with `--force`, another file never.
 #[test]
 fn plot_redraws_from_the_csv_files() {
     let dir = temp_dir("plot");
@@ -436,9 +449,17 @@ fn plot_redraws_from_the_csv_files() {
     let st = rpfc().arg("plot").arg(&c).args(["--window", "1.5:4", "--out"]).arg(&zoom).output().unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     assert_eq!(&std::fs::read(&zoom).unwrap()[..4], b"\x89PNG");
-    // plot recognises its own (sealed) figure and replaces it
+    // plot recognises its own (sealed) figure: refused without --force (the message says
+    // so), replaced with it
+    let before = std::fs::read(&zoom).unwrap();
     let st = rpfc().arg("plot").arg(&c).arg("--out").arg(&zoom).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    let msg = String::from_utf8_lossy(&st.stderr);
+    assert!(msg.contains("is a figure rpfc wrote earlier: use --force to replace it"), "{msg}");
+    assert_eq!(std::fs::read(&zoom).unwrap(), before);
+    let st = rpfc().arg("plot").arg(&c).arg("--out").arg(&zoom).arg("--force").output().unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert_ne!(std::fs::read(&zoom).unwrap(), before, "the whole trace, not the window: a new figure");
     // a run output too; a damaged trace names its file and line
     let r = dir.join("r");
     assert!(rpfc().args(["run", "-s", "fig2", "-c", "sdre", "-o"]).arg(&r).status().unwrap().success());

@@ -258,8 +258,8 @@ fn a_full_stdout_after_the_output_is_written() {
 }
 
 /// Item 17: `plot --out` inside an output is recorded in its marker; a figure rpfc wrote
-/// is replaced by the next `plot --out`, an edited one is not; a missing metrics.json is
-/// named.
+/// is replaced by the next `plot --out --force` (refused without it), an edited one
+/// never; a missing metrics.json is named.
 #[test]
 fn plot_records_and_recognises_its_figures() {
     let s = Scratch::new();
@@ -267,12 +267,18 @@ fn plot_records_and_recognises_its_figures() {
     ok(&s.run(&["plot", "d", "--out", "d/new.svg"]));
     ok(&s.run(&["run", "-s", "fig2", "-c", "pfc", "--out", "d", "--force"]));
     assert!(!s.p("d/new.svg").exists());
-    for _ in 0..2 {
-        ok(&s.run(&["plot", "d", "--out", "fig.svg"]));
-        ok(&s.run(&["plot", "d", "--out", "fig.png"]));
+    ok(&s.run(&["plot", "d", "--out", "d/new.svg"]));
+    refused(&s.run(&["plot", "d", "--out", "d/new.svg"]), "use --force to replace it");
+    ok(&s.run(&["plot", "d", "--out", "d/new.svg", "--force"]));
+    ok(&s.run(&["plot", "d", "--out", "fig.svg"]));
+    ok(&s.run(&["plot", "d", "--out", "fig.png"]));
+    for f in ["fig.svg", "fig.png"] {
+        refused(&s.run(&["plot", "d", "--out", f]), "is a figure rpfc wrote earlier: use --force to replace it");
+        ok(&s.run(&["plot", "d", "--out", f, "--force"]));
     }
     fs::write(s.p("fig.svg"), "<svg>edited</svg>").unwrap();
     refused(&s.run(&["plot", "d", "--out", "fig.svg"]), "not a figure rpfc wrote");
+    refused(&s.run(&["plot", "d", "--out", "fig.svg", "--force"]), "not a figure rpfc wrote");
     assert_eq!(fs::read_to_string(s.p("fig.svg")).unwrap(), "<svg>edited</svg>");
     ok(&s.run(&["run", "-s", "fig2", "-c", "pfc", "--out", "e"]));
     fs::remove_file(s.p("e/metrics.json")).unwrap();

@@ -5,7 +5,8 @@
 //!
 //! Runs when `sbatch` reaches a cluster (`.ci/slurm-up.sh` starts a single-node one);
 //! with `RPFC_REQUIRE_SLURM=1` (set by `.ci/run`) a missing or broken Slurm fails the
-//! test; without it the test says that it skipped.
+//! test; without it the test prints a `skipped: no Slurm controller ...` line (past the
+//! harness's output capture) after at most half a second and passes.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -15,12 +16,78 @@ fn rpfc() -> Command {
     Command::new(env!("CARGO_BIN_EXE_rpfc"))
 }
 
-/// Whether Slurm is usable here: `sinfo` answers and shows a node that can run jobs.
-fn slurm_usable() -> Result<(), String> {
-    let o = Command::new("sinfo")
+/// The controller's address from the Slurm configuration (`$SLURM_CONF`, else
+/// `/etc/slurm/slurm.conf` or `/etc/slurm-llnl/slurm.conf`): `SlurmctldHost=name(addr)`
+/// (or the older `ControlMachine`) and `SlurmctldPort` (default 6817). `None` when no
+/// configuration names one (a configless node: `sinfo` itself decides, within the
+/// deadline).
+fn controller_address() -> Option<(String, u16)> {
+    let files = std::env::var("SLURM_CONF")
+        .map(|f| vec![f])
+        .unwrap_or_else(|_| vec!["/etc/slurm/slurm.conf".into(), "/etc/slurm-llnl/slurm.conf".into()]);
+    let text = files.iter().find_map(|f| std::fs::read_to_string(f).ok())?;
+    let mut host = None;
+    let mut port = 6817u16;
+    for line in text.lines().map(|l| l.split('#').next().unwrap_or("").trim()) {
+        let Some((k, v)) = line.split_once('=') else { continue };
+        let v = v.trim();
+        match k.trim().to_ascii_lowercase().as_str() {
+            // the first SlurmctldHost is the primary; `name(addr)` gives the address
+            "slurmctldhost" | "controlmachine" if host.is_none() => {
+                let addr = match v.split_once('(') {
+                    Some((_, a)) => a.trim_end_matches(')').to_string(),
+                    None => v.to_string(),
+                };
+                host = Some(addr);
+            }
+            // `6817` or a range `6817-6818`
+            "slurmctldport" => port = v.split('-').next().and_then(|p| p.trim().parse().ok()).unwrap_or(port),
+            _ => {}
+        }
+    }
+    Some((host?, port))
+}
+
+/// Whether Slurm is usable here, decided within `deadline`: the tools are on PATH, the
+/// controller's port accepts a connection (a refused or unroutable controller is known at
+/// once, instead of `sinfo`'s own retries of about 9 s), and `sinfo` answers in time with
+/// a node that can run jobs.
+fn slurm_usable(deadline: Duration) -> Result<(), String> {
+    let start = Instant::now();
+    for tool in ["sinfo", "sbatch", "scontrol"] {
+        let found = std::env::var_os("PATH").is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(tool).is_file()));
+        if !found {
+            return Err(format!("no Slurm controller: `{tool}` is not on PATH"));
+        }
+    }
+    if let Some((host, port)) = controller_address() {
+        use std::net::ToSocketAddrs;
+        let addrs: Vec<_> = (host.as_str(), port).to_socket_addrs().map(|a| a.collect()).unwrap_or_default();
+        let reached = addrs
+            .iter()
+            .any(|a| std::net::TcpStream::connect_timeout(a, deadline.min(Duration::from_millis(300))).is_ok());
+        if !reached {
+            return Err(format!("no Slurm controller: nothing listens at {host}:{port} (SlurmctldHost of slurm.conf)"));
+        }
+    }
+    let mut child = Command::new("sinfo")
         .args(["-h", "-N", "-o", "%T"])
-        .output()
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
         .map_err(|e| format!("sinfo cannot be run: {e}"))?;
+    loop {
+        if child.try_wait().map_err(|e| e.to_string())?.is_some() {
+            break;
+        }
+        if start.elapsed() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(format!("no Slurm controller: sinfo did not answer within {} ms", deadline.as_millis()));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let o = child.wait_with_output().map_err(|e| e.to_string())?;
     let states = String::from_utf8_lossy(&o.stdout).to_string();
     if !o.status.success() {
         return Err(format!("sinfo failed: {}", String::from_utf8_lossy(&o.stderr).trim()));
@@ -29,7 +96,6 @@ fn slurm_usable() -> Result<(), String> {
     {
         return Err(format!("no node is up (sinfo: {:?})", states.trim()));
     }
-    Command::new("sbatch").arg("--version").output().map_err(|e| format!("sbatch cannot be run: {e}"))?;
     Ok(())
 }
 
@@ -97,11 +163,19 @@ fn through_slurm(tmp: &Path, name: &str, args: &[String]) -> PathBuf {
 
 #[test]
 fn campaign_and_envelope_through_slurm_equal_one_machine() {
-    if let Err(why) = slurm_usable() {
+    // CI (RPFC_REQUIRE_SLURM=1) gives a controller that has just started time to answer;
+    // a local run without one knows within half a second
+    let deadline = if required() { Duration::from_secs(60) } else { Duration::from_millis(500) };
+    if let Err(why) = slurm_usable(deadline) {
         if required() {
             panic!("RPFC_REQUIRE_SLURM=1 but Slurm is not usable: {why}");
         }
-        eprintln!("skipped: Slurm is not usable here ({why}); .ci/slurm-up.sh starts a single-node cluster");
+        // written past the test harness's capture, so that the skip shows in a passing run
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
+            "skipped: {why} (set RPFC_REQUIRE_SLURM=1 to require it; .ci/slurm-up.sh starts a single-node cluster)"
+        );
         return;
     }
     let tmp = tempfile::tempdir().unwrap();

@@ -184,8 +184,9 @@ def campaign(
     distribution: str = "uniform",
     equal_noise: bool = False,
 ) -> Campaign:
-    """A robustness campaign, as `rpfc campaign` (samples None: 1000; corners: 257 runs);
-    Ctrl-C stops it with KeyboardInterrupt."""
+    """A robustness campaign, as `rpfc campaign`: `samples` Monte Carlo runs or `corners`
+    (257 runs), exactly one (as `--samples` / `--corners`); Ctrl-C stops it with
+    KeyboardInterrupt."""
 
 def reproduce(out: _PathLike = "report", seed: Optional[int] = None, force: bool = False) -> Dict[str, Any]:
     """The paper's Section 4, as `rpfc reproduce --out OUT`: {"out", "passed", "claims"}."""

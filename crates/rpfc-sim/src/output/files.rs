@@ -23,6 +23,12 @@ use super::*;
 /// ([`permit`]). The files and the marker are moved into place as a
 /// [`StagedDir::commit_adding`] does.
 pub fn add_files(dir: &Path, files: &[(&str, &[u8])]) -> Result<(), OutputError> {
+    add_files_to(dir, files, true)
+}
+
+/// [`add_files`]; with `replace` false a file that exists already (one the output proves,
+/// else the output's own check refuses first) is refused with [`OutputError::Replace`].
+fn add_files_to(dir: &Path, files: &[(&str, &[u8])], replace: bool) -> Result<(), OutputError> {
     let path = resolve(dir)?;
     let root = path.ancestors().take(4).find(|a| fs::symlink_metadata(a.join(MARKER)).is_ok()).unwrap_or(&path);
     let prefix = path.strip_prefix(root).map(Path::to_path_buf).unwrap_or_default();
@@ -33,6 +39,10 @@ pub fn add_files(dir: &Path, files: &[(&str, &[u8])]) -> Result<(), OutputError>
             && matches!(Path::new(name).components().next(), Some(std::path::Component::Normal(_)));
         if !ok {
             return Err(OutputError::Refused { path: escape_controls(name), reason: "not a plain file name" });
+        }
+        let existing = root.join(&prefix).join(name);
+        if !replace && fs::symlink_metadata(&existing).is_ok() {
+            return Err(OutputError::Replace(shown(&dir.join(name))));
         }
         staged.write(prefix.join(name), bytes)?;
     }
@@ -103,9 +113,12 @@ fn crc32(bytes: &[u8]) -> u32 {
 /// Write a single figure file atomically (a temporary directory beside it, then a
 /// rename). A file inside an rpfc output (the nearest ancestor with a marker, at most
 /// three levels up) is added to that output ([`add_files`]: its marker lists it).
-/// Elsewhere the figure is sealed (`seal`); an existing file is replaced only when it
-/// is a sealed rpfc figure, unchanged (any other file, whoever wrote it, is refused).
-pub fn write_new_file(file: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+/// Elsewhere the figure is sealed (`seal`). An existing file is replaced only with
+/// `force` and only when rpfc wrote it: a sealed rpfc figure, unchanged, or a file its
+/// output lists and proves. Without `force` such a file is refused with
+/// [`OutputError::Replace`]; any other file, whoever wrote it, is refused
+/// ([`OutputError::Exists`], or the output's own refusal) with or without `force`.
+pub fn write_new_file(file: &Path, bytes: &[u8], force: bool) -> Result<(), OutputError> {
     let given = shown(file);
     let name = file.file_name().ok_or_else(|| refused(file, "not a file name"))?;
     let parent = match file.parent() {
@@ -114,7 +127,10 @@ pub fn write_new_file(file: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     };
     let parent = fs::canonicalize(&parent).map_err(io_err(&parent))?;
     if parent.ancestors().take(4).any(|a| fs::symlink_metadata(a.join(MARKER)).is_ok()) {
-        return add_files(&parent, &[(&name.to_string_lossy(), bytes)]);
+        return add_files_to(&parent, &[(&name.to_string_lossy(), bytes)], force).map_err(|e| match e {
+            OutputError::Replace(_) => OutputError::Replace(given),
+            e => e,
+        });
     }
     let target = parent.join(name);
     let exists = match fs::symlink_metadata(&target) {
@@ -122,6 +138,9 @@ pub fn write_new_file(file: &Path, bytes: &[u8]) -> Result<(), OutputError> {
             let old = crate::de::read_regular(&target, 1 << 30).map_err(|_| OutputError::Exists(given.clone()))?;
             if !is_sealed(&old) {
                 return Err(OutputError::Exists(given));
+            }
+            if !force {
+                return Err(OutputError::Replace(given));
             }
             true
         }

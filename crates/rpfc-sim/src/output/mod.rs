@@ -161,6 +161,9 @@ pub enum OutputError {
     /// A single output file that exists already.
     #[error("{0} exists and is not a figure rpfc wrote (or was changed since): rpfc does not replace it (remove it, or choose another name)")]
     Exists(String),
+    /// A single output file that rpfc wrote earlier, and replacing was not asked for.
+    #[error("{0} is a figure rpfc wrote earlier: use --force to replace it")]
+    Replace(String),
     /// The target changed while this run was writing.
     #[error("output directory {0} was created or changed by another process while this run was writing; nothing was written")]
     Raced(String),

@@ -128,20 +128,40 @@ fn figures_and_files_added_to_an_own_output() {
     assert!(add_files(&out, &[("../escape.svg", b"x")]).is_err());
     // a sealed figure outside any output: replaced by the next one; anything else refused
     let f = d.path().join("fig.svg");
-    write_new_file(&f, b"<svg>1</svg>").unwrap();
+    write_new_file(&f, b"<svg>1</svg>", false).unwrap();
     assert!(files::is_sealed(&fs::read(&f).unwrap()));
-    write_new_file(&f, b"<svg>2</svg>").unwrap();
+    // rpfc's own figure: refused without force (naming --force), replaced with it
+    let e = write_new_file(&f, b"<svg>2</svg>", false).unwrap_err();
+    assert!(matches!(e, OutputError::Replace(_)) && e.to_string().contains("--force"), "{e}");
+    assert!(fs::read_to_string(&f).unwrap().starts_with("<svg>1</svg>"));
+    write_new_file(&f, b"<svg>2</svg>", true).unwrap();
     assert!(fs::read_to_string(&f).unwrap().starts_with("<svg>2</svg>"));
     fs::write(&f, "<svg>mine</svg>").unwrap();
-    assert!(matches!(write_new_file(&f, b"<svg>3</svg>"), Err(OutputError::Exists(_))));
+    for force in [false, true] {
+        assert!(matches!(write_new_file(&f, b"<svg>3</svg>", force), Err(OutputError::Exists(_))));
+    }
     assert_eq!(fs::read_to_string(&f).unwrap(), "<svg>mine</svg>");
     let png = crate::plot::encode_png(&[255u8; 3 * 4], 2, 2).unwrap();
     let sealed = files::seal(&png, true);
     assert!(files::is_sealed(&sealed) && !files::is_sealed(&png));
     png::Decoder::new(std::io::Cursor::new(&sealed)).read_info().unwrap();
     // a file inside an output is added to its marker
-    write_new_file(&out.join("new.svg"), b"<svg/>").unwrap();
+    write_new_file(&out.join("new.svg"), b"<svg/>", false).unwrap();
     assert!(marker::Marker::read(&out).unwrap().files.iter().any(|e| e.path == "new.svg"));
+    // ... and replaced there only with force
+    assert!(matches!(write_new_file(&out.join("new.svg"), b"<svg>2</svg>", false), Err(OutputError::Replace(_))));
+    assert_eq!(fs::read_to_string(out.join("new.svg")).unwrap(), "<svg/>");
+    write_new_file(&out.join("new.svg"), b"<svg>2</svg>", true).unwrap();
+    assert_eq!(fs::read_to_string(out.join("new.svg")).unwrap(), "<svg>2</svg>");
+    // a file the output does not list is refused, with or without force
+    fs::write(out.join("stray.svg"), "x").unwrap();
+    for force in [false, true] {
+        assert!(matches!(
+            write_new_file(&out.join("stray.svg"), b"<svg/>", force),
+            Err(OutputError::ForeignInOwn { .. })
+        ));
+    }
+    fs::remove_file(out.join("stray.svg")).unwrap();
 }
 
 #[test]

@@ -129,6 +129,13 @@ pub(super) fn parse_error(text: &str, origin: &str, e: &toml::de::Error) -> Scen
     let message = match e.span() {
         Some(span) => {
             let (line, column) = line_column(text, span.start);
+            if let Some(said) = field_at(text, span.start).and_then(|f| malformed_value(text, span.start, &f, &message))
+            {
+                return ScenarioError::Parse {
+                    origin: origin.to_string(),
+                    message: format!("line {line}, column {column}: {said}"),
+                };
+            }
             match field_at(text, span.start) {
                 // a value of the wrong type: name the field (unless the message does)
                 Some(field) if message.starts_with("invalid") && !message.contains(&field) => {
@@ -140,6 +147,49 @@ pub(super) fn parse_error(text: &str, origin: &str, e: &toml::de::Error) -> Scen
         None => message,
     };
     ScenarioError::Parse { origin: origin.to_string(), message }
+}
+
+/// What a malformed value (a syntax error inside `key = value`) was expected to be, in
+/// words: `pfc.rise_time: `0.3.1` is not a number (expected a number such as 0.3, 2,
+/// -1.5 or 1e-3)`. `None` when the parser's message is not about the value's spelling.
+fn malformed_value(text: &str, offset: usize, field: &str, message: &str) -> Option<String> {
+    let offset = offset.min(text.len());
+    let start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[start..].lines().next().unwrap_or("");
+    let value = line.split_once('=')?.1;
+    // the value up to a comment (a malformed number holds no `#`)
+    let value = value.split('#').next().unwrap_or("").trim();
+    const NUMBER: &str = "expected a number such as 0.3, 2, -1.5 or 1e-3";
+    let number_syntax = [
+        "invalid float",
+        "invalid exponent",
+        "invalid fraction",
+        "invalid mantissa",
+        "invalid hexadecimal",
+        "invalid octal",
+        "invalid binary",
+        "invalid integer",
+        "`_` may only go between digits",
+        "unexpected leading zero",
+    ];
+    let shown = clip(&escape_controls(value), MAX_VALUE_CHARS);
+    if value.is_empty() {
+        return Some(format!(
+            "{field}: no value after `=` (expected a number, a string in quotes, true or false, or an array)"
+        ));
+    }
+    if number_syntax.iter().any(|p| message.starts_with(p)) {
+        return Some(format!("{field}: `{shown}` is not a number ({NUMBER})"));
+    }
+    if message.starts_with("invalid boolean") || message.starts_with("string values must be quoted") {
+        let numberish = value.starts_with(|c: char| c.is_ascii_digit() || matches!(c, '+' | '-' | '.'));
+        return Some(if numberish {
+            format!("{field}: `{shown}` is not a number ({NUMBER}; units are not written, a string goes in quotes)")
+        } else {
+            format!("{field}: `{shown}` is not a value (expected a number, true or false, or a string in quotes: \"{shown}\")")
+        });
+    }
+    None
 }
 
 /// serde's Rust type names in words (`expected f64` -> `expected a number`).

@@ -86,8 +86,21 @@ fn parse_errors_are_one_line_with_line_and_column() {
     let e = Scenario::from_toml("duration = 10.0\n\ncontrol_period = \n", "my.toml", "t").unwrap_err();
     assert_eq!(
         e.to_string(),
-        "scenario my.toml: line 3, column 18: string values must be quoted, expected literal string"
+        "scenario my.toml: line 3, column 18: control_period: no value after `=` (expected a number, a string in quotes, true or false, or an array)"
     );
+    // a malformed value says what was expected, naming the field
+    for (text, said) in [
+        ("[pfc]\nrise_time = 0.3.1", "line 2, column 16: pfc.rise_time: `0.3.1` is not a number (expected a number such as 0.3, 2, -1.5 or 1e-3)"),
+        ("duration = 1e # s", "line 1, column 14: duration: `1e` is not a number (expected a number such as 0.3, 2, -1.5 or 1e-3)"),
+        ("duration = .5", "line 1, column 12: duration: `.5` is not a number (expected a number such as 0.3, 2, -1.5 or 1e-3)"),
+        ("duration = 00.5", "line 1, column 12: duration: `00.5` is not a number (expected a number such as 0.3, 2, -1.5 or 1e-3)"),
+        ("duration = 4s", "line 1, column 12: duration: `4s` is not a number (expected a number such as 0.3, 2, -1.5 or 1e-3; units are not written, a string goes in quotes)"),
+        ("name = fast", "line 1, column 8: name: `fast` is not a value (expected a number, true or false, or a string in quotes: \"fast\")"),
+        ("name = Fig 9", "line 1, column 8: name: `Fig 9` is not a value (expected a number, true or false, or a string in quotes: \"Fig 9\")"),
+    ] {
+        let e = Scenario::from_toml(text, "my.toml", "t").unwrap_err().to_string();
+        assert_eq!(e, format!("scenario my.toml: {said}"), "{text}");
+    }
     // columns count characters, not bytes
     let e = Scenario::from_toml("description = \"é\" durée = 1", "my.toml", "t").unwrap_err();
     assert!(e.to_string().starts_with("scenario my.toml: line 1, column 19: "), "{e}");
@@ -234,11 +247,11 @@ fn control_characters_never_reach_the_terminal() {
     // names and descriptions with control characters are refused, long names too
     check(
         Scenario::from_toml("name = \"a\\u001bb\"", "t", "t").unwrap_err(),
-        "name = \"a\\u{1b}b\": expected text without control characters",
+        "(3 characters): expected a name without control, bidirectional or invisible characters",
     );
     check(Scenario::from_toml("description = \"a\\tb\"", "t", "t").unwrap_err(), "description = \"a\\tb\"");
     let long = format!("name = \"{}\"", "é".repeat(201));
-    check(Scenario::from_toml(&long, "t", "t").unwrap_err(), "(201 characters): expected at most 200 characters");
+    check(Scenario::from_toml(&long, "t", "t").unwrap_err(), ": expected a name of 1 to 200 characters");
     assert!(Scenario::from_toml(&format!("name = \"{}\"", "é".repeat(200)), "t", "t").is_ok());
     // the default name from a file stem is escaped
     let dir = temp_dir("ctl");

@@ -73,7 +73,29 @@ impl TryFrom<ModeFile> for Mode {
     }
 }
 
+/// Why [`Mode::chosen`] refused: a campaign names its runs, Monte Carlo samples or the
+/// corners, exactly one (no silent default: 1000 runs of four controllers is not a
+/// choice to make for the user).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModeChoice {
+    /// Neither samples nor corners.
+    Neither,
+    /// Both samples and corners.
+    Both,
+}
+
 impl Mode {
+    /// The mode a front end asked for (`--samples N` / `samples=N`, `--corners` /
+    /// `corners=True`): the one rule of the CLI and Python, exactly one of the two.
+    pub fn chosen(samples: Option<usize>, corners: bool, distribution: Distribution) -> Result<Mode, ModeChoice> {
+        match (samples, corners) {
+            (Some(samples), false) => Ok(Mode::MonteCarlo { samples, distribution }),
+            (None, true) => Ok(Mode::Corners),
+            (None, false) => Err(ModeChoice::Neither),
+            (Some(_), true) => Err(ModeChoice::Both),
+        }
+    }
+
     /// Total number of runs (per controller).
     pub fn total(&self) -> usize {
         self.total_with(0)
@@ -186,6 +208,15 @@ pub fn sample_varied(seed: u64, mode: Mode, b: &[f64; 8], plan: &VaryPlan, i: us
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_mode_is_chosen_explicitly() {
+        let u = Distribution::Uniform;
+        assert_eq!(Mode::chosen(Some(7), false, u), Ok(Mode::MonteCarlo { samples: 7, distribution: u }));
+        assert_eq!(Mode::chosen(None, true, u), Ok(Mode::Corners));
+        assert_eq!(Mode::chosen(None, false, u), Err(ModeChoice::Neither));
+        assert_eq!(Mode::chosen(Some(7), true, u), Err(ModeChoice::Both));
+    }
 
     #[test]
     fn mode_json_is_strict() {
