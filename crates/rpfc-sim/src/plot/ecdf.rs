@@ -7,8 +7,8 @@ use plotters::prelude::*;
 
 use crate::controllers::ControllerKind;
 use crate::plot::{
-    axes_with, color, draw_curve, draw_legend, encode_png, err, finite_range, panel_axes, register_fonts, simplify,
-    tick_label, Chart, PlotError, FONT,
+    axes_with, color, draw_curve, draw_legend_clear, encode_png, err, finite_range, panel_axes, register_fonts,
+    simplify, tick_label, Chart, PlotError, FONT,
 };
 
 /// One panel of empirical distribution functions: per controller, the values.
@@ -92,6 +92,7 @@ where
         } else {
             panel_axes(area, &panel.title, x0..x1, 0.0..1.02, &x_label, "fraction of runs <= x")?
         };
+        let mut drawn: Vec<(Vec<(f64, f64)>, String)> = Vec::new();
         for (kind, values) in &panel.series {
             let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).map(map).collect();
             if v.is_empty() {
@@ -106,16 +107,14 @@ where
             }
             let sx = 700.0 / (x1 - x0);
             let pts = simplify(&pts, sx, 500.0, 0.25);
-            draw_curve(
-                &mut chart,
-                &pts,
-                color(*kind),
-                false,
-                native_width,
-                &format!("{} ({} runs)", kind.label(), v.len()),
-            )?;
+            let label = format!("{} ({} runs)", kind.label(), v.len());
+            draw_curve(&mut chart, &pts, color(*kind), false, native_width, &label)?;
+            drawn.push((pts, label));
         }
-        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
+        // where the legend covers no curve (ECDFs leave the upper left or lower right free)
+        let curves: Vec<&[(f64, f64)]> = drawn.iter().map(|(p, _)| p.as_slice()).collect();
+        let labels: Vec<&str> = drawn.iter().map(|(_, l)| l.as_str()).collect();
+        draw_legend_clear(&mut chart, &curves, &labels)?;
     }
     root.present().map_err(err)?;
     Ok(())

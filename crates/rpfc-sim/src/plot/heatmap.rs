@@ -1,7 +1,9 @@
 //! Heatmaps of a flight envelope (`rpfc envelope`): one figure per metric, one panel per
 //! controller, Mach on x and altitude on y, each grid point a cell coloured by the
-//! metric's value (one colour scale for all panels of a figure, shown as a bar under
-//! them), its value written in it. Marks: a black **X** over a point where some run
+//! metric's value, its value written in it. Each panel has its own colour scale, shown
+//! as a bar under it (one controller's range does not flatten the others'); the good end
+//! is the same colour on every heatmap (yellow: small IAE, large margins), and the bar
+//! says which end is better. Marks: a black **X** over a point where some run
 //! diverged, a magenta frame and "no trim" where the steady fin of a command level is
 //! beyond the servo position limit, grey where there is no value (every run diverged, or
 //! a shard that does not hold the point). In the house style of [`crate::plot`]
@@ -44,6 +46,11 @@ pub struct Heatmap<'a> {
     pub panels: Vec<(ControllerKind, Vec<Option<Cell>>)>,
     /// Explain the "FAIL" mark in the key (envelopes with margins).
     pub failing_key: bool,
+    /// Larger values are better (margins); else smaller ones are (IAE, offsets). The
+    /// better end is drawn yellow.
+    pub higher_is_better: bool,
+    /// The factor from the stored value to the one shown (1e3: seconds shown in ms).
+    pub scale: f64,
 }
 
 const GREY: RGBColor = RGBColor(200, 200, 200);
@@ -63,13 +70,40 @@ pub fn colormap(t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-/// The colour scale's range: the smallest and largest finite value of every panel.
-fn value_range(h: &Heatmap) -> Option<(f64, f64)> {
-    let mut it =
-        h.panels.iter().flat_map(|(_, c)| c.iter().flatten().filter_map(|c| c.value)).filter(|v| v.is_finite());
+/// A panel's colour scale: the smallest and largest finite value it shows, widened
+/// about its middle to at least [`MIN_RELATIVE_SPAN`] of the larger magnitude (so that
+/// values equal within a few per cent look alike instead of spanning the whole map).
+fn value_range(cells: &[Option<Cell>], scale: f64) -> Option<(f64, f64)> {
+    let mut it = cells.iter().flatten().filter_map(|c| c.value).map(|v| v * scale).filter(|v| v.is_finite());
     let first = it.next()?;
-    Some(it.fold((first, first), |(lo, hi), v| (lo.min(v), hi.max(v))))
+    let (lo, hi) = it.fold((first, first), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let span = MIN_RELATIVE_SPAN * lo.abs().max(hi.abs());
+    if hi - lo < span {
+        let mid = 0.5 * (lo + hi);
+        return Some((mid - 0.5 * span, mid + 0.5 * span));
+    }
+    Some((lo, hi))
 }
+
+/// The narrowest colour scale, relative to the values' magnitude.
+const MIN_RELATIVE_SPAN: f64 = 0.1;
+
+/// Where `v` sits on the colour map: 0 the worse end (dark), 1 the better (yellow).
+fn goodness(v: f64, (lo, hi): (f64, f64), higher_is_better: bool) -> f64 {
+    if hi > lo {
+        let t = (v - lo) / (hi - lo);
+        if higher_is_better {
+            t
+        } else {
+            1.0 - t
+        }
+    } else {
+        0.5
+    }
+}
+
+/// Height of a panel's colour bar and its labels (px).
+const BAR_BAND: u32 = 96;
 
 /// A value as written in a cell: 3 significant digits.
 fn short(v: f64) -> String {
@@ -91,12 +125,11 @@ where
     let (top, rest) = root.split_vertically(70);
     top.titled(&h.title, (FONT, 28).into_font().style(FontStyle::Bold)).map_err(err)?;
     let (_, height) = rest.dim_in_pixel();
-    let (body, bottom) = rest.split_vertically(height.saturating_sub(150));
+    let (body, bottom) = rest.split_vertically(height.saturating_sub(KEY_BAND));
     let n = h.panels.len().max(1);
     let cols = n.min(2);
     let rows = n.div_ceil(cols);
     let areas = body.split_evenly((rows, cols));
-    let range = value_range(h);
     let (nx, ny) = (h.mach.len(), h.altitude.len());
     let x_label = |v: &f64| {
         let k = v.round();
@@ -114,9 +147,14 @@ where
             String::new()
         }
     };
-    for (area, (kind, cells)) in areas.iter().zip(&h.panels) {
+    for (whole, (kind, cells)) in areas.iter().zip(&h.panels) {
+        let (_, ph) = whole.dim_in_pixel();
+        let (area, bar) = whole.split_vertically(ph.saturating_sub(BAR_BAND));
+        let range = value_range(cells, h.scale);
+        draw_bar(&bar, range, h)?;
+        let area = &area;
         let mut chart = ChartBuilder::on(area)
-            .caption(kind.name(), (FONT, 24).into_font().color(&color(*kind)))
+            .caption(kind.label(), (FONT, 24).into_font().color(&color(*kind)))
             .margin(12)
             .margin_right(30)
             .x_label_area_size(50)
@@ -141,8 +179,7 @@ where
             let (ix, iy) = ((g / ny.max(1)) as f64, (g % ny.max(1)) as f64);
             let (x0, x1, y0, y1) = (ix - 0.5, ix + 0.5, iy - 0.5, iy + 0.5);
             let t = match (cell.and_then(|c| c.value), range) {
-                (Some(v), Some((lo, hi))) if hi > lo => Some((v - lo) / (hi - lo)),
-                (Some(_), Some(_)) => Some(0.5),
+                (Some(v), Some(r)) => Some(goodness(v * h.scale, r, h.higher_is_better)),
                 _ => None,
             };
             let fill = t.map_or(GREY, colormap);
@@ -182,7 +219,7 @@ where
                 let ink = if t.is_none() { BLACK } else { ink };
                 let centre =
                     TextStyle::from((FONT, 17).into_font()).color(&ink).pos(Pos::new(HPos::Center, VPos::Center));
-                let text = c.value.map_or_else(|| "-".to_string(), short);
+                let text = c.value.map_or_else(|| "-".to_string(), |v| short(v * h.scale));
                 chart.draw_series([Text::new(text, (ix, iy + 0.12), centre.clone())]).map_err(err)?;
                 if c.no_trim {
                     chart.draw_series([Text::new("no trim", (ix, iy - 0.22), centre.clone())]).map_err(err)?;
@@ -196,27 +233,14 @@ where
             }
         }
     }
-    // the colour bar and the key
+    // the key
     let (w, _) = bottom.dim_in_pixel();
-    let (bx0, bx1, by0, by1) = (120i32, (w as i32 - 120).max(200), 20i32, 56i32);
-    let steps = 200;
-    for k in 0..steps {
-        let xa = bx0 + (bx1 - bx0) * k / steps;
-        let xb = bx0 + (bx1 - bx0) * (k + 1) / steps;
-        bottom
-            .draw(&Rectangle::new([(xa, by0), (xb + 1, by1)], colormap(k as f64 / (steps - 1) as f64).filled()))
-            .map_err(err)?;
-    }
-    bottom.draw(&Rectangle::new([(bx0, by0), (bx1, by1)], BLACK.stroke_width(1))).map_err(err)?;
-    let (lo, hi) = range.map_or(("no value".to_string(), String::new()), |(lo, hi)| (short(lo), short(hi)));
     let under = |h: HPos| TextStyle::from((FONT, 19).into_font()).pos(Pos::new(h, VPos::Top));
-    bottom.draw(&Text::new(lo, (bx0, by1 + 6), under(HPos::Left))).map_err(err)?;
-    bottom.draw(&Text::new(hi, (bx1, by1 + 6), under(HPos::Right))).map_err(err)?;
-    bottom.draw(&Text::new(h.label.clone(), ((bx0 + bx1) / 2, by1 + 6), under(HPos::Center))).map_err(err)?;
+    let centre = w as i32 / 2;
     bottom
         .draw(&Text::new(
             "X: some runs diverged   magenta frame, \"no trim\": a command level's steady fin beyond the servo limit   grey: no value",
-            ((bx0 + bx1) / 2, by1 + 44),
+            (centre, 14),
             under(HPos::Center),
         ))
         .map_err(err)?;
@@ -224,7 +248,7 @@ where
         bottom
             .draw(&Text::new(
                 "red corner, \"FAIL\": a command level linearly unstable or without an operating point (summary.md says why)",
-                ((bx0 + bx1) / 2, by1 + 70),
+                (centre, 42),
                 under(HPos::Center),
             ))
             .map_err(err)?;
@@ -233,10 +257,46 @@ where
     Ok(())
 }
 
+/// One panel's colour bar: worse (dark) on the left, better (yellow) on the right, the
+/// end values under it and what the colour shows, "worse" and "better" at the ends.
+fn draw_bar<DB: DrawingBackend>(
+    bar: &DrawingArea<DB, Shift>,
+    range: Option<(f64, f64)>,
+    h: &Heatmap,
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let (w, _) = bar.dim_in_pixel();
+    let (bx0, bx1, by0, by1) = (102i32, (w as i32 - 42).max(200), 6i32, 30i32);
+    let steps = 160;
+    for k in 0..steps {
+        let xa = bx0 + (bx1 - bx0) * k / steps;
+        let xb = bx0 + (bx1 - bx0) * (k + 1) / steps;
+        bar.draw(&Rectangle::new([(xa, by0), (xb + 1, by1)], colormap(k as f64 / (steps - 1) as f64).filled()))
+            .map_err(err)?;
+    }
+    bar.draw(&Rectangle::new([(bx0, by0), (bx1, by1)], BLACK.stroke_width(1))).map_err(err)?;
+    let under = |p: HPos| TextStyle::from((FONT, 19).into_font()).pos(Pos::new(p, VPos::Top));
+    // the worse end's value on the left, the better end's on the right
+    let (worse, better) = match range {
+        Some((lo, hi)) if h.higher_is_better => (short(lo), short(hi)),
+        Some((lo, hi)) => (short(hi), short(lo)),
+        None => ("no value".to_string(), String::new()),
+    };
+    bar.draw(&Text::new(format!("worse: {worse}"), (bx0, by1 + 5), under(HPos::Left))).map_err(err)?;
+    bar.draw(&Text::new(format!("better: {better}"), (bx1, by1 + 5), under(HPos::Right))).map_err(err)?;
+    bar.draw(&Text::new(h.label.clone(), ((bx0 + bx1) / 2, by1 + 32), under(HPos::Center))).map_err(err)?;
+    Ok(())
+}
+
+/// Height of the key under the panels (px).
+const KEY_BAND: u32 = 80;
+
 /// The figure's size (px): two panels per row.
 fn size(h: &Heatmap) -> (u32, u32) {
     let rows = h.panels.len().max(1).div_ceil(2) as u32;
-    (1600, 70 + 150 + rows * 720)
+    (1600, 70 + KEY_BAND + rows * (720 + BAR_BAND))
 }
 
 /// The heatmap as SVG.
@@ -276,6 +336,16 @@ mod tests {
         assert_eq!(short(0.41256), "0.413");
         assert_eq!(short(123.456), "123");
         assert_eq!(short(12345.0), "1.23e4");
+        // the better end is 1 whichever way the metric points
+        assert_eq!(goodness(2.0, (0.0, 8.0), true), 0.25);
+        assert_eq!(goodness(2.0, (0.0, 8.0), false), 0.75);
+        // a panel's own scale, at least 10 % of the magnitude wide
+        let cells = |v: &[f64]| -> Vec<Option<Cell>> {
+            v.iter().map(|&v| Some(Cell { value: Some(v), diverged: false, no_trim: false, failing: false })).collect()
+        };
+        assert_eq!(value_range(&cells(&[1.0, 3.0, 2.0]), 1.0), Some((1.0, 3.0)));
+        let (lo, hi) = value_range(&cells(&[0.012, 0.0121]), 1e3).unwrap();
+        assert!((lo - 11.445).abs() < 1e-9 && (hi - 12.655).abs() < 1e-9, "{lo} {hi}");
     }
 
     #[test]
@@ -289,10 +359,14 @@ mod tests {
             mach: &mach,
             altitude: &alt,
             failing_key: false,
+            higher_is_better: false,
+            scale: 1.0,
             panels: vec![(ControllerKind::Pfc, vec![cell(1.0), cell(2.5), cell(3.5), None, cell(0.5), None])],
         };
         let svg = heatmap_svg(&h).unwrap();
-        assert!(svg.contains("no trim") && svg.contains("2.50") && svg.contains("pfc"));
+        assert!(svg.contains("no trim") && svg.contains("2.50") && svg.contains("PFC"));
+        // the panel's own scale, its better end named: smaller is better here
+        assert!(svg.contains("better: 0.500") && svg.contains("worse: 3.50"), "{svg}");
         assert!(heatmap_png(&h).unwrap().starts_with(b"\x89PNG"));
     }
 }

@@ -3,8 +3,10 @@
 //!
 //! * **Bode** (`bode.svg/png`): `|L|` (dB) and the unwrapped phase (deg) against `ω`
 //!   (log axis, 0.1 rad/s to Nyquist); 0 dB and -180 deg (mod 360) lines; every gain
-//!   crossing marked with its phase margin, every phase crossing with its gain margin
-//!   (a crossing at `ω = 0` is marked at the left edge).
+//!   crossing marked on both panels with its phase margin drawn on the phase plot, every
+//!   phase crossing marked on both panels with its gain margin drawn on the magnitude
+//!   plot as the segment from the curve to 0 dB (a crossing at `ω = 0` is marked at the
+//!   left edge); labels placed clear of the curve and inside the axes.
 //! * **Nichols** (`nichols.svg/png`): dB against phase, with the classical exclusion
 //!   region (within 6 dB and 45 deg of each critical point -180 + 360 k deg, 0 dB)
 //!   shaded and the crossings marked.
@@ -174,6 +176,107 @@ fn phase_near(points: &[(f64, f64, f64)], w: f64) -> Option<f64> {
     points.iter().min_by(|a, b| (a.0 - w).abs().total_cmp(&(b.0 - w).abs())).map(|p| p.2)
 }
 
+/// A pixel box `[x0, x1] x [y0, y1]` (backend coordinates).
+type PxBox = (i32, i32, i32, i32);
+
+/// Where a label goes around its point: `(dx, dy)` from the point (px) and the anchor.
+const AROUND: [(i32, i32, HPos, VPos); 4] = [
+    (-10, -8, HPos::Right, VPos::Bottom),
+    (10, -8, HPos::Left, VPos::Bottom),
+    (-10, 8, HPos::Right, VPos::Top),
+    (10, 8, HPos::Left, VPos::Top),
+];
+
+/// Draw `text` next to the data point `at`, on the first of `order` (indices into
+/// [`AROUND`]: 0 above left, 1 above right, 2 below left, 3 below right; then the same
+/// sides five times farther) whose box stays inside the plotting area, clear of the
+/// `curves` (polylines in data coordinates, their segments sampled every 2 px) and of the boxes already
+/// `taken`; when none is clear, the one inside covering the least (another label counts
+/// most). The box drawn is added to `taken`.
+fn place_label<'a, DB, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    at: (f64, f64),
+    text: &str,
+    curves: &[Vec<(f64, f64)>],
+    order: &[usize],
+    taken: &mut Vec<PxBox>,
+) -> Result<(), PlotError>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let font = (FONT, 19).into_font();
+    let (w, h) = chart.plotting_area().estimate_text_size(text, &TextStyle::from(font.clone())).map_err(err)?;
+    let (w, h) = (w as i32, h as i32);
+    let (xr, yr) = chart.plotting_area().get_pixel_range();
+    let p = chart.backend_coord(&at);
+    // each side of `order` near the point, then the same sides farther away
+    let far = |k: usize| -> (i32, i32, HPos, VPos) {
+        let (dx, dy, hp, vp) = AROUND[k % 4];
+        if k >= 4 {
+            (dx, dy * 5, hp, vp)
+        } else {
+            (dx, dy, hp, vp)
+        }
+    };
+    let boxed = |k: usize| -> PxBox {
+        let (dx, dy, hp, vp) = far(k);
+        let x0 = if matches!(hp, HPos::Right) { p.0 + dx - w } else { p.0 + dx };
+        let y0 = if matches!(vp, VPos::Bottom) { p.1 + dy - h } else { p.1 + dy };
+        (x0, x0 + w, y0, y0 + h)
+    };
+    let inside = |b: &PxBox| b.0 >= xr.start && b.1 <= xr.end && b.2 >= yr.start && b.3 <= yr.end;
+    let px: Vec<Vec<(i32, i32)>> = curves.iter().map(|c| c.iter().map(|p| chart.backend_coord(p)).collect()).collect();
+    // the curve samples under the box, and a large penalty for covering another label
+    let cost = |b: &PxBox| -> usize {
+        let within = |x: f64, y: f64| {
+            x >= f64::from(b.0 - 3) && x <= f64::from(b.1 + 3) && y >= f64::from(b.2 - 3) && y <= f64::from(b.3 + 3)
+        };
+        let mut n = 0;
+        for s in px.iter().flat_map(|c| c.windows(2)) {
+            let (a, c) = ((f64::from(s[0].0), f64::from(s[0].1)), (f64::from(s[1].0), f64::from(s[1].1)));
+            let k = (((c.0 - a.0).abs() + (c.1 - a.1).abs()) / 2.0).ceil().clamp(1.0, 2000.0) as usize;
+            n += (0..k)
+                .filter(|i| {
+                    let t = *i as f64 / k as f64;
+                    within(a.0 + t * (c.0 - a.0), a.1 + t * (c.1 - a.1))
+                })
+                .count();
+        }
+        n + 100_000 * taken.iter().filter(|t| b.0 < t.1 && t.0 < b.1 && b.2 < t.3 && t.2 < b.3).count()
+    };
+    let candidates: Vec<usize> = order.iter().copied().chain(order.iter().map(|k| k + 4)).collect();
+    let mut best: Option<(usize, usize)> = None;
+    for &k in &candidates {
+        let b = boxed(k);
+        if !inside(&b) {
+            continue;
+        }
+        let c = cost(&b);
+        if best.is_none_or(|(bc, _)| c < bc) {
+            best = Some((c, k));
+        }
+        if c == 0 {
+            break;
+        }
+    }
+    let k = best.map_or(order[0], |(_, k)| k);
+    let (dx, dy, hp, vp) = far(k);
+    taken.push(boxed(k));
+    let style = TextStyle::from(font).pos(Pos::new(hp, vp));
+    chart.draw_series([EmptyElement::at(at) + Text::new(text.to_string(), (dx, dy), style)]).map_err(err)?;
+    Ok(())
+}
+
+/// The Bode figure. Magnitude: the 0 dB line; at every phase crossing the gain margin
+/// drawn as a solid segment from the curve to 0 dB (GM = -|L| dB there: a curve above
+/// 0 dB gives a negative GM) and labelled beside it. Phase: the -180 deg (mod 360)
+/// lines; every phase crossing marked where the curve meets the line; at every gain
+/// crossing the phase margin drawn as a segment from the line to the curve. Dashed
+/// verticals through both panels mark the gain crossings (black) and the phase
+/// crossings (grey). Labels are placed where they clear the curve and stay inside.
 fn draw_bode<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &LoopFigure) -> Result<(), PlotError>
 where
     DB::ErrorType: 'static,
@@ -186,6 +289,7 @@ where
     let col = color(f.controller);
     let style = ShapeStyle::from(&col).stroke_width(2);
     let m = f.margins;
+    let at_w = |w: f64| if w < w0 { "at omega = 0".to_string() } else { format!("at {w:.1} rad/s") };
     for (panel, area) in [(0, &upper), (1, &lower)] {
         let values: Vec<f64> = pts.iter().map(|p| if panel == 0 { p.1 } else { p.2 }).collect();
         let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
@@ -223,34 +327,79 @@ where
             let k1 = ((hi + 180.0) / 360.0).floor() as i64;
             (k0..=k1).map(|k| -180.0 + 360.0 * k as f64).collect()
         };
-        for r in refs {
-            chart.draw_series(DashedLineSeries::new([(w0, r), (w1, r)], 8, 5, GREY.stroke_width(2))).map_err(err)?;
+        for r in &refs {
+            chart.draw_series(DashedLineSeries::new([(w0, *r), (w1, *r)], 8, 5, GREY.stroke_width(2))).map_err(err)?;
         }
         let line: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, if panel == 0 { p.1 } else { p.2 })).collect();
-        chart.draw_series(LineSeries::new(line, style)).map_err(err)?;
+        chart.draw_series(LineSeries::new(line.clone(), style)).map_err(err)?;
+        let mut taken = Vec::new();
+        // what labels keep clear of: the curve, and the margin segments and markers
+        let mut avoid = vec![line.clone()];
+        let mut segment = |a: (f64, f64), b: (f64, f64)| avoid.push(vec![a, b]);
+        if panel == 0 {
+            for c in &m.crossings.phase {
+                let w = c.frequency_rad_s.clamp(w0, w1);
+                segment((w, (-c.gain_margin_db).clamp(lo, hi)), (w, 0.0));
+            }
+        } else {
+            for c in &m.crossings.gain {
+                let w = c.frequency_rad_s.clamp(w0, w1);
+                if let Some(p) = phase_near(&pts, w) {
+                    if let Some(r) = refs.iter().copied().min_by(|a, b| (a - p).abs().total_cmp(&(b - p).abs())) {
+                        segment((w, r), (w, p));
+                    }
+                }
+            }
+        }
+        // the crossings' verticals first (labels go over them)
         for c in &m.crossings.gain {
             let w = c.frequency_rad_s.clamp(w0, w1);
             chart.draw_series(DashedLineSeries::new([(w, lo), (w, hi)], 4, 4, MARK.stroke_width(1))).map_err(err)?;
-            if panel == 1 {
-                if let Some(p) = phase_near(&pts, w) {
-                    chart.draw_series([Circle::new((w, p), 6, MARK.filled())]).map_err(err)?;
-                    let text = format!("PM {:.1} deg at {:.1} rad/s", c.phase_margin_deg, c.frequency_rad_s);
-                    chart.draw_series([Text::new(text, (w, p), label_style(w > (w0 * w1).sqrt()))]).map_err(err)?;
-                }
-            }
+        }
+        for c in &m.crossings.phase {
+            let w = c.frequency_rad_s.clamp(w0, w1);
+            chart.draw_series(DashedLineSeries::new([(w, lo), (w, hi)], 4, 4, GREY.stroke_width(1))).map_err(err)?;
         }
         if panel == 0 {
             for c in &m.crossings.phase {
                 let w = c.frequency_rad_s.clamp(w0, w1);
                 let y = (-c.gain_margin_db).clamp(lo, hi);
+                // the margin: from |L| at the crossing to 0 dB
+                chart.draw_series(LineSeries::new([(w, y), (w, 0.0)], MARK.stroke_width(3))).map_err(err)?;
                 chart.draw_series([Circle::new((w, y), 6, MARK.filled())]).map_err(err)?;
-                let at = if c.frequency_rad_s < w0 {
-                    "at omega = 0".to_string()
-                } else {
-                    format!("at {:.1} rad/s", c.frequency_rad_s)
-                };
-                let text = format!("GM {:+.1} dB {at}", c.gain_margin_db);
-                chart.draw_series([Text::new(text, (w, y), label_style(w > (w0 * w1).sqrt()))]).map_err(err)?;
+                // the frequency is on the phase plot's mark of the same crossing
+                let text = format!("GM {:+.1} dB", c.gain_margin_db);
+                // at the segment's 0 dB end, on the side of the line the curve leaves
+                // free there: above it when the curve is below (GM > 0), else below
+                let order: &[usize] = if c.gain_margin_db > 0.0 { &[0, 1, 2, 3] } else { &[2, 3, 0, 1] };
+                place_label(&mut chart, (w, 0.0), &text, &avoid, order, &mut taken)?;
+            }
+            for c in &m.crossings.gain {
+                let w = c.frequency_rad_s.clamp(w0, w1);
+                chart.draw_series([Circle::new((w, 0.0), 5, MARK.filled())]).map_err(err)?;
+            }
+        } else {
+            for c in &m.crossings.gain {
+                let w = c.frequency_rad_s.clamp(w0, w1);
+                if let Some(p) = phase_near(&pts, w) {
+                    // the margin: from the nearest -180 + 360 k line to the curve
+                    let r = refs.iter().copied().min_by(|a, b| (a - p).abs().total_cmp(&(b - p).abs()));
+                    if let Some(r) = r {
+                        chart.draw_series(LineSeries::new([(w, r), (w, p)], MARK.stroke_width(3))).map_err(err)?;
+                    }
+                    chart.draw_series([Circle::new((w, p), 6, MARK.filled())]).map_err(err)?;
+                    let text = format!("PM {:.1} deg {}", c.phase_margin_deg, at_w(c.frequency_rad_s));
+                    place_label(&mut chart, (w, p), &text, &avoid, &[0, 1, 2, 3], &mut taken)?;
+                }
+            }
+            for c in &m.crossings.phase {
+                let w = c.frequency_rad_s.clamp(w0, w1);
+                if let Some(p) = phase_near(&pts, w) {
+                    chart.draw_series([Circle::new((w, p), 6, GREY.filled())]).map_err(err)?;
+                    chart.draw_series([Circle::new((w, p), 6, MARK.stroke_width(1))]).map_err(err)?;
+                    let text = format!("phase crossing {}", at_w(c.frequency_rad_s));
+                    place_label(&mut chart, (w, p), &text, &avoid, &[2, 3, 0, 1], &mut taken)?;
+                }
             }
         }
     }
@@ -397,17 +546,30 @@ pub fn nyquist_png(f: &LoopFigure) -> Result<Vec<u8>, PlotError> {
     png_of(PLANE_SIZE, |r| draw_nyquist(r, f, false))
 }
 
-/// The panels of the sweep figure: title, unit scale, value, "worst" is the largest.
-type SweepPanel = (&'static str, &'static str, fn(&Margins) -> Option<f64>, bool);
+/// The panels of the sweep figure: title, unit scale, value, "worst" is the largest, the
+/// requirement line (from a row: the control period is the scenario's) and its label.
+type SweepPanel =
+    (&'static str, &'static str, fn(&Margins) -> Option<f64>, bool, Option<(fn(&Margins) -> f64, &'static str)>);
 
+/// The classical requirement drawn on the sweep: 6 dB each way, 45 deg, one control
+/// period of delay (the rule the report states).
 const SWEEP_PANELS: [SweepPanel; 6] = [
-    ("Lower gain margin", "dB", |m| m.gain_margin.lower_db, true),
-    ("Upper gain margin", "dB", |m| m.gain_margin.upper_db, false),
-    ("Phase margin", "deg", |m| m.phase_margin.deg, false),
-    ("Delay margin", "ms", |m| m.delay_margin.s.map(|s| s * 1e3), false),
-    ("Disk margin alpha", "-", |m| m.disk_margin.alpha, false),
-    ("Disk phase margin", "deg", |m| m.disk_margin.phase_deg, false),
+    ("Lower gain margin", "dB", |m| m.gain_margin.lower_db, true, Some((|_| -6.0, "required: -6 dB or below"))),
+    ("Upper gain margin", "dB", |m| m.gain_margin.upper_db, false, Some((|_| 6.0, "required: 6 dB or above"))),
+    ("Phase margin", "deg", |m| m.phase_margin.deg, false, Some((|_| 45.0, "required: 45 deg or above"))),
+    (
+        "Delay margin",
+        "ms",
+        |m| m.delay_margin.s.map(|s| s * 1e3),
+        false,
+        Some((|m| m.dt * 1e3, "required: one control period")),
+    ),
+    ("Disk margin alpha", "-", |m| m.disk_margin.alpha, false, None),
+    ("Disk phase margin", "deg", |m| m.disk_margin.phase_deg, false, None),
 ];
+
+/// The grey of the requirement lines.
+const REQUIRED: RGBColor = RGBColor(90, 90, 90);
 
 /// Per controller, per alpha, the worst value of `panel` over the stable cases.
 fn worst_series(rows: &[Margins], kind: ControllerKind, panel: &SweepPanel) -> Vec<(f64, f64)> {
@@ -436,10 +598,25 @@ fn draw_sweep<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let body =
-        titled(&root, title, "each point: the worst case over the plants at that alpha (stable linear loops only)")?;
+    let body = titled(
+        &root,
+        title,
+        "each point: the worst case over the plants at that alpha (stable linear loops only); dashed: the requirement",
+    )?;
     let kinds: Vec<ControllerKind> =
         ControllerKind::ALL.into_iter().filter(|k| rows.iter().any(|m| m.controller == k.name())).collect();
+    // one legend for the six panels, in the header's right corner, off the data
+    let (width, _) = root.dim_in_pixel();
+    let legend_font = (FONT, 20).into_font();
+    let mut x = width as i32 - 20;
+    for k in kinds.iter().rev() {
+        let (w, _) = root.estimate_text_size(k.label(), &TextStyle::from(legend_font.clone())).map_err(err)?;
+        x -= w as i32 + 44;
+        let y = 24;
+        root.draw(&PathElement::new(vec![(x, y), (x + 30, y)], color(*k).stroke_width(3))).map_err(err)?;
+        root.draw(&Circle::new((x + 15, y), 4, color(*k).filled())).map_err(err)?;
+        root.draw(&Text::new(k.label(), (x + 36, y - 11), legend_font.clone())).map_err(err)?;
+    }
     let (a0, a1) =
         rows.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), m| (lo.min(m.alpha), hi.max(m.alpha)));
     let (a0, a1) = finite_range(a0, a1);
@@ -450,14 +627,33 @@ where
             .iter()
             .flat_map(|(_, s)| s.iter().map(|p| p.1))
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
-        let (y0, y1) = if lo.is_finite() { finite_range(lo, hi) } else { (0.0, 1.0) };
+        let required = panel.4.and_then(|(f, label)| rows.first().map(|m| (f(m), label)));
+        // the requirement inside the axes, with room above and below the data
+        let (lo, hi) = match required {
+            Some((r, _)) if lo.is_finite() => (lo.min(r), hi.max(r)),
+            Some((r, _)) => (r, r),
+            None => (lo, hi),
+        };
+        let (y0, y1) = if lo.is_finite() {
+            let pad = 0.08 * (hi - lo).max(1e-9);
+            finite_range(lo - pad, hi + pad)
+        } else {
+            (0.0, 1.0)
+        };
         let mut chart = panel_axes(area, panel.0, a0..a1, y0..y1, "alpha command (deg)", panel.1)?;
+        if let Some((r, label)) = required {
+            chart
+                .draw_series(DashedLineSeries::new([(a0, r), (a1, r)], 10, 6, REQUIRED.stroke_width(2)))
+                .map_err(err)?;
+            let points: Vec<Vec<(f64, f64)>> = series.iter().map(|(_, s)| s.clone()).collect();
+            let mut taken = Vec::new();
+            // at the left end of the line, above or below it, where no curve passes
+            let text = if panel.0 == "Delay margin" { format!("{label} ({r:.1} ms)") } else { label.to_string() };
+            place_label(&mut chart, (a0, r), &text, &points, &[1, 3], &mut taken)?;
+        }
         for (k, s) in &series {
             draw_curve(&mut chart, s, color(*k), false, native, k.label())?;
             chart.draw_series(s.iter().map(|&p| Circle::new(p, 4, color(*k).filled()))).map_err(err)?;
-        }
-        if series.iter().any(|(_, s)| !s.is_empty()) {
-            draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         }
     }
     root.present().map_err(err)

@@ -74,11 +74,14 @@ struct Curve {
     label: String,
     color: RGBColor,
     dashed: bool,
+    /// Drawn as a wide pale band under the panel's other curves, so that a curve on top
+    /// of it leaves it visible (the two controllers of a command panel).
+    wide: bool,
     points: Vec<(f64, f64)>,
 }
 
 fn curve(label: impl Into<String>, color: RGBColor, dashed: bool, points: Vec<(f64, f64)>) -> Curve {
-    Curve { label: label.into(), color, dashed, points }
+    Curve { label: label.into(), color, dashed, wide: false, points }
 }
 
 struct Panel {
@@ -168,7 +171,18 @@ fn panels(input: &FigureInput) -> Vec<Panel> {
         } else {
             format!("{}: {}", PANEL_TITLES[index], names.join(", "))
         };
-        let curves = runs.iter().map(|(k, run)| curve(k.label(), color(*k), false, series(run, &|s| s.u))).collect();
+        // the first controller as a wide band under the second: where they coincide both
+        // stay visible
+        let n = runs.len();
+        let curves = runs
+            .iter()
+            .enumerate()
+            .map(|(i, (k, run))| {
+                let wide = n > 1 && i == 0;
+                let label = if wide { format!("{} (wide band)", k.label()) } else { k.label().to_string() };
+                Curve { wide, ..curve(label, color(*k), false, series(run, &|s| s.u)) }
+            })
+            .collect();
         Panel { title, y_label: "u (deg)", curves, y_fixed: None }
     };
     let mut h = command_panel(7, &input.runs[..half]);
@@ -316,11 +330,59 @@ where
             chart.draw_series(LineSeries::new(pts, style)).map_err(err)?
         };
         if k + 1 == passes.len() {
-            series
-                .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2)));
+            // the legend's sample drawn as the curve is: solid, or dashed (8 on, 5 off)
+            series.label(label).legend(move |(x, y)| {
+                let dashes = if dashed { [(0, 8), (13, 21), (26, 30)] } else { [(0, 30), (0, 0), (0, 0)] };
+                let dash = |(a, b): (i32, i32)| PathElement::new(vec![(a, 0), (b, 0)], color.stroke_width(2));
+                EmptyElement::at((x, y)) + dash(dashes[0]) + dash(dashes[1]) + dash(dashes[2])
+            });
         }
     }
+    Ok(())
+}
+
+/// Draw one labelled curve as a band 7 px wide in a pale version of its colour: a
+/// curve drawn over it leaves it visible on both sides. SVG: one wide line; PNG: 1-px
+/// lines one pixel apart (see [`draw_curve`]).
+fn draw_band<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    points: &[(f64, f64)],
+    color: RGBColor,
+    native_width: bool,
+    label: &str,
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let pale = RGBColor(
+        ((u16::from(color.0) + 2 * 255) / 3) as u8,
+        ((u16::from(color.1) + 2 * 255) / 3) as u8,
+        ((u16::from(color.2) + 2 * 255) / 3) as u8,
+    );
+    let mid = RGBColor(
+        ((u16::from(color.0) * 2 + 255) / 3) as u8,
+        ((u16::from(color.1) * 2 + 255) / 3) as u8,
+        ((u16::from(color.2) * 2 + 255) / 3) as u8,
+    );
+    let (y0, y1) = (chart.y_range().start, chart.y_range().end);
+    let px = chart.plotting_area().dim_in_pixel().1.max(1) as f64;
+    let dy = (y1 - y0) / px;
+    if native_width {
+        chart.draw_series(LineSeries::new(points.to_vec(), pale.stroke_width(7))).map_err(err)?;
+    } else {
+        for k in -3..=3 {
+            let pts: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x, y + f64::from(k) * dy)).collect();
+            chart.draw_series(LineSeries::new(pts, pale.stroke_width(1))).map_err(err)?;
+        }
+    }
+    // a thin line of the colour itself along the middle, for where nothing covers it
+    chart.draw_series(LineSeries::new(points.to_vec(), mid.stroke_width(1))).map_err(err)?.label(label).legend(
+        move |(x, y)| {
+            EmptyElement::at((x, y))
+                + Rectangle::new([(0, -3), (30, 3)], pale.filled())
+                + PathElement::new(vec![(0, 0), (30, 0)], mid.stroke_width(1))
+        },
+    );
     Ok(())
 }
 
@@ -335,11 +397,73 @@ where
     chart
         .configure_series_labels()
         .position(position)
+        .legend_area_size(40)
         .label_font((FONT, 19))
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(160, 160, 160))
         .draw()
         .map_err(err)
+}
+
+/// The legend box of a panel where it covers the fewest points of the `curves` (their
+/// segments sampled every 2 px): the first of the four corners, then the edges' middles,
+/// that covers none, else the one covering the fewest. `labels`: the legend's lines (for
+/// its size, as plotters lays it out: 10 px margins, a 40 px sample area).
+pub(crate) fn draw_legend_clear<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    curves: &[&[(f64, f64)]],
+    labels: &[&str],
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let font = TextStyle::from((FONT, 19).into_font());
+    let area = chart.plotting_area();
+    let mut text_w = 0;
+    for l in labels {
+        text_w = text_w.max(area.estimate_text_size(l, &font).map_err(err)?.0 as i32);
+    }
+    let line_h = (f64::from(area.estimate_text_size("Ag", &font).map_err(err)?.1) * 1.25).ceil() as i32;
+    let (w, h) = (text_w + 40 + 20, line_h * labels.len() as i32 + 20);
+    let (xr, yr) = area.get_pixel_range();
+    let (aw, ah) = (xr.end - xr.start, yr.end - yr.start);
+    let px: Vec<Vec<(i32, i32)>> = curves
+        .iter()
+        .map(|c| c.iter().map(|p| chart.backend_coord(p)).map(|(x, y)| (x - xr.start, y - yr.start)).collect())
+        .collect();
+    let covered = |x0: i32, y0: i32| -> usize {
+        let inside = |x: f64, y: f64| {
+            x >= f64::from(x0) && x <= f64::from(x0 + w) && y >= f64::from(y0) && y <= f64::from(y0 + h)
+        };
+        let mut n = 0;
+        for c in &px {
+            for s in c.windows(2) {
+                let (a, b) = ((f64::from(s[0].0), f64::from(s[0].1)), (f64::from(s[1].0), f64::from(s[1].1)));
+                let k = (((b.0 - a.0).abs() + (b.1 - a.1).abs()) / 2.0).ceil().clamp(1.0, 4000.0) as usize;
+                n += (0..k)
+                    .filter(|i| {
+                        let t = *i as f64 / k as f64;
+                        inside(a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1))
+                    })
+                    .count();
+            }
+        }
+        n
+    };
+    let (l, c, r) = (5, (aw - w) / 2, aw - w - 5);
+    let (t, m, b) = (5, (ah - h) / 2, ah - h - 5);
+    let spots = [(r, t), (l, t), (r, b), (l, b), (c, t), (c, b), (l, m), (r, m)];
+    let mut best = (usize::MAX, spots[0]);
+    for &(x, y) in &spots {
+        let n = covered(x, y);
+        if n < best.0 {
+            best = (n, (x, y));
+        }
+        if n == 0 {
+            break;
+        }
+    }
+    draw_legend(chart, SeriesLabelPosition::Coordinate(best.1 .0, best.1 .1))
 }
 
 /// `native_width`: see [`draw_curve`].
@@ -370,13 +494,21 @@ where
         // points beyond the axis (clamped huge values) are drawn at its edge: plotters'
         // pixel arithmetic overflows on coordinates far outside the range
         let (lo, hi) = (y0 - (y1 - y0), y1 + (y1 - y0));
+        let mut drawn: Vec<Vec<(f64, f64)>> = Vec::new();
         for c in &panel.curves {
             let clamped: Vec<(f64, f64)> = c.points.iter().map(|&(x, y)| (x, y.clamp(lo, hi))).collect();
             let points = simplify(&clamped, sx, sy, 0.25);
-            draw_curve(&mut chart, &points, c.color, c.dashed, native_width, &c.label)?;
+            drawn.push(points.clone());
+            if c.wide {
+                draw_band(&mut chart, &points, c.color, native_width, &c.label)?;
+            } else {
+                draw_curve(&mut chart, &points, c.color, c.dashed, native_width, &c.label)?;
+            }
         }
         if !panel.curves.is_empty() {
-            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+            let curves: Vec<&[(f64, f64)]> = drawn.iter().map(Vec::as_slice).collect();
+            let labels: Vec<&str> = panel.curves.iter().map(|c| c.label.as_str()).collect();
+            draw_legend_clear(&mut chart, &curves, &labels)?;
         }
     }
     root.present().map_err(err)?;

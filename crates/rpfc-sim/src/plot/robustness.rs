@@ -6,7 +6,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::margins::{png_of, svg_of, titled};
-use super::{color, draw_curve, draw_legend, err, finite_range, panel_axes, PlotError};
+use super::{color, draw_curve, draw_legend_clear, err, finite_range, panel_axes, PlotError};
 use crate::controllers::ControllerKind;
 use crate::metrics::Metrics;
 
@@ -36,15 +36,19 @@ where
         let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
         let (y0, y1) = if lo.is_finite() { finite_range(0.0f64.min(lo), hi) } else { (0.0, 1.0) };
         let mut chart = panel_axes(area, panel.0, 0.0..max_ms, y0..y1, "input delay (ms)", panel.1)?;
+        let mut drawn: Vec<Vec<(f64, f64)>> = Vec::new();
         for (k, s) in scan {
             let pts: Vec<(f64, f64)> =
                 s.iter().filter(|p| !p.1.diverged).map(|p| (p.0 as f64, (panel.2)(&p.1))).collect();
             draw_curve(&mut chart, &pts, color(*k), false, native, k.label())?;
+            drawn.push(pts.clone());
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color(*k).filled()))).map_err(err)?;
             let crosses: Vec<(f64, f64)> = s.iter().filter(|p| p.1.diverged).map(|p| (p.0 as f64, y1)).collect();
             chart.draw_series(crosses.iter().map(|&p| Cross::new(p, 6, color(*k).stroke_width(2)))).map_err(err)?;
         }
-        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+        let curves: Vec<&[(f64, f64)]> = drawn.iter().map(Vec::as_slice).collect();
+        let labels: Vec<&str> = scan.iter().map(|(k, _)| k.label()).collect();
+        draw_legend_clear(&mut chart, &curves, &labels)?;
     }
     root.present().map_err(err)
 }

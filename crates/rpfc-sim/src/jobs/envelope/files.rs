@@ -454,14 +454,38 @@ fn heatmap<'m>(
         })
         .collect();
     let shard = m.shard.map(|[k, n]| format!(" (shard {k}/{n})")).unwrap_or_default();
+    let (title, label, scale, higher_is_better) = shown_as(metric, label);
     Heatmap {
-        title: format!("{}: envelope, {}{shard}: {metric}", m.scenario, mode_text(m)),
-        label: label.to_string(),
+        title: format!("{} envelope: {title}; {}{shard}", m.scenario, mode_text(m)),
+        label,
         mach: &m.mach,
         altitude: &m.altitude,
         panels,
         failing_key: m.margins,
+        higher_is_better,
+        scale,
     }
+}
+
+/// How a heatmap shows `metric`: its title in words, the colour bar's text (with the
+/// unit shown), the factor from the stored value to the shown one (the delay margin,
+/// stored in s, is shown in ms as everywhere else) and whether larger is better (the
+/// margins; the lower gain margin is negative: more negative is better).
+fn shown_as(metric: &str, label: &str) -> (String, String, f64, bool) {
+    let (title, scale, higher) = match metric {
+        "diverged" => ("diverged runs", 1.0, false),
+        "iae_p50" => ("IAE, median run", 1.0, false),
+        "iae_max" => ("IAE, worst run", 1.0, false),
+        "max_abs_offset_max" => ("steady tracking offset, worst run", 1.0, false),
+        "max_abs_u_max" => ("largest control command |u|", 1.0, false),
+        "gm_lower_db" => ("lower gain margin, worst command level", 1.0, false),
+        "gm_upper_db" => ("upper gain margin, worst command level", 1.0, true),
+        "pm_deg" => ("phase margin, worst command level", 1.0, true),
+        "dm_s" => ("delay margin, worst command level", 1e3, true),
+        other => (other, 1.0, false),
+    };
+    let label = if metric == "dm_s" { label.replace("(s)", "(ms)") } else { label.to_string() };
+    (title.to_string(), label, scale, higher)
 }
 
 /// `summary.md`: the grid, the points whose trim is infeasible, and per controller the
