@@ -214,6 +214,13 @@ fn reproduce_writes_the_report_and_passes_the_claims() {
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert_eq!(html.matches("<svg").count(), 6, "six inline figures");
     assert!(html.contains("PASS") && !html.contains(">FAIL<"));
+    // the margins table marks what fails 6 dB / 45 deg / one period (fig2 PFC + NDO: PM
+    // 35.0 deg, delay margin 9.5 ms), every "TV u" is defined on the page, and the
+    // robustness results are one table per metric
+    assert!(html.contains("<td class=\"failcell\">&#x2717; 35.0</td>"), "PM 35.0 marked");
+    assert!(html.contains("<td class=\"fail\">no: PM, delay margin</td>"));
+    assert!(html.contains("<dt>TV u</dt>") && html.contains("<h3>TV u (deg)</h3>"));
+    assert!(html.matches("<div class=\"fig\">").count() >= 7, "the figures never narrower than 930 px");
     assert!(!html.contains("src=\"http") && !html.contains("href=\"http"), "self-contained");
     assert_eq!(stdout.matches("| PASS |").count(), 4, "{stdout}");
 

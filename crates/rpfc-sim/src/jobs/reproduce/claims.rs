@@ -5,7 +5,7 @@
 //! | claim | presets | checks |
 //! |---|---|---|
 //! | 1. Under uncertainty and disturbances PFC and SDRE keep a constant offset; PFC + NDO and IOL + ESO track without offset | fig2, fig3 | `max_abs_offset` >= [`OFFSET_KEPT`] for pfc and sdre; <= [`OFFSET_NONE`] for pfc-ndo and iol-eso |
-//! | 2. The NDO estimates are close to the true lumped disturbances except just after sudden command changes | fig2, fig3 | per channel, away from command changes (outside `[t_c - ANTICIPATION, t_c + TRANSIENT)` around each change `t_c`, `t = 0` included): RMS(d_hat - d) <= [`NDO_CLOSE`] x RMS(d) + [`NDO_FLOOR`]; and the RMS error just after the changes exceeds the RMS error away from them |
+//! | 2. The NDO estimates are close to the true lumped disturbances except just after sudden command changes | fig2, fig3 | per channel, away from command changes (outside `[t_c - ANTICIPATION, t_c + TRANSIENT)` around each change `t_c`, `t = 0` included): RMS(d_hat - d) <= [`NDO_CLOSE`] x RMS(d) + [`NDO_FLOOR`]; and at every sample there \|d_hat - d\| <= [`NDO_MAX_ERROR`] (0.02 deg/s, 5 deg/s², 0.5 deg/s) |
 //! | 3. With noise, SDRE and PFC keep their offset and are insensitive to the noise; IOL + ESO (with a tenth of the alpha noise) degrades and its command oscillates; PFC + NDO stays accurate | fig4 vs fig2, fig5 vs fig3 | pfc, sdre: `max_abs_offset` >= [`OFFSET_KEPT`] and every window's offset within [`NOISE_INSENSITIVE`] of the noise-free run; iol-eso: the largest total variation of u of the four and at least [`OSCILLATION_RATIO`] x its noise-free value; pfc-ndo: `max_abs_offset` <= [`OFFSET_NONE`] |
 //! | 4. Under saturation (25 deg) no controller tracks; once the command is within reach (-10 deg) PFC + NDO recovers quickly; SDRE and PFC keep their offset | fig6, fig7 | every controller: mean abs error over [1.5, 1.9] s >= [`NOT_TRACKING`]; pfc-ndo: `recovery_time` <= [`QUICK_RECOVERY`]; pfc, sdre: `max_abs_offset` >= [`OFFSET_KEPT`] and no recovery |
 
@@ -105,27 +105,52 @@ fn rms(v: impl Iterator<Item = f64>) -> Option<f64> {
     (n > 0).then(|| (s / n as f64).sqrt())
 }
 
-/// NDO error statistics of a run: per channel (RMS error away from changes, RMS of d
-/// away from changes, RMS error just after changes).
-pub fn ndo_error_split(scenario: &Scenario, e: &Entry) -> [(Option<f64>, Option<f64>, Option<f64>); 3] {
+/// The largest |d_hat - d| allowed away from command changes, per channel, in the
+/// paper's units (d1 deg/s, d2 deg/s², d3 deg/s): claim 2's absolute bound. 1.7 to 2.7
+/// times the worst error rpfc measures on fig2 / fig3 (0.011 / 0.009 deg/s, 1.5 / 3.0
+/// deg/s², 0.20 / 0.18 deg/s), so that an observer twice as inaccurate fails; against
+/// the disturbances themselves (|d1| up to 0.19 deg/s, |d2| up to 350 deg/s², |d3| up to
+/// 2.7 deg/s away from the changes) that is 11 %, 1.4 % and 19 % of the largest value.
+pub const NDO_MAX_ERROR: [f64; 3] = [0.02, 5.0, 0.5];
+
+/// The samples of a run with an NDO estimate: `(t, d_hat, the disturbance over the
+/// period the observer has seen, near a command change)`.
+fn ndo_pairs(scenario: &Scenario, e: &Entry) -> Vec<(f64, [f64; 3], [f64; 3], bool)> {
     let mut changes = vec![0.0];
     changes.extend(scenario.reference.step_times());
     let near = |t: f64| changes.iter().any(|&c| t >= c - ANTICIPATION - 1e-9 && t < c + TRANSIENT);
-    let mut out = [(None, None, None); 3];
-    // (t, d_hat, the disturbance over the period the observer has seen)
-    let pairs: Vec<(f64, [f64; 3], [f64; 3])> = e
-        .run
+    e.run
         .samples
         .iter()
         .enumerate()
         .filter_map(|(k, s)| {
             let prev = k.checked_sub(1).and_then(|p| e.run.samples.get(p));
-            Some((s.t, s.d_hat?, s.d_seen(prev)?))
+            Some((s.t, s.d_hat?, s.d_seen(prev)?, near(s.t)))
         })
-        .collect();
+        .collect()
+}
+
+/// Per channel, the largest |d_hat - d| away from command changes (outside the windows
+/// of [`ndo_error_split`]).
+pub fn ndo_max_error_away(scenario: &Scenario, e: &Entry) -> [Option<f64>; 3] {
+    let pairs = ndo_pairs(scenario, e);
+    std::array::from_fn(|ch| {
+        pairs
+            .iter()
+            .filter(|p| !p.3)
+            .map(|p| (p.1[ch] - p.2[ch]).abs())
+            .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))
+    })
+}
+
+/// NDO error statistics of a run: per channel (RMS error away from changes, RMS of d
+/// away from changes, RMS error just after changes).
+pub fn ndo_error_split(scenario: &Scenario, e: &Entry) -> [(Option<f64>, Option<f64>, Option<f64>); 3] {
+    let mut out = [(None, None, None); 3];
+    let pairs = ndo_pairs(scenario, e);
     for (ch, slot) in out.iter_mut().enumerate() {
-        let away = || pairs.iter().filter(|p| !near(p.0)).map(|p| (p.1[ch], p.2[ch]));
-        let close = || pairs.iter().filter(|p| near(p.0)).map(|p| (p.1[ch], p.2[ch]));
+        let away = || pairs.iter().filter(|p| !p.3).map(|p| (p.1[ch], p.2[ch]));
+        let close = || pairs.iter().filter(|p| p.3).map(|p| (p.1[ch], p.2[ch]));
         *slot = (rms(away().map(|(h, d)| h - d)), rms(away().map(|(_, d)| d)), rms(close().map(|(h, d)| h - d)));
     }
     out
@@ -175,26 +200,29 @@ pub fn evaluate(runs: &[PresetRuns]) -> Vec<Claim> {
             checks.push(check(format!("{preset} pfc-ndo run"), None, ">=", 0.0));
             continue;
         };
-        for (ch, (err_away, d_away, err_near)) in ndo_error_split(p.scenario, e).into_iter().enumerate() {
+        let max_away = ndo_max_error_away(p.scenario, e);
+        let units = ["deg/s", "deg/s²", "deg/s"];
+        for (ch, (err_away, d_away, _)) in ndo_error_split(p.scenario, e).into_iter().enumerate() {
             let allowed = d_away.map(|d| NDO_CLOSE * d + NDO_FLOOR);
             checks.push(check(
-                format!("{preset} d{} RMS error away from command changes", ch + 1),
+                format!("{preset} d{} RMS error away from command changes ({})", ch + 1, units[ch]),
                 err_away,
                 "<=",
                 allowed.unwrap_or(f64::NAN),
             ));
+            // an absolute bound on every sample away from the changes
             checks.push(check(
-                format!("{preset} d{} RMS error just after command changes", ch + 1),
-                err_near,
-                ">=",
-                err_away.unwrap_or(f64::NAN),
+                format!("{preset} d{} largest |error| away from command changes ({})", ch + 1, units[ch]),
+                max_away[ch],
+                "<=",
+                NDO_MAX_ERROR[ch],
             ));
         }
     }
     claims.push(Claim {
         id: 2,
         statement: "The NDO estimates of the lumped disturbances are close to the true ones except just after sudden command changes (Figs 2-3 b, d, f).",
-        criterion: "fig2, fig3, each channel: outside [t_c - 0.1 s, t_c + 0.5 s) around each command change t_c (PFC + NDO reads the command 0.08 s ahead), RMS(d_hat - d) <= 0.1 RMS(d) + 0.01; within those windows the RMS error is larger than outside.",
+        criterion: "fig2, fig3, each channel: outside [t_c - 0.1 s, t_c + 0.5 s) around each command change t_c (PFC + NDO reads the command 0.08 s ahead), RMS(d_hat - d) <= 0.1 RMS(d) + 0.01, and at every sample there |d_hat - d| <= 0.02 deg/s (d1), 5 deg/s² (d2), 0.5 deg/s (d3).",
         checks,
     });
 

@@ -1,8 +1,10 @@
 //! `index.html` of `rpfc reproduce`: one self-contained page a reviewer can cite: a table
 //! of contents, the run's provenance, the claims with their checks, the findings beyond
-//! the paper, per preset the metrics and the figure (inline SVG that scales to the page;
-//! figure text is at least 9 px on an 800 px wide screen), and a link to every file of the
-//! report.
+//! the paper, the margins against the 6 dB / 45 deg / one-period rule (failures marked),
+//! the robustness tables (one per metric), what the metrics mean, per preset the metrics
+//! and the figure (inline SVG that scales to the page but never below 930 px, so that
+//! figure text stays at least 11 px: a narrower screen scrolls the figure sideways), and
+//! a link to every file of the report.
 //!
 //! Provenance: the rpfc version, the git commit it was built from (when built from a
 //! checkout), the seed, the command line and the date (UTC; `SOURCE_DATE_EPOCH` when set,
@@ -99,8 +101,23 @@ fn html_table(rows: &[Metrics]) -> String {
 const STYLE: &str = "body{font-family:DejaVu Sans,Helvetica,Arial,sans-serif;max-width:1700px;margin:2em auto;padding:0 1em;color:#222;line-height:1.4}\n\
 table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}td:first-child,th:first-child{text-align:left}\n\
 .wide{overflow-x:auto}.pass{color:#1a7f37;font-weight:bold}.fail{color:#cf222e;font-weight:bold}\n\
-svg{width:100%;max-width:1600px;height:auto;border:1px solid #ddd}nav ol{columns:2}code{background:#f4f4f4;padding:0 3px}\n\
+td.failcell{background:#ffe3e3;color:#a40e26;font-weight:bold}td.worst{background:#fff3cd}td.best{background:#e6f4ea}\n\
+.fig{overflow-x:auto}.fig svg,.fig img{display:block;width:100%;min-width:930px;max-width:1600px;height:auto;border:1px solid #ddd}\n\
+nav ol{columns:2}code{background:#f4f4f4;padding:0 3px}dl.defs dt{font-weight:bold;float:left;clear:left;width:9em}dl.defs dd{margin-left:9.5em}\n\
 @media (max-width:900px){body{margin:0.5em auto;padding:0 0.4em}td,th{padding:2px 4px;font-size:13px}nav ol{columns:1}}\n";
+
+/// What the metrics tables' columns mean (their units are in the headers).
+const METRIC_DEFINITIONS: &str = "<dl class=\"defs\">\n\
+<dt>IAE</dt><dd>integrated absolute error: the sum of |e| Ts over the run, e = true alpha - command alpha at the control instants (deg s)</dd>\n\
+<dt>RMS e</dt><dd>RMS of e (deg)</dd>\n\
+<dt>max abs offset</dt><dd>the largest |mean e| over the steady-offset windows, just before each command step and at the end (deg)</dd>\n\
+<dt>max abs u</dt><dd>the largest |u|, u the fin command the controller sends to the servo (deg)</dd>\n\
+<dt>TV u</dt><dd>total variation of the command, the sum of |u(k) - u(k-1)| over the run (deg): how far the fin command travels; noise or chatter makes it large</dd>\n\
+<dt>u at limit</dt><dd>share of the control instants with u at its limit</dd>\n\
+<dt>recovery</dt><dd>after saturation, the time after the command comes back within reach until |e| stays within the band (s; - when never)</dd>\n\
+<dt>NDO RMS</dt><dd>RMS of the NDO's estimation error of d1, d2, d3 (deg/s, deg/s², deg/s)</dd>\n\
+<dt>first step</dt><dd>the first command step: rise time (10-90 %), overshoot, settling time (into the 5 % band for good)</dd>\n\
+</dl>\n";
 
 /// A section of `index.html` between the findings and the presets: its anchor, its entry
 /// in the contents, and its HTML (with its own `<h2 id=...>`).
@@ -131,6 +148,7 @@ pub fn index_html(
     for sec in sections {
         let _ = writeln!(out, "<li><a href=\"#{}\">{}</a></li>", esc(sec.id), esc(sec.title));
     }
+    out.push_str("<li><a href=\"#metrics\">The metrics of the tables</a></li>\n");
     for r in results {
         let _ = writeln!(
             out,
@@ -183,7 +201,9 @@ pub fn index_html(
     for sec in sections {
         out.push_str(&sec.html);
     }
-    // presets
+    // presets, after what their tables' columns mean
+    out.push_str("<h2 id=\"metrics\">The metrics of the tables</h2>\n");
+    out.push_str(METRIC_DEFINITIONS);
     for (r, svg) in results.iter().zip(svgs) {
         let rows: Vec<Metrics> = r.entries.iter().map(|e| e.metrics.clone()).collect();
         let name = esc(&r.scenario.name);
@@ -199,9 +219,11 @@ pub fn index_html(
                 .join(", ")
         );
         // the SVG document without its XML prolog, inline
+        // (never narrower than 930 px: the figures' 19 px text stays at least 11 px)
         let body = svg.find("<svg").map(|i| &svg[i..]).unwrap_or(svg);
+        out.push_str("<div class=\"fig\">");
         out.push_str(body);
-        out.push('\n');
+        out.push_str("</div>\n");
     }
     // files
     out.push_str("<h2 id=\"files\">Files</h2>\n<ul>\n");

@@ -124,24 +124,63 @@ pub fn margins_markdown(rows: &[MarginRow]) -> String {
     out
 }
 
-/// The margins section of `index.html`: heading, definitions and the table.
+/// The classical requirement the report checks the margins against: a gain margin of
+/// at least [`REQUIRED_GM_DB`] each way, a phase margin of at least [`REQUIRED_PM_DEG`],
+/// a delay margin of at least one control period.
+pub const REQUIRED_GM_DB: f64 = 6.0;
+/// See [`REQUIRED_GM_DB`].
+pub const REQUIRED_PM_DEG: f64 = 45.0;
+
+/// Which of a row's cells ([`cells`] order) fail the requirement: lower GM above
+/// -6 dB, upper GM below 6 dB, PM below 45 deg, delay margin below one control period
+/// (a margin that does not exist, e.g. no lower gain margin, does not fail).
+fn failing(r: &MarginRow) -> [bool; 8] {
+    let m = &r.margins;
+    let below = |v: Option<f64>, min: f64| v.is_some_and(|v| v < min);
+    [
+        false,
+        false,
+        m.gain_margin.lower_db.is_some_and(|v| v > -REQUIRED_GM_DB),
+        below(m.gain_margin.upper_db, REQUIRED_GM_DB),
+        below(m.phase_margin.deg, REQUIRED_PM_DEG),
+        false,
+        below(m.delay_margin.s, r.control_period),
+        false,
+    ]
+}
+
+/// The margins section of `index.html`: heading, definitions, the rule and the table.
 pub fn margins_section_html(rows: &[MarginRow]) -> String {
-    let mut out = String::from("<h2 id=\"margins\">Stability margins at the plant input (alpha = 0)</h2>\n<p>The loop broken at the servo input, linearized at the operating point of the noise-free loop (definitions in rpfc's <code>docs/margins.md</code>; <a href=\"margins.csv\">margins.csv</a>). The classical requirement is 6 dB and 45 deg.</p>\n");
+    let period = rows.first().map_or(String::new(), |r| format!(" ({:.0} ms)", 1e3 * r.control_period));
+    let mut out = format!("<h2 id=\"margins\">Stability margins at the plant input (alpha = 0)</h2>\n<p>The loop broken at the servo input, linearized at the operating point of the noise-free loop (definitions in rpfc's <code>docs/margins.md</code>; <a href=\"margins.csv\">margins.csv</a>). The requirement checked here is the classical one: a gain margin of at least 6 dB each way (lower GM -6 dB or below, upper GM 6 dB or above), a phase margin of at least 45 deg, and a delay margin of at least one control period{period}. <span class=\"fail\">&#x2717;</span> marks a margin that fails it; the last column names the failures.</p>\n");
     out.push_str(&margins_html(rows));
     out
 }
 
-/// The margins table alone, as HTML.
+/// The margins table alone, as HTML: failing cells marked (class `fail`, a ✗), and a
+/// last column with the row's verdict.
 pub fn margins_html(rows: &[MarginRow]) -> String {
     let mut out = String::from("<div class=\"wide\"><table><tr>");
     for h in HEADER {
         let _ = write!(out, "<th>{}</th>", esc(h));
     }
-    out.push_str("</tr>\n");
+    out.push_str("<th>meets 6 dB / 45 deg / 1 period</th></tr>\n");
+    let names = ["", "", "lower GM", "upper GM", "PM", "", "delay margin", ""];
     for r in rows {
         out.push_str("<tr>");
-        for c in cells(r) {
-            let _ = write!(out, "<td>{}</td>", esc(&c));
+        let fails = failing(r);
+        for (c, bad) in cells(r).iter().zip(fails) {
+            if bad {
+                let _ = write!(out, "<td class=\"failcell\">&#x2717; {}</td>", esc(c));
+            } else {
+                let _ = write!(out, "<td>{}</td>", esc(c));
+            }
+        }
+        let which: Vec<&str> = names.iter().zip(fails).filter(|(_, f)| *f).map(|(n, _)| *n).collect();
+        if which.is_empty() {
+            out.push_str("<td class=\"pass\">yes</td>");
+        } else {
+            let _ = write!(out, "<td class=\"fail\">no: {}</td>", esc(&which.join(", ")));
         }
         out.push_str("</tr>\n");
     }

@@ -292,26 +292,77 @@ impl Robustness {
         out
     }
 
-    /// The HTML section (for `index.html`).
+    /// The HTML section (for `index.html`): one table per metric (IAE, max |offset|,
+    /// total variation of u), conditions by controllers; a diverged run is marked, a limit
+    /// cycle noted under the total variation; then the delay-scan figure.
     pub fn html(&self) -> String {
         let mut out = String::from(
             "<h2 id=\"robustness\">Robustness beyond the paper</h2>\n<p>fig2 flown under one change at a time \
-             (<a href=\"robustness.csv\">robustness.csv</a>, scenario files in <code>robustness/</code>). Each cell: \
-             IAE (deg s) / max |offset| (deg) / total variation of u (deg). Preview on (the paper's setting) except in \
-             the no-preview row.</p>\n<table>\n<tr><th>condition</th>",
+             (<a href=\"robustness.csv\">robustness.csv</a>, scenario files in <code>robustness/</code>), one table per \
+             metric; the lowest value of each row is shaded green. Preview on (the paper's setting) except in the \
+             no-preview row.</p>\n",
         );
-        for k in ControllerKind::ALL {
-            let _ = write!(out, "<th>{}</th>", esc(k.label()));
-        }
-        out.push_str("</tr>\n");
-        for (name, what) in self.conditions() {
-            let _ = write!(out, "<tr><td>{} (<code>{}</code>)</td>", esc(what), esc(name));
+        type Pick = fn(&Metrics) -> Option<f64>;
+        let tables: [(&str, &str, Pick, usize); 3] = [
+            ("IAE (deg s)", "integrated absolute tracking error", |m| Some(m.iae), 1),
+            ("max |offset| (deg)", "the largest steady tracking offset", |m| m.max_abs_offset, 2),
+            (
+                "TV u (deg)",
+                "total variation of the fin command, the sum of |u(k) - u(k-1)|",
+                |m| Some(m.u_total_variation),
+                0,
+            ),
+        ];
+        for (title, what, pick, digits) in tables {
+            let _ = write!(
+                out,
+                "<h3>{}</h3>\n<p>{}.</p>\n<div class=\"wide\"><table>\n<tr><th>condition</th>",
+                esc(title),
+                esc(what)
+            );
             for k in ControllerKind::ALL {
-                let _ = write!(out, "<td>{}</td>", esc(&Self::cell(self.row(name, k))));
+                let _ = write!(out, "<th>{}</th>", esc(k.label()));
             }
             out.push_str("</tr>\n");
+            for (name, cond) in self.conditions() {
+                let _ = write!(out, "<tr><td>{} (<code>{}</code>)</td>", esc(cond), esc(name));
+                let row: Vec<Option<&Metrics>> = ControllerKind::ALL.iter().map(|&k| self.row(name, k)).collect();
+                let values: Vec<Option<f64>> = row.iter().map(|m| m.filter(|m| !m.diverged).and_then(pick)).collect();
+                let best = values.iter().flatten().copied().fold(f64::INFINITY, f64::min);
+                for (m, v) in row.iter().zip(&values) {
+                    match (m, v) {
+                        (None, _) => out.push_str("<td>-</td>"),
+                        (Some(m), _) if m.diverged => {
+                            let _ = write!(
+                                out,
+                                "<td class=\"failcell\">diverged at {:.2} s</td>",
+                                m.diverged_at.unwrap_or(0.0)
+                            );
+                        }
+                        (Some(m), v) => {
+                            let cycle = if title.starts_with("TV") {
+                                m.limit_cycle_summary().map_or(String::new(), |c| {
+                                    format!(
+                                        " (limit cycle of the {} at {:.1} Hz ±{:.2} deg)",
+                                        c.signal.name().replace('_', " "),
+                                        c.frequency,
+                                        c.amplitude
+                                    )
+                                })
+                            } else {
+                                String::new()
+                            };
+                            let text = v.map_or("-".to_string(), |v| format!("{v:.digits$}"));
+                            let class = if v.is_some_and(|v| v == best) { " class=\"best\"" } else { "" };
+                            let _ = write!(out, "<td{class}>{}{}</td>", esc(&text), esc(&cycle));
+                        }
+                    }
+                }
+                out.push_str("</tr>\n");
+            }
+            out.push_str("</table></div>\n");
         }
-        out.push_str("</table>\n<p><img src=\"robustness.svg\" alt=\"IAE and total variation of u against the transport delay\" style=\"max-width:100%\"></p>\n");
+        out.push_str("<div class=\"fig\"><img src=\"robustness.svg\" alt=\"IAE and total variation of u against the transport delay\"></div>\n");
         out
     }
 
