@@ -12,13 +12,17 @@ use crate::plot::{
 };
 
 /// One panel of empirical distribution functions: per controller, the values.
+#[derive(Debug, Clone, Default)]
 pub struct EcdfPanel {
     /// Panel title.
     pub title: String,
     /// x-axis label (with unit).
     pub x_label: String,
-    /// `(controller, values)`.
+    /// `(controller, values)`: every value, or evenly spaced order statistics of them.
     pub series: Vec<(ControllerKind, Vec<f64>)>,
+    /// How many runs each series stands for, when its values are order statistics of
+    /// more (a series without an entry here: its number of values).
+    pub runs: Vec<usize>,
 }
 
 /// The x scale of an ECDF panel.
@@ -92,7 +96,7 @@ where
         } else {
             panel_axes(area, &panel.title, x0..x1, 0.0..1.02, &x_label, "fraction of runs <= x")?
         };
-        for (kind, values) in &panel.series {
+        for (j, (kind, values)) in panel.series.iter().enumerate() {
             let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).map(map).collect();
             if v.is_empty() {
                 continue;
@@ -112,7 +116,7 @@ where
                 color(*kind),
                 false,
                 native_width,
-                &format!("{} ({} runs)", kind.label(), v.len()),
+                &format!("{} ({} runs)", kind.label(), panel.runs.get(j).copied().unwrap_or(v.len())),
             )?;
         }
         draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
@@ -195,6 +199,7 @@ mod tests {
                 (ControllerKind::Pfc, vec![0.001, 0.01, 0.1, 1.0, 0.0]),
                 (ControllerKind::Sdre, vec![2.0, 3.0]),
             ],
+            runs: Vec::new(),
         }];
         let svg = ecdf_svg("t", &panels).unwrap();
         assert!(svg.contains("(log scale)"));

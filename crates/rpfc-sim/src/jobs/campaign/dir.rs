@@ -61,7 +61,7 @@ impl<'a> DirWriter<'a> {
         file.finish().map_err(io("runs.csv"))?;
         manifest.digests.clear();
         manifest.digests.insert(DIGESTED[0].into(), digest);
-        let (summary, panels) = stats.finish(&manifest);
+        let (summary, panels) = stats.finish(&manifest).map_err(super::values::spill_err)?;
         let title = figure_title(&manifest);
         let svg = plot::ecdf_svg_scaled(&title, &panels, x_scale).map_err(|e| BatchError::Plot(e.to_string()))?;
         let png = plot::ecdf_png_scaled(&title, &panels, x_scale).map_err(|e| BatchError::Plot(e.to_string()))?;

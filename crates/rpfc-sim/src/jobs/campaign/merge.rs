@@ -195,7 +195,7 @@ impl Shard {
         if Some(&rows.into_inner().finish().1) != m.digests.get("runs.csv") {
             return Err(bad("changed while it was being merged".into()));
         }
-        let (summary, _) = stats.finish(m);
+        let (summary, _) = stats.finish(m).map_err(super::values::spill_err)?;
         for (name, expected) in [("summary.json", summary_json(&summary)), ("summary.md", summary_markdown(&summary))] {
             let bytes = read_limited(&self.dir.join(name), MAX_SUMMARY).map_err(|e| self.err(name, e))?;
             if bytes != expected.as_bytes() {

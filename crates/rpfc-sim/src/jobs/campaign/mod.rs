@@ -38,6 +38,7 @@ pub mod records;
 pub mod requirements;
 pub mod sampling;
 pub mod stats;
+pub mod values;
 pub mod vary;
 
 use std::sync::atomic::{AtomicBool, AtomicUsize};

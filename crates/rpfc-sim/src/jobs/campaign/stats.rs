@@ -3,9 +3,11 @@
 //! the total variation of u over the runs that did not diverge; the worst run; the ECDF
 //! figure.
 //!
-//! [`Stats`] accumulates rows one at a time, in run order, keeping only the four numbers
-//! per run the percentiles and the figure need (not the rows), so a campaign streams its
-//! `runs.csv` to disk and a merge gets exactly the numbers one machine had.
+//! [`Stats`] accumulates rows one at a time, in run order, keeping only the numbers per
+//! run the percentiles and the figure need (not the rows), in bounded memory (past
+//! [`values::IN_MEMORY`] runs they go to temporary files and are sorted externally:
+//! [`values`]), so a campaign streams its `runs.csv` to disk and a merge gets exactly
+//! the numbers one machine had.
 
 use std::fmt::Write as _;
 
@@ -14,6 +16,7 @@ use serde::Serialize;
 use super::manifest::Manifest;
 use super::records::RunRecord;
 use super::sampling::{Mode, PARAMS};
+use super::values::{self, Values};
 use crate::controllers::ControllerKind;
 use crate::plot::ecdf::EcdfPanel;
 use crate::timing::percentile_sorted;
@@ -41,6 +44,12 @@ impl Spread {
             p99: percentile_sorted(v, 99.0),
             max: v.last().copied(),
         }
+    }
+
+    /// The spread of `v` (in bounded memory: see [`values`]).
+    pub fn of_values(v: &mut Values) -> std::io::Result<Self> {
+        let [p50, p95, p99, max] = v.quantiles()?;
+        Ok(Spread { p50, p95, p99, max })
     }
 }
 
@@ -176,18 +185,18 @@ struct WorstRun {
 }
 
 /// One controller's numbers.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 struct Acc {
     kind: ControllerKind,
     runs: usize,
     diverged: usize,
-    iae: Vec<f64>,
-    abs_offset: Vec<f64>,
-    abs_offset_trimmable: Vec<f64>,
+    iae: Values,
+    abs_offset: Values,
+    abs_offset_trimmable: Values,
     trim_infeasible: usize,
     diverged_trim_infeasible: usize,
-    max_abs_u: Vec<f64>,
-    u_total_variation: Vec<f64>,
+    max_abs_u: Values,
+    u_total_variation: Values,
     worst: Option<WorstRun>,
     worst_by: WorstBy,
     limit_cycles: usize,
@@ -195,7 +204,7 @@ struct Acc {
 }
 
 /// The statistics being accumulated, row by row in run order.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Stats {
     per: Vec<Acc>,
 }
@@ -203,19 +212,25 @@ pub struct Stats {
 impl Stats {
     /// Start, for these controllers (in the manifest's order).
     pub fn new(controllers: &[ControllerKind]) -> Self {
+        Self::with_memory(controllers, values::IN_MEMORY)
+    }
+
+    /// [`Stats::new`] holding at most `limit` values of each statistic in memory (the rest
+    /// in temporary files): the same numbers whatever `limit`.
+    pub fn with_memory(controllers: &[ControllerKind], limit: usize) -> Self {
         let per = controllers
             .iter()
             .map(|&kind| Acc {
                 kind,
                 runs: 0,
                 diverged: 0,
-                iae: Vec::new(),
-                abs_offset: Vec::new(),
-                abs_offset_trimmable: Vec::new(),
+                iae: Values::with_limit(limit),
+                abs_offset: Values::with_limit(limit),
+                abs_offset_trimmable: Values::with_limit(limit),
                 trim_infeasible: 0,
                 diverged_trim_infeasible: 0,
-                max_abs_u: Vec::new(),
-                u_total_variation: Vec::new(),
+                max_abs_u: Values::with_limit(limit),
+                u_total_variation: Values::with_limit(limit),
                 worst: None,
                 worst_by: WorstBy::default(),
                 limit_cycles: 0,
@@ -242,9 +257,11 @@ impl Stats {
             a.diverged_trim_infeasible += usize::from(!r.trim_feasible);
         } else {
             a.iae.push(r.iae);
-            a.abs_offset.extend(r.max_abs_offset);
-            if r.trim_feasible {
-                a.abs_offset_trimmable.extend(r.max_abs_offset);
+            if let Some(x) = r.max_abs_offset {
+                a.abs_offset.push(x);
+                if r.trim_feasible {
+                    a.abs_offset_trimmable.push(x);
+                }
             }
             a.max_abs_u.push(r.max_abs_u);
             a.u_total_variation.push(r.u_total_variation);
@@ -265,8 +282,11 @@ impl Stats {
     }
 
     /// The summary, and the figure's panels (the values they need move into them).
-    pub fn finish(mut self, manifest: &Manifest) -> (Summary, Vec<EcdfPanel>) {
-        let controllers = self.summaries();
+    ///
+    /// # Errors
+    /// An I/O error of a temporary file of a large campaign ([`values`]).
+    pub fn finish(mut self, manifest: &Manifest) -> std::io::Result<(Summary, Vec<EcdfPanel>)> {
+        let controllers = self.summaries()?;
         let summary = Summary {
             scenario: manifest.scenario.clone(),
             seed: manifest.seed,
@@ -274,36 +294,48 @@ impl Stats {
             bounds: manifest.bounds,
             controllers,
         };
-        let (iae, offset) = self.per.into_iter().map(|a| ((a.kind, a.iae), (a.kind, a.abs_offset))).unzip();
+        let (mut iae, mut offset) = (EcdfPanel::default(), EcdfPanel::default());
+        for a in self.per {
+            let (v, n) = a.iae.into_figure();
+            iae.series.push((a.kind, v));
+            iae.runs.push(n);
+            let (v, n) = a.abs_offset.into_figure();
+            offset.series.push((a.kind, v));
+            offset.runs.push(n);
+        }
         let panels = vec![
-            EcdfPanel { title: "IAE: empirical distribution".into(), x_label: "IAE (deg s)".into(), series: iae },
+            EcdfPanel { title: "IAE: empirical distribution".into(), x_label: "IAE (deg s)".into(), ..iae },
             EcdfPanel {
                 title: "Max |steady offset|: empirical distribution".into(),
                 x_label: "max |offset| (deg)".into(),
-                series: offset,
+                ..offset
             },
         ];
-        (summary, panels)
+        Ok((summary, panels))
     }
 
     /// The statistics of each controller so far (the envelope's per grid point); the
     /// IAE and offset values stay (sorted) for [`Stats::finish`]'s figure.
-    pub fn summaries(&mut self) -> Vec<ControllerSummary> {
+    ///
+    /// # Errors
+    /// An I/O error of a temporary file of a large campaign ([`values`]).
+    pub fn summaries(&mut self) -> std::io::Result<Vec<ControllerSummary>> {
         self.per
             .iter_mut()
-            .map(|a| ControllerSummary {
+            .map(|a| {
+                Ok(ControllerSummary {
                 controller: a.kind.name().to_string(),
                 runs: a.runs,
                 diverged: a.diverged,
                 divergence_rate: if a.runs == 0 { 0.0 } else { a.diverged as f64 / a.runs as f64 },
                 divergence_ci95: wilson95(a.diverged, a.runs),
-                iae: Spread::of(&mut a.iae),
-                abs_offset: Spread::of(&mut a.abs_offset),
+                iae: Spread::of_values(&mut a.iae)?,
+                abs_offset: Spread::of_values(&mut a.abs_offset)?,
                 trim_infeasible: a.trim_infeasible,
                 diverged_trim_infeasible: a.diverged_trim_infeasible,
-                abs_offset_trim_feasible: Spread::of(&mut std::mem::take(&mut a.abs_offset_trimmable)),
-                max_abs_u: Spread::of(&mut std::mem::take(&mut a.max_abs_u)),
-                u_total_variation: Spread::of(&mut std::mem::take(&mut a.u_total_variation)),
+                abs_offset_trim_feasible: Spread::of_values(&mut std::mem::take(&mut a.abs_offset_trimmable))?,
+                max_abs_u: Spread::of_values(&mut std::mem::take(&mut a.max_abs_u))?,
+                u_total_variation: Spread::of_values(&mut std::mem::take(&mut a.u_total_variation))?,
                 worst: a.worst.take().map(|w| Worst {
                     run: w.run,
                     signs: w.signs,
@@ -314,6 +346,7 @@ impl Stats {
                 worst_by: std::mem::take(&mut a.worst_by),
                 limit_cycles: a.limit_cycles,
                 first_limit_cycle: a.first_limit_cycle,
+                })
             })
             .collect()
     }
@@ -322,11 +355,12 @@ impl Stats {
 /// Summarize records held in memory (in the manifest's controller order).
 pub fn summarize(manifest: &Manifest, records: &[RunRecord]) -> Summary {
     let kinds: Vec<ControllerKind> = manifest.controllers.iter().filter_map(|n| n.parse().ok()).collect();
-    let mut stats = Stats::new(&kinds);
+    // the records are in memory, so are their values: no temporary file, no I/O error
+    let mut stats = Stats::with_memory(&kinds, usize::MAX);
     for r in records {
         stats.push(r);
     }
-    stats.finish(manifest).0
+    stats.finish(manifest).map(|(s, _)| s).expect("values held in memory make no I/O")
 }
 
 /// The figure's title.

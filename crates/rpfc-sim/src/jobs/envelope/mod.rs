@@ -351,7 +351,9 @@ impl Envelope {
                 rows.iter().for_each(|r| stats.push(r));
                 if i % per == per - 1 {
                     let p = &set[i / per - first];
-                    let summaries = std::mem::replace(&mut stats, Stats::new(&self.controllers)).summaries();
+                    let summaries = std::mem::replace(&mut stats, Stats::new(&self.controllers))
+                        .summaries()
+                        .map_err(crate::jobs::campaign::values::spill_err)?;
                     let m = p.margins.as_deref();
                     sink(EnvelopeRow::of_point(p.mach, p.altitude, p.trim_feasible, &self.controllers, summaries, m))?;
                 }
