@@ -639,6 +639,9 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
     let scenario = Scenario::load(&args.scenario)?;
     let alphas = files::parse_alphas(&args.alpha).map_err(anyhow::Error::msg)?;
     let req = Requirements::new(args.require_gm, args.require_pm, args.require_dm).map_err(anyhow::Error::msg)?;
+    if let Some(w) = analysis::condition::alpha_warning(&alphas) {
+        eprintln!("{w}");
+    }
     let kinds = match args.controller {
         Some(c) => vec![c.0],
         None if args.controllers.is_empty() => ControllerKind::ALL.to_vec(),

@@ -462,3 +462,18 @@ fn show_run_checks_its_campaign_and_seeds_fit_a_scenario() {
         "--seed",
     );
 }
+
+/// Item 15: odd inputs of `margins` say what they are: an overflowing requirement names
+/// itself without printing `inf`; an alpha outside the model's range warns (and still runs).
+#[test]
+fn margins_says_what_odd_inputs_are() {
+    let s = Scratch::new();
+    let o = s.run(&["margins", "-s", "fig2", "-c", "pfc", "--require-gm", "1e400"]);
+    refused(&o, "--require-gm: the value is beyond the range of a double");
+    assert!(!err(&o).contains("= inf"), "{}", err(&o));
+    let o = s.run(&["margins", "-s", "fig2", "-c", "pfc", "--alpha", "25"]);
+    let e = err(&o);
+    assert!(e.contains("warning: alpha = 25 deg is outside the model's validity (|alpha| <= 20 deg)"), "{e}");
+    let o = s.run(&["margins", "-s", "fig2", "-c", "pfc", "--alpha", "10"]);
+    assert!(o.status.success() && !err(&o).contains("warning"), "{}", err(&o));
+}

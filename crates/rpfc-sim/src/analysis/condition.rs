@@ -28,6 +28,18 @@ pub const MACH_RANGE: [f64; 2] = [1.5, 3.0];
 /// The largest |alpha| of the model's validity (deg).
 pub const ALPHA_LIMIT: f64 = 20.0;
 
+/// The warning for command levels outside the aerodynamic model's range (|alpha| >
+/// [`ALPHA_LIMIT`]), as `rpfc flight-condition` gives it: `None` when every level is in it.
+pub fn alpha_warning(alphas: &[f64]) -> Option<String> {
+    let out: Vec<String> = alphas.iter().filter(|a| a.abs() > ALPHA_LIMIT).map(|a| format!("{a}")).collect();
+    (!out.is_empty()).then(|| {
+        format!(
+            "warning: alpha = {} deg is outside the model's validity (|alpha| <= {ALPHA_LIMIT} deg): the margins there are an extrapolation",
+            out.join(", ")
+        )
+    })
+}
+
 /// A flight condition and its numbers (the JSON of `rpfc flight-condition --json`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FlightCondition {

@@ -471,7 +471,14 @@ impl Requirements {
             ("--require-dm", dm_s, 10.0, "s"),
         ] {
             if let Some(v) = v {
-                if !(v.is_finite() && v > 0.0 && v <= max) {
+                if v.is_infinite() {
+                    // `1e400` parses as infinity: say so rather than print `inf`
+                    return Err(format!(
+                        "{name}: the value is beyond the range of a double (it reads as {}infinity): expected a number in (0, {max}] {unit}",
+                        if v < 0.0 { "minus " } else { "" }
+                    ));
+                }
+                if !(v > 0.0 && v <= max) {
                     return Err(format!("{name} = {v}: expected a number in (0, {max}] {unit}"));
                 }
             }
@@ -626,5 +633,8 @@ mod tests {
             Requirements::new(Some(-1.0), None, None).unwrap_err(),
             "--require-gm = -1: expected a number in (0, 100] dB"
         );
+        let e = Requirements::new(Some("1e400".parse().unwrap()), None, None).unwrap_err();
+        assert!(e.starts_with("--require-gm: the value is beyond the range") && !e.contains("inf "), "{e}");
+        assert!(Requirements::new(None, Some(f64::NAN), None).unwrap_err().starts_with("--require-pm = NaN"));
     }
 }

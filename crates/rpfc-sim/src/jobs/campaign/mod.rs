@@ -436,7 +436,6 @@ mod tests {
         let stop = AtomicBool::new(false);
         let progress = AtomicUsize::new(0);
         let exec = Exec { threads: Some(2), chunk: 4096 };
-        let start = std::time::Instant::now();
         let result = std::thread::scope(|s| {
             let h = s.spawn(|| c.run_until(&exec, &progress, &stop));
             while progress.load(Ordering::Relaxed) < 4 {
@@ -446,11 +445,33 @@ mod tests {
             h.join().unwrap()
         });
         assert_eq!(result.unwrap(), None);
-        // 10 000 runs of two controllers take tens of seconds; the stop came after 4
-        assert!(start.elapsed().as_secs_f64() < 5.0, "{:?}", start.elapsed());
+        // the stop came after 4 runs: the runs in flight end, no new chunk starts (a
+        // count, not a wall-clock time)
+        let done = progress.load(Ordering::Relaxed);
+        assert!(done < 4096, "{done} runs after the stop");
         // a bad setting is still an error, not a stop
         let mut bad = campaign(0);
         bad.controllers.clear();
         assert!(bad.run_until(&exec, &progress, &AtomicBool::new(true)).is_err());
+    }
+
+    #[test]
+    fn statistics_spilled_to_disk_equal_those_in_memory() {
+        let c = campaign(40);
+        let rows = c.run(Some(2), &AtomicUsize::new(0)).unwrap();
+        let manifest = c.manifest();
+        let (mut memory, mut disk) = (stats::Stats::new(&c.controllers), stats::Stats::with_memory(&c.controllers, 3));
+        for r in &rows {
+            memory.push(r);
+            disk.push(r);
+        }
+        let (a, pa) = memory.finish(&manifest).unwrap();
+        let (b, pb) = disk.finish(&manifest).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(stats::summary_json(&a), stats::summary_json(&b));
+        for (x, y) in pa.iter().zip(&pb) {
+            assert_eq!(x.series, y.series);
+            assert_eq!(x.runs, y.runs);
+        }
     }
 }
