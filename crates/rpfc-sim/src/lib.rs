@@ -15,10 +15,11 @@
 //!    ([`compare`]), timing ([`timing`]), and THE one function that assembles a run
 //!    (controller, noise, plant, online metrics) and flies it ([`run`]), which every job calls;
 //! 6. output directories and trace writers ([`output`]), pure linear analysis
-//!    ([`analysis`]), the one batch engine ([`batch`]);
+//!    ([`analysis`]), requirements and their one checker ([`requirements`]), the one batch
+//!    engine ([`batch`]);
 //! 7. every figure ([`plot`]);
 //! 8. one module per command, what the CLI and Python call ([`jobs`]): fly, replot,
-//!    campaigns, envelopes, the paper's reproduction.
+//!    campaigns, envelopes, verification against requirements, the paper's reproduction.
 //!
 //! ```
 //! use rpfc_sim::{scenario::Scenario, controllers::ControllerKind, closed_loop, metrics};
@@ -50,6 +51,7 @@ pub mod timing;
 pub mod analysis;
 pub mod batch;
 pub mod output;
+pub mod requirements;
 
 pub mod plot;
 

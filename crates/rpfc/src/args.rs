@@ -119,6 +119,16 @@ pub(crate) enum Command {
     /// figures) or a sweep over commands, controllers and the corners of the uncertainty
     /// box (margins.csv, margins.svg/png, summary.md).
     Margins(MarginsArgs),
+    /// Verify a controller against a requirements file (docs/requirements.md): every
+    /// requirement over its conditions (corners, Monte Carlo, command levels, envelope
+    /// points, hardware variants); writes matrix.csv, summary.md, index.html,
+    /// requirements.json. Exit 1 when a cell fails.
+    Verify(crate::verify::VerifyArgs),
+    /// Search the continuous uncertainty box (and --vary keys) for the worst value of one
+    /// metric: every corner, then Nelder-Mead from the worst corner and random starts;
+    /// writes worst.toml (the scenario of the worst point), history.csv, summary.md and
+    /// line.svg/png. Ctrl-C stops the search and writes the best point so far.
+    WorstCase(crate::worst_case::WorstCaseArgs),
     /// List the built-in scenario presets, or print one (`rpfc scenarios show fig4`).
     Scenarios {
         #[command(subcommand)]

@@ -33,6 +33,8 @@ macro_rules! out {
 }
 
 mod envelope;
+mod verify;
+mod worst_case;
 
 static STDOUT_ERROR: std::sync::OnceLock<String> = std::sync::OnceLock::new();
 
@@ -70,6 +72,12 @@ use rpfc_sim::{analysis, compare};
 fn main() -> ExitCode {
     // SIGINT / SIGTERM: remove this run's temporary output, then exit 130
     let _ = ctrlc::set_handler(|| {
+        // a command that keeps its best result stops on the first Ctrl-C and writes it
+        if SOFT_STOP.load(std::sync::atomic::Ordering::SeqCst) && !STOP.swap(true, std::sync::atomic::Ordering::SeqCst)
+        {
+            eprintln!("stopping: the best result so far will be written (Ctrl-C again to abort without writing)");
+            return;
+        }
         eprintln!("interrupted: temporary output removed, nothing written");
         output::remove_staged_dirs_and_exit(130)
     });
@@ -132,6 +140,11 @@ fn main() -> ExitCode {
     }
 }
 
+/// Set by a command that writes its best result so far when stopped (`worst-case`).
+static SOFT_STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// Set by the first Ctrl-C when [`SOFT_STOP`] is.
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
 /// Set once an output directory is in place.
 static COMMITTED: std::sync::OnceLock<()> = std::sync::OnceLock::new();
 
@@ -154,6 +167,8 @@ fn help_pointer() -> String {
         "plot",
         "flight-condition",
         "margins",
+        "verify",
+        "worst-case",
     ];
     match args.iter().find(|a| !a.starts_with('-')) {
         Some(sub) if subs.contains(&sub.as_str()) => {
@@ -191,6 +206,8 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Plot { dir, window, out } => cmd_plot(&dir, window.as_deref(), out.as_deref()),
         Command::FlightCondition { mach, altitude, alpha, json } => cmd_flight_condition(mach, altitude, alpha, json),
         Command::Margins(args) => cmd_margins(args),
+        Command::Verify(args) => verify::cmd_verify(args),
+        Command::WorstCase(args) => worst_case::cmd_worst_case(args),
         Command::Scenarios { action } => cmd_scenarios(action.unwrap_or(ScenariosAction::List)),
     }
 }

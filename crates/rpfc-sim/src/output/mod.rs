@@ -78,6 +78,10 @@ pub enum OutputKind {
     Margins,
     /// `rpfc plot --out FILE`.
     Figure,
+    /// `rpfc verify`.
+    Verify,
+    /// `rpfc worst-case`.
+    WorstCase,
 }
 
 impl OutputKind {
@@ -91,6 +95,8 @@ impl OutputKind {
             OutputKind::Envelope => "envelope",
             OutputKind::Margins => "margins",
             OutputKind::Figure => "figure",
+            OutputKind::Verify => "verify",
+            OutputKind::WorstCase => "worst-case",
         }
     }
 }

@@ -1,0 +1,202 @@
+//! `rpfc worst-case` on the real binary: an interior worst case that the corners miss
+//! (checked by a dense grid), the worst point re-flown and re-analysed from worst.toml,
+//! determinism, bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn rpfc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rpfc"))
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rpfc-wc-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run(args: &[&str], out: &Path) -> Output {
+    rpfc().args(args).arg("--out").arg(out).arg("--force").output().unwrap()
+}
+
+/// `(phase, value)` of every evaluation with a value.
+fn history(out: &Path) -> Vec<(String, f64, Vec<f64>)> {
+    let text = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    let mut lines = text.lines();
+    assert!(lines.next().unwrap().starts_with("evaluation,phase,value,status,uncertainty.f1,"));
+    lines
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let x = f[4..].iter().map(|v| v.parse().unwrap()).collect();
+            f[2].parse().ok().map(|v| (f[1].to_string(), v, x))
+        })
+        .collect()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// A sine moment disturbance on the nominal plant, no other uncertainty: the IAE of
+/// PFC + NDO holding alpha = 0 against its frequency rises from the NDO's rejection at low
+/// frequency to a peak and falls where the airframe filters it out. The box is that one
+/// frequency.
+const RESONANCE: &str = r#"name = "resonance"
+description = "a sine moment disturbance on the nominal plant"
+duration = 4.0
+[reference]
+kind = "constant"
+value = 0.0
+[uncertainty]
+f1 = 0.0
+b1 = 0.0
+f2 = 0.0
+b2 = 0.0
+tau = 0.0
+[disturbance]
+d1 = 0.0
+d2 = { kind = "sine", amplitude = 150.0, frequency = 1.0 }
+d3 = 0.0
+[noise]
+alpha = 0.0
+q = 0.0
+delta = 0.0
+"#;
+
+const LO: f64 = 0.2;
+const HI: f64 = 12.0;
+
+#[test]
+fn finds_an_interior_worst_case_that_the_corners_miss() {
+    let dir = temp_dir("interior");
+    let sc = dir.join("resonance.toml");
+    std::fs::write(&sc, RESONANCE).unwrap();
+    let sc = sc.to_str().unwrap();
+
+    // the dense grid: rpfc verify over every 0.05 Hz of the range
+    let reqs = dir.join("grid.toml");
+    std::fs::write(
+        &reqs,
+        format!("[[requirement]]\nname = \"iae\"\nmetric = \"iae\"\nbound = \"<= 1000 deg s\"\nconditions = {{ vary = [\"disturbance.d2.frequency={LO}:{HI}:0.05\"] }}\n"),
+    )
+    .unwrap();
+    let grid_dir = dir.join("grid");
+    let o = rpfc().arg("verify").arg(&reqs).args(["-s", sc, "-c", "pfc-ndo", "--out"]).arg(&grid_dir).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let grid: Vec<(f64, f64)> = std::fs::read_to_string(grid_dir.join("matrix.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let freq = f[3].trim_start_matches("plant=scenario disturbance.d2.frequency=").parse().unwrap();
+            (freq, f[4].parse().unwrap())
+        })
+        .collect();
+    assert_eq!(grid.len(), 237);
+    let (f_star, g_max) = grid.iter().copied().fold((0.0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+    let ends = grid[0].1.max(grid[grid.len() - 1].1);
+    assert!(f_star > LO + 0.5 && f_star < HI - 0.5, "the grid's maximum is interior: {f_star} Hz");
+    assert!(ends < 0.9 * g_max, "the ends ({ends}) are well below the interior peak ({g_max} at {f_star} Hz)");
+
+    // the search
+    let wc = dir.join("wc");
+    let vary = format!("disturbance.d2.frequency={LO}:{HI}");
+    let args = ["worst-case", "-s", sc, "-c", "pfc-ndo", "--metric", "iae", "--vary", &vary, "--evaluations", "80"];
+    let o = run(&args, &wc);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let h = history(&wc);
+    let worst = h.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+    let corners = h.iter().filter(|p| p.0 == "corner").map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(h.iter().filter(|p| p.0 == "corner").count(), 2);
+    assert!(worst >= 0.99 * g_max, "found {worst}, the grid's maximum {g_max} at {f_star} Hz");
+    assert!(corners < 0.99 * g_max, "the corners ({corners}) miss it");
+    assert!(h.len() <= 80);
+
+    // worst.toml flies the worst point
+    let r = dir.join("r");
+    let o =
+        rpfc().args(["run", "-c", "pfc-ndo", "-s"]).arg(wc.join("worst.toml")).arg("--out").arg(&r).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(json(&r.join("metrics.json"))["iae"].as_f64().unwrap(), worst);
+    let summary = std::fs::read_to_string(wc.join("summary.md")).unwrap();
+    assert!(summary.contains("| worst found |") && summary.contains("| worst corner |"), "{summary}");
+    for f in ["line.svg", "line.png"] {
+        assert!(std::fs::metadata(wc.join(f)).unwrap().len() > 1000, "{f}");
+    }
+
+    // deterministic whatever the threads
+    let wc2 = dir.join("wc2");
+    let mut args2 = args.to_vec();
+    args2.extend(["--threads", "1"]);
+    let o = run(&args2, &wc2);
+    assert!(o.status.success());
+    for f in ["history.csv", "worst.toml", "summary.md", "line.svg"] {
+        assert_eq!(std::fs::read(wc.join(f)).unwrap(), std::fs::read(wc2.join(f)).unwrap(), "{f}");
+    }
+}
+
+#[test]
+fn the_worst_delay_margin_is_reanalysed_from_worst_toml() {
+    let dir = temp_dir("dm");
+    let wc = dir.join("wc");
+    let o = run(
+        &[
+            "worst-case",
+            "-s",
+            "fig2",
+            "-c",
+            "pfc-ndo",
+            "--metric",
+            "dm",
+            "--evaluations",
+            "330",
+            "--starts",
+            "1",
+            "--line-points",
+            "5",
+        ],
+        &wc,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let h = history(&wc);
+    let worst = h.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let corner = h.iter().filter(|p| p.0 == "corner").map(|p| p.1).fold(f64::INFINITY, f64::min);
+    assert!(worst <= corner);
+    // every point inside the box
+    let b = [0.3, 0.3, 0.3, 0.3, 0.1, 0.0686, 232.0, 1.0];
+    assert!(h.iter().all(|p| p.2.iter().zip(b).all(|(x, b)| x.abs() <= b * (1.0 + 1e-12))));
+    let m = dir.join("m");
+    let o = rpfc()
+        .args(["margins", "-c", "pfc-ndo", "--alpha", "0", "-s"])
+        .arg(wc.join("worst.toml"))
+        .arg("--out")
+        .arg(&m)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(json(&m.join("margins.json"))["delay_margin"]["s"].as_f64().unwrap(), worst);
+}
+
+#[test]
+fn bad_input_exits_2_and_writes_nothing() {
+    let dir = temp_dir("bad");
+    for (args, expect) in [
+        (vec!["--metric", "dmm"], "--metric = \"dmm\": expected one of gm,"),
+        (vec!["--metric", "iae", "--at", "q-sensor"], "--at = \"q-sensor\": expected no break point"),
+        (vec!["--metric", "dm", "--vary", "no.such=0:1"], "--vary"),
+        (vec!["--metric", "dm", "--evaluations", "0"], "--evaluations = 0: expected 1 to 1000000"),
+        (vec!["--metric", "dm", "--time", "-1"], "--time = -1: expected"),
+    ] {
+        let out = dir.join("x");
+        let mut all = vec!["worst-case", "-s", "fig2", "-c", "pfc-ndo"];
+        all.extend(args.iter());
+        let o = rpfc().args(&all).arg("--out").arg(&out).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(expect), "{args:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(!out.exists());
+    }
+}
