@@ -23,8 +23,8 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{
-    color, draw_curve, draw_legend, encode_png, err, finite_range, panel_axes, register_fonts, tick_label, PlotError,
-    FONT,
+    color, draw_curve, draw_legend, encode_png, err, finite_range, panel_axes, register_fonts, samples_in_box,
+    tick_label, PlotError, FONT,
 };
 use crate::analysis::files::unwrapped_phase;
 use crate::analysis::statespace::{Response, C64};
@@ -231,21 +231,8 @@ where
     let px: Vec<Vec<(i32, i32)>> = curves.iter().map(|c| c.iter().map(|p| chart.backend_coord(p)).collect()).collect();
     // the curve samples under the box, and a large penalty for covering another label
     let cost = |b: &PxBox| -> usize {
-        let within = |x: f64, y: f64| {
-            x >= f64::from(b.0 - 3) && x <= f64::from(b.1 + 3) && y >= f64::from(b.2 - 3) && y <= f64::from(b.3 + 3)
-        };
-        let mut n = 0;
-        for s in px.iter().flat_map(|c| c.windows(2)) {
-            let (a, c) = ((f64::from(s[0].0), f64::from(s[0].1)), (f64::from(s[1].0), f64::from(s[1].1)));
-            let k = (((c.0 - a.0).abs() + (c.1 - a.1).abs()) / 2.0).ceil().clamp(1.0, 2000.0) as usize;
-            n += (0..k)
-                .filter(|i| {
-                    let t = *i as f64 / k as f64;
-                    within(a.0 + t * (c.0 - a.0), a.1 + t * (c.1 - a.1))
-                })
-                .count();
-        }
-        n + 100_000 * taken.iter().filter(|t| b.0 < t.1 && t.0 < b.1 && b.2 < t.3 && t.2 < b.3).count()
+        samples_in_box(&px, (b.0 - 3, b.1 + 3, b.2 - 3, b.3 + 3))
+            + 100_000 * taken.iter().filter(|t| b.0 < t.1 && t.0 < b.1 && b.2 < t.3 && t.2 < b.3).count()
     };
     let candidates: Vec<usize> = order.iter().copied().chain(order.iter().map(|k| k + 4)).collect();
     let mut best: Option<(usize, usize)> = None;

@@ -405,6 +405,25 @@ where
         .map_err(err)
 }
 
+/// How many points of the polylines `px` (pixels; each segment sampled every 2 px) fall
+/// in the box `(x0, x1, y0, y1)` (pixels, bounds included): how much of the curves a
+/// label or legend there would cover.
+pub(crate) fn samples_in_box(px: &[Vec<(i32, i32)>], (x0, x1, y0, y1): (i32, i32, i32, i32)) -> usize {
+    let inside = |x: f64, y: f64| x >= f64::from(x0) && x <= f64::from(x1) && y >= f64::from(y0) && y <= f64::from(y1);
+    let mut n = 0;
+    for s in px.iter().flat_map(|c| c.windows(2)) {
+        let (a, b) = ((f64::from(s[0].0), f64::from(s[0].1)), (f64::from(s[1].0), f64::from(s[1].1)));
+        let k = (((b.0 - a.0).abs() + (b.1 - a.1).abs()) / 2.0).ceil().clamp(1.0, 4000.0) as usize;
+        n += (0..k)
+            .filter(|i| {
+                let t = *i as f64 / k as f64;
+                inside(a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1))
+            })
+            .count();
+    }
+    n
+}
+
 /// The legend box of a panel where it covers the fewest points of the `curves` (their
 /// segments sampled every 2 px): the first of the four corners, then the edges' middles,
 /// that covers none, else the one covering the fewest. `labels`: the legend's lines (for
@@ -431,25 +450,7 @@ where
         .iter()
         .map(|c| c.iter().map(|p| chart.backend_coord(p)).map(|(x, y)| (x - xr.start, y - yr.start)).collect())
         .collect();
-    let covered = |x0: i32, y0: i32| -> usize {
-        let inside = |x: f64, y: f64| {
-            x >= f64::from(x0) && x <= f64::from(x0 + w) && y >= f64::from(y0) && y <= f64::from(y0 + h)
-        };
-        let mut n = 0;
-        for c in &px {
-            for s in c.windows(2) {
-                let (a, b) = ((f64::from(s[0].0), f64::from(s[0].1)), (f64::from(s[1].0), f64::from(s[1].1)));
-                let k = (((b.0 - a.0).abs() + (b.1 - a.1).abs()) / 2.0).ceil().clamp(1.0, 4000.0) as usize;
-                n += (0..k)
-                    .filter(|i| {
-                        let t = *i as f64 / k as f64;
-                        inside(a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1))
-                    })
-                    .count();
-            }
-        }
-        n
-    };
+    let covered = |x0: i32, y0: i32| samples_in_box(&px, (x0, x0 + w, y0, y0 + h));
     let (l, c, r) = (5, (aw - w) / 2, aw - w - 5);
     let (t, m, b) = (5, (ah - h) / 2, ah - h - 5);
     let spots = [(r, t), (l, t), (r, b), (l, b), (c, t), (c, b), (l, m), (r, m)];
@@ -640,6 +641,16 @@ mod tests {
             FigureInput { title: "huge".into(), start: 0.0, duration: 5.0, runs: vec![(ControllerKind::PfcNdo, &run)] };
         let svg = figure_svg(&input).unwrap();
         assert!(svg.contains("e12"), "the clamped axis is labelled");
+    }
+
+    #[test]
+    fn labels_count_the_curve_points_they_would_cover() {
+        // a 100 px horizontal line sampled every 2 px: 50 samples, half of them in x <= 49
+        let line = vec![vec![(0, 10), (100, 10)]];
+        assert_eq!(samples_in_box(&line, (0, 100, 0, 20)), 50);
+        assert_eq!(samples_in_box(&line, (0, 49, 0, 20)), 25);
+        assert_eq!(samples_in_box(&line, (0, 100, 11, 20)), 0);
+        assert_eq!(samples_in_box(&[vec![(5, 5)]], (0, 10, 0, 10)), 0, "a single point is no segment");
     }
 
     #[test]
