@@ -57,7 +57,7 @@ impl PyMargins {
                 use rpfc_sim::analysis::files;
                 let staged = StagedDir::new(&dir, output::OutputKind::Margins, force).map_err(output_error)?;
                 for (file, bytes) in
-                    files::single_point_files(a, m).map_err(|e| PyRuntimeError::new_err(e.to_string()))?
+                    rpfc_sim::jobs::margins::single_point_files(a, m).map_err(|e| PyRuntimeError::new_err(e.to_string()))?
                 {
                     staged.write(file, bytes).map_err(output_error)?;
                 }

@@ -684,7 +684,7 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
         // nothing to verify on a loop without margins (unstable, or no trim): said, exit 1
         unverified = m.verification.as_ref().is_some_and(Vec::is_empty);
         if let Some(staged) = &staged {
-            for (name, bytes) in analysis::files::single_point_files(&a, &m)? {
+            for (name, bytes) in rpfc_sim::jobs::margins::single_point_files(&a, &m)? {
                 staged.write(name, bytes)?;
                 written.push(name);
             }
@@ -696,7 +696,7 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
         let progress = std::sync::atomic::AtomicUsize::new(0);
         let rows = analysis::sweep::run(&scenario, &cases, args.threads.map(|t| t as usize), &progress)?;
         if let Some(staged) = &staged {
-            for (name, bytes) in analysis::files::sweep_files(&scenario.name, &rows)? {
+            for (name, bytes) in rpfc_sim::jobs::margins::sweep_files(&scenario.name, &rows)? {
                 staged.write(name, bytes)?;
                 written.push(name);
             }

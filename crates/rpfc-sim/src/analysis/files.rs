@@ -377,54 +377,6 @@ pub fn summary_md(scenario: &str, rows: &[Margins], req: &Requirements) -> (Stri
     (out, pass)
 }
 
-/// The files of one operating point: `margins.json` (from `m`, which may carry a
-/// verification), and for a feasible trim `loop.json`, `freq.csv` and the Bode, Nichols
-/// and Nyquist figures (SVG and PNG).
-pub fn single_point_files(
-    a: &super::Analysis,
-    m: &Margins,
-) -> Result<Vec<(&'static str, Vec<u8>)>, crate::plot::PlotError> {
-    use crate::plot::margins as mp;
-    let mut out = vec![("margins.json", margins_json(m).into_bytes())];
-    let broken = m.loop_at.parse::<super::breaks::BreakPoint>().map_or("the plant input", |b| b.describe());
-    if let (None, Some(model)) = (&a.linear, &a.model) {
-        out.push(("loop.json", mimo_loop_json(model).into_bytes()));
-    }
-    if let Some(s) = &a.sensitivity {
-        out.push(("sensitivity.csv", sensitivity_csv(s).into_bytes()));
-    }
-    if let (Some(linear), Some(resp)) = (&a.linear, &a.response) {
-        out.push(("loop.json", loop_json(linear).into_bytes()));
-        out.push(("freq.csv", freq_csv(resp).into_bytes()));
-        let kind = m.controller.parse().unwrap_or(crate::controllers::ControllerKind::PfcNdo);
-        let fig = mp::LoopFigure {
-            title: format!("{} / {} at alpha = {} deg: loop broken at {broken}", m.scenario, kind.label(), m.alpha),
-            controller: kind,
-            response: resp,
-            margins: m,
-        };
-        out.push(("bode.svg", mp::bode_svg(&fig)?.into_bytes()));
-        out.push(("bode.png", mp::bode_png(&fig)?));
-        out.push(("nichols.svg", mp::nichols_svg(&fig)?.into_bytes()));
-        out.push(("nichols.png", mp::nichols_png(&fig)?));
-        out.push(("nyquist.svg", mp::nyquist_svg(&fig)?.into_bytes()));
-        out.push(("nyquist.png", mp::nyquist_png(&fig)?));
-    }
-    Ok(out)
-}
-
-/// The files of a sweep: `margins.csv` and the sweep figure (`summary.md` is written by
-/// the caller, with its requirements).
-pub fn sweep_files(scenario: &str, rows: &[Margins]) -> Result<Vec<(&'static str, Vec<u8>)>, crate::plot::PlotError> {
-    use crate::plot::margins as mp;
-    let title = format!("{scenario}: stability margins against the command (loop broken at the plant input)");
-    Ok(vec![
-        ("margins.csv", margins_csv(rows).into_bytes()),
-        ("margins.svg", mp::sweep_svg(&title, rows)?.into_bytes()),
-        ("margins.png", mp::sweep_png(&title, rows)?),
-    ])
-}
-
 /// Largest |alpha| accepted by [`parse_alphas`] (deg): the angle of attack at which a
 /// run counts as diverged.
 pub const MAX_ALPHA: f64 = 90.0;

@@ -1,9 +1,10 @@
-//! The margins of one operating point, as `rpfc margins` (one controller, one `--alpha`)
-//! and Python's `rpfc.margins` compute them: one function, so both front ends give the
-//! same `margins.json`.
+//! The margins job: one operating point, as `rpfc margins` (one controller, one
+//! `--alpha`) and Python's `rpfc.margins` compute it (one function, so both front ends
+//! give the same `margins.json`), and the files of a point and of a sweep with their
+//! figures (the job draws them: the analysis below it knows no figure).
 
 use crate::analysis::breaks::BreakPoint;
-use crate::analysis::{self, Analysis, AnalysisError, Margins};
+use crate::analysis::{self, files, Analysis, AnalysisError, Margins};
 use crate::scenario::Scenario;
 
 /// What to compute at the operating point.
@@ -40,4 +41,49 @@ pub fn point(
         m.nonlinear_margins = analysis::verify::bisect(scenario, &scenario.plant(), &a)?;
     }
     Ok((a, m))
+}
+
+/// The files of one operating point: `margins.json` (from `m`, which may carry a
+/// verification), and for a feasible trim `loop.json`, `freq.csv` and the Bode, Nichols
+/// and Nyquist figures (SVG and PNG).
+pub fn single_point_files(a: &Analysis, m: &Margins) -> Result<Vec<(&'static str, Vec<u8>)>, crate::plot::PlotError> {
+    use crate::plot::margins as mp;
+    let mut out = vec![("margins.json", files::margins_json(m).into_bytes())];
+    let broken = m.loop_at.parse::<BreakPoint>().map_or("the plant input", |b| b.describe());
+    if let (None, Some(model)) = (&a.linear, &a.model) {
+        out.push(("loop.json", files::mimo_loop_json(model).into_bytes()));
+    }
+    if let Some(s) = &a.sensitivity {
+        out.push(("sensitivity.csv", files::sensitivity_csv(s).into_bytes()));
+    }
+    if let (Some(linear), Some(resp)) = (&a.linear, &a.response) {
+        out.push(("loop.json", files::loop_json(linear).into_bytes()));
+        out.push(("freq.csv", files::freq_csv(resp).into_bytes()));
+        let kind = m.controller.parse().unwrap_or(crate::controllers::ControllerKind::PfcNdo);
+        let fig = mp::LoopFigure {
+            title: format!("{} / {} at alpha = {} deg: loop broken at {broken}", m.scenario, kind.label(), m.alpha),
+            controller: kind,
+            response: resp,
+            margins: m,
+        };
+        out.push(("bode.svg", mp::bode_svg(&fig)?.into_bytes()));
+        out.push(("bode.png", mp::bode_png(&fig)?));
+        out.push(("nichols.svg", mp::nichols_svg(&fig)?.into_bytes()));
+        out.push(("nichols.png", mp::nichols_png(&fig)?));
+        out.push(("nyquist.svg", mp::nyquist_svg(&fig)?.into_bytes()));
+        out.push(("nyquist.png", mp::nyquist_png(&fig)?));
+    }
+    Ok(out)
+}
+
+/// The files of a sweep: `margins.csv` and the sweep figure (`summary.md` is written by
+/// the caller, with its requirements).
+pub fn sweep_files(scenario: &str, rows: &[Margins]) -> Result<Vec<(&'static str, Vec<u8>)>, crate::plot::PlotError> {
+    use crate::plot::margins as mp;
+    let title = format!("{scenario}: stability margins against the command (loop broken at the plant input)");
+    Ok(vec![
+        ("margins.csv", files::margins_csv(rows).into_bytes()),
+        ("margins.svg", mp::sweep_svg(&title, rows)?.into_bytes()),
+        ("margins.png", mp::sweep_png(&title, rows)?),
+    ])
 }
