@@ -155,13 +155,20 @@ pub fn summary_md(v: &Verification) -> String {
             margin
         );
     }
+    // the reasons, without their numbers in parentheses (one line per kind of reason)
+    let kind = |why: &str| why.split(" (").next().unwrap_or(why).to_string();
     let reasons: BTreeSet<String> =
-        v.rows.iter().filter(|r| !r.cell.pass).filter_map(|r| r.cell.note.clone()).collect();
+        v.rows.iter().filter(|r| !r.cell.pass).filter_map(|r| r.cell.note.as_deref().map(kind)).collect();
     if !reasons.is_empty() {
         s.push_str("\n## Cells that cannot be evaluated (they fail)\n\n");
         for why in reasons {
-            let n = v.rows.iter().filter(|r| !r.cell.pass && r.cell.note.as_deref() == Some(&why)).count();
-            let _ = writeln!(s, "- {n} cells: {}", crate::text::md_cell(&why));
+            let n = v
+                .rows
+                .iter()
+                .filter(|r| !r.cell.pass && r.cell.note.as_deref().map(kind).as_ref() == Some(&why))
+                .count();
+            let _ =
+                writeln!(s, "- {n} cells: {} (each cell's reason in full: `index.html`)", crate::text::md_cell(&why));
         }
     }
     s.push_str(
