@@ -256,8 +256,11 @@ impl CostFunction for Problem<'_> {
             None
         };
         if let Some(e) = end {
+            // not an Err: argmin's Nelder-Mead unwraps the costs of its first simplex. The
+            // worst cost for the minimizer, nothing evaluated or recorded: the optimizer
+            // runs out its few remaining iterations at once.
             *self.ended.lock().unwrap_or_else(|e| e.into_inner()) = Some(e);
-            return Err(argmin::core::Error::msg("budget"));
+            return Ok(HUGE);
         }
         let z: Vec<f64> = w.iter().map(|w| w.sin()).collect();
         let x = to_x(self.dims, self.active, &z);
@@ -373,7 +376,7 @@ pub fn search(s: &Search, exec: &Exec, progress: &AtomicUsize, stop: &AtomicBool
                 let solver = NelderMead::new(simplex)
                     .with_sd_tolerance(1e-9)
                     .map_err(|e| invalid("optimizer", e, "valid settings"))?;
-                // an Err is the budget, the time or a stop: what was evaluated is kept
+                // what was evaluated is kept, however the optimizer ends
                 let _ = Executor::new(problem, solver).configure(|st| st.max_iters(per_start as u64)).run();
                 let out = out.into_inner().unwrap_or_else(|e| e.into_inner());
                 let end = end.into_inner().unwrap_or_else(|e| e.into_inner());
