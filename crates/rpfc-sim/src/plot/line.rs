@@ -1,6 +1,6 @@
 //! The worst-case line figure: a metric along the line from the uncertainty box's centre
-//! (t = 0) through the worst point found (t = 1) to the box's boundary, with the worst
-//! point and the worst corner's value marked.
+//! (t = 0) through the search's worst point (t = 1) to the box's boundary, with the worst
+//! point of all (the line's own points included) and the worst corner's value marked.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -40,8 +40,14 @@ where
     let pad = 0.06 * (y1 - y0);
     let (y0, y1) = (y0 - pad, y1 + pad);
     let x1 = f.points.iter().map(|p| p.0).fold(1.0f64, f64::max);
-    let mut chart =
-        panel_axes(&body, "", 0.0..x1, y0..y1, "t along the line (0: the box's centre, 1: the worst point)", f.metric)?;
+    let mut chart = panel_axes(
+        &body,
+        "",
+        0.0..x1,
+        y0..y1,
+        "t along the line (0: the box's centre, 1: the search's worst point)",
+        f.metric,
+    )?;
     let blue = RGBColor(31, 119, 180);
     let pts: Vec<(f64, f64)> = f.points.iter().filter_map(|p| p.1.map(|v| (p.0, v))).collect();
     draw_curve(&mut chart, &pts, blue, false, native, "the metric along the line")?;
@@ -60,9 +66,26 @@ where
             .label("the worst point found")
             .legend(move |(x, y)| Circle::new((x + 11, y), 5, red.filled()));
     }
-    // the legend away from the worst point
-    let low = f.worst.is_some_and(|w| w.1 < 0.5 * (y0 + y1));
-    draw_legend(&mut chart, if low { SeriesLabelPosition::UpperRight } else { SeriesLabelPosition::LowerRight })?;
+    // the legend in the corner (about 40 % x 25 % of the panel) with the fewest points
+    let marks: Vec<(f64, f64)> = pts.iter().copied().chain(f.worst).collect();
+    let count = |right: bool, upper: bool| {
+        marks
+            .iter()
+            .filter(|(x, y)| {
+                let fx = x / x1;
+                let fy = (y - y0) / (y1 - y0);
+                (if right { fx > 0.6 } else { fx < 0.4 }) && (if upper { fy > 0.75 } else { fy < 0.25 })
+            })
+            .count()
+    };
+    let corners = [
+        (SeriesLabelPosition::LowerRight, count(true, false)),
+        (SeriesLabelPosition::UpperRight, count(true, true)),
+        (SeriesLabelPosition::LowerLeft, count(false, false)),
+        (SeriesLabelPosition::UpperLeft, count(false, true)),
+    ];
+    let best = corners.iter().min_by_key(|c| c.1).map_or(SeriesLabelPosition::LowerRight, |c| c.0.clone());
+    draw_legend(&mut chart, best)?;
     root.present().map_err(err)
 }
 
