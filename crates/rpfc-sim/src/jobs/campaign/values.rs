@@ -26,7 +26,10 @@ pub const FIGURE_POINTS: usize = 1 << 16;
 
 /// The error of a statistic's temporary file, as the batch error it is.
 pub fn spill_err(source: io::Error) -> crate::batch::BatchError {
-    crate::batch::BatchError::Io { file: "a temporary file of the statistics (in the system's temporary directory)".into(), source }
+    crate::batch::BatchError::Io {
+        file: "a temporary file of the statistics (in the system's temporary directory)".into(),
+        source,
+    }
 }
 
 /// The percentiles a campaign reports.
