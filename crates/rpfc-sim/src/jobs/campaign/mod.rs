@@ -445,10 +445,10 @@ mod tests {
             h.join().unwrap()
         });
         assert_eq!(result.unwrap(), None);
-        // the stop came after 4 runs: the runs in flight end, no new chunk starts (a
-        // count, not a wall-clock time)
+        // the stop came after 4 runs: the rest of the chunk is skipped (each counted as it
+        // is passed over) and no new chunk starts (a count, not a wall-clock time)
         let done = progress.load(Ordering::Relaxed);
-        assert!(done < 4096, "{done} runs after the stop");
+        assert!(done <= exec.chunk, "{done} of 10 000 runs passed after the stop");
         // a bad setting is still an error, not a stop
         let mut bad = campaign(0);
         bad.controllers.clear();
