@@ -35,7 +35,9 @@ pub(crate) struct VerifyArgs {
 
 pub(crate) fn cmd_verify(args: VerifyArgs) -> Result<ExitCode> {
     let shown = output::shown(&args.requirements);
-    let text = std::fs::read_to_string(&args.requirements).with_context(|| format!("reading {shown}"))?;
+    // a regular file of at most 1 MiB, opened without blocking (a FIFO is refused, not waited on)
+    let text = rpfc_sim::de::read_text(&args.requirements, 1 << 20)
+        .map_err(|e| anyhow::anyhow!("requirements file {shown}: {e}"))?;
     let reqs = rpfc_sim::requirements::parse(&text).with_context(|| format!("requirements file {shown}"))?;
     let scenario = Scenario::load(&args.scenario)?;
     let kind = args.controller.0;

@@ -265,6 +265,7 @@ fn bad_files_exit_2_with_one_line_naming_the_field() {
             "conditions.plants[1] = \"corners\": expected each plant set once",
         ),
         ("not toml [".to_string(), "line 1"),
+        (good.replace("name = \"pm\"", "name = \"-A1\""), "requirement[0].name = \"-A1\": expected 1 to 64 letters"),
     ] {
         let (o, out) = verify(&dir, &text, &[]);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -280,6 +281,32 @@ fn bad_files_exit_2_with_one_line_naming_the_field() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(!dir.join("x").exists());
+    // a FIFO or a directory as the requirements file: refused at once, never waited on
+    let fifo = dir.join("fifo.toml");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    for input in [fifo.as_path(), dir.as_path()] {
+        let mut child = rpfc()
+            .arg("verify")
+            .arg(input)
+            .args(["-s", "fig2", "-c", "pfc", "--out"])
+            .arg(dir.join("y"))
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let start = std::time::Instant::now();
+        while child.try_wait().unwrap().is_none() {
+            if start.elapsed() > std::time::Duration::from_secs(30) {
+                child.kill().unwrap();
+                panic!("verify waited on {}", input.display());
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("not a regular file"), "{err}");
+        assert!(!dir.join("y").exists());
+    }
 }
 
 #[test]

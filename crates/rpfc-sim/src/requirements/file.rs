@@ -152,8 +152,14 @@ pub fn parse(text: &str) -> Result<Vec<Requirement>, RequirementsError> {
     for (i, r) in raw.requirement.iter().enumerate() {
         let f = |k: &str| format!("requirement[{i}].{k}");
         let plain = |c: char| c.is_ascii_alphanumeric() || "-_.".contains(c);
-        if r.name.is_empty() || r.name.len() > 64 || !r.name.chars().all(plain) {
-            return Err(invalid(&f("name"), quoted(&r.name), "1 to 64 letters, digits, '-', '_' or '.'"));
+        // starting with a letter or digit: a CSV cell `-A1` would be a spreadsheet formula
+        let first_plain = r.name.starts_with(|c: char| c.is_ascii_alphanumeric());
+        if r.name.is_empty() || r.name.len() > 64 || !r.name.chars().all(plain) || !first_plain {
+            return Err(invalid(
+                &f("name"),
+                quoted(&r.name),
+                "1 to 64 letters, digits, '-', '_' or '.', starting with a letter or digit",
+            ));
         }
         if out.iter().any(|o| o.name == r.name) {
             return Err(invalid(&f("name"), quoted(&r.name), "a name no other requirement has"));

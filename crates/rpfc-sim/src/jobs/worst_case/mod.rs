@@ -180,7 +180,15 @@ impl Search {
             return Err(invalid("--line-points", self.line_points, "2 to 1000"));
         }
         if let Some(t) = self.max_time {
-            if !(t.is_finite() && t > 0.0) {
+            if t.is_infinite() {
+                // `1e400` reads as infinity: say so rather than print `inf`
+                return Err(invalid(
+                    "--time",
+                    "a number beyond the range of a double",
+                    "a finite number of seconds > 0",
+                ));
+            }
+            if t.is_nan() || t <= 0.0 {
                 return Err(invalid("--time", t, "a number of seconds > 0"));
             }
         }
