@@ -113,6 +113,11 @@ pub(crate) fn margins(
                 analysis::files::MAX_ALPHA
             )));
         }
+        // the CLI's warning, as a Python UserWarning
+        if let Some(w) = analysis::condition::alpha_warning(&[alpha]) {
+            let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+            PyErr::warn(py, &category, &std::ffi::CString::new(w.trim_start_matches("warning: ")).unwrap_or_default(), 1)?;
+        }
         let sc = &scenario.get().inner;
         let at: analysis::breaks::BreakPoint = r#loop.parse().map_err(|e: String| PyValueError::new_err(e))?;
         if at == analysis::breaks::BreakPoint::Sensors {

@@ -75,3 +75,9 @@ def test_margins_refuse_an_unknown_or_multi_loop_break():
         rpfc.margins(fig2, "pfc-ndo", loop="sensors")
     with pytest.raises(ValueError):
         rpfc.margins(fig2, "pfc-ndo", loop="elevator")
+
+
+def test_an_alpha_outside_the_model_warns_as_the_cli():
+    fig2 = rpfc.Scenario.preset("fig2")
+    with pytest.warns(UserWarning, match=r"alpha = 25 deg is outside the model's validity \(\|alpha\| <= 20 deg\)"):
+        rpfc.margins(fig2, "pfc", alpha=25.0)

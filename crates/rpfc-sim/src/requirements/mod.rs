@@ -1,5 +1,5 @@
 //! Requirements: a metric, a bound and the conditions it must hold over, read from a
-//! TOML requirements file ([`file`], documented in `docs/requirements.md`), and the one
+//! TOML requirements file ([`mod@file`], documented in `docs/requirements.md`), and the one
 //! checker ([`Bound::check`], [`Over::combine`]) that `rpfc verify` applies to every cell.
 //!
 //! A requirement names one metric ([`Metric`]): a linear margin at a break point

@@ -35,7 +35,7 @@ pub fn spill_err(source: io::Error) -> crate::batch::BatchError {
 /// The percentiles a campaign reports.
 const PERCENTILES: [f64; 3] = [50.0, 95.0, 99.0];
 
-/// p50, p95, p99 and max of values, in the order of [`PERCENTILES`] then the max.
+/// p50, p95, p99 and max of values, in that order.
 pub type Quantiles = [Option<f64>; 4];
 
 /// The values of one statistic (see the module).
