@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use crate::closed_loop::{Recorder, RunEnd, RunOutput, Sample, Termination};
 use crate::controllers::ControllerKind;
 use crate::jobs::fly::Decimator;
+use crate::output::columns::TRACE_HEADER;
 use crate::output::shown;
-use crate::output::trace::TRACE_HEADER;
 use crate::plot::FigureInput;
 
 /// Why a figure could not be drawn again.

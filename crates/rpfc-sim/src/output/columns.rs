@@ -1,6 +1,6 @@
 //! The trace as columns of numbers: `trace.csv` for array front ends (NumPy, Arrow).
 //!
-//! Column `j` holds field `j` of [`TRACE_HEADER`](crate::output::trace::TRACE_HEADER) (`t`,
+//! Column `j` holds field `j` of [`TRACE_HEADER`] (`t`,
 //! `alpha_ref`, `alpha`, ... `d3_hat`, same units), one value per control instant; where
 //! `trace.csv`'s cell is empty (the `_hat` columns of a controller without an NDO) the
 //! value is NaN. Every other number is the `f64` that `trace.csv` writes (it reads back to
@@ -22,12 +22,15 @@
 
 use crate::closed_loop::{Recorder, Sample};
 
+/// The `trace.csv` header (a contract: users' scripts rely on it).
+pub const TRACE_HEADER: &str = "t,alpha_ref,alpha,q,delta,u,alpha_meas,q_meas,delta_meas,d1,d2,d3,d1_hat,d2_hat,d3_hat";
+
 /// The number of `trace.csv` columns.
 pub const TRACE_COLUMNS: usize = 15;
 
 /// The `trace.csv` column names, in order.
 pub fn names() -> impl Iterator<Item = &'static str> {
-    crate::output::trace::TRACE_HEADER.split(',')
+    TRACE_HEADER.split(',')
 }
 
 /// One sample as a `trace.csv` row of numbers (NaN for an empty cell).
@@ -84,41 +87,6 @@ impl Recorder for TraceColumns {
     fn record(&mut self, s: &Sample) {
         for (col, v) in self.columns.iter_mut().zip(trace_row(s)) {
             col.push(v);
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::controllers::ControllerKind;
-
-    /// Every column equals `trace.csv`'s, bit for bit, and empty cells are NaN.
-    #[test]
-    fn columns_are_trace_csv() {
-        let sc = crate::scenario::Scenario::load("fig4").unwrap();
-        assert_eq!(names().count(), TRACE_COLUMNS);
-        for kind in ControllerKind::ALL {
-            let run = crate::run::traced(&sc, kind, 1).unwrap().0;
-            let mut cols = TraceColumns::with_capacity(run.samples.len());
-            for s in &run.samples {
-                cols.record(s);
-            }
-            assert_eq!(cols.len(), run.samples.len());
-            let cols = cols.into_columns();
-            let csv = crate::output::trace::trace_csv(&run);
-            let mut lines = csv.lines();
-            assert_eq!(lines.next().unwrap(), names().collect::<Vec<_>>().join(","));
-            for (k, line) in lines.enumerate() {
-                for (j, cell) in line.split(',').enumerate() {
-                    let v = cols[j][k];
-                    if cell.is_empty() {
-                        assert!(v.is_nan() && !kind.has_ndo(), "{kind} row {k} column {j}");
-                    } else {
-                        assert_eq!(cell.parse::<f64>().unwrap().to_bits(), v.to_bits(), "{kind} row {k} column {j}");
-                    }
-                }
-            }
         }
     }
 }

@@ -14,10 +14,8 @@
 
 use std::io::{self, Write};
 
+use super::columns::{trace_row, TRACE_HEADER};
 use crate::closed_loop::{Recorder, RunOutput, Sample};
-
-/// The `trace.csv` header (a contract: users' scripts rely on it).
-pub const TRACE_HEADER: &str = "t,alpha_ref,alpha,q,delta,u,alpha_meas,q_meas,delta_meas,d1,d2,d3,d1_hat,d2_hat,d3_hat";
 
 /// A [`Recorder`] that writes `trace.csv` rows as they come (buffered). The first write
 /// error is kept (later rows are dropped) and returned by [`TraceWriter::finish`].
@@ -82,7 +80,7 @@ impl<W: Write> Recorder for TraceWriter<W> {
         self.line.clear();
         // the row's layout is defined once, in `columns::trace_row`; its NaN (no d_hat)
         // is an empty cell: a recorded sample holds no other non-finite number
-        for (i, v) in crate::output::columns::trace_row(s).into_iter().enumerate() {
+        for (i, v) in trace_row(s).into_iter().enumerate() {
             if i > 0 {
                 self.line.push(b',');
             }
@@ -128,8 +126,7 @@ mod tests {
             let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
             w.write_record(TRACE_HEADER.split(',')).unwrap();
             for s in &run.samples {
-                let f: Vec<Option<f64>> =
-                    crate::output::columns::trace_row(s).into_iter().map(|v| (!v.is_nan()).then_some(v)).collect();
+                let f: Vec<Option<f64>> = trace_row(s).into_iter().map(|v| (!v.is_nan()).then_some(v)).collect();
                 w.serialize(f).unwrap();
             }
             let theirs = String::from_utf8(w.into_inner().unwrap()).unwrap();
@@ -140,6 +137,35 @@ mod tests {
                 let rec = rec.unwrap();
                 assert_eq!(rec[0].parse::<f64>().unwrap().to_bits(), s.t.to_bits());
                 assert_eq!(rec[5].parse::<f64>().unwrap().to_bits(), s.u.to_bits());
+            }
+        }
+    }
+
+    /// Every column equals `trace.csv`'s, bit for bit, and empty cells are NaN.
+    #[test]
+    fn columns_are_trace_csv() {
+        let sc = crate::scenario::Scenario::load("fig4").unwrap();
+        assert_eq!(crate::output::columns::names().count(), crate::output::columns::TRACE_COLUMNS);
+        for kind in crate::controllers::ControllerKind::ALL {
+            let run = crate::run::traced(&sc, kind, 1).unwrap().0;
+            let mut cols = crate::output::columns::TraceColumns::with_capacity(run.samples.len());
+            for s in &run.samples {
+                cols.record(s);
+            }
+            assert_eq!(cols.len(), run.samples.len());
+            let cols = cols.into_columns();
+            let csv = trace_csv(&run);
+            let mut lines = csv.lines();
+            assert_eq!(lines.next().unwrap(), crate::output::columns::names().collect::<Vec<_>>().join(","));
+            for (k, line) in lines.enumerate() {
+                for (j, cell) in line.split(',').enumerate() {
+                    let v = cols[j][k];
+                    if cell.is_empty() {
+                        assert!(v.is_nan() && !kind.has_ndo(), "{kind} row {k} column {j}");
+                    } else {
+                        assert_eq!(cell.parse::<f64>().unwrap().to_bits(), v.to_bits(), "{kind} row {k} column {j}");
+                    }
+                }
             }
         }
     }
