@@ -214,9 +214,32 @@ fn campaign_and_envelope_through_slurm_equal_one_machine() {
         for ((n, x), (_, y)) in a.iter().zip(&b) {
             assert!(x == y, "{name}: {n} differs between Slurm and one machine");
         }
-        // the output stays an rpfc output: --force replaces it whole (shards and logs too)
-        let o = rpfc().args(args).arg("--out").arg(&via).arg("--force").output().unwrap();
+        // a new submission over it (--force) leaves none of the merged files or shards
+        let o = rpfc().args(args).args(["--slurm", "3", "--force", "--out"]).arg(&via).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        assert!(!via.join("slurm").exists());
+        assert!(files(&via).is_empty() && !via.join("slurm/shard-0").exists(), "{name}: {:?}", files(&via));
+        // the output stays an rpfc output: --force replaces it (scripts, shards, merged
+        // files) and keeps only the job logs, which Slurm wrote, not rpfc: each one named
+        let o = rpfc().args(args).arg("--out").arg(&via).arg("--force").output().unwrap();
+        let said = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "{said}");
+        let mut left: Vec<String> = std::fs::read_dir(via.join("slurm"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["merge.log", "shard-0.log", "shard-1.log", "shard-2.log"], "{name}");
+        for l in &left {
+            assert!(said.contains(&format!("kept slurm/{l} in ")), "{name}: {said}");
+        }
+        let (a, b) = (files(&local), files(&via));
+        assert!(a == b, "{name}: the replaced output equals the one-machine one");
+        // nothing left beside the outputs (no kept or temporary directory)
+        let beside: Vec<String> = std::fs::read_dir(tmp.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.contains(".rpfc-"))
+            .collect();
+        assert!(beside.is_empty(), "{beside:?}");
     }
 }

@@ -333,7 +333,9 @@ impl StagedDir {
         }
         // the old files the new output does not have: out of the way, into the temporary
         if !adding {
-            let new_paths: BTreeSet<&str> = new.files.iter().map(|e| e.path.as_str()).collect();
+            // only what the new output holds now: a file it merely declares (a later Slurm
+            // job writes it) is not there yet, so the old file of that name goes
+            let new_paths: BTreeSet<&str> = new.files.iter().filter(|e| !e.declared).map(|e| e.path.as_str()).collect();
             for e in old_entries.iter().filter(|e| !e.declared && !new_paths.contains(e.path.as_str())) {
                 let (from, to) = (root.join(&e.path), temp.join(&e.path));
                 if fs::symlink_metadata(&from).is_ok_and(|m| m.is_file()) {

@@ -198,6 +198,18 @@ fn slurm_merge_adds_only_to_its_own_submission() {
     s.commit().unwrap();
     let e = StagedDir::adding_to(&plain, OutputKind::Campaign, Some("campaign")).unwrap_err();
     assert!(matches!(e, OutputError::NotSlurm { .. }), "{e}");
+    // a new submission with force replaces the merged one: the merged file and the
+    // shard it only declares again are gone (a later job writes them), not left unproven
+    let s = StagedDir::new(&out, OutputKind::Campaign, true).unwrap();
+    s.write("slurm/submit.sh", "y").unwrap();
+    s.expect("slurm/shard-0/runs.csv").unwrap();
+    s.expect("slurm/shard-0/.rpfc-output").unwrap();
+    s.expect("runs.csv").unwrap();
+    s.slurm_submission("campaign");
+    s.commit().unwrap();
+    assert!(!out.join("runs.csv").exists() && !out.join("slurm/shard-0").exists());
+    assert_eq!(fs::read_to_string(out.join("slurm/submit.sh")).unwrap(), "y");
+    assert_eq!(fs::read_dir(d.path()).unwrap().count(), 2, "nothing kept beside the outputs");
     // the whole submission is replaceable with force (the shard proven by its own marker)
     let s = StagedDir::new(&out, OutputKind::Run, true).unwrap();
     s.write("f", "1").unwrap();
