@@ -82,6 +82,8 @@ pub enum OutputKind {
     Verify,
     /// `rpfc worst-case`.
     WorstCase,
+    /// `rpfc tune`.
+    Tune,
 }
 
 impl OutputKind {
@@ -97,6 +99,7 @@ impl OutputKind {
             OutputKind::Figure => "figure",
             OutputKind::Verify => "verify",
             OutputKind::WorstCase => "worst-case",
+            OutputKind::Tune => "tune",
         }
     }
 }

@@ -3,7 +3,7 @@
 //! libraries: the paper's panel layout (this file), the campaigns' empirical CDFs
 //! ([`ecdf`]), the envelopes' heatmaps ([`heatmap`]), the loop's Bode, Nichols and
 //! Nyquist figures and the margins sweep ([`margins`]) and the report's robustness figure
-//! ([`robustness`]), the worst-case line ([`mod@line`]). A figure takes the data it draws (runs, metrics, margins); this
+//! ([`robustness`]), the worst-case line ([`mod@line`]), the tuning's Pareto front ([`pareto`]). A figure takes the data it draws (runs, metrics, margins); this
 //! folder may import the bottom helpers, the world, the closed loop, the metrics and
 //! analysis' result types, never the batch engine or a job.
 //!
@@ -38,6 +38,7 @@ pub mod ecdf;
 pub mod heatmap;
 pub mod line;
 pub mod margins;
+pub mod pareto;
 pub mod robustness;
 
 /// Figure width (px).

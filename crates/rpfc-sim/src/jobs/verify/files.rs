@@ -20,7 +20,7 @@ pub const MATRIX_HEADER: &str = "requirement,metric,bound,condition,value,margin
 
 /// A number in a file: rounded to 9 significant digits (no noise of the last bits),
 /// in exponent notation below 1e-4 (`2.98712166e-13`), or empty.
-fn num(v: Option<f64>) -> String {
+pub(crate) fn num(v: Option<f64>) -> String {
     match v.filter(|v| v.is_finite()) {
         Some(v) if v.abs() < f64::MIN_POSITIVE => "0".into(),
         Some(v) => {
@@ -49,7 +49,7 @@ fn pass(p: bool) -> &'static str {
     }
 }
 
-fn csv_field(s: &str) -> String {
+pub(crate) fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n', '\r']) {
         format!("\"{}\"", s.replace('"', "\"\""))
     } else {
@@ -252,6 +252,15 @@ struct Manifest<'a> {
 /// Write every file into `staged` (commit it afterwards); `requirements_text` is the
 /// requirements file as read (its digest is recorded). Returns the file names written.
 pub fn write_into(v: &Verification, requirements_text: &str, staged: &StagedDir) -> Result<Vec<String>, BatchError> {
+    let files = files(v, requirements_text)?;
+    for (name, bytes) in &files {
+        staged.write(name, bytes)?;
+    }
+    Ok(files.into_iter().map(|f| f.0).collect())
+}
+
+/// Every file of [`write_into`], by name (relative to the output directory).
+pub fn files(v: &Verification, requirements_text: &str) -> Result<Vec<(String, Vec<u8>)>, BatchError> {
     let mut files: Vec<(String, Vec<u8>)> = vec![
         ("matrix.csv".into(), matrix_csv(v).into_bytes()),
         ("summary.md".into(), summary_md(v).into_bytes()),
@@ -301,8 +310,5 @@ pub fn write_into(v: &Verification, requirements_text: &str, staged: &StagedDir)
     };
     let json = serde_json::to_string_pretty(&manifest).map_err(|e| BatchError::Analysis(e.to_string()))? + "\n";
     files.push(("requirements.json".into(), json.into_bytes()));
-    for (name, bytes) in &files {
-        staged.write(name, bytes)?;
-    }
-    Ok(files.into_iter().map(|f| f.0).collect())
+    Ok(files)
 }
