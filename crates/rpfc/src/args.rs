@@ -133,6 +133,11 @@ pub(crate) enum Command {
     /// writes worst.toml (the scenario of the worst point), history.csv, summary.md and
     /// line.svg/png. Ctrl-C stops the search and writes the best point so far.
     WorstCase(crate::worst_case::WorstCaseArgs),
+    /// Tune controller keys (--params) to minimise a run metric subject to a requirements
+    /// file: Nelder-Mead on an active set of conditions, each round's best verified on every
+    /// condition; writes tuned.toml (rpfc run flies it), history.csv, pareto.csv/svg/png,
+    /// verification/ and summary.md. Exit 1 when the tuned design fails its verification.
+    Tune(crate::tune::TuneArgs),
     /// List the built-in scenario presets, or print one (`rpfc scenarios show fig4`).
     Scenarios {
         #[command(subcommand)]

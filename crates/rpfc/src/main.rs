@@ -33,6 +33,7 @@ macro_rules! out {
 }
 
 mod envelope;
+mod tune;
 mod verify;
 mod worst_case;
 
@@ -208,6 +209,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Margins(args) => cmd_margins(args),
         Command::Verify(args) => verify::cmd_verify(args),
         Command::WorstCase(args) => worst_case::cmd_worst_case(args),
+        Command::Tune(args) => tune::cmd_tune(args),
         Command::Scenarios { action } => cmd_scenarios(action.unwrap_or(ScenariosAction::List)),
     }
 }
