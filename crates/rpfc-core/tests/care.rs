@@ -4,6 +4,7 @@
 
 use nalgebra::{Matrix1, Matrix3, SMatrix, Vector3};
 use proptest::prelude::*;
+use rpfc_core::linalg::care::MAX_RELATIVE_RESIDUAL;
 use rpfc_core::linalg::{care_residual, solve_care, solve_care_warm, CareError};
 use rpfc_core::Airframe;
 
@@ -15,7 +16,13 @@ fn check<const M: usize>(
     p: &Matrix3<f64>,
 ) {
     let res = care_residual(a, b, q, r, p);
-    assert!(res < 1e-10, "relative residual {res}");
+    // 1e-10 on a well-conditioned Riccati equation; the solver's promise
+    // (MAX_RELATIVE_RESIDUAL) where the closed loop's Lyapunov operator is nearly singular
+    // relative to |Ac| (Newton's correction stalls at a floor that grows with it)
+    let ac = a - b * r.try_inverse().unwrap() * b.transpose() * p;
+    let kappa = ac.norm() / lyapunov_sigma_min(&ac);
+    let tol = if kappa < 1e3 { 1e-10 } else { MAX_RELATIVE_RESIDUAL };
+    assert!(res < tol, "relative residual {res} (conditioning |Ac| / sigma_min(L) = {kappa:.3e})");
     assert!((p - p.transpose()).norm() <= 1e-12 * p.norm(), "not symmetric");
     let eig = p.symmetric_eigen().eigenvalues;
     assert!(eig.iter().all(|&l| l > -1e-9 * p.norm()), "not PSD: {eig}");
@@ -66,6 +73,22 @@ fn random_problem() -> impl Strategy<Value = (Matrix3<f64>, SMatrix<f64, 3, 2>, 
         })
 }
 
+/// The smallest singular value of the Lyapunov operator X -> Ac' X + X Ac (9 x 9 on
+/// column-major vec(X)).
+fn lyapunov_sigma_min(ac: &Matrix3<f64>) -> f64 {
+    let mut l = SMatrix::<f64, 9, 9>::zeros();
+    for i in 0..3 {
+        for j in 0..3 {
+            for k in 0..3 {
+                // (Ac' X)[i, j] = sum_k Ac[k, i] X[k, j]; (X Ac)[i, j] = sum_k X[i, k] Ac[k, j]
+                l[(j * 3 + i, j * 3 + k)] += ac[(k, i)];
+                l[(j * 3 + i, k * 3 + i)] += ac[(k, j)];
+            }
+        }
+    }
+    l.svd(false, false).singular_values.min()
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 400, .. ProptestConfig::default() })]
     #[test]
@@ -91,9 +114,16 @@ proptest! {
                 }
             };
             check(&a, &b1, &q, &r1, &p);
-            // warm start from a perturbed solution lands on the same root
+            // warm start from a perturbed solution lands on the same root: stabilizing
+            // too (the stabilizing solution is unique), and equal to within what the
+            // residuals allow, ||dP|| <= ||R(P)|| / sigma_min(L), L the Frechet derivative
+            // X -> Ac' X + X Ac of the Riccati map (a near-unreachable mode makes that
+            // bound large: P of norm 1e6 with sigma_min 3e-6 occurs in this set)
             let w = solve_care_warm(&a, &b1, &q, &r1, &(p * 1.05)).unwrap();
-            prop_assert!((w - p).norm() <= 1e-7 * p.norm());
+            check(&a, &b1, &q, &r1, &w);
+            let riccati = |x: &Matrix3<f64>| (a.transpose() * x + x * a - x * b1 * b1.transpose() * x / r + q).norm();
+            let bound = 2.0 * (riccati(&p) + riccati(&w)) / lyapunov_sigma_min(&(a - b1 * b1.transpose() * p / r));
+            prop_assert!((w - p).norm() <= bound + 1e-9 * p.norm(), "|w - p| = {} > {bound}", (w - p).norm());
         }
     }
 }

@@ -345,8 +345,14 @@ impl<'a> Online<'a> {
     /// Follow the command steps: close the current one at a step time, open the next.
     fn track_steps(&mut self, p: &Sample) {
         let from = match self.last_ref {
-            // the run's first command, from the initial alpha
-            None => Some(p.x[0]),
+            // the run's first command, from the initial alpha: a step scheduled at (or
+            // before) the first sample is this one, not a later one
+            None => {
+                while self.step_times.get(self.next_step).is_some_and(|&t| t - TOL <= p.t) {
+                    self.next_step += 1;
+                }
+                Some(p.x[0])
+            }
             Some(prev) => {
                 let mut stepped = false;
                 while let Some(&t) = self.step_times.get(self.next_step) {
@@ -678,6 +684,24 @@ mod tests {
             };
             assert_eq!(compute(&sc, "x", 1, &run).recovery_time, want, "{kind:?}");
         }
+    }
+
+    /// A step scheduled at t = 0 is the run's first command: one step, followed for the
+    /// whole run (it used to end after one sample, every spec empty).
+    #[test]
+    fn a_step_at_time_zero_is_the_first_command() {
+        let sc = Scenario::from_toml(
+            "duration = 2.0\n[reference]\nkind = \"step\"\nfinal = 5.0\ntime = 0.0\n",
+            "t0.toml",
+            "t0",
+        )
+        .unwrap();
+        let run = flown(&sc, crate::controllers::ControllerKind::PfcNdo, 1);
+        let m = compute(&sc, "x", 1, &run);
+        assert_eq!(m.steps.len(), 1, "{:?}", m.steps);
+        let s = &m.steps[0];
+        assert_eq!((s.t, s.from, s.to), (0.0, 0.0, 5.0));
+        assert!(s.rise_time.is_some() && s.overshoot_percent.is_some() && s.settling_time.is_some(), "{s:?}");
     }
 
     /// The step specs, checked against the definitions on recorded runs: eq 27's steps

@@ -117,8 +117,10 @@ pub(crate) enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Stability margins of the loop broken at the plant input, linearized at the
-    /// operating point of a constant command: gain, phase, delay and disk margins, for
+    /// Stability margins of the loop as it flies (the scenario's sensors, servo and
+    /// latency in the model), broken at the plant input or at a sensor (--loop),
+    /// linearized at the operating point of a constant command: gain, phase, delay and
+    /// disk margins, for
     /// one operating point (margins.json, loop.json, freq.csv, Bode / Nichols / Nyquist
     /// figures) or a sweep over commands, controllers and the corners of the uncertainty
     /// box (margins.csv, margins.svg/png, summary.md).

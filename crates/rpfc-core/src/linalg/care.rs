@@ -573,7 +573,14 @@ pub fn solve_care<const N: usize, const M: usize>(
     let w22i = w22 + id;
     let normal = w12.transpose() * w12 + w22i.transpose() * w22i;
     let rhs = -(w12.transpose() * (w11 + id) + w22i.transpose() * w21);
-    let p = solve(&normal, &rhs).ok_or(CareError::NotStabilizable)?;
+    // the normal equations square the stacked system's condition number: when a barely
+    // reachable fast mode makes P large (|P| ~ 1e6), they are singular to working
+    // precision although each block equation alone is not; then solve one block
+    // equation, W12 P = -(W11 + I) or (W22 + I) P = -W21 (Newton refines either)
+    let p = solve(&normal, &rhs)
+        .or_else(|| solve(&w12, &(-(w11 + id))))
+        .or_else(|| solve(&w22i, &(-w21)))
+        .ok_or(CareError::NotStabilizable)?;
     let p = symmetric_part(&p);
     let (p, nk) = refine(a, &g, &q, &p, 4).ok_or(CareError::NotStabilizable)?;
     accept(a, &g, &q, &p, iterations + nk)
