@@ -268,3 +268,49 @@ fn realistic_hardware_flies_fig2() {
         }
     }
 }
+
+/// `[gust] intensity`: the MIL-F-8785C sigma and length at the flight condition's
+/// altitude (or `[gust] altitude`), flown exactly as the explicit gust they resolve to;
+/// the keys that conflict are refused, each named.
+#[test]
+fn turbulence_intensity_follows_altitude() {
+    let (ft, kt) = (0.3048, 1852.0 / 3600.0);
+    // without [flight]: the gust's own altitude (300 m: low altitude, L = h, 0.1 W20)
+    let sc = fig("fig2", "[gust]\nkind = \"dryden\"\nintensity = \"moderate\"\naltitude = 300.0\n");
+    match sc.gust {
+        Some(Gust::Dryden { sigma, length }) => {
+            assert!((sigma - 3.0 * kt).abs() < 1e-12 && (length - 300.0).abs() < 1e-9, "{sigma} {length}")
+        }
+        g => panic!("{g:?}"),
+    }
+    let explicit = fig("fig2", &format!("[gust]\nkind = \"dryden\"\nsigma = {}\nlength = 300.0\n", 3.0 * kt));
+    assert!(same_bits(&fly(&sc, ControllerKind::PfcNdo), &fly(&explicit, ControllerKind::PfcNdo)));
+    // with [flight]: its altitude at t = 0 (10 km: the high-altitude table, L = 1750 ft)
+    let sc =
+        fig("fig2", "[flight]\nmach = 3.0\naltitude = 10000.0\n[gust]\nkind = \"dryden\"\nintensity = \"severe\"\n");
+    let h = 10000.0 / ft;
+    let want = (20.0 + (h - 25000.0) / 10000.0 * (16.0 - 20.0)) * ft;
+    match sc.gust {
+        Some(Gust::Dryden { sigma, length }) => {
+            assert!((sigma - want).abs() < 1e-12 && (length - 1750.0 * ft).abs() < 1e-9, "{sigma} {length}")
+        }
+        g => panic!("{g:?}"),
+    }
+    let base = rpfc_sim::scenario::presets::get("fig2").unwrap();
+    for (extra, field) in [
+        ("intensity = \"light\"\n", "gust.altitude"),
+        ("intensity = \"light\"\naltitude = 50000.0\n", "gust.altitude"),
+        ("intensity = \"light\"\naltitude = 100.0\nsigma = 1.0\n", "gust.sigma"),
+        ("sigma = 1.0\n", "gust.length"),
+        ("length = 100.0\n", "gust.sigma"),
+        ("sigma = 1.0\nlength = 100.0\naltitude = 100.0\n", "gust.altitude"),
+        ("intensity = \"calm\"\naltitude = 100.0\n", "calm"),
+    ] {
+        let text = format!("{base}\n[gust]\nkind = \"dryden\"\n{extra}");
+        let e = Scenario::from_toml(&text, "t.toml", "t").unwrap_err().to_string();
+        assert!(e.contains(field) && !e.contains('\n'), "{extra}: {e}");
+    }
+    let text = format!("{base}\n[flight]\nmach = 3.0\naltitude = 100.0\n[gust]\nkind = \"dryden\"\nintensity = \"light\"\naltitude = 5.0\n");
+    let e = Scenario::from_toml(&text, "t.toml", "t").unwrap_err().to_string();
+    assert!(e.contains("gust.altitude") && e.contains("[flight]"), "{e}");
+}

@@ -24,6 +24,7 @@ pub mod flight;
 pub mod sensors;
 pub mod servo;
 pub mod settings;
+pub mod turbulence;
 
 use exogenous::Exogenous;
 use sensors::Sensors;

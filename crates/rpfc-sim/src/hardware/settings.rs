@@ -295,6 +295,106 @@ impl From<crate::plant::Disturbance> for DisturbanceFile {
     }
 }
 
+/// The `[gust]` table as written: [`Gust`] once resolved ([`GustFile::resolve`]). A
+/// Dryden gust takes either `sigma` and `length`, or an `intensity` whose sigma and scale
+/// length follow altitude ([`crate::hardware::turbulence`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", deny_unknown_fields)]
+pub enum GustFile {
+    /// Continuous turbulence (see [`Gust::Dryden`]).
+    #[serde(rename = "dryden")]
+    Dryden {
+        /// RMS intensity sigma_w (m/s), in [0, 100]; with `length`, not with `intensity`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        sigma: Option<f64>,
+        /// Scale length L_w (m), in (0, 1e5]; with `sigma`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        length: Option<f64>,
+        /// A MIL-F-8785C severity: sigma_w and L_w from the altitude.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        intensity: Option<super::turbulence::Intensity>,
+        /// The altitude (m) of `intensity` when the scenario has no `[flight]`, in
+        /// [-2000, 32161]; with `[flight]`, its altitude at t = 0 (not this key).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        altitude: Option<f64>,
+    },
+    /// A discrete gust (see [`Gust::OneMinusCosine`]).
+    #[serde(rename = "1-cosine")]
+    OneMinusCosine {
+        /// Peak gust velocity (m/s), within ±100.
+        amplitude: f64,
+        /// Whole length of the gust (m), in (0, 1e5].
+        length: f64,
+        /// When the vehicle enters it (s), in [0, 1e6]. Default 0.
+        #[serde(default)]
+        start: f64,
+    },
+}
+
+impl GustFile {
+    /// The gust flown, `flight_altitude` the flight condition's altitude at t = 0 (with
+    /// `[flight]`); `Err((field, value, expected))` when the keys do not make one.
+    pub fn resolve(&self, flight_altitude: Option<f64>) -> Result<Gust, (&'static str, String, &'static str)> {
+        match *self {
+            Self::OneMinusCosine { amplitude, length, start } => Ok(Gust::OneMinusCosine { amplitude, length, start }),
+            Self::Dryden { sigma, length, intensity: None, altitude } => {
+                if let Some(a) = altitude {
+                    return Err(("gust.altitude", a.to_string(), "only with `intensity` (sigma and length are given)"));
+                }
+                match (sigma, length) {
+                    (Some(sigma), Some(length)) => Ok(Gust::Dryden { sigma, length }),
+                    (None, _) => Err((
+                        "gust.sigma",
+                        "absent".into(),
+                        "sigma and length (m/s, m), or an intensity = \"light\" | \"moderate\" | \"severe\"",
+                    )),
+                    (Some(_), None) => {
+                        Err(("gust.length", "absent".into(), "a scale length (m) in (0, 1e5] with sigma"))
+                    }
+                }
+            }
+            Self::Dryden { sigma, length, intensity: Some(i), altitude } => {
+                if let Some(v) = sigma {
+                    return Err((
+                        "gust.sigma",
+                        v.to_string(),
+                        "not with `intensity` (which sets it from the altitude)",
+                    ));
+                }
+                if let Some(v) = length {
+                    return Err((
+                        "gust.length",
+                        v.to_string(),
+                        "not with `intensity` (which sets it from the altitude)",
+                    ));
+                }
+                let h = match (flight_altitude, altitude) {
+                    (Some(_), Some(a)) => {
+                        return Err((
+                            "gust.altitude",
+                            a.to_string(),
+                            "absent with [flight] (its altitude at t = 0 is used)",
+                        ))
+                    }
+                    (Some(h), None) | (None, Some(h)) => h,
+                    (None, None) => {
+                        return Err((
+                            "gust.altitude",
+                            "absent".into(),
+                            "an altitude (m) in [-2000, 32161] for `intensity` without [flight]",
+                        ))
+                    }
+                };
+                if !(-2000.0..=32161.0).contains(&h) {
+                    return Err(("gust.altitude", h.to_string(), "an altitude (m) in [-2000, 32161]"));
+                }
+                let (sigma, length) = i.dryden(h);
+                Ok(Gust::Dryden { sigma, length })
+            }
+        }
+    }
+}
+
 /// A vertical gust `w_g` (m/s): the `[gust]` table.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", deny_unknown_fields)]

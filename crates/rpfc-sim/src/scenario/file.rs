@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use super::flight::{AirframeTable, FlightSettings};
 use super::{IolEsoSettings, LoopSettings, MetricsSettings, NdoSettings, Noise, PfcSettings, SdreSettings};
 use crate::de::{exact_numbers, number_pairs};
-use crate::hardware::settings::{DisturbanceFile, Gust, SensorSettings};
+use crate::hardware::settings::{DisturbanceFile, GustFile, SensorSettings};
 use crate::plant::{ServoLimits, Uncertainty};
 use crate::reference::{ReferenceSignal, ReferenceSpec};
 
@@ -96,7 +96,7 @@ pub struct ScenarioFile {
     pub sensor: SensorSettings,
     /// A vertical gust (`[gust]`). Absent: still air.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gust: Option<Gust>,
+    pub gust: Option<GustFile>,
     /// The flight condition from the standard atmosphere (`[flight]`: `mach`, `altitude`
     /// or `profile`; see [`super::flight`]). Absent: `[airframe]`'s condition, not written
     /// back.

@@ -406,9 +406,15 @@ impl Scenario {
         c.positive("servo.command_limit", s.command_limit, 90.0, "deg")?;
         validate_hardware::servo(&c, s, h, file.uncertainty.tau)?;
         validate_hardware::sensors(&c, &file.sensor, duration)?;
-        if let Some(g) = &file.gust {
-            validate_hardware::gust(&c, g)?;
-        }
+        let gust = match &file.gust {
+            Some(g) => {
+                let altitude = flight.as_ref().and_then(|p| p.points().first()).map(|p| p[2]);
+                let g = g.resolve(altitude).map_err(|(field, value, expected)| c.fail(field, value, expected))?;
+                validate_hardware::gust(&c, &g)?;
+                Some(g)
+            }
+            None => None,
+        };
         let p = &file.pfc;
         flight::check_scheduled(&c, "pfc.rise_time", &p.rise_time, 100.0, "s")?;
         let cp = CoincidencePoints::new(&p.coincidence)
@@ -518,7 +524,7 @@ impl Scenario {
             disturbance: file.disturbance.constants(),
             disturbance_signals: file.disturbance.signals(),
             sensor: file.sensor.clone(),
-            gust: file.gust,
+            gust,
             noise: file.noise,
             servo: file.servo,
             pfc: file.pfc.clone(),
