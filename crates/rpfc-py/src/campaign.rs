@@ -224,28 +224,41 @@ pub(crate) fn campaign(
 // reproduce
 
 /// Reproduce the paper's Section 4, as `rpfc reproduce --out OUT`: fig2 ... fig7 with
-/// all four controllers, figures, tables, claims.md, index.html, all or nothing (an
+/// all four controllers, figures, tables, claims.md, the verification of the four
+/// controllers on fig2 against `requirements` (a requirements file's path; None: the
+/// shipped examples/requirements/classical.toml), index.html, all or nothing (an
 /// earlier rpfc report in OUT is replaced, as by the CLI; any other rpfc output there only
 /// with `force=True`; a directory rpfc did not write is refused: the library's one policy,
 /// `rpfc_sim::output::permit`).
 /// `seed`: None is each preset's. Returns {"out": path, "passed": bool, "claims": [...]}
 /// (each claim: id, statement, criterion, pass). The GIL is released.
 #[pyfunction]
-#[pyo3(signature = (out = PathBuf::from("report"), seed = None, force = false))]
-#[pyo3(text_signature = "(out='report', seed=None, force=False)")]
+#[pyo3(signature = (out = PathBuf::from("report"), seed = None, force = false, requirements = None))]
+#[pyo3(text_signature = "(out='report', seed=None, force=False, requirements=None)")]
 pub(crate) fn reproduce<'py>(
     py: Python<'py>,
     out: PathBuf,
     seed: Option<u64>,
     force: bool,
+    requirements: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    use rpfc_sim::jobs::reproduce::verification;
     guard(|| {
         let (path, claims) = py.detach(|| -> PyResult<_> {
             // the CLI's cmd_reproduce
+            let reqs = match &requirements {
+                None => verification::Requirements::classical(),
+                Some(p) => verification::Requirements::read(p),
+            }
+            .map_err(report_error)?;
+            reqs.plan_size().map_err(report_error)?;
             let staged = StagedDir::new(&out, output::OutputKind::Reproduce, force).map_err(output_error)?;
             let results = sim_reproduce::run_paper(seed).map_err(report_error)?;
+            let verified = verification::run(reqs, &rpfc_sim::batch::Exec::threads(None), &AtomicUsize::new(0))
+                .map_err(report_error)?;
             let provenance = html::Provenance::capture(seed);
-            let claims = sim_reproduce::write_report(&staged, &results, &provenance).map_err(report_error)?;
+            let claims =
+                sim_reproduce::write_report(&staged, &results, &verified, &provenance).map_err(report_error)?;
             let committed = staged.commit().map_err(output_error)?;
             Ok((committed.path, claims))
         })?;

@@ -44,6 +44,8 @@ pub(crate) fn report_error(e: ReportError) -> PyErr {
         ReportError::Scenario(e) => scenario_error(e),
         ReportError::Param(e) => param_error(e),
         ReportError::Output(e) => output_error(e),
+        ReportError::Requirements(m) => PyValueError::new_err(m),
+        ReportError::Verification(e) => batch_error(e),
         other => PyRuntimeError::new_err(other.to_string()),
     }
 }
@@ -111,9 +113,7 @@ fn to_toml_bounded(v: &Bound<'_, PyAny>, key: &str, depth: usize, budget: &mut u
         )));
     }
     if *budget == 0 {
-        return Err(ScenarioError::new_err(format!(
-            "{key_shown}: more than {MAX_ITEMS} items: not a scenario value"
-        )));
+        return Err(ScenarioError::new_err(format!("{key_shown}: more than {MAX_ITEMS} items: not a scenario value")));
     }
     *budget -= 1;
     let key = key_shown.as_str();
@@ -138,7 +138,10 @@ fn to_toml_bounded(v: &Bound<'_, PyAny>, key: &str, depth: usize, budget: &mut u
         let text: String = s.extract()?;
         let cost = text.len() / 64;
         if cost > *budget {
-            return Err(ScenarioError::new_err(format!("{key}: a string of {} bytes: too long for a scenario", text.len())));
+            return Err(ScenarioError::new_err(format!(
+                "{key}: a string of {} bytes: too long for a scenario",
+                text.len()
+            )));
         }
         *budget -= cost;
         return Ok(toml::Value::String(text));
@@ -170,7 +173,9 @@ fn to_toml_bounded(v: &Bound<'_, PyAny>, key: &str, depth: usize, budget: &mut u
     if v.hasattr("tolist")? {
         if let Ok(size) = v.getattr("size").and_then(|s| s.extract::<usize>()) {
             if size > *budget {
-                return Err(ScenarioError::new_err(format!("{key}: an array of {size} items: too long for a scenario")));
+                return Err(ScenarioError::new_err(format!(
+                    "{key}: an array of {size} items: too long for a scenario"
+                )));
             }
         }
         let plain = v.call_method0("tolist")?;

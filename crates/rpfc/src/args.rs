@@ -47,6 +47,10 @@ pub(crate) enum Command {
         /// Noise seed for every preset (default: each preset's `seed`).
         #[arg(long)]
         seed: Option<u64>,
+        /// The requirements file the four controllers are verified against on fig2 (default:
+        /// the shipped examples/requirements/classical.toml, built in).
+        #[arg(long)]
+        requirements: Option<PathBuf>,
         /// Also replace an rpfc output of another command (run, compare, campaign) in --out;
         /// an earlier report is replaced without it, a directory rpfc did not write never.
         #[arg(long)]

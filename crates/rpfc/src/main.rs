@@ -189,7 +189,9 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Run { controller, opts } => cmd_run(controller.0, opts),
         Command::Compare { controllers, opts } => cmd_compare(&kinds(&controllers), opts),
-        Command::Reproduce { out, seed, force } => cmd_reproduce(&out, seed, force),
+        Command::Reproduce { out, seed, requirements, force } => {
+            cmd_reproduce(&out, seed, requirements.as_deref(), force)
+        }
         Command::Campaign {
             action: Some(CampaignAction::Merge { dirs, out, requirements, force, x_scale, slurm_merge }),
             ..
@@ -468,15 +470,30 @@ fn cmd_timing(spec: &str, kinds: &[ControllerKind], repeats: usize) -> Result<Ex
     Ok(ExitCode::SUCCESS)
 }
 
-fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>, force: bool) -> Result<ExitCode> {
+fn cmd_reproduce(
+    out: &std::path::Path,
+    seed: Option<u64>,
+    requirements: Option<&std::path::Path>,
+    force: bool,
+) -> Result<ExitCode> {
+    use rpfc_sim::jobs::reproduce::verification;
     let start = std::time::Instant::now();
+    // the requirements read and checked against fig2 before anything is written
+    let reqs = match requirements {
+        None => verification::Requirements::classical()?,
+        Some(path) => verification::Requirements::read(path)?,
+    };
+    let evaluations = reqs.plan_size()?;
     // the main job is re-runnable: it replaces its own earlier report (never anything else)
     let staged = StagedDir::new(out, OutputKind::Reproduce, force)?;
     let results = progress::with_progress("reproduce", "runs", reproduce::paper_runs(), |p| {
         reproduce::run_paper_counted(seed, p)
     })?;
+    let verified = progress::with_progress("verify", "evaluations", evaluations, |p| {
+        verification::run(reqs, &rpfc_sim::batch::Exec::threads(None), p)
+    })?;
     let provenance = rpfc_sim::jobs::reproduce::html::Provenance::capture(seed);
-    let claims = reproduce::write_report(&staged, &results, &provenance)?;
+    let claims = reproduce::write_report(&staged, &results, &verified, &provenance)?;
     commit(staged)?;
     for r in &results {
         outln!("{}: {}", r.scenario.name, r.scenario.description);
@@ -487,8 +504,11 @@ fn cmd_reproduce(out: &std::path::Path, seed: Option<u64>, force: bool) -> Resul
     for c in &claims {
         outln!("| {}. {} | {} |", c.id, c.statement, if c.pass() { "PASS" } else { "FAIL" });
     }
+    if let Some(f) = verified.finding() {
+        outln!("\n{}: {}", f.title, f.text);
+    }
     outln!(
-        "\nwrote {0}/: index.html, claims.md, summary.md, summary.csv, <preset>/ in {1:.2} s",
+        "\nwrote {0}/: index.html, claims.md, summary.md, summary.csv, <preset>/, verification/ in {1:.2} s",
         output::shown(out),
         start.elapsed().as_secs_f64()
     );

@@ -184,11 +184,19 @@ fn compare_writes_every_controller_and_the_summaries() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A requirements file for the reproduce tests: two margins of fig2's plant at alpha 0,
+/// and the steady offset of its run at alpha 0 (fast: 4 controllers x 2 evaluations).
+const SMALL_REQUIREMENTS: &str = "[conditions]\nplants = [\"scenario\"]\nalpha = [0.0]\n\n[[requirement]]\nname = \"dm-input\"\nmetric = \"dm\"\nat = \"plant-input\"\nbound = \">= 10 ms\"\n\n[[requirement]]\nname = \"pm\"\nmetric = \"pm\"\nat = \"plant-input\"\nbound = \">= 45 deg\"\n\n[[requirement]]\nname = \"offset\"\nmetric = \"offset\"\nbound = \"<= 0.1 deg\"\nconditions = { plants = [\"scenario\"] }\n";
+
 #[test]
 fn reproduce_writes_the_report_and_passes_the_claims() {
     let dir = temp_dir("reproduce");
     let out = dir.join("report");
-    let st = rpfc().args(["reproduce", "--out"]).arg(&out).output().unwrap();
+    // the verification section on a small requirements file (the shipped one, built in by
+    // default, takes ~100 CPU-s: its plan is checked by the library's tests)
+    let reqs = dir.join("small.toml");
+    std::fs::write(&reqs, SMALL_REQUIREMENTS).unwrap();
+    let st = rpfc().args(["reproduce", "--out"]).arg(&out).arg("--requirements").arg(&reqs).output().unwrap();
     let stdout = String::from_utf8_lossy(&st.stdout);
     assert_eq!(st.status.code(), Some(0), "{stdout}\n{}", String::from_utf8_lossy(&st.stderr));
     for preset in ["fig2", "fig3", "fig4", "fig5", "fig6", "fig7"] {
@@ -213,7 +221,36 @@ fn reproduce_writes_the_report_and_passes_the_claims() {
     assert_eq!(csv.lines().count(), 1 + 6 * 4);
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert_eq!(html.matches("<svg").count(), 6, "six inline figures");
-    assert!(html.contains("PASS") && !html.contains(">FAIL<"));
+    let claims_html = &html[html.find("id=\"claims\"").unwrap()..html.find("id=\"findings\"").unwrap()];
+    assert!(claims_html.contains("PASS") && !claims_html.contains(">FAIL<"));
+    // the verification: the file as verified, rpfc verify's files per controller (the
+    // matrix byte for byte `rpfc verify`'s), a section marking what fails, and a finding
+    assert_eq!(std::fs::read_to_string(out.join("verification/requirements.toml")).unwrap(), SMALL_REQUIREMENTS);
+    let ver = dir.join("ver");
+    let st = rpfc().arg("verify").arg(&reqs).args(["-s", "fig2", "-c", "pfc-ndo", "--out"]).arg(&ver).output().unwrap();
+    assert_eq!(st.status.code(), Some(1), "PFC + NDO fails its delay margin");
+    for kind in ["pfc", "pfc-ndo", "sdre", "iol-eso"] {
+        for f in ["matrix.csv", "summary.md", "index.html", "requirements.json"] {
+            assert!(out.join("verification").join(kind).join(f).is_file(), "{kind}/{f}");
+        }
+    }
+    let matrix = std::fs::read_to_string(out.join("verification/pfc-ndo/matrix.csv")).unwrap();
+    assert_eq!(matrix, std::fs::read_to_string(ver.join("matrix.csv")).unwrap());
+    let dm = matrix.lines().find(|l| l.starts_with("dm-input,")).unwrap();
+    assert!(dm.ends_with(",FAIL"), "{dm}");
+    let section = &html[html.find("<h2 id=\"verification\"").unwrap()..];
+    assert!(section.contains("<td class=\"failcell\">&#x2717; "), "the failing cells marked");
+    assert!(section.contains("verification/pfc-ndo/index.html"));
+    assert!(!html.contains("cases/case"), "the case files are listed by each verification's page");
+    assert!(
+        claims.contains("Verified against written requirements")
+            && claims.contains("PFC + NDO fails dm-input (>= 10 ms; 1 of 1 cells fail: worst "),
+        "{claims}"
+    );
+    assert!(std::fs::read_to_string(out.join("summary.md"))
+        .unwrap()
+        .contains("## Verification against the requirements"));
+    assert!(stdout.contains("PFC + NDO fails dm-input"), "{stdout}");
     // the margins table marks what fails 6 dB / 45 deg / one period (fig2 PFC + NDO: PM
     // 35.0 deg, delay margin 9.5 ms), every "TV u" is defined on the page, and the
     // robustness results are one table per metric

@@ -140,8 +140,10 @@ fn a_directory_rpfc_did_not_write_is_never_replaced() {
 #[test]
 fn reproduce_is_re_runnable() {
     let s = Scratch::new();
+    // a small requirements file (the shipped one takes ~100 CPU-s to verify)
+    let reqs = s.file("r.toml", "[conditions]\nplants = [\"nominal\"]\nalpha = [0.0]\n[[requirement]]\nname = \"pm\"\nmetric = \"pm\"\nat = \"plant-input\"\nbound = \">= 45 deg\"\n");
     for _ in 0..2 {
-        let o = s.run(&["reproduce", "--out", "report"]);
+        let o = s.run(&["reproduce", "--out", "report", "--requirements", &reqs]);
         assert!(o.status.success(), "{}", stderr(&o));
     }
     assert!(s.work().join("report/index.html").exists());

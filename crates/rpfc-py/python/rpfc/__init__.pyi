@@ -191,5 +191,10 @@ def campaign(
     (257 runs), exactly one (as `--samples` / `--corners`); Ctrl-C stops it with
     KeyboardInterrupt."""
 
-def reproduce(out: _PathLike = "report", seed: Optional[int] = None, force: bool = False) -> Dict[str, Any]:
+def reproduce(
+    out: _PathLike = "report",
+    seed: Optional[int] = None,
+    force: bool = False,
+    requirements: Optional[_PathLike] = None,
+) -> Dict[str, Any]:
     """The paper's Section 4, as `rpfc reproduce --out OUT`: {"out", "passed", "claims"}."""

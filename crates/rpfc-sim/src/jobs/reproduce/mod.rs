@@ -13,6 +13,9 @@
 //! margins.csv                                     margins at alpha = 0, nominal / fig2 / fig3
 //! claims.md                                       the four claims, PASS / FAIL, and the
 //!                                                 findings beyond the paper
+//! verification/requirements.toml                  the requirements verified (default: the
+//!                                                 shipped classical.toml, [`verification`])
+//! verification/<controller>/matrix.csv, ...       `rpfc verify`'s files, per controller
 //! index.html                                      all of it, one page, opens from disk
 //! provenance.json                                 version, commit, seed, command, date
 //! ```
@@ -22,6 +25,7 @@ pub mod findings;
 pub mod html;
 pub mod margins;
 pub mod robustness;
+pub mod verification;
 
 use std::fmt::Write as _;
 
@@ -54,6 +58,12 @@ pub enum ReportError {
     /// A margins analysis failed.
     #[error("margins: {0}")]
     Analysis(String),
+    /// A requirements file that does not parse, or whose conditions do not fit fig2.
+    #[error("{0}")]
+    Requirements(String),
+    /// The verification job failed.
+    #[error("verification: {0}")]
+    Verification(crate::batch::BatchError),
     /// A metric was not finite (never written).
     #[error("{0}: a metric is not finite; nothing was written")]
     NonFinite(String),
@@ -145,10 +155,12 @@ pub fn write_comparison(
     Ok(None)
 }
 
-/// Everything `rpfc reproduce` writes, in a staged directory. Returns the claims.
+/// Everything `rpfc reproduce` writes, in a staged directory, with the verifications of
+/// [`verification::run`]. Returns the claims.
 pub fn write_report(
     dir: &StagedDir,
     results: &[PresetResult],
+    verified: &verification::Verifications,
     provenance: &Provenance,
 ) -> Result<Vec<Claim>, ReportError> {
     // figures are the slow part: draw the presets in parallel
@@ -168,6 +180,8 @@ pub fn write_report(
     let mut findings = findings::findings(&runs);
     findings.extend(margins::delay_finding(&margins));
     findings.extend(robust.findings());
+    findings.extend(verified.finding());
+    verified.write(dir)?;
     dir.write("robustness.csv", robust.csv())?;
     dir.write("robustness.svg", robustness_plot::svg(&robust.scan)?)?;
     dir.write("robustness.png", robustness_plot::png(&robust.scan)?)?;
@@ -179,21 +193,30 @@ pub fn write_report(
     let mut summary_md = summary_markdown(results);
     summary_md.push_str(&margins::margins_markdown(&margins));
     summary_md.push_str(&robust.markdown());
+    summary_md.push_str(&verified.markdown());
     dir.write("summary.md", summary_md)?;
     dir.write("margins.csv", margins::margins_csv(&margins))?;
     let mut claims_md = claims::claims_markdown(&claims);
     claims_md.push_str(&findings::findings_markdown(&findings));
     dir.write("claims.md", claims_md)?;
-    let mut files = dir.files();
+    // the scenario files of failing cells are listed by each verification's index.html
+    let mut files: Vec<String> = dir.files().into_iter().filter(|f| !is_case_file(f)).collect();
     files.push("index.html".into());
     files.sort();
     let sections = [
         html::Section { id: "margins", title: "Stability margins", html: margins::margins_section_html(&margins) },
         html::Section { id: "robustness", title: "Robustness beyond the paper", html: robust.html() },
+        html::Section { id: "verification", title: "Verification against the requirements", html: verified.html() },
     ];
     dir.write("index.html", html::index_html(results, &svgs, &claims, &findings, &sections, provenance, &files))?;
     dir.write("provenance.json", provenance.json())?;
     Ok(claims)
+}
+
+/// `verification/<controller>/cases/...`.
+fn is_case_file(f: &str) -> bool {
+    let parts: Vec<&str> = f.split('/').collect();
+    parts.len() > 3 && parts[0] == "verification" && parts[2] == "cases"
 }
 
 /// `summary.md`: per preset, the metrics table of every controller.

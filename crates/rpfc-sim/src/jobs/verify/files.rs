@@ -100,8 +100,9 @@ fn command(v: &Verification, row: &Row) -> Option<String> {
     })
 }
 
-/// The worst cell of each requirement: (requirement, cells, failing cells, the worst row).
-fn per_requirement(v: &Verification) -> Vec<(usize, usize, usize, Option<&Row>)> {
+/// The worst cell of each requirement: (requirement, cells, failing cells, the worst row:
+/// a failing one first, then the smallest margin to the bound).
+pub(crate) fn per_requirement(v: &Verification) -> Vec<(usize, usize, usize, Option<&Row>)> {
     (0..v.requirements.len())
         .map(|ri| {
             let rows: Vec<&Row> = v.rows.iter().filter(|r| r.requirement == ri).collect();
@@ -252,6 +253,18 @@ struct Manifest<'a> {
 /// Write every file into `staged` (commit it afterwards); `requirements_text` is the
 /// requirements file as read (its digest is recorded). Returns the file names written.
 pub fn write_into(v: &Verification, requirements_text: &str, staged: &StagedDir) -> Result<Vec<String>, BatchError> {
+    write_under(v, requirements_text, staged, "")
+}
+
+/// [`write_into`] under the subdirectory `prefix` of `staged` (`""`: its root; `rpfc
+/// reproduce` writes one verification per controller under `verification/<controller>`).
+/// The names returned, and those in `requirements.json`, are relative to `prefix`.
+pub fn write_under(
+    v: &Verification,
+    requirements_text: &str,
+    staged: &StagedDir,
+    prefix: &str,
+) -> Result<Vec<String>, BatchError> {
     let mut files: Vec<(String, Vec<u8>)> = vec![
         ("matrix.csv".into(), matrix_csv(v).into_bytes()),
         ("summary.md".into(), summary_md(v).into_bytes()),
@@ -302,7 +315,11 @@ pub fn write_into(v: &Verification, requirements_text: &str, staged: &StagedDir)
     let json = serde_json::to_string_pretty(&manifest).map_err(|e| BatchError::Analysis(e.to_string()))? + "\n";
     files.push(("requirements.json".into(), json.into_bytes()));
     for (name, bytes) in &files {
-        staged.write(name, bytes)?;
+        if prefix.is_empty() {
+            staged.write(name, bytes)?;
+        } else {
+            staged.write(format!("{prefix}/{name}"), bytes)?;
+        }
     }
     Ok(files.into_iter().map(|f| f.0).collect())
 }

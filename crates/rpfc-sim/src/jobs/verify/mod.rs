@@ -25,7 +25,8 @@ mod files;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize};
 
-pub use files::{write_into, MATRIX_HEADER};
+pub(crate) use files::per_requirement;
+pub use files::{write_into, write_under, MATRIX_HEADER};
 
 use crate::batch::{for_each_ordered, invalid, BatchError, Exec};
 use crate::controllers::ControllerKind;
