@@ -366,3 +366,56 @@ conditions = { plants = ["worst-case"], search_evaluations = 300 }
     assert!(String::from_utf8_lossy(&o.stderr)
         .contains("requirement[1].conditions.search_evaluations = 0: expected 1 to 100000"));
 }
+
+/// Ctrl-C (SIGINT) during a verification: exit 130, nothing half-written: an earlier
+/// output that `--force` was replacing is left as it was, and no temporary is left.
+#[test]
+fn sigint_leaves_the_earlier_output_whole() {
+    let dir = temp_dir("sigint");
+    let small = dir.join("small.toml");
+    std::fs::write(
+        &small,
+        "[conditions]\nplants = [\"scenario\"]\nalpha = [0.0]\n[[requirement]]\nname = \"pm\"\nmetric = \"pm\"\nbound = \">= 45 deg\"\n",
+    )
+    .unwrap();
+    let o = rpfc()
+        .arg("verify")
+        .arg(&small)
+        .args(["-s", "fig2", "-c", "pfc-ndo", "--out"])
+        .arg(dir.join("ver"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let before = std::fs::read(dir.join("ver/matrix.csv")).unwrap();
+    let classical = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/requirements/classical.toml");
+    let child = rpfc()
+        .args(["verify", classical, "-s", "fig2", "-c", "pfc-ndo", "--force", "--out"])
+        .arg(dir.join("ver"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // the temporary of a --force replacement is made inside the earlier output
+    let temporaries = |d: &Path| -> Vec<std::ffi::OsString> {
+        std::fs::read_dir(d)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name())
+            .filter(|n| n.to_string_lossy().starts_with(".rpfc-tmp"))
+            .collect()
+    };
+    let start = std::time::Instant::now();
+    while temporaries(&dir.join("ver")).is_empty() {
+        assert!(start.elapsed() < std::time::Duration::from_secs(60), "no temporary directory appeared");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert!(Command::new("kill").arg("-INT").arg(child.id().to_string()).status().unwrap().success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted: temporary output removed, nothing written"), "{err}");
+    assert_eq!(std::fs::read(dir.join("ver/matrix.csv")).unwrap(), before, "the earlier output is whole");
+    assert!(temporaries(&dir).is_empty() && temporaries(&dir.join("ver")).is_empty(), "no temporary left");
+    let _ = std::fs::remove_dir_all(&dir);
+}

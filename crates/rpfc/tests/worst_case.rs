@@ -200,3 +200,60 @@ fn bad_input_exits_2_and_writes_nothing() {
         assert!(!out.exists());
     }
 }
+
+/// The temporary directory of a staged output under `dir`, once it appears.
+fn wait_for_temporary(dir: &Path) {
+    let start = std::time::Instant::now();
+    while !std::fs::read_dir(dir).unwrap().flatten().any(|e| e.file_name().to_string_lossy().starts_with(".rpfc-tmp")) {
+        assert!(start.elapsed() < std::time::Duration::from_secs(60), "no temporary directory appeared");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
+/// Ctrl-C (SIGINT) stops a search that would run for hours: exit 130, the best point so
+/// far written whole (the corners are always evaluated before a stop is heard), nothing
+/// temporary left behind.
+#[test]
+fn sigint_keeps_the_best_point_so_far() {
+    let dir = temp_dir("sigint");
+    let child = rpfc()
+        .args(["worst-case", "-s", "fig2", "-c", "pfc-ndo", "--metric", "dm", "--evaluations", "100000", "--out"])
+        .arg(dir.join("wc"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_temporary(&dir);
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert!(Command::new("kill").arg("-INT").arg(child.id().to_string()).status().unwrap().success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("stopped: the best point so far was written"), "{err}");
+    let h = history(&dir.join("wc"));
+    assert!(h.len() >= 257 && h.len() < 100000, "{} evaluations", h.len());
+    let worst = h.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let summary = std::fs::read_to_string(dir.join("wc/summary.md")).unwrap();
+    assert!(summary.contains("ended by a stop request (the best point so far)"), "{summary}");
+    assert!(dir.join("wc/worst.toml").is_file());
+    // worst.toml flies the worst point of history.csv
+    let m = rpfc()
+        .args(["margins", "-s"])
+        .arg(dir.join("wc/worst.toml"))
+        .args(["-c", "pfc-ndo", "--alpha", "0", "--out"])
+        .arg(dir.join("m"))
+        .output()
+        .unwrap();
+    assert!(m.status.success(), "{}", String::from_utf8_lossy(&m.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("m/margins.json")).unwrap()).unwrap();
+    let dm = json["delay_margin"]["s"].as_f64().unwrap();
+    assert!((dm - worst).abs() <= 1e-9 * worst.abs().max(1e-12), "{dm} vs {worst}");
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(".rpfc"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
