@@ -50,6 +50,7 @@ mod convert;
 mod margins;
 mod runs;
 mod scenario;
+mod verify;
 
 use campaign::*;
 use controller::*;
@@ -75,6 +76,8 @@ fn _rpfc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(campaign::campaign, m)?)?;
     m.add_function(wrap_pyfunction!(reproduce, m)?)?;
     m.add_function(wrap_pyfunction!(margins::margins, m)?)?;
+    m.add_function(wrap_pyfunction!(verify::verify, m)?)?;
+    m.add_function(wrap_pyfunction!(verify::worst_case, m)?)?;
     m.add_function(wrap_pyfunction!(panic_for_test, m)?)?;
     Ok(())
 }

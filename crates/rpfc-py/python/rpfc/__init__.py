@@ -29,6 +29,8 @@ from ._rpfc import (
     presets,
     reproduce,
     run,
+    verify,
+    worst_case,
 )
 
 __all__ = [
@@ -46,4 +48,6 @@ __all__ = [
     "presets",
     "reproduce",
     "run",
+    "verify",
+    "worst_case",
 ]

@@ -24,6 +24,8 @@ __all__ = [
     "presets",
     "reproduce",
     "run",
+    "verify",
+    "worst_case",
 ]
 
 _PathLike = Union[str, "os.PathLike[str]"]
@@ -198,3 +200,35 @@ def reproduce(
     requirements: Optional[_PathLike] = None,
 ) -> Dict[str, Any]:
     """The paper's Section 4, as `rpfc reproduce --out OUT`: {"out", "passed", "claims"}."""
+
+def verify(
+    requirements: _PathLike,
+    scenario: Scenario,
+    controller: str = "pfc-ndo",
+    out: Optional[_PathLike] = None,
+    threads: Optional[int] = None,
+    force: bool = False,
+) -> List[Dict[str, Any]]:
+    """Verify a controller against a requirements file, as `rpfc verify`: the matrix rows
+    {"requirement", "metric", "bound", "condition", "value", "margin_to_bound", "pass",
+    "note"}; with `out`, the CLI's files too."""
+
+def worst_case(
+    scenario: Scenario,
+    controller: str = "pfc-ndo",
+    metric: str = "dm",
+    at: Optional[str] = None,
+    alpha: Optional[float] = None,
+    vary: Optional[Sequence[str]] = None,
+    seed: int = 1,
+    starts: int = 3,
+    evaluations: int = 800,
+    time: Optional[float] = None,
+    line_points: int = 41,
+    threads: Optional[int] = None,
+    out: Optional[_PathLike] = None,
+    force: bool = False,
+) -> Dict[str, Any]:
+    """The worst point of the uncertainty box for one metric, as `rpfc worst-case`:
+    {"metric", "unit", "worst", "worst_corner", "evaluations", "ended"}; with `out`, the
+    CLI's files too."""
