@@ -40,6 +40,12 @@ pub fn round(x: f64) -> f64 {
     libm::round(x)
 }
 
+/// The largest integer not above `x`.
+#[inline]
+pub fn floor(x: f64) -> f64 {
+    libm::floor(x)
+}
+
 /// Base-2 logarithm.
 #[inline]
 pub fn log2(x: f64) -> f64 {

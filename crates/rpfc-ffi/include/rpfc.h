@@ -79,6 +79,10 @@ typedef struct RpfcPfcNdoParams {
   // default); 1: `speed = mach a(altitude)` and `rho = rho(altitude)` from the standard
   // atmosphere (`speed` and `rho` ignored). Default 0.
   uint32_t use_atmosphere;
+  // Known delay of the command at the plant input that PFC (and its NDO) compensate
+  // (s), in [0, 8 ts]: the state is predicted over the commands already issued and
+  // the NDO uses the command the plant received. Default 0 (the paper's PFC).
+  double model_delay;
 } RpfcPfcNdoParams;
 
 // Parameters of plain PFC: those of PFC + NDO, `ndo_gains` unused.

@@ -49,6 +49,10 @@ pub struct RpfcPfcNdoParams {
     /// default); 1: `speed = mach a(altitude)` and `rho = rho(altitude)` from the standard
     /// atmosphere (`speed` and `rho` ignored). Default 0.
     pub use_atmosphere: u32,
+    /// Known delay of the command at the plant input that PFC (and its NDO) compensate
+    /// (s), in [0, 8 ts]: the state is predicted over the commands already issued and
+    /// the NDO uses the command the plant received. Default 0 (the paper's PFC).
+    pub model_delay: f64,
 }
 
 /// Parameters of plain PFC: those of PFC + NDO, `ndo_gains` unused.
@@ -165,6 +169,7 @@ pub(crate) fn pfc_defaults() -> RpfcPfcNdoParams {
         rise_time_table: [[0.0; 2]; 8],
         n_rise_time_table: 0,
         use_atmosphere: d.use_atmosphere,
+        model_delay: p.model_delay,
     }
 }
 
@@ -180,7 +185,8 @@ fn pfc(p: &RpfcPfcNdoParams, ndo: bool) -> Option<Pfc> {
         n => Some(MachTable::new("rise_time_table", p.rise_time_table.get(..n as usize)?).ok()?),
     };
     let rise_time = table.map_or(p.rise_time, |t| t.at(p.mach));
-    let params = PfcParams { ts: p.ts, rise_time, coincidence, base_functions, u_limit: p.u_limit };
+    let params =
+        PfcParams { ts: p.ts, rise_time, coincidence, base_functions, u_limit: p.u_limit, model_delay: p.model_delay };
     let ndo = ndo.then_some(NdoParams { gains: p.ndo_gains, ts: p.ts });
     let mut c = Pfc::new(airframe, params, ndo).ok()?;
     c.set_rise_time_schedule(table);

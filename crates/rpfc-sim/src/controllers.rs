@@ -82,6 +82,15 @@ impl ControllerKind {
         })
     }
 
+    /// The known delay of its command (s) the controller is designed for in `scenario`:
+    /// `[pfc] model_delay` for PFC and PFC + NDO, 0 for the others.
+    pub fn model_delay(self, scenario: &Scenario) -> f64 {
+        match self {
+            Self::Pfc | Self::PfcNdo => scenario.pfc.model_delay,
+            Self::Sdre | Self::IolEso => 0.0,
+        }
+    }
+
     /// The measurement-noise standard deviations this controller gets in `scenario`
     /// (the paper's IOL + ESO exception applies to IOL + ESO only).
     pub fn noise_std(self, scenario: &Scenario) -> [f64; 3] {

@@ -32,7 +32,7 @@ use crate::schedule::AirData;
 use crate::{RowVector3, Vector3};
 
 pub use iol::{IolEso, IolEsoParams};
-pub use pfc::{BaseFunctions, CoincidencePoints, Pfc, PfcParams};
+pub use pfc::{BaseFunctions, CoincidencePoints, Pfc, PfcParams, MAX_DELAY_PERIODS};
 pub use sdre::{Sdre, SdreParams};
 pub use state::{InternalState, StateEntry, StateError, StateRole, StateVector, MAX_STATE};
 

@@ -20,6 +20,31 @@
 //! 6. Minimize `J = Σ_h [M(h) + μ θ(h)]^2` (eq 15): `μ = -M Θ' (Θ Θ')^{-1}` (eq 20), and
 //!    apply `u(k) = μ F`, `F = [f_l(0)]` (eq 21), clipped to the soft limit.
 //!
+//! # A known delay (beyond the paper: [`PfcParams::model_delay`])
+//! A flight computer whose command reaches the plant `D = m Ts + θ` late (`0 <= θ < Ts`,
+//! `D <= MAX_DELAY_PERIODS Ts`): the plant's input at `t` is `u(j)` for the latest
+//! `t_j <= t - D`. The command `u(k)` computed now first acts at `t_k + D`, and everything
+//! the plant receives before then is already issued: `u(k-m-1)` over `[t_k, t_k + θ)`,
+//! then `u(k-m+i)` over a period each (`i = 0 .. m-1`). PFC keeps those commands (a
+//! fixed ring of [`MAX_DELAY_PERIODS`] + 1, no heap) and, in the form of a Smith predictor:
+//! 1. propagates its model from the measured `x(k)` over them to `x̂(t_k + D)` (exact
+//!    zero-order-hold pieces of lengths `θ`, `Ts`, ..., the SDC model re-evaluated at the
+//!    start of each, the disturbance estimate held as in eq 10);
+//! 2. solves the undelayed problem of steps 3-6 at `x̂(t_k + D)`, `A(x̂)`, with the
+//!    coincidence instants `t_k + D + h Ts` and the reference trajectory from
+//!    `y_c(t_k + D) - ŷ(t_k + D)`;
+//! 3. gives the NDO the command the plant actually received over the last period,
+//!    `(θ/Ts) u(k-m-2) + (1 - θ/Ts) u(k-m-1)` (its finite difference is the mean of `x'`
+//!    over the period, so the mean of `g u` is `g` times that mean command).
+//!
+//! On a plant equal to the model with a pure delay `D = m Ts`, the loop's state is the
+//! undelayed loop's shifted by `D` (for the reference advanced by `D`; a frozen reference
+//! gives the classical Smith identity `y(t) = y_0(t - D)`): a unit test checks it. With
+//! `model_delay = 0` the controller is the paper's, bit for bit. A delay on every
+//! measurement channel (`τ_s`) acts on the loop as an input delay: design with
+//! `model_delay = D + τ_s`. On a bad sample the held command enters the delay line (it is
+//! issued again); across such a gap the NDO uses the last period's applied command.
+//!
 //! Scheduling ([`crate::schedule`]): told a flight condition, PFC re-evaluates its airframe
 //! model (and the NDO's) there when the condition moved, and with a rise-time table over
 //! Mach ([`Pfc::set_rise_time_schedule`]) its `T_r` (and `β^h`) at the told Mach.
@@ -159,6 +184,13 @@ pub struct PfcParams {
     pub base_functions: BaseFunctions,
     /// Soft limit of the command `|u| <= u_limit` (deg). The paper: 20.
     pub u_limit: f64,
+    /// Known delay between the command's computation and its effect at the plant input
+    /// (s), in `[0, MAX_DELAY_PERIODS Ts]`, any value (computation, transport, or a
+    /// measurement age added to it): the prediction starts from the state predicted at
+    /// `t + model_delay` over the commands already issued, and the NDO uses the command
+    /// applied at the plant (see the module docs). 0 (the paper's): no compensation,
+    /// the controller exactly as without it.
+    pub model_delay: f64,
 }
 
 impl Default for PfcParams {
@@ -169,6 +201,66 @@ impl Default for PfcParams {
             coincidence: CoincidencePoints::default(),
             base_functions: BaseFunctions::Step,
             u_limit: 20.0,
+            model_delay: 0.0,
+        }
+    }
+}
+
+/// Most control periods of known delay ([`PfcParams::model_delay`]) a PFC compensates.
+pub const MAX_DELAY_PERIODS: u32 = 8;
+
+/// Commands remembered beyond `u(k-1)`: `u(k-2) .. u(k-MAX_DELAY_PERIODS-1)` (a delay of
+/// `m Ts + θ` needs `m + [θ > 0]` of them).
+const PAST: usize = MAX_DELAY_PERIODS as usize;
+
+/// A known delay `m Ts + θ`, `0 <= θ < Ts`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Delay {
+    /// Whole control periods `m`.
+    whole: usize,
+    /// The rest `θ` (s); 0 when the delay is within 1e-9 `Ts` of a whole number of periods.
+    frac: f64,
+    /// The delay `m Ts + θ` (s).
+    seconds: f64,
+}
+
+impl Delay {
+    /// Validate and split `d` (s) at the period `ts`.
+    fn new(d: f64, ts: f64) -> Result<Self, ParamError> {
+        let max = MAX_DELAY_PERIODS as f64;
+        let periods = d / ts;
+        if !(d.is_finite() && d >= 0.0 && periods <= max * (1.0 + 1e-9)) {
+            return Err(ParamError {
+                field: "pfc.model_delay",
+                value: d,
+                expected: "a delay (s) in [0, 8 control periods]",
+            });
+        }
+        let m = crate::math::floor(periods);
+        let rest = periods - m;
+        let (whole, frac) = if rest < 1e-9 {
+            (m as usize, 0.0)
+        } else if rest > 1.0 - 1e-9 {
+            (m as usize + 1, 0.0)
+        } else {
+            (m as usize, d - m * ts)
+        };
+        let whole = whole.min(MAX_DELAY_PERIODS as usize);
+        let frac = if whole == MAX_DELAY_PERIODS as usize { 0.0 } else { frac };
+        Ok(Self { whole, frac, seconds: whole as f64 * ts + frac })
+    }
+
+    /// `true` for no delay (the paper's controller).
+    fn is_zero(&self) -> bool {
+        self.whole == 0 && self.frac == 0.0
+    }
+
+    /// The commands beyond `u(k-1)` the compensation reads: `u(k-2) .. u(k-1-extra)`.
+    fn extra(&self) -> usize {
+        if self.is_zero() {
+            0
+        } else {
+            self.whole + usize::from(self.frac > 0.0)
         }
     }
 }
@@ -195,6 +287,10 @@ pub struct Pfc {
     memo: Memo,
     /// `T_r` over Mach, applied when scheduled.
     rise_time_schedule: Option<MachTable>,
+    /// The known delay of [`PfcParams::model_delay`].
+    delay: Delay,
+    /// The commands issued before `u(k-1)`: `past[i] = u(k-2-i)` (0 before the run).
+    past: [f64; PAST],
 }
 
 /// `β^h` for each coincidence point, `β = e^{-Ts/T_r}`.
@@ -224,6 +320,7 @@ impl Pfc {
             Some(p) => Some(Ndo::new(airframe, NdoParams { ts, ..p })?),
             None => None,
         };
+        let delay = Delay::new(params.model_delay, ts)?;
         let beta_powers = beta_powers(ts, tr, &params.coincidence);
         Ok(Self {
             airframe,
@@ -233,7 +330,66 @@ impl Pfc {
             state: CommandState::default(),
             memo: Memo::default(),
             rise_time_schedule: None,
+            delay,
+            past: [0.0; PAST],
         })
+    }
+
+    /// The command issued `j >= 1` periods ago, `u(k-j)` (the command before the run, 0,
+    /// beyond the memory).
+    fn issued(&self, j: usize) -> f64 {
+        match j {
+            0 | 1 => self.state.last_u,
+            j => self.past.get(j - 2).copied().unwrap_or(0.0),
+        }
+    }
+
+    /// The mean command the plant received over the last period `[t_{k-1}, t_k]`, with the
+    /// known delay `m Ts + θ`: `u(k-m-2)` for `θ`, then `u(k-m-1)`. Without a delay,
+    /// `u(k-1)` itself.
+    fn applied_last_period(&self) -> f64 {
+        let (m, frac) = (self.delay.whole, self.delay.frac);
+        if frac == 0.0 {
+            self.issued(m + 1)
+        } else {
+            let w = frac / self.params.ts;
+            w * self.issued(m + 2) + (1.0 - w) * self.issued(m + 1)
+        }
+    }
+
+    /// The model state at `t + model_delay` from the measured `x` (with `A(x) = a`) over the
+    /// commands already issued but not yet applied (`u(k-m-1)` for `θ`, then `u(k-m) ..
+    /// u(k-1)` for a period each), the disturbance `d` held, the SDC model re-evaluated at
+    /// the start of each piece; and `A` there. `None` on a failed discretization.
+    fn predicted(&self, x: &Vector3, a: &Matrix3, d: &Vector3) -> Option<(Vector3, Matrix3)> {
+        let b = self.airframe.sdc_b();
+        let step = |x: &Vector3, a: &Matrix3, u: f64, dt: f64| -> Option<Vector3> {
+            let z = zoh(a, dt)?;
+            Some(z.g * x + z.n * (b * u + d))
+        };
+        let (m, frac) = (self.delay.whole, self.delay.frac);
+        let (mut xp, mut ap) = (*x, *a);
+        if frac > 0.0 {
+            xp = step(&xp, &ap, self.issued(m + 1), frac)?;
+            ap = self.airframe.sdc_a(xp.x);
+        }
+        for j in (1..=m).rev() {
+            xp = step(&xp, &ap, self.issued(j), self.params.ts)?;
+            ap = self.airframe.sdc_a(xp.x);
+        }
+        (crate::linalg::all_finite(&xp) && crate::linalg::all_finite(&ap)).then_some((xp, ap))
+    }
+
+    /// Remember the command of this period before it becomes `u(k-1)` of the next one
+    /// (only with a delay: the paper's controller keeps no more than `u(k-1)`).
+    fn remember_issued(&mut self) {
+        if self.delay.is_zero() {
+            return;
+        }
+        self.past.copy_within(0..PAST - 1, 1);
+        if let Some(first) = self.past.first_mut() {
+            *first = self.state.last_u;
+        }
     }
 
     /// Schedule the rise time `T_r` over Mach: from the next [`schedule`](Controller::schedule)
@@ -354,17 +510,35 @@ impl Pfc {
 
 impl Controller for Pfc {
     fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
-        let Some(yc0) = self.state.admit(t, meas, reference) else { return self.state.last_u };
+        let Some(yc0) = self.state.admit(t, meas, reference) else {
+            // the held command is issued again: the delay line moves on
+            let held = self.state.last_u;
+            self.remember_issued();
+            return held;
+        };
         let x = meas.to_vector();
         let a = self.airframe.sdc_a(x.x);
+        // the command the plant received over the last period (u(k-1) without a delay)
+        let applied = self.applied_last_period();
         let d = match self.ndo.as_mut() {
             // the SDC factorization is exact: f(x) = A(x) x
             // the NDO spans the time since its last valid sample; the command held over it
             // is the last one (a bad sample holds it)
-            Some(ndo) => ndo.update_at(t, &x, &(a * x), self.state.last_u),
+            Some(ndo) => ndo.update_at(t, &x, &(a * x), applied),
             None => Vector3::zeros(),
         };
-        let raw = self.optimal(t, &x, &a, &d, yc0, reference);
+        let raw = if self.delay.is_zero() {
+            self.optimal(t, &x, &a, &d, yc0, reference)
+        } else {
+            // Smith-predictor form: the undelayed design at the state predicted at t + delay
+            let t_pred = t + self.delay.seconds;
+            let yc_pred = reference.value(t_pred);
+            match self.predicted(&x, &a, &d) {
+                Some((xp, ap)) if yc_pred.is_finite() => self.optimal(t_pred, &xp, &ap, &d, yc_pred, reference),
+                _ => None,
+            }
+        };
+        self.remember_issued();
         self.state.apply(raw, self.params.u_limit)
     }
 
@@ -373,6 +547,7 @@ impl Controller for Pfc {
             ndo.reset();
         }
         self.state = CommandState::default();
+        self.past = [0.0; PAST];
     }
 
     fn telemetry(&self) -> Telemetry {
@@ -416,12 +591,51 @@ const PFC_NDO_LAYOUT: [StateEntry; 10] = [
     dynamic("ndo.d_hat[3]", "deg/s"),
 ];
 
+/// State layout of plain PFC with a model delay (its first `1 + extra` entries): the held
+/// command is then a dynamic state (the prediction reads it), then `u(k-2) .. u(k-9)`.
+static PFC_DELAYED_LAYOUT: [StateEntry; 1 + PAST] = [
+    dynamic("u_prev", "deg"),
+    dynamic("u(k-2)", "deg"),
+    dynamic("u(k-3)", "deg"),
+    dynamic("u(k-4)", "deg"),
+    dynamic("u(k-5)", "deg"),
+    dynamic("u(k-6)", "deg"),
+    dynamic("u(k-7)", "deg"),
+    dynamic("u(k-8)", "deg"),
+    dynamic("u(k-9)", "deg"),
+];
+
+/// State layout of PFC + NDO with a model delay (its first `10 + extra` entries): the
+/// paper's ten, then `u(k-2) .. u(k-9)`.
+static PFC_NDO_DELAYED_LAYOUT: [StateEntry; 10 + PAST] = [
+    dynamic("u_prev", "deg"),
+    dynamic("ndo.x_prev[alpha]", "deg"),
+    dynamic("ndo.x_prev[q]", "deg/s"),
+    dynamic("ndo.x_prev[delta]", "deg"),
+    dynamic("ndo.f_prev[1]", "deg/s"),
+    dynamic("ndo.f_prev[2]", "deg/s^2"),
+    dynamic("ndo.f_prev[3]", "deg/s"),
+    dynamic("ndo.d_hat[1]", "deg/s"),
+    dynamic("ndo.d_hat[2]", "deg/s^2"),
+    dynamic("ndo.d_hat[3]", "deg/s"),
+    dynamic("u(k-2)", "deg"),
+    dynamic("u(k-3)", "deg"),
+    dynamic("u(k-4)", "deg"),
+    dynamic("u(k-5)", "deg"),
+    dynamic("u(k-6)", "deg"),
+    dynamic("u(k-7)", "deg"),
+    dynamic("u(k-8)", "deg"),
+    dynamic("u(k-9)", "deg"),
+];
+
 impl InternalState for Pfc {
     fn state_layout(&self) -> &'static [StateEntry] {
-        if self.ndo.is_some() {
-            &PFC_NDO_LAYOUT
-        } else {
-            &PFC_LAYOUT
+        let extra = self.delay.extra();
+        match (self.ndo.is_some(), extra) {
+            (true, 0) => &PFC_NDO_LAYOUT,
+            (false, 0) => &PFC_LAYOUT,
+            (true, n) => PFC_NDO_DELAYED_LAYOUT.get(..10 + n).unwrap_or(&PFC_NDO_DELAYED_LAYOUT),
+            (false, n) => PFC_DELAYED_LAYOUT.get(..1 + n).unwrap_or(&PFC_DELAYED_LAYOUT),
         }
     }
 
@@ -431,16 +645,27 @@ impl InternalState for Pfc {
         if let Some(ndo) = &self.ndo {
             s.extend(&ndo.export_state()?);
         }
+        s.extend(self.past.get(..self.delay.extra())?);
         Some(s)
     }
 
     fn import_state(&mut self, state: &[f64]) -> Result<(), StateError> {
-        check(state, self.state_layout().len())?;
-        let (u, rest) = state.split_first().ok_or(StateError::Length { expected: 1, found: 0 })?;
-        if let Some(ndo) = self.ndo.as_mut() {
-            let memory: &[f64; 9] =
-                rest.try_into().map_err(|_| StateError::Length { expected: 10, found: state.len() })?;
-            ndo.import_state(memory);
+        let expected = self.state_layout().len();
+        check(state, expected)?;
+        let (u, rest) = state.split_first().ok_or(StateError::Length { expected, found: 0 })?;
+        let rest = match self.ndo.as_mut() {
+            Some(ndo) => {
+                let (memory, rest) =
+                    rest.split_at_checked(9).ok_or(StateError::Length { expected, found: state.len() })?;
+                let memory: &[f64; 9] =
+                    memory.try_into().map_err(|_| StateError::Length { expected, found: state.len() })?;
+                ndo.import_state(memory);
+                rest
+            }
+            None => rest,
+        };
+        for (slot, v) in self.past.iter_mut().zip(rest) {
+            *slot = *v;
         }
         self.state.last_u = *u;
         Ok(())
@@ -605,6 +830,171 @@ mod tests {
         plain.update(0.0, &Measurement::default(), &r);
         plain.update(0.0, &Measurement::default(), &r);
         assert_eq!(plain.telemetry().timing_faults, 0);
+    }
+
+    /// With `model_delay = 0` the controller is the paper's: its state layout, and every
+    /// command bit for bit the explicit formula (the NDO fed `u(k-1)`, the prediction from
+    /// the measured state at `t`), through a run.
+    #[test]
+    fn zero_delay_is_the_paper_controller() {
+        let af = Airframe::default();
+        let r = |t: f64| if t < 0.3 { 8.0 } else { -4.0 + 10.0 * t };
+        for ndo in [None, Some(NdoParams::default())] {
+            let params = PfcParams { model_delay: 0.0, ..PfcParams::default() };
+            let mut c = Pfc::new(af, params, ndo).unwrap();
+            let mut explicit = Pfc::new(af, PfcParams::default(), None).unwrap();
+            let mut obs = ndo.map(|p| Ndo::new(af, p).unwrap());
+            let expected = if ndo.is_some() { PFC_NDO_LAYOUT.len() } else { PFC_LAYOUT.len() };
+            assert_eq!(c.state_layout().len(), expected);
+            let mut u_prev = 0.0;
+            for k in 0..60usize {
+                let t = k as f64 * 0.01;
+                let x =
+                    Vector3::new(0.2 * k as f64 - 0.01 * (k * k) as f64 / 8.0, 3.0 - 0.1 * k as f64, 0.05 * k as f64);
+                let u = c.update(t, &Measurement::from_vector(&x), &r);
+                let a = af.sdc_a(x.x);
+                let d = obs.as_mut().map_or(Vector3::zeros(), |o| o.update_at(t, &x, &(a * x), u_prev));
+                let want = crate::math::clip(explicit.optimal(t, &x, &a, &d, r(t), &r).unwrap(), 20.0);
+                assert_eq!(u.to_bits(), want.to_bits(), "k {k}: {u} vs {want}");
+                u_prev = u;
+            }
+        }
+    }
+
+    /// The Smith-predictor identity. The plant is the controller's own discrete model
+    /// (`x(k+1) = G(x(k)) x(k) + N(x(k)) B w(k)`, the SDC model at the current state,
+    /// zero-order hold) with its input delayed by `m` periods, `w(k) = u(k-m)` (0 before).
+    /// With `model_delay = m Ts`, the delayed loop's state is the undelayed loop's
+    /// shifted by `m` periods, `x(k+m) = x_0(k)` and `u(k) = u_0(k)`, the undelayed loop
+    /// tracking the reference advanced by `m Ts` (the compensated PFC reads the reference
+    /// at the instants its command acts). Plain PFC: within 1e-9 deg (the same
+    /// arithmetic; rounding only). Uncompensated (`model_delay = 0`), the same delayed
+    /// loop departs by degrees, so the test can fail.
+    #[test]
+    fn smith_identity_on_a_plant_equal_to_the_model() {
+        let af = Airframe::default();
+        let ts = 0.01;
+        let r = |t: f64| {
+            if t < 0.405 {
+                10.0
+            } else if t < 0.905 {
+                -5.0
+            } else {
+                5.0 * libm::sin(6.0 * t)
+            }
+        };
+        let step = |x: &Vector3, w: f64| {
+            let z = zoh(&af.sdc_a(x.x), ts).unwrap();
+            z.g * x + z.n * (af.sdc_b() * w)
+        };
+        let fly = |m: usize, model_delay: f64, advance: f64, n: usize| {
+            let mut c = Pfc::new(af, PfcParams { model_delay, ..PfcParams::default() }, None).unwrap();
+            let reference = |t: f64| r(t + advance);
+            let (mut x, mut xs, mut us) = (Vector3::zeros(), std::vec::Vec::new(), std::vec::Vec::new());
+            for k in 0..n {
+                xs.push(x);
+                let u = c.update(k as f64 * ts, &Measurement::from_vector(&x), &reference);
+                us.push(u);
+                let w = if k >= m { us[k - m] } else { 0.0 };
+                x = step(&x, w);
+            }
+            (xs, us)
+        };
+        extern crate std;
+        for m in [1usize, 3] {
+            let d = m as f64 * ts;
+            let (x0, u0) = fly(0, 0.0, d, 150);
+            let (x, u) = fly(m, d, 0.0, 150 + m);
+            let mut worst = 0.0_f64;
+            for k in 0..150 {
+                worst = worst.max((x[k + m] - x0[k]).amax()).max((u[k] - u0[k]).abs());
+            }
+            assert!(worst < 1e-9, "m = {m}: worst {worst}");
+            // the delayed loop without the compensation is another loop
+            let (xu, _) = fly(m, 0.0, 0.0, 150 + m);
+            let off = (0..150).map(|k| (xu[k + m] - x0[k]).amax()).fold(0.0, f64::max);
+            assert!(off > 0.5, "m = {m}: uncompensated only {off} off");
+        }
+    }
+
+    /// PFC + NDO on the same delayed model plant: the NDO, fed the command the plant
+    /// received, sees only the small mismatch between its continuous model and the
+    /// discrete plant (a disturbance estimate the prediction then carries over the
+    /// delay), so the identity holds closely, not to rounding: within 0.05 deg on the
+    /// 10 deg step (measured 0.023 deg), against degrees uncompensated.
+    #[test]
+    fn smith_identity_with_the_ndo_holds_closely() {
+        let af = Airframe::default();
+        let ts = 0.01;
+        let r = |t: f64| if t < 0.505 { 6.0 } else { -4.0 };
+        let step = |x: &Vector3, w: f64| {
+            let z = zoh(&af.sdc_a(x.x), ts).unwrap();
+            z.g * x + z.n * (af.sdc_b() * w)
+        };
+        let m = 2usize;
+        let d = m as f64 * ts;
+        let fly = |m: usize, model_delay: f64, advance: f64, n: usize| {
+            let mut c =
+                Pfc::new(af, PfcParams { model_delay, ..PfcParams::default() }, Some(NdoParams::default())).unwrap();
+            let reference = |t: f64| r(t + advance);
+            let (mut x, mut xs, mut us) = (Vector3::zeros(), std::vec::Vec::new(), std::vec::Vec::new());
+            for k in 0..n {
+                xs.push(x);
+                let u = c.update(k as f64 * ts, &Measurement::from_vector(&x), &reference);
+                us.push(u);
+                let w = if k >= m { us[k - m] } else { 0.0 };
+                x = step(&x, w);
+            }
+            xs
+        };
+        extern crate std;
+        let x0 = fly(0, 0.0, d, 120);
+        let x = fly(m, d, 0.0, 120 + m);
+        let worst = (0..120).map(|k| (x[k + m].x - x0[k].x).abs()).fold(0.0, f64::max);
+        assert!(worst < 0.05, "worst alpha difference {worst} deg");
+        let xu = fly(m, 0.0, 0.0, 120 + m);
+        let off = (0..120).map(|k| (xu[k + m].x - x0[k].x).abs()).fold(0.0, f64::max);
+        assert!(off > 20.0 * worst, "uncompensated {off} deg vs compensated {worst} deg");
+    }
+
+    /// The delay is validated, split into periods and a fraction, and exported as state
+    /// entries (`import(export(c))` continues bit for bit).
+    #[test]
+    fn model_delay_validation_and_state() {
+        let af = Airframe::default();
+        for bad in [-0.001, f64::NAN, f64::INFINITY, 0.0801] {
+            let e = Pfc::new(af, PfcParams { model_delay: bad, ..PfcParams::default() }, None).unwrap_err();
+            assert_eq!(e.field, "pfc.model_delay");
+        }
+        assert!(Pfc::new(af, PfcParams { model_delay: 0.08, ..PfcParams::default() }, None).is_ok());
+        let d = Delay::new(0.025, 0.01).unwrap();
+        assert_eq!((d.whole, d.extra()), (2, 3));
+        assert!((d.frac - 0.005).abs() < 1e-15);
+        assert_eq!(Delay::new(0.03, 0.01).unwrap().extra(), 3);
+        // the delayed layouts extend the paper's
+        assert_eq!(PFC_NDO_DELAYED_LAYOUT.get(..10), Some(&PFC_NDO_LAYOUT[..]));
+        assert_eq!(PFC_DELAYED_LAYOUT.get(1..), PFC_NDO_DELAYED_LAYOUT.get(10..));
+        let r = |t: f64| 5.0 + t;
+        for ndo in [None, Some(NdoParams::default())] {
+            let p = PfcParams { model_delay: 0.025, ..PfcParams::default() };
+            let mut a = Pfc::new(af, p, ndo).unwrap();
+            let base = if ndo.is_some() { 10 } else { 1 };
+            assert_eq!(a.state_layout().len(), base + 3);
+            assert!(a.state_layout().iter().all(|e| e.role == crate::control::StateRole::Dynamic));
+            for k in 0..5 {
+                a.update(k as f64 * 0.01, &Measurement { alpha: 0.3 * k as f64, q: 1.0, delta: -0.2 }, &r);
+            }
+            let snap = a.export_state().unwrap();
+            assert_eq!(snap.len(), base + 3);
+            let mut b = Pfc::new(af, p, ndo).unwrap();
+            b.import_state(snap.as_slice()).unwrap();
+            for k in 5..9 {
+                let m = Measurement { alpha: 0.2 * k as f64, q: -1.0, delta: 0.1 };
+                let t = k as f64 * 0.01;
+                assert_eq!(a.update(t, &m, &r).to_bits(), b.update(t, &m, &r).to_bits());
+            }
+            assert!(b.import_state(&snap.as_slice()[..base]).is_err());
+        }
     }
 
     #[test]

@@ -12,6 +12,7 @@
 //! | PFC + NDO | held command `u(k-1)`, NDO `x(k-1)` (3), NDO `f(x(k-1))` (3), NDO `d_hat` (3) |
 //! | SDRE | held command (auxiliary), gain `K` (3, auxiliary), Riccati solution `P` (9, row-major, auxiliary) |
 //! | IOL + ESO | held command `u(k-1)`, ESO estimate in scaled coordinates `w` (4), prefilter `[r, r', r'']` (3) |
+//! | PFC (+ NDO) with `model_delay = m Ts + θ > 0` | as above, then the commands `u(k-2) .. u(k-1-m-[θ>0])` (the held command `u(k-1)` then dynamic) |
 //!
 //! PFC re-aligns its internal model to the measurement every period (PAPER-NOTES), so it
 //! has no model state; its coincidence-point weights are constants, not state.
@@ -40,7 +41,7 @@
 use core::fmt;
 
 /// Largest number of entries of a controller's state vector.
-pub const MAX_STATE: usize = 16;
+pub const MAX_STATE: usize = 24;
 
 /// A controller's internal state: at most [`MAX_STATE`] numbers, on the stack.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,7 +63,7 @@ impl StateVector {
     /// use rpfc_core::control::StateVector;
     /// let s = StateVector::from_slice(&[1.0, 2.0]).unwrap();
     /// assert_eq!(s.as_slice(), &[1.0, 2.0]);
-    /// assert!(StateVector::from_slice(&[0.0; 17]).is_none());
+    /// assert!(StateVector::from_slice(&[0.0; 25]).is_none());
     /// ```
     pub fn from_slice(values: &[f64]) -> Option<Self> {
         let mut s = Self::default();

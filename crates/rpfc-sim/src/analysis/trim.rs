@@ -13,6 +13,15 @@
 //! `tolerance (1 + |value|)` per period. It is **feasible** when it settled and neither the
 //! servo nor the command sits at a limit there (a saturated loop has no small-signal
 //! gain: no margins).
+//!
+//! A controller designed for a known delay of its command (PFC's `[pfc] model_delay`,
+//! [`ControllerKind::model_delay`]) is settled on the loop it was designed for: the plant
+//! receives the command that late (exactly: a sub-step the delayed command changes in is
+//! integrated in two RK4 steps). The operating point is a fixed point of the loop
+//! whatever the delay (a constant command is the same delayed); only the way there
+//! differs, and the compensated controller may not settle on an undelayed loop. Every
+//! other controller (and PFC without a model delay) is settled as before, without delay,
+//! so that a loop unstable with its true delay still gets its (negative) margins.
 
 use rpfc_core::control::{InternalState, StateRole, StateVector};
 use rpfc_core::{Controller, Measurement, Vector3};
@@ -123,6 +132,44 @@ pub fn advance(plant: &Plant, x: &Vector3, u: f64, substeps: usize, h: f64) -> V
     x
 }
 
+/// One control period of the truth plant receiving `early` for the first `theta`
+/// seconds and `late` after (a delayed command changing `theta` into the period): RK4
+/// sub-steps of length `h`, the one that `theta` falls inside split in two.
+pub fn advance_split(
+    plant: &Plant,
+    x: &Vector3,
+    early: f64,
+    late: f64,
+    theta: f64,
+    substeps: usize,
+    h: f64,
+) -> Vector3 {
+    let (a, b) = (plant.with_command(early), plant.with_command(late));
+    let mut x = *x;
+    for j in 0..substeps {
+        let (s0, s1) = (j as f64 * h, (j + 1) as f64 * h);
+        x = if s1 <= theta + 1e-12 * h {
+            a.rk4_step(&x, h)
+        } else if s0 >= theta - 1e-12 * h {
+            b.rk4_step(&x, h)
+        } else {
+            b.rk4_step(&a.rk4_step(&x, theta - s0), s1 - theta)
+        };
+    }
+    x
+}
+
+/// The plant input of a loop delayed by `delay` (s), from the commands issued so far
+/// (`issued[k]` the command of period `k`; before the run, `before`): over period `k`,
+/// `(early, late, theta)` for [`advance_split`].
+fn delayed_input(issued: &[f64], k: usize, delay: f64, ts: f64, before: f64) -> (f64, f64, f64) {
+    let (m, theta) = super::sampled::split(delay, ts);
+    let at = |j: Option<usize>| j.and_then(|j| issued.get(j).copied()).unwrap_or(before);
+    let late = at(k.checked_sub(m));
+    let early = if theta > 0.0 { at(k.checked_sub(m + 1)) } else { late };
+    (early, late, theta)
+}
+
 /// The nominal trim state for the command `alpha_c` (deg).
 pub fn nominal_trim(scenario: &Scenario, alpha_c: f64) -> Vector3 {
     let af = scenario.nominal_airframe();
@@ -220,10 +267,20 @@ pub fn settle_with(
     let mut settled = false;
     let mut u = 0.0;
     let mut k = 0usize;
+    // the loop the controller was designed for (see the module docs)
+    let delay = kind.model_delay(scenario);
+    let before = hw.input(x.z);
+    let mut issued: Vec<f64> = Vec::new();
     while k < steps {
         let t = instant(k, ts);
         u = controller.update(t, &Measurement::from_vector(&hw.measure(&x)), &reference);
-        let next = advance(plant, &x, hw.input(u), sub, h);
+        let next = if delay > 0.0 {
+            issued.push(hw.input(u));
+            let (early, late, theta) = delayed_input(&issued, k, delay, ts, before);
+            advance_split(plant, &x, early, late, theta, sub, h)
+        } else {
+            advance(plant, &x, hw.input(u), sub, h)
+        };
         k += 1;
         if !next.iter().all(|v| v.is_finite()) || next.x.abs() > DIVERGENCE_ALPHA {
             failure = Some(TrimFailure::Diverged { t: instant(k, ts) });

@@ -422,6 +422,8 @@ impl Scenario {
                 &format!("at most the number of coincidence points ({})", cp.as_slice().len()),
             ));
         }
+        let max_delay = rpfc_core::control::MAX_DELAY_PERIODS as f64 * ts;
+        c.range("pfc.model_delay", p.model_delay, B::In(0.0), B::In(max_delay), "s (8 control periods)")?;
         for (i, g) in file.ndo.gains.iter().enumerate() {
             c.positive(&format!("ndo.gains[{i}]"), *g, 1e4, "1/s")?;
         }
@@ -561,6 +563,7 @@ impl Scenario {
             coincidence: CoincidencePoints::new(&self.pfc.coincidence).unwrap_or_default(),
             base_functions: BaseFunctions::from_count(self.pfc.base_functions).unwrap_or_default(),
             u_limit: self.servo.command_limit,
+            model_delay: self.pfc.model_delay,
         }
     }
 

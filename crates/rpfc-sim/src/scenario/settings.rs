@@ -50,11 +50,22 @@ pub struct PfcSettings {
     /// Number of base functions N_b: 1 = step, 2 = step + ramp, 3 = + parabola. The
     /// paper: 1.
     pub base_functions: u32,
+    /// Known delay of the command at the plant input that PFC (and its NDO) compensate
+    /// (s), in [0, 8 control periods], any value (beyond the paper; see
+    /// [`rpfc_core::control::PfcParams::model_delay`]). Design for the loop's latency:
+    /// the computation / transport delay (the truth is `[loop] input_delay`) plus a
+    /// delay common to every measurement. Default 0: the paper's PFC. Not written when 0.
+    #[serde(skip_serializing_if = "is_zero_f64")]
+    pub model_delay: f64,
+}
+
+fn is_zero_f64(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for PfcSettings {
     fn default() -> Self {
-        Self { rise_time: Scheduled::Value(0.2), coincidence: vec![7, 8], base_functions: 1 }
+        Self { rise_time: Scheduled::Value(0.2), coincidence: vec![7, 8], base_functions: 1, model_delay: 0.0 }
     }
 }
 

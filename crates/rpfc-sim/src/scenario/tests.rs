@@ -51,6 +51,37 @@ fn loop_table() {
 }
 
 #[test]
+fn pfc_model_delay() {
+    let s = Scenario::from_toml("[pfc]\nmodel_delay = 0.015", "t", "t").unwrap();
+    assert_eq!(s.pfc_params().model_delay, 0.015);
+    assert!(s.to_toml().contains("model_delay = 0.015"));
+    // the paper's 0 is not written back: a default scenario serializes as before
+    let fig2 = Scenario::load("fig2").unwrap();
+    assert!(!fig2.to_toml().contains("model_delay"));
+    assert_eq!(fig2.pfc_params().model_delay, 0.0);
+    // 8 control periods at most, whatever the period
+    assert!(Scenario::from_toml("[pfc]\nmodel_delay = 0.08", "t", "t").is_ok());
+    let err = |t: &str| Scenario::from_toml(t, "t", "t").unwrap_err().to_string();
+    assert_eq!(
+        err("[pfc]\nmodel_delay = 0.09"),
+        "scenario t: pfc.model_delay = 0.09: expected a number in [0, 0.08] s (8 control periods)"
+    );
+    assert_eq!(
+        err("control_period = 0.02\n[pfc]\nmodel_delay = -0.001"),
+        "scenario t: pfc.model_delay = -0.001: expected a number in [0, 0.16] s (8 control periods)"
+    );
+    assert!(err("[pfc]\nmodel_delay = \"1\"").contains("model_delay"));
+    // tunable like any key: the replace machinery of campaigns and the tuner
+    let r = replace::replace(&fig2, &[("pfc.model_delay".into(), Some(0.01.into()))]).unwrap();
+    assert_eq!(r.pfc_params().model_delay, 0.01);
+    let e = replace::replace(&fig2, &[("pfc.model_delay".into(), Some(1.0.into()))]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "scenario fig2: pfc.model_delay = 1: expected a number in [0, 0.08] s (8 control periods)"
+    );
+}
+
+#[test]
 fn default_offset_windows_fit_the_run() {
     let s = Scenario::from_toml("duration = 4.0", "t", "t").unwrap();
     assert_eq!(s.offset_windows, vec![[1.5, 1.9], [3.5, 3.9]]);
