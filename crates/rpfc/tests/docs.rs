@@ -1003,3 +1003,64 @@ fn the_number_parser_reads_what_the_docs_print() {
     assert_eq!(slug("IOL + ESO"), "iol--eso");
     assert_eq!(slug("The paper's claims"), "the-papers-claims");
 }
+
+/// latency.md: fig2 with a plant-input (or measurement) delay, PFC + NDO with and without
+/// `[pfc] model_delay`: the margins and the nonlinear run of every row.
+#[test]
+fn the_latency_aware_table_is_the_command() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let doc = read("docs/latency.md");
+    let tab = table_of(&doc, &["input delay", "model delay", "closed loop", "PM (deg)", "DM (ms)"], 8);
+    let seconds = |cell: &str| cell_num(cell).map_or(0.0, |n| n.value / 1e3);
+    for (i, r) in tab.rows.iter().enumerate() {
+        let model = if r[1] == "0" { 0.0 } else { seconds(&r[1]) };
+        let extra = if r[0].starts_with("sensors 1 period") {
+            "\n[sensor.alpha]\ndelay = 1\n[sensor.q]\ndelay = 1\n[sensor.delta]\ndelay = 1\n".to_string()
+        } else if r[0] == "0" {
+            String::new()
+        } else {
+            format!("\n[loop]\ninput_delay = {}\n", seconds(&r[0]))
+        };
+        let edit = format!("[pfc]\nmodel_delay = {model}\n");
+        let file = scenario_file(t, "fig2", &format!("lat-{i}"), &[("[pfc]\n", edit.as_str())], &extra);
+        let what = format!("latency.md row {i} ({} / {})", r[0], r[1]);
+        let out = rpfc(&["margins", "-s", &file, "-c", "pfc-ndo"]);
+        let stable = out.contains("closed loop: stable");
+        assert_eq!(stable, r[2] == "stable", "{what}: closed loop {}\n{out}", r[2]);
+        check(&format!("{what} PM"), cell_num(&r[3]), printed_margin(&out, "PM (deg)").map(|n| n.value));
+        check(&format!("{what} DM"), cell_num(&r[4]), printed_margin(&out, "DM (ms)").map(|n| n.value));
+        let m = &compare(t, &format!("lat-{i}"), &file, &["--controllers", "pfc,pfc-ndo"])["pfc-ndo"];
+        check(&format!("{what} IAE"), cell_num(&r[5]), f(&m["iae"]));
+        check(&format!("{what} offset"), cell_num(&r[6]), f(&m["max_abs_offset"]));
+        check(&format!("{what} TV"), cell_num(&r[7]), f(&m["u_total_variation"]));
+        let cycle = m["limit_cycle"].as_bool().unwrap();
+        assert_eq!(cycle, r[8] != "no", "{what}: limit cycle {}", r[8]);
+        if cycle {
+            check(
+                &format!("{what} cycle frequency"),
+                cell_num(r[8].trim_start_matches("fin ")),
+                f(&m["limit_cycle_frequency"]),
+            );
+        }
+    }
+    // the figures of the prose: plain PFC at 10 ms, compensated against not
+    let text = flat(&doc);
+    let n = after(&text, "Plain PFC gains nothing (fig2, 10 ms: IAE ", 4);
+    let at = |model: &str| {
+        let edit = format!("[pfc]\nmodel_delay = {model}\n");
+        let file = scenario_file(
+            t,
+            "fig2",
+            &format!("plain-{model}"),
+            &[("[pfc]\n", edit.as_str())],
+            "\n[loop]\ninput_delay = 0.01\n",
+        );
+        compare(t, &format!("plain-{model}"), &file, &["--controllers", "pfc"])["pfc"].clone()
+    };
+    let (aware, paper) = (at("0.01"), at("0"));
+    check("plain PFC IAE compensated", Some(n[0]), f(&aware["iae"]));
+    check("plain PFC IAE paper", Some(n[1]), f(&paper["iae"]));
+    check("plain PFC offset compensated", Some(n[2]), f(&aware["max_abs_offset"]));
+    check("plain PFC offset paper", Some(n[3]), f(&paper["max_abs_offset"]));
+}

@@ -252,3 +252,52 @@ fn python_control_cross_check_when_available() {
         assert!(o.status.success() && stdout.contains("python-control agrees"), "{kind}: {stdout}{stderr}");
     }
 }
+
+/// `[pfc] model_delay` (docs/latency.md): fig2 with 10 ms of plant-input delay is
+/// unstable for the paper's PFC + NDO; designed for the delay, the loop is stable with
+/// phase and delay margin, and the scenario flies (`rpfc run`) without a limit cycle.
+#[test]
+fn a_known_delay_restores_the_margins() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fig2 =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/fig2.toml")).unwrap();
+    let write = |name: &str, model_delay: f64| {
+        let text = fig2.replacen("[pfc]\n", &format!("[pfc]\nmodel_delay = {model_delay}\n"), 1)
+            + "\n[loop]\ninput_delay = 0.01\n";
+        let path = tmp.path().join(format!("{name}.toml"));
+        std::fs::write(&path, text).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let margins = |file: &str, name: &str| {
+        let dir = tmp.path().join(name);
+        let o = rpfc(&["-s", file, "-c", "pfc-ndo"], Some(&dir));
+        assert!(o.status.success(), "{}", text(&o).1);
+        json(&dir.join("margins.json"))
+    };
+    let paper = margins(&write("paper", 0.0), "m-paper");
+    let aware = margins(&write("aware", 0.01), "m-aware");
+    assert_eq!(paper["stable"].as_bool(), Some(false), "{paper}");
+    assert_eq!(aware["stable"].as_bool(), Some(true), "{aware}");
+    let pm = aware["phase_margin"]["deg"].as_f64().unwrap();
+    let dm = aware["delay_margin"]["s"].as_f64().unwrap();
+    assert!(pm > 15.0 && pm > paper["phase_margin"]["deg"].as_f64().unwrap_or(f64::NEG_INFINITY) + 15.0, "PM {pm}");
+    assert!(dm > 0.004, "DM {dm}");
+    // the scenario flies: no limit cycle, no divergence
+    let out = tmp.path().join("run");
+    let o = Command::new(env!("CARGO_BIN_EXE_rpfc"))
+        .args(["run", "-s", &write("aware", 0.01), "-c", "pfc-ndo", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o).1);
+    let m = json(&out.join("metrics.json"));
+    assert_eq!(m["diverged"].as_bool(), Some(false));
+    assert_eq!(m["limit_cycle"].as_bool(), Some(false), "{m}");
+    // a model delay beyond 8 control periods: one line naming the key, exit 2
+    let bad = tmp.path().join("bad.toml");
+    std::fs::write(&bad, fig2.replacen("[pfc]\n", "[pfc]\nmodel_delay = 0.2\n", 1)).unwrap();
+    let o = rpfc(&["-s", bad.to_str().unwrap(), "-c", "pfc-ndo"], None);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("pfc.model_delay = 0.2: expected a number in [0, 0.08] s"), "{err}");
+}
