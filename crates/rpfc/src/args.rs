@@ -47,6 +47,10 @@ pub(crate) enum Command {
         /// Noise seed for every preset (default: each preset's `seed`).
         #[arg(long)]
         seed: Option<u64>,
+        /// The requirements file the four controllers are verified against on fig2 (default:
+        /// the shipped examples/requirements/classical.toml, built in).
+        #[arg(long)]
+        requirements: Option<PathBuf>,
         /// Also replace an rpfc output of another command (run, compare, campaign) in --out;
         /// an earlier report is replaced without it, a directory rpfc did not write never.
         #[arg(long)]
@@ -117,8 +121,10 @@ pub(crate) enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Stability margins of the loop broken at the plant input, linearized at the
-    /// operating point of a constant command: gain, phase, delay and disk margins, for
+    /// Stability margins of the loop as it flies (the scenario's sensors, servo and
+    /// latency in the model), broken at the plant input or at a sensor (--loop),
+    /// linearized at the operating point of a constant command: gain, phase, delay and
+    /// disk margins, for
     /// one operating point (margins.json, loop.json, freq.csv, Bode / Nichols / Nyquist
     /// figures) or a sweep over commands, controllers and the corners of the uncertainty
     /// box (margins.csv, margins.svg/png, summary.md).

@@ -140,8 +140,10 @@ fn a_directory_rpfc_did_not_write_is_never_replaced() {
 #[test]
 fn reproduce_is_re_runnable() {
     let s = Scratch::new();
+    // a small requirements file (the shipped one takes ~100 CPU-s to verify)
+    let reqs = s.file("r.toml", "[conditions]\nplants = [\"nominal\"]\nalpha = [0.0]\n[[requirement]]\nname = \"pm\"\nmetric = \"pm\"\nat = \"plant-input\"\nbound = \">= 45 deg\"\n");
     for _ in 0..2 {
-        let o = s.run(&["reproduce", "--out", "report"]);
+        let o = s.run(&["reproduce", "--out", "report", "--requirements", &reqs]);
         assert!(o.status.success(), "{}", stderr(&o));
     }
     assert!(s.work().join("report/index.html").exists());
@@ -225,6 +227,13 @@ fn stale_temporaries_of_killed_runs_are_removed_by_the_next_run() {
         .spawn()
         .unwrap();
     let temp = wait_for_temporary(&s.work());
+    // killed only once its marker is written: a temporary killed before (a directory
+    // still without its lock and marker) proves nothing and is rightly kept
+    let start = Instant::now();
+    while !temp.join(".rpfc-output").exists() {
+        assert!(start.elapsed() < Duration::from_secs(60), "the temporary never got its marker");
+        std::thread::sleep(Duration::from_millis(5));
+    }
     child.kill().unwrap(); // SIGKILL: no handler runs
     child.wait().unwrap();
     assert!(temp.exists());

@@ -406,9 +406,15 @@ impl Scenario {
         c.positive("servo.command_limit", s.command_limit, 90.0, "deg")?;
         validate_hardware::servo(&c, s, h, file.uncertainty.tau)?;
         validate_hardware::sensors(&c, &file.sensor, duration)?;
-        if let Some(g) = &file.gust {
-            validate_hardware::gust(&c, g)?;
-        }
+        let gust = match &file.gust {
+            Some(g) => {
+                let altitude = flight.as_ref().and_then(|p| p.points().first()).map(|p| p[2]);
+                let g = g.resolve(altitude).map_err(|(field, value, expected)| c.fail(field, value, expected))?;
+                validate_hardware::gust(&c, &g)?;
+                Some(g)
+            }
+            None => None,
+        };
         let p = &file.pfc;
         flight::check_scheduled(&c, "pfc.rise_time", &p.rise_time, 100.0, "s")?;
         let cp = CoincidencePoints::new(&p.coincidence)
@@ -422,6 +428,8 @@ impl Scenario {
                 &format!("at most the number of coincidence points ({})", cp.as_slice().len()),
             ));
         }
+        let max_delay = rpfc_core::control::MAX_DELAY_PERIODS as f64 * ts;
+        c.range("pfc.model_delay", p.model_delay, B::In(0.0), B::In(max_delay), "s (8 control periods)")?;
         for (i, g) in file.ndo.gains.iter().enumerate() {
             c.positive(&format!("ndo.gains[{i}]"), *g, 1e4, "1/s")?;
         }
@@ -518,7 +526,7 @@ impl Scenario {
             disturbance: file.disturbance.constants(),
             disturbance_signals: file.disturbance.signals(),
             sensor: file.sensor.clone(),
-            gust: file.gust,
+            gust,
             noise: file.noise,
             servo: file.servo,
             pfc: file.pfc.clone(),
@@ -561,6 +569,7 @@ impl Scenario {
             coincidence: CoincidencePoints::new(&self.pfc.coincidence).unwrap_or_default(),
             base_functions: BaseFunctions::from_count(self.pfc.base_functions).unwrap_or_default(),
             u_limit: self.servo.command_limit,
+            model_delay: self.pfc.model_delay,
         }
     }
 

@@ -100,8 +100,9 @@ fn command(v: &Verification, row: &Row) -> Option<String> {
     })
 }
 
-/// The worst cell of each requirement: (requirement, cells, failing cells, the worst row).
-fn per_requirement(v: &Verification) -> Vec<(usize, usize, usize, Option<&Row>)> {
+/// The worst cell of each requirement: (requirement, cells, failing cells, the worst row:
+/// a failing one first, then the smallest margin to the bound).
+pub(crate) fn per_requirement(v: &Verification) -> Vec<(usize, usize, usize, Option<&Row>)> {
     (0..v.requirements.len())
         .map(|ri| {
             let rows: Vec<&Row> = v.rows.iter().filter(|r| r.requirement == ri).collect();
@@ -252,9 +253,25 @@ struct Manifest<'a> {
 /// Write every file into `staged` (commit it afterwards); `requirements_text` is the
 /// requirements file as read (its digest is recorded). Returns the file names written.
 pub fn write_into(v: &Verification, requirements_text: &str, staged: &StagedDir) -> Result<Vec<String>, BatchError> {
+    write_under(v, requirements_text, staged, "")
+}
+
+/// [`write_into`] under the subdirectory `prefix` of `staged` (`""`: its root; `rpfc
+/// reproduce` writes one verification per controller under `verification/<controller>`).
+/// The names returned, and those in `requirements.json`, are relative to `prefix`.
+pub fn write_under(
+    v: &Verification,
+    requirements_text: &str,
+    staged: &StagedDir,
+    prefix: &str,
+) -> Result<Vec<String>, BatchError> {
     let files = files(v, requirements_text)?;
     for (name, bytes) in &files {
-        staged.write(name, bytes)?;
+        if prefix.is_empty() {
+            staged.write(name, bytes)?;
+        } else {
+            staged.write(format!("{prefix}/{name}"), bytes)?;
+        }
     }
     Ok(files.into_iter().map(|f| f.0).collect())
 }
