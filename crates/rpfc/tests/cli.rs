@@ -189,6 +189,7 @@ fn compare_writes_every_controller_and_the_summaries() {
 const SMALL_REQUIREMENTS: &str = "[conditions]\nplants = [\"scenario\"]\nalpha = [0.0]\n\n[[requirement]]\nname = \"dm-input\"\nmetric = \"dm\"\nat = \"plant-input\"\nbound = \">= 10 ms\"\n\n[[requirement]]\nname = \"pm\"\nmetric = \"pm\"\nat = \"plant-input\"\nbound = \">= 45 deg\"\n\n[[requirement]]\nname = \"offset\"\nmetric = \"offset\"\nbound = \"<= 0.1 deg\"\nconditions = { plants = [\"scenario\"] }\n";
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn reproduce_writes_the_report_and_passes_the_claims() {
     let dir = temp_dir("reproduce");
     let out = dir.join("report");
@@ -289,6 +290,7 @@ fn files_of(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn campaign_threads_and_shards_give_identical_files() {
     let dir = temp_dir("campaign");
     let base = ["campaign", "-s", "fig4", "--samples", "12", "--controllers", "pfc-ndo,sdre", "--seed", "5"];
@@ -340,6 +342,7 @@ fn campaign_threads_and_shards_give_identical_files() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn corner_campaign_and_requirements() {
     let dir = temp_dir("corners");
     let out = dir.join("corners");
@@ -421,6 +424,7 @@ fn corner_campaign_and_requirements() {
 /// Every malformed scenario through the real binary: exit 2, the expected message on
 /// stderr, and no output directory (nor a temporary one) left behind.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn malformed_scenarios_through_the_binary_leave_nothing() {
     let dir = temp_dir("malformed");
     let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../rpfc-sim/tests/malformed");
@@ -474,6 +478,7 @@ fn malformed_scenarios_through_the_binary_leave_nothing() {
 /// files join its list, so `--force` still replaces the whole output), or into one new
 /// file; a figure rpfc wrote there is replaced only with `--force`, another file never.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn plot_redraws_from_the_csv_files() {
     let dir = temp_dir("plot");
     let c = dir.join("c");
@@ -528,6 +533,7 @@ fn plot_redraws_from_the_csv_files() {
 /// run N's row of runs.csv exactly, for a Monte Carlo run and a corner (and with
 /// `--equal-noise`).
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn show_run_reproduces_a_campaign_row() {
     let dir = temp_dir("showrun");
     let cases: [(&[&str], usize); 3] =

@@ -351,6 +351,12 @@ fn readme_is_a_front_page() {
     for cmd in ["cargo run --release -p rpfc -- reproduce", "cargo test --workspace"] {
         assert!(first.iter().any(|l| l.starts_with(cmd)), "the README's first lines give `{cmd}`");
     }
+    // the quick tier leaves the slow one to CI: CI must run every test
+    let ci = read(".ci/run");
+    assert!(
+        ci.lines().any(|l| l.trim() == "cargo test --workspace -- --include-ignored"),
+        ".ci/run runs the whole suite, the slow tier included"
+    );
 }
 
 #[test]
@@ -555,6 +561,7 @@ fn condition(t: &Path, label: &str) -> String {
 
 /// results.md: the robustness table, findings 6 and 7, and the latency scan.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn robustness_and_latency_are_the_commands() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
@@ -789,6 +796,7 @@ fn printed_margin(stdout: &str, column: &str) -> Option<Num> {
 
 /// margins.md: the four controllers on three plants, the crossings, the verification.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn the_margins_tables_are_the_command() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();

@@ -53,6 +53,7 @@ fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn three_by_three_is_identical_on_threads_and_merged_shards() {
     let tmp = tempfile::tempdir().unwrap();
     let sc = tmp.path().join("short.toml");
@@ -126,6 +127,7 @@ fn bad_input_is_one_line_and_exit_2() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn margins_columns_and_heatmaps_merge_identically() {
     let tmp = tempfile::tempdir().unwrap();
     let sc = tmp.path().join("short.toml");

@@ -138,6 +138,7 @@ fn a_directory_rpfc_did_not_write_is_never_replaced() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn reproduce_is_re_runnable() {
     let s = Scratch::new();
     // a small requirements file (the shipped one takes ~100 CPU-s to verify)
@@ -464,24 +465,36 @@ fn run_and_measure(s: &Scratch, args: &[&str]) -> (Output, u64) {
     (child.wait_with_output().unwrap(), peak)
 }
 
-/// An hour of simulated flight (360 000 samples; the trace holds 360 000 rows, 87 MB)
-/// runs in a few MB: the trace is streamed, the metrics are online, a campaign keeps no
-/// trace. Today's 15-byte scenario held 1.25 GB in `run` and 10 GB in a campaign.
+/// Memory does not follow the run's length: ten times longer a flight (6 000 against
+/// 60 000 samples; a trace held in memory would add about 14 MB) peaks within 4 MB of the
+/// short one, in `run --out` (the trace is streamed, the metrics are online) and in a
+/// campaign (no trace is kept). A 15-byte scenario once held 1.25 GB in `run` and 10 GB in
+/// a campaign; the peak also stays under 64 MB.
 #[test]
 fn memory_does_not_grow_with_the_runs_length() {
     if !Path::new("/proc/self/status").exists() {
         return; // no way to read a child's peak RSS here
     }
     let s = Scratch::new();
-    let sc = s.file("hour.toml", "duration = 3600\n");
-    let (o, run_kb) = run_and_measure(&s, &["run", "-s", &sc, "-c", "pfc-ndo", "--out", "r"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert!(fs::metadata(s.work().join("r/trace.csv")).unwrap().len() > 50_000_000);
-    let (o, camp_kb) =
-        run_and_measure(&s, &["campaign", "-s", &sc, "--samples", "4", "--controllers", "pfc-ndo", "--out", "c"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert!(run_kb > 0 && camp_kb > 0);
-    assert!(run_kb < 64 * 1024, "run --out peaked at {run_kb} kB");
-    assert!(camp_kb < 64 * 1024, "campaign peaked at {camp_kb} kB");
+    let mut peaks = Vec::new();
+    for (name, duration) in [("short", 60), ("long", 600)] {
+        let sc = s.file(&format!("{name}.toml"), &format!("duration = {duration}\n"));
+        let out = format!("r-{name}");
+        let (o, run_kb) = run_and_measure(&s, &["run", "-s", &sc, "-c", "pfc-ndo", "--out", &out]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let trace = fs::metadata(s.work().join(&out).join("trace.csv")).unwrap().len();
+        let out = format!("c-{name}");
+        let (o, camp_kb) =
+            run_and_measure(&s, &["campaign", "-s", &sc, "--samples", "2", "--controllers", "pfc-ndo", "--out", &out]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(run_kb > 0 && camp_kb > 0);
+        assert!(run_kb < 64 * 1024, "run --out peaked at {run_kb} kB");
+        assert!(camp_kb < 64 * 1024, "campaign peaked at {camp_kb} kB");
+        peaks.push((trace, run_kb, camp_kb));
+    }
+    let ((short_trace, short_run, short_camp), (long_trace, long_run, long_camp)) = (peaks[0], peaks[1]);
+    assert!(long_trace > 9 * short_trace && long_trace > 12_000_000, "traces {short_trace} and {long_trace} B");
+    assert!(long_run < short_run + 4 * 1024, "run --out peaked at {short_run} kB for 60 s, {long_run} kB for 600 s");
+    assert!(long_camp < short_camp + 4 * 1024, "campaign peaked at {short_camp} kB for 60 s, {long_camp} kB for 600 s");
     s.assert_intact();
 }

@@ -131,6 +131,7 @@ fn single_point_writes_the_contract_and_shows_the_finding() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn sweeps_and_corners() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("sweep");

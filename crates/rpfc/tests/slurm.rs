@@ -162,6 +162,7 @@ fn through_slurm(tmp: &Path, name: &str, args: &[String]) -> PathBuf {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn campaign_and_envelope_through_slurm_equal_one_machine() {
     // CI (RPFC_REQUIRE_SLURM=1) gives a controller that has just started time to answer;
     // a local run without one knows within half a second

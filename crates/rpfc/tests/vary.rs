@@ -80,6 +80,7 @@ fn monte_carlo_over_any_key_is_reproduced_by_show_run() {
 /// Corners: a key beside the eight is one more dimension (2^9 + 1 runs); bit 8 set
 /// is LO, clear is HI; the centre is the midpoint.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn corners_over_a_key_add_a_dimension() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("c");

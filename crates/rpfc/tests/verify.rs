@@ -163,6 +163,7 @@ conditions = {{ alpha = [] }}
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn corners_match_the_margins_sweep() {
     let dir = temp_dir("corners");
     let m = dir.join("m");
@@ -335,6 +336,7 @@ fn the_shipped_example_parses() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn a_worst_case_condition_is_no_better_than_the_worst_corner() {
     let dir = temp_dir("worst");
     let reqs = r#"[conditions]

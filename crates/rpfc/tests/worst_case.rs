@@ -138,6 +138,7 @@ fn finds_an_interior_worst_case_that_the_corners_miss() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn the_worst_delay_margin_is_reanalysed_from_worst_toml() {
     let dir = temp_dir("dm");
     let wc = dir.join("wc");
@@ -214,6 +215,7 @@ fn wait_for_temporary(dir: &Path) {
 /// far written whole (the corners are always evaluated before a stop is heard), nothing
 /// temporary left behind.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn sigint_keeps_the_best_point_so_far() {
     let dir = temp_dir("sigint");
     let child = rpfc()

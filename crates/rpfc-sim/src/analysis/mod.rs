@@ -635,6 +635,7 @@ mod tests {
     /// `closed_loop`) equals the linear model's within 2 % in magnitude and 2 deg in
     /// phase, fig2 at alpha = 5, every controller.
     #[test]
+    #[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
     fn hardware_linearization_matches_the_nonlinear_loop() {
         let inj = empirical::Injection::default();
         let cases = [
