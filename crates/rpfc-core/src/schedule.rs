@@ -173,11 +173,11 @@ impl MachTable {
             return last[1];
         }
         for w in pts.windows(2) {
-            if let [a, b] = w {
-                if mach <= b[0] {
-                    let s = (mach - a[0]) / (b[0] - a[0]);
-                    return a[1] + s * (b[1] - a[1]);
-                }
+            if let [a, b] = w
+                && mach <= b[0]
+            {
+                let s = (mach - a[0]) / (b[0] - a[0]);
+                return a[1] + s * (b[1] - a[1]);
             }
         }
         last[1]

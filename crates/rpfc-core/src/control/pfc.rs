@@ -448,22 +448,22 @@ impl Pfc {
         let mut next = 0usize;
         let h_max = self.params.coincidence.max() as usize;
         for i in 0..=h_max {
-            if let Some(&h) = points.get(next) {
-                if h as usize == i {
-                    let beta_h = self.beta_powers.get(next).copied().unwrap_or(0.0);
-                    next += 1;
-                    let m = i as f64 - 1.0;
-                    let theta = Vector3::new(
-                        s0,
-                        if nb >= 2 { m * s0 - s1 } else { 0.0 },
-                        if nb >= 3 { m * m * s0 - 2.0 * m * s1 + s2 } else { 0.0 },
-                    );
-                    let yc = reference.value(t + h as f64 * ts);
-                    // M(h) of eq (15), with y - y_m = 0 (model re-aligned)
-                    let mh = r.dot(&x.transpose()) + eta_d - yc + beta_h * (yc0 - y);
-                    normal += theta * theta.transpose();
-                    rhs -= theta * mh;
-                }
+            if let Some(&h) = points.get(next)
+                && h as usize == i
+            {
+                let beta_h = self.beta_powers.get(next).copied().unwrap_or(0.0);
+                next += 1;
+                let m = i as f64 - 1.0;
+                let theta = Vector3::new(
+                    s0,
+                    if nb >= 2 { m * s0 - s1 } else { 0.0 },
+                    if nb >= 3 { m * m * s0 - 2.0 * m * s1 + s2 } else { 0.0 },
+                );
+                let yc = reference.value(t + h as f64 * ts);
+                // M(h) of eq (15), with y - y_m = 0 (model re-aligned)
+                let mh = r.dot(&x.transpose()) + eta_d - yc + beta_h * (yc0 - y);
+                normal += theta * theta.transpose();
+                rhs -= theta * mh;
             }
             if i == h_max {
                 break;
@@ -604,6 +604,8 @@ const PENDING_LAYOUT: [StateEntry; PAST] = [
 ];
 
 /// `head` then `tail`, in a constant (`N` = `A + B`, checked at compile time).
+// evaluated only in constants: an index out of range would be a compile error, never a panic
+#[allow(clippy::indexing_slicing)]
 const fn concat<const A: usize, const B: usize, const N: usize>(
     head: [StateEntry; A],
     tail: [StateEntry; B],

@@ -597,12 +597,12 @@ pub fn solve_care_warm<const N: usize, const M: usize>(
 ) -> Result<SMatrix<f64, N, N>, CareError> {
     let g = check_inputs(a, b, q, r)?;
     let qs = symmetric_part(q);
-    if all_finite(p0) && is_hurwitz(&(a - g * p0)) {
-        if let Some((p, nk)) = refine(a, &g, &qs, &symmetric_part(p0), MAX_NEWTON_ITERATIONS) {
-            if let Ok(p) = accept(a, &g, &qs, &p, nk) {
-                return Ok(p);
-            }
-        }
+    if all_finite(p0)
+        && is_hurwitz(&(a - g * p0))
+        && let Some((p, nk)) = refine(a, &g, &qs, &symmetric_part(p0), MAX_NEWTON_ITERATIONS)
+        && let Ok(p) = accept(a, &g, &qs, &p, nk)
+    {
+        return Ok(p);
     }
     solve_care(a, b, q, r)
 }
