@@ -48,6 +48,7 @@ fn write(c: &Campaign, dir: &Path, exec: Exec) -> usize {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn output_bytes_do_not_depend_on_threads_or_chunks() {
     let tmp = tempfile::tempdir().unwrap();
     let c = campaign(11, None);
@@ -78,6 +79,7 @@ fn output_bytes_do_not_depend_on_threads_or_chunks() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn shards_merge_into_the_same_bytes() {
     let tmp = tempfile::tempdir().unwrap();
     let whole = tmp.path().join("whole");

@@ -92,6 +92,7 @@ fn flags(ts: f64, forced: &[f64], times: &[f64], values: &[f64], h: f64) -> bool
 /// fin nor the tracking error (except the real 3.2 Hz oscillations of alpha in fig6's
 /// saturation: SDRE's, and IOL + ESO's at 2.1 deg).
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn noise_alone_never_reaches_the_thresholds() {
     for kind in ControllerKind::ALL {
         for preset in ["fig4", "fig5", "fig6", "fig7"] {

@@ -16,6 +16,7 @@ fn png_size(bytes: &[u8]) -> (u32, u32) {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn figure_renders_as_png_and_svg() {
     let sc = Scenario::load("fig4").unwrap();
     let entries = compare::compare(&sc, &ControllerKind::ALL, sc.seed).unwrap();
@@ -124,6 +125,7 @@ fn report_tables_parse_and_tick_labels_are_short() {
 /// (10 ms) of transport delay (the margins review's finding, seen in the nonlinear loop),
 /// and hiding the preview costs it its lead over IOL + ESO (the 9.8 -> 24.7 deg s).
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn robustness_section_shows_the_latency_and_preview_weaknesses() {
     use rpfc_sim::controllers::ControllerKind;
     let r = rpfc_sim::jobs::reproduce::robustness::run().unwrap();

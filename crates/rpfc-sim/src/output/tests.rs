@@ -1,4 +1,4 @@
-//! Tests of the output-directory rules (the binary's tests in crates/rpfc/tests/hostile*.rs
+//! Tests of the output-directory rules (the binary's tests in crates/rpfc/tests/commands/hostile*.rs
 //! try them as a hostile user).
 
 use super::*;

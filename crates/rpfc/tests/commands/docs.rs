@@ -162,7 +162,12 @@ fn table(md: &str, first: &[&str]) -> Table {
 /// table that lost or gained a row no longer matches what this file checks).
 fn table_of(md: &str, first: &[&str], rows: usize) -> Table {
     let t = table(md, first);
-    assert_eq!(t.rows.len(), rows, "the table {first:?} has {} rows: update tests/docs.rs", t.rows.len());
+    assert_eq!(
+        t.rows.len(),
+        rows,
+        "the table {first:?} has {} rows: update crates/rpfc/tests/commands/docs.rs",
+        t.rows.len()
+    );
     t
 }
 
@@ -247,7 +252,9 @@ fn check(what: &str, doc: Option<Num>, actual: Option<f64>) {
 
 /// The first `n` numbers after the phrase `before` in the flattened text.
 fn after(text: &str, before: &str, n: usize) -> Vec<Num> {
-    let at = text.find(before).unwrap_or_else(|| panic!("the docs no longer say {before:?}: update tests/docs.rs"));
+    let at = text
+        .find(before)
+        .unwrap_or_else(|| panic!("the docs no longer say {before:?}: update crates/rpfc/tests/commands/docs.rs"));
     let found = numbers(&text[at + before.len()..]);
     assert!(found.len() >= n, "fewer than {n} numbers after {before:?}");
     found[..n].to_vec()
@@ -930,6 +937,7 @@ fn the_sensor_latency_table_is_the_command() {
 /// margins.md: the worst corners of fig2's box, each value checked at the corner named
 /// (a margins run on fig2 at that corner), and PFC at alpha = 10 against the whole sweep.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn the_worst_corners_are_the_command() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();

@@ -155,6 +155,7 @@ fn reproduce_is_re_runnable() {
 // 2. Races
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn of_two_concurrent_writers_exactly_one_succeeds() {
     let s = Scratch::new();
     let sc = s.file("long.toml", "duration = 60\n[uncertainty]\nf1 = 0.2\n");
@@ -267,6 +268,7 @@ fn huge_values_are_rejected_before_anything_runs() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn no_file_ever_holds_a_non_finite_number() {
     let s = Scratch::new();
     // the largest values the bounds allow, on every controller
@@ -318,6 +320,7 @@ fn scan_for_non_finite(dir: &Path) {
 // 7. Aborts instead of exit 2
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn a_closed_stdout_keeps_the_exit_code() {
     let s = Scratch::new();
     for (args, code) in [
@@ -471,6 +474,7 @@ fn run_and_measure(s: &Scratch, args: &[&str]) -> (Output, u64) {
 /// campaign (no trace is kept). A 15-byte scenario once held 1.25 GB in `run` and 10 GB in
 /// a campaign; the peak also stays under 64 MB.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn memory_does_not_grow_with_the_runs_length() {
     if !Path::new("/proc/self/status").exists() {
         return; // no way to read a child's peak RSS here

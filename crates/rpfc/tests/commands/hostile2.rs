@@ -210,6 +210,7 @@ fn fifos_never_hang() {
 /// Item 9: a writer killed inside an rpfc output (replacing it, or drawing its figure)
 /// leaves a temporary that the next `plot DIR` or `--force` recognises and removes.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn a_writer_killed_inside_an_output_does_not_block_it() {
     let s = Scratch::new();
     ok(&s.run(&["run", "-s", "fig2", "-c", "pfc", "--out", "out"]));
@@ -261,6 +262,7 @@ fn a_full_stdout_after_the_output_is_written() {
 /// is replaced by the next `plot --out --force` (refused without it), an edited one
 /// never; a missing metrics.json is named.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn plot_records_and_recognises_its_figures() {
     let s = Scratch::new();
     ok(&s.run(&["run", "-s", "fig2", "-c", "pfc", "--out", "d"]));
@@ -289,6 +291,7 @@ fn plot_records_and_recognises_its_figures() {
 
 /// Item 2: the Slurm merge job adds only to the directory its own submission prepared.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn the_slurm_merge_adds_only_to_its_own_submission() {
     let s = Scratch::new();
     ok(&s.run(&["campaign", "-s", "fig2", "--samples", "4", "--controllers", "pfc", "--out", "plain"]));
@@ -354,6 +357,7 @@ fn messages_quote_at_most_200_characters_of_input() {
 /// stem): no control or bidirectional characters, and no first character a spreadsheet
 /// runs as a formula; and no text cell of any CSV rpfc writes starts one.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn names_and_csv_cells_cannot_carry_formulas_or_reverse_text() {
     let s = Scratch::new();
     for name in ["=HYPERLINK(\"http://x\")", "+1", "-2", "@SUM(A1)", "a\u{202e}txt", "\tx", "\rx", ""] {

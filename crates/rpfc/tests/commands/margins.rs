@@ -33,6 +33,7 @@ fn all_finite(dir: &Path) {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn single_point_writes_the_contract_and_shows_the_finding() {
     let tmp = tempfile::tempdir().unwrap();
     let mut dm = std::collections::BTreeMap::new();
@@ -174,6 +175,7 @@ fn sweeps_and_corners() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn verify_agrees_with_the_margins() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("m2");
@@ -193,6 +195,7 @@ fn verify_agrees_with_the_margins() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn requirements_pass_and_fail() {
     let tmp = tempfile::tempdir().unwrap();
     let o = rpfc(&["-s", "fig2", "-c", "pfc-ndo", "--require-pm", "30", "--require-gm", "6"], None);
@@ -237,6 +240,7 @@ fn bad_input_is_one_line_naming_the_option() {
 /// The python-control cross-check (`scripts/check_margins.py`), when python3 with
 /// python-control is installed; skipped (passes) otherwise: `cargo test` never needs Python.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn python_control_cross_check_when_available() {
     let has = Command::new("python3").args(["-c", "import control, numpy"]).output().is_ok_and(|o| o.status.success());
     if !has {
@@ -258,6 +262,7 @@ fn python_control_cross_check_when_available() {
 /// unstable for the paper's PFC + NDO; designed for the delay, the loop is stable with
 /// phase and delay margin, and the scenario flies (`rpfc run`) without a limit cycle.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn a_known_delay_restores_the_margins() {
     let tmp = tempfile::tempdir().unwrap();
     let fig2 =
