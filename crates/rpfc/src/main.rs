@@ -714,9 +714,9 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
         let text = files::text_summary(&m);
         (vec![m], text)
     } else {
-        let cases = analysis::sweep::cases_at(&kinds, &alphas, args.corners, args.at);
+        let cases = rpfc_sim::jobs::sweep::cases_at(&kinds, &alphas, args.corners, args.at);
         let progress = std::sync::atomic::AtomicUsize::new(0);
-        let rows = analysis::sweep::run(&scenario, &cases, args.threads.map(|t| t as usize), &progress)?;
+        let rows = rpfc_sim::jobs::sweep::run(&scenario, &cases, args.threads.map(|t| t as usize), &progress)?;
         if let Some(staged) = &staged {
             for (name, bytes) in rpfc_sim::jobs::margins::sweep_files(&scenario.name, &rows)? {
                 staged.write(name, bytes)?;

@@ -1,7 +1,8 @@
 //! Linear analysis and stability margins: the first question of every design review.
 //! Computation only: it may import the bottom helpers, the world, the scenario, the
-//! controllers, the closed loop (to settle a trim and to verify on the nonlinear loop)
-//! and the batch engine (to run a sweep in parallel); never a figure or a job. (Stage 2
+//! controllers and the closed loop (to settle a trim and to verify on the nonlinear
+//! loop); never the batch engine (a sweep of many cases in parallel is
+//! [`crate::jobs::sweep`]), a figure or a job. (Stage 2
 //! of the layout moves the rendering and figure assembly of [`files`] out of it.)
 //!
 //! For a scenario, a controller and a constant command `alpha` (deg):
@@ -26,7 +27,7 @@
 //!    multi-loop disk margin; [`sensitivity`]: `S`, `T`, `KS`, `Ms`, `Mt`; [`noise`]: the
 //!    command's and fin rate's RMS predicted from the sensor noise.
 //!
-//! [`sweep`] runs many `(controller, alpha, corner)` cases in parallel, [`verify`]
+//! [`crate::jobs::sweep`] runs many `(controller, alpha, corner)` cases in parallel, [`verify`]
 //! checks the margins on the nonlinear loop (and bisects its own), [`empirical`]
 //! measures the loop's frequency response on the nonlinear loop, and [`files`] writes
 //! the outputs.
@@ -55,7 +56,6 @@ mod result;
 pub mod sampled;
 pub mod sensitivity;
 pub mod statespace;
-pub mod sweep;
 pub mod trim;
 pub mod verify;
 

@@ -1,7 +1,7 @@
 //! The one engine for many runs: run indexing, per-run seeds, shard ranges, the thread
 //! pool, chunked ordered execution, stopping, Slurm job scripts. It computes nothing of
 //! its own: campaigns ([`crate::jobs::campaign`]), envelopes ([`crate::jobs::envelope`]),
-//! the report's robustness runs and the margins sweep ([`crate::analysis::sweep`]) hand it
+//! the report's robustness runs and the margins sweep ([`crate::jobs::sweep`]) hand it
 //! their jobs. It may import the bottom helpers, the world's noise streams
 //! ([`crate::sensor`]) and output directories ([`crate::output`]); nothing of analysis,
 //! figures or jobs.

@@ -13,6 +13,7 @@ pub mod fly;
 pub mod margins;
 pub mod replot;
 pub mod reproduce;
+pub mod sweep;
 pub mod tune;
 pub mod verify;
 pub mod worst_case;

@@ -141,7 +141,12 @@ fn figures_and_files_added_to_an_own_output() {
         assert!(matches!(write_new_file(&f, b"<svg>3</svg>", force), Err(OutputError::Exists(_))));
     }
     assert_eq!(fs::read_to_string(&f).unwrap(), "<svg>mine</svg>");
-    let png = crate::plot::encode_png(&[255u8; 3 * 4], 2, 2).unwrap();
+    let mut png = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut png, 2, 2);
+        enc.set_color(png::ColorType::Rgb);
+        enc.write_header().unwrap().write_image_data(&[255u8; 3 * 4]).unwrap();
+    }
     let sealed = files::seal(&png, true);
     assert!(files::is_sealed(&sealed) && !files::is_sealed(&png));
     png::Decoder::new(std::io::Cursor::new(&sealed)).read_info().unwrap();

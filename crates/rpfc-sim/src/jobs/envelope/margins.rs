@@ -24,9 +24,9 @@ use std::sync::atomic::AtomicUsize;
 
 use crate::analysis::breaks::BreakPoint;
 use crate::analysis::files::{worst_cases, Requirements};
-use crate::analysis::sweep::{run_case, Case, Corner, BOX_CASES};
 use crate::batch::{for_each_ordered, BatchError, Exec};
 use crate::controllers::ControllerKind;
+use crate::jobs::sweep::{run_case, Case, Corner, BOX_CASES};
 use crate::scenario::Scenario;
 
 /// The margin columns of `envelope.csv` (after the others), in order.

@@ -1,5 +1,7 @@
 //! Margins over many cases: controllers x commands x plants (the scenario's own truth
-//! plant, or the 2^8 = 256 corners of its uncertainty box and the centre).
+//! plant, or the 2^8 = 256 corners of its uncertainty box and the centre), on the batch
+//! engine: the parallel driver of the pure analysis of [`crate::analysis`], for `rpfc
+//! margins`, the envelope's margins and verification.
 //!
 //! The box is the campaign's: the scenario's uncertainties and disturbances are the
 //! bounds `b = |[Δf1, Δb1, Δf2, Δb2, Δτ, Δd1, Δd2, Δd3]|`; corner `i` (0..=255) has
@@ -14,8 +16,8 @@
 
 use std::sync::atomic::AtomicUsize;
 
-use super::breaks::BreakPoint;
-use super::{analyze_with, AnalysisError, Margins, Options};
+use crate::analysis::breaks::BreakPoint;
+use crate::analysis::{analyze_with, AnalysisError, Margins, Options};
 use crate::controllers::ControllerKind;
 use crate::plant::{Disturbance, Plant, Uncertainty};
 use crate::scenario::Scenario;
