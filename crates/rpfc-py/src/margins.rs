@@ -54,15 +54,15 @@ impl PyMargins {
             let name = &self.scenario.get().inner.name;
             let (a, m) = (&self.analysis, &self.report);
             let committed = py.detach(|| -> PyResult<output::Committed> {
-                use rpfc_sim::analysis::files;
+                use rpfc_sim::jobs::margins::{summary_md, Requirements};
                 let staged = StagedDir::new(&dir, output::OutputKind::Margins, force).map_err(output_error)?;
                 for (file, bytes) in
                     rpfc_sim::jobs::margins::single_point_files(a, m).map_err(|e| PyRuntimeError::new_err(e.to_string()))?
                 {
                     staged.write(file, bytes).map_err(output_error)?;
                 }
-                let req = files::Requirements::new(None, None, None).map_err(PyValueError::new_err)?;
-                let (summary, _) = files::summary_md(name, std::slice::from_ref(m), &req);
+                let req = Requirements::new(None, None, None).map_err(PyValueError::new_err)?;
+                let (summary, _) = summary_md(name, std::slice::from_ref(m), &req);
                 staged.write("summary.md", summary.as_bytes()).map_err(output_error)?;
                 staged.commit().map_err(output_error)
             })?;

@@ -680,7 +680,8 @@ fn cmd_scenarios(action: ScenariosAction) -> Result<ExitCode> {
 }
 
 fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
-    use analysis::files::{self, Requirements};
+    use analysis::files;
+    use rpfc_sim::jobs::margins::Requirements;
     let scenario = Scenario::load(&args.scenario)?;
     let alphas = files::parse_alphas(&args.alpha).map_err(anyhow::Error::msg)?;
     let req = Requirements::new(args.require_gm, args.require_pm, args.require_dm).map_err(anyhow::Error::msg)?;
@@ -725,7 +726,7 @@ fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
         }
         (rows, String::new())
     };
-    let (summary, pass) = files::summary_md(&scenario.name, &rows, &req);
+    let (summary, pass) = rpfc_sim::jobs::margins::summary_md(&scenario.name, &rows, &req);
     if let Some(staged) = staged {
         staged.write("summary.md", summary.as_bytes())?;
         commit(staged)?;

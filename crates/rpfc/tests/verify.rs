@@ -187,6 +187,55 @@ fn corners_match_the_margins_sweep() {
     }
 }
 
+/// `margins --require-gm/-pm/-dm` are shorthands of the requirement type: the same
+/// thresholds written as a requirements file give the same verdict on the same cases
+/// (exit code, and which cases fail).
+#[test]
+fn margins_shorthands_and_the_equivalent_file_agree() {
+    let dir = temp_dir("shorthand");
+    let m = dir.join("m");
+    let st = rpfc()
+        .args(["margins", "-s", "fig2", "-c", "pfc-ndo", "--corners", "--alpha", "0:10:10"])
+        .args(["--require-gm", "9.5", "--require-pm", "40", "--require-dm", "0.011", "--out"])
+        .arg(&m)
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(1), "{}", String::from_utf8_lossy(&st.stderr));
+    let summary = std::fs::read_to_string(m.join("summary.md")).unwrap();
+    let failing: usize = summary
+        .lines()
+        .find_map(|l| l.strip_prefix("| pfc-ndo | FAIL | "))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{summary}"));
+    // the thresholds split the 514 cases (else the comparison would prove little)
+    assert!(failing > 10 && failing < 504, "{failing}");
+    let reqs = "[conditions]\nplants = [\"corners\"]\nalpha = [0.0, 10.0]\n\n[[requirement]]\nname = \"gm-lower\"\nmetric = \"gm_lower\"\nbound = \">= 9.5 dB\"\n\n[[requirement]]\nname = \"gm-upper\"\nmetric = \"gm_upper\"\nbound = \">= 9.5 dB\"\n\n[[requirement]]\nname = \"pm\"\nmetric = \"pm\"\nbound = \">= 40 deg\"\n\n[[requirement]]\nname = \"dm\"\nmetric = \"dm\"\nbound = \">= 11 ms\"\n";
+    let (o, out) = verify(&dir, reqs, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = matrix(&out);
+    assert_eq!(rows.len(), 4 * 514);
+    let mut failed: Vec<&str> = rows.iter().filter(|r| r[6] == "FAIL").map(|r| r[3].as_str()).collect();
+    failed.sort_unstable();
+    failed.dedup();
+    assert_eq!(failed.len(), failing);
+    // and case by case: each failing case of the sweep (margins.csv) is a failing condition
+    let sweep = std::fs::read_to_string(m.join("margins.csv")).unwrap();
+    let by_margins: Vec<String> = sweep
+        .lines()
+        .skip(1)
+        .filter_map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            let v = |k: usize| f[k].parse::<f64>().unwrap();
+            let fails = -v(5) < 9.5 || v(6) < 9.5 || v(7) < 40.0 || v(8) < 0.011;
+            fails.then(|| format!("alpha={} plant={}", f[1], f[2]))
+        })
+        .collect();
+    let mut by_margins: Vec<&str> = by_margins.iter().map(String::as_str).collect();
+    by_margins.sort_unstable();
+    assert_eq!(failed, by_margins);
+}
+
 #[test]
 fn output_is_byte_identical_whatever_the_threads() {
     let dir = temp_dir("determinism");

@@ -10,7 +10,8 @@
 //!   points from 0.1 rad/s to the Nyquist frequency; `phase_deg` is unwrapped along the
 //!   grid (continuous), starting in (-360, 0] at 0.1 rad/s.
 //! * `margins.csv` (sweeps): [`MARGINS_HEADER`], one row per case.
-//! * `summary.md`: the worst case per controller and the requirements' verdicts.
+//! * `summary.md`: written by the margins job (`jobs::margins::summary_md`), with
+//!   the requirements' verdicts.
 
 use std::fmt::Write as _;
 
@@ -194,189 +195,6 @@ pub fn margins_csv(rows: &[Margins]) -> String {
     out
 }
 
-/// Acceptance thresholds (`--require-gm`, `--require-pm`, `--require-dm`).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Requirements {
-    /// Both gain margins at least this far from 0 dB (dB).
-    pub gm_db: Option<f64>,
-    /// Phase margin at least this (deg).
-    pub pm_deg: Option<f64>,
-    /// Delay margin at least this (s).
-    pub dm_s: Option<f64>,
-}
-
-impl Requirements {
-    /// `true` when no threshold is set.
-    pub fn is_empty(&self) -> bool {
-        self.gm_db.is_none() && self.pm_deg.is_none() && self.dm_s.is_none()
-    }
-
-    /// Why `m` fails the requirements (empty: it passes). A case without an operating
-    /// point or with an unstable linear loop fails every requirement; an absent margin
-    /// (no crossing of that kind) is unbounded and passes.
-    pub fn failures(&self, m: &Margins) -> Vec<String> {
-        if self.is_empty() {
-            return vec![];
-        }
-        if !m.trim_feasible {
-            return vec!["no operating point".into()];
-        }
-        if m.stable != Some(true) {
-            return vec!["the linearized closed loop is unstable".into()];
-        }
-        let mut out = vec![];
-        if let Some(req) = self.gm_db {
-            if let Some(lo) = m.gain_margin.lower_db.filter(|lo| -lo < req) {
-                out.push(format!("lower gain margin {lo:.2} dB > -{req} dB"));
-            }
-            if let Some(hi) = m.gain_margin.upper_db.filter(|hi| *hi < req) {
-                out.push(format!("upper gain margin {hi:.2} dB < {req} dB"));
-            }
-        }
-        if let Some(pm) = m.phase_margin.deg.filter(|pm| self.pm_deg.is_some_and(|req| *pm < req)) {
-            out.push(format!("phase margin {pm:.2} deg < {} deg", self.pm_deg.unwrap_or_default()));
-        }
-        if let Some(dm) = m.delay_margin.s.filter(|dm| self.dm_s.is_some_and(|req| *dm < req)) {
-            out.push(format!("delay margin {:.2} ms < {} ms", dm * 1e3, self.dm_s.unwrap_or_default() * 1e3));
-        }
-        out
-    }
-}
-
-/// The worst case of one controller over a sweep.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Worst<'a> {
-    /// The controller.
-    pub controller: String,
-    /// Cases, feasible cases, stable cases.
-    pub counts: [usize; 3],
-    /// The lower gain margin nearest 0 dB, and its case.
-    pub gm_lower: Option<(f64, &'a Margins)>,
-    /// The smallest upper gain margin.
-    pub gm_upper: Option<(f64, &'a Margins)>,
-    /// The smallest phase margin.
-    pub pm: Option<(f64, &'a Margins)>,
-    /// The smallest delay margin.
-    pub dm: Option<(f64, &'a Margins)>,
-    /// The smallest disk margin.
-    pub disk: Option<(f64, &'a Margins)>,
-    /// Cases that fail the requirements.
-    pub failing: Vec<(&'a Margins, Vec<String>)>,
-}
-
-fn extreme<'a>(
-    rows: &[&'a Margins],
-    value: impl Fn(&Margins) -> Option<f64>,
-    largest: bool,
-) -> Option<(f64, &'a Margins)> {
-    rows.iter().filter_map(|m| value(m).map(|v| (v, *m))).reduce(|a, b| {
-        let better = if largest { b.0 > a.0 } else { b.0 < a.0 };
-        if better {
-            b
-        } else {
-            a
-        }
-    })
-}
-
-/// The worst case per controller, in the order the controllers first appear.
-pub fn worst_cases<'a>(rows: &'a [Margins], req: &Requirements) -> Vec<Worst<'a>> {
-    let mut names: Vec<&str> = vec![];
-    for m in rows {
-        if !names.contains(&m.controller.as_str()) {
-            names.push(&m.controller);
-        }
-    }
-    names
-        .into_iter()
-        .map(|name| {
-            let mine: Vec<&Margins> = rows.iter().filter(|m| m.controller == name).collect();
-            let ok: Vec<&Margins> = mine.iter().copied().filter(|m| m.stable == Some(true)).collect();
-            Worst {
-                controller: name.to_string(),
-                counts: [mine.len(), mine.iter().filter(|m| m.trim_feasible).count(), ok.len()],
-                gm_lower: extreme(&ok, |m| m.gain_margin.lower_db, true),
-                gm_upper: extreme(&ok, |m| m.gain_margin.upper_db, false),
-                pm: extreme(&ok, |m| m.phase_margin.deg, false),
-                dm: extreme(&ok, |m| m.delay_margin.s, false),
-                disk: extreme(&ok, |m| m.disk_margin.alpha, false),
-                failing: mine.iter().map(|m| (*m, req.failures(m))).filter(|(_, f)| !f.is_empty()).collect(),
-            }
-        })
-        .collect()
-}
-
-fn at(v: Option<(f64, &Margins)>, digits: usize, scale: f64) -> String {
-    match v {
-        Some((x, m)) => format!("{:.*} ({}, {})", digits, x * scale, m.alpha, m.signs),
-        None => "-".into(),
-    }
-}
-
-/// `summary.md`; the second value is `false` when a requirement fails.
-pub fn summary_md(scenario: &str, rows: &[Margins], req: &Requirements) -> (String, bool) {
-    let worst = worst_cases(rows, req);
-    let mut out = String::new();
-    let _ = writeln!(out, "# Stability margins: {}\n", crate::text::md_cell(scenario));
-    let point = rows.first().map_or("plant-input", |m| m.loop_at);
-    let broken = point.parse::<super::breaks::BreakPoint>().map_or("the plant input", |b| b.describe());
-    let _ = writeln!(
-        out,
-        "Loop broken at {broken}, discrete time. Worst case per controller over {} case{} (each value: the worst, then its `(alpha, corner)`); margins over the cases whose linearized closed loop is stable.\n",
-        rows.len(),
-        if rows.len() == 1 { "" } else { "s" }
-    );
-    out.push_str("| controller | cases / feasible / stable | lower GM (dB) | upper GM (dB) | PM (deg) | DM (ms) | disk alpha |\n");
-    out.push_str("|---|---|---|---|---|---|---|\n");
-    for w in &worst {
-        let _ = writeln!(
-            out,
-            "| {} | {} / {} / {} | {} | {} | {} | {} | {} |",
-            w.controller,
-            w.counts[0],
-            w.counts[1],
-            w.counts[2],
-            at(w.gm_lower, 2, 1.0),
-            at(w.gm_upper, 2, 1.0),
-            at(w.pm, 2, 1.0),
-            at(w.dm, 2, 1e3),
-            at(w.disk, 3, 1.0),
-        );
-    }
-    let mut pass = true;
-    if !req.is_empty() {
-        let mut parts = vec![];
-        if let Some(g) = req.gm_db {
-            parts.push(format!("gain margins >= {g} dB"));
-        }
-        if let Some(p) = req.pm_deg {
-            parts.push(format!("phase margin >= {p} deg"));
-        }
-        if let Some(d) = req.dm_s {
-            parts.push(format!("delay margin >= {} ms", d * 1e3));
-        }
-        let _ = writeln!(out, "\n## Requirements: {}\n", parts.join(", "));
-        out.push_str("| controller | verdict | failing cases | first failure |\n|---|---|---|---|\n");
-        for w in &worst {
-            let verdict = if w.failing.is_empty() { "PASS" } else { "FAIL" };
-            pass &= w.failing.is_empty();
-            let first = w
-                .failing
-                .first()
-                .map(|(m, f)| format!("alpha {} {}: {}", m.alpha, m.signs, f.join("; ")))
-                .unwrap_or_else(|| "-".into());
-            let _ = writeln!(
-                out,
-                "| {} | {verdict} | {} | {} |",
-                w.controller,
-                w.failing.len(),
-                crate::text::md_cell(&first)
-            );
-        }
-    }
-    (out, pass)
-}
-
 /// Largest |alpha| accepted by [`parse_alphas`] (deg): the angle of attack at which a
 /// run counts as diverged.
 pub const MAX_ALPHA: f64 = 90.0;
@@ -410,32 +228,6 @@ pub fn parse_alphas(text: &str) -> Result<Vec<f64>, String> {
             Ok((0..=n as usize).map(|i| ((a + i as f64 * step) * 1e9).round() / 1e9).collect())
         }
         _ => Err(bad()),
-    }
-}
-
-impl Requirements {
-    /// Validated thresholds; the error is one line naming the option, the value and the
-    /// accepted range.
-    pub fn new(gm_db: Option<f64>, pm_deg: Option<f64>, dm_s: Option<f64>) -> Result<Self, String> {
-        for (name, v, max, unit) in [
-            ("--require-gm", gm_db, 100.0, "dB"),
-            ("--require-pm", pm_deg, 180.0, "deg"),
-            ("--require-dm", dm_s, 10.0, "s"),
-        ] {
-            if let Some(v) = v {
-                if v.is_infinite() {
-                    // `1e400` parses as infinity: say so rather than print `inf`
-                    return Err(format!(
-                        "{name}: the value is beyond the range of a double (it reads as {}infinity): expected a number in (0, {max}] {unit}",
-                        if v < 0.0 { "minus " } else { "" }
-                    ));
-                }
-                if !(v > 0.0 && v <= max) {
-                    return Err(format!("{name} = {v}: expected a number in (0, {max}] {unit}"));
-                }
-            }
-        }
-        Ok(Self { gm_db, pm_deg, dm_s })
     }
 }
 
@@ -580,13 +372,5 @@ mod tests {
             let e = parse_alphas(bad).unwrap_err();
             assert!(e.starts_with(&format!("--alpha = {bad}: expected")) && !e.contains('\n'), "{e}");
         }
-        assert!(Requirements::new(Some(6.0), Some(45.0), Some(0.01)).is_ok());
-        assert_eq!(
-            Requirements::new(Some(-1.0), None, None).unwrap_err(),
-            "--require-gm = -1: expected a number in (0, 100] dB"
-        );
-        let e = Requirements::new(Some("1e400".parse().unwrap()), None, None).unwrap_err();
-        assert!(e.starts_with("--require-gm: the value is beyond the range") && !e.contains("inf "), "{e}");
-        assert!(Requirements::new(None, Some(f64::NAN), None).unwrap_err().starts_with("--require-pm = NaN"));
     }
 }

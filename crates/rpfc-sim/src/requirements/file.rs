@@ -227,19 +227,17 @@ fn bound(text: &str, metric: Metric, field: &str) -> Result<Bound, RequirementsE
     let expected = || {
         let u = if units.is_empty() { "no unit".to_string() } else { format!("a unit of {}", units.join(" or ")) };
         format!(
-            "'>= NUMBER [UNIT]' or '<= NUMBER [UNIT]' with a finite number and {u} ({} is in {})",
+            "'OP NUMBER [UNIT]' with OP one of {}, a finite number and {u} ({} is in {})",
+            Op::ACCEPTED,
             metric.name(),
             if unit.name().is_empty() { "no unit" } else { unit.name() }
         )
     };
     let bad = || invalid(field, quoted(text), expected());
     let t = text.trim();
-    let (op, rest) = if let Some(r) = t.strip_prefix(">=") {
-        (Op::AtLeast, r)
-    } else if let Some(r) = t.strip_prefix("<=") {
-        (Op::AtMost, r)
-    } else {
-        return Err(bad());
+    let (op, rest) = match Op::split(t) {
+        Some(("", op, rest)) => (op, rest),
+        _ => return Err(bad()),
     };
     let rest = rest.trim();
     let split = rest.find(|c: char| c.is_whitespace() || c.is_alphabetic() || c == '%').unwrap_or(rest.len());
@@ -402,15 +400,21 @@ mod tests {
         assert_eq!(r[0].bound.text(), "<= 0");
         let r = parse(&BASE.replace("\"pm\"", "\"overshoot\"").replace(">= 45 deg", "<= 5 %")).unwrap();
         assert_eq!(r[0].bound.unit, "%");
+        // the strict operators and == of `campaign --require`
+        for (text, op) in [("> 45 deg", Op::Above), ("<45", Op::Below), ("== 45 deg", Op::Equal)] {
+            let r = parse(&BASE.replace(">= 45 deg", text)).unwrap();
+            assert_eq!((r[0].bound.op, r[0].bound.value), (op, 45.0), "{text}");
+        }
     }
 
     #[test]
     fn bad_files_name_the_field_value_and_range() {
         assert_eq!(
             err(&BASE.replace("45 deg", "45 dB")),
-            "requirement[0].bound = \">= 45 dB\": expected '>= NUMBER [UNIT]' or '<= NUMBER [UNIT]' with a finite number and a unit of deg (pm@plant-input is in deg)"
+            "requirement[0].bound = \">= 45 dB\": expected 'OP NUMBER [UNIT]' with OP one of >=, <=, >, < or ==, a finite number and a unit of deg (pm@plant-input is in deg)"
         );
-        assert!(err(&BASE.replace(">= 45", "> 45")).starts_with("requirement[0].bound = \"> 45 deg\": expected"));
+        assert!(err(&BASE.replace(">= 45", "=> 45")).starts_with("requirement[0].bound = \"=> 45 deg\": expected"));
+        assert!(err(&BASE.replace(">= 45", "= 45")).starts_with("requirement[0].bound = \"= 45 deg\": expected"));
         assert!(err(&BASE.replace(">= 45", ">= nan")).starts_with("requirement[0].bound"));
         assert!(
             err(&BASE.replace("\"pm\"", "\"pmm\"")).starts_with("requirement[0].metric = \"pmm\": expected one of gm,")

@@ -29,7 +29,9 @@ pub use metric::{MarginMetric, Metric, RunMetric, Unit, MARGIN_METRICS, RUN_METR
 
 use serde::Serialize;
 
-/// `>=` or `<=`.
+/// The comparison of a bound: `>=`, `<=`, and the strict `>`, `<` and `==` that
+/// `rpfc campaign --require` has always accepted (so a check written before the
+/// requirements file keeps its meaning).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum Op {
     /// The value must be at least the bound.
@@ -38,15 +40,75 @@ pub enum Op {
     /// The value must be at most the bound.
     #[serde(rename = "<=")]
     AtMost,
+    /// The value must be strictly above the bound.
+    #[serde(rename = ">")]
+    Above,
+    /// The value must be strictly below the bound.
+    #[serde(rename = "<")]
+    Below,
+    /// The value must equal the bound within [`EQUAL_TOLERANCE`] relative
+    /// (`|v - b| <= 1e-12 (1 + |b|)`).
+    #[serde(rename = "==")]
+    Equal,
 }
 
+/// The relative tolerance of [`Op::Equal`].
+pub const EQUAL_TOLERANCE: f64 = 1e-12;
+
 impl Op {
-    /// `>=` or `<=`.
+    /// Every operator, longest symbol first (the order [`Op::split`] tries them in).
+    pub const ALL: [Op; 5] = [Op::AtLeast, Op::AtMost, Op::Equal, Op::Above, Op::Below];
+
+    /// `>=`, `<=`, `>`, `<` or `==`.
     pub fn symbol(self) -> &'static str {
         match self {
             Op::AtLeast => ">=",
             Op::AtMost => "<=",
+            Op::Above => ">",
+            Op::Below => "<",
+            Op::Equal => "==",
         }
+    }
+
+    /// The operators as a reader is told them: `>=, <=, >, < or ==`.
+    pub const ACCEPTED: &'static str = ">=, <=, >, < or ==";
+
+    /// The one parser of a written comparison: the first operator in `text` and the
+    /// text before and after it (`pfc.iae_p95 < 30` -> `("pfc.iae_p95 ", <, " 30")`);
+    /// `None` without one. `=<`, `=>` and a lone `=` are not operators.
+    ///
+    /// ```
+    /// use rpfc_sim::requirements::Op;
+    /// assert_eq!(Op::split(">= 6 dB"), Some(("", Op::AtLeast, " 6 dB")));
+    /// assert_eq!(Op::split("sdre.iae_p95<30"), Some(("sdre.iae_p95", Op::Below, "30")));
+    /// assert_eq!(Op::split("a == 1"), Some(("a ", Op::Equal, " 1")));
+    /// assert_eq!(Op::split("a = 1"), None);
+    /// ```
+    pub fn split(text: &str) -> Option<(&str, Op, &str)> {
+        let pos = text.find(['<', '>', '='])?;
+        let rest = &text[pos..];
+        let op = Op::ALL.into_iter().find(|op| rest.starts_with(op.symbol()))?;
+        Some((&text[..pos], op, &text[pos + op.symbol().len()..]))
+    }
+
+    /// Whether `shown` satisfies the operator against `bound`, and its distance to the
+    /// bound (positive: inside; for `==`, minus the absolute difference).
+    fn test(self, shown: f64, bound: f64) -> (bool, f64) {
+        match self {
+            Op::AtLeast => (shown >= bound, shown - bound),
+            Op::AtMost => (shown <= bound, bound - shown),
+            Op::Above => (shown > bound, shown - bound),
+            Op::Below => (shown < bound, bound - shown),
+            Op::Equal => {
+                let d = (shown - bound).abs();
+                (d <= EQUAL_TOLERANCE * (1.0 + bound.abs()), -d)
+            }
+        }
+    }
+
+    /// Whether an unbounded value (infinitely large) satisfies the operator.
+    fn passes_unbounded(self) -> bool {
+        matches!(self, Op::AtLeast | Op::Above)
     }
 }
 
@@ -91,10 +153,7 @@ impl Bound {
         match value {
             Value::Number(v) => {
                 let shown = v / self.scale;
-                let margin = match self.op {
-                    Op::AtLeast => shown - self.value,
-                    Op::AtMost => self.value - shown,
-                };
+                let (pass, margin) = self.op.test(shown, self.value);
                 if !(shown.is_finite() && margin.is_finite()) {
                     return Cell {
                         value: None,
@@ -103,12 +162,12 @@ impl Bound {
                         note: Some("not a finite number".into()),
                     };
                 }
-                Cell { value: Some(shown), margin_to_bound: Some(margin), pass: margin >= 0.0, note: None }
+                Cell { value: Some(shown), margin_to_bound: Some(margin), pass, note: None }
             }
             Value::Unbounded => Cell {
                 value: None,
                 margin_to_bound: None,
-                pass: self.op == Op::AtLeast,
+                pass: self.op.passes_unbounded(),
                 note: Some("unbounded (no crossing of this kind)".into()),
             },
             Value::Unavailable(why) => {
@@ -316,7 +375,61 @@ pub struct Requirement {
     pub conditions: Conditions,
 }
 
+impl Requirement {
+    /// A requirement written as a command-line shorthand (`--require-pm 45`): the bound
+    /// in the metric's own unit, the default conditions.
+    ///
+    /// ```
+    /// use rpfc_sim::requirements::{file, Op, Requirement};
+    /// let pm = file::metric("pm", None, &|k| k.to_string()).unwrap();
+    /// let r = Requirement::shorthand("require-pm", pm, Op::AtLeast, 45.0);
+    /// assert_eq!((r.bound.text(), r.metric.name()), (">= 45 deg".to_string(), "pm@plant-input".to_string()));
+    /// ```
+    pub fn shorthand(name: &str, metric: Metric, op: Op, value: f64) -> Self {
+        let bound = Bound { op, value, unit: metric.unit().name(), scale: 1.0 };
+        Self { name: name.into(), metric, bound, over: Over::Each, conditions: Conditions::default() }
+    }
+
+    /// Its cell on one margins report, by the one checker (`None`: a run metric, which
+    /// a margins report does not have).
+    pub fn check_margins(&self, m: &crate::analysis::Margins) -> Option<Cell> {
+        match self.metric {
+            Metric::Margin { metric, .. } => Some(self.bound.check(&metric.value(m))),
+            Metric::Run { .. } => None,
+        }
+    }
+}
+
 /// A number as written in files: the shortest text that reads back to it, `-0` as `0`.
 pub fn fmt_number(v: f64) -> String {
     format!("{}", v + 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn b(op: Op, value: f64) -> Bound {
+        Bound { op, value, unit: "", scale: 1.0 }
+    }
+
+    #[test]
+    fn every_operator_checks_its_boundary() {
+        let at = |op, v: f64| b(op, 2.0).check(&Value::Number(v)).pass;
+        // on the bound: the inclusive operators and == pass, the strict ones fail
+        assert_eq!(Op::ALL.map(|op| at(op, 2.0)), [true, true, true, false, false]);
+        assert_eq!(Op::ALL.map(|op| at(op, 2.5)), [true, false, false, true, false]);
+        assert_eq!(Op::ALL.map(|op| at(op, 1.5)), [false, true, false, false, true]);
+        assert!(at(Op::Equal, 2.0 + 1e-12) && !at(Op::Equal, 2.0 + 1e-10));
+        let c = b(Op::Below, 2.0).check(&Value::Number(1.5));
+        assert_eq!(c.margin_to_bound, Some(0.5));
+        assert_eq!(b(Op::Equal, 2.0).check(&Value::Number(1.5)).margin_to_bound, Some(-0.5));
+        // unbounded: infinitely large
+        assert_eq!(Op::ALL.map(|op| b(op, 2.0).check(&Value::Unbounded).pass), [true, false, false, true, false]);
+        for op in Op::ALL {
+            assert_eq!(Op::split(&format!("x {} 1", op.symbol())), Some(("x ", op, " 1")));
+        }
+        assert_eq!(Op::split("x => 1"), None);
+        assert_eq!(Op::split("x =< 1"), None);
+    }
 }

@@ -1,9 +1,15 @@
 //! Acceptance checks on a campaign's summary: `<controller>.<statistic> <op> <number>`,
 //! e.g. `pfc-ndo.divergence_rate <= 0` or `sdre.iae_p95 < 30`; `rpfc campaign --require`
 //! exits 1 when one fails.
+//!
+//! A shorthand of the one requirement type: the comparison is read by the requirements'
+//! one parser ([`Op::split`]) into a [`Bound`] and checked by its one checker
+//! ([`Bound::check`]), as `rpfc verify` checks every cell; a statistic that is not
+//! available (the controller was not run, every run diverged) fails.
 
 use super::stats::{ControllerSummary, Spread, Summary};
 use crate::controllers::ControllerKind;
+use crate::requirements::{Bound, Op, Value};
 
 /// A statistic named in a requirement.
 fn statistic_value(c: &ControllerSummary, stat: &str) -> Option<Option<f64>> {
@@ -45,22 +51,17 @@ pub struct Requirement {
     pub controller: ControllerKind,
     /// Statistic name.
     pub statistic: String,
-    /// `<=`, `<`, `>=`, `>` or `==`.
-    pub op: &'static str,
-    /// The threshold.
-    pub value: f64,
+    /// The bound (`<=`, `<`, `>=`, `>` or `==` and the threshold; no unit).
+    pub bound: Bound,
 }
 
 impl std::str::FromStr for Requirement {
     type Err = String;
     fn from_str(text: &str) -> Result<Self, String> {
+        // the message users have seen since the flag existed (the same five operators)
         let usage = "expected '<controller>.<statistic> <op> <number>' with <op> one of <=, <, >=, >, ==";
-        let (op, pos) = ["<=", ">=", "==", "<", ">"]
-            .iter()
-            .find_map(|op| text.find(op).map(|p| (*op, p)))
-            .ok_or_else(|| format!("requirement '{text}': {usage}"))?;
-        let lhs = text[..pos].trim();
-        let rhs = text[pos + op.len()..].trim();
+        let (lhs, op, rhs) = Op::split(text).ok_or_else(|| format!("requirement '{text}': {usage}"))?;
+        let (lhs, rhs) = (lhs.trim(), rhs.trim());
         let (ctrl, stat) = lhs.split_once('.').ok_or_else(|| format!("requirement '{text}': {usage}"))?;
         let controller: ControllerKind = ctrl
             .trim()
@@ -94,7 +95,8 @@ impl std::str::FromStr for Requirement {
         if statistic_value(&dummy, &statistic).is_none() {
             return Err(format!("requirement '{text}': unknown statistic '{statistic}' (valid: {STATISTICS})"));
         }
-        Ok(Self { text: text.trim().to_string(), controller, statistic, op, value })
+        let bound = Bound { op, value: value + 0.0, unit: "", scale: 1.0 };
+        Ok(Self { text: text.trim().to_string(), controller, statistic, bound })
     }
 }
 
@@ -119,14 +121,7 @@ pub fn check_requirements(summary: &Summary, reqs: &[Requirement]) -> Vec<Requir
                 .iter()
                 .find(|c| c.controller == r.controller.name())
                 .and_then(|c| statistic_value(c, &r.statistic).flatten());
-            let pass = value.is_some_and(|v| match r.op {
-                "<=" => v <= r.value,
-                "<" => v < r.value,
-                ">=" => v >= r.value,
-                ">" => v > r.value,
-                "==" => (v - r.value).abs() <= 1e-12 * (1.0 + r.value.abs()),
-                _ => false,
-            });
+            let pass = r.bound.check(&value.map_or(Value::Unavailable("not available".into()), Value::Number)).pass;
             RequirementResult { requirement: r.clone(), value, pass }
         })
         .collect()
@@ -140,11 +135,11 @@ mod tests {
     fn requirement_grammar() {
         let r: Requirement = "pfc-ndo.divergence_rate <= 0".parse().unwrap();
         assert_eq!(
-            (r.controller, r.statistic.as_str(), r.op, r.value),
-            (ControllerKind::PfcNdo, "divergence_rate", "<=", 0.0)
+            (r.controller, r.statistic.as_str(), r.bound.op, r.bound.value),
+            (ControllerKind::PfcNdo, "divergence_rate", Op::AtMost, 0.0)
         );
         let r: Requirement = " sdre.iae_p95<30.5".parse().unwrap();
-        assert_eq!((r.op, r.value), ("<", 30.5));
+        assert_eq!((r.bound.op, r.bound.value), (Op::Below, 30.5));
         assert!("pfc.iae_p42 < 1".parse::<Requirement>().unwrap_err().contains("unknown statistic"));
         assert!("lqr.iae_max < 1".parse::<Requirement>().unwrap_err().contains("unknown controller"));
         assert!("pfc.iae_max ~ 1".parse::<Requirement>().is_err());

@@ -5,7 +5,7 @@
 //! input, linearized at the operating point of that constant command on the point's
 //! **nominal** plant (the centre of the uncertainty box) — [`crate::analysis`], as
 //! `rpfc margins` computes them. A point's value is the worst over its command levels
-//! ([`crate::analysis::files::worst_cases`]: over the levels whose linearized closed
+//! ([`crate::jobs::margins::worst_cases`]: over the levels whose linearized closed
 //! loop is stable; the lower gain margin nearest 0 dB, the smallest upper gain, phase and
 //! delay margins); empty when no level has one. The cases run on the batch engine
 //! ([`crate::batch::for_each_ordered`]), before the point's runs.
@@ -23,10 +23,10 @@
 use std::sync::atomic::AtomicUsize;
 
 use crate::analysis::breaks::BreakPoint;
-use crate::analysis::files::{worst_cases, Requirements};
 use crate::analysis::sweep::{run_case, Case, Corner, BOX_CASES};
 use crate::batch::{for_each_ordered, BatchError, Exec};
 use crate::controllers::ControllerKind;
+use crate::jobs::margins::{worst_cases, Requirements};
 use crate::scenario::Scenario;
 
 /// The margin columns of `envelope.csv` (after the others), in order.

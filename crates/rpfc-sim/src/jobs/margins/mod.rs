@@ -1,7 +1,15 @@
 //! The margins job: one operating point, as `rpfc margins` (one controller, one
 //! `--alpha`) and Python's `rpfc.margins` compute it (one function, so both front ends
 //! give the same `margins.json`), and the files of a point and of a sweep with their
-//! figures (the job draws them: the analysis below it knows no figure).
+//! figures (the job draws them: the analysis below it knows no figure); a sweep's
+//! `summary.md` with its worst cases ([`summary_md`], [`worst_cases`]) and the
+//! `--require-*` thresholds ([`Requirements`], shorthands of the one requirement type).
+
+mod requirements;
+mod summary;
+
+pub use requirements::Requirements;
+pub use summary::{summary_md, worst_cases, Worst};
 
 use crate::analysis::breaks::BreakPoint;
 use crate::analysis::{self, files, Analysis, AnalysisError, Margins};
