@@ -13,43 +13,128 @@ use rpfc_sim::scenario::Scenario;
 use crate::args::{Ctrl, ScenarioArg};
 
 #[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub(crate) struct VerifyArgs {
+    #[command(subcommand)]
+    pub(crate) action: Option<VerifyAction>,
     /// The requirements file (TOML; see docs/requirements.md).
-    pub(crate) requirements: PathBuf,
+    #[arg(required = true)]
+    pub(crate) requirements: Option<PathBuf>,
     /// A preset name or a scenario TOML file (its plant, its uncertainty box, its hardware).
-    #[arg(long, short, value_parser = ScenarioArg)]
-    pub(crate) scenario: String,
+    #[arg(long, short, required = true, value_parser = ScenarioArg)]
+    pub(crate) scenario: Option<String>,
     /// The controller.
-    #[arg(long, short, value_enum)]
-    pub(crate) controller: Ctrl,
+    #[arg(long, short, required = true, value_enum)]
+    pub(crate) controller: Option<Ctrl>,
     /// Output directory.
-    #[arg(long, short)]
-    pub(crate) out: PathBuf,
+    #[arg(long, short, required = true)]
+    pub(crate) out: Option<PathBuf>,
     /// Worker threads (default: all cores). The output does not depend on it.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub(crate) threads: Option<u64>,
     /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
     #[arg(long)]
     pub(crate) force: bool,
+    /// Evaluate only shard K of N (0-based), e.g. 1/3: a contiguous block of the
+    /// evaluations, written as shard.json; `rpfc verify merge` joins the shards into the
+    /// files one machine would have written.
+    #[arg(long, value_parser = crate::args::parse_shard)]
+    pub(crate) shard: Option<(usize, usize)>,
+}
+
+#[derive(clap::Subcommand, Debug)]
+pub(crate) enum VerifyAction {
+    /// Merge `rpfc verify --shard` directories into the files one machine would have written.
+    Merge {
+        /// The shard directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
+        #[arg(long)]
+        force: bool,
+    },
 }
 
 pub(crate) fn cmd_verify(args: VerifyArgs) -> Result<ExitCode> {
-    let shown = output::shown(&args.requirements);
+    if let Some(VerifyAction::Merge { dirs, out, force }) = &args.action {
+        return cmd_merge(dirs, out, *force);
+    }
+    let (Some(path), Some(spec), Some(ctrl), Some(out)) =
+        (&args.requirements, &args.scenario, args.controller, &args.out)
+    else {
+        anyhow::bail!("expected a requirements file, --scenario, --controller and --out");
+    };
+    let shown = output::shown(path);
     // a regular file of at most 1 MiB, opened without blocking (a FIFO is refused, not waited on)
-    let text = rpfc_sim::de::read_text(&args.requirements, 1 << 20)
-        .map_err(|e| anyhow::anyhow!("requirements file {shown}: {e}"))?;
+    let text = rpfc_sim::de::read_text(path, 1 << 20).map_err(|e| anyhow::anyhow!("requirements file {shown}: {e}"))?;
     let reqs = rpfc_sim::requirements::parse(&text).with_context(|| format!("requirements file {shown}"))?;
-    let scenario = Scenario::load(&args.scenario)?;
-    let kind = args.controller.0;
+    let scenario = Scenario::load(spec)?;
+    let kind = ctrl.0;
     // every condition checked before anything is written
     let n = verify::plan_size(&reqs, &scenario).with_context(|| format!("requirements file {shown}"))?;
-    let staged = StagedDir::new(&args.out, OutputKind::Verify, args.force)?;
+    let staged = StagedDir::new(out, OutputKind::Verify, args.force)?;
     let start = std::time::Instant::now();
     let progress = std::sync::atomic::AtomicUsize::new(0);
     let exec = Exec::threads(args.threads.map(|t| t as usize));
+    if let Some((k, of)) = args.shard {
+        let files = verify::shard(&reqs, &text, &scenario, kind, [k, of], &exec, &progress)?;
+        for (name, bytes) in &files {
+            staged.write(name, bytes)?;
+        }
+        crate::commit(staged)?;
+        let [a, b] = rpfc_sim::batch::plan::shard_range(n, k, of);
+        outln!(
+            "shard {k}/{of}: evaluations {a}..{b} of {n} in {:.2} s; wrote {}/: {} (merge with `rpfc verify merge`)",
+            start.elapsed().as_secs_f64(),
+            output::shown(out),
+            verify::SHARD_FILES.join(", ")
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
     let v = verify::verify(&reqs, &scenario, kind, &exec, &progress)?;
     let files = verify::write_into(&v, &text, &staged)?;
     crate::commit(staged)?;
+    report(&v, &files, n, start, out)
+}
+
+/// `rpfc verify merge`: every shard read and checked before anything is written.
+fn cmd_merge(dirs: &[PathBuf], out: &std::path::Path, force: bool) -> Result<ExitCode> {
+    crate::check_merge_target(dirs, out, force)?;
+    let start = std::time::Instant::now();
+    let mut shards = Vec::with_capacity(dirs.len());
+    for d in dirs {
+        let read = |file: &str| -> Result<String> {
+            // a file rpfc wrote there, unchanged (its marker proves it)
+            output::verify_written(d, file)?;
+            rpfc_sim::de::read_text(&d.join(file), 1 << 30)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", output::shown(&d.join(file))))
+        };
+        shards.push(verify::ShardFiles {
+            dir: output::shown(d),
+            shard_json: read("shard.json")?,
+            requirements: read("requirements.toml")?,
+            scenario: read("scenario.toml")?,
+        });
+    }
+    let (v, text) = verify::merge(&shards)?;
+    let staged = StagedDir::new(out, OutputKind::Verify, force)?;
+    let files = verify::write_into(&v, &text, &staged)?;
+    crate::commit(staged)?;
+    outln!("merged {} shards", dirs.len());
+    report(&v, &files, v.evaluations, start, out)
+}
+
+/// The verdict per requirement and the files written; the exit code.
+fn report(
+    v: &verify::Verification,
+    files: &[String],
+    n: usize,
+    start: std::time::Instant,
+    out: &std::path::Path,
+) -> Result<ExitCode> {
     for (ri, r) in v.requirements.iter().enumerate() {
         let rows: Vec<_> = v.rows.iter().filter(|row| row.requirement == ri).collect();
         let fails = rows.iter().filter(|row| !row.cell.pass).count();
@@ -70,7 +155,7 @@ pub(crate) fn cmd_verify(args: VerifyArgs) -> Result<ExitCode> {
         n,
         v.cases.len(),
         start.elapsed().as_secs_f64(),
-        output::shown(&args.out),
+        output::shown(out),
         named.join(", "),
         if cases > 0 { format!(", cases/ ({cases} scenario files of failing cells)") } else { String::new() }
     );

@@ -468,3 +468,66 @@ fn sigint_leaves_the_earlier_output_whole() {
     assert!(temporaries(&dir).is_empty() && temporaries(&dir.join("ver")).is_empty(), "no temporary left");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Every file of `dir` but the marker (which records the command), by relative path.
+fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+            if p.is_dir() {
+                stack.push(p);
+            } else if rel != ".rpfc-output" {
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+/// `--shard K/N` + `rpfc verify merge` == one machine, byte for byte, whatever the split
+/// (margins over corners, a statistic, a run metric over a worst-case condition, whose
+/// searched points the shards record); shards that do not tile are refused, exit 2,
+/// nothing written.
+#[test]
+fn shards_merge_into_the_one_machine_files() {
+    let dir = temp_dir("shards");
+    let reqs = "[conditions]\nplants = [\"nominal\", \"corners\"]\nalpha = [0.0, 5.0]\n\n[[requirement]]\nname = \"pm\"\nmetric = \"pm\"\nbound = \">= 40 deg\"\n\n[[requirement]]\nname = \"dm-q\"\nmetric = \"dm\"\nat = \"q-sensor\"\nbound = \">= 10 ms\"\nover = \"min\"\n\n[[requirement]]\nname = \"offset\"\nmetric = \"offset\"\nbound = \"< 0.1 deg\"\nconditions = { plants = [\"nominal\", \"worst-case\"], alpha = [5.0], search_evaluations = 12 }\n";
+    let (o, one) = verify(&dir, reqs, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let file = dir.join("reqs.toml");
+    let expected = tree(&one);
+    assert!(expected.keys().any(|k| k.starts_with("cases/")) && expected.contains_key("requirements.json"));
+    for n in [2usize, 3] {
+        let mut shards = vec![];
+        for k in 0..n {
+            let s = dir.join(format!("s{n}-{k}"));
+            let st = rpfc()
+                .arg("verify")
+                .arg(&file)
+                .args(["-s", "fig2", "-c", "pfc-ndo", "--threads", if k == 0 { "1" } else { "2" }])
+                .args(["--shard", &format!("{k}/{n}"), "--out"])
+                .arg(&s)
+                .output()
+                .unwrap();
+            assert_eq!(st.status.code(), Some(0), "{}", String::from_utf8_lossy(&st.stderr));
+            shards.push(s);
+        }
+        let merged = dir.join(format!("merged{n}"));
+        // in any order
+        shards.reverse();
+        let st = rpfc().args(["verify", "merge"]).args(&shards).arg("--out").arg(&merged).output().unwrap();
+        assert_eq!(st.status.code(), Some(1), "{}", String::from_utf8_lossy(&st.stderr));
+        assert!(tree(&merged) == expected, "split {n}: the merged files differ from one machine's");
+        if n == 3 {
+            let bad = dir.join("bad");
+            let st = rpfc().args(["verify", "merge"]).args(&shards[..2]).arg("--out").arg(&bad).output().unwrap();
+            let err = String::from_utf8_lossy(&st.stderr);
+            assert_eq!(st.status.code(), Some(2), "{err}");
+            assert!(err.contains("expected each of the 3 shards 0..2 once") && err.lines().count() == 1, "{err}");
+            assert!(!bad.exists());
+        }
+    }
+}

@@ -14,6 +14,11 @@
 //! computed once, on the one batch engine ([`crate::batch::for_each_ordered`]: parallel,
 //! results in index order, so the output does not depend on the thread count).
 //!
+//! # Shards
+//! `--shard K/N` evaluates a contiguous block of the evaluations and records their values;
+//! the merge assembles the matrix from every block with the same function, so the merged
+//! files equal one machine's byte for byte ([`shard()`], [`merge`]).
+//!
 //! # Cells
 //! A requirement `over = "each"` gives one cell per case; any other statistic one cell
 //! over all its cases ([`Over::combine`]). A case that cannot be evaluated (the analysis
@@ -21,17 +26,19 @@
 //! fails its cells with the reason.
 
 mod files;
+mod shard;
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize};
 
 pub(crate) use files::{csv_field, num, per_requirement};
 pub use files::{files, write_into, write_under, MATRIX_HEADER};
+pub use shard::{merge, shard, Shard, ShardFiles, SHARD_FILES};
 
 use crate::batch::{for_each_ordered, invalid, BatchError, Exec};
 use crate::controllers::ControllerKind;
 use crate::jobs::campaign::vary::{self, Vary};
-use crate::jobs::case::{evaluate, evaluation_of, value_of, Case, Evaluation, Outcome, Plant, MIN_LEVEL_DURATION};
+use crate::jobs::case::{evaluate, evaluation_of, value_of, Case, Evaluation, Plant, MIN_LEVEL_DURATION};
 use crate::jobs::envelope::command_levels;
 use crate::jobs::worst_case;
 use crate::requirements::{Cell, Metric, Over, PlantSet, Requirement, Value};
@@ -195,28 +202,72 @@ pub fn verify(
     exec: &Exec,
     progress: &AtomicUsize,
 ) -> Result<Verification, BatchError> {
-    let (cases, per_req, evals) = plan(requirements, scenario, Some((kind, exec)))?;
-    let mut outcomes: Vec<Outcome> = Vec::with_capacity(evals.len());
+    let p = plan(requirements, scenario, &mut |r, c| resolve_worst(scenario, kind, r, c, exec))?;
+    let values = evaluate_range(requirements, scenario, kind, &p, [0, p.evals.len()], exec, progress)?;
+    Ok(assemble(requirements, scenario, kind, p, &values))
+}
+
+/// The distinct metrics of `requirements` that `what` serves, in order of first use: the
+/// values an evaluation keeps ([`evaluate_range`]).
+fn metrics_of(requirements: &[Requirement], what: Evaluation) -> Vec<Metric> {
+    let mut out: Vec<Metric> = Vec::new();
+    for r in requirements {
+        if evaluation_of(&r.metric) == what && !out.contains(&r.metric) {
+            out.push(r.metric);
+        }
+    }
+    out
+}
+
+/// Evaluate the plan's evaluations `range` on `exec`: for each, the value of every metric
+/// it serves ([`metrics_of`]), in order.
+fn evaluate_range(
+    requirements: &[Requirement],
+    scenario: &Scenario,
+    kind: ControllerKind,
+    p: &Plan,
+    range: [usize; 2],
+    exec: &Exec,
+    progress: &AtomicUsize,
+) -> Result<Vec<Vec<Value>>, BatchError> {
+    let mut values: Vec<Vec<Value>> = Vec::with_capacity(range[1] - range[0]);
     for_each_ordered(
         exec,
-        [0, evals.len()],
+        range,
         progress,
-        |i| Ok(evaluate(scenario, kind, &cases[evals[i].0], evals[i].1)),
-        |_, o| {
-            outcomes.push(o);
+        |i| {
+            let (case, what) = p.evals[i];
+            let o = evaluate(scenario, kind, &p.cases[case], what);
+            Ok(metrics_of(requirements, what).iter().map(|m| value_of(m, &o)).collect())
+        },
+        |_, v| {
+            values.push(v);
             Ok(())
         },
     )?;
-    let index: BTreeMap<(usize, Evaluation), usize> = evals.iter().enumerate().map(|(k, e)| (*e, k)).collect();
+    Ok(values)
+}
+
+/// The matrix from the plan and every evaluation's values (`values[e]`: evaluation `e`'s,
+/// as [`evaluate_range`] gives them).
+fn assemble(
+    requirements: &[Requirement],
+    scenario: &Scenario,
+    kind: ControllerKind,
+    p: Plan,
+    values: &[Vec<Value>],
+) -> Verification {
+    let index: BTreeMap<(usize, Evaluation), usize> = p.evals.iter().enumerate().map(|(k, e)| (*e, k)).collect();
     let mut rows = Vec::new();
-    for (ri, (r, case_ids)) in requirements.iter().zip(&per_req).enumerate() {
+    for (ri, (r, case_ids)) in requirements.iter().zip(&p.per_req).enumerate() {
         let what = evaluation_of(&r.metric);
-        let values: Vec<Value> = case_ids.iter().map(|c| value_of(&r.metric, &outcomes[index[&(*c, what)]])).collect();
+        let slot = metrics_of(requirements, what).iter().position(|m| *m == r.metric).unwrap_or(0);
+        let values: Vec<Value> = case_ids.iter().map(|c| values[index[&(*c, what)]][slot].clone()).collect();
         if r.over == Over::Each {
             for (c, v) in case_ids.iter().zip(&values) {
                 rows.push(Row {
                     requirement: ri,
-                    condition: cases[*c].label(),
+                    condition: p.cases[*c].label(),
                     case: Some(*c),
                     cell: r.bound.check(v),
                 });
@@ -236,36 +287,54 @@ pub fn verify(
             rows.push(Row { requirement: ri, condition, case: worst.map(|w| case_ids[w]), cell });
         }
     }
-    Ok(Verification {
+    Verification {
         requirements: requirements.to_vec(),
         scenario: scenario.clone(),
         controller: kind,
-        cases,
-        evaluations: evals.len(),
+        cases: p.cases,
+        evaluations: p.evals.len(),
         rows,
-    })
+    }
 }
 
-type Plan = (Vec<Case>, Vec<Vec<usize>>, Vec<(usize, Evaluation)>);
+/// A verification's plan: the distinct cases, each requirement's cases (indices), the
+/// distinct evaluations (case, what) in order of first use, and the worst points found
+/// for the `worst-case` conditions, in the order they were resolved.
+struct Plan {
+    cases: Vec<Case>,
+    per_req: Vec<Vec<usize>>,
+    evals: Vec<(usize, Evaluation)>,
+    worst: Vec<[f64; 8]>,
+}
 
-/// The distinct cases, each requirement's cases (indices), and the distinct evaluations
-/// (case, what), in order of first use; every condition checked against the scenario.
-fn plan(
+/// The worst point of a `worst-case` condition (the search, or a shard's record of it).
+type Resolver<'a> = dyn FnMut(&Requirement, &Case) -> Result<[f64; 8], BatchError> + 'a;
+
+/// The plan, every condition checked against the scenario; `resolve` finds each
+/// `worst-case` condition's point (`None`: left unresolved, for counting).
+fn plan(requirements: &[Requirement], scenario: &Scenario, resolve: &mut Resolver<'_>) -> Result<Plan, BatchError> {
+    plan_with(requirements, scenario, Some(resolve))
+}
+
+fn plan_with(
     requirements: &[Requirement],
     scenario: &Scenario,
-    search: Option<(ControllerKind, &Exec)>,
+    mut resolve: Option<&mut Resolver<'_>>,
 ) -> Result<Plan, BatchError> {
     let mut cases: Vec<Case> = Vec::new();
     let mut by_label: BTreeMap<String, usize> = BTreeMap::new();
     let mut per_req = Vec::with_capacity(requirements.len());
     let mut evals: Vec<(usize, Evaluation)> = Vec::new();
     let mut seen: BTreeMap<(usize, Evaluation), ()> = BTreeMap::new();
+    let mut worst = Vec::new();
     for (i, r) in requirements.iter().enumerate() {
         let what = evaluation_of(&r.metric);
         let mut ids = Vec::new();
         for mut c in cases_of(scenario, r, &format!("requirement[{i}]"))? {
-            if let (Plant::Worst(_), Some((kind, exec))) = (c.plant, search) {
-                c.plant = Plant::Worst(resolve_worst(scenario, kind, r, &c, exec)?);
+            if let (Plant::Worst(_), Some(resolve)) = (c.plant, resolve.as_mut()) {
+                let x = resolve(r, &c)?;
+                worst.push(x);
+                c.plant = Plant::Worst(x);
             }
             let label = c.label();
             let id = *by_label.entry(label).or_insert_with(|| {
@@ -279,7 +348,7 @@ fn plan(
         }
         per_req.push(ids);
     }
-    Ok((cases, per_req, evals))
+    Ok(Plan { cases, per_req, evals, worst })
 }
 
 /// The worst point of the box for `r`'s metric at `c`'s command level, flight condition
@@ -316,5 +385,5 @@ fn resolve_worst(
 
 /// The number of evaluations `verify` makes (for a progress bar).
 pub fn plan_size(requirements: &[Requirement], scenario: &Scenario) -> Result<usize, BatchError> {
-    plan(requirements, scenario, None).map(|p| p.2.len())
+    plan_with(requirements, scenario, None).map(|p| p.evals.len())
 }
