@@ -112,7 +112,8 @@ fn point_dict<'py>(py: Python<'py>, f: &sim_worst::Found, i: usize) -> PyResult<
 /// then Nelder-Mead from it and from `starts` random points (docs/requirements.md).
 /// `metric`: a margin (gm, pm, dm, ...; `at` its break point) or a run metric (iae,
 /// offset, ...); `alpha`: the command level (a margin's operating point, default 0; a
-/// run's step, default the scenario's reference); `vary`: more keys of the box,
+/// run's step, default the scenario's reference), or `alpha_range=(lo, hi)` (deg) to
+/// search the command level as a dimension of the box (key "alpha"); `vary`: more keys of the box,
 /// "KEY=LO:HI" strings; `evaluations` and `time` (s) bound the search. Returns {"metric",
 /// "unit", "worst", "worst_corner" (each {"x": {key: value}, "value", "note", "phase"};
 /// value inf for an unbounded margin, None when it cannot be evaluated), "evaluations",
@@ -121,9 +122,9 @@ fn point_dict<'py>(py: Python<'py>, f: &sim_worst::Found, i: usize) -> PyResult<
 /// the search: with `out`, the best point so far is written first, then KeyboardInterrupt
 /// is raised. The GIL is released.
 #[pyfunction]
-#[pyo3(signature = (scenario, controller = "pfc-ndo", metric = "dm", at = None, alpha = None, vary = None, seed = 1, starts = 3, evaluations = 800, time = None, line_points = 41, threads = None, out = None, force = false))]
+#[pyo3(signature = (scenario, controller = "pfc-ndo", metric = "dm", at = None, alpha = None, vary = None, seed = 1, starts = 3, evaluations = 800, time = None, line_points = 41, threads = None, out = None, force = false, alpha_range = None))]
 #[pyo3(
-    text_signature = "(scenario, controller='pfc-ndo', metric='dm', at=None, alpha=None, vary=None, seed=1, starts=3, evaluations=800, time=None, line_points=41, threads=None, out=None, force=False)"
+    text_signature = "(scenario, controller='pfc-ndo', metric='dm', at=None, alpha=None, vary=None, seed=1, starts=3, evaluations=800, time=None, line_points=41, threads=None, out=None, force=False, alpha_range=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn worst_case<'py>(
@@ -142,6 +143,7 @@ pub(crate) fn worst_case<'py>(
     threads: Option<usize>,
     out: Option<PathBuf>,
     force: bool,
+    alpha_range: Option<(f64, f64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     guard(|| {
         let kind = controller_kind(controller)?;
@@ -158,6 +160,7 @@ pub(crate) fn worst_case<'py>(
             controller: kind,
             metric,
             alpha,
+            alpha_range: alpha_range.map(|(lo, hi)| [lo, hi]),
             vary,
             seed,
             starts,

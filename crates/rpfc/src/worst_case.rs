@@ -32,9 +32,10 @@ pub(crate) struct WorstCaseArgs {
     #[arg(long = "at")]
     pub(crate) at: Option<String>,
     /// The command level (deg): a margin's operating point (default 0), a run's step
-    /// (default: the scenario's reference).
-    #[arg(long, allow_hyphen_values = true)]
-    pub(crate) alpha: Option<f64>,
+    /// (default: the scenario's reference); or LO:HI, the command level searched as a
+    /// dimension of the box (key `alpha`).
+    #[arg(long, allow_hyphen_values = true, value_name = "A|LO:HI")]
+    pub(crate) alpha: Option<String>,
     /// Another key of the box, KEY=LO:HI (repeatable; one of the eight paper parameters
     /// replaces its range).
     #[arg(long, value_name = "KEY=LO:HI", value_parser = |s: &str| s.parse::<Vary>())]
@@ -68,11 +69,14 @@ pub(crate) struct WorstCaseArgs {
 pub(crate) fn cmd_worst_case(args: WorstCaseArgs) -> Result<ExitCode> {
     let scenario = Scenario::load(&args.scenario)?;
     let metric = rpfc_sim::requirements::file::metric(&args.metric, args.at.as_deref(), &|k| format!("--{k}"))?;
+    let (alpha, alpha_range) =
+        args.alpha.as_deref().map(worst_case::parse_alpha).transpose().map_err(anyhow::Error::msg)?.unwrap_or_default();
     let search = Search {
         scenario,
         controller: args.controller.0,
         metric,
-        alpha: args.alpha,
+        alpha,
+        alpha_range,
         vary: args.vary,
         seed: args.seed,
         starts: args.starts,

@@ -179,6 +179,44 @@ fn the_worst_delay_margin_is_reanalysed_from_worst_toml() {
     assert_eq!(json(&m.join("margins.json"))["delay_margin"]["s"].as_f64().unwrap(), worst);
 }
 
+/// `--alpha LO:HI`: the command level is a dimension of the box (the last column of
+/// history.csv, key `alpha`); the worst point's level and plant re-analysed from
+/// worst.toml give its value, and it is no better than the worst corner (whose corners
+/// include both ends of the level's range).
+#[test]
+fn the_command_level_is_a_dimension_of_the_search() {
+    let dir = temp_dir("alpha");
+    let wc = dir.join("wc");
+    let args = ["worst-case", "-s", "fig2", "-c", "pfc-ndo", "--metric", "pm", "--alpha", "0:10"];
+    let o = run(&[&args[..], &["--evaluations", "640", "--starts", "1", "--line-points", "3"]].concat(), &wc);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(wc.join("history.csv")).unwrap();
+    assert!(text.lines().next().unwrap().ends_with(",disturbance.d3,alpha"), "{}", text.lines().next().unwrap());
+    let h = history(&wc);
+    assert!(h.iter().all(|p| p.2.len() == 9 && (0.0..=10.0).contains(&p.2[8])));
+    let corners: Vec<&(String, f64, Vec<f64>)> = h.iter().filter(|p| p.0 == "corner").collect();
+    assert_eq!(corners.len(), 512);
+    assert!(corners.iter().any(|p| p.2[8] == 0.0) && corners.iter().any(|p| p.2[8] == 10.0));
+    let worst = h.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    let corner = corners.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    assert!(worst.1 <= corner);
+    // the level re-analysed is the command worst.toml names: the worst's, to 1e-9 deg
+    let toml = std::fs::read_to_string(wc.join("worst.toml")).unwrap();
+    let line = toml.lines().nth(1).unwrap();
+    let level = line.split("--alpha ").nth(1).and_then(|r| r.split(' ').next()).unwrap().to_string();
+    assert!((level.parse::<f64>().unwrap() - worst.2[8]).abs() <= 1e-9, "{line} vs {}", worst.2[8]);
+    let m = dir.join("m");
+    let o = rpfc()
+        .args(["margins", "-c", "pfc-ndo", "--alpha", &level, "-s"])
+        .arg(wc.join("worst.toml"))
+        .arg("--out")
+        .arg(&m)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(json(&m.join("margins.json"))["phase_margin"]["deg"].as_f64().unwrap(), worst.1);
+}
+
 #[test]
 fn bad_input_exits_2_and_writes_nothing() {
     let dir = temp_dir("bad");
@@ -188,6 +226,8 @@ fn bad_input_exits_2_and_writes_nothing() {
         (vec!["--metric", "dm", "--vary", "no.such=0:1"], "--vary"),
         (vec!["--metric", "dm", "--evaluations", "0"], "--evaluations = 0: expected 1 to 1000000"),
         (vec!["--metric", "dm", "--time", "-1"], "--time = -1: expected"),
+        (vec!["--metric", "dm", "--alpha", "10:2"], "--alpha = 10:2: expected a number A or a range LO:HI (deg)"),
+        (vec!["--metric", "dm", "--alpha", "0:95"], "--alpha = 0:95: expected"),
     ] {
         let out = dir.join("x");
         let mut all = vec!["worst-case", "-s", "fig2", "-c", "pfc-ndo"];

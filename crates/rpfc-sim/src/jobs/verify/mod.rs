@@ -369,6 +369,7 @@ fn resolve_worst(
         controller: kind,
         metric: r.metric,
         alpha: c.alpha,
+        alpha_range: None,
         vary: vec![],
         seed: r.conditions.sample_seed,
         starts: 3,

@@ -56,7 +56,7 @@ pub fn command(f: &Found, file: &str) -> String {
     match &f.search.metric {
         Metric::Margin { at, .. } => format!(
             "rpfc margins -s {file} -c {kind} --alpha {} --loop {}",
-            fmt_number(f.search.alpha.unwrap_or(0.0)),
+            fmt_number(f.search.case(&f.dims, &f.history[f.worst].x).alpha.unwrap_or(0.0)),
             at.name()
         ),
         Metric::Run { .. } => format!("rpfc run -s {file} -c {kind}"),

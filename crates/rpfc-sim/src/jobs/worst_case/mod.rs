@@ -6,7 +6,8 @@
 //! # The box
 //! The scenario's eight uncertainty and disturbance bounds `b = |[Δf1, Δb1, Δf2, Δb2, Δτ,
 //! Δd1, Δd2, Δd3]|` (each parameter in `[-b_j, b_j]`) and every `--vary KEY=LO:HI` (in
-//! `[LO, HI]`; one of the eight replaces that parameter's range), in normalized
+//! `[LO, HI]`; one of the eight replaces that parameter's range), and, with `--alpha
+//! LO:HI` ([`Search::alpha_range`]), the command level, in normalized
 //! coordinates `z` in `[-1, 1]^n` (`z = -1`: the low end). Dimensions of zero width are
 //! not searched.
 //!
@@ -53,6 +54,36 @@ use crate::jobs::case::{self, Case, Plant};
 use crate::requirements::{MarginMetric, Metric, Value};
 use crate::scenario::Scenario;
 
+/// The key of the command-level dimension (`--alpha LO:HI`) in `history.csv` and
+/// `summary.md`.
+pub const ALPHA_KEY: &str = "alpha";
+
+/// `--alpha`: one command level `A` or a range `LO:HI` (deg, within ±90, `LO <= HI`),
+/// the level then searched as a dimension of the box.
+///
+/// ```
+/// use rpfc_sim::jobs::worst_case::parse_alpha;
+/// assert_eq!(parse_alpha("5"), Ok((Some(5.0), None)));
+/// assert_eq!(parse_alpha("-2:10"), Ok((None, Some([-2.0, 10.0]))));
+/// assert!(parse_alpha("10:2").unwrap_err().starts_with("--alpha = 10:2: expected"));
+/// ```
+pub fn parse_alpha(text: &str) -> Result<(Option<f64>, Option<[f64; 2]>), String> {
+    let max = crate::analysis::files::MAX_ALPHA;
+    let bad =
+        || format!("--alpha = {text}: expected a number A or a range LO:HI (deg) with -{max} <= LO <= HI <= {max}");
+    let num = |s: &str| s.trim().parse::<f64>().ok().filter(|v| v.is_finite() && v.abs() <= max).ok_or_else(bad);
+    match text.split_once(':') {
+        None => Ok((Some(num(text)? + 0.0), None)),
+        Some((lo, hi)) => {
+            let (lo, hi) = (num(lo)? + 0.0, num(hi)? + 0.0);
+            if lo > hi {
+                return Err(bad());
+            }
+            Ok((None, Some([lo, hi])))
+        }
+    }
+}
+
 /// The most corners evaluated (the box's dimensions of nonzero width: at most 12).
 pub const MAX_CORNERS: usize = 4096;
 
@@ -68,6 +99,9 @@ pub struct Search {
     /// The command level (deg): a margin's operating point (default 0), a run's step
     /// (`None`: the scenario's reference).
     pub alpha: Option<f64>,
+    /// The command level as a dimension of the box instead (`[LO, HI]` deg, the last
+    /// dimension, key [`ALPHA_KEY`]); excludes [`Search::alpha`].
+    pub alpha_range: Option<[f64; 2]>,
     /// More keys of the box (`--vary`).
     pub vary: Vec<Vary>,
     /// Seed of the random starts.
@@ -165,6 +199,9 @@ impl Search {
                 None => dims.push(Dim { key: v.key.clone(), lo: v.lo, hi: v.hi }),
             }
         }
+        if let Some([lo, hi]) = self.alpha_range {
+            dims.push(Dim { key: ALPHA_KEY.into(), lo, hi });
+        }
         Ok(dims)
     }
 
@@ -197,6 +234,29 @@ impl Search {
                 return Err(invalid("--alpha", a, "a number within ±90 deg"));
             }
         }
+        if let Some([lo, hi]) = self.alpha_range {
+            let ok = |v: f64| v.is_finite() && v.abs() <= crate::analysis::files::MAX_ALPHA;
+            if !(ok(lo) && ok(hi) && lo <= hi) || self.alpha.is_some() {
+                return Err(invalid(
+                    "--alpha",
+                    format!("{}:{}", crate::requirements::fmt_number(lo), crate::requirements::fmt_number(hi)),
+                    "one level A, or one range LO:HI with -90 <= LO <= HI <= 90 deg",
+                ));
+            }
+            if let Metric::Run { .. } = self.metric {
+                if self.scenario.duration < case::MIN_LEVEL_DURATION {
+                    return Err(invalid(
+                        "--alpha",
+                        format!("{}:{}", crate::requirements::fmt_number(lo), crate::requirements::fmt_number(hi)),
+                        &format!(
+                            "a scenario of at least {} s to fly a command level in (this one lasts {} s)",
+                            case::MIN_LEVEL_DURATION,
+                            self.scenario.duration
+                        ),
+                    ));
+                }
+            }
+        }
         Ok(())
     }
 
@@ -204,16 +264,20 @@ impl Search {
     pub fn case(&self, dims: &[Dim], x: &[f64]) -> Case {
         let mut p = [0.0; 8];
         let mut variant = Vec::new();
+        let mut level = self.alpha;
         for (k, (d, v)) in dims.iter().zip(x).enumerate() {
             if k < 8 {
                 p[k] = *v;
+            } else if self.alpha_range.is_some() && k + 1 == dims.len() {
+                // the command level, rounded to 1e-9 deg as every alpha of a case label
+                level = Some((*v * 1e9).round() / 1e9 + 0.0);
             } else {
                 variant.push((Vary { key: d.key.clone(), lo: d.lo, hi: d.hi, step: None }, *v));
             }
         }
         let alpha = match self.metric {
-            Metric::Margin { .. } => Some(self.alpha.unwrap_or(0.0)),
-            Metric::Run { .. } => self.alpha,
+            Metric::Margin { .. } => Some(level.unwrap_or(0.0)),
+            Metric::Run { .. } => level,
         };
         Case { alpha, flight: None, plant: Plant::Point(p), variant, seed: None }
     }
