@@ -191,6 +191,7 @@ fn corners_match_the_margins_sweep() {
 /// thresholds written as a requirements file give the same verdict on the same cases
 /// (exit code, and which cases fail).
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn margins_shorthands_and_the_equivalent_file_agree() {
     let dir = temp_dir("shorthand");
     let m = dir.join("m");
@@ -492,6 +493,7 @@ fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
 /// searched points the shards record); shards that do not tile are refused, exit 2,
 /// nothing written.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn shards_merge_into_the_one_machine_files() {
     let dir = temp_dir("shards");
     let reqs = "[conditions]\nplants = [\"nominal\", \"corners\"]\nalpha = [0.0, 5.0]\n\n[[requirement]]\nname = \"pm\"\nmetric = \"pm\"\nbound = \">= 40 deg\"\n\n[[requirement]]\nname = \"dm-q\"\nmetric = \"dm\"\nat = \"q-sensor\"\nbound = \">= 10 ms\"\nover = \"min\"\n\n[[requirement]]\nname = \"offset\"\nmetric = \"offset\"\nbound = \"< 0.1 deg\"\nconditions = { plants = [\"nominal\", \"worst-case\"], alpha = [5.0], search_evaluations = 12 }\n";

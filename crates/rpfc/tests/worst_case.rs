@@ -184,6 +184,7 @@ fn the_worst_delay_margin_is_reanalysed_from_worst_toml() {
 /// worst.toml give its value, and it is no better than the worst corner (whose corners
 /// include both ends of the level's range).
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn the_command_level_is_a_dimension_of_the_search() {
     let dir = temp_dir("alpha");
     let wc = dir.join("wc");
