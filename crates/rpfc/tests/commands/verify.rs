@@ -188,6 +188,56 @@ fn corners_match_the_margins_sweep() {
     }
 }
 
+/// `margins --require-gm/-pm/-dm` are shorthands of the requirement type: the same
+/// thresholds written as a requirements file give the same verdict on the same cases
+/// (exit code, and which cases fail).
+#[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
+fn margins_shorthands_and_the_equivalent_file_agree() {
+    let dir = temp_dir("shorthand");
+    let m = dir.join("m");
+    let st = rpfc()
+        .args(["margins", "-s", "fig2", "-c", "pfc-ndo", "--corners", "--alpha", "0:10:10"])
+        .args(["--require-gm", "9.5", "--require-pm", "40", "--require-dm", "0.011", "--out"])
+        .arg(&m)
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(1), "{}", String::from_utf8_lossy(&st.stderr));
+    let summary = std::fs::read_to_string(m.join("summary.md")).unwrap();
+    let failing: usize = summary
+        .lines()
+        .find_map(|l| l.strip_prefix("| pfc-ndo | FAIL | "))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{summary}"));
+    // the thresholds split the 514 cases (else the comparison would prove little)
+    assert!(failing > 10 && failing < 504, "{failing}");
+    let reqs = "[conditions]\nplants = [\"corners\"]\nalpha = [0.0, 10.0]\n\n[[requirement]]\nname = \"gm-lower\"\nmetric = \"gm_lower\"\nbound = \">= 9.5 dB\"\n\n[[requirement]]\nname = \"gm-upper\"\nmetric = \"gm_upper\"\nbound = \">= 9.5 dB\"\n\n[[requirement]]\nname = \"pm\"\nmetric = \"pm\"\nbound = \">= 40 deg\"\n\n[[requirement]]\nname = \"dm\"\nmetric = \"dm\"\nbound = \">= 11 ms\"\n";
+    let (o, out) = verify(&dir, reqs, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = matrix(&out);
+    assert_eq!(rows.len(), 4 * 514);
+    let mut failed: Vec<&str> = rows.iter().filter(|r| r[6] == "FAIL").map(|r| r[3].as_str()).collect();
+    failed.sort_unstable();
+    failed.dedup();
+    assert_eq!(failed.len(), failing);
+    // and case by case: each failing case of the sweep (margins.csv) is a failing condition
+    let sweep = std::fs::read_to_string(m.join("margins.csv")).unwrap();
+    let by_margins: Vec<String> = sweep
+        .lines()
+        .skip(1)
+        .filter_map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            let v = |k: usize| f[k].parse::<f64>().unwrap();
+            let fails = -v(5) < 9.5 || v(6) < 9.5 || v(7) < 40.0 || v(8) < 0.011;
+            fails.then(|| format!("alpha={} plant={}", f[1], f[2]))
+        })
+        .collect();
+    let mut by_margins: Vec<&str> = by_margins.iter().map(String::as_str).collect();
+    by_margins.sort_unstable();
+    assert_eq!(failed, by_margins);
+}
+
 #[test]
 fn output_is_byte_identical_whatever_the_threads() {
     let dir = temp_dir("determinism");
@@ -420,4 +470,68 @@ fn sigint_leaves_the_earlier_output_whole() {
     assert_eq!(std::fs::read(dir.join("ver/matrix.csv")).unwrap(), before, "the earlier output is whole");
     assert!(temporaries(&dir).is_empty() && temporaries(&dir.join("ver")).is_empty(), "no temporary left");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every file of `dir` but the marker (which records the command), by relative path.
+fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+            if p.is_dir() {
+                stack.push(p);
+            } else if rel != ".rpfc-output" {
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+/// `--shard K/N` + `rpfc verify merge` == one machine, byte for byte, whatever the split
+/// (margins over corners, a statistic, a run metric over a worst-case condition, whose
+/// searched points the shards record); shards that do not tile are refused, exit 2,
+/// nothing written.
+#[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
+fn shards_merge_into_the_one_machine_files() {
+    let dir = temp_dir("shards");
+    let reqs = "[conditions]\nplants = [\"nominal\", \"corners\"]\nalpha = [0.0, 5.0]\n\n[[requirement]]\nname = \"pm\"\nmetric = \"pm\"\nbound = \">= 40 deg\"\n\n[[requirement]]\nname = \"dm-q\"\nmetric = \"dm\"\nat = \"q-sensor\"\nbound = \">= 10 ms\"\nover = \"min\"\n\n[[requirement]]\nname = \"offset\"\nmetric = \"offset\"\nbound = \"< 0.1 deg\"\nconditions = { plants = [\"nominal\", \"worst-case\"], alpha = [5.0], search_evaluations = 12 }\n";
+    let (o, one) = verify(&dir, reqs, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let file = dir.join("reqs.toml");
+    let expected = tree(&one);
+    assert!(expected.keys().any(|k| k.starts_with("cases/")) && expected.contains_key("requirements.json"));
+    for n in [2usize, 3] {
+        let mut shards = vec![];
+        for k in 0..n {
+            let s = dir.join(format!("s{n}-{k}"));
+            let st = rpfc()
+                .arg("verify")
+                .arg(&file)
+                .args(["-s", "fig2", "-c", "pfc-ndo", "--threads", if k == 0 { "1" } else { "2" }])
+                .args(["--shard", &format!("{k}/{n}"), "--out"])
+                .arg(&s)
+                .output()
+                .unwrap();
+            assert_eq!(st.status.code(), Some(0), "{}", String::from_utf8_lossy(&st.stderr));
+            shards.push(s);
+        }
+        let merged = dir.join(format!("merged{n}"));
+        // in any order
+        shards.reverse();
+        let st = rpfc().args(["verify", "merge"]).args(&shards).arg("--out").arg(&merged).output().unwrap();
+        assert_eq!(st.status.code(), Some(1), "{}", String::from_utf8_lossy(&st.stderr));
+        assert!(tree(&merged) == expected, "split {n}: the merged files differ from one machine's");
+        if n == 3 {
+            let bad = dir.join("bad");
+            let st = rpfc().args(["verify", "merge"]).args(&shards[..2]).arg("--out").arg(&bad).output().unwrap();
+            let err = String::from_utf8_lossy(&st.stderr);
+            assert_eq!(st.status.code(), Some(2), "{err}");
+            assert!(err.contains("expected each of the 3 shards 0..2 once") && err.lines().count() == 1, "{err}");
+            assert!(!bad.exists());
+        }
+    }
 }
