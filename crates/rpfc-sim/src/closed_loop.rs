@@ -23,7 +23,6 @@
 //! ([`Termination::Diverged`]); the trace then holds the rows before that instant, all
 //! finite.
 
-type Vector4 = rpfc_core::nalgebra::Vector4<f64>;
 use rpfc_core::{Controller, Measurement, Telemetry, Vector3};
 
 use crate::reference::Frozen;
@@ -341,8 +340,8 @@ pub fn simulate_from(
     let mut input = PlantInput::new(scenario, start.u_before);
     // the realism tables, if the scenario has any (none: the paper's loop, unchanged)
     let mut hw = scenario.hardware(plant, noise);
-    // the second-order servo's velocity state (deg/s), from rest
-    let mut servo_rate = 0.0;
+    // the truth servo's own states [r, v] (crate::hardware::servo), from rest at the fin
+    let mut servo_state = crate::hardware::servo::SecondOrder::at_rest(x[2]);
     let mut termination = Termination::Completed;
     // d_eff(x(t_k), u(k-1)), from the derivative the last sub-step's plant gives at x(t_k)
     let mut d_end = plant.lumped_disturbance(&x, start.u_before);
@@ -391,10 +390,7 @@ pub fn simulate_from(
         let servo2 = hw.as_ref().and_then(|hw| hw.servo);
         let xdot = match &servo2 {
             None => held.derivative(&x),
-            Some(s) => {
-                let d = s.derivative(&held, u0, &Vector4::new(x[0], x[1], x[2], servo_rate));
-                Vector3::new(d.x, d.y, d.z)
-            }
+            Some(s) => s.plant_rates(&held, u0, &x, &servo_state),
         };
         let d = plant.lumped_disturbance_from(&x, &xdot, u);
         let sample = Sample {
@@ -440,11 +436,7 @@ pub fn simulate_from(
                 let (first, then) = (held_of(u_first), held_of(u_after));
                 let mut piece = |held: &crate::plant::HeldPlant, u: f64, x: &Vector3, len: f64| match &servo2 {
                     None => held.rk4_step(x, len),
-                    Some(s) => {
-                        let y = s.rk4_step(held, u, &Vector4::new(x[0], x[1], x[2], servo_rate), len);
-                        servo_rate = y.w;
-                        Vector3::new(y.x, y.y, y.z)
-                    }
+                    Some(s) => s.step(held, u, x, &mut servo_state, len),
                 };
                 let mid = piece(&first, u_first, &x, r);
                 let end = piece(&then, u_after, &mid, h - r);
@@ -471,11 +463,7 @@ pub fn simulate_from(
                         match &servo2 {
                             None if j == 0 => held_j.rk4_step_from(&x, &xdot, h),
                             None => held_j.rk4_step(&x, h),
-                            Some(s) => {
-                                let y = s.rk4_step(&held_j, uj, &Vector4::new(x[0], x[1], x[2], servo_rate), h);
-                                servo_rate = y.w;
-                                Vector3::new(y.x, y.y, y.z)
-                            }
+                            Some(s) => s.step(&held_j, uj, &x, &mut servo_state, h),
                         }
                     }
                 }
@@ -493,10 +481,7 @@ pub fn simulate_from(
         let (held_end, u_end) = last;
         let xdot_end = match &servo2 {
             None => held_end.derivative(&x),
-            Some(s) => {
-                let d = s.derivative(&held_end, u_end, &Vector4::new(x[0], x[1], x[2], servo_rate));
-                Vector3::new(d.x, d.y, d.z)
-            }
+            Some(s) => s.plant_rates(&held_end, u_end, &x, &servo_state),
         };
         d_end = plant.lumped_disturbance_from(&x, &xdot_end, u);
     }

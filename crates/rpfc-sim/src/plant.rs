@@ -66,12 +66,13 @@ pub struct ServoLimits {
     /// Default: the paper's first-order lag.
     #[serde(skip_serializing_if = "ServoModel::is_first_order")]
     pub model: ServoModel,
-    /// Natural frequency of the second-order servo (rad/s), in (0, 1e4] with
-    /// `natural_frequency * integration_step <= 0.5`; only with `model = "second-order"`.
+    /// Natural frequency of the second-order servo or mode (rad/s), in (0, 1e4] with
+    /// `natural_frequency * integration_step <= 0.5`; only with `model = "second-order"` or
+    /// `"lag+second-order"`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub natural_frequency: Option<f64>,
-    /// Damping ratio of the second-order servo (-), in (0, 10]; only with
-    /// `model = "second-order"`.
+    /// Damping ratio of the second-order servo or mode (-), in (0, 10]; only with
+    /// `model = "second-order"` or `"lag+second-order"`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub damping: Option<f64>,
 }
@@ -97,8 +98,14 @@ pub enum ServoModel {
     #[default]
     FirstOrder,
     /// `delta'' = wn^2 (u - delta) - 2 zeta wn delta'`, with `wn` and `zeta` of
-    /// `[servo] natural_frequency` and `damping` (see [`crate::hardware::servo`]).
+    /// `[servo] natural_frequency` and `damping` (see [`crate::hardware::servo`]), in
+    /// place of the lag: 150 rad/s is a servo 15 times faster than the design model.
     SecondOrder,
+    /// The design model's first-order lag in series with an unmodelled second-order mode
+    /// of `[servo] natural_frequency` and `damping` (`"lag+second-order"`, see
+    /// [`crate::hardware::servo`]).
+    #[serde(rename = "lag+second-order")]
+    LagSecondOrder,
 }
 
 impl ServoModel {
@@ -323,6 +330,14 @@ impl HeldPlant {
     #[inline(always)]
     pub fn servo_disturbance(&self, u: f64) -> f64 {
         self.servo_drive - u * self.inv_tau
+    }
+
+    /// The first-order lag's rate at its output `v` (deg/s): `(u - v) / tau' + Δd3` plus any
+    /// exogenous part, unlimited (the lag of `"lag+second-order"`,
+    /// [`crate::hardware::servo`]).
+    #[inline(always)]
+    pub fn lag_rate(&self, v: f64) -> f64 {
+        self.servo_drive - v * self.inv_tau
     }
 
     /// The hard limits `(position, rate)` (deg, deg/s).

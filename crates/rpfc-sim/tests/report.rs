@@ -144,5 +144,65 @@ fn robustness_section_shows_the_latency_and_preview_weaknesses() {
     assert!(
         csv.starts_with("condition,controller,iae,max_abs_offset,u_total_variation,max_abs_u,diverged,diverged_at\n")
     );
-    assert_eq!(csv.lines().count(), 1 + 4 * (7 + 31));
+    assert_eq!(csv.lines().count(), 1 + 4 * (8 + 31));
+    // the servo conditions: the linear margins beside the nonlinear runs. The second-order
+    // servo in place of the lag (15 times faster than the design model) is linearly
+    // unstable with every controller and each run is a limit cycle; with the lag kept and
+    // the 150 rad/s mode in series, a linearly stable loop flies without one
+    let metrics = |cond: &str, k: ControllerKind| {
+        &r.rows.iter().find(|row| row.condition == cond && row.kind == k).unwrap().metrics
+    };
+    assert_eq!(r.servo_margins.len(), 8);
+    for row in &r.servo_margins {
+        let m = metrics(row.plant, row.kind);
+        let lc = m.limit_cycle_summary().map(|c| (c.frequency, c.amplitude));
+        eprintln!(
+            "{} {}: stable {:?}, PM {:?}, DM {:?}, limit cycle {lc:?}",
+            row.plant, row.kind, row.margins.stable, row.margins.phase_margin.deg, row.margins.delay_margin.s
+        );
+        match row.plant {
+            "servo-2nd-order" => {
+                assert_eq!(row.margins.stable, Some(false), "{}", row.kind);
+                assert!(m.limit_cycle, "{}: no limit cycle", row.kind);
+            }
+            // the linear verdict is the nonlinear one, both ways (PFC + NDO, 9.5 ms of delay
+            // margin, loses its stability to the mode's ~9 ms of low-frequency lag)
+            "servo-lag-mode" => {
+                let stable = row.margins.stable == Some(true);
+                assert_eq!(stable, !m.limit_cycle && !m.diverged, "{}: linear stable {stable}, run {lc:?}", row.kind);
+            }
+            other => panic!("{other}"),
+        }
+    }
+    let text = r.findings().iter().map(|f| f.text.clone()).collect::<Vec<_>>().join("\n");
+    assert!(text.contains("That was wrong") && text.contains("4 of the 4 loops are linearly unstable"), "{text}");
+    assert!(r.html().contains("&#x2717; UNSTABLE"));
+}
+
+/// The sensor-latency section: one period of delay on one measurement, fig2 at alpha =
+/// 5, the linear delay margin at the plant input (as docs/margins.md's table, which
+/// tests/docs.rs checks against `rpfc margins`) and the nonlinear bisection beside it.
+#[test]
+fn latency_section_has_the_linear_and_the_nonlinear_margins() {
+    use rpfc_sim::controllers::ControllerKind;
+    let cells = reproduce::latency::run().unwrap();
+    assert_eq!(cells.len(), 16);
+    for c in &cells {
+        let nl = c.nonlinear.as_ref().and_then(|b| b.nonlinear);
+        eprintln!("{:?} {}: {} (bracket {:?})", c.delayed, c.kind, c.text(), c.nonlinear.as_ref().map(|b| b.bracket));
+        // the nonlinear loop confirms the linear margin: the exact linear value lies in
+        // the bisection's 0.1 ms bracket [last stable, first unstable], give or take
+        // one resolution (the stability test errs low near the margin, verify.rs)
+        let b = c.nonlinear.as_ref().unwrap();
+        assert!(nl.is_some(), "{:?} {}: no nonlinear margin: {:?}", c.delayed, c.kind, b.note);
+        let (l, [lo, hi]) = (c.linear_s.unwrap(), b.bracket.map(Option::unwrap));
+        assert!(lo - 1e-4 <= l && l <= hi + 1e-4, "{:?} {}: linear {l}, bracket [{lo}, {hi}]", c.delayed, c.kind);
+    }
+    let ndo = |d: &str| cells.iter().find(|c| c.delayed == Some(d) && c.kind == ControllerKind::PfcNdo).unwrap();
+    assert!((ndo("delta").linear_s.unwrap() - 0.82e-3).abs() < 1e-5);
+    assert!((ndo("q").linear_s.unwrap() - 2.17e-3).abs() < 1e-5);
+    assert!(ndo("delta").fails() && ndo("q").fails());
+    let md = reproduce::latency::markdown(&cells);
+    assert!(md.contains("| delta, one period | ") && md.contains("✗ 0.82 / "), "{md}");
+    assert!(reproduce::latency::html(&cells).contains("class=\"failcell\""));
 }

@@ -533,7 +533,15 @@ fn condition(t: &Path, label: &str) -> String {
         "the paper's loop (fig2)" => return "fig2".into(),
         "5 ms latency" => ("latency-5ms", vec![], "\n[loop]\ninput_delay = 0.005\n"),
         "10 ms latency" => ("latency-10ms", vec![], "\n[loop]\ninput_delay = 0.010\n"),
-        "second-order servo, 150 rad/s, 0.7" => (
+        "0.1 s lag + 150 rad/s, 0.7 mode" => (
+            "servo-lag-mode",
+            vec![(
+                "command_limit = 20.0",
+                "command_limit = 20.0\nmodel = \"lag+second-order\"\nnatural_frequency = 150.0\ndamping = 0.7",
+            )],
+            "",
+        ),
+        "second-order servo in place of the lag, 150 rad/s, 0.7 (linearly unstable)" => (
             "servo",
             vec![(
                 "command_limit = 20.0",
@@ -559,7 +567,7 @@ fn robustness_and_latency_are_the_commands() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
     let doc = read("docs/results.md");
-    let tab = table_of(&doc, &["condition", "PFC", "PFC + NDO"], 7);
+    let tab = table_of(&doc, &["condition", "PFC", "PFC + NDO"], 8);
     let mut by = BTreeMap::new();
     for (i, row) in tab.rows.iter().enumerate() {
         let m = compare(t, &format!("cond-{i}"), &condition(t, &row[0]), &[]);
@@ -602,12 +610,39 @@ fn robustness_and_latency_are_the_commands() {
     says(&text, "before IOL + ESO (", first("iol-eso").unwrap());
     says(&text, "ms), PFC (", first("pfc").unwrap());
     says(&text, "ms) and SDRE (", first("sdre").unwrap());
-    let servo = "second-order servo, 150 rad/s, 0.7";
-    let ratios: Vec<f64> = KINDS.iter().map(|k| tv(servo, k) / tv("the paper's loop (fig2)", k)).collect();
-    let n = after(&text, "multiplies every controller's command activity by ", 2);
-    check("finding 7 smallest ratio", Some(n[0]), Some(ratios.iter().copied().fold(f64::INFINITY, f64::min)));
-    check("finding 7 largest ratio", Some(n[1]), Some(ratios.iter().copied().fold(0.0, f64::max)));
-    says(&text, "(PFC + NDO: total variation ", tv(servo, "pfc-ndo"));
+    // finding 7 (corrected): the servo in place of the lag is linearly unstable with
+    // every controller and each run a limit cycle; the lag + mode loses only PFC + NDO
+    let servo = "second-order servo in place of the lag, 150 rad/s, 0.7 (linearly unstable)";
+    let lag = "0.1 s lag + 150 rad/s, 0.7 mode";
+    let printed = |cond: &str, k: &str| rpfc(&["margins", "-s", &condition(t, cond), "-c", k, "--alpha", "5"]);
+    let pm = |out: &str| printed_margin(out, "PM (deg)").map(|n| n.value);
+    let dm = |out: &str| printed_margin(out, "DM (ms)").map(|n| n.value);
+    let n = after(&text, "phase margin PFC ", 4);
+    let lc = |cond: &str, k: &str| by[cond][k]["limit_cycle_frequency"].as_f64();
+    let m = after(&text, "rate-limited limit cycles of the fin at ", 4);
+    for (i, k) in KINDS.iter().enumerate() {
+        let out = printed(servo, k);
+        assert!(out.contains("closed loop: UNSTABLE"), "{k}: {out}");
+        check(&format!("finding 7 PM {k}"), Some(n[i]), pm(&out));
+        check(&format!("finding 7 limit cycle {k}"), Some(m[i]), lc(servo, k));
+    }
+    let nd = after(&text, "PFC, SDRE and IOL + ESO stay stable (phase margin ", 6);
+    let (n, d) = (&nd[..3], &nd[3..]);
+    for (i, k) in ["pfc", "sdre", "iol-eso"].into_iter().enumerate() {
+        let out = printed(lag, k);
+        assert!(out.contains("closed loop: stable") && by[lag][k]["limit_cycle"] == false, "{k}: {out}");
+        check(&format!("finding 7 lag PM {k}"), Some(n[i]), pm(&out));
+        check(&format!("finding 7 lag DM {k}"), Some(d[i]), dm(&out));
+    }
+    let out = printed(lag, "pfc-ndo");
+    assert!(out.contains("closed loop: UNSTABLE"), "{out}");
+    says(&text, "**PFC + NDO is linearly unstable** (phase margin ", pm(&out).unwrap());
+    says(&text, "and its run is a ", lc(lag, "pfc-ndo").unwrap());
+    let n = after(&text, "limit cycle of the fin (total variation of u ", 2);
+    check("finding 7 lag TV", Some(n[0]), Some(tv(lag, "pfc-ndo")));
+    check("finding 7 paper TV", Some(n[1]), Some(tv("the paper's loop (fig2)", "pfc-ndo")));
+    let plain = rpfc(&["margins", "-s", "fig2", "-c", "pfc-ndo", "--alpha", "5"]);
+    says(&text, "about PFC + NDO's whole delay margin (", dm(&plain).unwrap());
     let dryden = "Dryden, sigma 3 m/s, L 533.4 m";
     let iae = |cond: &str, k: &str| by[cond][k]["iae"].as_f64().unwrap();
     let n = after(&text, "costs IOL + ESO its tracking (IAE ", 4);
@@ -895,8 +930,19 @@ fn the_sensor_latency_table_is_the_command() {
         let ch = r[0].as_str();
         let file = scenario_file(t, "fig2", &format!("fig2-{ch}-delay"), &[], &format!("\n[sensor.{ch}]\ndelay = 1\n"));
         for (c, label) in tab.header.iter().enumerate().skip(1) {
-            let out = rpfc(&["margins", "-s", &file, "-c", kind_of(label), "--alpha", "5"]);
+            // exit 1 when a 0.8x / 1.25x check disagrees (PFC's upper gain margin at the
+            // Nyquist frequency with alpha late: the rate limit bounds that oscillation)
+            let o = Command::new(env!("CARGO_BIN_EXE_rpfc"))
+                .args(["margins", "-s", &file, "-c", kind_of(label), "--alpha", "5", "--verify"])
+                .output()
+                .unwrap();
+            assert!(matches!(o.status.code(), Some(0 | 1)), "{ch} {label}: {}", String::from_utf8_lossy(&o.stderr));
+            let out = String::from_utf8_lossy(&o.stdout).into_owned();
             check(&format!("latency {ch} {label}"), cell_num(&r[c]), printed_margin(&out, "DM (ms)").map(|n| n.value));
+            // the nonlinear bisection beside it
+            let cell = numbers(&r[c]);
+            let n = after(&out, "nonlinear margins (bisected): delay linear ", 2);
+            check(&format!("latency {ch} {label} nonlinear"), cell.get(1).copied(), Some(n[1].value));
             printed.insert((ch.to_string(), kind_of(label)), out);
         }
     }

@@ -3,9 +3,10 @@
 //! hardware.
 //!
 //! # What is linearized
-//! * **Servo**: the paper's first-order lag, or the second-order truth servo of
-//!   [`crate::hardware::servo`] (its velocity state added), with the time-constant
-//!   uncertainty scaling it as in the nonlinear loop.
+//! * **Servo**: the paper's first-order lag, the second-order truth servo of
+//!   [`crate::hardware::servo`] (its velocity state added, the time-constant uncertainty
+//!   scaling it as in the nonlinear loop), or the lag in series with the second-order
+//!   mode (`"lag+second-order"`: the mode's velocity and the lag's output added).
 //! * **`[loop]`**: `input_gain` (a gain on the plant input) and `input_delay` (any
 //!   delay: the held command reaches the plant `τ` later; [`super::sampled`]).
 //! * **Sensors** (`[sensor.alpha]`, `[sensor.q]`, `[sensor.delta]`): the first-order
@@ -25,8 +26,9 @@
 //! along it: there is no one operating point).
 //!
 //! # Continuous state
-//! `x_c = [alpha, q, delta, (r: the second-order servo's velocity, deg/s), (y_alpha,
-//! y_q, y_delta: the filter outputs of the filtered channels)]`, input `w = input_gain u`
+//! `x_c = [alpha, q, delta, (r: the second-order servo's or mode's velocity, deg/s),
+//! (v: the lag's output before the mode, deg), (y_alpha, y_q, y_delta: the filter outputs
+//! of the filtered channels)]`, input `w = input_gain u`
 //! (deg). [`ContinuousModel::jacobian`] linearizes `x_c' = f(x_c, w)` by central
 //! differences ([`super::linearize::step_for`]).
 
@@ -38,8 +40,6 @@ use super::AnalysisError;
 use crate::hardware::servo::SecondOrder;
 use crate::plant::{Disturbance, Plant, ServoModel};
 use crate::scenario::Scenario;
-
-type Vector4 = rpfc_core::nalgebra::Vector4<f64>;
 
 /// The channels, in measurement order.
 pub const CHANNELS: [&str; 3] = ["alpha", "q", "delta"];
@@ -68,6 +68,14 @@ pub enum ServoDynamics {
         /// Natural frequency (rad/s), scaled by `1 / (1 + Δτ)`.
         wn: f64,
         /// Damping ratio.
+        zeta: f64,
+    },
+    /// The first-order lag (with its `Δτ`) in series with the mode `wn` (rad/s, not
+    /// scaled) and `zeta`.
+    LagSecondOrder {
+        /// The mode's natural frequency (rad/s).
+        wn: f64,
+        /// The mode's damping ratio.
         zeta: f64,
     },
 }
@@ -120,6 +128,15 @@ impl LinearHardware {
             (ServoModel::SecondOrder, Some(wn), Some(zeta)) => {
                 linearized.push(format!("second-order servo {} rad/s, damping {}", wn, zeta));
                 ServoDynamics::SecondOrder { wn: wn / (1.0 + plant.uncertainty().tau), zeta }
+            }
+            (ServoModel::LagSecondOrder, Some(wn), Some(zeta)) => {
+                linearized.push(format!(
+                    "first-order lag {} then second-order mode {} rad/s, damping {}",
+                    ms((1.0 + plant.uncertainty().tau) * plant.airframe().tau()),
+                    wn,
+                    zeta
+                ));
+                ServoDynamics::LagSecondOrder { wn, zeta }
             }
             _ => ServoDynamics::FirstOrder,
         };
@@ -221,7 +238,8 @@ impl LinearHardware {
     /// dynamics (the settling simulation converges wherever the paper's loop does).
     pub fn trim_plant(&self, plant: &Plant) -> Plant {
         match self.servo {
-            ServoDynamics::FirstOrder => *plant,
+            // the lag's equilibrium, delta = v = u + tau' d3, is the first-order model's
+            ServoDynamics::FirstOrder | ServoDynamics::LagSecondOrder { .. } => *plant,
             ServoDynamics::SecondOrder { wn, zeta } => {
                 let tau = (1.0 + plant.uncertainty().tau) * plant.airframe().tau();
                 let d = plant.disturbance();
@@ -248,6 +266,7 @@ impl ContinuousModel {
             ServoDynamics::FirstOrder => None,
             // wn already scaled: no further Δτ
             ServoDynamics::SecondOrder { wn, zeta } => Some(SecondOrder::new(wn, zeta, 0.0)),
+            ServoDynamics::LagSecondOrder { wn, zeta } => Some(SecondOrder::after_lag(wn, zeta)),
         };
         let filters = (0..3).filter(|&i| hw.sensors[i].filter > 0.0).map(|i| (i, hw.sensors[i].filter)).collect();
         Self { plant: *plant, servo, filters }
@@ -255,12 +274,17 @@ impl ContinuousModel {
 
     /// The number of continuous states.
     pub fn order(&self) -> usize {
-        3 + usize::from(self.servo.is_some()) + self.filters.len()
+        3 + self.servo_states() + self.filters.len()
+    }
+
+    /// The number of the servo's own states.
+    fn servo_states(&self) -> usize {
+        self.servo.map_or(0, |s| s.states())
     }
 
     /// The state each measurement channel reads: the filter's output, or the plant state.
     pub fn taps(&self) -> [usize; 3] {
-        let first = 3 + usize::from(self.servo.is_some());
+        let first = 3 + self.servo_states();
         let mut taps = [0, 1, 2];
         for (k, &(i, _)) in self.filters.iter().enumerate() {
             taps[i] = first + k;
@@ -274,8 +298,11 @@ impl ContinuousModel {
             .iter()
             .map(|(n, u)| (n.to_string(), u.to_string()))
             .collect();
-        if self.servo.is_some() {
+        if let Some(s) = &self.servo {
             v.push(("servo.rate".into(), "deg/s".into()));
+            if s.has_lag() {
+                v.push(("servo.lag".into(), "deg".into()));
+            }
         }
         for &(i, _) in &self.filters {
             v.push((format!("sensor.{}.filter", CHANNELS[i]), UNITS[i].into()));
@@ -300,12 +327,10 @@ impl ContinuousModel {
                 out[2] = d.z;
             }
             Some(s) => {
-                let d = s.derivative(&held, w, &Vector4::new(xc[0], xc[1], xc[2], xc[3]));
-                out[0] = d.x;
-                out[1] = d.y;
-                out[2] = d.z;
-                out[3] = d.w;
-                next = 4;
+                let v = if s.has_lag() { xc[4] } else { 0.0 };
+                let d = s.derivative(&held, w, &SecondOrder::pack(&x, &[xc[3], v]));
+                next = 3 + s.states();
+                out.as_mut_slice()[..next].copy_from_slice(&d.as_slice()[..next]);
             }
         }
         for (k, &(i, tf)) in self.filters.iter().enumerate() {
@@ -322,9 +347,17 @@ impl ContinuousModel {
         xc[1] = x.y;
         xc[2] = x.z;
         let mut next = 3;
-        if self.servo.is_some() {
-            xc[3] = -self.plant.with_command(w).servo_disturbance(w);
-            next = 4;
+        match &self.servo {
+            Some(s) if s.has_lag() => {
+                // the mode at rest on the lag's output, the fin
+                xc[4] = x.z;
+                next = 5;
+            }
+            Some(_) => {
+                xc[3] = -self.plant.with_command(w).servo_disturbance(w);
+                next = 4;
+            }
+            None => {}
         }
         for (k, &(i, _)) in self.filters.iter().enumerate() {
             xc[next + k] = x[i];

@@ -643,6 +643,7 @@ mod tests {
             ("[loop]\ninput_delay = 0.003\ninput_gain = 0.8\n", "input delay and gain"),
             ("[sensor.alpha]\nbias = 0.5\n[sensor.q]\nbias = 0.4\n[sensor.delta]\nbias = -0.3\n", "biases"),
             ("[servo]\nmodel = \"second-order\"\nnatural_frequency = 40.0\ndamping = 2.5\n", "second-order servo (poles -8.4, -192 rad/s)"),
+            ("[servo]\nmodel = \"lag+second-order\"\nnatural_frequency = 150.0\ndamping = 0.7\n", "lag + second-order mode 150 rad/s, 0.7"),
         ];
         let mut worst: (f64, f64) = (0.0, 0.0);
         let (mut checked, mut unstable) = (0, 0);

@@ -6,7 +6,8 @@
 //!
 //! - [`sensors`]: bias, anti-alias filter, quantization, delay and dropouts per channel
 //!   (`[sensor.alpha]`, `[sensor.q]`, `[sensor.delta]`);
-//! - [`servo`]: a second-order truth servo (`[servo] model = "second-order"`);
+//! - [`servo`]: a second-order truth servo (`[servo] model = "second-order"`), or the lag
+//!   in series with an unmodelled second-order mode (`"lag+second-order"`);
 //! - [`exogenous`]: time-varying disturbances (`[disturbance] dN = { kind = ... }`) and
 //!   vertical gusts (`[gust]`: Dryden turbulence or a 1-cosine gust);
 //! - [`flight`]: the flight condition of a run (`[flight]`: a constant condition or a
@@ -37,6 +38,6 @@ pub struct Hardware {
     pub sensors: Sensors,
     /// Exogenous inputs.
     pub exogenous: Exogenous,
-    /// The second-order servo, if the scenario has one.
+    /// The truth servo with unmodelled dynamics, if the scenario has one.
     pub servo: Option<SecondOrder>,
 }

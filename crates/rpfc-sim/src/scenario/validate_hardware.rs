@@ -90,61 +90,70 @@ fn signal(
     }
 }
 
-/// `[servo] model`: the second-order servo needs its natural frequency and damping, and
-/// the RK4 step must resolve it; the first-order one takes neither.
+/// `[servo] model`: the second-order servo (or mode, with `"lag+second-order"`) needs its
+/// natural frequency and damping, and the RK4 step must resolve it; the first-order one
+/// takes neither.
 pub(super) fn servo(c: &Checker, s: &ServoLimits, h: f64, tau_uncertainty: f64) -> Result<(), ScenarioError> {
-    match s.model {
+    let model = match s.model {
         ServoModel::FirstOrder => {
             for (name, v) in [("servo.natural_frequency", s.natural_frequency), ("servo.damping", s.damping)] {
                 if let Some(v) = v {
                     return Err(c.fail(
                         name,
                         num(v),
-                        "no value with model = \"first-order\" (set model = \"second-order\")",
+                        "no value with model = \"first-order\" (set model = \"second-order\" or \"lag+second-order\")",
                     ));
                 }
             }
-            Ok(())
+            return Ok(());
         }
-        ServoModel::SecondOrder => {
-            let Some(wn) = s.natural_frequency else {
-                return Err(c.fail(
-                    "servo.natural_frequency",
-                    "(absent)",
-                    "a natural frequency in (0, 1e4] rad/s with model = \"second-order\"",
-                ));
-            };
-            let Some(zeta) = s.damping else {
-                return Err(c.fail(
-                    "servo.damping",
-                    "(absent)",
-                    "a damping ratio in (0, 10] with model = \"second-order\"",
-                ));
-            };
-            c.positive("servo.natural_frequency", wn, 1e4, "rad/s")?;
-            c.positive("servo.damping", zeta, 10.0, "")?;
-            // RK4 must resolve the servo's fastest pole, wn (zeta + sqrt(zeta^2 - 1)) for an
-            // overdamped servo, at the fastest servo the time-constant uncertainty gives
-            // (1 - |Δτ|, also a campaign's worst draw)
-            let t = tau_uncertainty;
-            let scale = if t.abs() < 1.0 { 1.0 - t.abs() } else { 1.0 + t };
-            let fast = wn / scale * (zeta + (zeta * zeta - 1.0).max(0.0).sqrt()).max(1.0);
-            if fast * h > 0.5 {
-                return Err(c.fail(
-                    "servo.natural_frequency",
-                    num(wn),
-                    &format!(
-                        "a servo whose fastest pole, {} rad/s with damping {} and Δτ = ±{}, is at most 0.5 / integration_step = {} rad/s (RK4 resolves the servo; lower integration_step)",
-                        num((fast * 1e3).round() / 1e3),
-                        num(zeta),
-                        num(tau_uncertainty.abs()),
-                        num(0.5 / h)
-                    ),
-                ));
-            }
-            Ok(())
-        }
+        ServoModel::SecondOrder => "second-order",
+        ServoModel::LagSecondOrder => "lag+second-order",
+    };
+    let Some(wn) = s.natural_frequency else {
+        return Err(c.fail(
+            "servo.natural_frequency",
+            "(absent)",
+            &format!("a natural frequency in (0, 1e4] rad/s with model = \"{model}\""),
+        ));
+    };
+    let Some(zeta) = s.damping else {
+        return Err(c.fail(
+            "servo.damping",
+            "(absent)",
+            &format!("a damping ratio in (0, 10] with model = \"{model}\""),
+        ));
+    };
+    c.positive("servo.natural_frequency", wn, 1e4, "rad/s")?;
+    c.positive("servo.damping", zeta, 10.0, "")?;
+    // RK4 must resolve the servo's fastest pole, wn (zeta + sqrt(zeta^2 - 1)) for an
+    // overdamped servo, at the fastest servo the time-constant uncertainty gives
+    // (1 - |Δτ|, also a campaign's worst draw); the mode after the lag is not scaled
+    let t = tau_uncertainty;
+    let scale = match s.model {
+        ServoModel::LagSecondOrder => 1.0,
+        _ if t.abs() < 1.0 => 1.0 - t.abs(),
+        _ => 1.0 + t,
+    };
+    let fast = wn / scale * (zeta + (zeta * zeta - 1.0).max(0.0).sqrt()).max(1.0);
+    if fast * h > 0.5 {
+        let du = if s.model == ServoModel::LagSecondOrder {
+            String::new()
+        } else {
+            format!(" and Δτ = ±{}", num(tau_uncertainty.abs()))
+        };
+        return Err(c.fail(
+            "servo.natural_frequency",
+            num(wn),
+            &format!(
+                "a servo whose fastest pole, {} rad/s with damping {}{du}, is at most 0.5 / integration_step = {} rad/s (RK4 resolves the servo; lower integration_step)",
+                num((fast * 1e3).round() / 1e3),
+                num(zeta),
+                num(0.5 / h)
+            ),
+        ));
     }
+    Ok(())
 }
 
 /// `[sensor.alpha]`, `[sensor.q]`, `[sensor.delta]`.

@@ -10,7 +10,7 @@ use crate::sensor::{NoiseStream, Purpose};
 
 impl Scenario {
     /// The hardware of this scenario flown with the truth `plant` (its servo time-constant
-    /// uncertainty scales the second-order servo) for the run whose noise is `noise` (its
+    /// uncertainty scales the second-order servo, or the lag before the mode) for the run whose noise is `noise` (its
     /// siblings give the dropout and gust streams), or `None` when it has none (the
     /// paper's loop: nothing is built, no stream is seeded).
     pub fn hardware(&self, plant: &Plant, noise: &NoiseStream) -> Option<Hardware> {
@@ -30,6 +30,7 @@ impl Scenario {
                 (ServoModel::SecondOrder, Some(wn), Some(zeta)) => {
                     Some(SecondOrder::new(wn, zeta, plant.uncertainty().tau))
                 }
+                (ServoModel::LagSecondOrder, Some(wn), Some(zeta)) => Some(SecondOrder::after_lag(wn, zeta)),
                 _ => None,
             };
             Hardware { sensors, exogenous, servo }

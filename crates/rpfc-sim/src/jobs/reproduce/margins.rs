@@ -115,13 +115,60 @@ pub fn margins_csv(rows: &[MarginRow]) -> String {
 /// The table as Markdown (a section of `summary.md`).
 pub fn margins_markdown(rows: &[MarginRow]) -> String {
     let mut out = String::from(
-        "\n## Stability margins at the plant input (alpha = 0)\n\nThe loop broken at the servo input, linearized at the operating point of the noise-free loop (definitions in rpfc's `docs/margins.md`; `rpfc margins` gives the crossings and the figures).\n\n",
+        "\n## Stability margins at the plant input (alpha = 0)\n\nThe loop broken at the servo input, linearized at the operating point of the noise-free loop (definitions in rpfc's `docs/margins.md`; `rpfc margins` gives the crossings and the figures). A failing margin (6 dB / 45 deg / one control period) is marked ✗; the last columns give the closed loop and the verdict.\n\n",
     );
-    let _ = writeln!(out, "| {} |\n|---|---|---:|---:|---:|---:|---:|---:|", HEADER.join(" | "));
+    out.push_str(&margins_markdown_rows(rows, "plant"));
+    out
+}
+
+/// The rows as a Markdown table whose first column is headed `first`: failing cells
+/// marked ✗, then the closed loop (stable / UNSTABLE) and the verdict.
+pub fn margins_markdown_rows(rows: &[MarginRow], first: &str) -> String {
+    let mut out = String::new();
+    let mut header = HEADER;
+    header[0] = first;
+    let _ = writeln!(
+        out,
+        "| {} | closed loop | meets 6 dB / 45 deg / 1 period |\n|---|---|---:|---:|---:|---:|---:|---:|---|---|",
+        header.join(" | ")
+    );
     for r in rows {
-        let _ = writeln!(out, "| {} |", cells(r).join(" | "));
+        let c: Vec<String> =
+            cells(r).iter().zip(failing(r)).map(|(c, bad)| if bad { format!("✗ {c}") } else { c.clone() }).collect();
+        let _ = writeln!(out, "| {} | {} | {} |", c.join(" | "), closed_loop(r), verdict(r));
     }
     out
+}
+
+/// `stable`, `UNSTABLE`, or `-` (no linear model).
+fn closed_loop(r: &MarginRow) -> &'static str {
+    match r.margins.stable {
+        Some(true) => "stable",
+        Some(false) => "UNSTABLE",
+        None => "-",
+    }
+}
+
+/// A row's verdict against 6 dB / 45 deg / one control period: `yes`, `no: <what>`, or
+/// `no: closed loop unstable`.
+pub fn verdict(r: &MarginRow) -> String {
+    if r.margins.stable == Some(false) {
+        return "no: closed loop unstable".into();
+    }
+    let names = ["", "", "lower GM", "upper GM", "PM", "", "delay margin", ""];
+    let which: Vec<&str> = names.iter().zip(failing(r)).filter(|(_, f)| *f).map(|(n, _)| *n).collect();
+    if which.is_empty() {
+        let m = &r.margins;
+        format!("yes (PM {} deg, DM {} ms)", num(m.phase_margin.deg, 1), num(m.delay_margin.s.map(|s| 1e3 * s), 1))
+    } else {
+        let m = &r.margins;
+        format!(
+            "no: {} (PM {} deg, DM {} ms)",
+            which.join(", "),
+            num(m.phase_margin.deg, 1),
+            num(m.delay_margin.s.map(|s| 1e3 * s), 1)
+        )
+    }
 }
 
 /// The classical requirement the report checks the margins against: a gain margin of
@@ -157,14 +204,21 @@ pub fn margins_section_html(rows: &[MarginRow]) -> String {
     out
 }
 
-/// The margins table alone, as HTML: failing cells marked (class `fail`, a ✗), and a
-/// last column with the row's verdict.
+/// The margins table alone, as HTML: failing cells marked (class `fail`, a ✗), the
+/// closed loop (an unstable one marked), and a last column with the row's verdict.
 pub fn margins_html(rows: &[MarginRow]) -> String {
+    margins_html_labelled(rows, "plant")
+}
+
+/// [`margins_html`] with the first column headed `first`.
+pub fn margins_html_labelled(rows: &[MarginRow], first: &str) -> String {
     let mut out = String::from("<div class=\"wide\"><table><tr>");
-    for h in HEADER {
+    let mut header = HEADER;
+    header[0] = first;
+    for h in header {
         let _ = write!(out, "<th>{}</th>", esc(h));
     }
-    out.push_str("<th>meets 6 dB / 45 deg / 1 period</th></tr>\n");
+    out.push_str("<th>closed loop</th><th>meets 6 dB / 45 deg / 1 period</th></tr>\n");
     let names = ["", "", "lower GM", "upper GM", "PM", "", "delay margin", ""];
     for r in rows {
         out.push_str("<tr>");
@@ -177,10 +231,14 @@ pub fn margins_html(rows: &[MarginRow]) -> String {
             }
         }
         let which: Vec<&str> = names.iter().zip(fails).filter(|(_, f)| *f).map(|(n, _)| *n).collect();
-        if which.is_empty() {
-            out.push_str("<td class=\"pass\">yes</td>");
+        if r.margins.stable == Some(false) {
+            out.push_str(
+                "<td class=\"failcell\">&#x2717; UNSTABLE</td><td class=\"fail\">no: closed loop unstable</td>",
+            );
+        } else if which.is_empty() {
+            let _ = write!(out, "<td>{}</td><td class=\"pass\">yes</td>", closed_loop(r));
         } else {
-            let _ = write!(out, "<td class=\"fail\">no: {}</td>", esc(&which.join(", ")));
+            let _ = write!(out, "<td>{}</td><td class=\"fail\">no: {}</td>", closed_loop(r), esc(&which.join(", ")));
         }
         out.push_str("</tr>\n");
     }

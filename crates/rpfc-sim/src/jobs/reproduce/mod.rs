@@ -11,6 +11,8 @@
 //! summary.md, summary.csv                         every preset, every controller (and,
 //!                                                 in summary.md, the margins table)
 //! margins.csv                                     margins at alpha = 0, nominal / fig2 / fig3
+//!                                                 (summary.md and index.html also give the
+//!                                                 sensor-latency table, [`latency`])
 //! claims.md                                       the four claims, PASS / FAIL, and the
 //!                                                 findings beyond the paper
 //! verification/requirements.toml                  the requirements verified (default: the
@@ -23,6 +25,7 @@
 pub mod claims;
 pub mod findings;
 pub mod html;
+pub mod latency;
 pub mod margins;
 pub mod robustness;
 pub mod verification;
@@ -177,8 +180,10 @@ pub fn write_report(
     let claims = claims::evaluate(&runs);
     let margins = margins::paper_margins()?;
     let robust = robustness::run()?;
+    let latency = latency::run()?;
     let mut findings = findings::findings(&runs);
     findings.extend(margins::delay_finding(&margins));
+    findings.extend(latency::finding(&latency));
     findings.extend(robust.findings());
     findings.extend(verified.finding());
     verified.write(dir)?;
@@ -192,6 +197,7 @@ pub fn write_report(
     dir.write("summary.csv", compare::summary_csv(&all))?;
     let mut summary_md = summary_markdown(results);
     summary_md.push_str(&margins::margins_markdown(&margins));
+    summary_md.push_str(&latency::markdown(&latency));
     summary_md.push_str(&robust.markdown());
     summary_md.push_str(&verified.markdown());
     dir.write("summary.md", summary_md)?;
@@ -205,6 +211,7 @@ pub fn write_report(
     files.sort();
     let sections = [
         html::Section { id: "margins", title: "Stability margins", html: margins::margins_section_html(&margins) },
+        html::Section { id: "latency", title: "Sensor latency", html: latency::html(&latency) },
         html::Section { id: "robustness", title: "Robustness beyond the paper", html: robust.html() },
         html::Section { id: "verification", title: "Verification against the requirements", html: verified.html() },
     ];

@@ -4,11 +4,17 @@
 //!
 //! Conditions (each fig2 plus one change; their scenario files are written to
 //! `robustness/<name>.toml`): the paper's loop; 5 and 10 ms of latency between the
-//! command and the servo (`[loop] input_delay`); a second-order servo of 150 rad/s and
-//! damping 0.7 (the controllers keep their first-order model); Dryden turbulence of
+//! command and the servo (`[loop] input_delay`); the design model's 0.1 s lag in series
+//! with an unmodelled second-order mode of 150 rad/s and damping 0.7 (`[servo] model =
+//! "lag+second-order"`: the honest unmodelled-dynamics condition); a second-order servo
+//! of 150 rad/s and damping 0.7 *in place of* the lag (`"second-order"`: a servo 15 times
+//! faster than the controllers' first-order model, a gross mismatch with which every
+//! loop is linearly unstable and flies a rate-limited limit cycle); Dryden turbulence of
 //! sigma = 3 m/s, L = 533.4 m (MIL-F-8785C's scale above 2000 ft; a moderate intensity);
 //! d2 a 2 Hz sine of the paper's amplitude (232 deg/s²) instead of the constant; and the
-//! preview off (every controller sees the command only up to now).
+//! preview off (every controller sees the command only up to now). The two servo
+//! conditions also get their linear margins at the plant input, alpha = [`SERVO_ALPHA`]
+//! ([`crate::analysis::margins_at`]), beside the nonlinear runs.
 //!
 //! The delay scan flies fig2 with `input_delay` = 0, 1, ..., 30 ms. A run **fails**
 //! when it diverges, when its command oscillates (total variation of u more than three
@@ -35,6 +41,11 @@ pub struct Condition {
     /// The scenario.
     pub scenario: Scenario,
 }
+
+/// The conditions whose linear margins are computed beside the runs.
+pub const SERVO_CONDITIONS: [&str; 2] = ["servo-lag-mode", "servo-2nd-order"];
+/// The command level the servo conditions' margins are computed at (deg).
+pub const SERVO_ALPHA: f64 = 5.0;
 
 /// The largest delay scanned (ms).
 pub const SCAN_MAX_MS: u32 = 30;
@@ -66,8 +77,20 @@ pub fn conditions() -> Result<Vec<Condition>, ReportError> {
             fig2_with("latency-10ms", &[], "\n[loop]\ninput_delay = 0.010\n"),
         )?,
         c(
+            "servo-lag-mode",
+            "the 0.1 s lag in series with an unmodelled 150 rad/s, 0.7 mode",
+            fig2_with(
+                "servo-lag-mode",
+                &[(
+                    "command_limit = 20.0",
+                    "command_limit = 20.0\nmodel = \"lag+second-order\"\nnatural_frequency = 150.0\ndamping = 0.7",
+                )],
+                "",
+            ),
+        )?,
+        c(
             "servo-2nd-order",
-            "second-order servo of 150 rad/s, 0.7 in place of the 0.1 s lag: 15 times faster than the design model (a gross mismatch)",
+            "second-order servo of 150 rad/s, 0.7 in place of the 0.1 s lag: 15 times faster than the design model (a gross mismatch, linearly unstable)",
             fig2_with(
                 "servo-2nd-order",
                 &[(
@@ -122,6 +145,9 @@ pub struct Robustness {
     pub scan: Vec<(ControllerKind, Vec<(u32, Metrics)>)>,
     /// Each condition's name and scenario file (`robustness/<name>.toml`).
     pub files: Vec<(&'static str, String)>,
+    /// The linear margins of the [`SERVO_CONDITIONS`] at the plant input, alpha =
+    /// [`SERVO_ALPHA`] (`plant` is the condition's name).
+    pub servo_margins: Vec<super::margins::MarginRow>,
 }
 
 /// Fly every condition and the delay scan (in parallel threads; each run deterministic).
@@ -164,7 +190,20 @@ pub fn run() -> Result<Robustness, ReportError> {
         }
     }
     let files = conds.iter().map(|c| (c.name, c.scenario.to_toml())).collect();
-    Ok(Robustness { rows, scan, files })
+    let mut servo_margins = Vec::new();
+    for c in conds.iter().filter(|c| SERVO_CONDITIONS.contains(&c.name)) {
+        for kind in ControllerKind::ALL {
+            let margins = crate::analysis::margins_at(&c.scenario, kind, SERVO_ALPHA)
+                .map_err(|e| ReportError::Analysis(format!("{} / {}: {e}", c.name, kind.name())))?;
+            servo_margins.push(super::margins::MarginRow {
+                plant: c.name,
+                kind,
+                margins,
+                control_period: c.scenario.control_period,
+            });
+        }
+    }
+    Ok(Robustness { rows, scan, files, servo_margins })
 }
 
 /// Whether a delayed run failed against the undelayed one (see the module docs).
@@ -280,6 +319,12 @@ impl Robustness {
             }
             out.push('\n');
         }
+        let _ = write!(
+            out,
+            "\nLinear margins of the servo conditions at the plant input, alpha = {SERVO_ALPHA} (the margins of an \
+             unstable closed loop mean nothing):\n\n"
+        );
+        out.push_str(&super::margins::margins_markdown_rows(&self.servo_margins, "condition"));
         out.push_str("\nFirst failing transport delay on fig2 (scan 0..30 ms in 1 ms; diverged, u oscillating with 3x the total variation, or the offset 1 deg larger):\n\n");
         for (k, first) in self.first_failures() {
             let _ = writeln!(
@@ -362,6 +407,13 @@ impl Robustness {
             }
             out.push_str("</table></div>\n");
         }
+        let _ = write!(
+            out,
+            "<h3>Linear margins of the servo conditions</h3>\n<p>At the plant input, alpha = {SERVO_ALPHA}, each \
+             condition's own loop (the servo's extra states in the linear model): the nonlinear rows above beside the \
+             linear prediction. The margins of an unstable closed loop are printed but mean nothing.</p>\n"
+        );
+        out.push_str(&super::margins::margins_html_labelled(&self.servo_margins, "condition"));
         out.push_str("<div class=\"fig\"><img src=\"robustness.svg\" alt=\"IAE and total variation of u against the transport delay\"></div>\n");
         out
     }
@@ -397,13 +449,38 @@ impl Robustness {
                 .collect::<Vec<_>>()
                 .join("; ")
         };
+        let linear = |cond: &str| {
+            self.servo_margins
+                .iter()
+                .filter(|r| r.plant == cond)
+                .map(|r| format!("{} {}", r.kind.label(), super::margins::verdict(r)))
+                .collect::<Vec<_>>()
+                .join("; ")
+        };
+        let unstable = |cond: &str| {
+            self.servo_margins.iter().filter(|r| r.plant == cond && r.margins.stable == Some(false)).count()
+        };
         out.push(Finding {
-            title: "Unmodelled servo dynamics, gusts and a fast disturbance",
+            title: "Unmodelled servo dynamics (corrected)",
             text: format!(
-                "IAE / max |offset| / TV(u) on fig2 with a second-order servo of 150 rad/s, 0.7 in place of the 0.1 s lag \
-                 (15 times faster than the controllers' design model: a gross mismatch, not unmodelled dynamics; a limit \
-                 cycle is named where the detector finds one): {}. With Dryden turbulence (3 m/s): {}. With d2 a 2 Hz sine: {}.",
+                "Correction: earlier reports said a second-order servo of 150 rad/s, 0.7 \"multiplies command activity by \
+                 10 to 25\". That was wrong: the servo replaced the 0.1 s lag, so it is 15 times faster than the \
+                 controllers' design model (+16 dB of loop gain near 65 rad/s), {} of the 4 loops are linearly unstable \
+                 with it (plant input, alpha = {SERVO_ALPHA}: {}), and the runs are rate-limited limit cycles, not a \
+                 noisier command: {}. The honest condition keeps the design model's lag and adds an unmodelled 150 rad/s, \
+                 0.7 mode in series (`[servo] model = \"lag+second-order\"`): linear {}; nonlinear IAE / max |offset| / \
+                 TV(u) {}.",
+                unstable("servo-2nd-order"),
+                linear("servo-2nd-order"),
                 pair("servo-2nd-order"),
+                linear("servo-lag-mode"),
+                pair("servo-lag-mode"),
+            ),
+        });
+        out.push(Finding {
+            title: "Gusts and a fast disturbance",
+            text: format!(
+                "IAE / max |offset| / TV(u) on fig2 with Dryden turbulence (3 m/s): {}. With d2 a 2 Hz sine: {}.",
                 pair("dryden"),
                 pair("sine-d2")
             ),
