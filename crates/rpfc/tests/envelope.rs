@@ -83,7 +83,7 @@ fn three_by_three_is_identical_on_threads_and_merged_shards() {
     // envelope.csv: the header, 9 points x 2 controllers, in grid order
     let csv = String::from_utf8(want[names.iter().position(|n| *n == "envelope.csv").unwrap()].1.clone()).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
-    assert_eq!(lines[0], rpfc_sim::jobs::envelope::ENVELOPE_HEADER);
+    assert_eq!(lines[0], rpfc_sim::jobs::envelope::header(false));
     assert_eq!(lines.len(), 1 + 9 * 2);
     assert!(lines[1].starts_with("1.5,0,pfc,3,") && lines[18].starts_with("3.5,20000,sdre,3,"), "{csv}");
     let summary = std::fs::read_to_string(one.join("summary.md")).unwrap();

@@ -25,8 +25,8 @@ pub struct Cell {
     pub diverged: bool,
     /// The trim is infeasible here (a frame).
     pub no_trim: bool,
-    /// The point fails the linear check (`--margins`: a command level linearly unstable
-    /// or without an operating point): a red corner triangle and "FAIL".
+    /// The point fails (`--margins`: a command level linearly unstable or without an
+    /// operating point; or some of its runs limit-cycle): a red corner triangle and "FAIL".
     pub failing: bool,
 }
 
@@ -247,7 +247,7 @@ where
     if h.failing_key {
         bottom
             .draw(&Text::new(
-                "red corner, \"FAIL\": a command level linearly unstable or without an operating point (summary.md says why)",
+                "red corner, \"FAIL\": a command level linearly unstable or without an operating point, or runs that limit-cycle (summary.md says why)",
                 (centre, 42),
                 under(HPos::Center),
             ))

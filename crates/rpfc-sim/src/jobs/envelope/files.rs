@@ -33,12 +33,17 @@ pub const METRICS: [(&str, &str); 5] = [
     ("max_abs_u_max", "max |u| over the runs (deg)"),
 ];
 
-/// The `envelope.csv` header (with `--margins`, the margin columns after the others).
+/// The last column of every `envelope.csv`: the runs of the point that limit-cycle
+/// ([`crate::metrics::limit_cycle`]; a point with any fails, [`EnvelopeRow::failing`]).
+pub const LIMIT_CYCLE_COLUMN: &str = "limit_cycles";
+
+/// The `envelope.csv` header: [`ENVELOPE_HEADER`], with `--margins` the margin columns,
+/// then [`LIMIT_CYCLE_COLUMN`].
 pub fn header(margins: bool) -> String {
     if margins {
-        format!("{ENVELOPE_HEADER},{},{}", MARGIN_COLUMNS.join(","), CHECK_COLUMNS.join(","))
+        format!("{ENVELOPE_HEADER},{},{},{LIMIT_CYCLE_COLUMN}", MARGIN_COLUMNS.join(","), CHECK_COLUMNS.join(","))
     } else {
-        ENVELOPE_HEADER.to_string()
+        format!("{ENVELOPE_HEADER},{LIMIT_CYCLE_COLUMN}")
     }
 }
 
@@ -104,6 +109,8 @@ pub struct EnvelopeRow {
     pub max_abs_u_max: Option<f64>,
     /// The steady fin of every command level within the servo limit.
     pub trim_feasible: bool,
+    /// Runs that limit-cycle (diverged ones included).
+    pub limit_cycles: usize,
     /// With `--margins`: `[gm_lower_db, gm_upper_db, pm_deg, dm_s]`.
     pub margins: Option<PointMargins>,
     /// With `--margins`: why the point fails the linear check (`None`: it passes), and
@@ -136,6 +143,7 @@ impl EnvelopeRow {
                 max_abs_offset_max: s.abs_offset.max,
                 max_abs_u_max: s.max_abs_u.max,
                 trim_feasible,
+                limit_cycles: s.limit_cycles,
                 margins: margins.map(|m| m[j].margins),
                 check: margins.map(|m| (m[j].failure.clone(), m[j].at.clone())),
             })
@@ -181,19 +189,35 @@ impl EnvelopeRow {
                 line.push_str(a.as_deref().unwrap_or(""));
             }
         }
+        line.push_str(&format!(",{}", self.limit_cycles));
         line
     }
 
     /// The point fails the linear check (`--margins`).
-    pub fn failing(&self) -> bool {
+    pub fn failing_linear(&self) -> bool {
         self.check.as_ref().is_some_and(|c| c.0.is_some())
     }
 
-    /// Parse a line strictly: 10 fields (14 with `margins`), canonical numbers (as
-    /// [`EnvelopeRow::line`] writes them), finite, `diverged <= runs`.
+    /// The point fails: the linear check (`--margins`) or some of its runs limit-cycle.
+    pub fn failing(&self) -> bool {
+        self.failing_linear() || self.limit_cycles > 0
+    }
+
+    /// Why the point fails, each reason in words (empty: it passes).
+    pub fn failure_reasons(&self) -> Vec<String> {
+        let mut v: Vec<String> = self.check.iter().filter_map(|c| c.0.clone()).collect();
+        if self.limit_cycles > 0 {
+            v.push(format!("{} of {} runs limit-cycle", self.limit_cycles, self.runs));
+        }
+        v
+    }
+
+    /// Parse a line strictly: 11 fields (21 with `margins`), canonical numbers (as
+    /// [`EnvelopeRow::line`] writes them), finite, `diverged <= runs`, `limit_cycles <=
+    /// runs`.
     pub fn parse(line: &str, margins: bool) -> Result<Self, String> {
         let f: Vec<&str> = line.split(',').collect();
-        let want = if margins { 20 } else { 10 };
+        let want = if margins { 21 } else { 11 };
         if f.len() != want {
             return Err(format!("{} fields, expected {want}", f.len()));
         }
@@ -224,6 +248,7 @@ impl EnvelopeRow {
                 "false" => false,
                 s => return Err(format!("trim_feasible = '{}': expected true or false", cut(s))),
             },
+            limit_cycles: count(LIMIT_CYCLE_COLUMN, f[want - 1])?,
             margins: None,
             check: None,
         };
@@ -250,6 +275,9 @@ impl EnvelopeRow {
         };
         if row.diverged > row.runs {
             return Err(format!("diverged = {} > runs = {}", row.diverged, row.runs));
+        }
+        if row.limit_cycles > row.runs {
+            return Err(format!("limit_cycles = {} > runs = {}", row.limit_cycles, row.runs));
         }
         // the statistics are magnitudes (never -0), and a median is not above its maximum
         for (name, v) in [
@@ -461,7 +489,7 @@ fn heatmap<'m>(
         mach: &m.mach,
         altitude: &m.altitude,
         panels,
-        failing_key: m.margins,
+        failing_key: m.margins || rows.iter().any(|r| r.limit_cycles > 0),
         higher_is_better,
         scale,
     }
@@ -583,7 +611,7 @@ pub fn summary_markdown(m: &EnvelopeManifest, controllers: &[ControllerKind], ro
                     .map_or("-".to_string(), |(v, r)| format!("{v:.4} (M {}, {} m)", r.mach, r.altitude))
             };
             let none = mine.iter().filter(|r| r.margins.is_none_or(|v| v.iter().all(Option::is_none))).count();
-            let failing = mine.iter().filter(|r| r.failing()).count();
+            let failing = mine.iter().filter(|r| r.failing_linear()).count();
             let _ = writeln!(
                 s,
                 "| {} | {} | {} | {} | {} | {none} | {failing} |",
@@ -594,7 +622,7 @@ pub fn summary_markdown(m: &EnvelopeManifest, controllers: &[ControllerKind], ro
                 at(3, false)
             );
         }
-        let failing: Vec<&EnvelopeRow> = rows.iter().filter(|r| r.failing()).collect();
+        let failing: Vec<&EnvelopeRow> = rows.iter().filter(|r| r.failing_linear()).collect();
         if failing.is_empty() {
             let _ = writeln!(s, "\nNo point fails the linear check (every command level has a stable linearized loop at an operating point).");
         } else {
@@ -617,6 +645,30 @@ pub fn summary_markdown(m: &EnvelopeManifest, controllers: &[ControllerKind], ro
             if failing.len() > 50 {
                 let _ = writeln!(s, "- and {} more (envelope.csv)", failing.len() - 50);
             }
+        }
+    }
+    let cycling: Vec<&EnvelopeRow> = rows.iter().filter(|r| r.limit_cycles > 0).collect();
+    if cycling.is_empty() {
+        let _ = writeln!(s, "\nNo run limit-cycles at any point.");
+    } else {
+        let _ = writeln!(
+            s,
+            "\n{} point-controller pairs FAIL because runs limit-cycle (`limit_cycles` in envelope.csv; marked on every heatmap):\n",
+            cycling.len()
+        );
+        for r in cycling.iter().take(50) {
+            let _ = writeln!(
+                s,
+                "- M {}, {} m, {}: {} of {} runs limit-cycle",
+                r.mach,
+                r.altitude,
+                r.controller.name(),
+                r.limit_cycles,
+                r.runs
+            );
+        }
+        if cycling.len() > 50 {
+            let _ = writeln!(s, "- and {} more (envelope.csv)", cycling.len() - 50);
         }
     }
     s

@@ -63,7 +63,7 @@ use crate::scenario::Scenario;
 
 pub use files::{
     files_of, header, metrics, summary_markdown, EnvelopeManifest, EnvelopeRow, EnvelopeWriter, ENVELOPE_FILES,
-    ENVELOPE_HEADER, METRICS,
+    ENVELOPE_HEADER, LIMIT_CYCLE_COLUMN, METRICS,
 };
 pub use merge::EnvelopeShards;
 

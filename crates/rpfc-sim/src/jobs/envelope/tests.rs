@@ -132,10 +132,11 @@ fn rows_round_trip_and_bad_rows_are_refused() {
     let line = rows[0].line();
     for (bad, what) in [
         (line.replacen("1.5,", "1.50,", 1), "mach"),
-        (format!("{line},1"), "11 fields"),
+        (format!("{line},1"), "12 fields"),
         (line.replace(",pfc,", ",lqr,"), "controller"),
         (line.replace(",false", ",no").replace(",true", ",no"), "trim_feasible"),
         (line.replacen(",2,", ",x,", 1), "runs"),
+        (format!("{},3", &line[..line.rfind(',').unwrap()]), "limit_cycles = 3 > runs = 2"),
     ] {
         let e = EnvelopeRow::parse(&bad, false).unwrap_err();
         assert!(e.contains(what), "{bad}: {e}");
@@ -201,9 +202,47 @@ fn margins_are_the_nominal_loops_at_the_command() {
         .all(|r| r.margins.is_none()));
     assert!(
         header(true).ends_with(
-            ",trim_feasible,gm_lower_db,gm_upper_db,pm_deg,dm_s,margins_failing,margins_failure,gm_lower_at,gm_upper_at,pm_at,dm_at"
+            ",trim_feasible,gm_lower_db,gm_upper_db,pm_deg,dm_s,margins_failing,margins_failure,gm_lower_at,gm_upper_at,pm_at,dm_at,limit_cycles"
         )
-            && header(false) == ENVELOPE_HEADER
+            && header(false) == format!("{ENVELOPE_HEADER},limit_cycles")
     );
     assert_eq!(files_of(true).len(), ENVELOPE_FILES.len() + 8);
+}
+
+/// A point whose runs limit-cycle fails, with the reason, counted in summary.md and
+/// marked on the heatmaps: the second-order servo in place of the lag (15 times faster
+/// than the design model, linearly unstable) at Mach 3 / 0 m; with the lag kept and the
+/// mode in series, PFC and IOL + ESO do not limit-cycle there.
+#[test]
+fn limit_cycling_points_fail() {
+    let text = "name = \"fast-servo\"\nduration = 3.0\n[reference]\nkind = \"constant\"\nvalue = 5.0\n\
+                [uncertainty]\nf1 = 0.3\nb1 = 0.3\nf2 = 0.3\nb2 = 0.3\ntau = 0.1\n[disturbance]\nd1 = 0.0686\nd2 = 232.0\nd3 = 1.0\n\
+                [servo]\nmodel = \"second-order\"\nnatural_frequency = 150.0\ndamping = 0.7\n";
+    let fast = Scenario::from_toml(text, "test", "fast-servo").unwrap();
+    let run = |scenario: Scenario| {
+        let e = Envelope { scenario, mach: vec![3.0], altitude: vec![0.0], ..envelope(2) };
+        let rows = e.run(&Exec::threads(Some(2)), &AtomicUsize::new(0)).unwrap();
+        (e, rows)
+    };
+    let (e, rows) = run(fast);
+    for r in &rows {
+        assert_eq!(r.limit_cycles, r.runs, "{}: {r:?}", r.controller);
+        assert!(r.failing() && !r.failing_linear(), "{r:?}");
+        assert_eq!(r.failure_reasons(), vec![format!("{} of {} runs limit-cycle", r.runs, r.runs)]);
+        assert_eq!(&EnvelopeRow::parse(&r.line(), false).unwrap(), r);
+    }
+    let md = summary_markdown(&e.manifest(), &e.controllers, &rows);
+    assert!(
+        md.contains("2 point-controller pairs FAIL because runs limit-cycle")
+            && md.contains("M 3, 0 m, pfc: 2 of 2 runs limit-cycle"),
+        "{md}"
+    );
+    let (e, rows) = run(Scenario::from_toml(
+        &text.replacen("model = \"second-order\"", "model = \"lag+second-order\"", 1),
+        "test",
+        "lag",
+    )
+    .unwrap());
+    assert!(rows.iter().all(|r| r.limit_cycles == 0 && !r.failing()), "{rows:?}");
+    assert!(summary_markdown(&e.manifest(), &e.controllers, &rows).contains("No run limit-cycles at any point."));
 }
