@@ -120,3 +120,49 @@ def test_worst_case_refuses_bad_input():
         rpfc.worst_case(fig2, metric="iae", at="q-sensor")
     with pytest.raises(ValueError, match="vary"):
         rpfc.worst_case(fig2, vary=["nonsense"])
+
+
+def test_ctrl_c_keeps_the_best_point_of_a_worst_case_search(tmp_path):
+    """A real SIGINT during a search that would run for hours: the best point so far is
+    written whole to `out` (the corners are always evaluated first), then
+    KeyboardInterrupt; nothing temporary is left behind."""
+    import signal
+    import sys
+    import textwrap
+    import time
+
+    out = tmp_path / "wc"
+    code = textwrap.dedent(f"""
+        import rpfc
+        sc = rpfc.Scenario.preset("fig2")
+        print("ready", flush=True)
+        rpfc.worst_case(sc, "pfc-ndo", metric="dm", evaluations=100000, threads=2, out={str(out)!r})
+        print("finished", flush=True)
+    """)
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "ready"
+        # once the search's temporary directory exists, the search is under way
+        start = time.perf_counter()
+        while not any(e.name.startswith(".rpfc-tmp") for e in tmp_path.iterdir()):
+            assert time.perf_counter() - start < 60, "no temporary directory appeared"
+            time.sleep(0.01)
+        time.sleep(0.5)
+        p.send_signal(signal.SIGINT)
+        stdout, err = p.communicate(timeout=120)
+    finally:
+        p.kill()
+    assert "KeyboardInterrupt" in err and "finished" not in stdout, (stdout, err)
+    assert p.returncode != 0
+    assert sorted(e.name for e in tmp_path.iterdir()) == ["wc"]
+    names = {e.name for e in out.iterdir()}
+    assert {"worst.toml", "history.csv", "summary.md", "line.svg", "line.png"} <= names, names
+    assert "a stop request (the best point so far)" in (out / "summary.md").read_text()
+    with open(out / "history.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    # every corner (2^8) and the centre before the stop, far fewer than the budget
+    assert 257 <= len(rows) < 100000
+    # worst.toml flies the worst point in the history
+    worst = min(float(r["value"]) for r in rows if r["status"] == "ok")
+    m = rpfc.margins(rpfc.Scenario.from_toml((out / "worst.toml").read_text()), "pfc-ndo", alpha=0.0)
+    assert math.isclose(m.margins["delay_margin"]["s"], worst, rel_tol=1e-9)
