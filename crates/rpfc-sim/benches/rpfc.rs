@@ -162,6 +162,36 @@ fn margins_operating_point(bencher: Bencher, name: &str) {
     });
 }
 
+/// One operating point with the hardware a flight computer has and the `sensors` break
+/// (the multi-loop disk margin with every measurement perturbed at once, plus each loop
+/// at a time), without the settling simulation: fig2 with a first-order filter on each
+/// sensor, an alpha bias, 2 ms of input delay and the lag + 300 rad/s, 0.7 mode servo
+/// (every loop stable), alpha = 5.
+#[divan::bench(args = ["pfc", "pfc-ndo", "sdre", "iol-eso"])]
+fn margins_hardware_sensors(bencher: Bencher, name: &str) {
+    use rpfc_sim::analysis::{self, breaks::BreakPoint, Options};
+    let kind: ControllerKind = name.parse().unwrap();
+    let mut text = rpfc_sim::scenario::presets::get("fig2").unwrap().to_string();
+    text = text.replacen(
+        "command_limit = 20.0",
+        "command_limit = 20.0\nmodel = \"lag+second-order\"\nnatural_frequency = 300.0\ndamping = 0.7",
+        1,
+    );
+    text.push_str(
+        "\n[loop]\ninput_delay = 0.002\n[sensor.alpha]\nfilter_time_constant = 0.002\nbias = 0.1\n\
+         [sensor.q]\nfilter_time_constant = 0.001\n[sensor.delta]\nfilter_time_constant = 0.001\n",
+    );
+    let sc = Scenario::from_toml(&text, "hardware.toml", "hardware").unwrap();
+    let plant = sc.plant();
+    let options = Options { at: BreakPoint::Sensors, extras: false };
+    let op = analysis::analyze_with(&sc, &plant, "scenario", kind, 5.0, &options).unwrap().operating_point;
+    bencher.bench_local(|| {
+        black_box(
+            analysis::analyze_at_with(&sc, &plant, "scenario", kind, op.clone(), &options).unwrap().margins.disk_margin,
+        )
+    });
+}
+
 /// A 1,000-run Monte Carlo campaign on fig4 (PFC + NDO), on 1 and 2 threads.
 #[divan::bench(args = [1, 2], sample_count = 3, sample_size = 1)]
 fn campaign_1000_runs(threads: usize) -> usize {

@@ -151,7 +151,7 @@ fn closed_loop(r: &MarginRow) -> &'static str {
 
 /// A row's verdict against 6 dB / 45 deg / one control period: `yes`, `no: <what>`, or
 /// `no: closed loop unstable`.
-pub fn verdict(r: &MarginRow) -> String {
+fn verdict(r: &MarginRow) -> String {
     if r.margins.stable == Some(false) {
         return "no: closed loop unstable".into();
     }

@@ -453,7 +453,21 @@ impl Robustness {
             self.servo_margins
                 .iter()
                 .filter(|r| r.plant == cond)
-                .map(|r| format!("{} {}", r.kind.label(), super::margins::verdict(r)))
+                .map(|r| {
+                    let m = &r.margins;
+                    let f = |v: Option<f64>, scale: f64| v.map_or("-".to_string(), |v| format!("{:.1}", scale * v));
+                    match m.stable {
+                        Some(false) => {
+                            format!("{} unstable (PM {} deg)", r.kind.label(), f(m.phase_margin.deg, 1.0))
+                        }
+                        _ => format!(
+                            "{} stable, PM {} deg, DM {} ms",
+                            r.kind.label(),
+                            f(m.phase_margin.deg, 1.0),
+                            f(m.delay_margin.s, 1e3)
+                        ),
+                    }
+                })
                 .collect::<Vec<_>>()
                 .join("; ")
         };
@@ -465,7 +479,7 @@ impl Robustness {
             text: format!(
                 "Correction: earlier reports said a second-order servo of 150 rad/s, 0.7 \"multiplies command activity by \
                  10 to 25\". That was wrong: the servo replaced the 0.1 s lag, so it is 15 times faster than the \
-                 controllers' design model (+16 dB of loop gain near 65 rad/s), {} of the 4 loops are linearly unstable \
+                 controllers' design model, {} of the 4 loops are linearly unstable \
                  with it (plant input, alpha = {SERVO_ALPHA}: {}), and the runs are rate-limited limit cycles, not a \
                  noisier command: {}. The honest condition keeps the design model's lag and adds an unmodelled 150 rad/s, \
                  0.7 mode in series (`[servo] model = \"lag+second-order\"`): linear {}; nonlinear IAE / max |offset| / \
