@@ -183,6 +183,7 @@ fn robustness_section_shows_the_latency_and_preview_weaknesses() {
 /// 5, the linear delay margin at the plant input (as docs/margins.md's table, which
 /// tests/docs.rs checks against `rpfc margins`) and the nonlinear bisection beside it.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn latency_section_has_the_linear_and_the_nonlinear_margins() {
     use rpfc_sim::controllers::ControllerKind;
     let cells = reproduce::latency::run().unwrap();
