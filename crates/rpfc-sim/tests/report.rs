@@ -178,7 +178,18 @@ fn robustness_section_shows_the_latency_and_preview_weaknesses() {
     }
     let text = r.findings().iter().map(|f| f.text.clone()).collect::<Vec<_>>().join("\n");
     assert!(text.contains("That was wrong") && text.contains("4 of the 4 loops are linearly unstable"), "{text}");
-    assert!(r.html().contains("&#x2717; UNSTABLE"));
+    let html = r.html();
+    assert!(html.contains("&#x2717; UNSTABLE"));
+    // a limit cycle is nobody's best: every run of the old servo condition limit-cycles,
+    // so its row of each of the three tables shades no cell (PFC + NDO's small IAE there
+    // was shaded before)
+    let rows: Vec<&str> = html.lines().filter(|l| l.contains("(<code>servo-2nd-order</code>)")).collect();
+    assert_eq!(rows.len(), 3, "{html}");
+    for row in rows {
+        assert!(!row.contains("class=\"best\""), "{row}");
+    }
+    let paper: Vec<&str> = html.lines().filter(|l| l.contains("(<code>paper</code>)")).collect();
+    assert!(paper.iter().all(|row| row.contains("class=\"best\"")), "{paper:?}");
 }
 
 /// The sensor-latency section: one period of delay on one measurement, fig2 at alpha =

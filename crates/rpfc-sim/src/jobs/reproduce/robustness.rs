@@ -344,7 +344,7 @@ impl Robustness {
         let mut out = String::from(
             "<h2 id=\"robustness\">Robustness beyond the paper</h2>\n<p>fig2 flown under one change at a time \
              (<a href=\"robustness.csv\">robustness.csv</a>, scenario files in <code>robustness/</code>), one table per \
-             metric; the lowest value of each row is shaded green. Preview on (the paper's setting) except in the \
+             metric; the lowest value of each row among the runs that neither diverge nor limit-cycle is shaded green. Preview on (the paper's setting) except in the \
              no-preview row.</p>\n",
         );
         type Pick = fn(&Metrics) -> Option<f64>;
@@ -373,7 +373,13 @@ impl Robustness {
                 let _ = write!(out, "<tr><td>{} (<code>{}</code>)</td>", esc(cond), esc(name));
                 let row: Vec<Option<&Metrics>> = ControllerKind::ALL.iter().map(|&k| self.row(name, k)).collect();
                 let values: Vec<Option<f64>> = row.iter().map(|m| m.filter(|m| !m.diverged).and_then(pick)).collect();
-                let best = values.iter().flatten().copied().fold(f64::INFINITY, f64::min);
+                // a limit cycle is no one's best, however small its number
+                let best = row
+                    .iter()
+                    .zip(&values)
+                    .filter(|(m, _)| m.is_some_and(|m| !m.limit_cycle))
+                    .filter_map(|(_, v)| *v)
+                    .fold(f64::INFINITY, f64::min);
                 for (m, v) in row.iter().zip(&values) {
                     match (m, v) {
                         (None, _) => out.push_str("<td>-</td>"),
