@@ -935,6 +935,7 @@ fn the_margins_tables_are_the_command() {
 /// margins.md: the sensor-latency table (one period of delay on one measurement, fig2 at
 /// alpha = 5) and the PM / omega estimates quoted after it.
 #[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn the_sensor_latency_table_is_the_command() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
