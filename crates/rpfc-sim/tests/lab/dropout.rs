@@ -8,7 +8,7 @@
 //! one, the ESO's clock slipping a period).
 //!
 //! References measured on the code before the fix (`c126caf`, this test with the numbers
-//! printed, `cargo test -p rpfc-sim --test dropout -- --nocapture`):
+//! printed, `cargo test -p rpfc-sim --test lab dropout:: -- --nocapture`):
 //! * PFC + NDO: the largest change of `d1_hat` over `[7, 7.5]` s was 1.786 deg/s, at
 //!   7.01 s (-0.0346 deg/s clean, -1.8208 dropped: the issue's -0.04 to -1.82); the fix
 //!   must keep it below 2 % of that.
