@@ -228,7 +228,9 @@ def worst_case(
     threads: Optional[int] = None,
     out: Optional[_PathLike] = None,
     force: bool = False,
+    alpha_range: Optional[Tuple[float, float]] = None,
 ) -> Dict[str, Any]:
     """The worst point of the uncertainty box for one metric, as `rpfc worst-case`:
     {"metric", "unit", "worst", "worst_corner", "evaluations", "ended"}; with `out`, the
-    CLI's files too."""
+    CLI's files too. `alpha_range=(lo, hi)` (deg) makes the command level a dimension of
+    the box (`--alpha LO:HI`)."""
