@@ -33,6 +33,7 @@ macro_rules! out {
 }
 
 mod envelope;
+mod margins;
 mod tune;
 mod verify;
 mod worst_case;
@@ -57,6 +58,7 @@ fn stdout_failed() -> Option<String> {
 use anyhow::{Context, Result};
 use clap::Parser;
 use rpfc_sim::batch::Exec;
+use rpfc_sim::compare;
 use rpfc_sim::controllers::ControllerKind;
 use rpfc_sim::jobs::campaign::manifest::Manifest;
 use rpfc_sim::jobs::campaign::merge::Shards;
@@ -68,7 +70,6 @@ use rpfc_sim::jobs::{fly, reproduce};
 use rpfc_sim::metrics::Metrics;
 use rpfc_sim::output::{self, OutputKind, StagedDir};
 use rpfc_sim::scenario::{presets, Scenario};
-use rpfc_sim::{analysis, compare};
 
 fn main() -> ExitCode {
     // SIGINT / SIGTERM: remove this run's temporary output, then exit 130
@@ -208,7 +209,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         }
         Command::Plot { dir, window, out, force } => cmd_plot(&dir, window.as_deref(), out.as_deref(), force),
         Command::FlightCondition { mach, altitude, alpha, json } => cmd_flight_condition(mach, altitude, alpha, json),
-        Command::Margins(args) => cmd_margins(args),
+        Command::Margins(args) => margins::cmd_margins(args),
         Command::Verify(args) => verify::cmd_verify(args),
         Command::WorstCase(args) => worst_case::cmd_worst_case(args),
         Command::Tune(args) => tune::cmd_tune(args),
@@ -677,85 +678,4 @@ fn cmd_scenarios(action: ScenariosAction) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
-}
-
-fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
-    use analysis::files;
-    use rpfc_sim::jobs::margins::Requirements;
-    let scenario = Scenario::load(&args.scenario)?;
-    let alphas = files::parse_alphas(&args.alpha).map_err(anyhow::Error::msg)?;
-    let req = Requirements::new(args.require_gm, args.require_pm, args.require_dm).map_err(anyhow::Error::msg)?;
-    if let Some(w) = analysis::condition::alpha_warning(&alphas) {
-        eprintln!("{w}");
-    }
-    let kinds = match args.controller {
-        Some(c) => vec![c.0],
-        None if args.controllers.is_empty() => ControllerKind::ALL.to_vec(),
-        None => kinds(&args.controllers),
-    };
-    let single = kinds.len() == 1 && alphas.len() == 1 && !args.corners;
-    if args.verify && !single {
-        anyhow::bail!("--verify: expected one controller and one --alpha value, without --corners");
-    }
-    let staged = args.out.as_deref().map(|dir| StagedDir::new(dir, OutputKind::Margins, args.force)).transpose()?;
-    let start = std::time::Instant::now();
-    let mut written: Vec<&str> = vec![];
-    let mut unverified = false;
-    let (rows, text) = if single {
-        let options = rpfc_sim::jobs::margins::PointOptions { at: args.at, verify: args.verify };
-        let (a, m) = rpfc_sim::jobs::margins::point(&scenario, kinds[0], alphas[0], options)?;
-        // nothing to verify on a loop without margins (unstable, or no trim): said, exit 1
-        unverified = m.verification.as_ref().is_some_and(Vec::is_empty);
-        if let Some(staged) = &staged {
-            for (name, bytes) in rpfc_sim::jobs::margins::single_point_files(&a, &m)? {
-                staged.write(name, bytes)?;
-                written.push(name);
-            }
-        }
-        let text = files::text_summary(&m);
-        (vec![m], text)
-    } else {
-        let cases = rpfc_sim::jobs::sweep::cases_at(&kinds, &alphas, args.corners, args.at);
-        let progress = std::sync::atomic::AtomicUsize::new(0);
-        let rows = rpfc_sim::jobs::sweep::run(&scenario, &cases, args.threads.map(|t| t as usize), &progress)?;
-        if let Some(staged) = &staged {
-            for (name, bytes) in rpfc_sim::jobs::margins::sweep_files(&scenario.name, &rows)? {
-                staged.write(name, bytes)?;
-                written.push(name);
-            }
-        }
-        (rows, String::new())
-    };
-    let (summary, pass) = rpfc_sim::jobs::margins::summary_md(&scenario.name, &rows, &req);
-    if let Some(staged) = staged {
-        staged.write("summary.md", summary.as_bytes())?;
-        commit(staged)?;
-    }
-    out!("{text}");
-    if !single {
-        out!("{summary}");
-        outln!("\n{} cases in {:.2} s", rows.len(), start.elapsed().as_secs_f64());
-    } else if !req.is_empty() {
-        out!("{}", summary.split_once("## Requirements").map(|(_, r)| format!("requirements{r}")).unwrap_or_default());
-    }
-    if let Some(dir) = &args.out {
-        written.push("summary.md");
-        outln!("wrote {}/: {}", output::shown(dir), written.join(", "));
-    }
-    let verified = rows.iter().flat_map(|m| m.verification.iter().flatten()).all(|v| v.stable == v.predicted_stable);
-    if !verified {
-        eprintln!("the nonlinear loop disagrees with the linear margins");
-    }
-    if unverified {
-        eprintln!("--verify: not verified: the linear loop at this point is unstable or cannot be trimmed, so it has no margins to fly");
-        return Ok(ExitCode::from(1));
-    }
-    if pass && verified {
-        Ok(ExitCode::SUCCESS)
-    } else {
-        if !pass {
-            eprintln!("a requirement failed");
-        }
-        Ok(ExitCode::from(1))
-    }
 }
