@@ -61,7 +61,7 @@ impl PyMargins {
                 {
                     staged.write(file, bytes).map_err(output_error)?;
                 }
-                let req = Requirements::new(None, None, None).map_err(PyValueError::new_err)?;
+                let req = Requirements::new(None, None, None).map_err(|e| PyValueError::new_err(e.to_string()))?;
                 let (summary, _) = summary_md(name, std::slice::from_ref(m), &req);
                 staged.write("summary.md", summary.as_bytes()).map_err(output_error)?;
                 staged.commit().map_err(output_error)

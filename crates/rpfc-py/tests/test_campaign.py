@@ -81,7 +81,7 @@ def test_bad_settings():
     # as the CLI requires --samples or --corners: no silent 1000-run default
     with pytest.raises(ValueError, match=r"samples = None: give samples=N .* or corners=True"):
         rpfc.campaign(fig4)
-    with pytest.raises(ValueError, match="--samples = 0: expected between 1 and 10000000"):
+    with pytest.raises(ValueError, match="samples = 0: expected between 1 and 10000000"):
         rpfc.campaign(fig4, samples=0)
     with pytest.raises(ValueError, match="threads = 0"):
         rpfc.campaign(fig4, samples=2, threads=0)

@@ -110,3 +110,34 @@ mod tests {
         assert_eq!(md_row_cells("|---|---:|").len(), 2);
     }
 }
+
+/// A bad value of a setting, on one line: `field = value: expected ...`.
+///
+/// `field` is the library's name of the setting (a job's field, which is also the Python
+/// package's argument: `samples`, `max_evaluations`, `require_gm`), never a front end's
+/// flag: the CLI renames it to its flag (`--samples`) before it prints the error
+/// ([`BadValue::rename_field`]), so that each front end speaks its own words.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{field} = {value}: expected {expected}")]
+pub struct BadValue {
+    /// The setting.
+    pub field: String,
+    /// The value given (quoted, bounded, escaped by the caller when it is user text).
+    pub value: String,
+    /// What is accepted.
+    pub expected: String,
+}
+
+impl BadValue {
+    /// A bad `value` of `field`.
+    pub fn new(field: &str, value: impl std::fmt::Display, expected: impl Into<String>) -> Self {
+        Self { field: field.into(), value: value.to_string(), expected: expected.into() }
+    }
+
+    /// Rename the field as a front end calls it (`name` returns `None` to keep it).
+    pub fn rename_field(&mut self, name: &dyn Fn(&str) -> Option<String>) {
+        if let Some(n) = name(&self.field) {
+            self.field = n;
+        }
+    }
+}

@@ -139,9 +139,9 @@ pub(crate) fn cmd_envelope(args: EnvelopeArgs) -> Result<ExitCode> {
     let spec =
         args.scenario.as_deref().ok_or_else(|| anyhow::anyhow!("--scenario is required (a preset or a TOML file)"))?;
     let out = args.out.as_ref().ok_or_else(|| anyhow::anyhow!("--out is required"))?;
-    let mach = envelope::parse_axis("--mach", args.mach.as_deref().unwrap_or_default(), MACH_RANGE[0], MACH_RANGE[1])?;
+    let mach = envelope::parse_axis("mach", args.mach.as_deref().unwrap_or_default(), MACH_RANGE[0], MACH_RANGE[1])?;
     let altitude = envelope::parse_axis(
-        "--altitude",
+        "altitude",
         args.altitude.as_deref().unwrap_or_default(),
         rpfc_sim::rpfc_core::atmosphere::MIN_ALTITUDE,
         rpfc_sim::rpfc_core::atmosphere::MAX_ALTITUDE,

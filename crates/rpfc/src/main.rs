@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 mod args;
+mod flags;
 mod progress;
 
 use args::*;
@@ -119,8 +120,9 @@ fn main() -> ExitCode {
     }
     let code = match result {
         Ok(code) => code,
-        Err(e) => {
-            // one line, whatever the input it quotes
+        Err(mut e) => {
+            // one line, whatever the input it quotes; the library's fields named as flags
+            flags::name_flags(&mut e);
             eprintln!("error: {}", rpfc_sim::text::bounded_message(&format!("{e:#}")));
             return ExitCode::from(2);
         }
@@ -171,6 +173,7 @@ fn help_pointer() -> String {
         "margins",
         "verify",
         "worst-case",
+        "tune",
     ];
     match args.iter().find(|a| !a.starts_with('-')) {
         Some(sub) if subs.contains(&sub.as_str()) => {

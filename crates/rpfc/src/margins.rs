@@ -17,8 +17,8 @@ pub(crate) fn cmd_margins(args: MarginsArgs) -> Result<ExitCode> {
     use analysis::files;
     use rpfc_sim::jobs::margins::Requirements;
     let scenario = Scenario::load(&args.scenario)?;
-    let alphas = files::parse_alphas(&args.alpha).map_err(anyhow::Error::msg)?;
-    let req = Requirements::new(args.require_gm, args.require_pm, args.require_dm).map_err(anyhow::Error::msg)?;
+    let alphas = files::parse_alphas(&args.alpha)?;
+    let req = Requirements::new(args.require_gm, args.require_pm, args.require_dm)?;
     if let Some(w) = analysis::condition::alpha_warning(&alphas) {
         eprintln!("{w}");
     }

@@ -69,8 +69,7 @@ pub(crate) struct WorstCaseArgs {
 pub(crate) fn cmd_worst_case(args: WorstCaseArgs) -> Result<ExitCode> {
     let scenario = Scenario::load(&args.scenario)?;
     let metric = rpfc_sim::requirements::file::metric(&args.metric, args.at.as_deref(), &|k| format!("--{k}"))?;
-    let (alpha, alpha_range) =
-        args.alpha.as_deref().map(worst_case::parse_alpha).transpose().map_err(anyhow::Error::msg)?.unwrap_or_default();
+    let (alpha, alpha_range) = args.alpha.as_deref().map(worst_case::parse_alpha).transpose()?.unwrap_or_default();
     let search = Search {
         scenario,
         controller: args.controller.0,

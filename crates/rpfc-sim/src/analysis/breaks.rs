@@ -86,7 +86,7 @@ impl std::str::FromStr for BreakPoint {
     fn from_str(s: &str) -> Result<Self, String> {
         Self::ALL.into_iter().find(|b| b.name() == s).ok_or_else(|| {
             format!(
-                "--loop = {}: expected one of {}",
+                "loop = {}: expected one of {}",
                 crate::output::escape_controls(&s.chars().take(60).collect::<String>()),
                 Self::valid_names()
             )
@@ -389,6 +389,6 @@ mod tests {
             assert_eq!(b.name().parse::<BreakPoint>().unwrap(), b);
         }
         let e = "plant".parse::<BreakPoint>().unwrap_err();
-        assert!(e.starts_with("--loop = plant: expected one of plant-input, alpha-sensor"), "{e}");
+        assert!(e.starts_with("loop = plant: expected one of plant-input, alpha-sensor"), "{e}");
     }
 }

@@ -201,13 +201,17 @@ pub const MAX_ALPHA: f64 = 90.0;
 /// Most commands of one `a:b:step` range.
 pub const MAX_ALPHAS: usize = 1000;
 
-/// `--alpha`: one command `A` (deg) or a range `a:b:step` (`a`, `a + step`, ... up to
+/// `alpha` (`rpfc margins --alpha`): one command `A` (deg) or a range `a:b:step` (`a`, `a + step`, ... up to
 /// `b` inclusive, within 1e-9 step). The error is one line naming the value and the
 /// accepted range.
-pub fn parse_alphas(text: &str) -> Result<Vec<f64>, String> {
+pub fn parse_alphas(text: &str) -> Result<Vec<f64>, crate::text::BadValue> {
     let bad = || {
-        format!(
-            "--alpha = {text}: expected a number within ±{MAX_ALPHA} deg, or a:b:step with -{MAX_ALPHA} <= a <= b <= {MAX_ALPHA}, step > 0 and at most {MAX_ALPHAS} values"
+        crate::text::BadValue::new(
+            "alpha",
+            crate::text::quoted(text),
+            format!(
+                "a number within ±{MAX_ALPHA} deg, or a:b:step with -{MAX_ALPHA} <= a <= b <= {MAX_ALPHA}, step > 0 and at most {MAX_ALPHAS} values"
+            ),
         )
     };
     let num = |s: &str| s.trim().parse::<f64>().ok().filter(|v| v.is_finite());
@@ -369,8 +373,8 @@ mod tests {
         assert_eq!(parse_alphas("0:1:0.1").unwrap().len(), 11);
         assert_eq!(parse_alphas("0:1:0.1").unwrap()[3], 0.3);
         for bad in ["x", "100", "5:1:1", "0:1:0", "0:1", "nan", "0:90:0.01", "1:2:3:4", ""] {
-            let e = parse_alphas(bad).unwrap_err();
-            assert!(e.starts_with(&format!("--alpha = {bad}: expected")) && !e.contains('\n'), "{e}");
+            let e = parse_alphas(bad).unwrap_err().to_string();
+            assert!(e.starts_with(&format!("alpha = {bad}: expected")) && !e.contains('\n'), "{e}");
         }
     }
 }

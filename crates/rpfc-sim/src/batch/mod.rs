@@ -76,6 +76,28 @@ pub enum BatchError {
     Analysis(String),
 }
 
+impl From<crate::text::BadValue> for BatchError {
+    fn from(e: crate::text::BadValue) -> Self {
+        BatchError::Invalid { field: e.field, value: e.value, expected: e.expected }
+    }
+}
+
+impl BatchError {
+    /// Name the field of a bad setting as a front end calls it: the library names its
+    /// fields (`samples`, `max_evaluations`, `vary`: the Python package's argument names);
+    /// the CLI renames them to its flags (`--samples`) before it prints the error. `name`
+    /// returns the front end's name of a field, or `None` to keep it.
+    pub fn rename_field(&mut self, name: &dyn Fn(&str) -> Option<String>) {
+        if let BatchError::Invalid { field, .. } = self {
+            if let Some(n) = name(field) {
+                *field = n;
+            }
+        }
+    }
+}
+
+/// A bad setting: `field` is the library's name of it (a job's field, as the Python
+/// package's argument), never a front end's flag.
 pub(crate) fn invalid(field: &str, value: impl std::fmt::Display, expected: &str) -> BatchError {
     BatchError::Invalid { field: field.into(), value: value.to_string(), expected: expected.into() }
 }
@@ -109,7 +131,7 @@ impl Exec {
         if let Some(n) = self.threads {
             builder = builder.num_threads(n);
         }
-        builder.build().map_err(|e| invalid("--threads", format!("{:?}", self.threads), &e.to_string()))
+        builder.build().map_err(|e| invalid("threads", format!("{:?}", self.threads), &e.to_string()))
     }
 }
 

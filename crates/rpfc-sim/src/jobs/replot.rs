@@ -36,8 +36,8 @@ pub enum ReplotError {
     #[error("{0}: {1}")]
     File(String, String),
     /// The window is empty or backwards.
-    #[error("--window {0}: expected t0:t1 (s) with t0 < t1, both within ±1e7, holding at least one sample of the run")]
-    Window(String),
+    #[error(transparent)]
+    Window(crate::text::BadValue),
 }
 
 /// The traces of an output directory, ready to draw.
@@ -186,16 +186,22 @@ fn fs_absent(p: &Path) -> bool {
     std::fs::symlink_metadata(p).is_err()
 }
 
+fn bad_window(value: String) -> ReplotError {
+    ReplotError::Window(crate::text::BadValue::new(
+        "window",
+        value,
+        "t0:t1 (s) with t0 < t1, both within ±1e7, holding at least one sample of the run",
+    ))
+}
+
 /// Parse `t0:t1`.
 pub fn parse_window(s: &str) -> Result<(f64, f64), ReplotError> {
-    let (a, b) = s.split_once(':').ok_or_else(|| ReplotError::Window(quoted(s)))?;
-    let (a, b): (f64, f64) = (
-        a.trim().parse().map_err(|_| ReplotError::Window(quoted(s)))?,
-        b.trim().parse().map_err(|_| ReplotError::Window(quoted(s)))?,
-    );
+    let (a, b) = s.split_once(':').ok_or_else(|| bad_window(quoted(s)))?;
+    let (a, b): (f64, f64) =
+        (a.trim().parse().map_err(|_| bad_window(quoted(s)))?, b.trim().parse().map_err(|_| bad_window(quoted(s)))?);
     // runs last at most an hour: a window within ±1e7 s keeps every span finite
     if !(a.is_finite() && b.is_finite() && a < b && a.abs() <= 1e7 && b.abs() <= 1e7) {
-        return Err(ReplotError::Window(quoted(s)));
+        return Err(bad_window(quoted(s)));
     }
     Ok((a, b))
 }
@@ -242,7 +248,7 @@ pub fn load(dir: &Path, window: Option<(f64, f64)>) -> Result<Traces, ReplotErro
     }
     let window = match window {
         Some((a, b)) if runs.iter().any(|(_, r)| !r.samples.is_empty()) => (a, b),
-        Some((a, b)) => return Err(ReplotError::Window(format!("{a}:{b}"))),
+        Some((a, b)) => return Err(bad_window(format!("{a}:{b}"))),
         None => (0.0_f64.min(span.0), span.1),
     };
     let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();

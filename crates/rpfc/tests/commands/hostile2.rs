@@ -479,7 +479,7 @@ fn show_run_checks_its_campaign_and_seeds_fit_a_scenario() {
 fn margins_says_what_odd_inputs_are() {
     let s = Scratch::new();
     let o = s.run(&["margins", "-s", "fig2", "-c", "pfc", "--require-gm", "1e400"]);
-    refused(&o, "--require-gm: the value is beyond the range of a double");
+    refused(&o, "--require-gm = a number beyond the range of a double (it reads as infinity)");
     assert!(!err(&o).contains("= inf"), "{}", err(&o));
     let o = s.run(&["margins", "-s", "fig2", "-c", "pfc", "--alpha", "25"]);
     let e = err(&o);

@@ -106,17 +106,17 @@ impl Campaign {
     pub fn validate(&self) -> Result<(), BatchError> {
         if let Mode::MonteCarlo { samples, .. } = self.mode {
             if samples == 0 || samples > sampling::MAX_SAMPLES {
-                return Err(invalid("--samples", samples, "between 1 and 10000000"));
+                return Err(invalid("samples", samples, "between 1 and 10000000"));
             }
         }
         if self.controllers.is_empty() {
-            return Err(invalid("--controllers", "(none)", "at least one controller"));
+            return Err(invalid("controllers", "(none)", "at least one controller"));
         }
         // every run must be writable as a scenario file (`show-run`): TOML integers are
         // signed 64-bit
         if self.seed > i64::MAX as u64 {
             return Err(invalid(
-                "--seed",
+                "seed",
                 self.seed,
                 "a seed from 0 to 9223372036854775807 (2^63 - 1: a scenario file holds it)",
             ));
@@ -125,7 +125,7 @@ impl Campaign {
         if let Some(k) =
             self.controllers.iter().enumerate().find_map(|(j, k)| self.controllers[..j].contains(k).then_some(k))
         {
-            return Err(invalid("--controllers", k, "each controller once"));
+            return Err(invalid("controllers", k, "each controller once"));
         }
         if !is_plain_name(&self.scenario.name) {
             return Err(invalid(
@@ -136,10 +136,10 @@ impl Campaign {
         }
         if let Some((k, n)) = self.shard {
             if n == 0 || k >= n {
-                return Err(invalid("--shard", format!("{k}/{n}"), "K/N with 0 <= K < N"));
+                return Err(invalid("shard", format!("{k}/{n}"), "K/N with 0 <= K < N"));
             }
             if n > self.total() {
-                return Err(invalid("--shard", format!("{k}/{n}"), "at most as many shards as runs"));
+                return Err(invalid("shard", format!("{k}/{n}"), "at most as many shards as runs"));
             }
         }
         let b = bounds(&self.scenario);
@@ -210,7 +210,11 @@ impl Campaign {
             varied = vary::scenario_at(&self.scenario, &plan.extra, &extra).map_err(|e| {
                 let values: Vec<String> =
                     plan.extra.iter().zip(&extra).map(|(k, v)| format!("{}={v:?}", k.key)).collect();
-                invalid(&format!("--vary (run {i})"), values.join(" "), &format!("a value the scenario accepts ({e})"))
+                invalid(
+                    "vary",
+                    format!("{} (run {i})", values.join(" ")),
+                    &format!("a value the scenario accepts ({e})"),
+                )
             })?;
             &varied
         };

@@ -76,7 +76,7 @@ impl Vary {
 impl std::str::FromStr for Vary {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        let bad = |why: &str| format!("--vary {}: {why}", crate::output::escape_controls(s));
+        let bad = |why: &str| format!("vary {}: {why}", crate::output::escape_controls(s));
         let (key, range) = s.split_once('=').ok_or_else(|| bad("expected KEY=LO:HI (e.g. loop.input_delay=0:0.02)"))?;
         let key = key.trim();
         let plain = |part: &str| {
@@ -225,27 +225,27 @@ fn one_line(s: &str) -> String {
 /// The scenario of a run: `scenario` with the extra keys at `values`, validated.
 pub fn scenario_at(scenario: &Scenario, extra: &[Vary], values: &[f64]) -> Result<Scenario, String> {
     let file = apply(&scenario.file, extra, values)?;
-    Scenario::validate(file, "--vary", &scenario.name).map_err(|e| one_line(&e.to_string()))
+    Scenario::validate(file, "vary", &scenario.name).map_err(|e| one_line(&e.to_string()))
 }
 
 /// Check `vary` for a campaign on `scenario`: known, numeric keys, each once; paper
 /// uncertainties within (-1, 1); every other key valid at both ends of its range.
 pub fn check(scenario: &Scenario, vary: &[Vary], corners: bool) -> Result<(), BatchError> {
     if vary.len() > MAX_KEYS {
-        return Err(invalid("--vary", format!("{} keys", vary.len()), &format!("at most {MAX_KEYS} keys")));
+        return Err(invalid("vary", format!("{} keys", vary.len()), &format!("at most {MAX_KEYS} keys")));
     }
     for (i, v) in vary.iter().enumerate() {
         if vary[..i].iter().any(|w| w.key == v.key) {
-            return Err(invalid("--vary", &v.key, "each key once"));
+            return Err(invalid("vary", &v.key, "each key once"));
         }
         if !(v.lo.is_finite() && v.hi.is_finite() && v.lo <= v.hi) {
-            return Err(invalid("--vary", v, "LO <= HI, both finite"));
+            return Err(invalid("vary", v, "LO <= HI, both finite"));
         }
         // keys the campaign itself sets per run (a varied value would be overwritten), and
         // keys that are not numbers of the scenario
         if NOT_VARIABLE.contains(&v.key.as_str()) {
             return Err(invalid(
-                "--vary",
+                "vary",
                 &v.key,
                 "a key a campaign can vary (the campaign sets seed and noise.stream per run)",
             ));
@@ -253,12 +253,12 @@ pub fn check(scenario: &Scenario, vary: &[Vary], corners: bool) -> Result<(), Ba
         if is_whole_key(scenario, &v.key) {
             let whole = |x: f64| x.fract() == 0.0 && x.abs() < 9.0e15;
             if !(whole(v.lo) && whole(v.hi) && v.step.is_some_and(whole)) {
-                return Err(invalid("--vary", v, "whole numbers LO:HI:STEP for this whole-number key"));
+                return Err(invalid("vary", v, "whole numbers LO:HI:STEP for this whole-number key"));
             }
         }
         if paper_index(&v.key).is_some_and(|j| j < 5) && !(v.lo > -1.0 && v.hi < 1.0) {
             return Err(invalid(
-                "--vary",
+                "vary",
                 v,
                 "an uncertainty range inside (-1, 1) (a sample of -1 or less is not a plant)",
             ));
@@ -279,7 +279,7 @@ pub fn check(scenario: &Scenario, vary: &[Vary], corners: bool) -> Result<(), Ba
         for x in grid {
             scenario_at(scenario, std::slice::from_ref(v), &[x]).map_err(|e| {
                 let hint = if x == inside && v.step.is_none() { "; a key on a grid needs KEY=LO:HI:STEP" } else { "" };
-                invalid("--vary", v, &format!("a range the scenario accepts ({e}{hint})"))
+                invalid("vary", v, &format!("a range the scenario accepts ({e}{hint})"))
             })?;
         }
     }
@@ -290,7 +290,7 @@ pub fn check(scenario: &Scenario, vary: &[Vary], corners: bool) -> Result<(), Ba
         let values: Vec<f64> = plan.extra.iter().map(|v| if end == 0 { v.lo } else { v.hi }).collect();
         scenario_at(scenario, &plan.extra, &values).map_err(|e| {
             invalid(
-                "--vary",
+                "vary",
                 if end == 0 { "every key at LO" } else { "every key at HI" },
                 &format!("ranges the scenario accepts together ({e})"),
             )
@@ -299,9 +299,9 @@ pub fn check(scenario: &Scenario, vary: &[Vary], corners: bool) -> Result<(), Ba
     let extra = plan.extra.len();
     if corners && extra > MAX_CORNER_KEYS {
         return Err(invalid(
-            "--vary",
+            "vary",
             format!("{extra} keys beside the eight"),
-            &format!("at most {MAX_CORNER_KEYS} with --corners (2^(8 + n) + 1 runs)"),
+            &format!("at most {MAX_CORNER_KEYS} with corners (2^(8 + n) + 1 runs)"),
         ));
     }
     Ok(())

@@ -76,10 +76,10 @@ pub const MAX_POINTS: usize = 10_000;
 /// inclusive, within 1e-9 step; each value rounded to 1e-9), each value in `[min, max]`.
 ///
 /// ```
-/// let m = rpfc_sim::jobs::envelope::parse_axis("--mach", "1.5:3.5:0.25", 0.1, 20.0).unwrap();
+/// let m = rpfc_sim::jobs::envelope::parse_axis("mach", "1.5:3.5:0.25", 0.1, 20.0).unwrap();
 /// assert_eq!(m.len(), 9);
 /// assert_eq!((m[0], m[8]), (1.5, 3.5));
-/// assert!(rpfc_sim::jobs::envelope::parse_axis("--mach", "3:1:0.5", 0.1, 20.0).is_err());
+/// assert!(rpfc_sim::jobs::envelope::parse_axis("mach", "3:1:0.5", 0.1, 20.0).is_err());
 /// ```
 pub fn parse_axis(field: &str, text: &str, min: f64, max: f64) -> Result<Vec<f64>, BatchError> {
     let bad = || {
@@ -119,9 +119,9 @@ pub fn scenario_at(scenario: &Scenario, mach: f64, altitude: f64) -> Result<Scen
     scenario.with_flight_condition(mach, altitude).map_err(|e| {
         let text = e.to_string();
         let field = if text.contains("flight.mach") {
-            "--mach"
+            "mach"
         } else if text.contains("flight.altitude") {
-            "--altitude"
+            "altitude"
         } else {
             "flight condition"
         };
@@ -256,28 +256,30 @@ impl Envelope {
         self.base_campaign().validate()?;
         if self.scenario.flight.as_ref().is_some_and(|f| f.is_profile()) {
             return Err(invalid(
-                "--scenario",
+                "scenario",
                 &self.scenario.name,
                 "a scenario without a [flight] profile (an envelope flies each grid point at a fixed condition)",
             ));
         }
-        if self.mach.is_empty() || self.altitude.is_empty() {
-            return Err(invalid("--mach / --altitude", "(none)", "at least one value each"));
+        for (field, axis) in [("mach", &self.mach), ("altitude", &self.altitude)] {
+            if axis.is_empty() {
+                return Err(invalid(field, "(none)", "at least one value"));
+            }
         }
         if self.points() > MAX_POINTS {
             return Err(invalid("grid points", self.points(), &format!("at most {MAX_POINTS}")));
         }
-        for (field, axis) in [("--mach", &self.mach), ("--altitude", &self.altitude)] {
+        for (field, axis) in [("mach", &self.mach), ("altitude", &self.altitude)] {
             if axis.len() > MAX_AXIS || axis.windows(2).any(|w| w[0].total_cmp(&w[1]).is_ge()) {
                 return Err(invalid(field, format!("{axis:?}"), &format!("increasing values, at most {MAX_AXIS}")));
             }
         }
         if let Some((k, n)) = self.shard {
             if n == 0 || k >= n {
-                return Err(invalid("--shard", format!("{k}/{n}"), "K/N with 0 <= K < N"));
+                return Err(invalid("shard", format!("{k}/{n}"), "K/N with 0 <= K < N"));
             }
             if n > self.points() {
-                return Err(invalid("--shard", format!("{k}/{n}"), "at most as many shards as grid points"));
+                return Err(invalid("shard", format!("{k}/{n}"), "at most as many shards as grid points"));
             }
         }
         for &m in &self.mach {

@@ -29,14 +29,14 @@ fn envelope(samples: usize) -> Envelope {
 
 #[test]
 fn axes_parse_like_the_alpha_ranges() {
-    assert_eq!(parse_axis("--mach", "1.5:3.5:0.25", 0.1, 20.0).unwrap().len(), 9);
-    assert_eq!(parse_axis("--altitude", "0:20000:2500", -2000.0, 32161.0).unwrap()[8], 20000.0);
+    assert_eq!(parse_axis("mach", "1.5:3.5:0.25", 0.1, 20.0).unwrap().len(), 9);
+    assert_eq!(parse_axis("altitude", "0:20000:2500", -2000.0, 32161.0).unwrap()[8], 20000.0);
     // 0.1 steps land on the decimal values, not on 0.30000000000000004
-    assert_eq!(parse_axis("--mach", "0.1:0.3:0.1", 0.1, 20.0).unwrap(), vec![0.1, 0.2, 0.3]);
-    assert_eq!(parse_axis("--mach", "2", 0.1, 20.0).unwrap(), vec![2.0]);
+    assert_eq!(parse_axis("mach", "0.1:0.3:0.1", 0.1, 20.0).unwrap(), vec![0.1, 0.2, 0.3]);
+    assert_eq!(parse_axis("mach", "2", 0.1, 20.0).unwrap(), vec![2.0]);
     for bad in ["", "x", "3:1:1", "1:3:0", "1:3:-1", "0:30:1", "1:2", "1:2:3:4", "nan", "inf", "1:1000:0.5"] {
-        let e = parse_axis("--mach", bad, 0.1, 20.0).unwrap_err().to_string();
-        assert!(e.starts_with("--mach = ") && e.contains("expected"), "{bad}: {e}");
+        let e = parse_axis("mach", bad, 0.1, 20.0).unwrap_err().to_string();
+        assert!(e.starts_with("mach = ") && e.contains("expected"), "{bad}: {e}");
     }
 }
 
@@ -57,8 +57,8 @@ fn scenario_at_uses_the_standard_atmosphere() {
     assert!((sc.airframe.rho - 0.3639).abs() < 2e-3, "{}", sc.airframe.rho);
     // everything else is the scenario's
     assert_eq!((sc.duration, sc.uncertainty, sc.name.as_str()), (base.duration, base.uncertainty, "short"));
-    assert!(scenario_at(&base, 2.0, 40_000.0).unwrap_err().to_string().starts_with("--altitude"));
-    assert!(scenario_at(&base, 0.0, 0.0).unwrap_err().to_string().starts_with("--mach"));
+    assert!(scenario_at(&base, 2.0, 40_000.0).unwrap_err().to_string().starts_with("altitude"));
+    assert!(scenario_at(&base, 0.0, 0.0).unwrap_err().to_string().starts_with("mach"));
 }
 
 /// trim_feasible agrees with `rpfc flight-condition`'s trim (another computation: the

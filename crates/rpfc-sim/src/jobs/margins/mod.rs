@@ -39,7 +39,7 @@ pub fn point(
 ) -> Result<(Analysis, Margins), AnalysisError> {
     if options.verify && options.at != BreakPoint::PlantInput {
         return Err(AnalysisError::Batch(
-            "--verify: the nonlinear checks perturb the plant input; use --loop plant-input".into(),
+            "verify: the nonlinear checks perturb the plant input; break the loop at plant-input".into(),
         ));
     }
     let a = analysis::analyze_loop(scenario, kind, alpha, &analysis::Options { at: options.at, extras: true })?;

@@ -8,6 +8,7 @@
 use crate::analysis::breaks::BreakPoint;
 use crate::analysis::Margins;
 use crate::requirements::{MarginMetric, Metric, Op, Requirement};
+use crate::text::BadValue;
 
 /// Acceptance thresholds (`--require-gm`, `--require-pm`, `--require-dm`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -23,22 +24,24 @@ pub struct Requirements {
 impl Requirements {
     /// Validated thresholds; the error is one line naming the option, the value and the
     /// accepted range.
-    pub fn new(gm_db: Option<f64>, pm_deg: Option<f64>, dm_s: Option<f64>) -> Result<Self, String> {
-        for (name, v, max, unit) in [
-            ("--require-gm", gm_db, 100.0, "dB"),
-            ("--require-pm", pm_deg, 180.0, "deg"),
-            ("--require-dm", dm_s, 10.0, "s"),
-        ] {
+    pub fn new(gm_db: Option<f64>, pm_deg: Option<f64>, dm_s: Option<f64>) -> Result<Self, BadValue> {
+        for (name, v, max, unit) in
+            [("require_gm", gm_db, 100.0, "dB"), ("require_pm", pm_deg, 180.0, "deg"), ("require_dm", dm_s, 10.0, "s")]
+        {
             if let Some(v) = v {
                 if v.is_infinite() {
                     // `1e400` parses as infinity: say so rather than print `inf`
-                    return Err(format!(
-                        "{name}: the value is beyond the range of a double (it reads as {}infinity): expected a number in (0, {max}] {unit}",
-                        if v < 0.0 { "minus " } else { "" }
+                    return Err(BadValue::new(
+                        name,
+                        format!(
+                            "a number beyond the range of a double (it reads as {}infinity)",
+                            if v < 0.0 { "minus " } else { "" }
+                        ),
+                        format!("a number in (0, {max}] {unit}"),
                     ));
                 }
                 if !(v > 0.0 && v <= max) {
-                    return Err(format!("{name} = {v}: expected a number in (0, {max}] {unit}"));
+                    return Err(BadValue::new(name, v, format!("a number in (0, {max}] {unit}")));
                 }
             }
         }
@@ -112,12 +115,17 @@ mod tests {
     fn thresholds_are_validated() {
         assert!(Requirements::new(Some(6.0), Some(45.0), Some(0.01)).is_ok());
         assert_eq!(
-            Requirements::new(Some(-1.0), None, None).unwrap_err(),
-            "--require-gm = -1: expected a number in (0, 100] dB"
+            Requirements::new(Some(-1.0), None, None).unwrap_err().to_string(),
+            "require_gm = -1: expected a number in (0, 100] dB"
         );
-        let e = Requirements::new(Some("1e400".parse().unwrap()), None, None).unwrap_err();
-        assert!(e.starts_with("--require-gm: the value is beyond the range") && !e.contains("inf "), "{e}");
-        assert!(Requirements::new(None, Some(f64::NAN), None).unwrap_err().starts_with("--require-pm = NaN"));
+        let e = Requirements::new(Some("1e400".parse().unwrap()), None, None).unwrap_err().to_string();
+        assert!(e.starts_with("require_gm = a number beyond the range of a double") && !e.contains("inf "), "{e}");
+        let e = Requirements::new(None, Some(f64::NAN), None).unwrap_err();
+        assert!(e.to_string().starts_with("require_pm = NaN"));
+        // the CLI names its flag
+        let mut e = e;
+        e.rename_field(&|f| Some(format!("--{}", f.replace('_', "-"))));
+        assert!(e.to_string().starts_with("--require-pm = NaN"), "{e}");
     }
 
     #[test]

@@ -72,6 +72,16 @@ pub enum ReportError {
     NonFinite(String),
 }
 
+impl ReportError {
+    /// Rename the field of a bad setting as a front end calls it
+    /// ([`BatchError::rename_field`](crate::batch::BatchError::rename_field)).
+    pub fn rename_field(&mut self, name: &dyn Fn(&str) -> Option<String>) {
+        if let ReportError::Verification(e) = self {
+            e.rename_field(name);
+        }
+    }
+}
+
 /// One preset's scenario and runs.
 pub struct PresetResult {
     /// The scenario.

@@ -236,37 +236,37 @@ impl Tune {
     pub fn validate(&self) -> Result<(), BatchError> {
         if !matches!(self.objective.metric, Metric::Run { .. }) {
             return Err(invalid(
-                "--minimize",
+                "minimize",
                 self.objective.metric.name(),
                 "a run metric (iae, ise, offset, tv_u, ...: docs/requirements.md)",
             ));
         }
         if matches!(self.objective.over, Over::Each | Over::Min) {
-            return Err(invalid("--statistic", self.objective.over.name(), "max, mean or pN (p95)"));
+            return Err(invalid("statistic", self.objective.over.name(), "max, mean or pN (p95)"));
         }
         if self.max_evaluations == 0 || self.max_evaluations > 1_000_000 {
-            return Err(invalid("--max-evaluations", self.max_evaluations, "1 to 1000000"));
+            return Err(invalid("max_evaluations", self.max_evaluations, "1 to 1000000"));
         }
         if self.starts > 100 {
-            return Err(invalid("--starts", self.starts, "0 to 100"));
+            return Err(invalid("starts", self.starts, "0 to 100"));
         }
         if self.max_rounds == 0 || self.max_rounds > 20 {
-            return Err(invalid("--rounds", self.max_rounds, "1 to 20"));
+            return Err(invalid("rounds", self.max_rounds, "1 to 20"));
         }
         if self.add_per_round == 0 || self.add_per_round > 100 {
-            return Err(invalid("--add-per-round", self.add_per_round, "1 to 100"));
+            return Err(invalid("add_per_round", self.add_per_round, "1 to 100"));
         }
         if let Some(t) = self.max_time {
             if !(t.is_finite() && t > 0.0) {
                 return Err(invalid(
-                    "--max-time",
+                    "max_time",
                     if t.is_infinite() { "inf".into() } else { t.to_string() },
                     "a finite number of seconds > 0",
                 ));
             }
         }
         if self.params.is_empty() {
-            return Err(invalid("--params", "(none)", "at least one key"));
+            return Err(invalid("params", "(none)", "at least one key"));
         }
         self.plan()?;
         Ok(())
@@ -538,7 +538,7 @@ pub fn tune(t: &Tune, exec: &Exec, progress: &Progress, stop: &AtomicBool) -> Re
         }
     }
     if rounds.is_empty() {
-        return Err(invalid("--max-evaluations", t.max_evaluations, "enough for one design"));
+        return Err(invalid("max_evaluations", t.max_evaluations, "enough for one design"));
     }
     if stop.load(Ordering::Relaxed) {
         ended = Ended::Stopped;

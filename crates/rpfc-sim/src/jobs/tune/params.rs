@@ -95,33 +95,33 @@ fn lookup(scenario: &Scenario, key: &str) -> Option<toml::Value> {
 /// defaults; a key without a default needs one), checked against `scenario`.
 pub fn params(scenario: &Scenario, list: &[String], ranges: &[Vary]) -> Result<Vec<Param>, BatchError> {
     if list.is_empty() {
-        return Err(invalid("--params", "(none)", "at least one key (e.g. pfc.rise_time,ndo.gains)"));
+        return Err(invalid("params", "(none)", "at least one key (e.g. pfc.rise_time,ndo.gains)"));
     }
     if list.len() > 16 {
-        return Err(invalid("--params", format!("{} keys", list.len()), "at most 16 keys"));
+        return Err(invalid("params", format!("{} keys", list.len()), "at most 16 keys"));
     }
     for r in ranges {
         if !list.contains(&r.key) {
-            return Err(invalid("--range", &r.key, "a key of --params"));
+            return Err(invalid("range", &r.key, "one of the tuned keys (params)"));
         }
         if r.step.is_some() {
-            return Err(invalid("--range", r, "KEY=LO:HI (whole-number keys are rounded; no STEP)"));
+            return Err(invalid("range", r, "KEY=LO:HI (whole-number keys are rounded; no STEP)"));
         }
     }
     let mut out: Vec<Param> = Vec::new();
     for key in list {
         if out.iter().any(|p| &p.key == key) {
-            return Err(invalid("--params", key, "each key once"));
+            return Err(invalid("params", key, "each key once"));
         }
         let table = key.split('.').next().unwrap_or("");
         if !CONTROLLER_TABLES.contains(&table) {
             return Err(invalid(
-                "--params",
+                "params",
                 key,
                 "a controller key of the scenario: pfc.*, ndo.*, sdre.*, iol_eso.* (e.g. pfc.rise_time, ndo.gains)",
             ));
         }
-        let value = lookup(scenario, key).ok_or_else(|| invalid("--params", key, "a key of the scenario file"))?;
+        let value = lookup(scenario, key).ok_or_else(|| invalid("params", key, "a key of the scenario file"))?;
         let known = DEFAULTS.iter().find(|d| d.0 == key);
         let elements: Vec<toml::Value> = match &value {
             toml::Value::Array(a) => a.clone(),
@@ -136,7 +136,7 @@ pub fn params(scenario: &Scenario, list: &[String], ranges: &[Vary]) -> Result<V
         // a table (a rise-time schedule over Mach) is replaced by one number
         let schedule = key == "pfc.rise_time" && initial.is_empty();
         if initial.is_empty() && !schedule {
-            return Err(invalid("--params", key, "a numeric key (a number or an array of numbers)"));
+            return Err(invalid("params", key, "a numeric key (a number or an array of numbers)"));
         }
         let whole = elements.iter().all(|e| e.is_integer());
         let range = ranges.iter().find(|r| &r.key == key);
@@ -149,11 +149,7 @@ pub fn params(scenario: &Scenario, list: &[String], ranges: &[Vary]) -> Result<V
             (Some(d), None) => (d.1, d.2, d.3),
             (None, Some(r)) => (r.lo, r.hi, if whole { Scale::Integer } else { Scale::Linear }),
             (None, None) => {
-                return Err(invalid(
-                    "--range",
-                    key,
-                    &format!("a range for {key} (--range {key}=LO:HI): it has no default"),
-                ))
+                return Err(invalid("range", key, &format!("a range for {key} {key}=LO:HI: it has no default range")))
             }
         };
         let len = if schedule { 1 } else { initial.len() };
@@ -170,18 +166,18 @@ pub fn params(scenario: &Scenario, list: &[String], ranges: &[Vary]) -> Result<V
 fn check_range(scenario: &Scenario, p: &Param) -> Result<(), BatchError> {
     let shown = format!("{}={}:{}", p.key, p.lo, p.hi);
     if !(p.lo.is_finite() && p.hi.is_finite() && p.lo < p.hi) {
-        return Err(invalid("--range", &shown, "LO < HI, both finite"));
+        return Err(invalid("range", &shown, "LO < HI, both finite"));
     }
     match p.scale {
         Scale::Log if p.lo <= 0.0 => {
-            return Err(invalid("--range", &shown, "LO > 0 (a positive key, tuned in log scale)"))
+            return Err(invalid("range", &shown, "LO > 0 (a positive key, tuned in log scale)"))
         }
         Scale::Integer | Scale::Increasing if p.lo.fract() != 0.0 || p.hi.fract() != 0.0 => {
-            return Err(invalid("--range", &shown, "whole numbers LO:HI for this whole-number key"))
+            return Err(invalid("range", &shown, "whole numbers LO:HI for this whole-number key"))
         }
         Scale::Increasing if p.hi - p.lo + 1.0 < p.len as f64 => {
             return Err(invalid(
-                "--range",
+                "range",
                 &shown,
                 &format!("room for {} strictly increasing points (HI - LO >= {})", p.len, p.len - 1),
             ))
@@ -195,7 +191,7 @@ fn check_range(scenario: &Scenario, p: &Param) -> Result<(), BatchError> {
             _ => vec![end; p.len],
         };
         replace(scenario, &[change(p, &values)])
-            .map_err(|e| invalid("--range", &shown, &format!("a range the scenario accepts ({e})")))?;
+            .map_err(|e| invalid("range", &shown, &format!("a range the scenario accepts ({e})")))?;
     }
     Ok(())
 }
@@ -372,12 +368,11 @@ mod tests {
             let r: Vec<Vary> = r.iter().map(|s| s.parse().unwrap()).collect();
             params(&sc, &keys(list), &r).unwrap_err().to_string()
         };
-        assert!(e("servo.rate_limit", &[]).starts_with("--params = servo.rate_limit: expected a controller key"));
-        assert!(e("pfc.nope", &[]).starts_with("--params = pfc.nope: expected a key of the scenario"));
+        assert!(e("servo.rate_limit", &[]).starts_with("params = servo.rate_limit: expected a controller key"));
+        assert!(e("pfc.nope", &[]).starts_with("params = pfc.nope: expected a key of the scenario"));
         assert!(e("ndo.gains", &["ndo.gains=-1:5"]).contains("LO > 0"));
-        assert!(
-            e("ndo.gains", &["pfc.rise_time=0.1:1"]).starts_with("--range = pfc.rise_time: expected a key of --params")
-        );
+        assert!(e("ndo.gains", &["pfc.rise_time=0.1:1"])
+            .starts_with("range = pfc.rise_time: expected one of the tuned keys (params)"));
         assert!(e("pfc.coincidence", &["pfc.coincidence=1.5:9"]).contains("whole numbers"));
         assert!(e("pfc.coincidence", &["pfc.coincidence=3:3.0"]).contains("LO < HI"));
         assert!(e("ndo.gains", &["ndo.gains=1:1e9"]).contains("a range the scenario accepts"));

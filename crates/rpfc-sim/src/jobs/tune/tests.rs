@@ -114,12 +114,12 @@ fn bad_settings_name_the_field() {
         f(&mut t);
         t.validate().unwrap_err().to_string()
     };
-    assert!(e(&|t| t.max_evaluations = 0).starts_with("--max-evaluations = 0: expected 1 to 1000000"));
-    assert!(e(&|t| t.max_time = Some(-1.0)).starts_with("--max-time = -1"));
+    assert!(e(&|t| t.max_evaluations = 0).starts_with("max_evaluations = 0: expected 1 to 1000000"));
+    assert!(e(&|t| t.max_time = Some(-1.0)).starts_with("max_time = -1"));
     assert!(e(&|t| t.objective.metric = Metric::Margin { metric: MarginMetric::Pm, at: BreakPoint::PlantInput })
-        .starts_with("--minimize = pm@plant-input: expected a run metric"));
-    assert!(e(&|t| t.objective.over = Over::Min).starts_with("--statistic = min"));
-    assert!(e(&|t| t.max_rounds = 0).starts_with("--rounds = 0"));
+        .starts_with("minimize = pm@plant-input: expected a run metric"));
+    assert!(e(&|t| t.objective.over = Over::Min).starts_with("statistic = min"));
+    assert!(e(&|t| t.max_rounds = 0).starts_with("rounds = 0"));
 }
 
 #[test]

@@ -99,7 +99,7 @@ pub fn shard(
     progress: &AtomicUsize,
 ) -> Result<Vec<(&'static str, Vec<u8>)>, BatchError> {
     if n == 0 || k >= n {
-        return Err(crate::batch::invalid("--shard", format!("{k}/{n}"), "K/N with 0 <= K < N"));
+        return Err(crate::batch::invalid("shard", format!("{k}/{n}"), "K/N with 0 <= K < N"));
     }
     let p = plan(requirements, scenario, &mut |r, c| super::resolve_worst(scenario, kind, r, c, exec))?;
     let range = shard_range(p.evals.len(), k, n);

@@ -53,24 +53,30 @@ use crate::jobs::campaign::vary::{self, Vary, PAPER_KEYS};
 use crate::jobs::case::{self, Case, Plant};
 use crate::requirements::{MarginMetric, Metric, Value};
 use crate::scenario::Scenario;
+use crate::text::BadValue;
 
 /// The key of the command-level dimension (`--alpha LO:HI`) in `history.csv` and
 /// `summary.md`.
 pub const ALPHA_KEY: &str = "alpha";
 
-/// `--alpha`: one command level `A` or a range `LO:HI` (deg, within ±90, `LO <= HI`),
+/// `alpha` (`rpfc worst-case --alpha`): one command level `A` or a range `LO:HI` (deg, within ±90, `LO <= HI`),
 /// the level then searched as a dimension of the box.
 ///
 /// ```
 /// use rpfc_sim::jobs::worst_case::parse_alpha;
 /// assert_eq!(parse_alpha("5"), Ok((Some(5.0), None)));
 /// assert_eq!(parse_alpha("-2:10"), Ok((None, Some([-2.0, 10.0]))));
-/// assert!(parse_alpha("10:2").unwrap_err().starts_with("--alpha = 10:2: expected"));
+/// assert!(parse_alpha("10:2").unwrap_err().to_string().starts_with("alpha = 10:2: expected"));
 /// ```
-pub fn parse_alpha(text: &str) -> Result<(Option<f64>, Option<[f64; 2]>), String> {
+pub fn parse_alpha(text: &str) -> Result<(Option<f64>, Option<[f64; 2]>), BadValue> {
     let max = crate::analysis::files::MAX_ALPHA;
-    let bad =
-        || format!("--alpha = {text}: expected a number A or a range LO:HI (deg) with -{max} <= LO <= HI <= {max}");
+    let bad = || {
+        BadValue::new(
+            "alpha",
+            crate::text::quoted(text),
+            format!("a number A or a range LO:HI (deg) with -{max} <= LO <= HI <= {max}"),
+        )
+    };
     let num = |s: &str| s.trim().parse::<f64>().ok().filter(|v| v.is_finite() && v.abs() <= max).ok_or_else(bad);
     match text.split_once(':') {
         None => Ok((Some(num(text)? + 0.0), None)),
@@ -208,37 +214,33 @@ impl Search {
     /// Check the settings (before anything is written).
     pub fn validate(&self) -> Result<(), BatchError> {
         if self.max_evaluations == 0 || self.max_evaluations > 1_000_000 {
-            return Err(invalid("--evaluations", self.max_evaluations, "1 to 1000000"));
+            return Err(invalid("evaluations", self.max_evaluations, "1 to 1000000"));
         }
         if self.starts > 1000 {
-            return Err(invalid("--starts", self.starts, "0 to 1000"));
+            return Err(invalid("starts", self.starts, "0 to 1000"));
         }
         if self.line_points < 2 || self.line_points > 1000 {
-            return Err(invalid("--line-points", self.line_points, "2 to 1000"));
+            return Err(invalid("line_points", self.line_points, "2 to 1000"));
         }
         if let Some(t) = self.max_time {
             if t.is_infinite() {
                 // `1e400` reads as infinity: say so rather than print `inf`
-                return Err(invalid(
-                    "--time",
-                    "a number beyond the range of a double",
-                    "a finite number of seconds > 0",
-                ));
+                return Err(invalid("time", "a number beyond the range of a double", "a finite number of seconds > 0"));
             }
             if t.is_nan() || t <= 0.0 {
-                return Err(invalid("--time", t, "a number of seconds > 0"));
+                return Err(invalid("time", t, "a number of seconds > 0"));
             }
         }
         if let Some(a) = self.alpha {
             if !(a.is_finite() && a.abs() <= crate::analysis::files::MAX_ALPHA) {
-                return Err(invalid("--alpha", a, "a number within ±90 deg"));
+                return Err(invalid("alpha", a, "a number within ±90 deg"));
             }
         }
         if let Some([lo, hi]) = self.alpha_range {
             let ok = |v: f64| v.is_finite() && v.abs() <= crate::analysis::files::MAX_ALPHA;
             if !(ok(lo) && ok(hi) && lo <= hi) || self.alpha.is_some() {
                 return Err(invalid(
-                    "--alpha",
+                    "alpha",
                     format!("{}:{}", crate::requirements::fmt_number(lo), crate::requirements::fmt_number(hi)),
                     "one level A, or one range LO:HI with -90 <= LO <= HI <= 90 deg",
                 ));
@@ -246,7 +248,7 @@ impl Search {
             if let Metric::Run { .. } = self.metric {
                 if self.scenario.duration < case::MIN_LEVEL_DURATION {
                     return Err(invalid(
-                        "--alpha",
+                        "alpha",
                         format!("{}:{}", crate::requirements::fmt_number(lo), crate::requirements::fmt_number(hi)),
                         &format!(
                             "a scenario of at least {} s to fly a command level in (this one lasts {} s)",
@@ -351,11 +353,7 @@ pub fn search(s: &Search, exec: &Exec, progress: &AtomicUsize, stop: &AtomicBool
     let dims = s.dims()?;
     let active: Vec<usize> = (0..dims.len()).filter(|&j| dims[j].hi > dims[j].lo).collect();
     if active.len() > 12 {
-        return Err(invalid(
-            "--vary",
-            format!("{} dimensions", active.len()),
-            "at most 12 dimensions of nonzero width",
-        ));
+        return Err(invalid("vary", format!("{} dimensions", active.len()), "at most 12 dimensions of nonzero width"));
     }
     let start = Instant::now();
     let deadline = s.max_time.map(|t| start + std::time::Duration::from_secs_f64(t));
@@ -390,7 +388,7 @@ pub fn search(s: &Search, exec: &Exec, progress: &AtomicUsize, stop: &AtomicBool
     let corners: Vec<Point> = history.iter().filter(|p| p.phase == "corner").cloned().collect();
     let worst_corner = match worst_of(&corners) {
         Some(k) => history.iter().position(|p| *p == corners[k]).unwrap_or(0),
-        None => worst_of(&history).ok_or_else(|| invalid("--evaluations", s.max_evaluations, "at least 1"))?,
+        None => worst_of(&history).ok_or_else(|| invalid("evaluations", s.max_evaluations, "at least 1"))?,
     };
 
     // 2. Nelder-Mead from the worst corner and random starts
