@@ -34,6 +34,7 @@
 #![allow(clippy::collapsible_if)]
 
 pub mod de;
+pub mod digest;
 pub mod text;
 
 pub mod hardware;

@@ -13,11 +13,13 @@
 //! so every output byte) depends neither on the threads nor on the chunk size.
 //!
 //! # Modules
-//! [`plan`]: shard ranges and the per-run random streams; [`cancel`]: batches that stop
-//! when asked; [`slurm`]: a batch prepared as Slurm jobs (`--slurm N`).
+//! [`plan`]: shard ranges and the per-run random streams; `shards`: the checks every
+//! sharded job's shards and merges share; [`cancel`]: batches that stop when asked;
+//! [`slurm`]: a batch prepared as Slurm jobs (`--slurm N`).
 
 pub mod cancel;
 pub mod plan;
+pub(crate) mod shards;
 pub mod slurm;
 
 use std::sync::atomic::{AtomicUsize, Ordering};

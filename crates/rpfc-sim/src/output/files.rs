@@ -11,9 +11,10 @@ use std::fs;
 use std::io;
 use std::path::{Path, PathBuf};
 
-use super::marker::{rename_exchange, rename_noreplace, sha256_hex, Entry};
+use super::marker::{rename_exchange, rename_noreplace, Entry};
 use super::staging::{self, Staging};
 use super::*;
+use crate::digest::sha256_hex;
 
 /// Add (or replace) files in an existing rpfc output directory, e.g. a figure drawn again
 /// by `rpfc plot`. `dir` is the output itself or a directory inside one (a preset's

@@ -141,15 +141,6 @@ pub(super) fn boot_id() -> String {
     fs::read_to_string("/proc/sys/kernel/random/boot_id").map(|s| s.trim().to_string()).unwrap_or_default()
 }
 
-/// SHA-256 (hex) of bytes.
-pub(super) fn sha256_hex(bytes: &[u8]) -> String {
-    hex(&Sha256::digest(bytes))
-}
-
-pub(super) fn hex(d: &[u8]) -> String {
-    d.iter().map(|b| format!("{b:02x}")).collect()
-}
-
 /// What rpfc checked a file against last: its identity and mtime, and the digest.
 type Seen = ((u64, u64), (u64, i64, i64), (u64, String));
 
@@ -190,7 +181,7 @@ pub(super) fn file_digest(path: &Path) -> io::Result<(u64, String)> {
         size += n as u64;
         h.update(&buf[..n]);
     }
-    let d = (size, hex(&h.finalize()));
+    let d = (size, crate::digest::hex(&h.finalize()));
     let mut cache = HASHED.lock().unwrap_or_else(|e| e.into_inner());
     if cache.len() > 4096 {
         cache.clear();

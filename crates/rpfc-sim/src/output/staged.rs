@@ -71,7 +71,7 @@ impl StagedFile<'_> {
         out.into_inner().map_err(|e| e.into_error())?;
         staged
             .staging
-            .record(Entry::proven(rel, size, marker::hex(&hash.finalize())))
+            .record(Entry::proven(rel, size, crate::digest::hex(&hash.finalize())))
             .map_err(|e| io::Error::other(e.to_string()))
     }
 }
@@ -193,7 +193,7 @@ impl StagedDir {
         let id = identity(&path).ok();
         self.staging.record(Entry { path: rel.clone(), size: None, sha256: None, created: id, declared: false })?;
         f.write_all(bytes).map_err(io_err(&path))?;
-        self.staging.record(Entry::proven(rel, bytes.len() as u64, marker::sha256_hex(bytes)))
+        self.staging.record(Entry::proven(rel, bytes.len() as u64, crate::digest::sha256_hex(bytes)))
     }
 
     /// Create `relative` for streaming writes (buffered, hashed as it goes).

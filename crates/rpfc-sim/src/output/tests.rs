@@ -23,7 +23,7 @@ fn new_directory_is_written_with_its_proofs() {
     let m = marker::Marker::read(&out).unwrap();
     assert!(m.complete && m.staging.is_none());
     assert_eq!(m.files.len(), 1);
-    assert_eq!(m.files[0].sha256.as_deref(), Some(marker::sha256_hex(b"1").as_str()));
+    assert_eq!(m.files[0].sha256.as_deref(), Some(crate::digest::sha256_hex(b"1").as_str()));
     assert_eq!(fs::read_dir(d.path().join("a/b")).unwrap().count(), 1);
 }
 
@@ -229,7 +229,7 @@ fn temporaries_are_reaped_only_with_proof() {
     let st = staging::Staging::new_in(d.path(), "run").unwrap();
     let path = st.path.clone();
     fs::write(path.join("done.csv"), "x").unwrap();
-    st.record(marker::Entry::proven("done.csv".into(), 1, marker::sha256_hex(b"x"))).unwrap();
+    st.record(marker::Entry::proven("done.csv".into(), 1, crate::digest::sha256_hex(b"x"))).unwrap();
     fs::write(path.join("user.txt"), "mine").unwrap(); // not listed: kept
                                                        // while it lives, it is left alone
     assert!(matches!(staging::reap(&path), staging::Temp::Live));

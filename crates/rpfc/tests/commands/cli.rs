@@ -1,17 +1,10 @@
 //! The real binary on temporary directories.
 
+use super::support::rpfc;
 use std::path::PathBuf;
-use std::process::Command;
-
-fn rpfc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rpfc"))
-}
 
 fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rpfc-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    super::support::temp_dir("cli", name)
 }
 
 #[test]

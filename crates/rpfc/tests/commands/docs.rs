@@ -16,6 +16,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use super::support::json;
 use serde_json::Value;
 
 // ---------------------------------------------------------------------------------------
@@ -272,10 +273,6 @@ fn rpfc(args: &[&str]) -> String {
     let o = Command::new(env!("CARGO_BIN_EXE_rpfc")).args(args).output().unwrap();
     assert!(o.status.success(), "rpfc {}: {}\n{}", args.join(" "), o.status, String::from_utf8_lossy(&o.stderr));
     String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn json(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 fn f(v: &Value) -> Option<f64> {

@@ -2,12 +2,9 @@
 //! byte-identical on 1 and 2 threads and as 3 merged shards), the merge's refusals, and
 //! bad input (exit 2, one line naming the option, nothing written).
 
+use super::support::rpfc;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn rpfc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rpfc"))
-}
+use std::process::Output;
 
 /// A 1 s scenario (a 5 deg step at 0.2 s) with fig2's uncertainty box.
 const SHORT: &str = "name = \"short\"\nduration = 1.0\n[reference]\nkind = \"step\"\nfinal = 5.0\ntime = 0.2\n[uncertainty]\nf1 = 0.3\nb1 = 0.3\nf2 = 0.3\nb2 = 0.3\ntau = 0.1\n[disturbance]\nd1 = 0.0686\nd2 = 232.0\nd3 = 1.0\n";

@@ -2,14 +2,11 @@
 //! asserts the exit code, a fragment of the message, that the user's files are still
 //! there, and that no temporary directory is left behind.
 
+use super::support::rpfc;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn rpfc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rpfc"))
-}
 
 /// A scratch area: `root/` holds `precious.txt`, and `root/work/` (the current directory
 /// of the commands) holds `a.txt` and `b/c.txt`.

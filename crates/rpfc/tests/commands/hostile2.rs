@@ -2,15 +2,12 @@
 //! temporaries, kept directories, trailing slashes, FIFOs, killed writers inside an
 //! output, a full stdout, `plot`, the Slurm merge, unbounded input in messages.
 
+use super::support::rpfc;
 use std::fs;
 use std::os::unix::fs::{MetadataExt as _, PermissionsExt as _};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn rpfc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rpfc"))
-}
 
 struct Scratch {
     _dir: tempfile::TempDir,

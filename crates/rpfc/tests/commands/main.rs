@@ -11,6 +11,7 @@ mod hostile2;
 mod margins;
 mod merge_tampering;
 mod slurm;
+mod support;
 mod tune;
 mod vary;
 mod verify;

@@ -1,6 +1,7 @@
 //! `rpfc margins` through the real binary, on temporary directories: the output contract,
 //! sweeps and corners, `--verify`, requirements and bad input.
 
+use super::support::json;
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -15,10 +16,6 @@ fn rpfc(args: &[&str], out: Option<&Path>) -> Output {
 
 fn text(o: &Output) -> (String, String) {
     (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 /// No file holds NaN or an infinity.

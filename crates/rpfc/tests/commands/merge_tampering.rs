@@ -3,14 +3,11 @@
 //! merges honest shards into exactly the files one machine writes.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::OnceLock;
 
-use rpfc_sim::jobs::campaign::manifest::sha256_hex;
-
-fn rpfc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rpfc"))
-}
+use super::support::rpfc;
+use rpfc_sim::digest::sha256_hex;
 
 const BASE: [&str; 9] = ["campaign", "-s", "fig2", "--samples", "6", "--controllers", "pfc-ndo,sdre", "--seed", "7"];
 

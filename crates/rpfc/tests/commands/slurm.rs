@@ -8,13 +8,10 @@
 //! test; without it the test prints a `skipped: no Slurm controller ...` line (past the
 //! harness's output capture) after at most half a second and passes.
 
+use super::support::rpfc;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
-
-fn rpfc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rpfc"))
-}
 
 /// The controller's address from the Slurm configuration (`$SLURM_CONF`, else
 /// `/etc/slurm/slurm.conf` or `/etc/slurm-llnl/slurm.conf`): `SlurmctldHost=name(addr)`

@@ -2,18 +2,12 @@
 //! scenario flown by `rpfc run` and re-verified by `rpfc verify` (the same matrix), the
 //! same seed twice (byte-identical history), bad input (exit 2, nothing written).
 
+use super::support::rpfc;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn rpfc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rpfc"))
-}
+use std::process::Output;
 
 fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rpfc-tune-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    super::support::temp_dir("tune", name)
 }
 
 const SCENARIO: &str =

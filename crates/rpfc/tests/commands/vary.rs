@@ -1,12 +1,9 @@
 //! `rpfc campaign --vary KEY=LO:HI[:STEP]`: campaigns and corners over any numeric
 //! scenario key, through the real binary.
 
+use super::support::rpfc;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn rpfc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rpfc"))
-}
+use std::process::Output;
 
 fn ok(args: &[&str]) -> Output {
     let o = rpfc().args(args).output().unwrap();

@@ -1,18 +1,12 @@
 //! `rpfc verify` on the real binary: cells checked against independent numbers (the
 //! margins command's files, `rpfc run`'s metrics), exit codes, determinism, bad files.
 
+use super::support::{json, rpfc};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn rpfc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rpfc"))
-}
-
 fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rpfc-verify-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    super::support::temp_dir("verify", name)
 }
 
 fn verify(dir: &Path, reqs: &str, extra: &[&str]) -> (Output, PathBuf) {
@@ -36,10 +30,6 @@ fn matrix(out: &Path) -> Vec<Vec<String>> {
     let mut lines = text.lines();
     assert_eq!(lines.next().unwrap(), "requirement,metric,bound,condition,value,margin_to_bound,pass");
     lines.map(|l| l.split(',').map(str::to_string).collect()).collect()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 #[test]

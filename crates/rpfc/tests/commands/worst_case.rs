@@ -2,18 +2,12 @@
 //! (checked by a dense grid), the worst point re-flown and re-analysed from worst.toml,
 //! determinism, bad input.
 
+use super::support::{json, rpfc};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn rpfc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rpfc"))
-}
-
 fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rpfc-wc-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    super::support::temp_dir("wc", name)
 }
 
 fn run(args: &[&str], out: &Path) -> Output {
@@ -32,10 +26,6 @@ fn history(out: &Path) -> Vec<(String, f64, Vec<f64>)> {
             f[2].parse().ok().map(|v| (f[1].to_string(), v, x))
         })
         .collect()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 /// A sine moment disturbance on the nominal plant, no other uncertainty: the IAE of

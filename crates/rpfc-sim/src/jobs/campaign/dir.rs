@@ -3,11 +3,12 @@
 //! `summary.json`, `summary.md`, `figure.svg`, `figure.png` and last `campaign.json`
 //! with the SHA-256 of each of the others.
 
-use super::manifest::{sha256_hex, Hashing, Manifest, DIGESTED};
+use super::manifest::{Manifest, DIGESTED};
 use super::records::{RunRecord, RunsWriter};
 use super::stats::{figure_title, summary_json, summary_markdown, Stats, Summary};
 use crate::batch::BatchError;
 use crate::controllers::ControllerKind;
+use crate::digest::{sha256_hex, Hashing};
 use crate::output::{StagedDir, StagedFile};
 use crate::plot::ecdf as plot;
 

@@ -10,18 +10,18 @@
 //! statistics recomputed from its `runs.csv`. The shards must have identical settings
 //! and tile the runs. Any mismatch is an error naming the shard directory and the file.
 
-use std::fs::File;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use super::dir::DirWriter;
-use super::manifest::{Hashing, Manifest, DIGESTED};
+use super::manifest::{Manifest, DIGESTED};
 use super::records::RunRecord;
 use super::records::RunsReader;
 use super::sampling::sample_varied;
 use super::stats::{summary_json, summary_markdown, Stats, Summary};
+use crate::batch::shards::{open_checked, read_limited, tile, verify_digests, Part};
 use crate::batch::BatchError;
 use crate::controllers::ControllerKind;
+use crate::digest::Hashing;
 use crate::output::{shown, StagedDir};
 
 /// The largest `campaign.json` read (its scenario TOML is at most 16 MiB).
@@ -43,45 +43,6 @@ fn limit(m: &Manifest, file: &str) -> u64 {
     }
 }
 
-/// A regular file of at most `limit` bytes, opened for reading (at most `limit + 1`
-/// bytes are ever read from it: a file that grows changes its digest).
-pub(crate) fn open_checked(path: &Path, limit: u64) -> Result<std::io::Take<File>, String> {
-    // without blocking (a FIFO is refused at once), checked on the descriptor
-    crate::de::open_regular(path, limit).map(|(f, _)| f).map_err(|e| e.to_string())
-}
-
-pub(crate) fn digest_of(path: &Path, limit: u64) -> Result<String, String> {
-    let mut h = Hashing::new(open_checked(path, limit)?);
-    std::io::copy(&mut h, &mut std::io::sink()).map_err(|e| format!("cannot read: {e}"))?;
-    Ok(h.finish().1)
-}
-
-/// Check the SHA-256 of each of `files` in the shard directory `dir` against `digests`
-/// (from its manifest `manifest_file`), reading at most `limit(file)` bytes of each.
-pub(crate) fn verify_digests(
-    dir: &Path,
-    shown: &str,
-    manifest_file: &str,
-    digests: &std::collections::BTreeMap<String, String>,
-    files: &[&str],
-    limit: impl Fn(&str) -> u64,
-) -> Result<(), BatchError> {
-    let err = |file: &str, reason: String| BatchError::Shard { dir: shown.to_string(), file: file.into(), reason };
-    for name in files {
-        let actual = digest_of(&dir.join(name), limit(name)).map_err(|e| err(name, e))?;
-        if digests.get(*name) != Some(&actual) {
-            return Err(err(
-                name,
-                format!(
-                    "its SHA-256 differs from the digest in {manifest_file} (changed since the {} wrote it)",
-                    manifest_file.trim_end_matches(".json")
-                ),
-            ));
-        }
-    }
-    Ok(())
-}
-
 /// One shard directory, its manifest checked and its files' digests verified.
 #[derive(Debug)]
 struct Shard {
@@ -91,6 +52,25 @@ struct Shard {
     controllers: Vec<ControllerKind>,
 }
 
+impl Part for Shard {
+    type Settings = Manifest;
+    fn shown(&self) -> &str {
+        &self.shown
+    }
+    fn range(&self) -> [usize; 2] {
+        self.manifest.runs
+    }
+    fn settings(&self) -> Manifest {
+        self.manifest.settings()
+    }
+    fn total(settings: &Manifest) -> usize {
+        settings.total()
+    }
+    fn difference(&self, reference: &Manifest) -> String {
+        format!("another {}", first_difference(&self.manifest, reference))
+    }
+}
+
 /// Shard directories ready to merge: every manifest checked, every digest verified, the
 /// settings equal, the run ranges tiling the campaign.
 #[derive(Debug)]
@@ -98,15 +78,6 @@ pub struct Shards {
     parts: Vec<Shard>,
     whole: Manifest,
     controllers: Vec<ControllerKind>,
-}
-
-pub(crate) fn read_limited(path: &Path, limit: u64) -> Result<Vec<u8>, String> {
-    let mut bytes = Vec::new();
-    open_checked(path, limit)?.read_to_end(&mut bytes).map_err(|e| format!("cannot read: {e}"))?;
-    if bytes.len() as u64 > limit {
-        return Err(format!("larger than {} MiB", limit >> 20));
-    }
-    Ok(bytes)
 }
 
 impl Shard {
@@ -209,33 +180,6 @@ impl Shard {
 /// Check that the ranges `[a, b)` of the shards (sorted, each with its directory as
 /// shown) tile `[0, total)`: no gap, no overlap. `file` names the manifest, `what` the
 /// unit (`runs`, `points`) in the messages.
-pub(crate) fn check_tiling(
-    ranges: &[([usize; 2], &str)],
-    total: usize,
-    file: &str,
-    what: &str,
-) -> Result<(), BatchError> {
-    let err = |dir: &str, reason: String| BatchError::Shard { dir: dir.to_string(), file: file.into(), reason };
-    let mut next = 0;
-    for (j, &([a, b], shown)) in ranges.iter().enumerate() {
-        if a < next {
-            return Err(err(
-                shown,
-                format!("{what} {a}..{} are in more than one shard (also in {})", next.min(b), ranges[j - 1].1),
-            ));
-        }
-        if a > next {
-            return Err(err(shown, format!("{what} {next}..{a} are missing (no shard before this one has them)")));
-        }
-        next = b;
-    }
-    if next != total {
-        let last = ranges.last().map(|r| r.1).unwrap_or_default();
-        return Err(err(last, format!("{what} {next}..{total} are missing (no shard after this one)")));
-    }
-    Ok(())
-}
-
 /// Flies run `i` of a manifest's campaign again (the campaign front end provides it).
 pub type Refly = dyn Fn(&Manifest, usize) -> Result<Vec<RunRecord>, BatchError> + Sync;
 
@@ -287,24 +231,9 @@ impl Shards {
         if dirs.is_empty() {
             return Err(BatchError::Merge("no shard directories given".into()));
         }
-        let mut parts = dirs.iter().map(|d| Shard::open(d)).collect::<Result<Vec<_>, _>>()?;
-        let reference = parts[0].manifest.settings();
-        for p in &parts[1..] {
-            if p.manifest.settings() != reference {
-                return Err(p.err(
-                    "campaign.json",
-                    format!(
-                        "run with another {} than shard {}",
-                        first_difference(&p.manifest, &reference),
-                        parts[0].shown
-                    ),
-                ));
-            }
-        }
-        parts.sort_by_key(|p| p.manifest.runs);
+        let parts = dirs.iter().map(|d| Shard::open(d)).collect::<Result<Vec<_>, _>>()?;
+        let (parts, reference) = tile(parts, "campaign.json", "runs")?;
         let total = reference.total();
-        let ranges: Vec<([usize; 2], &str)> = parts.iter().map(|p| (p.manifest.runs, p.shown.as_str())).collect();
-        check_tiling(&ranges, total, "campaign.json", "runs")?;
         let whole = Manifest { runs: [0, total], shard: None, ..reference };
         let controllers = parts[0].controllers.clone();
         Ok(Self { parts, whole, controllers })

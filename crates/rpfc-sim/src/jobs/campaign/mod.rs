@@ -134,14 +134,7 @@ impl Campaign {
                 "a plain name (no '/', '\\', '..' or control characters)",
             ));
         }
-        if let Some((k, n)) = self.shard {
-            if n == 0 || k >= n {
-                return Err(invalid("shard", format!("{k}/{n}"), "K/N with 0 <= K < N"));
-            }
-            if n > self.total() {
-                return Err(invalid("shard", format!("{k}/{n}"), "at most as many shards as runs"));
-            }
-        }
+        crate::batch::shards::check_spec(self.shard, self.total(), "runs")?;
         let b = bounds(&self.scenario);
         for (name, v) in PARAMS.iter().zip(&b).take(5) {
             if *v >= 1.0 {

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::batch::BatchError;
 use crate::controllers::ControllerKind;
-use crate::jobs::campaign::manifest::{sha256_hex, Hashing};
+use crate::digest::{sha256_hex, Hashing};
 use crate::jobs::campaign::sampling::Mode;
 use crate::jobs::campaign::stats::ControllerSummary;
 use crate::output::{StagedDir, StagedFile};

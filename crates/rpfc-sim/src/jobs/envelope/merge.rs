@@ -11,9 +11,9 @@ use std::path::{Path, PathBuf};
 
 use super::files::{files_of, header, summary_markdown, EnvelopeManifest, EnvelopeRow, EnvelopeWriter};
 use super::{trim_feasible, Envelope};
+use crate::batch::shards::{open_checked, read_limited, tile, verify_digests, Part};
 use crate::batch::BatchError;
 use crate::controllers::ControllerKind;
-use crate::jobs::campaign::merge::{check_tiling, open_checked, read_limited, verify_digests};
 use crate::output::{shown, StagedDir};
 
 /// The largest `envelope.json` read.
@@ -57,7 +57,7 @@ impl Shard {
         let m = &self.manifest;
         let bad = |reason: String| self.err("envelope.csv", reason);
         let file = open_checked(&self.dir.join("envelope.csv"), self.limit("envelope.csv")).map_err(bad)?;
-        let mut lines = BufReader::new(crate::jobs::campaign::manifest::Hashing::new(file));
+        let mut lines = BufReader::new(crate::digest::Hashing::new(file));
         let mut line = String::new();
         let mut n = 0u64;
         let mut next = |line: &mut String| -> Result<bool, BatchError> {
@@ -145,6 +145,25 @@ fn limit(m: &EnvelopeManifest, file: &str) -> u64 {
     }
 }
 
+impl Part for Shard {
+    type Settings = EnvelopeManifest;
+    fn shown(&self) -> &str {
+        &self.shown
+    }
+    fn range(&self) -> [usize; 2] {
+        self.manifest.points
+    }
+    fn settings(&self) -> EnvelopeManifest {
+        self.manifest.settings()
+    }
+    fn total(settings: &EnvelopeManifest) -> usize {
+        settings.mach.len() * settings.altitude.len()
+    }
+    fn difference(&self, _: &EnvelopeManifest) -> String {
+        "other settings".into()
+    }
+}
+
 /// Envelope shard directories ready to merge.
 pub struct EnvelopeShards {
     parts: Vec<Shard>,
@@ -158,17 +177,9 @@ impl EnvelopeShards {
         if dirs.is_empty() {
             return Err(BatchError::Merge("no shard directories given".into()));
         }
-        let mut parts = dirs.iter().map(|d| Shard::open(d)).collect::<Result<Vec<_>, _>>()?;
-        let reference = parts[0].manifest.settings();
-        for p in &parts[1..] {
-            if p.manifest.settings() != reference {
-                return Err(p.err("envelope.json", format!("run with other settings than shard {}", parts[0].shown)));
-            }
-        }
-        parts.sort_by_key(|p| p.manifest.points);
+        let parts = dirs.iter().map(|d| Shard::open(d)).collect::<Result<Vec<_>, _>>()?;
+        let (parts, reference) = tile(parts, "envelope.json", "points")?;
         let total = reference.mach.len() * reference.altitude.len();
-        let ranges: Vec<([usize; 2], &str)> = parts.iter().map(|p| (p.manifest.points, p.shown.as_str())).collect();
-        check_tiling(&ranges, total, "envelope.json", "points")?;
         let whole = EnvelopeManifest { points: [0, total], shard: None, ..reference };
         let controllers = parts[0].envelope.controllers.clone();
         Ok(Self { parts, whole, controllers })

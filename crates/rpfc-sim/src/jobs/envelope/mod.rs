@@ -274,14 +274,7 @@ impl Envelope {
                 return Err(invalid(field, format!("{axis:?}"), &format!("increasing values, at most {MAX_AXIS}")));
             }
         }
-        if let Some((k, n)) = self.shard {
-            if n == 0 || k >= n {
-                return Err(invalid("shard", format!("{k}/{n}"), "K/N with 0 <= K < N"));
-            }
-            if n > self.points() {
-                return Err(invalid("shard", format!("{k}/{n}"), "at most as many shards as grid points"));
-            }
-        }
+        crate::batch::shards::check_spec(self.shard, self.points(), "grid points")?;
         for &m in &self.mach {
             scenario_at(&self.scenario, m, self.altitude[0])?;
         }

@@ -11,7 +11,8 @@ use serde::Serialize;
 
 use super::{Row, Verification};
 use crate::batch::BatchError;
-use crate::jobs::campaign::manifest::{sha256_hex, RPFC_VERSION};
+use crate::digest::sha256_hex;
+use crate::jobs::campaign::manifest::RPFC_VERSION;
 use crate::output::StagedDir;
 use crate::requirements::{fmt_number, Metric, Requirement};
 

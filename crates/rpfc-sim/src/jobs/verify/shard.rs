@@ -19,7 +19,8 @@ use super::{assemble, evaluate_range, plan, Verification};
 use crate::batch::plan::shard_range;
 use crate::batch::{BatchError, Exec};
 use crate::controllers::ControllerKind;
-use crate::jobs::campaign::manifest::{sha256_hex, RPFC_VERSION};
+use crate::digest::sha256_hex;
+use crate::jobs::campaign::manifest::RPFC_VERSION;
 use crate::requirements::{Requirement, Value};
 use crate::scenario::Scenario;
 
@@ -98,9 +99,8 @@ pub fn shard(
     exec: &Exec,
     progress: &AtomicUsize,
 ) -> Result<Vec<(&'static str, Vec<u8>)>, BatchError> {
-    if n == 0 || k >= n {
-        return Err(crate::batch::invalid("shard", format!("{k}/{n}"), "K/N with 0 <= K < N"));
-    }
+    // the number of evaluations is known only from the plan: empty shards are allowed
+    crate::batch::shards::check_spec(Some((k, n)), usize::MAX, "evaluations")?;
     let p = plan(requirements, scenario, &mut |r, c| super::resolve_worst(scenario, kind, r, c, exec))?;
     let range = shard_range(p.evals.len(), k, n);
     let values = evaluate_range(requirements, scenario, kind, &p, range, exec, progress)?;
