@@ -30,16 +30,37 @@
 #define RPFC_ERR_INTERNAL -5
 
 // 64-bit words of PFC storage (checked against the Rust type at compile time).
-#define RPFC_PFC_WORDS 128
+#define RPFC_PFC_WORDS 352
 
 // 64-bit words of PFC + NDO storage (checked against the Rust type at compile time).
-#define RPFC_PFC_NDO_WORDS 128
+#define RPFC_PFC_NDO_WORDS 352
 
 // 64-bit words of SDRE storage (checked against the Rust type at compile time).
-#define RPFC_SDRE_WORDS 96
+#define RPFC_SDRE_WORDS 352
 
 // 64-bit words of IOL + ESO storage (checked against the Rust type at compile time).
-#define RPFC_IOL_ESO_WORDS 128
+#define RPFC_IOL_ESO_WORDS 480
+
+// Key: PFC's rise time `T_r` (s), 1 number per point (PFC, PFC + NDO).
+#define RPFC_KEY_PFC_RISE_TIME 1
+
+// Key: the NDO's gains `[l_alpha, l_q, l_delta]` (1/s), 3 numbers per point (PFC + NDO).
+#define RPFC_KEY_NDO_GAINS 2
+
+// Key: SDRE's state weights `q`, 3 numbers per point.
+#define RPFC_KEY_SDRE_Q 3
+
+// Key: SDRE's input weight `R`, 1 number per point.
+#define RPFC_KEY_SDRE_R 4
+
+// Key: IOL + ESO's tracking-error bandwidth ω_c (rad/s), 1 number per point.
+#define RPFC_KEY_IOL_ESO_CONTROL_BANDWIDTH 5
+
+// Key: IOL + ESO's observer bandwidth ω_o (rad/s), 1 number per point.
+#define RPFC_KEY_IOL_ESO_OBSERVER_BANDWIDTH 6
+
+// Key: IOL + ESO's prefilter bandwidth ω_f (rad/s), 1 number per point.
+#define RPFC_KEY_IOL_ESO_PREFILTER_BANDWIDTH 7
 
 // Parameters of the PFC + NDO controller (the paper's values by default).
 typedef struct RpfcPfcNdoParams {
@@ -188,6 +209,28 @@ typedef struct RpfcIolEso {
   // Opaque.
   uint64_t opaque[RPFC_IOL_ESO_WORDS];
 } RpfcIolEso;
+
+// A parameter over Mach x altitude: bilinear between the points, clamped at the edges,
+// exact at a point. The first `n_mach` Mach numbers (1 to 8, > 0, strictly increasing)
+// and the first `n_altitude` altitudes (m; 0 to 8, strictly increasing; 0: one altitude,
+// a table over Mach), at most 32 points in all (`n_mach * max(n_altitude, 1)`), and
+// `width` numbers (> 0) per point (1, or 3 for the NDO's gains and SDRE's `q`) in
+// `values`, altitude-major: point `(i_alt, i_mach)` starts at
+// `(i_alt * n_mach + i_mach) * width`.
+typedef struct RpfcGrid {
+  // Mach numbers.
+  double mach[8];
+  // How many of `mach` are used.
+  uint32_t n_mach;
+  // Altitudes (m).
+  double altitude[8];
+  // How many of `altitude` are used (0: a table over Mach).
+  uint32_t n_altitude;
+  // Numbers per point (1 or 3).
+  uint32_t width;
+  // The values, altitude-major (the first `max(n_altitude, 1) * n_mach * width`).
+  double values[96];
+} RpfcGrid;
 
 #ifdef __cplusplus
 extern "C" {
@@ -480,6 +523,38 @@ int32_t rpfc_sdre_gain(const struct RpfcSdre *ctrl, double *out);
 // # Safety
 // `ctrl` as for [`rpfc_iol_eso_step`]; `out` must point to 4 writable doubles.
 int32_t rpfc_iol_eso_estimate(const struct RpfcIolEso *ctrl, double *out);
+
+// Schedule PFC's `key` (`RPFC_KEY_PFC_RISE_TIME`) over `grid` (null: fixed again): from
+// the next `rpfc_pfc_schedule` on (even at the condition last told), the parameter is
+// the grid's value at the told condition. Initialize the controller with the grid's
+// value at the design condition for a consistent start. Returns `RPFC_OK`,
+// `RPFC_ERR_NULL`, `RPFC_ERR_STATE`, or `RPFC_ERR_PARAM` (a key this controller does not
+// have, a grid out of range or of the wrong width: the controller unchanged).
+//
+// # Safety
+// `ctrl` as for `rpfc_pfc_step`; `grid` null or readable.
+int32_t rpfc_pfc_set_grid(struct RpfcPfc *ctrl, uint32_t key, const struct RpfcGrid *grid);
+
+// [`rpfc_pfc_set_grid`] for PFC + NDO: keys `RPFC_KEY_PFC_RISE_TIME`,
+// `RPFC_KEY_NDO_GAINS` (3 numbers per point).
+//
+// # Safety
+// `ctrl` as for `rpfc_pfc_ndo_step`; `grid` null or readable.
+int32_t rpfc_pfc_ndo_set_grid(struct RpfcPfcNdo *ctrl, uint32_t key, const struct RpfcGrid *grid);
+
+// [`rpfc_pfc_set_grid`] for SDRE: keys `RPFC_KEY_SDRE_Q` (3 numbers per point),
+// `RPFC_KEY_SDRE_R`.
+//
+// # Safety
+// `ctrl` as for `rpfc_sdre_step`; `grid` null or readable.
+int32_t rpfc_sdre_set_grid(struct RpfcSdre *ctrl, uint32_t key, const struct RpfcGrid *grid);
+
+// [`rpfc_pfc_set_grid`] for IOL + ESO: keys `RPFC_KEY_IOL_ESO_CONTROL_BANDWIDTH`,
+// `RPFC_KEY_IOL_ESO_OBSERVER_BANDWIDTH`, `RPFC_KEY_IOL_ESO_PREFILTER_BANDWIDTH`.
+//
+// # Safety
+// `ctrl` as for `rpfc_iol_eso_step`; `grid` null or readable.
+int32_t rpfc_iol_eso_set_grid(struct RpfcIolEso *ctrl, uint32_t key, const struct RpfcGrid *grid);
 
 #ifdef __cplusplus
 } // extern "C"

@@ -161,6 +161,28 @@ pub(crate) unsafe fn schedule<S: CApi>(ctrl: *mut S, mach: f64, altitude: f64) -
     unsafe { with_controller(ctrl, |c| c.schedule(&air)) }.map_or_else(|code| code, |()| told)
 }
 
+/// Apply `f` to the controller (kept only when `f` succeeds): `RPFC_OK` or `f`'s code
+/// (or `RPFC_ERR_NULL`, `RPFC_ERR_STATE`, `RPFC_ERR_INTERNAL`).
+///
+/// # Safety
+/// `ctrl` as the header says.
+pub(crate) unsafe fn modify<S: CApi>(ctrl: *mut S, f: impl FnOnce(&mut S::Controller) -> Result<(), i32>) -> i32 {
+    let r = unsafe {
+        with_controller(ctrl, |c| {
+            let mut work = *c;
+            let r = f(&mut work);
+            if r.is_ok() {
+                *c = work;
+            }
+            r
+        })
+    };
+    match r {
+        Ok(Ok(())) => RPFC_OK,
+        Ok(Err(code)) | Err(code) => code,
+    }
+}
+
 /// See the `_reset` functions of the header.
 ///
 /// # Safety

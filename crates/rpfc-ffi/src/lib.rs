@@ -47,6 +47,7 @@
 
 #[macro_use]
 mod api;
+mod grid;
 mod params;
 
 use core::ffi::c_void;
@@ -54,6 +55,11 @@ use core::ffi::c_void;
 use rpfc_core::control::{IolEso, Pfc, Sdre};
 use rpfc_core::Controller;
 
+pub use grid::{
+    rpfc_iol_eso_set_grid, rpfc_pfc_ndo_set_grid, rpfc_pfc_set_grid, rpfc_sdre_set_grid, RpfcGrid,
+    RPFC_KEY_IOL_ESO_CONTROL_BANDWIDTH, RPFC_KEY_IOL_ESO_OBSERVER_BANDWIDTH, RPFC_KEY_IOL_ESO_PREFILTER_BANDWIDTH,
+    RPFC_KEY_NDO_GAINS, RPFC_KEY_PFC_RISE_TIME, RPFC_KEY_SDRE_Q, RPFC_KEY_SDRE_R,
+};
 pub use params::{RpfcDesign, RpfcIolEsoParams, RpfcPfcNdoParams, RpfcPfcParams, RpfcSdreParams};
 
 /// Status: success.
@@ -98,7 +104,7 @@ c_api! {
     /// PFC keeps no time: its command depends on the current sample only, and
     /// `timing_faults` stays 0. On a non-finite value the last command is returned (counted
     /// in `bad_measurements`).
-    "PFC", RpfcPfc, RPFC_PFC_WORDS = 128, RpfcPfcParams, Pfc, b"rpfc:pfc", params::pfc_defaults, params::build_pfc, [rpfc_pfc_default_params, rpfc_pfc_size, rpfc_pfc_align, rpfc_pfc_init, rpfc_pfc_step, rpfc_pfc_schedule, rpfc_pfc_telemetry, rpfc_pfc_reset];
+    "PFC", RpfcPfc, RPFC_PFC_WORDS = 352, RpfcPfcParams, Pfc, b"rpfc:pfc", params::pfc_defaults, params::build_pfc, [rpfc_pfc_default_params, rpfc_pfc_size, rpfc_pfc_align, rpfc_pfc_init, rpfc_pfc_step, rpfc_pfc_schedule, rpfc_pfc_telemetry, rpfc_pfc_reset];
 
     /// On a non-finite value the last command is returned (counted in `bad_measurements`)
     /// and the disturbance observer keeps its time: the next valid sample spans the whole
@@ -106,12 +112,12 @@ c_api! {
     /// whole number of periods within 1 % of ts, or does not advance, is counted in
     /// `timing_faults` (the observer still uses the true elapsed time; a time that does not
     /// advance holds its estimate and restarts its time origin there).
-    "PFC + NDO", RpfcPfcNdo, RPFC_PFC_NDO_WORDS = 128, RpfcPfcNdoParams, Pfc, b"rpfc:ndo", params::pfc_defaults, params::build_pfc_ndo, [rpfc_pfc_ndo_default_params, rpfc_pfc_ndo_size, rpfc_pfc_ndo_align, rpfc_pfc_ndo_init, rpfc_pfc_ndo_step, rpfc_pfc_ndo_schedule, rpfc_pfc_ndo_telemetry, rpfc_pfc_ndo_reset];
+    "PFC + NDO", RpfcPfcNdo, RPFC_PFC_NDO_WORDS = 352, RpfcPfcNdoParams, Pfc, b"rpfc:ndo", params::pfc_defaults, params::build_pfc_ndo, [rpfc_pfc_ndo_default_params, rpfc_pfc_ndo_size, rpfc_pfc_ndo_align, rpfc_pfc_ndo_init, rpfc_pfc_ndo_step, rpfc_pfc_ndo_schedule, rpfc_pfc_ndo_telemetry, rpfc_pfc_ndo_reset];
 
     /// SDRE keeps no time: its command depends on the current sample only (the Riccati
     /// solve warm-starts from the last period's solution), and `timing_faults` stays 0. On
     /// a non-finite value the last command is returned (counted in `bad_measurements`).
-    "SDRE", RpfcSdre, RPFC_SDRE_WORDS = 96, RpfcSdreParams, Sdre, b"rpfc:sdr", params::sdre_defaults, params::build_sdre, [rpfc_sdre_default_params, rpfc_sdre_size, rpfc_sdre_align, rpfc_sdre_init, rpfc_sdre_step, rpfc_sdre_schedule, rpfc_sdre_telemetry, rpfc_sdre_reset];
+    "SDRE", RpfcSdre, RPFC_SDRE_WORDS = 352, RpfcSdreParams, Sdre, b"rpfc:sdr", params::sdre_defaults, params::build_sdre, [rpfc_sdre_default_params, rpfc_sdre_size, rpfc_sdre_align, rpfc_sdre_init, rpfc_sdre_step, rpfc_sdre_schedule, rpfc_sdre_telemetry, rpfc_sdre_reset];
 
     /// On a non-finite value the last command is returned (counted in `bad_measurements`);
     /// at the next valid sample, n periods after the last valid one, the ESO and the
@@ -121,7 +127,7 @@ c_api! {
     /// periods within 1 % of ts, or does not advance, is counted in `timing_faults` (it
     /// advances the nearest whole number of periods, at least one; a time that does not
     /// advance holds the command and restarts the time origin there).
-    "IOL + ESO", RpfcIolEso, RPFC_IOL_ESO_WORDS = 128, RpfcIolEsoParams, IolEso, b"rpfc:iol", params::iol_eso_defaults, params::build_iol_eso, [rpfc_iol_eso_default_params, rpfc_iol_eso_size, rpfc_iol_eso_align, rpfc_iol_eso_init, rpfc_iol_eso_step, rpfc_iol_eso_schedule, rpfc_iol_eso_telemetry, rpfc_iol_eso_reset];
+    "IOL + ESO", RpfcIolEso, RPFC_IOL_ESO_WORDS = 480, RpfcIolEsoParams, IolEso, b"rpfc:iol", params::iol_eso_defaults, params::build_iol_eso, [rpfc_iol_eso_default_params, rpfc_iol_eso_size, rpfc_iol_eso_align, rpfc_iol_eso_init, rpfc_iol_eso_step, rpfc_iol_eso_schedule, rpfc_iol_eso_telemetry, rpfc_iol_eso_reset];
 }
 
 /// SDRE's current state-feedback gain K (deg/deg, deg/(deg/s), deg/deg) into `out[0..3]`

@@ -358,6 +358,7 @@ fn header_declares_every_function_and_constant() {
             format!("int32_t rpfc_{name}_init(struct {ty} *storage"),
             format!("double rpfc_{name}_step(struct {ty} *ctrl,"),
             format!("int32_t rpfc_{name}_schedule(struct {ty} *ctrl, double mach, double altitude);"),
+            format!("int32_t rpfc_{name}_set_grid(struct {ty} *ctrl, uint32_t key, const struct RpfcGrid *grid);"),
             format!("int32_t rpfc_{name}_telemetry(const struct {ty} *ctrl, struct RpfcTelemetry *out);"),
             format!("int32_t rpfc_{name}_reset(struct {ty} *ctrl);"),
         ] {

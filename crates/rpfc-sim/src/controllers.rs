@@ -71,14 +71,26 @@ impl ControllerKind {
         let af = scenario.nominal_airframe();
         let pfc = |ndo| -> Result<Pfc, ParamError> {
             let mut c = Pfc::new(af, scenario.pfc_params(), ndo)?;
-            c.set_rise_time_schedule(scenario.pfc_rise_time_schedule());
+            let mut s = scenario.pfc_schedule();
+            if !c.has_ndo() {
+                s.ndo_gains = None;
+            }
+            c.set_schedule(s)?;
             Ok(c)
         };
         Ok(match self {
             Self::Pfc => AnyController::Pfc(pfc(None)?),
             Self::PfcNdo => AnyController::Pfc(pfc(Some(scenario.ndo_params()))?),
-            Self::Sdre => AnyController::Sdre(Sdre::new(af, scenario.sdre_params())?),
-            Self::IolEso => AnyController::IolEso(IolEso::new(af, scenario.iol_eso_params())?),
+            Self::Sdre => {
+                let mut c = Sdre::new(af, scenario.sdre_params())?;
+                c.set_schedule(scenario.sdre_schedule())?;
+                AnyController::Sdre(c)
+            }
+            Self::IolEso => {
+                let mut c = IolEso::new(af, scenario.iol_eso_params())?;
+                c.set_schedule(scenario.iol_eso_schedule())?;
+                AnyController::IolEso(c)
+            }
         })
     }
 
@@ -121,6 +133,9 @@ impl FromStr for ControllerKind {
 }
 
 /// Any of the controllers, statically dispatched.
+// the variants differ by their schedules' grids (a few KB): built once per run, never
+// copied in the loop, so boxing would buy nothing but an allocation
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum AnyController {
     /// PFC or PFC + NDO.

@@ -15,16 +15,6 @@ use std::path::Path;
 
 use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, SeqAccess, Visitor};
 
-/// Read a fixed-size array of numbers that must have exactly `N` elements; `field` (e.g.
-/// `ndo.gains`) and `what` (e.g. `[l_alpha, l_q, l_delta]`) name it in errors.
-pub(crate) fn exact_numbers<'de, D: Deserializer<'de>, const N: usize>(
-    d: D,
-    field: &str,
-    what: &str,
-) -> Result<[f64; N], D::Error> {
-    d.deserialize_seq(ExactNumbers::<N> { field, what })
-}
-
 /// Read a list of `[a, b]` pairs (each exactly two numbers); `field` names the list.
 pub(crate) fn number_pairs<'de, D: Deserializer<'de>>(
     d: D,

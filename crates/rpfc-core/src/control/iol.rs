@@ -50,7 +50,7 @@ use crate::error::{positive, ParamError};
 use crate::linalg::zoh;
 use crate::observer::clock::SampleClock;
 use crate::observer::eso::{Eso, EsoParams};
-use crate::schedule::{AirData, Memo};
+use crate::schedule::{AirData, Grid, Memo};
 use crate::{Matrix3, Vector3};
 
 /// Most missed periods the prefilter catches up on one step by one; a longer gap
@@ -112,6 +112,27 @@ pub struct IolEso {
     /// Time of the last valid sample, timing faults.
     clock: SampleClock,
     memo: Memo,
+    schedule: IolEsoSchedule,
+}
+
+/// IOL + ESO's bandwidths over the flight condition ([`IolEso::set_schedule`]), 1 number
+/// per point each. `None`: fixed.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct IolEsoSchedule {
+    /// ω_c (rad/s).
+    pub control_bandwidth: Option<Grid>,
+    /// ω_o (rad/s): the ESO's gain is re-designed (Ackermann on a 4x4, bounded).
+    pub observer_bandwidth: Option<Grid>,
+    /// ω_f (rad/s): the prefilter's ZOH is recomputed (a 3x3 matrix exponential).
+    pub prefilter_bandwidth: Option<Grid>,
+}
+
+/// The prefilter's ZOH `(G, H)` at bandwidth `wf` (`None`: not finite).
+fn prefilter(wf: f64, ts: f64) -> Option<(Matrix3, Vector3)> {
+    let a = Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -wf * wf * wf, -3.0 * wf * wf, -3.0 * wf);
+    let z = zoh(&a, ts)?;
+    let h = z.h(&Vector3::new(0.0, 0.0, wf * wf * wf));
+    Some((z.g, h))
 }
 
 impl IolEso {
@@ -123,26 +144,78 @@ impl IolEso {
         positive("servo.command_limit", params.u_limit)?;
         let b0 = airframe.b2() / airframe.tau();
         let eso = Eso::new(EsoParams { bandwidth: params.observer_bandwidth, b0, ts })?;
-        let a = Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -wf * wf * wf, -3.0 * wf * wf, -3.0 * wf);
-        let z = zoh(&a, ts).ok_or(ParamError {
+        let (filt_g, filt_h) = prefilter(wf, ts).ok_or(ParamError {
             field: "iol_eso.prefilter_bandwidth",
             value: wf,
             expected: "a bandwidth whose discretization is finite",
         })?;
-        let filt_h = z.h(&Vector3::new(0.0, 0.0, wf * wf * wf));
         Ok(Self {
             params,
             airframe,
             b0,
             eso,
             filt: Vector3::zeros(),
-            filt_g: z.g,
+            filt_g,
             filt_h,
             started: false,
             state: CommandState::default(),
             clock: SampleClock::default(),
             memo: Memo::default(),
+            schedule: IolEsoSchedule::default(),
         })
+    }
+
+    /// Schedule the bandwidths over the flight condition: from the next
+    /// [`schedule`](Controller::schedule) on, each is its grid's value at the told
+    /// (clamped) Mach and altitude (the ESO's gain and the prefilter's discretization
+    /// re-designed, bounded and allocation-free; a value whose design fails keeps the last
+    /// design and counts a fallback). Errors: a grid of the wrong width (1 each).
+    pub fn set_schedule(&mut self, schedule: IolEsoSchedule) -> Result<(), ParamError> {
+        let control_bandwidth = Grid::checked_width("iol_eso.control_bandwidth", schedule.control_bandwidth, 1)?;
+        let observer_bandwidth = Grid::checked_width("iol_eso.observer_bandwidth", schedule.observer_bandwidth, 1)?;
+        let prefilter_bandwidth = Grid::checked_width("iol_eso.prefilter_bandwidth", schedule.prefilter_bandwidth, 1)?;
+        self.schedule = IolEsoSchedule { control_bandwidth, observer_bandwidth, prefilter_bandwidth };
+        // the next told condition applies it, even the same as the last one
+        self.memo.clear();
+        Ok(())
+    }
+
+    /// The schedule ([`set_schedule`](Self::set_schedule)).
+    pub fn schedule_tables(&self) -> &IolEsoSchedule {
+        &self.schedule
+    }
+
+    /// Apply the schedule at the condition `c`.
+    fn apply_schedule(&mut self, c: &AirData) {
+        let s = self.schedule;
+        if let Some(g) = s.control_bandwidth {
+            let [w, ..] = g.at(c.mach, c.altitude);
+            if w.is_finite() && w > 0.0 {
+                self.params.control_bandwidth = w;
+            }
+        }
+        if let Some(g) = s.observer_bandwidth {
+            let [w, ..] = g.at(c.mach, c.altitude);
+            if w != self.params.observer_bandwidth {
+                if self.eso.set_bandwidth(w).is_ok() {
+                    self.params.observer_bandwidth = w;
+                } else {
+                    self.state.fallback();
+                }
+            }
+        }
+        if let Some(g) = s.prefilter_bandwidth {
+            let [w, ..] = g.at(c.mach, c.altitude);
+            if w != self.params.prefilter_bandwidth {
+                match prefilter(w, self.params.ts) {
+                    Some((fg, fh)) if w.is_finite() && w > 0.0 => {
+                        (self.filt_g, self.filt_h) = (fg, fh);
+                        self.params.prefilter_bandwidth = w;
+                    }
+                    _ => self.state.fallback(),
+                }
+            }
+        }
     }
 
     /// The airframe model the controller currently uses (the scheduled one).
@@ -228,6 +301,9 @@ impl Controller for IolEso {
             self.b0 = b0;
         } else {
             self.state.fallback();
+        }
+        if let Some(c) = air.clamped() {
+            self.apply_schedule(&c);
         }
     }
 }

@@ -31,9 +31,9 @@ pub use crate::error::ParamError;
 use crate::schedule::AirData;
 use crate::{RowVector3, Vector3};
 
-pub use iol::{IolEso, IolEsoParams};
-pub use pfc::{BaseFunctions, CoincidencePoints, Pfc, PfcParams, MAX_DELAY_PERIODS};
-pub use sdre::{Sdre, SdreParams};
+pub use iol::{IolEso, IolEsoParams, IolEsoSchedule};
+pub use pfc::{BaseFunctions, CoincidencePoints, Pfc, PfcParams, PfcSchedule, MAX_DELAY_PERIODS};
+pub use sdre::{Sdre, SdreParams, SdreSchedule};
 pub use state::{InternalState, StateEntry, StateError, StateRole, StateVector, MAX_STATE};
 
 /// The measured state at a control instant.

@@ -46,8 +46,10 @@
 //! issued again); across such a gap the NDO uses the last period's applied command.
 //!
 //! Scheduling ([`crate::schedule`]): told a flight condition, PFC re-evaluates its airframe
-//! model (and the NDO's) there when the condition moved, and with a rise-time table over
-//! Mach ([`Pfc::set_rise_time_schedule`]) its `T_r` (and `β^h`) at the told Mach.
+//! model (and the NDO's) there when the condition moved, and with a schedule
+//! ([`Pfc::set_schedule`]: `T_r` and the NDO's gains over Mach x altitude, or the older
+//! [`Pfc::set_rise_time_schedule`] over Mach) re-designs `T_r` (and `β^h`) and the NDO's
+//! gains (and its decays) at the told condition: a bounded, allocation-free computation.
 //!
 //! Robustness of the implementation: a singular `Θ Θ'` (possible with more base functions
 //! than informative coincidence points) falls back to the step basis alone; a failed
@@ -69,7 +71,7 @@ use crate::error::{positive, ParamError};
 use crate::linalg::{solve, zoh};
 use crate::math::exp;
 use crate::observer::{Ndo, NdoParams};
-use crate::schedule::{AirData, MachTable, Memo};
+use crate::schedule::{AirData, Grid, MachTable, Memo};
 use crate::{Matrix3, RowVector3, Vector3};
 use nalgebra::SMatrix;
 
@@ -285,12 +287,23 @@ pub struct Pfc {
     state: CommandState,
     /// The last told condition.
     memo: Memo,
-    /// `T_r` over Mach, applied when scheduled.
-    rise_time_schedule: Option<MachTable>,
+    /// `T_r` and the NDO's gains over the flight condition, applied when scheduled.
+    schedule: PfcSchedule,
     /// The known delay of [`PfcParams::model_delay`].
     delay: Delay,
     /// The commands issued before `u(k-1)`: `past[i] = u(k-2-i)` (0 before the run).
     past: [f64; PAST],
+}
+
+/// PFC's (and its NDO's) parameters over the flight condition ([`Pfc::set_schedule`]).
+/// `None`: the parameter stays fixed.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PfcSchedule {
+    /// `T_r` (s), 1 number per point.
+    pub rise_time: Option<Grid>,
+    /// The NDO's gains `[l_alpha, l_q, l_delta]` (1/s), 3 numbers per point (PFC + NDO
+    /// only).
+    pub ndo_gains: Option<Grid>,
 }
 
 /// `β^h` for each coincidence point, `β = e^{-Ts/T_r}`.
@@ -329,7 +342,7 @@ impl Pfc {
             beta_powers,
             state: CommandState::default(),
             memo: Memo::default(),
-            rise_time_schedule: None,
+            schedule: PfcSchedule::default(),
             delay,
             past: [0.0; PAST],
         })
@@ -397,7 +410,34 @@ impl Pfc {
     /// [`PfcParams::rise_time`]). The current `T_r` is unchanged until then: build the
     /// controller with `rise_time = table.at(design Mach)` for a consistent start.
     pub fn set_rise_time_schedule(&mut self, table: Option<MachTable>) {
-        self.rise_time_schedule = table;
+        self.schedule.rise_time = table.as_ref().map(Grid::from_mach_table);
+    }
+
+    /// Schedule `T_r` and the NDO's gains over the flight condition: from the next
+    /// [`schedule`](Controller::schedule) on, each scheduled parameter is its grid's value
+    /// at the told (clamped) Mach and altitude. The current design is unchanged until
+    /// then: build the controller with the grids' values at the design condition for a
+    /// consistent start. Errors: a grid of the wrong width (1 for `rise_time`, 3 for
+    /// `ndo_gains`), or NDO gains for a PFC without NDO.
+    pub fn set_schedule(&mut self, schedule: PfcSchedule) -> Result<(), ParamError> {
+        let rise_time = Grid::checked_width("pfc.rise_time", schedule.rise_time, 1)?;
+        let ndo_gains = Grid::checked_width("ndo.gains", schedule.ndo_gains, 3)?;
+        if ndo_gains.is_some() && self.ndo.is_none() {
+            return Err(ParamError {
+                field: "ndo.gains",
+                value: 3.0,
+                expected: "a schedule of PFC + NDO (this PFC has no NDO)",
+            });
+        }
+        self.schedule = PfcSchedule { rise_time, ndo_gains };
+        // the next told condition applies it, even the same as the last one
+        self.memo.clear();
+        Ok(())
+    }
+
+    /// The schedule ([`set_schedule`](Self::set_schedule)).
+    pub fn schedule_tables(&self) -> &PfcSchedule {
+        &self.schedule
     }
 
     /// The airframe model the controller currently uses (the scheduled one).
@@ -564,12 +604,18 @@ impl Controller for Pfc {
         if let Some(ndo) = self.ndo.as_mut() {
             ndo.set_airframe(af);
         }
-        if let Some(table) = &self.rise_time_schedule {
-            let tr = table.at(af.params().mach);
+        let Some(c) = air.clamped() else { return };
+        if let Some(table) = &self.schedule.rise_time {
+            let [tr, ..] = table.at(c.mach, c.altitude);
             if tr.is_finite() && tr > 0.0 {
                 self.params.rise_time = tr;
                 self.beta_powers = beta_powers(self.params.ts, tr, &self.params.coincidence);
             }
+        }
+        if let (Some(table), Some(ndo)) = (&self.schedule.ndo_gains, self.ndo.as_mut())
+            && ndo.set_gains(table.at(c.mach, c.altitude)).is_err()
+        {
+            self.state.fallback();
         }
     }
 }

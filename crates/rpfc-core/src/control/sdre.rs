@@ -14,8 +14,10 @@
 //! The paper: `Q = diag(100, 4, 1)`, `R = 10`.
 //!
 //! Scheduling ([`crate::schedule`]): told a flight condition, the airframe model of the
-//! SDC form and of the trim is re-evaluated there when the condition moved; the next
-//! Riccati solve warm-starts from the previous solution as usual.
+//! SDC form and of the trim is re-evaluated there when the condition moved, and with a
+//! schedule ([`Sdre::set_schedule`]) the weights `Q`, `R` are set to their grids' values
+//! at the told condition (a bounded, allocation-free change: the next Riccati solve, done
+//! every period anyway, uses them and warm-starts from the previous solution as usual).
 
 use nalgebra::Matrix1;
 
@@ -26,7 +28,7 @@ use crate::control::{
 };
 use crate::error::{positive, ParamError};
 use crate::linalg::{solve_care, solve_care_warm};
-use crate::schedule::{AirData, Memo};
+use crate::schedule::{AirData, Grid, Memo};
 use crate::{Matrix3, RowVector3, Vector3};
 
 /// SDRE parameters. Defaults are the paper's.
@@ -66,6 +68,16 @@ pub struct Sdre {
     k: RowVector3,
     state: CommandState,
     memo: Memo,
+    schedule: SdreSchedule,
+}
+
+/// SDRE's weights over the flight condition ([`Sdre::set_schedule`]). `None`: fixed.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SdreSchedule {
+    /// The state weights `q` (3 numbers per point).
+    pub q: Option<Grid>,
+    /// The input weight `R` (1 number per point).
+    pub r: Option<Grid>,
 }
 
 impl Sdre {
@@ -85,6 +97,7 @@ impl Sdre {
             k: RowVector3::zeros(),
             state: CommandState::default(),
             memo: Memo::default(),
+            schedule: SdreSchedule::default(),
         })
     }
 
@@ -94,6 +107,25 @@ impl Sdre {
         let delta = -af.f2(alpha_c) / af.b2();
         let q = -af.f1(alpha_c) - af.b1(alpha_c) * delta;
         (Vector3::new(alpha_c, q, delta), delta)
+    }
+
+    /// Schedule the weights over the flight condition: from the next
+    /// [`schedule`](Controller::schedule) on, `q` and `R` are their grids' values at the
+    /// told (clamped) Mach and altitude (the next told condition applies the schedule even if
+    /// it is the last one told). Errors: a grid of the wrong width (3 for `q`, 1
+    /// for `r`).
+    pub fn set_schedule(&mut self, schedule: SdreSchedule) -> Result<(), ParamError> {
+        let q = Grid::checked_width("sdre.q", schedule.q, 3)?;
+        let r = Grid::checked_width("sdre.r", schedule.r, 1)?;
+        self.schedule = SdreSchedule { q, r };
+        // the next told condition applies it, even the same as the last one
+        self.memo.clear();
+        Ok(())
+    }
+
+    /// The schedule ([`set_schedule`](Self::set_schedule)).
+    pub fn schedule_tables(&self) -> &SdreSchedule {
+        &self.schedule
     }
 
     /// The airframe model the controller currently uses (the scheduled one).
@@ -150,8 +182,21 @@ impl Controller for Sdre {
     }
 
     fn schedule(&mut self, air: &AirData) {
-        if let Some(af) = self.state.rescheduled(&mut self.memo, &self.airframe, air) {
-            self.airframe = af;
+        let Some(af) = self.state.rescheduled(&mut self.memo, &self.airframe, air) else { return };
+        self.airframe = af;
+        let Some(c) = air.clamped() else { return };
+        if let Some(g) = &self.schedule.q {
+            let [a, b, d] = g.at(c.mach, c.altitude);
+            if [a, b, d].iter().all(|v| v.is_finite() && *v > 0.0) {
+                self.params.q = [a, b, d];
+                self.q = Matrix3::from_diagonal(&Vector3::new(a, b, d));
+            }
+        }
+        if let Some(g) = &self.schedule.r {
+            let [r, ..] = g.at(c.mach, c.altitude);
+            if r.is_finite() && r > 0.0 {
+                self.params.r = r;
+            }
         }
     }
 }

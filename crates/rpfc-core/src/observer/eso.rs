@@ -193,6 +193,17 @@ impl Eso {
         true
     }
 
+    /// Re-design the observer for the bandwidth `w` (rad/s) from now on (gain scheduling:
+    /// the estimate is kept, the correction gain recomputed as in [`new`](Self::new),
+    /// bounded and allocation-free). An error (the observer unchanged) for a bandwidth
+    /// [`new`](Self::new) refuses.
+    pub fn set_bandwidth(&mut self, w: f64) -> Result<(), ParamError> {
+        let fresh = Self::new(EsoParams { bandwidth: w, ..self.params })?;
+        self.gain = fresh.gain;
+        self.params.bandwidth = w;
+        Ok(())
+    }
+
     /// Γ in scaled coordinates for `b0` and `ts`.
     fn input_column(b0: f64, ts: f64) -> SVector<f64, 4> {
         SVector::<f64, 4>::new(1.0 / 6.0, 0.5, 1.0, 0.0) * (b0 * ts * ts * ts)

@@ -140,6 +140,19 @@ impl Ndo {
         self.airframe = airframe;
     }
 
+    /// Use the gains `gains` from now on (gain scheduling: the estimate and the memory are
+    /// kept; the decays `e^{-l Ts}` are recomputed, three exponentials). An error (the
+    /// gains unchanged) unless each gain is finite and > 0.
+    pub fn set_gains(&mut self, gains: [f64; 3]) -> Result<(), ParamError> {
+        positive("ndo.gains[0]", gains[0])?;
+        positive("ndo.gains[1]", gains[1])?;
+        positive("ndo.gains[2]", gains[2])?;
+        let ts = self.params.ts;
+        self.decay = Vector3::new(exp(-gains[0] * ts), exp(-gains[1] * ts), exp(-gains[2] * ts));
+        self.params.gains = gains;
+        Ok(())
+    }
+
     /// The parameters.
     pub fn params(&self) -> &NdoParams {
         &self.params

@@ -354,7 +354,7 @@ mod tests {
         let df2 = af.k2() * (3.0 * p.a_m * alpha * alpha + 2.0 * p.b_m * alpha.abs() + cm);
         let jf = Matrix3::new(df1, 1.0, af.b1(alpha), df2, 0.0, af.b2(), 0.0, 0.0, -1.0 / af.tau());
         let ts = sc.control_period;
-        let gains = sc.ndo.gains;
+        let gains = sc.ndo_params().gains;
         for ch in 0..3 {
             let a = (-gains[ch] * ts).exp();
             let row = 7 + ch;
@@ -413,7 +413,7 @@ mod tests {
         let gamma = nalgebra::Vector4::new(1.0 / 6.0, 0.5, 1.0, 0.0) * (b0 * ts * ts * ts);
         // the correction gain from the Jacobian wrt the measured alpha, then check the rest
         let l = nalgebra::Vector4::new(cj.fx[(1, 0)], cj.fx[(2, 0)], cj.fx[(3, 0)], cj.fx[(4, 0)]);
-        let lambda = (-sc.iol_eso.observer_bandwidth * ts).exp();
+        let lambda = (-sc.iol_eso_params().observer_bandwidth * ts).exp();
         let e1 = nalgebra::RowVector4::new(1.0, 0.0, 0.0, 0.0);
         let m = (nalgebra::Matrix4::identity() - l * e1) * phi;
         // all four error poles at e^{-ω_o Ts}: (M - λ I)^4 = 0

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use super::flight::{AirframeTable, FlightSettings};
 use super::{IolEsoSettings, LoopSettings, MetricsSettings, NdoSettings, Noise, PfcSettings, SdreSettings};
-use crate::de::{exact_numbers, number_pairs};
+use crate::de::number_pairs;
 use crate::hardware::settings::{DisturbanceFile, GustFile, SensorSettings};
 use crate::plant::{ServoLimits, Uncertainty};
 use crate::reference::{ReferenceSignal, ReferenceSpec};
@@ -118,14 +118,6 @@ fn default_seed() -> u64 {
 }
 fn default_reference() -> ReferenceSpec {
     ReferenceSignal::Eq27.into()
-}
-
-pub(crate) fn ndo_gains<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
-    exact_numbers(d, "ndo.gains", "[l_alpha, l_q, l_delta]")
-}
-
-pub(crate) fn sdre_q<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
-    exact_numbers(d, "sdre.q", "[q_alpha, q_q, q_delta]")
 }
 
 pub(crate) fn offset_windows<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 2]>>, D::Error> {

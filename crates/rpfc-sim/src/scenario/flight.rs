@@ -28,12 +28,13 @@
 //! Mach when scheduled. Only the rise time is tabulated so far: the other parameters are
 //! numbers.
 
-use rpfc_core::schedule::{MachTable, MAX_TABLE_POINTS};
+use rpfc_core::schedule::{Grid, MachTable, MAX_TABLE_POINTS};
 use rpfc_core::{atmosphere, Airframe, AirframeParams};
-use serde::de::{self, Deserializer, SeqAccess, Visitor};
+use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::ser::{SerializeStruct, Serializer};
 use serde::{Deserialize, Serialize};
 
+use super::grid::GridSpec;
 use super::{num, Checker, Scenario, ScenarioError, ScenarioFile, B};
 use crate::hardware::air_data::{ALTITUDE_SENSOR_MAX, MACH_SENSOR_MAX};
 use crate::hardware::flight::{FlightPlan, MACH_ACCEPTED};
@@ -88,33 +89,44 @@ fn profile_points<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 3]
     d.deserialize_seq(Rows).map(Some)
 }
 
-/// A parameter given as a number or as a table over Mach `[[mach, value], ...]`.
+/// A parameter given as a number, as a table over Mach `[[mach, value], ...]`, or as a
+/// grid over Mach x altitude ([`super::grid`]).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Scheduled {
     /// One value for every condition.
     Value(f64),
     /// `[mach, value]` points.
     Table(Vec<[f64; 2]>),
+    /// A grid of 1-number cells.
+    Grid(GridSpec),
 }
 
 impl Scheduled {
-    /// The value at Mach `mach` (a table interpolated linearly, clamped at the ends; a
-    /// table that is not valid gives its first value).
-    pub fn at(&self, mach: f64) -> f64 {
+    /// The value at (`mach`, `altitude`) (a table interpolated linearly over Mach, a grid
+    /// bilinearly, both clamped at the ends; one that is not valid gives its first value).
+    pub fn at(&self, mach: f64, altitude: f64) -> f64 {
         match self {
             Self::Value(v) => *v,
             Self::Table(points) => match MachTable::new("table", points) {
                 Ok(t) => t.at(mach),
                 Err(_) => points.first().map_or(f64::NAN, |p| p[1]),
             },
+            Self::Grid(g) => match g.core("grid", 1) {
+                Some(core) => core.at(mach, altitude)[0],
+                None => g.values.first().and_then(|r| r.first()).map_or(f64::NAN, |c| match c {
+                    super::grid::Cell::Number(v) => *v,
+                    super::grid::Cell::Vector(v) => v.first().copied().unwrap_or(f64::NAN),
+                }),
+            },
         }
     }
 
-    /// The core table (`None` for a number or a table that is not valid).
-    pub fn table(&self, field: &'static str) -> Option<MachTable> {
+    /// The core grid (`None` for a number or a table that is not valid).
+    pub fn grid(&self, field: &'static str) -> Option<Grid> {
         match self {
             Self::Value(_) => None,
-            Self::Table(points) => MachTable::new(field, points).ok(),
+            Self::Table(points) => MachTable::new(field, points).ok().map(|t| Grid::from_mach_table(&t)),
+            Self::Grid(g) => g.core(field, 1),
         }
     }
 }
@@ -130,6 +142,7 @@ impl Serialize for Scheduled {
         match self {
             Self::Value(v) => s.serialize_f64(*v),
             Self::Table(points) => points.serialize(s),
+            Self::Grid(g) => g.serialize(s),
         }
     }
 }
@@ -141,7 +154,11 @@ struct ScheduledVisitor<'a> {
 impl<'de> Visitor<'de> for ScheduledVisitor<'_> {
     type Value = Scheduled;
     fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-        write!(f, "{}: a number or a table over Mach [[mach, value], ...]", self.field)
+        write!(
+            f,
+            "{}: a number, a table over Mach [[mach, value], ...] or a grid {{ mach = [..], altitude = [..], values = [..] }}",
+            self.field
+        )
     }
     fn visit_f64<E: de::Error>(self, v: f64) -> Result<Scheduled, E> {
         Ok(Scheduled::Value(v))
@@ -155,6 +172,9 @@ impl<'de> Visitor<'de> for ScheduledVisitor<'_> {
     fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<Scheduled, A::Error> {
         crate::de::NumberPairs { field: self.field, what: "[mach, value]" }.visit_seq(seq).map(Scheduled::Table)
     }
+    fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Scheduled, A::Error> {
+        super::grid::grid_from_map(self.field, map).map(Scheduled::Grid)
+    }
 }
 
 impl<'de> Deserialize<'de> for Scheduled {
@@ -163,9 +183,14 @@ impl<'de> Deserialize<'de> for Scheduled {
     }
 }
 
-/// Read `[pfc] rise_time`: a number or a table over Mach.
+/// Read `[pfc] rise_time`: a number, a table over Mach or a grid.
 pub(crate) fn pfc_rise_time<'de, D: Deserializer<'de>>(d: D) -> Result<Scheduled, D::Error> {
     d.deserialize_any(ScheduledVisitor { field: "pfc.rise_time" })
+}
+
+/// Read a scheduled real key (`field` names it in errors).
+pub(crate) fn scheduled<'de, D: Deserializer<'de>>(d: D, field: &'static str) -> Result<Scheduled, D::Error> {
+    d.deserialize_any(ScheduledVisitor { field })
 }
 
 /// The `[airframe]` table as written: the parameters (defaults filled in) and which of
@@ -394,9 +419,11 @@ pub(super) fn check_scheduled(
     v: &Scheduled,
     max: f64,
     unit: &str,
+    flight: bool,
 ) -> Result<(), ScenarioError> {
     match v {
         Scheduled::Value(x) => c.positive(field, *x, max, unit).map(|_| ()),
+        Scheduled::Grid(g) => super::grid::check_grid(c, field, g, 1, max, unit, flight),
         Scheduled::Table(points) => {
             if points.is_empty() || points.len() > MAX_TABLE_POINTS {
                 return Err(c.fail(
@@ -474,10 +501,47 @@ impl super::Scenario {
         Self::validate(file, &self.name, &self.name)
     }
 
-    /// PFC's rise time over Mach (`[pfc] rise_time` given as a table), for
-    /// [`rpfc_core::control::Pfc::set_rise_time_schedule`].
-    pub fn pfc_rise_time_schedule(&self) -> Option<rpfc_core::schedule::MachTable> {
-        self.pfc.rise_time.table("pfc.rise_time")
+    /// The condition the controllers are designed at (their parameters' values there
+    /// when scheduled): the flight's first condition (`[flight]`), else `[airframe]`'s
+    /// Mach at altitude 0 (a grid over altitude needs `[flight]`).
+    pub fn design_condition(&self) -> (f64, f64) {
+        match self.flight.as_ref().and_then(|p| p.points().first()) {
+            Some(p) => (p[1], p[2]),
+            None => (self.airframe.mach, 0.0),
+        }
+    }
+
+    /// PFC's (and its NDO's) schedule: the keys given as tables or grids.
+    pub fn pfc_schedule(&self) -> rpfc_core::control::PfcSchedule {
+        rpfc_core::control::PfcSchedule {
+            rise_time: self.pfc.rise_time.grid("pfc.rise_time"),
+            ndo_gains: self.ndo.gains.grid("ndo.gains"),
+        }
+    }
+
+    /// SDRE's schedule.
+    pub fn sdre_schedule(&self) -> rpfc_core::control::SdreSchedule {
+        rpfc_core::control::SdreSchedule { q: self.sdre.q.grid("sdre.q"), r: self.sdre.r.grid("sdre.r") }
+    }
+
+    /// IOL + ESO's schedule.
+    pub fn iol_eso_schedule(&self) -> rpfc_core::control::IolEsoSchedule {
+        let io = &self.iol_eso;
+        rpfc_core::control::IolEsoSchedule {
+            control_bandwidth: io.control_bandwidth.grid("iol_eso.control_bandwidth"),
+            observer_bandwidth: io.observer_bandwidth.grid("iol_eso.observer_bandwidth"),
+            prefilter_bandwidth: io.prefilter_bandwidth.grid("iol_eso.prefilter_bandwidth"),
+        }
+    }
+
+    /// Whether any controller key is scheduled (a table or a grid).
+    pub fn is_scheduled(&self) -> bool {
+        let p = self.pfc_schedule();
+        let s = self.sdre_schedule();
+        let i = self.iol_eso_schedule();
+        [p.rise_time, p.ndo_gains, s.q, s.r, i.control_bandwidth, i.observer_bandwidth, i.prefilter_bandwidth]
+            .iter()
+            .any(Option::is_some)
     }
 }
 

@@ -34,6 +34,7 @@ mod checker;
 mod error;
 pub(crate) mod file;
 pub mod flight;
+pub mod grid;
 pub mod presets;
 pub mod replace;
 mod settings;
@@ -416,7 +417,8 @@ impl Scenario {
             None => None,
         };
         let p = &file.pfc;
-        flight::check_scheduled(&c, "pfc.rise_time", &p.rise_time, 100.0, "s")?;
+        let fl = flight.is_some();
+        flight::check_scheduled(&c, "pfc.rise_time", &p.rise_time, 100.0, "s", fl)?;
         let cp = CoincidencePoints::new(&p.coincidence)
             .map_err(|e| c.fail("pfc.coincidence", format!("{:?}", p.coincidence), e.expected))?;
         let bf = BaseFunctions::from_count(p.base_functions)
@@ -430,17 +432,22 @@ impl Scenario {
         }
         let max_delay = rpfc_core::control::MAX_DELAY_PERIODS as f64 * ts;
         c.range("pfc.model_delay", p.model_delay, B::In(0.0), B::In(max_delay), "s (8 control periods)")?;
-        for (i, g) in file.ndo.gains.iter().enumerate() {
-            c.positive(&format!("ndo.gains[{i}]"), *g, 1e4, "1/s")?;
-        }
-        for (i, v) in file.sdre.q.iter().enumerate() {
-            c.positive(&format!("sdre.q[{i}]"), *v, 1e12, "")?;
-        }
-        c.positive("sdre.r", file.sdre.r, 1e12, "")?;
+        let vector = |field: &str, v: &grid::ScheduledVec, max: f64, unit: &str| match v {
+            grid::ScheduledVec::Value(v) => {
+                for (i, g) in v.iter().enumerate() {
+                    c.positive(&format!("{field}[{i}]"), *g, max, unit)?;
+                }
+                Ok(())
+            }
+            grid::ScheduledVec::Grid(g) => grid::check_grid(&c, field, g, 3, max, unit, fl),
+        };
+        vector("ndo.gains", &file.ndo.gains, 1e4, "1/s")?;
+        vector("sdre.q", &file.sdre.q, 1e12, "")?;
+        flight::check_scheduled(&c, "sdre.r", &file.sdre.r, 1e12, "", fl)?;
         let io = &file.iol_eso;
-        c.positive("iol_eso.control_bandwidth", io.control_bandwidth, 1e4, "rad/s")?;
-        c.positive("iol_eso.observer_bandwidth", io.observer_bandwidth, 1e4, "rad/s")?;
-        c.positive("iol_eso.prefilter_bandwidth", io.prefilter_bandwidth, 1e4, "rad/s")?;
+        flight::check_scheduled(&c, "iol_eso.control_bandwidth", &io.control_bandwidth, 1e4, "rad/s", fl)?;
+        flight::check_scheduled(&c, "iol_eso.observer_bandwidth", &io.observer_bandwidth, 1e4, "rad/s", fl)?;
+        flight::check_scheduled(&c, "iol_eso.prefilter_bandwidth", &io.prefilter_bandwidth, 1e4, "rad/s", fl)?;
         let m = &file.metrics;
         let offset_windows = match &m.offset_windows {
             Some(w) => {
@@ -530,9 +537,9 @@ impl Scenario {
             noise: file.noise,
             servo: file.servo,
             pfc: file.pfc.clone(),
-            ndo: file.ndo,
-            sdre: file.sdre,
-            iol_eso: file.iol_eso,
+            ndo: file.ndo.clone(),
+            sdre: file.sdre.clone(),
+            iol_eso: file.iol_eso.clone(),
             offset_windows,
             recovery,
             loop_settings: lp,
@@ -565,7 +572,10 @@ impl Scenario {
     pub fn pfc_params(&self) -> PfcParams {
         PfcParams {
             ts: self.control_period,
-            rise_time: self.pfc.rise_time.at(self.airframe.mach),
+            rise_time: {
+                let (m, h) = self.design_condition();
+                self.pfc.rise_time.at(m, h)
+            },
             coincidence: CoincidencePoints::new(&self.pfc.coincidence).unwrap_or_default(),
             base_functions: BaseFunctions::from_count(self.pfc.base_functions).unwrap_or_default(),
             u_limit: self.servo.command_limit,
@@ -575,14 +585,16 @@ impl Scenario {
 
     /// The core NDO parameters.
     pub fn ndo_params(&self) -> NdoParams {
-        NdoParams { gains: self.ndo.gains, ts: self.control_period }
+        let (m, h) = self.design_condition();
+        NdoParams { gains: self.ndo.gains.at(m, h), ts: self.control_period }
     }
 
     /// The core SDRE parameters.
     pub fn sdre_params(&self) -> rpfc_core::control::SdreParams {
+        let (m, h) = self.design_condition();
         rpfc_core::control::SdreParams {
-            q: self.sdre.q,
-            r: self.sdre.r,
+            q: self.sdre.q.at(m, h),
+            r: self.sdre.r.at(m, h),
             u_limit: self.servo.command_limit,
             warm_start: self.sdre.warm_start,
         }
@@ -590,11 +602,12 @@ impl Scenario {
 
     /// The core IOL + ESO parameters.
     pub fn iol_eso_params(&self) -> rpfc_core::control::IolEsoParams {
+        let (m, h) = self.design_condition();
         rpfc_core::control::IolEsoParams {
             ts: self.control_period,
-            control_bandwidth: self.iol_eso.control_bandwidth,
-            observer_bandwidth: self.iol_eso.observer_bandwidth,
-            prefilter_bandwidth: self.iol_eso.prefilter_bandwidth,
+            control_bandwidth: self.iol_eso.control_bandwidth.at(m, h),
+            observer_bandwidth: self.iol_eso.observer_bandwidth.at(m, h),
+            prefilter_bandwidth: self.iol_eso.prefilter_bandwidth.at(m, h),
             anti_windup: self.iol_eso.anti_windup,
             u_limit: self.servo.command_limit,
         }

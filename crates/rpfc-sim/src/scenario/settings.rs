@@ -2,6 +2,7 @@
 //! `[iol_eso]`, `[loop]`, `[metrics]`), each with its documented defaults.
 
 use super::flight::Scheduled;
+use super::grid::ScheduledVec;
 use super::*;
 
 /// Measurement noise: standard deviations of zero-mean Gaussian white noise, one sample
@@ -41,7 +42,8 @@ impl Noise {
 #[serde(deny_unknown_fields, default)]
 pub struct PfcSettings {
     /// Settling time of the reference trajectory T_r (s), in (0, 100], or a table over
-    /// Mach `[[mach, T_r], ...]` (see [`super::flight`]). The paper: 0.2.
+    /// Mach `[[mach, T_r], ...]` (see [`super::flight`]) or a grid over Mach x altitude
+    /// (see [`super::grid`]). The paper: 0.2.
     #[serde(deserialize_with = "super::flight::pfc_rise_time")]
     pub rise_time: Scheduled,
     /// Coincidence points (control periods), strictly increasing, 1 to 8 of them, each
@@ -70,57 +72,81 @@ impl Default for PfcSettings {
 }
 
 /// NDO settings.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NdoSettings {
-    /// Observer gains `[l_alpha, l_q, l_delta]` (1/s): exactly 3, each in (0, 1e4]. The
-    /// paper: [20, 30, 40].
-    #[serde(deserialize_with = "file::ndo_gains")]
-    pub gains: [f64; 3],
+    /// Observer gains `[l_alpha, l_q, l_delta]` (1/s): exactly 3, each in (0, 1e4], or a
+    /// grid of them over Mach x altitude ([`super::grid`]). The paper: [20, 30, 40].
+    #[serde(deserialize_with = "super::grid::ndo_gains")]
+    pub gains: ScheduledVec,
 }
 
 impl Default for NdoSettings {
     fn default() -> Self {
-        Self { gains: [20.0, 30.0, 40.0] }
+        Self { gains: ScheduledVec::Value([20.0, 30.0, 40.0]) }
     }
 }
 
+fn sdre_r<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Scheduled, D::Error> {
+    super::flight::scheduled(d, "sdre.r")
+}
+fn control_bandwidth<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Scheduled, D::Error> {
+    super::flight::scheduled(d, "iol_eso.control_bandwidth")
+}
+fn observer_bandwidth<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Scheduled, D::Error> {
+    super::flight::scheduled(d, "iol_eso.observer_bandwidth")
+}
+fn prefilter_bandwidth<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Scheduled, D::Error> {
+    super::flight::scheduled(d, "iol_eso.prefilter_bandwidth")
+}
+
 /// SDRE settings.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SdreSettings {
-    /// State weights `Q = diag(q)`: exactly 3, each in (0, 1e12]. The paper: [100, 4, 1].
-    #[serde(deserialize_with = "file::sdre_q")]
-    pub q: [f64; 3],
-    /// Input weight `R`, in (0, 1e12]. The paper: 10.
-    pub r: f64,
+    /// State weights `Q = diag(q)`: exactly 3, each in (0, 1e12], or a grid of them
+    /// ([`super::grid`]). The paper: [100, 4, 1].
+    #[serde(deserialize_with = "super::grid::sdre_q")]
+    pub q: ScheduledVec,
+    /// Input weight `R`, in (0, 1e12], or a grid ([`super::grid`]). The paper: 10.
+    #[serde(deserialize_with = "sdre_r")]
+    pub r: Scheduled,
     /// Warm-start each period's Riccati solve from the previous solution. Default true.
     pub warm_start: bool,
 }
 
 impl Default for SdreSettings {
     fn default() -> Self {
-        Self { q: [100.0, 4.0, 1.0], r: 10.0, warm_start: true }
+        Self { q: ScheduledVec::Value([100.0, 4.0, 1.0]), r: Scheduled::Value(10.0), warm_start: true }
     }
 }
 
-/// IOL + ESO settings.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// IOL + ESO settings. Each bandwidth may be a grid over Mach x altitude
+/// ([`super::grid`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IolEsoSettings {
     /// Tracking-error bandwidth ω_c (rad/s), in (0, 1e4]. The paper: "10".
-    pub control_bandwidth: f64,
+    #[serde(deserialize_with = "control_bandwidth")]
+    pub control_bandwidth: Scheduled,
     /// ESO bandwidth ω_o (rad/s), in (0, 1e4]. The paper: "100".
-    pub observer_bandwidth: f64,
+    #[serde(deserialize_with = "observer_bandwidth")]
+    pub observer_bandwidth: Scheduled,
     /// Reference prefilter bandwidth ω_f (rad/s), in (0, 1e4]. Default 20.
-    pub prefilter_bandwidth: f64,
+    #[serde(deserialize_with = "prefilter_bandwidth")]
+    pub prefilter_bandwidth: Scheduled,
     /// Anti-windup by reference re-initialization. Default true.
     pub anti_windup: bool,
 }
 
 impl Default for IolEsoSettings {
     fn default() -> Self {
-        Self { control_bandwidth: 10.0, observer_bandwidth: 100.0, prefilter_bandwidth: 20.0, anti_windup: true }
+        Self {
+            control_bandwidth: Scheduled::Value(10.0),
+            observer_bandwidth: Scheduled::Value(100.0),
+            prefilter_bandwidth: Scheduled::Value(20.0),
+            anti_windup: true,
+        }
     }
 }
 

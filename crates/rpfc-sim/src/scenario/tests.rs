@@ -176,7 +176,7 @@ fn fixed_size_arrays_need_exactly_their_length() {
         assert!(e.contains(expect), "{text}: {e}");
     }
     let s = Scenario::from_toml("[ndo]\ngains = [1, 2, 3]\n[metrics]\noffset_windows = [[1, 2]]", "t", "t").unwrap();
-    assert_eq!((s.ndo.gains, s.offset_windows), ([1.0, 2.0, 3.0], vec![[1.0, 2.0]]));
+    assert_eq!((s.ndo_params().gains, s.offset_windows), ([1.0, 2.0, 3.0], vec![[1.0, 2.0]]));
 }
 
 #[test]

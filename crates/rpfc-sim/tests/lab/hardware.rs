@@ -208,7 +208,7 @@ fn ndo_follows_a_sine_disturbance_as_its_transfer_function_says() {
     let gain = (a * a + b * b).sqrt() / amp;
     let lag = -b.atan2(a) / om; // d2_hat ~ sin(om (t - lag))
                                 // the model
-    let l = sc.ndo.gains[1];
+    let l = sc.ndo_params().gains[1];
     let decay = (-l * ts).exp();
     let z = num_complex(0.0, om * ts);
     let filter = mul(scale(z, 1.0 - decay), inv(sub(z, (decay, 0.0))));

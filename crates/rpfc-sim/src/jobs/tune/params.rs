@@ -133,9 +133,15 @@ pub fn params(scenario: &Scenario, list: &[String], ranges: &[Vary]) -> Result<V
             .map(|e| e.as_float().or_else(|| e.as_integer().map(|i| i as f64)))
             .collect::<Option<_>>()
             .unwrap_or_default();
-        // a table (a rise-time schedule over Mach) is replaced by one number
-        let schedule = key == "pfc.rise_time" && initial.is_empty();
-        if initial.is_empty() && !schedule {
+        // a schedule (a table over Mach, a grid) is replaced by fixed values, starting
+        // from the schedule's at the design condition
+        let design = if initial.is_empty() || value.is_table() { design_values(scenario, key) } else { None };
+        let array = match &design {
+            Some(d) => d.len() > 1,
+            None => array,
+        };
+        let initial = design.unwrap_or(initial);
+        if initial.is_empty() {
             return Err(invalid("--params", key, "a numeric key (a number or an array of numbers)"));
         }
         let whole = elements.iter().all(|e| e.is_integer());
@@ -156,13 +162,27 @@ pub fn params(scenario: &Scenario, list: &[String], ranges: &[Vary]) -> Result<V
                 ))
             }
         };
-        let len = if schedule { 1 } else { initial.len() };
-        let initial = if schedule { vec![(lo * hi).sqrt()] } else { initial };
+        let len = initial.len();
         let p = Param { key: key.clone(), lo, hi, scale, len, array, initial };
         check_range(scenario, &p)?;
         out.push(p);
     }
     Ok(out)
+}
+
+/// The values at the scenario's design condition of a schedulable key (`None` for
+/// another key).
+fn design_values(scenario: &Scenario, key: &str) -> Option<Vec<f64>> {
+    Some(match key {
+        "pfc.rise_time" => vec![scenario.pfc_params().rise_time],
+        "ndo.gains" => scenario.ndo_params().gains.to_vec(),
+        "sdre.q" => scenario.sdre_params().q.to_vec(),
+        "sdre.r" => vec![scenario.sdre_params().r],
+        "iol_eso.control_bandwidth" => vec![scenario.iol_eso_params().control_bandwidth],
+        "iol_eso.observer_bandwidth" => vec![scenario.iol_eso_params().observer_bandwidth],
+        "iol_eso.prefilter_bandwidth" => vec![scenario.iol_eso_params().prefilter_bandwidth],
+        _ => return None,
+    })
 }
 
 /// The range of `p` must be a range of designs: `lo < hi`, positive for a log key, whole
