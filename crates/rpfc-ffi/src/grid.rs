@@ -69,6 +69,29 @@ unsafe fn read(grid: *const RpfcGrid) -> Result<Option<Grid>, i32> {
     core(unsafe { &*grid }).map(Some).ok_or(RPFC_ERR_PARAM)
 }
 
+/// Sets one key of a controller's schedule (`Err`: the status code).
+type SetKey<C> = fn(&mut C, u32, Option<Grid>) -> Result<(), i32>;
+
+/// Set `key` of the controller in `ctrl` to `grid` with `set` (the `_set_grid`
+/// functions).
+///
+/// # Safety
+/// `ctrl` as for the controller's step function; `grid` null or readable.
+unsafe fn set_grid<S: api::CApi>(
+    ctrl: *mut S,
+    key: u32,
+    grid: *const RpfcGrid,
+    set: SetKey<S::Controller>,
+) -> i32 {
+    if ctrl.is_null() {
+        return RPFC_ERR_NULL;
+    }
+    match unsafe { read(grid) } {
+        Ok(g) => unsafe { api::modify(ctrl, |c| set(c, key, g)) },
+        Err(code) => code,
+    }
+}
+
 /// PFC's (and PFC + NDO's) schedule with `key` set to `g`.
 fn pfc(c: &mut Pfc, key: u32, g: Option<Grid>) -> Result<(), i32> {
     let mut s = *c.schedule_tables();
@@ -112,13 +135,7 @@ fn iol_eso(c: &mut IolEso, key: u32, g: Option<Grid>) -> Result<(), i32> {
 /// `ctrl` as for `rpfc_pfc_step`; `grid` null or readable.
 #[no_mangle]
 pub unsafe extern "C" fn rpfc_pfc_set_grid(ctrl: *mut RpfcPfc, key: u32, grid: *const RpfcGrid) -> i32 {
-    if ctrl.is_null() {
-        return RPFC_ERR_NULL;
-    }
-    match unsafe { read(grid) } {
-        Ok(g) => unsafe { api::modify(ctrl, |c| pfc(c, key, g)) },
-        Err(code) => code,
-    }
+    unsafe { set_grid(ctrl, key, grid, pfc) }
 }
 
 /// [`rpfc_pfc_set_grid`] for PFC + NDO: keys `RPFC_KEY_PFC_RISE_TIME`,
@@ -128,13 +145,7 @@ pub unsafe extern "C" fn rpfc_pfc_set_grid(ctrl: *mut RpfcPfc, key: u32, grid: *
 /// `ctrl` as for `rpfc_pfc_ndo_step`; `grid` null or readable.
 #[no_mangle]
 pub unsafe extern "C" fn rpfc_pfc_ndo_set_grid(ctrl: *mut RpfcPfcNdo, key: u32, grid: *const RpfcGrid) -> i32 {
-    if ctrl.is_null() {
-        return RPFC_ERR_NULL;
-    }
-    match unsafe { read(grid) } {
-        Ok(g) => unsafe { api::modify(ctrl, |c| pfc(c, key, g)) },
-        Err(code) => code,
-    }
+    unsafe { set_grid(ctrl, key, grid, pfc) }
 }
 
 /// [`rpfc_pfc_set_grid`] for SDRE: keys `RPFC_KEY_SDRE_Q` (3 numbers per point),
@@ -144,13 +155,7 @@ pub unsafe extern "C" fn rpfc_pfc_ndo_set_grid(ctrl: *mut RpfcPfcNdo, key: u32, 
 /// `ctrl` as for `rpfc_sdre_step`; `grid` null or readable.
 #[no_mangle]
 pub unsafe extern "C" fn rpfc_sdre_set_grid(ctrl: *mut RpfcSdre, key: u32, grid: *const RpfcGrid) -> i32 {
-    if ctrl.is_null() {
-        return RPFC_ERR_NULL;
-    }
-    match unsafe { read(grid) } {
-        Ok(g) => unsafe { api::modify(ctrl, |c| sdre(c, key, g)) },
-        Err(code) => code,
-    }
+    unsafe { set_grid(ctrl, key, grid, sdre) }
 }
 
 /// [`rpfc_pfc_set_grid`] for IOL + ESO: keys `RPFC_KEY_IOL_ESO_CONTROL_BANDWIDTH`,
@@ -160,11 +165,5 @@ pub unsafe extern "C" fn rpfc_sdre_set_grid(ctrl: *mut RpfcSdre, key: u32, grid:
 /// `ctrl` as for `rpfc_iol_eso_step`; `grid` null or readable.
 #[no_mangle]
 pub unsafe extern "C" fn rpfc_iol_eso_set_grid(ctrl: *mut RpfcIolEso, key: u32, grid: *const RpfcGrid) -> i32 {
-    if ctrl.is_null() {
-        return RPFC_ERR_NULL;
-    }
-    match unsafe { read(grid) } {
-        Ok(g) => unsafe { api::modify(ctrl, |c| iol_eso(c, key, g)) },
-        Err(code) => code,
-    }
+    unsafe { set_grid(ctrl, key, grid, iol_eso) }
 }
