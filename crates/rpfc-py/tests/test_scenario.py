@@ -88,6 +88,14 @@ def test_replace():
         ({"noise.alhpa": 0.0}, "scenario fig4: noise.alhpa: unknown field `alhpa`, expected one of"),
         ({"noise.alpha": "loud"}, 'scenario fig4: noise.alpha: invalid type: string "loud", expected f64'),
         ({"ndo.gains": [1, 2]}, "scenario fig4: ndo.gains: expected exactly 3 numbers"),
+        (
+            {"ndo.gains": {"mach": [2.0, 4.0], "values": [[[20, 30, 40], [20, 30]]]}},
+            "scenario fig4: ndo.gains.values[0][1] = 2 numbers: expected exactly 3 numbers",
+        ),
+        (
+            {"sdre.r": {"mach": [3.0, 2.0], "values": [[10, 10]]}},
+            "scenario fig4: sdre.r.mach[1] = 2: expected strictly increasing",
+        ),
         ({"duration.x": 1}, "scenario fig4: duration.x = 1: expected a key of the scenario file"),
         ({"noise.alpha": object()}, "noise.alpha: a object is not a scenario value"),
         ({"seed": 2**70}, "seed: the integer 1180591620717411303424 does not fit in 64 bits"),
@@ -109,3 +117,20 @@ def test_bad_text_and_names():
         rpfc.Scenario.preset("fig9")
     with pytest.raises(ValueError, match=r"^unknown controller 'pid' \(valid: pfc, pfc-ndo, sdre, iol-eso\)"):
         rpfc.run(rpfc.Scenario.preset("fig2"), "pid")
+
+
+def test_a_key_as_a_grid_over_mach_and_altitude():
+    # the grid's value at the flight condition (a grid point) is the fixed design's: the
+    # same run; a grid that varies over the profile is another run
+    fixed = rpfc.Scenario.from_toml("duration = 3.0\n[flight]\nmach = 3.0\naltitude = 10000.0\n", "grid")
+    node = [[[20, 30, 40], [20, 30, 40], [20, 30, 40]]] * 2
+    grid = {"mach": [2.0, 3.0, 4.0], "altitude": [0.0, 10000.0], "values": node}
+    s = fixed.replace(**{"ndo.gains": grid})
+    assert s.to_dict()["ndo"]["gains"]["altitude"] == [0.0, 10000.0]
+    assert rpfc.Scenario.from_toml(s.to_toml(), "grid") == s
+    a, b = rpfc.run(fixed).trace, rpfc.run(s).trace
+    np.testing.assert_array_equal(a["u"], b["u"])
+    rows = [[[20, 30, 40], [25, 35, 45], [30, 40, 50]], [[20, 30, 40], [40, 50, 60], [30, 40, 50]]]
+    varying = dict(grid, values=rows)
+    c = rpfc.run(fixed.replace(**{"ndo.gains": varying})).trace
+    assert not np.array_equal(a["u"], c["u"])
