@@ -11,3 +11,4 @@ mod hardware;
 mod limit_cycle;
 mod malformed;
 mod report;
+mod schedule;
