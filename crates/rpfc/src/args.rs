@@ -254,9 +254,14 @@ pub(crate) struct EnvelopeArgs {
     #[arg(long)]
     pub(crate) seed: Option<u64>,
     /// Also the stability margins at every point (nominal plant, the worst over the
-    /// reference's command levels): gm_lower_db, gm_upper_db, pm_deg, dm_s.
+    /// reference's command levels): gm_lower_db, gm_upper_db, pm_deg, dm_s, disk_alpha.
     #[arg(long)]
     pub(crate) margins: bool,
+    /// Where the loop of --margins is broken: plant-input (default), alpha-sensor,
+    /// q-sensor, delta-sensor, or sensors (the multi-loop disk margin in disk_alpha, the
+    /// worst loop-at-a-time gain, phase and delay margins).
+    #[arg(long = "loop", value_name = "POINT", requires = "margins", value_parser = parse_break)]
+    pub(crate) margins_loop: Option<rpfc_sim::analysis::breaks::BreakPoint>,
     /// Worker threads (default: all cores). The output does not depend on it.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub(crate) threads: Option<u64>,

@@ -167,6 +167,7 @@ pub(crate) fn cmd_envelope(args: EnvelopeArgs) -> Result<ExitCode> {
         shard: args.shard,
         equal_noise: args.equal_noise,
         margins: args.margins,
+        margins_loop: args.margins_loop.unwrap_or_default(),
     };
     e.validate()?;
     if let Some(n) = args.slurm {
@@ -183,6 +184,7 @@ pub(crate) fn cmd_envelope(args: EnvelopeArgs) -> Result<ExitCode> {
         }
         if e.margins {
             shard.push("--margins".into());
+            shard.extend(["--loop".into(), e.margins_loop.name().to_string()]);
         }
         let mut files: Vec<String> = envelope::files_of(e.margins);
         files.push("envelope.json".into());

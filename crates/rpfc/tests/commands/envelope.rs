@@ -168,3 +168,43 @@ fn margins_columns_and_heatmaps_merge_identically() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.code() == Some(2) && err.contains("other settings"), "{err}");
 }
+
+/// `--margins --loop sensors`: every row names its break point and carries the
+/// multi-loop disk margin, the manifest and summary.md say where the loop is broken, the
+/// disk heatmap is drawn; `--loop` without `--margins` and a bad break point are refused.
+#[test]
+fn margins_take_the_break_point() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = tmp.path().join("short.toml");
+    std::fs::write(&sc, SHORT).unwrap();
+    let out = tmp.path().join("s");
+    let args = ["envelope", "-s", sc.to_str().unwrap(), "--mach", "3", "--altitude", "6096", "--samples", "1"];
+    ok(&rpfc()
+        .args(args)
+        .args(["--controllers", "pfc-ndo", "--margins", "--loop", "sensors", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap());
+    let csv = std::fs::read_to_string(out.join("envelope.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| row[header.iter().position(|h| *h == name).unwrap()];
+    assert_eq!(col("margins_loop"), "sensors");
+    let alpha: f64 = col("disk_alpha").parse().unwrap();
+    assert!(alpha > 0.0 && alpha < 2.0 && col("disk_at").ends_with(":centre"), "{row:?}");
+    let json = std::fs::read_to_string(out.join("envelope.json")).unwrap();
+    assert!(json.contains("\"margins_loop\": \"sensors\""), "{json}");
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("loop broken at every measurement") || md.contains("`--loop sensors`"), "{md}");
+    assert!(out.join("disk_alpha.png").exists());
+    for (extra, fragment) in [(vec!["--loop", "sensors"], "--margins"), (vec!["--margins", "--loop", "fin"], "--loop")]
+    {
+        let bad = tmp.path().join("bad");
+        let o = rpfc().args(args).args(&extra).arg("--out").arg(&bad).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(fragment), "{extra:?}: {err}");
+        assert!(!bad.exists());
+    }
+}

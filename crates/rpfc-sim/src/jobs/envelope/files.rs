@@ -4,7 +4,6 @@
 //! a merge.
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::io::Write as _;
 
 use serde::{Deserialize, Serialize};
@@ -17,7 +16,8 @@ use crate::jobs::campaign::stats::ControllerSummary;
 use crate::output::{StagedDir, StagedFile};
 use crate::plot::heatmap::{heatmap_png, heatmap_svg, Cell, Heatmap};
 
-use super::margins::{PointCheck, PointMargins, CHECK_COLUMNS, MARGIN_COLUMNS, MARGIN_METRICS};
+use super::margins::{PointCheck, PointMargins, CHECK_COLUMNS, DISK_COLUMNS, MARGIN_COLUMNS, MARGIN_METRICS};
+use crate::analysis::breaks::BreakPoint;
 
 /// The `envelope.csv` header.
 pub const ENVELOPE_HEADER: &str =
@@ -37,11 +37,16 @@ pub const METRICS: [(&str, &str); 5] = [
 /// ([`crate::metrics::limit_cycle`]; a point with any fails, [`EnvelopeRow::failing`]).
 pub const LIMIT_CYCLE_COLUMN: &str = "limit_cycles";
 
-/// The `envelope.csv` header: [`ENVELOPE_HEADER`], with `--margins` the margin columns,
-/// then [`LIMIT_CYCLE_COLUMN`].
+/// The `envelope.csv` header: [`ENVELOPE_HEADER`], with `--margins` the margin columns
+/// ([`MARGIN_COLUMNS`], [`CHECK_COLUMNS`], [`DISK_COLUMNS`]), then [`LIMIT_CYCLE_COLUMN`].
 pub fn header(margins: bool) -> String {
     if margins {
-        format!("{ENVELOPE_HEADER},{},{},{LIMIT_CYCLE_COLUMN}", MARGIN_COLUMNS.join(","), CHECK_COLUMNS.join(","))
+        format!(
+            "{ENVELOPE_HEADER},{},{},{},{LIMIT_CYCLE_COLUMN}",
+            MARGIN_COLUMNS.join(","),
+            CHECK_COLUMNS.join(","),
+            DISK_COLUMNS.join(",")
+        )
     } else {
         format!("{ENVELOPE_HEADER},{LIMIT_CYCLE_COLUMN}")
     }
@@ -116,6 +121,9 @@ pub struct EnvelopeRow {
     /// With `--margins`: why the point fails the linear check (`None`: it passes), and
     /// where each worst margin is (`alpha:corner`).
     pub check: Option<(Option<String>, [Option<String>; 4])>,
+    /// With `--margins`: the break point, the smallest disk margin `α` and its
+    /// `alpha:corner` ([`DISK_COLUMNS`]).
+    pub disk: Option<(BreakPoint, Option<f64>, Option<String>)>,
 }
 
 impl EnvelopeRow {
@@ -126,7 +134,7 @@ impl EnvelopeRow {
         trim_feasible: bool,
         controllers: &[ControllerKind],
         summaries: Vec<ControllerSummary>,
-        margins: Option<&[PointCheck]>,
+        margins: Option<(BreakPoint, &[PointCheck])>,
     ) -> Vec<Self> {
         controllers
             .iter()
@@ -144,8 +152,9 @@ impl EnvelopeRow {
                 max_abs_u_max: s.max_abs_u.max,
                 trim_feasible,
                 limit_cycles: s.limit_cycles,
-                margins: margins.map(|m| m[j].margins),
-                check: margins.map(|m| (m[j].failure.clone(), m[j].at.clone())),
+                margins: margins.map(|(_, m)| m[j].margins),
+                check: margins.map(|(_, m)| (m[j].failure.clone(), m[j].at.clone())),
+                disk: margins.map(|(b, m)| (b, m[j].disk.0, m[j].disk.1.clone())),
             })
             .collect()
     }
@@ -158,6 +167,7 @@ impl EnvelopeRow {
             "iae_max" => self.iae_max,
             "max_abs_offset_max" => self.max_abs_offset_max,
             "max_abs_u_max" => self.max_abs_u_max,
+            "disk_alpha" => self.disk.as_ref().and_then(|d| d.1),
             m => MARGIN_COLUMNS.iter().position(|c| *c == m).and_then(|j| self.margins.and_then(|v| v[j])),
         }
     }
@@ -189,6 +199,9 @@ impl EnvelopeRow {
                 line.push_str(a.as_deref().unwrap_or(""));
             }
         }
+        if let Some((b, alpha, at)) = &self.disk {
+            line.push_str(&format!(",{},{},{}", b.name(), o(*alpha), at.as_deref().unwrap_or("")));
+        }
         line.push_str(&format!(",{}", self.limit_cycles));
         line
     }
@@ -212,12 +225,12 @@ impl EnvelopeRow {
         v
     }
 
-    /// Parse a line strictly: 11 fields (21 with `margins`), canonical numbers (as
+    /// Parse a line strictly: 11 fields (24 with `margins`), canonical numbers (as
     /// [`EnvelopeRow::line`] writes them), finite, `diverged <= runs`, `limit_cycles <=
     /// runs`.
     pub fn parse(line: &str, margins: bool) -> Result<Self, String> {
         let f: Vec<&str> = line.split(',').collect();
-        let want = if margins { 21 } else { 11 };
+        let want = if margins { 24 } else { 11 };
         if f.len() != want {
             return Err(format!("{} fields, expected {want}", f.len()));
         }
@@ -251,6 +264,7 @@ impl EnvelopeRow {
             limit_cycles: count(LIMIT_CYCLE_COLUMN, f[want - 1])?,
             margins: None,
             check: None,
+            disk: None,
         };
         let row = if margins {
             let mut m = [None; 4];
@@ -269,7 +283,11 @@ impl EnvelopeRow {
                 }
             };
             let at = [text(f[16]), text(f[17]), text(f[18]), text(f[19])];
-            EnvelopeRow { margins: Some(m), check: Some((failure, at)), ..row }
+            let b = f[20]
+                .parse::<BreakPoint>()
+                .map_err(|_| format!("margins_loop = '{}': not a break point name", cut(f[20])))?;
+            let disk = (b, opt("disk_alpha", f[21])?, text(f[22]));
+            EnvelopeRow { margins: Some(m), check: Some((failure, at)), disk: Some(disk), ..row }
         } else {
             row
         };
@@ -327,10 +345,18 @@ pub struct EnvelopeManifest {
     pub equal_noise: bool,
     /// The margins were computed (`--margins`).
     pub margins: bool,
+    /// Where the loop of the margins is broken (`--loop`: `plant-input`, `alpha-sensor`,
+    /// `q-sensor`, `delta-sensor`, `sensors`); `plant-input` when absent.
+    #[serde(default = "plant_input")]
+    pub margins_loop: String,
     /// The rpfc version that ran it.
     pub rpfc_version: String,
     /// SHA-256 (lowercase hex) of each file of [`files_of`].
     pub digests: BTreeMap<String, String>,
+}
+
+fn plant_input() -> String {
+    BreakPoint::PlantInput.name().to_string()
 }
 
 impl EnvelopeManifest {
@@ -430,7 +456,8 @@ impl<'a> EnvelopeWriter<'a> {
             files.push((format!("{metric}.svg"), heatmap_svg(&h).map_err(plot)?.into_bytes()));
             files.push((format!("{metric}.png"), heatmap_png(&h).map_err(plot)?));
         }
-        files.push(("summary.md".into(), summary_markdown(&manifest, &controllers, &rows).into_bytes()));
+        files
+            .push(("summary.md".into(), super::summary::summary_markdown(&manifest, &controllers, &rows).into_bytes()));
         for (name, bytes) in files {
             manifest.digests.insert(name.clone(), sha256_hex(&bytes));
             staged.write(&name, bytes)?;
@@ -440,7 +467,7 @@ impl<'a> EnvelopeWriter<'a> {
     }
 }
 
-fn mode_text(m: &EnvelopeManifest) -> String {
+pub(super) fn mode_text(m: &EnvelopeManifest) -> String {
     match m.mode {
         Mode::Corners => "256 corners + centre per point".into(),
         Mode::MonteCarlo { samples, distribution } => {
@@ -482,7 +509,11 @@ fn heatmap<'m>(
         })
         .collect();
     let shard = m.shard.map(|[k, n]| format!(" (shard {k}/{n})")).unwrap_or_default();
-    let (title, label, scale, higher_is_better) = shown_as(metric, label);
+    let (mut title, label, scale, higher_is_better) = shown_as(metric, label);
+    if MARGIN_METRICS.iter().any(|(n, _)| *n == metric) {
+        let at = m.margins_loop.parse::<BreakPoint>().map_or("the plant input", |b| b.describe());
+        title.push_str(&format!(" (loop broken at {at})"));
+    }
     Heatmap {
         title: format!("{} envelope: {title}; {}{shard}", m.scenario, mode_text(m)),
         label,
@@ -510,166 +541,9 @@ fn shown_as(metric: &str, label: &str) -> (String, String, f64, bool) {
         "gm_upper_db" => ("upper gain margin, worst command level", 1.0, true),
         "pm_deg" => ("phase margin, worst command level", 1.0, true),
         "dm_s" => ("delay margin, worst command level", 1e3, true),
+        "disk_alpha" => ("disk margin alpha, worst command level", 1.0, true),
         other => (other, 1.0, false),
     };
     let label = if metric == "dm_s" { label.replace("(s)", "(ms)") } else { label.to_string() };
     (title.to_string(), label, scale, higher)
-}
-
-/// `summary.md`: the grid, the points whose trim is infeasible, and per controller the
-/// worst point (the most diverged runs, then the largest IAE max; the first of equals).
-pub fn summary_markdown(m: &EnvelopeManifest, controllers: &[ControllerKind], rows: &[EnvelopeRow]) -> String {
-    let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
-    let mut s = String::new();
-    let _ = writeln!(s, "# Envelope: {}\n", crate::text::md_cell(&m.scenario));
-    let points = m.points[1] - m.points[0];
-    let _ = writeln!(
-        s,
-        "Mach {:?}, altitude {:?} m: {} grid points{}, {}, controllers {}.\n",
-        m.mach,
-        m.altitude,
-        m.mach.len() * m.altitude.len(),
-        m.shard
-            .map(|[k, n]| format!(" (this is shard {k}/{n}: points {}..{}, {points})", m.points[0], m.points[1]))
-            .unwrap_or_default(),
-        mode_text(m),
-        m.controllers.join(", ")
-    );
-    let first = controllers.first().copied();
-    let infeasible: Vec<String> = rows
-        .iter()
-        .filter(|r| Some(r.controller) == first && !r.trim_feasible)
-        .map(|r| format!("(M {}, {} m)", r.mach, r.altitude))
-        .collect();
-    if infeasible.is_empty() {
-        let _ = writeln!(s, "The trim is feasible at every point (every command level within the servo limit).\n");
-    } else {
-        let _ = writeln!(
-            s,
-            "The trim is infeasible (a command level's steady fin beyond the servo limit) at {} points: {}.\n",
-            infeasible.len(),
-            infeasible.join(", ")
-        );
-    }
-    let _ = writeln!(
-        s,
-        "| controller | points with divergences | runs diverged | worst point (Mach, altitude m) | diverged there | IAE p50 there (deg s) | IAE max there (deg s) | max abs u there (deg) |"
-    );
-    let _ = writeln!(s, "|---|---:|---:|---|---:|---:|---:|---:|");
-    for &k in controllers {
-        let mine: Vec<&EnvelopeRow> = rows.iter().filter(|r| r.controller == k).collect();
-        let with = mine.iter().filter(|r| r.diverged > 0).count();
-        let diverged: usize = mine.iter().map(|r| r.diverged).sum();
-        let runs: usize = mine.iter().map(|r| r.runs).sum();
-        let worst = mine.iter().copied().reduce(|w, r| {
-            let key = |r: &EnvelopeRow| (r.diverged, r.iae_max.unwrap_or(f64::NEG_INFINITY));
-            let (a, b) = (key(w), key(r));
-            if b.0 > a.0 || (b.0 == a.0 && b.1.total_cmp(&a.1).is_gt()) {
-                r
-            } else {
-                w
-            }
-        });
-        match worst {
-            Some(w) => {
-                let _ = writeln!(
-                    s,
-                    "| {} | {with} of {} | {diverged} of {runs} | ({}, {}) | {} of {} | {} | {} | {} |",
-                    k.name(),
-                    mine.len(),
-                    w.mach,
-                    w.altitude,
-                    w.diverged,
-                    w.runs,
-                    f(w.iae_p50),
-                    f(w.iae_max),
-                    f(w.max_abs_u_max)
-                );
-            }
-            None => {
-                let _ = writeln!(s, "| {} | 0 of 0 | 0 of 0 | - | - | - | - | - |", k.name());
-            }
-        }
-    }
-    if m.margins {
-        let _ = writeln!(
-            s,
-            "\nStability margins (loop broken at the plant input, {}, the worst over the command levels), the worst point of the grid:\n",
-            if matches!(m.mode, Mode::Corners) { "the worst over the 256 corners of the uncertainty box and its centre" } else { "nominal plant" }
-        );
-        let _ = writeln!(
-            s,
-            "| controller | lower GM nearest 0 dB (dB) | smallest upper GM (dB) | smallest PM (deg) | smallest DM (s) | points without margins | points failing the linear check |"
-        );
-        let _ = writeln!(s, "|---|---|---|---|---|---:|---:|");
-        for &k in controllers {
-            let mine: Vec<&EnvelopeRow> = rows.iter().filter(|r| r.controller == k).collect();
-            let at = |j: usize, largest: bool| {
-                mine.iter()
-                    .filter_map(|r| r.margins.and_then(|v| v[j]).map(|v| (v, *r)))
-                    .reduce(|a, b| if (largest && b.0 > a.0) || (!largest && b.0 < a.0) { b } else { a })
-                    .map_or("-".to_string(), |(v, r)| format!("{v:.4} (M {}, {} m)", r.mach, r.altitude))
-            };
-            let none = mine.iter().filter(|r| r.margins.is_none_or(|v| v.iter().all(Option::is_none))).count();
-            let failing = mine.iter().filter(|r| r.failing_linear()).count();
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {none} | {failing} |",
-                k.name(),
-                at(0, true),
-                at(1, false),
-                at(2, false),
-                at(3, false)
-            );
-        }
-        let failing: Vec<&EnvelopeRow> = rows.iter().filter(|r| r.failing_linear()).collect();
-        if failing.is_empty() {
-            let _ = writeln!(s, "\nNo point fails the linear check (every command level has a stable linearized loop at an operating point).");
-        } else {
-            let _ = writeln!(
-                s,
-                "\n{} point-controller pairs FAIL the linear check (a command level linearly unstable or without an operating point; marked on every heatmap):\n",
-                failing.len()
-            );
-            for r in failing.iter().take(50) {
-                let why = r.check.as_ref().and_then(|c| c.0.as_deref()).unwrap_or("");
-                let _ = writeln!(
-                    s,
-                    "- M {}, {} m, {}: {}",
-                    r.mach,
-                    r.altitude,
-                    r.controller.name(),
-                    crate::text::md_cell(why)
-                );
-            }
-            if failing.len() > 50 {
-                let _ = writeln!(s, "- and {} more (envelope.csv)", failing.len() - 50);
-            }
-        }
-    }
-    let cycling: Vec<&EnvelopeRow> = rows.iter().filter(|r| r.limit_cycles > 0).collect();
-    if cycling.is_empty() {
-        let _ = writeln!(s, "\nNo run limit-cycles at any point.");
-    } else {
-        let _ = writeln!(
-            s,
-            "\n{} point-controller pairs FAIL because runs limit-cycle (`limit_cycles` in envelope.csv; marked on every heatmap):\n",
-            cycling.len()
-        );
-        for r in cycling.iter().take(50) {
-            let _ = writeln!(
-                s,
-                "- M {}, {} m, {}: {} of {} runs limit-cycle",
-                r.mach,
-                r.altitude,
-                r.controller.name(),
-                r.limit_cycles,
-                r.runs
-            );
-        }
-        if cycling.len() > 50 {
-            let _ = writeln!(s, "- and {} more (envelope.csv)", cycling.len() - 50);
-        }
-    }
-    s
 }

@@ -1,13 +1,15 @@
 //! `--margins`: the stability margins at every grid point, per controller.
 //!
 //! At each point, for each controller and each distinct command level of the scenario's
-//! reference ([`super::command_levels`]), the margins of the loop broken at the plant
-//! input, linearized at the operating point of that constant command on the point's
+//! reference ([`super::command_levels`]), the margins of the loop broken at the break
+//! point the envelope names (`--loop`, [`BreakPoint`]: the plant input by default; at
+//! `sensors` the gain, phase and delay margins are the worst loop-at-a-time ones and the
+//! disk margin is the multi-loop one, as in `rpfc margins --loop sensors`), linearized at the operating point of that constant command on the point's
 //! **nominal** plant (the centre of the uncertainty box) — [`crate::analysis`], as
 //! `rpfc margins` computes them. A point's value is the worst over its command levels
 //! ([`crate::jobs::margins::worst_cases`]: over the levels whose linearized closed
-//! loop is stable; the lower gain margin nearest 0 dB, the smallest upper gain, phase and
-//! delay margins); empty when no level has one. The cases run on the batch engine
+//! loop is stable; the lower gain margin nearest 0 dB, the smallest upper gain, phase,
+//! delay and disk margins); empty when no level has one. The cases run on the batch engine
 //! ([`crate::batch::for_each_ordered`]), before the point's runs.
 //!
 //! # The envelope never hides instability
@@ -33,11 +35,12 @@ use crate::scenario::Scenario;
 pub const MARGIN_COLUMNS: [&str; 4] = ["gm_lower_db", "gm_upper_db", "pm_deg", "dm_s"];
 
 /// The margin heatmaps, with what their colour shows.
-pub const MARGIN_METRICS: [(&str, &str); 4] = [
+pub const MARGIN_METRICS: [(&str, &str); 5] = [
     ("gm_lower_db", "lower gain margin, worst over the command levels (dB)"),
     ("gm_upper_db", "upper gain margin, worst over the command levels (dB)"),
     ("pm_deg", "phase margin, worst over the command levels (deg)"),
     ("dm_s", "delay margin, worst over the command levels (s)"),
+    ("disk_alpha", "disk margin alpha, worst over the command levels (-)"),
 ];
 
 /// `[gm_lower_db, gm_upper_db, pm_deg, dm_s]` of one controller at one point.
@@ -49,6 +52,11 @@ pub type PointMargins = [Option<f64>; 4];
 pub const CHECK_COLUMNS: [&str; 6] =
     ["margins_failing", "margins_failure", "gm_lower_at", "gm_upper_at", "pm_at", "dm_at"];
 
+/// The columns after [`CHECK_COLUMNS`]: the break point of the margins (`--loop`, e.g.
+/// `plant-input`, `sensors`), the smallest balanced disk margin `α` over the command
+/// levels (at `sensors` the multi-loop one) and where it is (`alpha:corner`).
+pub const DISK_COLUMNS: [&str; 3] = ["margins_loop", "disk_alpha", "disk_at"];
+
 /// One controller at one point: the worst margins, the failure (if any), where each worst is.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct PointCheck {
@@ -58,6 +66,8 @@ pub struct PointCheck {
     pub failure: Option<String>,
     /// `alpha:corner` of each worst margin.
     pub at: [Option<String>; 4],
+    /// The smallest disk margin `α` and its `alpha:corner`.
+    pub disk: (Option<f64>, Option<String>),
 }
 
 /// Why the levels `group` fail, one phrase each (no comma: a CSV field).
@@ -104,6 +114,7 @@ pub fn point_margins(
     scenarios: &[&Scenario],
     controllers: &[ControllerKind],
     corners: bool,
+    at: BreakPoint,
     exec: &Exec,
 ) -> Result<Vec<Vec<PointCheck>>, BatchError> {
     let per_point: Vec<Vec<f64>> = scenarios.iter().map(|s| levels(s)).collect();
@@ -115,7 +126,7 @@ pub fn point_margins(
         for &controller in controllers {
             for &alpha in lv {
                 for &corner in &plants {
-                    index.push((p, Case { controller, alpha, corner, at: BreakPoint::PlantInput }));
+                    index.push((p, Case { controller, alpha, corner, at }));
                 }
             }
         }
@@ -150,6 +161,7 @@ pub fn point_margins(
                         ],
                         failure: None,
                         at: [at(w.gm_lower), at(w.gm_upper), at(w.pm), at(w.dm)],
+                        disk: (w.disk.map(|v| v.0), at(w.disk)),
                     }
                 });
                 out[p].push(PointCheck { failure: failures(&group), ..check });

@@ -9,7 +9,8 @@
 use std::io::{BufRead as _, BufReader};
 use std::path::{Path, PathBuf};
 
-use super::files::{files_of, header, summary_markdown, EnvelopeManifest, EnvelopeRow, EnvelopeWriter};
+use super::files::{files_of, header, EnvelopeManifest, EnvelopeRow, EnvelopeWriter};
+use super::summary::summary_markdown;
 use super::{trim_feasible, Envelope};
 use crate::batch::BatchError;
 use crate::controllers::ControllerKind;
@@ -101,6 +102,14 @@ impl Shard {
                         "line {at}: Mach {}, {} m, {}: expected point {g} (Mach {mach}, {altitude} m) of {kind} (rows reordered, missing or relabelled)",
                         r.mach, r.altitude, r.controller
                     )));
+                }
+                if let Some((b, _, _)) = &r.disk {
+                    if b.name() != m.margins_loop {
+                        return Err(bad(format!(
+                            "line {at}: margins_loop = {b}, but the manifest says {}",
+                            m.margins_loop
+                        )));
+                    }
                 }
                 if r.trim_feasible != feasible {
                     return Err(bad(format!(

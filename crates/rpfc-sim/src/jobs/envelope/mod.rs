@@ -47,6 +47,7 @@
 mod files;
 pub mod margins;
 mod merge;
+mod summary;
 
 use std::sync::atomic::AtomicUsize;
 
@@ -62,10 +63,11 @@ use crate::reference::{Interpolation, ReferenceSignal};
 use crate::scenario::Scenario;
 
 pub use files::{
-    files_of, header, metrics, summary_markdown, EnvelopeManifest, EnvelopeRow, EnvelopeWriter, ENVELOPE_FILES,
-    ENVELOPE_HEADER, LIMIT_CYCLE_COLUMN, METRICS,
+    files_of, header, metrics, EnvelopeManifest, EnvelopeRow, EnvelopeWriter, ENVELOPE_FILES, ENVELOPE_HEADER,
+    LIMIT_CYCLE_COLUMN, METRICS,
 };
 pub use merge::EnvelopeShards;
+pub use summary::summary_markdown;
 
 /// The most values of one grid axis.
 pub const MAX_AXIS: usize = 1000;
@@ -176,6 +178,7 @@ pub fn trim_feasible(scenario: &Scenario) -> bool {
 ///     shard: None,
 ///     equal_noise: false,
 ///     margins: false,
+///     margins_loop: Default::default(),
 /// };
 /// let rows = e.run(&Exec::threads(Some(1)), &AtomicUsize::new(0)).unwrap();
 /// assert_eq!(rows.len(), 2);
@@ -201,6 +204,8 @@ pub struct Envelope {
     pub equal_noise: bool,
     /// Also the stability margins at every point ([`margins`]).
     pub margins: bool,
+    /// Where the loop of those margins is broken (`--loop`; the plant input by default).
+    pub margins_loop: crate::analysis::breaks::BreakPoint,
 }
 
 /// One grid point, set up once: its condition, its campaign, its trim.
@@ -305,6 +310,7 @@ impl Envelope {
             shard: self.shard.map(|(k, n)| [k, n]),
             equal_noise: self.equal_noise,
             margins: self.margins,
+            margins_loop: self.margins_loop.name().to_string(),
             rpfc_version: crate::jobs::campaign::manifest::RPFC_VERSION.to_string(),
             digests: Default::default(),
         }
@@ -321,7 +327,7 @@ impl Envelope {
         if self.margins {
             let scenarios: Vec<&Scenario> = set.iter().map(|p| &p.campaign.scenario).collect();
             let corners = matches!(self.mode, Mode::Corners);
-            let m = margins::point_margins(&scenarios, &self.controllers, corners, exec)?;
+            let m = margins::point_margins(&scenarios, &self.controllers, corners, self.margins_loop, exec)?;
             for (p, m) in set.iter_mut().zip(m) {
                 p.margins = Some(m);
             }
@@ -354,7 +360,7 @@ impl Envelope {
                     let summaries = std::mem::replace(&mut stats, Stats::new(&self.controllers))
                         .summaries()
                         .map_err(crate::jobs::campaign::values::spill_err)?;
-                    let m = p.margins.as_deref();
+                    let m = p.margins.as_deref().map(|m| (self.margins_loop, m));
                     sink(EnvelopeRow::of_point(p.mach, p.altitude, p.trim_feasible, &self.controllers, summaries, m))?;
                 }
                 Ok(())
@@ -412,6 +418,10 @@ impl Envelope {
             shard: m.shard.map(|[k, n]| (k, n)),
             equal_noise: m.equal_noise,
             margins: m.margins,
+            margins_loop: m
+                .margins_loop
+                .parse()
+                .map_err(|_| format!("margins_loop = {:?}: not a break point name", m.margins_loop))?,
         })
     }
 

@@ -1,6 +1,7 @@
 use std::sync::atomic::AtomicUsize;
 
 use super::*;
+use crate::analysis::breaks::BreakPoint;
 use crate::analysis::condition::flight_condition;
 use crate::jobs::campaign::sampling::Distribution;
 use crate::jobs::campaign::stats::summarize;
@@ -24,6 +25,7 @@ fn envelope(samples: usize) -> Envelope {
         shard: None,
         equal_noise: false,
         margins: false,
+        margins_loop: Default::default(),
     }
 }
 
@@ -191,6 +193,7 @@ fn margins_are_the_nominal_loops_at_the_command() {
             assert_eq!(m.stable, Some(true), "{} at M {mach}", r.controller);
             assert_eq!(r.margins, Some(want), "{} at M {mach}", r.controller);
             assert!(want[1].is_some() && want[2].is_some() && want[3].is_some(), "{want:?}");
+            assert_eq!(r.disk, Some((BreakPoint::PlantInput, m.disk_margin.alpha, Some("5:centre".into()))));
             assert_eq!(&EnvelopeRow::parse(&r.line(), true).unwrap(), r);
         }
     }
@@ -202,11 +205,48 @@ fn margins_are_the_nominal_loops_at_the_command() {
         .all(|r| r.margins.is_none()));
     assert!(
         header(true).ends_with(
-            ",trim_feasible,gm_lower_db,gm_upper_db,pm_deg,dm_s,margins_failing,margins_failure,gm_lower_at,gm_upper_at,pm_at,dm_at,limit_cycles"
+            ",trim_feasible,gm_lower_db,gm_upper_db,pm_deg,dm_s,margins_failing,margins_failure,gm_lower_at,gm_upper_at,pm_at,dm_at,margins_loop,disk_alpha,disk_at,limit_cycles"
         )
             && header(false) == format!("{ENVELOPE_HEADER},limit_cycles")
     );
-    assert_eq!(files_of(true).len(), ENVELOPE_FILES.len() + 8);
+    assert_eq!(files_of(true).len(), ENVELOPE_FILES.len() + 10);
+}
+
+/// `--margins --loop X`: a point's margins are those of `rpfc margins --loop X` on the
+/// nominal plant at that condition (at `sensors`, the worst loop-at-a-time gain, phase
+/// and delay margins and the multi-loop disk margin), the manifest and every row name
+/// the break point, and the rows read back.
+#[test]
+fn margins_follow_the_break_point() {
+    use crate::jobs::margins::{point, PointOptions};
+    for at in [BreakPoint::Sensors, BreakPoint::Sensor(1)] {
+        let e = Envelope { margins: true, margins_loop: at, mach: vec![3.0], altitude: vec![6096.0], ..envelope(1) };
+        assert_eq!(e.manifest().margins_loop, at.name());
+        let rows = e.run(&Exec::threads(Some(2)), &AtomicUsize::new(0)).unwrap();
+        let mut file = scenario_at(&e.scenario, 3.0, 6096.0).unwrap().file;
+        file.uncertainty = Default::default();
+        file.disturbance = Default::default();
+        let nominal = Scenario::validate(file, "test", "nominal").unwrap();
+        for r in &rows {
+            let (_, m) = point(&nominal, r.controller, 5.0, PointOptions { at, verify: false }).unwrap();
+            assert_eq!(m.loop_at, at.name());
+            let want = [m.gain_margin.lower_db, m.gain_margin.upper_db, m.phase_margin.deg, m.delay_margin.s];
+            assert_eq!(r.margins, Some(want), "{} at {at}", r.controller);
+            let disk = m.disk_margin.alpha.map(|_| "5:centre".to_string());
+            assert_eq!(r.disk, Some((at, m.disk_margin.alpha, disk)), "{} at {at}", r.controller);
+            assert_eq!(&EnvelopeRow::parse(&r.line(), true).unwrap(), r);
+            assert!(r.line().contains(&format!(",{},", at.name())), "{}", r.line());
+        }
+        let pfc = &rows[0];
+        if at == BreakPoint::Sensors {
+            // the multi-loop disk margin is there for both
+            assert!(rows.iter().all(|r| r.disk.as_ref().and_then(|d| d.1).is_some_and(|a| a > 0.0)));
+        } else {
+            // IOL + ESO does not read q: no crossings, no margins at the q sensor
+            assert!(pfc.margins.unwrap()[2].is_some());
+            assert_eq!(rows[1].margins, Some([None; 4]));
+        }
+    }
 }
 
 /// A point whose runs limit-cycle fails, with the reason, counted in summary.md and
