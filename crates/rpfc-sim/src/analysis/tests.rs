@@ -175,3 +175,96 @@ fn linearization_matches_the_empirical_frequency_response() {
         }
     }
 }
+
+/// The noise prediction of `margins.json` against the nonlinear fig4 runs: on each
+/// constant segment of eq 27 (15, -10 and 0 deg; windows from 0.5 s after each step to
+/// 0.1 s before the next), the RMS of the noise-driven part of the command, `u` of the
+/// run with fig4's `[noise]` minus `u` of the same run without, and of the fin rate over
+/// continuous time (each period's sub-steps re-integrated from the recorded state and
+/// command, the rate at every sub-step, trapezoid), pooled over 16 noise streams,
+/// within 10 % of the linear prediction at that command level on fig4's plant, for every
+/// controller and level where the command stays off its limit (at most 5 % of the
+/// periods at the 20 deg command limit; the servo rate limit is never reached). The one
+/// exception is named: IOL + ESO at 15 deg, whose trim command (-12.8 deg) is 1.2 of its
+/// noise RMS (6.3 deg) from the limit, spends 21 % of the periods clipped, and the clip
+/// removes variance: measured 16 % (command) and 20 % (fin rate) below the prediction.
+#[test]
+fn noise_prediction_matches_the_nonlinear_fig4_runs() {
+    use crate::closed_loop::simulate;
+    use crate::sensor::NoiseStream;
+    let sc = Scenario::load("fig4").unwrap();
+    let plant = sc.plant();
+    let (ts, sub) = (sc.control_period, sc.substeps());
+    let h = ts / sub as f64;
+    let segments = [(15.0, [0.5, 1.9]), (-10.0, [2.5, 3.9]), (0.0, [4.5, 5.9])];
+    let streams = 16u64;
+    let (limit, rate) = (sc.servo.command_limit, sc.servo.rate_limit);
+    let mut worst: f64 = 0.0;
+    let mut saturated: Vec<String> = Vec::new();
+    for kind in ControllerKind::ALL {
+        let std = kind.noise_std(&sc);
+        // the fin rate over each period, at its sub-steps (sub + 1 points)
+        let rates = |s: &crate::closed_loop::Sample| -> Vec<f64> {
+            let held = plant.with_command(s.u);
+            let mut x = nalgebra::Vector3::new(s.x[0], s.x[1], s.x[2]);
+            let mut v = vec![held.derivative(&x)[2]];
+            for _ in 0..sub {
+                x = held.rk4_step(&x, h);
+                v.push(held.derivative(&x)[2]);
+            }
+            v
+        };
+        let clean = simulate(&sc, &plant, &mut kind.build(&sc).unwrap(), [0.0; 3], &mut NoiseStream::new(1, 0));
+        // per segment: sum du², sum of the period's mean dδ'², n, periods at the command limit,
+        // sub-steps at the rate limit
+        let mut acc = [[0.0_f64; 5]; 3];
+        for run in 0..streams {
+            let noisy = simulate(&sc, &plant, &mut kind.build(&sc).unwrap(), std, &mut NoiseStream::new(7, run));
+            assert_eq!(noisy.samples.len(), clean.samples.len(), "{kind}: the noisy run diverged");
+            for (a, b) in noisy.samples.iter().zip(&clean.samples) {
+                for (i, (_, [t0, t1])) in segments.iter().enumerate() {
+                    if a.t >= *t0 && a.t < *t1 {
+                        acc[i][0] += (a.u - b.u).powi(2);
+                        let (ra, rb) = (rates(a), rates(b));
+                        let d: Vec<f64> = ra.iter().zip(&rb).map(|(x, y)| (x - y).powi(2)).collect();
+                        acc[i][1] += (0.5 * (d[0] + d[sub]) + d[1..sub].iter().sum::<f64>()) / sub as f64;
+                        acc[i][2] += 1.0;
+                        acc[i][3] += f64::from(a.u.abs() >= limit - 1e-9);
+                        acc[i][4] += ra.iter().filter(|r| r.abs() >= rate - 1e-6).count() as f64 / (sub + 1) as f64;
+                    }
+                }
+            }
+        }
+        for (i, (alpha, _)) in segments.iter().enumerate() {
+            let a = analyze_loop(&sc, kind, *alpha, &Options { at: BreakPoint::PlantInput, extras: true }).unwrap();
+            let p = a.margins.noise.flatten().unwrap();
+            let (u, r) = ((acc[i][0] / acc[i][2]).sqrt(), (acc[i][1] / acc[i][2]).sqrt());
+            let (eu, er) = (u / p.u_rms_deg - 1.0, r / p.fin_rate_rms_deg_s - 1.0);
+            let (clipped, rated) = (acc[i][3] / acc[i][2], acc[i][4] / acc[i][2]);
+            eprintln!(
+                "{kind} alpha {alpha}: u {u0:.2} deg at the operating point, {:.2} % of periods at the command limit, {:.3} % of sub-steps at the rate limit",
+                100.0 * clipped,
+                100.0 * rated,
+                u0 = a.operating_point.u
+            );
+            eprintln!(
+                "{kind} alpha {alpha}: u RMS {u:.4} / predicted {:.4} ({:+.1} %), fin rate RMS {r:.3} / {:.3} deg/s ({:+.1} %)",
+                p.u_rms_deg,
+                100.0 * eu,
+                p.fin_rate_rms_deg_s,
+                100.0 * er
+            );
+            if clipped > 0.05 {
+                // the clip only removes variance
+                assert!(eu < 0.0 && er < 0.0, "{kind} alpha {alpha}: {eu} {er}");
+                saturated.push(format!("{kind} {alpha}"));
+            } else {
+                worst = worst.max(eu.abs()).max(er.abs());
+            }
+            assert!(rated < 1e-3, "{kind} alpha {alpha}: {rated}");
+        }
+    }
+    eprintln!("worst relative difference off the limit {:.1} %", 100.0 * worst);
+    assert!(worst < 0.10, "{worst}");
+    assert_eq!(saturated, ["iol-eso 15"]);
+}

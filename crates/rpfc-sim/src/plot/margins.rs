@@ -177,7 +177,7 @@ fn phase_near(points: &[(f64, f64, f64)], w: f64) -> Option<f64> {
 }
 
 /// A pixel box `[x0, x1] x [y0, y1]` (backend coordinates).
-type PxBox = (i32, i32, i32, i32);
+pub(crate) type PxBox = (i32, i32, i32, i32);
 
 /// Where a label goes around its point: `(dx, dy)` from the point (px) and the anchor.
 const AROUND: [(i32, i32, HPos, VPos); 4] = [
@@ -193,7 +193,7 @@ const AROUND: [(i32, i32, HPos, VPos); 4] = [
 /// `curves` (polylines in data coordinates, their segments sampled every 2 px) and of the boxes already
 /// `taken`; when none is clear, the one inside covering the least (another label counts
 /// most). The box drawn is added to `taken`.
-fn place_label<'a, DB, X, Y>(
+pub(crate) fn place_label<'a, DB, X, Y>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
     at: (f64, f64),
     text: &str,

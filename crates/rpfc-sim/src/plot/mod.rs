@@ -2,7 +2,7 @@
 //! `ab_glyph` backend), so text renders the same on any machine without system font
 //! libraries: the paper's panel layout (this file), the campaigns' empirical CDFs
 //! ([`ecdf`]), the envelopes' heatmaps ([`heatmap`]), the loop's Bode, Nichols and
-//! Nyquist figures and the margins sweep ([`margins`]) and the report's robustness figure
+//! Nyquist figures and the margins sweep ([`margins`]), the sensitivity figure ([`sensitivity`]) and the report's robustness figure
 //! ([`robustness`]), the worst-case line ([`mod@line`]), the tuning's Pareto front ([`pareto`]). A figure takes the data it draws (runs, metrics, margins); this
 //! folder may import the bottom helpers, the world, the closed loop, the metrics and
 //! analysis' result types, never the batch engine or a job.
@@ -40,6 +40,7 @@ pub mod line;
 pub mod margins;
 pub mod pareto;
 pub mod robustness;
+pub mod sensitivity;
 
 /// Figure width (px).
 pub const WIDTH: u32 = 1600;

@@ -53,6 +53,9 @@ fn single_point_writes_the_contract_and_shows_the_finding() {
             "nichols.png",
             "nyquist.svg",
             "nyquist.png",
+            "sensitivity.csv",
+            "sensitivity.svg",
+            "sensitivity.png",
             "summary.md",
         ] {
             assert!(std::fs::metadata(dir.join(f)).unwrap().len() > 100, "{kind}: {f}");

@@ -52,8 +52,8 @@ pub fn point(
 }
 
 /// The files of one operating point: `margins.json` (from `m`, which may carry a
-/// verification), and for a feasible trim `loop.json`, `freq.csv` and the Bode, Nichols
-/// and Nyquist figures (SVG and PNG).
+/// verification), and for a feasible trim `loop.json`, `sensitivity.csv` with its figure,
+/// `freq.csv` and the Bode, Nichols and Nyquist figures (SVG and PNG).
 pub fn single_point_files(a: &Analysis, m: &Margins) -> Result<Vec<(&'static str, Vec<u8>)>, crate::plot::PlotError> {
     use crate::plot::margins as mp;
     let mut out = vec![("margins.json", files::margins_json(m).into_bytes())];
@@ -63,6 +63,14 @@ pub fn single_point_files(a: &Analysis, m: &Margins) -> Result<Vec<(&'static str
     }
     if let Some(s) = &a.sensitivity {
         out.push(("sensitivity.csv", files::sensitivity_csv(s).into_bytes()));
+        let kind = m.controller.parse().unwrap_or(crate::controllers::ControllerKind::PfcNdo);
+        let fig = crate::plot::sensitivity::SensitivityFigure {
+            title: format!("{} / {} at alpha = {} deg: sensitivity at {broken}", m.scenario, kind.label(), m.alpha),
+            sensitivity: s,
+            margins: m,
+        };
+        out.push(("sensitivity.svg", crate::plot::sensitivity::sensitivity_svg(&fig)?.into_bytes()));
+        out.push(("sensitivity.png", crate::plot::sensitivity::sensitivity_png(&fig)?));
     }
     if let (Some(linear), Some(resp)) = (&a.linear, &a.response) {
         out.push(("loop.json", files::loop_json(linear).into_bytes()));
