@@ -159,3 +159,22 @@ fn recorded_and_online_agree() {
     let m = metrics::compute(&sc, "pfc-ndo", sc.seed, &run);
     assert_eq!(m, metrics_of(&sc, ControllerKind::PfcNdo, sc.seed));
 }
+
+/// IOL + ESO at Mach 4 / 0 m (fig2's plant there; its linearized loop at alpha = 0 is
+/// unstable, and the trim never settles): held at a constant 0 deg command, the fin
+/// limit-cycles at about 1.26 Hz, about 2.5 deg, and the detector flags it. (Under
+/// fig2's own eq 27 command the same oscillation is not flagged: five periods at 1.26 Hz
+/// take 4 s, eq 27's constant segments last 2 s, and in its 6-10 s sine the forced
+/// response breaks the regularity of the extrema: issue 22's open item 4.)
+#[test]
+fn mach4_sea_level_iol_eso_limit_cycles_at_a_constant_command() {
+    let text = rpfc_sim::scenario::presets::get("fig2")
+        .unwrap()
+        .replace("kind = \"eq27\"", "kind = \"constant\"\nvalue = 0.0");
+    let sc = Scenario::from_toml(&text, "m4.toml", "m4").unwrap().with_flight_condition(4.0, 0.0).unwrap();
+    let m = metrics_of(&sc, ControllerKind::IolEso, 1);
+    assert!(m.limit_cycle && m.limit_cycle_signal == Some(Signal::Fin), "{}", show("Mach 4 / 0 m", &m));
+    let f = m.limit_cycle_frequency.unwrap();
+    let a = m.limit_cycle_amplitude.unwrap();
+    assert!((1.1..1.4).contains(&f) && (2.0..3.0).contains(&a), "{}", show("Mach 4 / 0 m", &m));
+}
