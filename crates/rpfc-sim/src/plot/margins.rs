@@ -18,6 +18,8 @@
 //! * **Sweep** (`margins.svg/png`): the margins against alpha, one curve per
 //!   controller, each point the worst case over the corners at that alpha.
 
+use plotters::coord::combinators::LogCoord;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -257,6 +259,41 @@ where
     Ok(())
 }
 
+/// A chart against `omega` (log axis, rad/s) in the house style: caption, mesh, tick
+/// labels (the Bode and sensitivity figures).
+pub(crate) fn frequency_axes<'a, DB: DrawingBackend + 'a>(
+    area: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    y_desc: &str,
+    (w0, w1): (f64, f64),
+    (lo, hi): (f64, f64),
+) -> Result<ChartContext<'a, DB, Cartesian2d<LogCoord<f64>, RangedCoordf64>>, PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (FONT, 24))
+        .margin(12)
+        .margin_right(30)
+        .x_label_area_size(46)
+        .y_label_area_size(80)
+        .build_cartesian_2d((w0..w1).log_scale(), lo..hi)
+        .map_err(err)?;
+    let span = hi - lo;
+    chart
+        .configure_mesh()
+        .x_desc("omega (rad/s)")
+        .y_desc(y_desc)
+        .label_style((FONT, 19))
+        .axis_desc_style((FONT, 20))
+        .light_line_style(RGBColor(235, 235, 235))
+        .x_label_formatter(&|v| tick_label(v, *v))
+        .y_label_formatter(&|v| tick_label(v, span))
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
 /// The Bode figure. Magnitude: the 0 dB line; at every phase crossing the gain margin
 /// drawn as a solid segment from the curve to 0 dB (GM = -|L| dB there: a curve above
 /// 0 dB gives a negative GM) and labelled beside it. Phase: the -180 deg (mod 360)
@@ -286,26 +323,7 @@ where
             finite_range(lo.min(-190.0), hi.max(-170.0))
         };
         let (title, y_desc) = if panel == 0 { ("Magnitude", "|L| (dB)") } else { ("Phase", "phase of L (deg)") };
-        let mut chart = ChartBuilder::on(area)
-            .caption(title, (FONT, 24))
-            .margin(12)
-            .margin_right(30)
-            .x_label_area_size(46)
-            .y_label_area_size(80)
-            .build_cartesian_2d((w0..w1).log_scale(), lo..hi)
-            .map_err(err)?;
-        let span = hi - lo;
-        chart
-            .configure_mesh()
-            .x_desc("omega (rad/s)")
-            .y_desc(y_desc)
-            .label_style((FONT, 19))
-            .axis_desc_style((FONT, 20))
-            .light_line_style(RGBColor(235, 235, 235))
-            .x_label_formatter(&|v| tick_label(v, *v))
-            .y_label_formatter(&|v| tick_label(v, span))
-            .draw()
-            .map_err(err)?;
+        let mut chart = frequency_axes(area, title, y_desc, (w0, w1), (lo, hi))?;
         // reference lines: 0 dB, or -180 + 360 k
         let refs: Vec<f64> = if panel == 0 {
             vec![0.0]

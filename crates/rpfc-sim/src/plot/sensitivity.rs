@@ -13,8 +13,8 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::margins::{clip_polyline, place_label, png_of, svg_of, titled};
-use super::{err, finite_range, tick_label, PlotError, FONT};
+use super::margins::{clip_polyline, frequency_axes, place_label, png_of, svg_of, titled};
+use super::{err, finite_range, PlotError, FONT};
 use crate::analysis::sensitivity::Sensitivity;
 use crate::analysis::Margins;
 
@@ -96,26 +96,8 @@ where
         } else {
             ("Command's response to each measurement's noise, KS", "dB")
         };
-        let mut chart = ChartBuilder::on(area)
-            .caption(title, (FONT, 24))
-            .margin(12)
-            .margin_right(30)
-            .x_label_area_size(46)
-            .y_label_area_size(80)
-            .build_cartesian_2d((w0..w1).log_scale(), lo..hi)
-            .map_err(err)?;
+        let mut chart = frequency_axes(area, title, y_desc, (w0, w1), (lo, hi))?;
         let span = hi - lo;
-        chart
-            .configure_mesh()
-            .x_desc("omega (rad/s)")
-            .y_desc(y_desc)
-            .label_style((FONT, 19))
-            .axis_desc_style((FONT, 20))
-            .light_line_style(RGBColor(235, 235, 235))
-            .x_label_formatter(&|v| tick_label(v, *v))
-            .y_label_formatter(&|v| tick_label(v, span))
-            .draw()
-            .map_err(err)?;
         if (lo..=hi).contains(&0.0) {
             chart
                 .draw_series(DashedLineSeries::new([(w0, 0.0), (w1, 0.0)], 8, 5, GREY.stroke_width(2)))
