@@ -77,12 +77,7 @@ type SetKey<C> = fn(&mut C, u32, Option<Grid>) -> Result<(), i32>;
 ///
 /// # Safety
 /// `ctrl` as for the controller's step function; `grid` null or readable.
-unsafe fn set_grid<S: api::CApi>(
-    ctrl: *mut S,
-    key: u32,
-    grid: *const RpfcGrid,
-    set: SetKey<S::Controller>,
-) -> i32 {
+unsafe fn set_grid<S: api::CApi>(ctrl: *mut S, key: u32, grid: *const RpfcGrid, set: SetKey<S::Controller>) -> i32 {
     if ctrl.is_null() {
         return RPFC_ERR_NULL;
     }
