@@ -158,7 +158,13 @@ pub(crate) fn cmd_tune(args: TuneArgs) -> Result<ExitCode> {
         add_per_round: args.add_per_round,
     };
     // every setting and condition checked before anything is written
-    t.validate().with_context(|| format!("requirements file {shown}"))?;
+    // (a bad setting names its flag; a requirement that does not fit, its file)
+    t.validate().map_err(|e| match e {
+        rpfc_sim::batch::BatchError::Invalid { ref field, .. } if crate::flags::flag_of(field).is_some() => {
+            anyhow::Error::from(e)
+        }
+        e => anyhow::Error::from(e).context(format!("requirements file {shown}")),
+    })?;
     let staged = StagedDir::new(&args.out, OutputKind::Tune, args.force)?;
     let start = Instant::now();
     crate::SOFT_STOP.store(true, Ordering::SeqCst);

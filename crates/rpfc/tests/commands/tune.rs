@@ -97,7 +97,7 @@ fn bad_input_exits_2_and_writes_nothing() {
     let cases: [(&[&str], &str); 5] = [
         (&["--range", "ndo.gains=-1:5"], "LO > 0"),
         (&["--range", "pfc.rise_time=0.1:1e9"], "a range the scenario accepts"),
-        (&["--max-evaluations", "0"], "--max-evaluations = 0"),
+        (&["--max-evaluations", "0"], "error: --max-evaluations = 0"),
         (&["--statistic", "p0"], "--statistic"),
         (&["--max-time", "-3"], "--max-time = -3"),
     ];
