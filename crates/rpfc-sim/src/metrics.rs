@@ -338,7 +338,11 @@ impl<'a> Online<'a> {
             last_ref: None,
             step: None,
             steps: Vec::new(),
-            cycles: limit_cycle::LimitCycles::new(scenario.control_period, limit_cycle::forced_frequencies(scenario)),
+            cycles: limit_cycle::LimitCycles::new(
+                scenario.control_period,
+                limit_cycle::forced_frequencies(scenario),
+                scenario.reference.step_times(),
+            ),
         }
     }
 

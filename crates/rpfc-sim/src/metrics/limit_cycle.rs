@@ -21,6 +21,21 @@
 //! 3. **Not forced.** A window whose frequency is within 10 % of a harmonic (1st to 3rd)
 //!    of a periodic input of the scenario (a sine command, a sine disturbance) is the
 //!    forced response, not a limit cycle.
+//! 4. **Cut short by a command step** (the fin only). When the command steps
+//!    ([`crate::reference::ReferenceSignal::step_times`]) with no episode going and the
+//!    fin's last extremum within one period of the step, the window of the fewest
+//!    periods, at least [`CUT_CYCLES`] (2), that span [`MIN_DURATION`] before the step
+//!    counts if it passes a stricter test: every period within `P (1 ± 0.10)` give or
+//!    take one control period, every half-swing at least twice the hysteresis and at
+//!    least 0.8 times the largest (undamped), and not forced. The episode it opens goes on
+//!    while its 2-period windows pass the same test. Eq 27's constant segments last 2 s,
+//!    too short for five periods below 2.5 Hz: IOL + ESO at Mach 4 / 0 m (fig2's plant),
+//!    whose loop is unstable near alpha = 0, oscillates at 1.26 Hz for 2.5 periods in
+//!    the 4-6 s segment at 0 deg, then eq 27's sine forces it irregularly; this rule flags
+//!    it (fin 1.26 Hz, ±2.68 deg, 4.02 to 6.01 s). On `e` the same rule would flag
+//!    PFC + NDO in fig7 (2.17 Hz, ±1.74 deg, 0.80 to 1.72 s, while the fin saturates on
+//!    eq 28's 25 deg), so `e` keeps rules 1 to 3 only. With the rule, no run of fig2 to
+//!    fig7 changes (every controller, seeds 1 to 20).
 //!
 //! The run's limit cycle is the first episode of consecutive periodic windows of one
 //! signal (the fin's when both start at once). It is reported by its signal, its start
@@ -66,6 +81,14 @@ const SWING_RATIO: f64 = 0.6;
 const FORCED_TOLERANCE: f64 = 0.1;
 /// Harmonics of a forcing frequency that count as forced.
 const FORCED_HARMONICS: u32 = 3;
+/// Periods a window cut short by a command step spans, at least.
+pub const CUT_CYCLES: usize = 2;
+/// Smallest half-swing over the largest, in a window cut short by a command step.
+const CUT_SWING_RATIO: f64 = 0.8;
+/// Smallest half-swing over the hysteresis, in a window cut short by a command step.
+const CUT_SWING_FACTOR: f64 = 2.0;
+/// Relative tolerance of each period, in a window cut short by a command step.
+const CUT_PERIOD_TOLERANCE: f64 = 0.1;
 
 /// The shortest window (s): at least this long and at least [`CYCLES`] periods.
 pub const MIN_DURATION: f64 = 0.5;
@@ -121,6 +144,9 @@ pub struct LimitCycle {
 /// The episode being followed.
 #[derive(Debug, Clone, Copy)]
 struct Episode {
+    /// Opened by a window cut short by a command step (it goes on while its
+    /// [`CUT_CYCLES`]-period windows stay periodic).
+    cut: bool,
     start: f64,
     end: f64,
     swings: usize,
@@ -134,6 +160,9 @@ pub struct Detector {
     hysteresis: f64,
     ts: f64,
     forced: Vec<f64>,
+    /// The command's step times (s), increasing, and the next one to come.
+    steps: Vec<f64>,
+    next_step: usize,
     /// 0 before the first extremum; +1 rising (a peak is followed), -1 falling.
     dir: i8,
     /// Before the first extremum: the running minimum and maximum with their times.
@@ -158,6 +187,8 @@ impl Detector {
             hysteresis,
             ts,
             forced,
+            steps: Vec::new(),
+            next_step: 0,
             dir: 0,
             lo: (0.0, f64::INFINITY),
             hi: (0.0, f64::NEG_INFINITY),
@@ -170,6 +201,15 @@ impl Detector {
         }
     }
 
+    /// The same detector told the command's step times `steps` (s): an oscillation a step
+    /// cuts short is judged on [`CUT_CYCLES`] periods (see the module documentation).
+    pub fn with_steps(mut self, mut steps: Vec<f64>) -> Self {
+        steps.retain(|t| t.is_finite() && *t > 0.0);
+        steps.sort_by(f64::total_cmp);
+        self.steps = steps;
+        self
+    }
+
     /// Whether a limit cycle has been found (and closed: a later one is not looked for).
     pub fn done(&self) -> bool {
         self.found.is_some()
@@ -180,6 +220,11 @@ impl Detector {
     pub fn record(&mut self, t: f64, v: f64) {
         if self.found.is_some() {
             return;
+        }
+        while self.next_step < self.steps.len() && t >= self.steps[self.next_step] - 1e-9 {
+            let step = self.steps[self.next_step];
+            self.next_step += 1;
+            self.at_step(step);
         }
         let h = self.hysteresis;
         match self.dir {
@@ -235,7 +280,10 @@ impl Detector {
             self.ring[self.head] = e;
             self.head = (self.head + 1) % RING;
         }
-        let periodic = self.window().is_some_and(|n| self.is_periodic(n));
+        let mut periodic = self.window().is_some_and(|n| self.is_periodic(n, false));
+        if !periodic && self.episode.is_some_and(|ep| ep.cut) {
+            periodic = self.cut_window().is_some_and(|n| self.is_periodic(n, true));
+        }
         match (&mut self.episode, periodic) {
             (Some(ep), true) => {
                 let before = self.ring[(self.head + self.len - 2) % RING];
@@ -250,7 +298,8 @@ impl Detector {
                 for i in first + 1..self.len {
                     sum += (self.at(i).1 - self.at(i - 1).1).abs();
                 }
-                self.episode = Some(Episode { start: self.at(first).0, end: e.0, swings: 2 * n, swing_sum: sum });
+                self.episode =
+                    Some(Episode { cut: false, start: self.at(first).0, end: e.0, swings: 2 * n, swing_sum: sum });
             }
             (Some(_), false) => self.close(),
             (None, false) => {}
@@ -266,15 +315,53 @@ impl Detector {
             .find(|&n| last - self.at(self.len - 1 - 2 * n).0 >= MIN_DURATION - 1e-9)
     }
 
-    /// Whether the last `n` periods are periodic (see the module documentation).
-    fn is_periodic(&self, n: usize) -> bool {
+    /// The periods of the window cut short: the fewest, at least [`CUT_CYCLES`], that
+    /// span [`MIN_DURATION`]; `None` while the ring holds too few.
+    fn cut_window(&self) -> Option<usize> {
+        let last = self.at(self.len - 1).0;
+        (CUT_CYCLES..=MAX_CYCLES)
+            .take_while(|n| 2 * n < self.len)
+            .find(|&n| last - self.at(self.len - 1 - 2 * n).0 >= MIN_DURATION - 1e-9)
+    }
+
+    /// A command step at `step` (s): with no episode going, the window of the extrema
+    /// before it, if still oscillating when the step comes (its last extremum within one
+    /// period of the step), periodic over [`CUT_CYCLES`] periods by the stricter test
+    /// (every period within 10 %, every half-swing at least twice the hysteresis and 0.8
+    /// times the largest: undamped), opens an episode.
+    fn at_step(&mut self, step: f64) {
+        if self.episode.is_some() || self.len == 0 {
+            return;
+        }
+        let Some(n) = self.cut_window() else { return };
+        let first = self.len - 1 - 2 * n;
+        let last = self.at(self.len - 1).0;
+        let period = (last - self.at(first).0) / n as f64;
+        if step - last > period + self.ts || !self.is_periodic(n, true) {
+            return;
+        }
+        let mut sum = 0.0;
+        for i in first + 1..self.len {
+            sum += (self.at(i).1 - self.at(i - 1).1).abs();
+        }
+        self.episode = Some(Episode { cut: true, start: self.at(first).0, end: last, swings: 2 * n, swing_sum: sum });
+    }
+
+    /// Whether the last `n` periods are periodic, by the stricter test of a window cut short
+    /// by a command step when `cut` (see the module documentation).
+    fn is_periodic(&self, n: usize, cut: bool) -> bool {
+        let (tolerance, swing_ratio, min_swing) = if cut {
+            (CUT_PERIOD_TOLERANCE, CUT_SWING_RATIO, CUT_SWING_FACTOR * self.hysteresis)
+        } else {
+            (PERIOD_TOLERANCE, SWING_RATIO, 0.0)
+        };
         let first = self.len - 1 - 2 * n;
         let period = (self.at(self.len - 1).0 - self.at(first).0) / n as f64;
         let nyquist_period = 2.0 * self.ts;
         if !(period > 0.0 && period * MIN_FREQUENCY <= 1.0 + 1e-9 && period >= nyquist_period * (1.0 - 1e-9)) {
             return false;
         }
-        let slack = PERIOD_TOLERANCE * period + self.ts;
+        let slack = tolerance * period + self.ts;
         for i in first + 2..self.len {
             let p = self.at(i).0 - self.at(i - 2).0;
             if (p - period).abs() > slack {
@@ -287,7 +374,7 @@ impl Detector {
             smallest = smallest.min(s);
             largest = largest.max(s);
         }
-        if smallest < SWING_RATIO * largest {
+        if smallest < swing_ratio * largest || smallest < min_swing {
             return false;
         }
         let f = 1.0 / period;
@@ -328,10 +415,12 @@ pub struct LimitCycles {
 }
 
 impl LimitCycles {
-    /// The detectors for control period `ts`, with the forcing frequencies `forced` (Hz).
-    pub fn new(ts: f64, forced: Vec<f64>) -> Self {
+    /// The detectors for control period `ts`, with the forcing frequencies `forced` (Hz)
+    /// and the command's step times `steps` (s, for the fin's).
+    pub fn new(ts: f64, forced: Vec<f64>, steps: Vec<f64>) -> Self {
         Self {
-            fin: Detector::new(Signal::Fin, THRESHOLD_FIN, ts, forced.clone()),
+            fin: Detector::new(Signal::Fin, THRESHOLD_FIN, ts, forced.clone()).with_steps(steps.clone()),
+            // the cut rule is the fin's only (the module documentation)
             e: Detector::new(Signal::TrackingError, THRESHOLD_E, ts, forced),
         }
     }

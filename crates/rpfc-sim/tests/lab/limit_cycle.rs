@@ -78,9 +78,9 @@ fn paper_pfc_ndo_runs_are_clean() {
     }
 }
 
-/// Whether the detector at hysteresis `h` flags `values`.
-fn flags(ts: f64, forced: &[f64], times: &[f64], values: &[f64], h: f64) -> bool {
-    let mut d = Detector::new(Signal::Fin, h, ts, forced.to_vec());
+/// Whether the detector at hysteresis `h`, told the command steps `steps`, flags `values`.
+fn flags(ts: f64, forced: &[f64], steps: &[f64], times: &[f64], values: &[f64], h: f64) -> bool {
+    let mut d = Detector::new(Signal::Fin, h, ts, forced.to_vec()).with_steps(steps.to_vec());
     for (t, v) in times.iter().zip(values) {
         d.record(*t, *v);
     }
@@ -98,6 +98,7 @@ fn noise_alone_never_reaches_the_thresholds() {
         for preset in ["fig4", "fig5", "fig6", "fig7"] {
             let sc = Scenario::load(preset).unwrap();
             let forced = limit_cycle::forced_frequencies(&sc);
+            let steps = sc.reference.step_times();
             for seed in 1..=20 {
                 let mut c = kind.build(&sc).unwrap();
                 let run: Vec<Sample> =
@@ -106,9 +107,12 @@ fn noise_alone_never_reaches_the_thresholds() {
                 let fin: Vec<f64> = run.iter().map(|s| s.x[2]).collect();
                 let e: Vec<f64> = run.iter().map(|s| s.x[0] - s.alpha_ref).collect();
                 let ts = sc.control_period;
-                assert!(!flags(ts, &forced, &t, &fin, 0.75 * THRESHOLD_FIN), "{preset} {kind} seed {seed}: fin");
+                assert!(
+                    !flags(ts, &forced, &steps, &t, &fin, 0.75 * THRESHOLD_FIN),
+                    "{preset} {kind} seed {seed}: fin"
+                );
                 if preset != "fig6" || kind == ControllerKind::PfcNdo || kind == ControllerKind::Pfc {
-                    assert!(!flags(ts, &forced, &t, &e, 0.75 * THRESHOLD_E), "{preset} {kind} seed {seed}: e");
+                    assert!(!flags(ts, &forced, &[], &t, &e, 0.75 * THRESHOLD_E), "{preset} {kind} seed {seed}: e");
                 }
             }
         }
@@ -143,6 +147,26 @@ fn synthetic_cases() {
     assert!(run(&ring, vec![]).is_none());
     let burst = |t: f64| if t < 0.8 { 3.0 * (2.0 * std::f64::consts::PI * 5.0 * t).sin() } else { 0.0 };
     assert!(run(&burst, vec![]).is_none());
+    // the same four periods cut short by a command step at 0.8 s are flagged (two undamped
+    // periods up to the step); a step 0.5 s after the burst ended is not
+    let cut = |steps: Vec<f64>| -> Option<LimitCycle> {
+        let mut d = Detector::new(Signal::Fin, 1.0, ts, vec![]).with_steps(steps);
+        for k in 0..1000 {
+            let t = k as f64 * ts;
+            d.record(t, burst(t));
+        }
+        d.finish()
+    };
+    let lc = cut(vec![0.8]).unwrap();
+    assert!((lc.frequency - 5.0).abs() < 0.3 && (lc.amplitude - 3.0).abs() < 0.2 && lc.end < 0.8, "{lc:?}");
+    assert!(cut(vec![1.3]).is_none());
+    // a ring-down cut by a step is not (damping 0.05: its swings decay below 0.8 in two periods)
+    let mut d = Detector::new(Signal::Fin, 1.0, ts, vec![]).with_steps(vec![0.7]);
+    for k in 0..1000 {
+        let t = k as f64 * ts;
+        d.record(t, if t < 0.7 { ring(t) } else { 0.0 });
+    }
+    assert!(d.finish().is_none());
     // a Nyquist chatter (+-1 deg every other sample) and a 0.4 Hz oscillation
     let chatter = |t: f64| if ((t / ts).round() as i64) % 2 == 0 { 1.0 } else { -1.0 };
     let lc = run(&chatter, vec![]).unwrap();
@@ -162,10 +186,8 @@ fn recorded_and_online_agree() {
 
 /// IOL + ESO at Mach 4 / 0 m (fig2's plant there; its linearized loop at alpha = 0 is
 /// unstable, and the trim never settles): held at a constant 0 deg command, the fin
-/// limit-cycles at about 1.26 Hz, about 2.5 deg, and the detector flags it. (Under
-/// fig2's own eq 27 command the same oscillation is not flagged: five periods at 1.26 Hz
-/// take 4 s, eq 27's constant segments last 2 s, and in its 6-10 s sine the forced
-/// response breaks the regularity of the extrema: issue 22's open item 4.)
+/// limit-cycles at about 1.26 Hz, about 2.5 deg, and the detector flags it on five
+/// periods. (Under fig2's own eq 27 command: the next test.)
 #[test]
 fn mach4_sea_level_iol_eso_limit_cycles_at_a_constant_command() {
     let text = rpfc_sim::scenario::presets::get("fig2")
@@ -177,4 +199,24 @@ fn mach4_sea_level_iol_eso_limit_cycles_at_a_constant_command() {
     let f = m.limit_cycle_frequency.unwrap();
     let a = m.limit_cycle_amplitude.unwrap();
     assert!((1.1..1.4).contains(&f) && (2.0..3.0).contains(&a), "{}", show("Mach 4 / 0 m", &m));
+}
+
+/// The same point under fig2's own eq 27 command: the fin oscillates at about 1.26 Hz only
+/// while alpha is near 0 (the 4-6 s segment at 0 deg; at 15 and -10 deg the loop is
+/// stable), two and a half periods before the 6 s step cuts it short, and the 6-10 s sine
+/// forces it irregularly. Five periods never fit; the window cut by the step does.
+#[test]
+fn mach4_sea_level_iol_eso_limit_cycles_under_eq27() {
+    let sc = Scenario::load("fig2").unwrap().with_flight_condition(4.0, 0.0).unwrap();
+    let m = metrics_of(&sc, ControllerKind::IolEso, 1);
+    println!("{}", show("Mach 4 / 0 m eq 27", &m));
+    assert!(m.limit_cycle && m.limit_cycle_signal == Some(Signal::Fin), "{}", show("Mach 4 / 0 m eq 27", &m));
+    let (f, a) = (m.limit_cycle_frequency.unwrap(), m.limit_cycle_amplitude.unwrap());
+    let (start, end) = (m.limit_cycle_start.unwrap(), m.limit_cycle_end.unwrap());
+    assert!((1.1..1.4).contains(&f) && (2.0..3.0).contains(&a), "{}", show("Mach 4 / 0 m eq 27", &m));
+    assert!((4.0..4.5).contains(&start) && (5.5..6.5).contains(&end), "{}", show("Mach 4 / 0 m eq 27", &m));
+    // the three others at the same point
+    for kind in [ControllerKind::Pfc, ControllerKind::PfcNdo, ControllerKind::Sdre] {
+        println!("{}", show("Mach 4 / 0 m eq 27", &metrics_of(&sc, kind, 1)));
+    }
 }
