@@ -1,5 +1,6 @@
 //! The real binary on temporary directories.
 
+use super::support::files_of;
 use super::support::rpfc;
 use std::path::PathBuf;
 
@@ -268,18 +269,6 @@ fn reproduce_writes_the_report_and_passes_the_claims() {
     let st = rpfc().args(["compare", "-s", "fig6", "--plot"]).output().unwrap();
     assert_eq!(st.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-fn files_of(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap())
-        // the marker names the command line and process that wrote the directory
-        .filter(|e| e.file_name() != ".rpfc-output")
-        .map(|e| (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap()))
-        .collect();
-    v.sort();
-    v
 }
 
 #[test]

@@ -2,6 +2,7 @@
 //! byte-identical on 1 and 2 threads and as 3 merged shards), the merge's refusals, and
 //! bad input (exit 2, one line naming the option, nothing written).
 
+use super::support::files_of;
 use super::support::rpfc;
 use std::path::Path;
 use std::process::Output;
@@ -38,17 +39,6 @@ fn ok(o: &Output) {
 }
 
 /// Every file of a directory (marker aside), name and bytes, sorted.
-fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap())
-        .filter(|e| e.file_name() != ".rpfc-output")
-        .map(|e| (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap()))
-        .collect();
-    v.sort();
-    v
-}
-
 #[test]
 #[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn three_by_three_is_identical_on_threads_and_merged_shards() {
@@ -69,14 +59,14 @@ fn three_by_three_is_identical_on_threads_and_merged_shards() {
     let merged = tmp.path().join("merged");
     let o = rpfc().args(["envelope", "merge"]).args(&shards).arg("--out").arg(&merged).output().unwrap();
     ok(&o);
-    let want = files(&one);
+    let want = files_of(&one);
     let names: Vec<&str> = want.iter().map(|(n, _)| n.as_str()).collect();
     let mut expected: Vec<&str> = rpfc_sim::jobs::envelope::ENVELOPE_FILES.to_vec();
     expected.push("envelope.json");
     expected.sort_unstable();
     assert_eq!(names, expected);
-    assert!(files(&two) == want, "2 threads differ from 1");
-    assert!(files(&merged) == want, "3 merged shards differ from one machine");
+    assert!(files_of(&two) == want, "2 threads differ from 1");
+    assert!(files_of(&merged) == want, "3 merged shards differ from one machine");
 
     // envelope.csv: the header, 9 points x 2 controllers, in grid order
     let csv = String::from_utf8(want[names.iter().position(|n| *n == "envelope.csv").unwrap()].1.clone()).unwrap();
@@ -139,8 +129,8 @@ fn margins_columns_and_heatmaps_merge_identically() {
     }
     let merged = tmp.path().join("merged");
     ok(&rpfc().args(["envelope", "merge"]).args(&shards).arg("--out").arg(&merged).output().unwrap());
-    let want = files(&one);
-    assert!(files(&merged) == want);
+    let want = files_of(&one);
+    assert!(files_of(&merged) == want);
     let names: Vec<&str> = want.iter().map(|(n, _)| n.as_str()).collect();
     for f in ["gm_lower_db.svg", "gm_upper_db.png", "pm_deg.svg", "dm_s.png"] {
         assert!(names.contains(&f), "{names:?}");

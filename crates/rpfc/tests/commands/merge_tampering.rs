@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::sync::OnceLock;
 
+use super::support::files_of;
 use super::support::rpfc;
 use rpfc_sim::digest::sha256_hex;
 
@@ -136,17 +137,6 @@ fn edit_field(case: &Case, k: usize, line: usize, j: usize, f: impl Fn(&str) -> 
     fields[j] = f(&fields[j]);
     lines[line - 1] = fields.join(",");
     case.write(k, "runs.csv", &join(&lines));
-}
-
-fn files_of(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap())
-        .filter(|e| e.file_name() != ".rpfc-output")
-        .map(|e| (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap()))
-        .collect();
-    v.sort();
-    v
 }
 
 // runs.csv columns
