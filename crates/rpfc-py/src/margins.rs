@@ -54,17 +54,12 @@ impl PyMargins {
             let name = &self.scenario.get().inner.name;
             let (a, m) = (&self.analysis, &self.report);
             let committed = py.detach(|| -> PyResult<output::Committed> {
-                use rpfc_sim::jobs::margins::{summary_md, Requirements};
-                let staged = StagedDir::new(&dir, output::OutputKind::Margins, force).map_err(output_error)?;
-                for (file, bytes) in
-                    rpfc_sim::jobs::margins::single_point_files(a, m).map_err(|e| PyRuntimeError::new_err(e.to_string()))?
-                {
-                    staged.write(file, bytes).map_err(output_error)?;
-                }
-                let req = Requirements::new(None, None, None).map_err(|e| PyValueError::new_err(e.to_string()))?;
-                let (summary, _) = summary_md(name, std::slice::from_ref(m), &req);
-                staged.write("summary.md", summary.as_bytes()).map_err(output_error)?;
-                staged.commit().map_err(output_error)
+                use rpfc_sim::jobs::margins::{MarginsError, Outcome, Requirements};
+                let outcome = Outcome::of_point(name, a.clone(), m.clone(), &Requirements::default());
+                outcome.write(&dir, force).map(|(c, _)| c).map_err(|e| match e {
+                    MarginsError::Output(e) => output_error(e),
+                    other => PyRuntimeError::new_err(other.to_string()),
+                })
             })?;
             Ok(committed.path.display().to_string())
         })

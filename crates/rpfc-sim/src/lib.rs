@@ -29,9 +29,6 @@
 //! assert!(!m.diverged && trace.termination == closed_loop::Termination::Completed);
 //! ```
 #![deny(missing_docs)]
-// Edition 2024 lets nested `if let` be written as let chains, and clippy asks for it at 26
-// places; the nested form is kept until that mechanical rewrite can be made with no branch open.
-#![allow(clippy::collapsible_if)]
 
 pub mod de;
 pub mod digest;

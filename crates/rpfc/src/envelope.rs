@@ -212,7 +212,7 @@ pub(crate) fn cmd_envelope(args: EnvelopeArgs) -> Result<ExitCode> {
 
 pub(crate) fn cmd_merge(dirs: &[PathBuf], out: &Path, force: bool, slurm_merge: bool) -> Result<ExitCode> {
     if !slurm_merge {
-        crate::check_merge_target(dirs, out, force)?;
+        rpfc_sim::batch::check_merge_target(dirs, out, OutputKind::Envelope, force)?;
     }
     // every shard checked (manifest, digests, settings, tiling) before anything is written
     let shards = EnvelopeShards::open(dirs)?;

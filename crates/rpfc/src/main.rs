@@ -4,7 +4,6 @@
 //! Exit codes: 0 success, 1 the run worked but a requested check failed, 2 an error
 //! (bad arguments, bad scenario, I/O).
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 mod args;
@@ -33,6 +32,7 @@ macro_rules! out {
     }};
 }
 
+mod campaign;
 mod envelope;
 mod margins;
 mod tune;
@@ -58,15 +58,9 @@ fn stdout_failed() -> Option<String> {
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use rpfc_sim::batch::Exec;
 use rpfc_sim::compare;
 use rpfc_sim::controllers::ControllerKind;
 use rpfc_sim::jobs::campaign::manifest::Manifest;
-use rpfc_sim::jobs::campaign::merge::Shards;
-use rpfc_sim::jobs::campaign::requirements::{check_requirements, Requirement};
-use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode, ModeChoice};
-use rpfc_sim::jobs::campaign::stats::{summary_markdown, Summary};
-use rpfc_sim::jobs::campaign::{self, Campaign};
 use rpfc_sim::jobs::{fly, reproduce};
 use rpfc_sim::metrics::Metrics;
 use rpfc_sim::output::{self, OutputKind, StagedDir};
@@ -200,9 +194,9 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Campaign {
             action: Some(CampaignAction::Merge { dirs, out, requirements, force, x_scale, slurm_merge }),
             ..
-        } => cmd_merge(&dirs, &out, &requirements, force, x_scale.scale(), slurm_merge),
+        } => campaign::cmd_merge(&dirs, &out, &requirements, force, x_scale.scale(), slurm_merge),
         Command::Campaign { action: Some(CampaignAction::ShowRun { dir, run }), .. } => cmd_show_run(&dir, run),
-        Command::Campaign { action: None, args } => cmd_campaign(args),
+        Command::Campaign { action: None, args } => campaign::cmd_campaign(args),
         Command::Envelope { action: Some(EnvelopeAction::Merge { dirs, out, force, slurm_merge }), .. } => {
             envelope::cmd_merge(&dirs, &out, force, slurm_merge)
         }
@@ -294,150 +288,20 @@ fn cmd_run(kind: ControllerKind, opts: FlyOpts) -> Result<ExitCode> {
 
 /// Move a finished output into place; say so when an old output had to be kept.
 fn commit(staged: StagedDir) -> Result<()> {
-    let c = staged.commit()?;
+    note_commit(&staged.commit()?);
+    Ok(())
+}
+
+/// Note that the output is committed, and warn when the previous output it replaced
+/// could not be removed whole.
+fn note_commit(c: &output::Committed) {
     committed();
-    if let Some(kept) = c.kept {
+    if let Some(kept) = &c.kept {
         eprintln!(
             "warning: the previous output could not be removed whole (a file appeared in it or cannot be deleted); what is left of it is in {}",
-            output::shown(&kept)
+            output::shown(kept)
         );
     }
-    Ok(())
-}
-
-/// A requirement on a controller that is not run is a typo, not a failed design: exit 2
-/// before the campaign.
-fn check_requirement_controllers(reqs: &[Requirement], kinds: &[ControllerKind]) -> Result<()> {
-    for r in reqs {
-        if !kinds.contains(&r.controller) {
-            anyhow::bail!(
-                "--require '{}': controller {} is not in this campaign ({})",
-                r.text,
-                r.controller.name(),
-                kinds.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
-            );
-        }
-    }
-    Ok(())
-}
-
-fn report_requirements(summary: &Summary, reqs: &[Requirement]) -> ExitCode {
-    let results = check_requirements(summary, reqs);
-    for r in &results {
-        let v = r.value.map(|v| format!("{v}")).unwrap_or_else(|| "not available".into());
-        outln!("{} {} (value {v})", if r.pass { "PASS" } else { "FAIL" }, r.requirement.text);
-    }
-    if results.iter().all(|r| r.pass) {
-        ExitCode::SUCCESS
-    } else {
-        eprintln!("a requirement failed");
-        ExitCode::from(1)
-    }
-}
-
-fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
-    let spec =
-        args.scenario.as_deref().ok_or_else(|| anyhow::anyhow!("--scenario is required (a preset or a TOML file)"))?;
-    let out = args.out.as_ref().ok_or_else(|| anyhow::anyhow!("--out is required"))?;
-    let scenario = load(spec, args.equal_noise)?;
-    let distribution = match args.distribution {
-        DistributionArg::Uniform => Distribution::Uniform,
-        DistributionArg::Normal => Distribution::TruncatedNormal,
-    };
-    let mode = Mode::chosen(args.samples, args.corners, distribution).map_err(|e| match e {
-        ModeChoice::Neither => anyhow::anyhow!(
-            "--samples N or --corners is required: N Monte Carlo samples (e.g. --samples 1000) or the 257 corners and centre"
-        ),
-        ModeChoice::Both => anyhow::anyhow!("--samples {}: not with --corners (257 runs)", args.samples.unwrap_or(0)),
-    })?;
-    let kinds = kinds(&args.controllers);
-    let c = Campaign {
-        seed: args.seed.unwrap_or(scenario.seed),
-        scenario,
-        mode,
-        controllers: kinds,
-        shard: args.shard,
-        equal_noise: args.equal_noise,
-        vary: args.vary.clone(),
-    };
-    c.validate()?;
-    check_requirement_controllers(&args.requirements, &c.controllers)?;
-    if let Some(n) = args.slurm {
-        return envelope::prepare_slurm(out, args.force, &envelope::campaign_jobs(&args, &c), n as usize, c.total());
-    }
-    let staged = StagedDir::new(out, OutputKind::Campaign, args.force)?;
-    let [first, end] = c.range();
-    let total = end - first;
-    let start = std::time::Instant::now();
-    let exec = Exec::threads(args.threads.map(|t| t as usize));
-    // runs.csv is streamed into the staged directory, one chunk of runs at a time
-    let summary = progress::with_progress("campaign", "runs", total, |p| {
-        c.run_into_drawn(&staged, &exec, p, args.x_scale.scale())
-    })?;
-    commit(staged)?;
-    let elapsed = start.elapsed().as_secs_f64();
-    out!("{}", summary_markdown(&summary));
-    outln!(
-        "\n{} runs x {} controllers in {elapsed:.2} s; wrote {}/runs.csv, summary.json, summary.md, figure.svg, figure.png, campaign.json",
-        total,
-        c.controllers.len(),
-        out.display()
-    );
-    Ok(report_requirements(&summary, &args.requirements))
-}
-
-fn cmd_merge(
-    dirs: &[PathBuf],
-    out: &std::path::Path,
-    reqs: &[Requirement],
-    force: bool,
-    x_scale: rpfc_sim::plot::ecdf::XScale,
-    slurm_merge: bool,
-) -> Result<ExitCode> {
-    if slurm_merge {
-        // the merge job of --slurm: the shards are inside the output, which --slurm prepared
-        let shards = Shards::open(dirs)?;
-        let kinds: Vec<ControllerKind> = shards.manifest().controllers.iter().filter_map(|n| n.parse().ok()).collect();
-        check_requirement_controllers(reqs, &kinds)?;
-        let staged = StagedDir::adding_to(out, OutputKind::Campaign, Some("campaign"))?;
-        let summary = shards.merge_checked(&staged, x_scale, Some(&campaign::refly))?;
-        staged.commit_adding("campaign.json")?;
-        committed();
-        out!("{}", summary_markdown(&summary));
-        outln!("\nmerged {} shards into {}", dirs.len(), out.display());
-        return Ok(report_requirements(&summary, reqs));
-    }
-    check_merge_target(dirs, out, force)?;
-    // every shard checked (manifest, digests, settings, ranges) before anything is written
-    let shards = Shards::open(dirs)?;
-    let staged = StagedDir::new(out, OutputKind::Campaign, force)?;
-    // rows verified while they are streamed into the staged directory: nothing is
-    // committed unless every shard passes
-    let kinds: Vec<ControllerKind> = shards.manifest().controllers.iter().filter_map(|n| n.parse().ok()).collect();
-    check_requirement_controllers(reqs, &kinds)?;
-    let summary = shards.merge_checked(&staged, x_scale, Some(&campaign::refly))?;
-    commit(staged)?;
-    out!("{}", summary_markdown(&summary));
-    outln!("\nmerged {} shards into {}", dirs.len(), out.display());
-    Ok(report_requirements(&summary, reqs))
-}
-
-/// `--out` of a merge may be written and is not (and does not hold, and is not inside)
-/// one of the shard directories.
-fn check_merge_target(dirs: &[PathBuf], out: &std::path::Path, force: bool) -> Result<()> {
-    let target = output::check_target(out, OutputKind::Campaign, force)?;
-    for d in dirs {
-        if let Ok(shard) = std::fs::canonicalize(d) {
-            if shard.starts_with(target.path()) || target.path().starts_with(&shard) {
-                anyhow::bail!(
-                    "--out {}: it is (or holds, or is inside) the shard directory {}; merge into a new directory",
-                    output::shown(out),
-                    output::shown(d)
-                );
-            }
-        }
-    }
-    Ok(())
 }
 
 fn cmd_timing(spec: &str, kinds: &[ControllerKind], repeats: usize) -> Result<ExitCode> {
@@ -629,7 +493,7 @@ fn cmd_show_run(dir: &std::path::Path, run: usize) -> Result<ExitCode> {
         anyhow::anyhow!("{}: {e} (expected the campaign.json of a campaign output)", output::shown(&path))
     })?;
     let manifest = Manifest::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", output::shown(&path)))?;
-    out!("{}", campaign::run_scenario_toml(&manifest, run)?);
+    out!("{}", rpfc_sim::jobs::campaign::run_scenario_toml(&manifest, run)?);
     Ok(ExitCode::SUCCESS)
 }
 

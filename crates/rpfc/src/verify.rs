@@ -102,7 +102,7 @@ pub(crate) fn cmd_verify(args: VerifyArgs) -> Result<ExitCode> {
 
 /// `rpfc verify merge`: every shard read and checked before anything is written.
 fn cmd_merge(dirs: &[PathBuf], out: &std::path::Path, force: bool) -> Result<ExitCode> {
-    crate::check_merge_target(dirs, out, force)?;
+    rpfc_sim::batch::check_merge_target(dirs, out, OutputKind::Verify, force)?;
     let start = std::time::Instant::now();
     let mut shards = Vec::with_capacity(dirs.len());
     for d in dirs {

@@ -20,6 +20,7 @@
 pub mod cancel;
 pub mod plan;
 pub(crate) mod shards;
+pub use shards::check_merge_target;
 pub mod slurm;
 
 use std::sync::atomic::{AtomicUsize, Ordering};

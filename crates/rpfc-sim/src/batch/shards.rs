@@ -130,3 +130,36 @@ fn check_tiling(ranges: &[([usize; 2], &str)], total: usize, file: &str, what: &
     }
     Ok(())
 }
+
+/// Check the output directory `out` of a merge before anything is read: it may be written
+/// (as [`crate::output::check_target`] for `kind`), and it is not, does not hold and is
+/// not inside one of the shard directories `dirs` (a merge into a shard would replace
+/// what it reads). Every front end's merge calls this.
+///
+/// # Errors
+/// [`BatchError::Output`] for an output that may not be written; [`BatchError::Invalid`]
+/// (field `out`) for an output that is, holds or is inside a shard.
+pub fn check_merge_target(
+    dirs: &[std::path::PathBuf],
+    out: &Path,
+    kind: crate::output::OutputKind,
+    force: bool,
+) -> Result<crate::output::Target, BatchError> {
+    use crate::output;
+    let target = output::check_target(out, kind, force)?;
+    for d in dirs {
+        if let Ok(shard) = std::fs::canonicalize(d) {
+            if shard.starts_with(target.path()) || target.path().starts_with(&shard) {
+                return Err(BatchError::Invalid {
+                    field: "out".into(),
+                    value: output::shown(out),
+                    expected: format!(
+                        "a directory that is not, does not hold and is not inside the shard directory {}; merge into a new directory",
+                        output::shown(d)
+                    ),
+                });
+            }
+        }
+    }
+    Ok(target)
+}

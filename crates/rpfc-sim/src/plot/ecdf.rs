@@ -6,10 +6,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::controllers::ControllerKind;
-use crate::plot::{
-    axes_with, color, draw_curve, draw_legend_clear, encode_png, err, finite_range, panel_axes, register_fonts,
-    simplify, tick_label, Chart, PlotError, FONT,
-};
+use super::axes::{axes_with, draw_curve, draw_legend_clear, finite_range, panel_axes, tick_label, Chart};
+use super::{color, encode_png, err, register_fonts, simplify, PlotError, FONT};
 
 /// One panel of empirical distribution functions: per controller, the values.
 #[derive(Debug, Clone, Default)]

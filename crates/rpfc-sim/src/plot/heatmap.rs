@@ -13,7 +13,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::{color, encode_png, err, register_fonts, tick_label, PlotError, FONT};
+use super::axes::tick_label;
+use super::{color, encode_png, err, register_fonts, PlotError, FONT};
 use crate::controllers::ControllerKind;
 
 /// One grid point of one controller's panel.

@@ -5,8 +5,8 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::margins::{png_of, svg_of, titled};
-use super::{draw_curve, draw_legend, err, finite_range, panel_axes, PlotError};
+use super::axes::{draw_curve, draw_legend, finite_range, panel_axes, png_of, svg_of, titled};
+use super::{err, PlotError};
 
 /// Size of the figure (px).
 pub const SIZE: (u32, u32) = (1000, 650);

@@ -18,16 +18,14 @@
 //! * **Sweep** (`margins.svg/png`): the margins against alpha, one curve per
 //!   controller, each point the worst case over the corners at that alpha.
 
-use plotters::coord::combinators::LogCoord;
-use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::{
-    color, draw_curve, draw_legend, encode_png, err, finite_range, panel_axes, register_fonts, samples_in_box,
-    tick_label, PlotError, FONT,
+use super::axes::{
+    clip_polyline, draw_curve, draw_legend, finite_range, frequency_axes, label_style, panel_axes, place_label, png_of,
+    svg_of, titled,
 };
+use super::{color, err, PlotError, FONT};
 use crate::analysis::files::unwrapped_phase;
 use crate::analysis::statespace::{Response, C64};
 use crate::analysis::Margins;
@@ -56,83 +54,6 @@ pub struct LoopFigure<'a> {
     pub margins: &'a Margins,
 }
 
-pub(crate) fn svg_of(
-    size: (u32, u32),
-    f: impl FnOnce(DrawingArea<SVGBackend, Shift>) -> Result<(), PlotError>,
-) -> Result<String, PlotError> {
-    register_fonts();
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        f(root)?;
-    }
-    Ok(svg)
-}
-
-pub(crate) fn png_of(
-    size: (u32, u32),
-    f: impl FnOnce(DrawingArea<BitMapBackend, Shift>) -> Result<(), PlotError>,
-) -> Result<Vec<u8>, PlotError> {
-    register_fonts();
-    let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
-        f(root)?;
-    }
-    encode_png(&rgb, size.0, size.1)
-}
-
-/// A label at a marker: to its right, or to its left when the marker is in the right
-/// part of the axis (`right_side`), so that it stays inside the figure.
-fn label_style(right_side: bool) -> TextStyle<'static> {
-    let anchor = if right_side { HPos::Right } else { HPos::Left };
-    TextStyle::from((FONT, 19).into_font()).pos(Pos::new(anchor, VPos::Bottom))
-}
-
-/// The parts of a polyline inside the box `[x0, x1] x [y0, y1]` (Liang-Barsky clipping
-/// of each segment): plotters draws points outside its axes at the edge.
-pub fn clip_polyline(points: &[(f64, f64)], x0: f64, x1: f64, y0: f64, y1: f64) -> Vec<Vec<(f64, f64)>> {
-    let mut out: Vec<Vec<(f64, f64)>> = vec![];
-    let mut current: Vec<(f64, f64)> = vec![];
-    for w in points.windows(2) {
-        let ((ax, ay), (bx, by)) = (w[0], w[1]);
-        let (dx, dy) = (bx - ax, by - ay);
-        let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
-        let mut visible = true;
-        for (p, q) in [(-dx, ax - x0), (dx, x1 - ax), (-dy, ay - y0), (dy, y1 - ay)] {
-            if p == 0.0 {
-                visible &= q >= 0.0;
-            } else if p < 0.0 {
-                t0 = t0.max(q / p);
-            } else {
-                t1 = t1.min(q / p);
-            }
-        }
-        if !visible || t0 > t1 {
-            if current.len() > 1 {
-                out.push(std::mem::take(&mut current));
-            }
-            current.clear();
-            continue;
-        }
-        if t0 > 0.0 && current.len() > 1 {
-            out.push(std::mem::take(&mut current));
-        }
-        if current.is_empty() || t0 > 0.0 {
-            current.clear();
-            current.push((ax + t0 * dx, ay + t0 * dy));
-        }
-        current.push((ax + t1 * dx, ay + t1 * dy));
-        if t1 < 1.0 {
-            out.push(std::mem::take(&mut current));
-        }
-    }
-    if current.len() > 1 {
-        out.push(current);
-    }
-    out
-}
-
 /// The summary line under a loop figure's title.
 fn margins_line(m: &Margins) -> String {
     let f = |v: Option<f64>, d: usize| v.map_or("-".to_string(), |v| format!("{v:.d$}"));
@@ -144,21 +65,6 @@ fn margins_line(m: &Margins) -> String {
         f(m.delay_margin.s.map(|s| s * 1e3), 2),
         f(m.disk_margin.alpha, 3)
     )
-}
-
-pub(crate) fn titled<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-    line: &str,
-) -> Result<DrawingArea<DB, Shift>, PlotError>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE).map_err(err)?;
-    let (top, body) = root.split_vertically(100);
-    top.draw(&Text::new(title.to_string(), (20, 14), (FONT, 28).into_font().style(FontStyle::Bold))).map_err(err)?;
-    top.draw(&Text::new(line.to_string(), (20, 56), (FONT, 22))).map_err(err)?;
-    Ok(body)
 }
 
 /// The points `(ω, |L| dB, phase deg)` of the drawn response.
@@ -176,122 +82,6 @@ fn bode_points(resp: &Response) -> Vec<(f64, f64, f64)> {
 /// The phase (unwrapped like the drawn curve) nearest frequency `w`.
 fn phase_near(points: &[(f64, f64, f64)], w: f64) -> Option<f64> {
     points.iter().min_by(|a, b| (a.0 - w).abs().total_cmp(&(b.0 - w).abs())).map(|p| p.2)
-}
-
-/// A pixel box `[x0, x1] x [y0, y1]` (backend coordinates).
-pub(crate) type PxBox = (i32, i32, i32, i32);
-
-/// Where a label goes around its point: `(dx, dy)` from the point (px) and the anchor.
-const AROUND: [(i32, i32, HPos, VPos); 4] = [
-    (-10, -8, HPos::Right, VPos::Bottom),
-    (10, -8, HPos::Left, VPos::Bottom),
-    (-10, 8, HPos::Right, VPos::Top),
-    (10, 8, HPos::Left, VPos::Top),
-];
-
-/// Draw `text` next to the data point `at`, on the first of `order` (indices into
-/// [`AROUND`]: 0 above left, 1 above right, 2 below left, 3 below right; then the same
-/// sides five times farther) whose box stays inside the plotting area, clear of the
-/// `curves` (polylines in data coordinates, their segments sampled every 2 px) and of the boxes already
-/// `taken`; when none is clear, the one inside covering the least (another label counts
-/// most). The box drawn is added to `taken`.
-pub(crate) fn place_label<'a, DB, X, Y>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
-    at: (f64, f64),
-    text: &str,
-    curves: &[Vec<(f64, f64)>],
-    order: &[usize],
-    taken: &mut Vec<PxBox>,
-) -> Result<(), PlotError>
-where
-    DB: DrawingBackend + 'a,
-    DB::ErrorType: 'static,
-    X: Ranged<ValueType = f64>,
-    Y: Ranged<ValueType = f64>,
-{
-    let font = (FONT, 19).into_font();
-    let (w, h) = chart.plotting_area().estimate_text_size(text, &TextStyle::from(font.clone())).map_err(err)?;
-    let (w, h) = (w as i32, h as i32);
-    let (xr, yr) = chart.plotting_area().get_pixel_range();
-    let p = chart.backend_coord(&at);
-    // each side of `order` near the point, then the same sides farther away
-    let far = |k: usize| -> (i32, i32, HPos, VPos) {
-        let (dx, dy, hp, vp) = AROUND[k % 4];
-        if k >= 4 {
-            (dx, dy * 5, hp, vp)
-        } else {
-            (dx, dy, hp, vp)
-        }
-    };
-    let boxed = |k: usize| -> PxBox {
-        let (dx, dy, hp, vp) = far(k);
-        let x0 = if matches!(hp, HPos::Right) { p.0 + dx - w } else { p.0 + dx };
-        let y0 = if matches!(vp, VPos::Bottom) { p.1 + dy - h } else { p.1 + dy };
-        (x0, x0 + w, y0, y0 + h)
-    };
-    let inside = |b: &PxBox| b.0 >= xr.start && b.1 <= xr.end && b.2 >= yr.start && b.3 <= yr.end;
-    let px: Vec<Vec<(i32, i32)>> = curves.iter().map(|c| c.iter().map(|p| chart.backend_coord(p)).collect()).collect();
-    // the curve samples under the box, and a large penalty for covering another label
-    let cost = |b: &PxBox| -> usize {
-        samples_in_box(&px, (b.0 - 3, b.1 + 3, b.2 - 3, b.3 + 3))
-            + 100_000 * taken.iter().filter(|t| b.0 < t.1 && t.0 < b.1 && b.2 < t.3 && t.2 < b.3).count()
-    };
-    let candidates: Vec<usize> = order.iter().copied().chain(order.iter().map(|k| k + 4)).collect();
-    let mut best: Option<(usize, usize)> = None;
-    for &k in &candidates {
-        let b = boxed(k);
-        if !inside(&b) {
-            continue;
-        }
-        let c = cost(&b);
-        if best.is_none_or(|(bc, _)| c < bc) {
-            best = Some((c, k));
-        }
-        if c == 0 {
-            break;
-        }
-    }
-    let k = best.map_or(order[0], |(_, k)| k);
-    let (dx, dy, hp, vp) = far(k);
-    taken.push(boxed(k));
-    let style = TextStyle::from(font).pos(Pos::new(hp, vp));
-    chart.draw_series([EmptyElement::at(at) + Text::new(text.to_string(), (dx, dy), style)]).map_err(err)?;
-    Ok(())
-}
-
-/// A chart against `omega` (log axis, rad/s) in the house style: caption, mesh, tick
-/// labels (the Bode and sensitivity figures).
-pub(crate) fn frequency_axes<'a, DB: DrawingBackend + 'a>(
-    area: &'a DrawingArea<DB, Shift>,
-    title: &str,
-    y_desc: &str,
-    (w0, w1): (f64, f64),
-    (lo, hi): (f64, f64),
-) -> Result<ChartContext<'a, DB, Cartesian2d<LogCoord<f64>, RangedCoordf64>>, PlotError>
-where
-    DB::ErrorType: 'static,
-{
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, (FONT, 24))
-        .margin(12)
-        .margin_right(30)
-        .x_label_area_size(46)
-        .y_label_area_size(80)
-        .build_cartesian_2d((w0..w1).log_scale(), lo..hi)
-        .map_err(err)?;
-    let span = hi - lo;
-    chart
-        .configure_mesh()
-        .x_desc("omega (rad/s)")
-        .y_desc(y_desc)
-        .label_style((FONT, 19))
-        .axis_desc_style((FONT, 20))
-        .light_line_style(RGBColor(235, 235, 235))
-        .x_label_formatter(&|v| tick_label(v, *v))
-        .y_label_formatter(&|v| tick_label(v, span))
-        .draw()
-        .map_err(err)?;
-    Ok(chart)
 }
 
 /// The Bode figure. Magnitude: the 0 dB line; at every phase crossing the gain margin

@@ -33,7 +33,9 @@ use plotters::prelude::*;
 
 use crate::closed_loop::RunOutput;
 use crate::controllers::ControllerKind;
+use axes::{draw_curve, draw_legend_clear, finite_range, panel_axes, Chart};
 
+mod axes;
 pub mod ecdf;
 pub mod heatmap;
 pub mod line;
@@ -222,24 +224,6 @@ fn y_range(p: &Panel) -> (f64, f64) {
     finite_range(lo, hi)
 }
 
-/// A drawable axis range around `[lo, hi]`: 6 % padding, a unit range around a
-/// constant, and never a span that plotters cannot handle (its tick search overflows an
-/// integer, or in release never ends, on spans near f64::MAX): values are clamped to
-/// ±1e12, far beyond anything the bounded scenario inputs produce.
-pub(crate) fn finite_range(lo: f64, hi: f64) -> (f64, f64) {
-    const BIG: f64 = 1e12;
-    if !lo.is_finite() || !hi.is_finite() {
-        return (-1.0, 1.0);
-    }
-    let (lo, hi) = (lo.clamp(-BIG, BIG), hi.clamp(-BIG, BIG));
-    let span = hi - lo;
-    if span < 1e-9 * (1.0 + lo.abs().max(hi.abs())) {
-        let pad = 1.0_f64.max(1e-3 * lo.abs());
-        return (lo - pad, hi + pad);
-    }
-    (lo - 0.06 * span, hi + 0.06 * span)
-}
-
 /// An error while drawing.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot draw the figure: {0}")]
@@ -247,101 +231,6 @@ pub struct PlotError(String);
 
 pub(crate) fn err<E: std::fmt::Display>(e: E) -> PlotError {
     PlotError(e.to_string())
-}
-
-pub(crate) type Chart<'a, DB> =
-    ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
-
-/// One panel's axes in the house style of every figure (paper figures and campaign
-/// ECDFs): caption, margins (room on the right for the last x tick), light grid, tick
-/// labels by [`tick_label`].
-pub(crate) fn panel_axes<'a, DB: DrawingBackend + 'a>(
-    area: &'a DrawingArea<DB, Shift>,
-    title: &str,
-    x: std::ops::Range<f64>,
-    y: std::ops::Range<f64>,
-    x_desc: &str,
-    y_desc: &str,
-) -> Result<Chart<'a, DB>, PlotError>
-where
-    DB::ErrorType: 'static,
-{
-    let x_span = x.end - x.start;
-    axes_with(area, title, x, y, x_desc, y_desc, &|v| tick_label(v, x_span))
-}
-
-/// The house-style axes with `x_label` formatting the x ticks.
-pub(crate) fn axes_with<'a, DB: DrawingBackend + 'a>(
-    area: &'a DrawingArea<DB, Shift>,
-    title: &str,
-    x: std::ops::Range<f64>,
-    y: std::ops::Range<f64>,
-    x_desc: &str,
-    y_desc: &str,
-    x_label: &dyn Fn(&f64) -> String,
-) -> Result<Chart<'a, DB>, PlotError>
-where
-    DB::ErrorType: 'static,
-{
-    let y_span = y.end - y.start;
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, (FONT, 24))
-        .margin(12)
-        .margin_right(30)
-        .x_label_area_size(46)
-        .y_label_area_size(80)
-        .build_cartesian_2d(x, y)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .label_style((FONT, 19))
-        .axis_desc_style((FONT, 20))
-        .light_line_style(RGBColor(235, 235, 235))
-        .x_label_formatter(x_label)
-        .y_label_formatter(&|v| tick_label(v, y_span))
-        .draw()
-        .map_err(err)?;
-    Ok(chart)
-}
-
-/// Draw one labelled curve. With `native_width` (SVG) it is a 2-px line; otherwise two
-/// 1-px lines one pixel apart (plotters' bitmap rasterizer draws spikes on some thick,
-/// sharply turning lines).
-pub(crate) fn draw_curve<'a, DB: DrawingBackend + 'a>(
-    chart: &mut Chart<'a, DB>,
-    points: &[(f64, f64)],
-    color: RGBColor,
-    dashed: bool,
-    native_width: bool,
-    label: &str,
-) -> Result<(), PlotError>
-where
-    DB::ErrorType: 'static,
-{
-    let style = ShapeStyle::from(&color).stroke_width(if native_width { 2 } else { 1 });
-    let (y0, y1) = (chart.y_range().start, chart.y_range().end);
-    let px = chart.plotting_area().dim_in_pixel().1.max(1) as f64;
-    let dy = (y1 - y0) / px;
-    let passes: &[f64] = if native_width { &[0.0] } else { &[dy, 0.0] };
-    for (k, &shift) in passes.iter().enumerate() {
-        let pts: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x, y + shift)).collect();
-        let series = if dashed {
-            chart.draw_series(DashedLineSeries::new(pts, 8, 5, style)).map_err(err)?
-        } else {
-            chart.draw_series(LineSeries::new(pts, style)).map_err(err)?
-        };
-        if k + 1 == passes.len() {
-            // the legend's sample drawn as the curve is: solid, or dashed (8 on, 5 off)
-            series.label(label).legend(move |(x, y)| {
-                let dashes = if dashed { [(0, 8), (13, 21), (26, 30)] } else { [(0, 30), (0, 0), (0, 0)] };
-                let dash = |(a, b): (i32, i32)| PathElement::new(vec![(a, 0), (b, 0)], color.stroke_width(2));
-                EmptyElement::at((x, y)) + dash(dashes[0]) + dash(dashes[1]) + dash(dashes[2])
-            });
-        }
-    }
-    Ok(())
 }
 
 /// Draw one labelled curve as a band 7 px wide in a pale version of its colour: a
@@ -387,87 +276,6 @@ where
         },
     );
     Ok(())
-}
-
-/// The legend box of a panel.
-pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a>(
-    chart: &mut Chart<'a, DB>,
-    position: SeriesLabelPosition,
-) -> Result<(), PlotError>
-where
-    DB::ErrorType: 'static,
-{
-    chart
-        .configure_series_labels()
-        .position(position)
-        .legend_area_size(40)
-        .label_font((FONT, 19))
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .draw()
-        .map_err(err)
-}
-
-/// How many points of the polylines `px` (pixels; each segment sampled every 2 px) fall
-/// in the box `(x0, x1, y0, y1)` (pixels, bounds included): how much of the curves a
-/// label or legend there would cover.
-pub(crate) fn samples_in_box(px: &[Vec<(i32, i32)>], (x0, x1, y0, y1): (i32, i32, i32, i32)) -> usize {
-    let inside = |x: f64, y: f64| x >= f64::from(x0) && x <= f64::from(x1) && y >= f64::from(y0) && y <= f64::from(y1);
-    let mut n = 0;
-    for s in px.iter().flat_map(|c| c.windows(2)) {
-        let (a, b) = ((f64::from(s[0].0), f64::from(s[0].1)), (f64::from(s[1].0), f64::from(s[1].1)));
-        let k = (((b.0 - a.0).abs() + (b.1 - a.1).abs()) / 2.0).ceil().clamp(1.0, 4000.0) as usize;
-        n += (0..k)
-            .filter(|i| {
-                let t = *i as f64 / k as f64;
-                inside(a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1))
-            })
-            .count();
-    }
-    n
-}
-
-/// The legend box of a panel where it covers the fewest points of the `curves` (their
-/// segments sampled every 2 px): the first of the four corners, then the edges' middles,
-/// that covers none, else the one covering the fewest. `labels`: the legend's lines (for
-/// its size, as plotters lays it out: 10 px margins, a 40 px sample area).
-pub(crate) fn draw_legend_clear<'a, DB: DrawingBackend + 'a>(
-    chart: &mut Chart<'a, DB>,
-    curves: &[&[(f64, f64)]],
-    labels: &[&str],
-) -> Result<(), PlotError>
-where
-    DB::ErrorType: 'static,
-{
-    let font = TextStyle::from((FONT, 19).into_font());
-    let area = chart.plotting_area();
-    let mut text_w = 0;
-    for l in labels {
-        text_w = text_w.max(area.estimate_text_size(l, &font).map_err(err)?.0 as i32);
-    }
-    let line_h = (f64::from(area.estimate_text_size("Ag", &font).map_err(err)?.1) * 1.25).ceil() as i32;
-    let (w, h) = (text_w + 40 + 20, line_h * labels.len() as i32 + 20);
-    let (xr, yr) = area.get_pixel_range();
-    let (aw, ah) = (xr.end - xr.start, yr.end - yr.start);
-    let px: Vec<Vec<(i32, i32)>> = curves
-        .iter()
-        .map(|c| c.iter().map(|p| chart.backend_coord(p)).map(|(x, y)| (x - xr.start, y - yr.start)).collect())
-        .collect();
-    let covered = |x0: i32, y0: i32| samples_in_box(&px, (x0, x0 + w, y0, y0 + h));
-    let (l, c, r) = (5, (aw - w) / 2, aw - w - 5);
-    let (t, m, b) = (5, (ah - h) / 2, ah - h - 5);
-    let spots = [(r, t), (l, t), (r, b), (l, b), (c, t), (c, b), (l, m), (r, m)];
-    let mut best = (usize::MAX, spots[0]);
-    for &(x, y) in &spots {
-        let n = covered(x, y);
-        if n < best.0 {
-            best = (n, (x, y));
-        }
-        if n == 0 {
-            break;
-        }
-    }
-    draw_legend(chart, SeriesLabelPosition::Coordinate(best.1 .0, best.1 .1))
 }
 
 /// `native_width`: see [`draw_curve`].
@@ -517,25 +325,6 @@ where
     }
     root.present().map_err(err)?;
     Ok(())
-}
-
-/// An axis tick as a reader writes it: `10`, `0.5`, `-200`, `2.5e-7`, `1e300` (not
-/// `10.0`, `0.30000000000000004` or `-0.0000000000000000555`): a value within 1e-9 of
-/// the axis span of zero is zero (the tick generator's rounding noise), others are
-/// rounded to 12 significant digits, then written in the shortest form, in exponent form
-/// below 1e-4 and from 1e6 in magnitude.
-pub(crate) fn tick_label(v: &f64, span: f64) -> String {
-    if v.abs() <= 1e-9 * span.abs() {
-        return "0".into();
-    }
-    let r: f64 = format!("{v:.11e}").parse().unwrap_or(*v);
-    if r == 0.0 {
-        "0".into()
-    } else if r.abs() < 1e-4 || r.abs() >= 1e6 {
-        format!("{r:e}")
-    } else {
-        format!("{r}")
-    }
 }
 
 /// Ramer-Douglas-Peucker simplification with tolerance `eps` after scaling x by `sx`
@@ -615,6 +404,7 @@ pub fn encode_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, PlotEr
 
 #[cfg(test)]
 mod tests {
+    use super::axes::{samples_in_box, tick_label};
     use super::*;
 
     #[test]

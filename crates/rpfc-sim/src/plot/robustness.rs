@@ -5,8 +5,8 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::margins::{png_of, svg_of, titled};
-use super::{color, draw_curve, draw_legend_clear, err, finite_range, panel_axes, PlotError};
+use super::axes::{draw_curve, draw_legend_clear, finite_range, panel_axes, png_of, svg_of, titled};
+use super::{color, err, PlotError};
 use crate::controllers::ControllerKind;
 use crate::metrics::Metrics;
 

@@ -13,8 +13,8 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::margins::{clip_polyline, frequency_axes, place_label, png_of, svg_of, titled};
-use super::{err, finite_range, PlotError, FONT};
+use super::axes::{clip_polyline, finite_range, frequency_axes, place_label, png_of, svg_of, titled};
+use super::{err, PlotError, FONT};
 use crate::analysis::sensitivity::Sensitivity;
 use crate::analysis::Margins;
 

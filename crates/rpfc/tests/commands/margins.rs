@@ -225,7 +225,7 @@ fn bad_input_is_one_line_naming_the_option() {
         (vec!["-s", "fig2", "--require-gm", "-3"], "--require-gm = -3: expected a number in (0, 100] dB"),
         (vec!["-s", "fig2", "--require-pm", "200"], "--require-pm = 200: expected a number in (0, 180] deg"),
         (vec!["-s", "fig2", "--require-dm", "0"], "--require-dm = 0: expected a number in (0, 10] s"),
-        (vec!["-s", "fig2", "--verify", "--alpha", "0:5:5", "-c", "pfc"], "--verify: expected one controller"),
+        (vec!["-s", "fig2", "--verify", "--alpha", "0:5:5", "-c", "pfc"], "--verify = true: expected one controller"),
         (vec!["-s", "fig2", "-c", "pid"], "invalid value 'pid'"),
         (vec!["-s", "fig9"], "unknown scenario 'fig9'"),
     ] {

@@ -6,9 +6,11 @@
 //! `--require-*` thresholds ([`Requirements`], shorthands of the one requirement type).
 
 mod requirements;
+mod run;
 mod summary;
 
 pub use requirements::Requirements;
+pub use run::{run, Job, MarginsError, Outcome};
 pub use summary::{summary_md, worst_cases, Worst};
 
 use crate::analysis::breaks::BreakPoint;
