@@ -468,10 +468,10 @@ pub fn simulate_from(
                     }
                 }
             };
-            if let Some(hw) = hw.as_mut() {
-                if hw.sensors.filters() {
-                    hw.sensors.integrate(&[before[0], before[1], before[2]], &[x[0], x[1], x[2]]);
-                }
+            if let Some(hw) = hw.as_mut()
+                && hw.sensors.filters()
+            {
+                hw.sensors.integrate(&[before[0], before[1], before[2]], &[x[0], x[1], x[2]]);
             }
             if let Some(reason) = diverged(&x) {
                 termination = Termination::Diverged { t: t + (j + 1) as f64 * h, reason };

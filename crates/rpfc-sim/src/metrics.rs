@@ -501,19 +501,20 @@ impl Recorder for Online<'_> {
         if p.u.abs() >= self.scenario.servo.command_limit - 1e-9 {
             self.at_limit += 1;
         }
-        if let Some(r) = self.scenario.recovery {
-            if p.t >= r.from - TOL && p.t < r.until - TOL {
-                self.rec_seen = true;
-                if e.abs() > r.band {
-                    self.rec_violated = true;
-                    self.rec_last_bad = true;
-                    self.rec_candidate = None;
-                } else {
-                    if self.rec_last_bad {
-                        self.rec_candidate = Some(p.t - r.from);
-                    }
-                    self.rec_last_bad = false;
+        if let Some(r) = self.scenario.recovery
+            && p.t >= r.from - TOL
+            && p.t < r.until - TOL
+        {
+            self.rec_seen = true;
+            if e.abs() > r.band {
+                self.rec_violated = true;
+                self.rec_last_bad = true;
+                self.rec_candidate = None;
+            } else {
+                if self.rec_last_bad {
+                    self.rec_candidate = Some(p.t - r.from);
                 }
+                self.rec_last_bad = false;
             }
         }
         self.track_steps(p);

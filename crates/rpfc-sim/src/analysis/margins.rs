@@ -213,22 +213,21 @@ pub fn loop_margins(eval: &impl Eval, resp: &Response, stable: bool) -> LoopMarg
         let (gi, gj) = (ln_abs(li), ln_abs(lj));
         if gi.is_finite() && gj.is_finite() && (gi < 0.0) != (gj < 0.0) {
             let root = bisect(a, b, |w| at(w, &mut work).map(ln_abs));
-            if let Some(w) = root {
-                if let Some(l) = at(w, &mut work) {
-                    gain_crossings.push(GainCrossing { frequency_rad_s: w, phase_margin_deg: phase_margin(l) });
-                }
+            if let Some(w) = root
+                && let Some(l) = at(w, &mut work)
+            {
+                gain_crossings.push(GainCrossing { frequency_rad_s: w, phase_margin_deg: phase_margin(l) });
             }
         }
         // phase crossing inside the interval: Im L changes sign where Re L < 0 (an
         // interval that ends at a real end point has its crossing at the end point)
         if !is_end(i) && !is_end(i + 1) && (li.im < 0.0) != (lj.im < 0.0) && (li.re < 0.0 || lj.re < 0.0) {
             let root = bisect(a, b, |w| at(w, &mut work).map(|l| l.im));
-            if let Some(w) = root {
-                if let Some(l) = at(w, &mut work) {
-                    if l.re < 0.0 {
-                        phase_at(w, l);
-                    }
-                }
+            if let Some(w) = root
+                && let Some(l) = at(w, &mut work)
+                && l.re < 0.0
+            {
+                phase_at(w, l);
             }
         }
     }

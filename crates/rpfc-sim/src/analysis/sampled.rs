@@ -147,10 +147,11 @@ impl Continuous {
         }
         events.retain(|e| e.0 <= until);
         events.sort_by(|a, b| a.0.total_cmp(&b.0));
-        if events.is_empty() && until >= tm.ts {
-            if let Some((phi, gamma)) = &self.full {
-                return Map { mx: phi.clone(), old: DVector::zeros(n), new: gamma.clone() };
-            }
+        if events.is_empty()
+            && until >= tm.ts
+            && let Some((phi, gamma)) = &self.full
+        {
+            return Map { mx: phi.clone(), old: DVector::zeros(n), new: gamma.clone() };
         }
         let mut map = Map { mx: DMatrix::identity(n, n), old: DVector::zeros(n), new: DVector::zeros(n) };
         let mut t = 0.0;

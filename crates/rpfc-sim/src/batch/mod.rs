@@ -91,10 +91,10 @@ impl BatchError {
     /// the CLI renames them to its flags (`--samples`) before it prints the error. `name`
     /// returns the front end's name of a field, or `None` to keep it.
     pub fn rename_field(&mut self, name: &dyn Fn(&str) -> Option<String>) {
-        if let BatchError::Invalid { field, .. } = self {
-            if let Some(n) = name(field) {
-                *field = n;
-            }
+        if let BatchError::Invalid { field, .. } = self
+            && let Some(n) = name(field)
+        {
+            *field = n;
         }
     }
 }

@@ -148,9 +148,10 @@ pub fn check_merge_target(
     use crate::output;
     let target = output::check_target(out, kind, force)?;
     for d in dirs {
-        if let Ok(shard) = std::fs::canonicalize(d) {
-            if shard.starts_with(target.path()) || target.path().starts_with(&shard) {
-                return Err(BatchError::Invalid {
+        if let Ok(shard) = std::fs::canonicalize(d)
+            && (shard.starts_with(target.path()) || target.path().starts_with(&shard))
+        {
+            return Err(BatchError::Invalid {
                     field: "out".into(),
                     value: output::shown(out),
                     expected: format!(
@@ -158,7 +159,6 @@ pub fn check_merge_target(
                         output::shown(d)
                     ),
                 });
-            }
         }
     }
     Ok(target)

@@ -86,11 +86,11 @@ impl Sensors {
     /// Advance the anti-alias filters over one RK4 step from `x0` to `x1`.
     pub fn integrate(&mut self, x0: &[f64; 3], x1: &[f64; 3]) {
         for (i, c) in self.channels.iter_mut().enumerate() {
-            if let Some(c) = c {
-                if c.spec.filter_time_constant > 0.0 {
-                    let y0 = c.filtered.unwrap_or(x0[i]);
-                    c.filtered = Some(c.a * y0 + (1.0 - c.a) * x0[i] + (x1[i] - x0[i]) * (1.0 - c.b));
-                }
+            if let Some(c) = c
+                && c.spec.filter_time_constant > 0.0
+            {
+                let y0 = c.filtered.unwrap_or(x0[i]);
+                c.filtered = Some(c.a * y0 + (1.0 - c.a) * x0[i] + (x1[i] - x0[i]) * (1.0 - c.b));
             }
         }
     }

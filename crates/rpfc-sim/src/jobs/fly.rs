@@ -112,10 +112,10 @@ impl Batches {
         }
         let full = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
         // a failed send means the writer stopped on an I/O error, which it reports
-        if let Some(tx) = &self.tx {
-            if tx.send(full).is_err() {
-                self.tx = None;
-            }
+        if let Some(tx) = &self.tx
+            && tx.send(full).is_err()
+        {
+            self.tx = None;
         }
     }
     fn close(&mut self) {

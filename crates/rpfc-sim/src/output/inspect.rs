@@ -38,10 +38,10 @@ pub(super) fn is_mount_point(path: &Path) -> bool {
     #[cfg(unix)]
     {
         use std::os::unix::fs::MetadataExt as _;
-        if let (Ok(m), Some(Ok(p))) = (fs::metadata(path), path.parent().map(fs::metadata)) {
-            if m.dev() != p.dev() {
-                return true;
-            }
+        if let (Ok(m), Some(Ok(p))) = (fs::metadata(path), path.parent().map(fs::metadata))
+            && m.dev() != p.dev()
+        {
+            return true;
         }
     }
     fs::read_to_string("/proc/self/mountinfo").is_ok_and(|info| {
@@ -178,16 +178,15 @@ impl Walk<'_> {
                     return Err(self.foreign(&r));
                 }
                 // a nested rpfc output declared here (a shard of --slurm): its own marker proves its files
-                if self.listed.get(&format!("{r}/{MARKER}")).is_some_and(|v| v.iter().all(|e| e.declared)) {
-                    if let Ok(m) = Marker::read(&e.path()) {
-                        if m.complete && m.staging.is_none() {
-                            self.listed.remove(&format!("{r}/{MARKER}"));
-                            self.add_listed(&r, &m);
-                            self.markers.push(format!("{r}/{MARKER}"));
-                            self.nested
-                                .extend(m.files.iter().map(|e| Entry { path: format!("{r}/{}", e.path), ..e.clone() }));
-                        }
-                    }
+                if self.listed.get(&format!("{r}/{MARKER}")).is_some_and(|v| v.iter().all(|e| e.declared))
+                    && let Ok(m) = Marker::read(&e.path())
+                    && m.complete
+                    && m.staging.is_none()
+                {
+                    self.listed.remove(&format!("{r}/{MARKER}"));
+                    self.add_listed(&r, &m);
+                    self.markers.push(format!("{r}/{MARKER}"));
+                    self.nested.extend(m.files.iter().map(|e| Entry { path: format!("{r}/{}", e.path), ..e.clone() }));
                 }
                 self.dir(&e.path(), &r)?;
             } else if ft.is_file() {

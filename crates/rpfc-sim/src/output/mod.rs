@@ -301,15 +301,15 @@ pub(super) fn resolve(dir: &Path) -> Result<PathBuf, OutputError> {
     if path.parent().is_none() {
         return Err(refused(dir, "it is the root directory"));
     }
-    if let Ok(cwd) = std::env::current_dir().and_then(fs::canonicalize) {
-        if cwd.starts_with(&path) {
-            return Err(refused(dir, "it is the current directory or one of its ancestors"));
-        }
+    if let Ok(cwd) = std::env::current_dir().and_then(fs::canonicalize)
+        && cwd.starts_with(&path)
+    {
+        return Err(refused(dir, "it is the current directory or one of its ancestors"));
     }
-    if let Some(home) = std::env::var_os("HOME").filter(|h| !h.is_empty()).and_then(|h| fs::canonicalize(h).ok()) {
-        if home.starts_with(&path) {
-            return Err(refused(dir, "it is the home directory or one of its ancestors"));
-        }
+    if let Some(home) = std::env::var_os("HOME").filter(|h| !h.is_empty()).and_then(|h| fs::canonicalize(h).ok())
+        && home.starts_with(&path)
+    {
+        return Err(refused(dir, "it is the home directory or one of its ancestors"));
     }
     Ok(path)
 }

@@ -68,6 +68,10 @@ where
     house_axes(area, title, (x, y), (x_desc, y_desc), x_label, &|v| tick_label(v, y_span))
 }
 
+/// A chart over the coordinates `X`, `Y` (ranges, log ranges).
+type Frame<'a, DB, X, Y> =
+    ChartContext<'a, DB, Cartesian2d<<X as AsRangedCoord>::CoordDescType, <Y as AsRangedCoord>::CoordDescType>>;
+
 /// The house style's frame of a chart over any coordinates (linear, log): caption,
 /// margins (room on the right for the last x tick), label areas, light grid, the tick
 /// labels by `x_label` and `y_label`. Every figure's axes are built here.
@@ -78,7 +82,7 @@ fn house_axes<'a, DB, X, Y>(
     (x_desc, y_desc): (&str, &str),
     x_label: &dyn Fn(&<X::CoordDescType as Ranged>::ValueType) -> String,
     y_label: &dyn Fn(&<Y::CoordDescType as Ranged>::ValueType) -> String,
-) -> Result<ChartContext<'a, DB, Cartesian2d<X::CoordDescType, Y::CoordDescType>>, PlotError>
+) -> Result<Frame<'a, DB, X, Y>, PlotError>
 where
     DB: DrawingBackend + 'a,
     DB::ErrorType: 'static,
@@ -433,12 +437,7 @@ where
     DB::ErrorType: 'static,
 {
     let span = hi - lo;
-    house_axes(
-        area,
-        title,
-        ((w0..w1).log_scale(), lo..hi),
-        ("omega (rad/s)", y_desc),
-        &|v| tick_label(v, *v),
-        &|v| tick_label(v, span),
-    )
+    house_axes(area, title, ((w0..w1).log_scale(), lo..hi), ("omega (rad/s)", y_desc), &|v| tick_label(v, *v), &|v| {
+        tick_label(v, span)
+    })
 }

@@ -5,9 +5,9 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::controllers::ControllerKind;
 use super::axes::{axes_with, draw_curve, draw_legend_clear, finite_range, panel_axes, tick_label, Chart};
 use super::{color, encode_png, err, register_fonts, simplify, PlotError, FONT};
+use crate::controllers::ControllerKind;
 
 /// One panel of empirical distribution functions: per controller, the values.
 #[derive(Debug, Clone, Default)]

@@ -139,10 +139,10 @@ where
         } else {
             for c in &m.crossings.gain {
                 let w = c.frequency_rad_s.clamp(w0, w1);
-                if let Some(p) = phase_near(&pts, w) {
-                    if let Some(r) = refs.iter().copied().min_by(|a, b| (a - p).abs().total_cmp(&(b - p).abs())) {
-                        segment((w, r), (w, p));
-                    }
+                if let Some(p) = phase_near(&pts, w)
+                    && let Some(r) = refs.iter().copied().min_by(|a, b| (a - p).abs().total_cmp(&(b - p).abs()))
+                {
+                    segment((w, r), (w, p));
                 }
             }
         }

@@ -225,13 +225,13 @@ impl Scenario {
             Some(d) => d.join(spec),
             None => Path::new(spec).to_path_buf(),
         };
-        if !is_explicit_path(spec) {
-            if let Some(text) = presets::get(spec) {
-                if path.is_file() {
-                    return Err(ScenarioError::Ambiguous { name: spec.to_string() });
-                }
-                return Self::from_toml(text, spec, spec);
+        if !is_explicit_path(spec)
+            && let Some(text) = presets::get(spec)
+        {
+            if path.is_file() {
+                return Err(ScenarioError::Ambiguous { name: spec.to_string() });
             }
+            return Self::from_toml(text, spec, spec);
         }
         if path.is_file() {
             let text = read_limited(&path, spec)?;

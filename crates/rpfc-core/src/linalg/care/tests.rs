@@ -37,22 +37,13 @@ fn errors() {
     let r = Matrix1::new(1.0);
     assert_eq!(solve_care(&a, &b, &q, &r), Err(CareError::NotStabilizable));
     assert_eq!(solve_care(&a, &Vector2::new(f64::NAN, 1.0), &q, &r), Err(CareError::NonFinite));
-    assert_eq!(
-        solve_care(&a, &Vector2::new(1.0, 1.0), &q, &Matrix1::new(0.0)),
-        Err(CareError::RNotPositiveDefinite)
-    );
-    assert_eq!(
-        solve_care(&a, &Vector2::new(1.0, 1.0), &q, &Matrix1::new(-1.0)),
-        Err(CareError::RNotPositiveDefinite)
-    );
+    assert_eq!(solve_care(&a, &Vector2::new(1.0, 1.0), &q, &Matrix1::new(0.0)), Err(CareError::RNotPositiveDefinite));
+    assert_eq!(solve_care(&a, &Vector2::new(1.0, 1.0), &q, &Matrix1::new(-1.0)), Err(CareError::RNotPositiveDefinite));
     assert_eq!(
         solve_care(&a, &Vector2::new(1.0, 1.0), &Matrix2::new(1.0, 0.0, 0.0, -1.0), &r),
         Err(CareError::QNotPositiveSemidefinite)
     );
-    assert_eq!(
-        solve_care(&a, &Vector2::new(1.0, 1.0), &q, &Matrix1::new(f64::INFINITY)),
-        Err(CareError::NonFinite)
-    );
+    assert_eq!(solve_care(&a, &Vector2::new(1.0, 1.0), &q, &Matrix1::new(f64::INFINITY)), Err(CareError::NonFinite));
 }
 
 #[test]

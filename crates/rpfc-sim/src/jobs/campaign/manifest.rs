@@ -108,10 +108,10 @@ impl Manifest {
         if b.iter().zip(&self.bounds).any(|(x, y)| x.to_bits() != y.to_bits()) {
             return Err(format!("bounds = {:?} differ from the scenario's {b:?}", self.bounds));
         }
-        if let Mode::MonteCarlo { samples, .. } = self.mode {
-            if samples == 0 || samples > MAX_SAMPLES {
-                return Err(format!("mode.samples = {samples}: expected between 1 and {MAX_SAMPLES}"));
-            }
+        if let Mode::MonteCarlo { samples, .. } = self.mode
+            && (samples == 0 || samples > MAX_SAMPLES)
+        {
+            return Err(format!("mode.samples = {samples}: expected between 1 and {MAX_SAMPLES}"));
         }
         let mut kinds = Vec::with_capacity(self.controllers.len());
         for name in &self.controllers {

@@ -147,13 +147,13 @@ impl Shard {
                         )));
                     }
                 }
-                if let Some(again) = flown.as_ref().and_then(|rows| rows.iter().find(|a| a.controller == kind)) {
-                    if !same_bits(again, &r) {
-                        return Err(bad(format!(
+                if let Some(again) = flown.as_ref().and_then(|rows| rows.iter().find(|a| a.controller == kind))
+                    && !same_bits(again, &r)
+                {
+                    return Err(bad(format!(
                             "line {line}: run {i} of {kind} flown again from campaign.json gives other numbers (IAE {} vs {}): the rows or the settings were changed",
                             again.iae, r.iae
                         )));
-                    }
                 }
                 stats.push(&r);
                 out.push(&r)?;

@@ -104,10 +104,10 @@ pub struct Campaign {
 impl Campaign {
     /// Check the settings.
     pub fn validate(&self) -> Result<(), BatchError> {
-        if let Mode::MonteCarlo { samples, .. } = self.mode {
-            if samples == 0 || samples > sampling::MAX_SAMPLES {
-                return Err(invalid("samples", samples, "between 1 and 10000000"));
-            }
+        if let Mode::MonteCarlo { samples, .. } = self.mode
+            && (samples == 0 || samples > sampling::MAX_SAMPLES)
+        {
+            return Err(invalid("samples", samples, "between 1 and 10000000"));
         }
         if self.controllers.is_empty() {
             return Err(invalid("controllers", "(none)", "at least one controller"));

@@ -132,10 +132,10 @@ pub struct WorstBy {
 }
 
 fn keep_worst(slot: &mut Option<StatWorst>, r: &RunRecord, value: Option<f64>) {
-    if let Some(v) = value {
-        if slot.as_ref().is_none_or(|w| v.total_cmp(&w.value).is_gt()) {
-            *slot = Some(StatWorst { run: r.run, signs: r.signs.clone(), value: v });
-        }
+    if let Some(v) = value
+        && slot.as_ref().is_none_or(|w| v.total_cmp(&w.value).is_gt())
+    {
+        *slot = Some(StatWorst { run: r.run, signs: r.signs.clone(), value: v });
     }
 }
 

@@ -308,10 +308,10 @@ impl EnvelopeRow {
                 return Err(format!("{name} = {}: expected a magnitude >= 0", v.unwrap_or_default()));
             }
         }
-        if let (Some(p50), Some(max)) = (row.iae_p50, row.iae_max) {
-            if p50 > max {
-                return Err(format!("iae_p50 = {p50} > iae_max = {max}"));
-            }
+        if let (Some(p50), Some(max)) = (row.iae_p50, row.iae_max)
+            && p50 > max
+        {
+            return Err(format!("iae_p50 = {p50} > iae_max = {max}"));
         }
         Ok(row)
     }

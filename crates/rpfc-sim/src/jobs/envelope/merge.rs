@@ -103,13 +103,13 @@ impl Shard {
                         r.mach, r.altitude, r.controller
                     )));
                 }
-                if let Some((b, _, _)) = &r.disk {
-                    if b.name() != m.margins_loop {
-                        return Err(bad(format!(
-                            "line {at}: margins_loop = {b}, but the manifest says {}",
-                            m.margins_loop
-                        )));
-                    }
+                if let Some((b, _, _)) = &r.disk
+                    && b.name() != m.margins_loop
+                {
+                    return Err(bad(format!(
+                        "line {at}: margins_loop = {b}, but the manifest says {}",
+                        m.margins_loop
+                    )));
                 }
                 if r.trim_feasible != feasible {
                     return Err(bad(format!(
@@ -120,12 +120,12 @@ impl Shard {
                 if r.runs != e.mode.total() {
                     return Err(bad(format!("line {at}: runs = {}, expected {}", r.runs, e.mode.total())));
                 }
-                if let Some(again) = flown.as_ref().and_then(|f| f.get(j)) {
-                    if again.line() != r.line() {
-                        return Err(bad(format!(
+                if let Some(again) = flown.as_ref().and_then(|f| f.get(j))
+                    && again.line() != r.line()
+                {
+                    return Err(bad(format!(
                             "line {at}: point {g} of {kind} flown again from envelope.json gives other numbers: the rows or the settings were changed"
                         )));
-                    }
                 }
                 out.push(&r)?;
                 rows.push(r);

@@ -71,11 +71,11 @@ pub fn findings(runs: &[PresetRuns]) -> Vec<Finding> {
         let e = r.entries.iter().find(|e| e.kind == PfcNdo)?;
         Some(ndo_error_split(r.scenario, e))
     };
-    if let (Some(noisy), Some(clean)) = (split("fig4"), split("fig2")) {
-        if let ((Some(e4), Some(d4), _), (Some(e2), Some(d2), _), (Some(e4b), Some(d4b), _)) =
+    if let (Some(noisy), Some(clean)) = (split("fig4"), split("fig2"))
+        && let ((Some(e4), Some(d4), _), (Some(e2), Some(d2), _), (Some(e4b), Some(d4b), _)) =
             (noisy[0], clean[0], noisy[1])
-        {
-            out.push(Finding {
+    {
+        out.push(Finding {
                 title: "Under the paper's noise the d1 estimate is mostly noise",
                 text: format!(
                     "Away from command changes, in fig4 the true d1 has an RMS of {d4:.3} deg/s and the NDO's error on it \
@@ -88,19 +88,18 @@ pub fn findings(runs: &[PresetRuns]) -> Vec<Finding> {
                     d4b / e4b,
                 ),
             });
-        }
     }
     // 3. IOL + ESO with equal noise
-    if let Some(r) = runs.iter().find(|r| r.scenario.name == "fig4") {
-        if let (Some(paper), Some(alpha)) = (metric(runs, "fig4", IolEso), r.scenario.noise.iol_eso_alpha) {
-            let mut equal = r.scenario.clone();
-            equal.noise.iol_eso_alpha = None;
-            let seed = paper.seed;
-            if let Ok(run) = Run::new(&equal, IolEso, seed) {
-                let m = run.fly(&mut ()).metrics;
-                let offset =
-                    |m: &Metrics| m.max_abs_offset.map(|v| format!("{v:.3} deg")).unwrap_or_else(|| "-".into());
-                out.push(Finding {
+    if let Some(r) = runs.iter().find(|r| r.scenario.name == "fig4")
+        && let (Some(paper), Some(alpha)) = (metric(runs, "fig4", IolEso), r.scenario.noise.iol_eso_alpha)
+    {
+        let mut equal = r.scenario.clone();
+        equal.noise.iol_eso_alpha = None;
+        let seed = paper.seed;
+        if let Ok(run) = Run::new(&equal, IolEso, seed) {
+            let m = run.fly(&mut ()).metrics;
+            let offset = |m: &Metrics| m.max_abs_offset.map(|v| format!("{v:.3} deg")).unwrap_or_else(|| "-".into());
+            out.push(Finding {
                     title: "IOL + ESO is compared with a tenth of the alpha noise",
                     text: format!(
                         "The paper flies IOL + ESO with alpha noise {alpha} deg where the others get {} deg. With the same \
@@ -117,7 +116,6 @@ pub fn findings(runs: &[PresetRuns]) -> Vec<Finding> {
                         if m.diverged { " and it diverges" } else { "" },
                     ),
                 });
-            }
         }
     }
     // 4. preview

@@ -256,14 +256,14 @@ impl Tune {
         if self.add_per_round == 0 || self.add_per_round > 100 {
             return Err(invalid("add_per_round", self.add_per_round, "1 to 100"));
         }
-        if let Some(t) = self.max_time {
-            if !(t.is_finite() && t > 0.0) {
-                return Err(invalid(
-                    "max_time",
-                    if t.is_infinite() { "inf".into() } else { t.to_string() },
-                    "a finite number of seconds > 0",
-                ));
-            }
+        if let Some(t) = self.max_time
+            && !(t.is_finite() && t > 0.0)
+        {
+            return Err(invalid(
+                "max_time",
+                if t.is_infinite() { "inf".into() } else { t.to_string() },
+                "a finite number of seconds > 0",
+            ));
         }
         if self.params.is_empty() {
             return Err(invalid("params", "(none)", "at least one key"));
@@ -523,11 +523,11 @@ pub fn tune(t: &Tune, exec: &Exec, progress: &Progress, stop: &AtomicBool) -> Re
                     if k >= t.add_per_round {
                         break;
                     }
-                    if let Some(&i) = id.get(&v.cases[c].label()) {
-                        if active.insert(i) {
-                            added += 1;
-                            k += 1;
-                        }
+                    if let Some(&i) = id.get(&v.cases[c].label())
+                        && active.insert(i)
+                    {
+                        added += 1;
+                        k += 1;
                     }
                 }
             }

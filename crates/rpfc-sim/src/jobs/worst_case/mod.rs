@@ -231,10 +231,10 @@ impl Search {
                 return Err(invalid("time", t, "a number of seconds > 0"));
             }
         }
-        if let Some(a) = self.alpha {
-            if !(a.is_finite() && a.abs() <= crate::analysis::files::MAX_ALPHA) {
-                return Err(invalid("alpha", a, "a number within ±90 deg"));
-            }
+        if let Some(a) = self.alpha
+            && !(a.is_finite() && a.abs() <= crate::analysis::files::MAX_ALPHA)
+        {
+            return Err(invalid("alpha", a, "a number within ±90 deg"));
         }
         if let Some([lo, hi]) = self.alpha_range {
             let ok = |v: f64| v.is_finite() && v.abs() <= crate::analysis::files::MAX_ALPHA;
@@ -245,18 +245,18 @@ impl Search {
                     "one level A, or one range LO:HI with -90 <= LO <= HI <= 90 deg",
                 ));
             }
-            if let Metric::Run { .. } = self.metric {
-                if self.scenario.duration < case::MIN_LEVEL_DURATION {
-                    return Err(invalid(
-                        "alpha",
-                        format!("{}:{}", crate::requirements::fmt_number(lo), crate::requirements::fmt_number(hi)),
-                        &format!(
-                            "a scenario of at least {} s to fly a command level in (this one lasts {} s)",
-                            case::MIN_LEVEL_DURATION,
-                            self.scenario.duration
-                        ),
-                    ));
-                }
+            if let Metric::Run { .. } = self.metric
+                && self.scenario.duration < case::MIN_LEVEL_DURATION
+            {
+                return Err(invalid(
+                    "alpha",
+                    format!("{}:{}", crate::requirements::fmt_number(lo), crate::requirements::fmt_number(hi)),
+                    &format!(
+                        "a scenario of at least {} s to fly a command level in (this one lasts {} s)",
+                        case::MIN_LEVEL_DURATION,
+                        self.scenario.duration
+                    ),
+                ));
             }
         }
         Ok(())
