@@ -155,7 +155,7 @@ impl PyScenario {
     }
 
     fn __repr__(&self) -> String {
-        format!("Scenario({:?}: {})", self.inner.name, output::escape_controls(&self.inner.description))
+        format!("Scenario({:?}: {})", self.inner.name, rpfc_sim::text::escape_controls(&self.inner.description))
     }
 
     /// Pickling: the TOML text and the name.

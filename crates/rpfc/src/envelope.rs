@@ -104,7 +104,7 @@ pub(crate) fn prepare_slurm(out: &Path, force: bool, jobs: &Jobs, n: usize, max:
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .filter(|n| !n.is_empty() && !n.starts_with('.'))
-            .ok_or_else(|| anyhow::anyhow!("--scenario {}: not a file name", output::escape_controls(spec)))?;
+            .ok_or_else(|| anyhow::anyhow!("--scenario {}: not a file name", rpfc_sim::text::escape_controls(spec)))?;
         let bytes = rpfc_sim::de::read_regular(Path::new(spec), rpfc_sim::scenario::MAX_FILE_BYTES)
             .map_err(|e| anyhow::anyhow!("--scenario {}: {e}", rpfc_sim::text::quoted(spec)))?;
         staged.write(format!("slurm/scenario/{name}"), bytes)?;

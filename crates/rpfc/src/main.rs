@@ -247,12 +247,12 @@ fn cmd_compare(kinds: &[ControllerKind], opts: FlyOpts) -> Result<ExitCode> {
         commit(staged)?;
     }
     if scenario.description.is_empty() {
-        outln!("{} (seed {seed})", output::escape_controls(&scenario.name));
+        outln!("{} (seed {seed})", rpfc_sim::text::escape_controls(&scenario.name));
     } else {
         outln!(
             "{} (seed {seed}): {}",
-            output::escape_controls(&scenario.name),
-            output::escape_controls(&scenario.description)
+            rpfc_sim::text::escape_controls(&scenario.name),
+            rpfc_sim::text::escape_controls(&scenario.description)
         );
     }
     out!("{}", compare::table(&rows));
@@ -398,7 +398,7 @@ fn fmt_opt(v: Option<f64>, unit: &str) -> String {
 }
 
 fn print_summary(m: &Metrics) {
-    outln!("{} / {}: {}", output::escape_controls(&m.scenario), m.controller, m.termination);
+    outln!("{} / {}: {}", rpfc_sim::text::escape_controls(&m.scenario), m.controller, m.termination);
     outln!("  IAE {:.4} deg s   RMS error {:.4} deg   max |e| {:.3} deg", m.iae, m.rms_error, m.max_abs_error);
     const SHOWN: usize = 8;
     let offs: Vec<String> = m

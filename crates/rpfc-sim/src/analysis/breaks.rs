@@ -87,7 +87,7 @@ impl std::str::FromStr for BreakPoint {
         Self::ALL.into_iter().find(|b| b.name() == s).ok_or_else(|| {
             format!(
                 "loop = {}: expected one of {}",
-                crate::output::escape_controls(&s.chars().take(60).collect::<String>()),
+                crate::text::escape_controls(&s.chars().take(60).collect::<String>()),
                 Self::valid_names()
             )
         })

@@ -242,7 +242,7 @@ pub fn text_summary(m: &Margins) -> String {
     let _ = writeln!(
         out,
         "{} / {} at alpha = {} deg (loop broken at {}, dt = {} s)",
-        crate::output::escape_controls(&m.scenario),
+        crate::text::escape_controls(&m.scenario),
         m.controller,
         m.alpha,
         m.loop_at.parse::<super::breaks::BreakPoint>().map_or("the plant input", |b| b.describe()),

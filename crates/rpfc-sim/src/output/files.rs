@@ -7,6 +7,7 @@
 //! `plot --out FILE` can tell the figure it wrote (and replace it) from any other file
 //! (refused), and from a figure edited since (refused).
 
+use crate::text::escape_controls;
 use std::fs;
 use std::io;
 use std::path::{Path, PathBuf};
@@ -39,7 +40,10 @@ fn add_files_to(dir: &Path, files: &[(&str, &[u8])], replace: bool) -> Result<()
         let ok = Path::new(name).components().count() == 1
             && matches!(Path::new(name).components().next(), Some(std::path::Component::Normal(_)));
         if !ok {
-            return Err(OutputError::Refused { path: escape_controls(name), reason: "not a plain file name" });
+            return Err(OutputError::Refused {
+                path: escape_controls(name).into_owned(),
+                reason: "not a plain file name",
+            });
         }
         let existing = root.join(&prefix).join(name);
         if !replace && fs::symlink_metadata(&existing).is_ok() {

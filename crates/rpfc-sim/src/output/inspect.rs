@@ -1,6 +1,7 @@
 //! What is at an output path: nothing, an empty directory, or an rpfc output whose every
 //! file is proven ([`inspect`]); and the one policy of what may replace what ([`permit`]).
 
+use crate::text::escape_controls;
 use std::collections::BTreeMap;
 use std::fs;
 use std::io;
@@ -8,7 +9,7 @@ use std::path::Path;
 
 use super::marker::{self, Entry, Marker};
 use super::staging::{self, Temp};
-use super::{escape_controls, io_err, OutputError, OutputKind, MARKER, TEMP_PREFIX};
+use super::{io_err, OutputError, OutputKind, MARKER, TEMP_PREFIX};
 
 /// An rpfc output, checked (what [`permit`] decides on).
 #[derive(Debug, Clone, PartialEq)]
@@ -89,7 +90,7 @@ pub(crate) fn inspect(given: &str, path: &Path, skip: Option<&Path>) -> Result<S
         Err(_) => {
             return Err(OutputError::Foreign {
                 path: given.into(),
-                example: escape_controls(&first.file_name().to_string_lossy()),
+                example: escape_controls(&first.file_name().to_string_lossy()).into_owned(),
             })
         }
         Ok(_) => Marker::read(path).map_err(damaged)?,
@@ -108,7 +109,7 @@ pub(crate) fn inspect(given: &str, path: &Path, skip: Option<&Path>) -> Result<S
         if entries.iter().all(|e| e.declared) {
             walk.unproven.push(rel.clone());
         } else if !entries.iter().any(|e| !e.declared && marker::matches(&p, e)) {
-            return Err(OutputError::Changed { path: given.into(), file: escape_controls(rel) });
+            return Err(OutputError::Changed { path: given.into(), file: escape_controls(rel).into_owned() });
         }
     }
     Ok(State::Own(Box::new(Own { marker, unproven: walk.unproven, nested: walk.nested, nested_markers: walk.markers })))
@@ -134,7 +135,7 @@ impl Walk<'_> {
     }
 
     fn foreign(&self, rel: &str) -> OutputError {
-        OutputError::ForeignInOwn { path: self.given.into(), example: escape_controls(rel) }
+        OutputError::ForeignInOwn { path: self.given.into(), example: escape_controls(rel).into_owned() }
     }
 
     /// Remove the dead temporaries in `dir`; a live one means another rpfc is writing.

@@ -1,6 +1,7 @@
 //! The marker (`.rpfc-output`), the proofs it records, and the system calls they need
 //! (`statx` identities, `flock`, `renameat2`).
 
+use crate::text::escape_controls;
 use std::fs::{self, File};
 use std::io::{self, Read as _};
 use std::path::Path;
@@ -8,7 +9,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest as _, Sha256};
 
-use super::{escape_controls, MARKER};
+use super::MARKER;
 
 /// The largest marker read.
 pub(super) const MARKER_LIMIT: u64 = 64 << 20;
@@ -104,7 +105,7 @@ impl Marker {
     pub(super) fn new(kind: &str, files: Vec<Entry>, complete: bool) -> Self {
         Self {
             rpfc: env!("CARGO_PKG_VERSION").to_string(),
-            command: escape_controls(&std::env::args().collect::<Vec<_>>().join(" ")),
+            command: escape_controls(&std::env::args().collect::<Vec<_>>().join(" ")).into_owned(),
             kind: kind.to_string(),
             complete,
             host: host_name(),

@@ -32,6 +32,7 @@
 //!   a drop without commit or a signal ([`remove_staged_dirs_and_exit`]) removes this
 //!   run's own temporary and the parent directories it created.
 
+use crate::text::escape_controls;
 use std::fs;
 use std::io::{self, Write as _};
 use std::path::{Component, Path, PathBuf};
@@ -202,7 +203,7 @@ pub fn take_notes() -> Vec<String> {
 /// A path for a message: control and bidirectional characters escaped, at most
 /// [`crate::text::MAX_QUOTED`] characters (the end kept: it names the file).
 pub fn shown(path: &Path) -> String {
-    let s = escape_controls(&path.to_string_lossy());
+    let s = escape_controls(&path.to_string_lossy()).into_owned();
     let n = s.chars().count();
     let max = crate::text::MAX_QUOTED;
     if n <= max {
@@ -210,12 +211,6 @@ pub fn shown(path: &Path) -> String {
     }
     let tail: String = s.chars().skip(n - max).collect();
     format!("...{tail}")
-}
-
-/// `s` with its control and bidirectional characters escaped (`\n`, `\u{1b}`,
-/// `\u{202e}`), so that no text rpfc prints can drive a terminal.
-pub fn escape_controls(s: &str) -> String {
-    crate::text::escape_controls(s).into_owned()
 }
 
 pub(super) fn io_err(path: &Path) -> impl FnOnce(io::Error) -> OutputError + '_ {
@@ -334,7 +329,7 @@ pub fn verify_written(dir: &Path, file: &str) -> Result<(), OutputError> {
     let entry = m.files.iter().find(|e| e.path == file && e.has_proof());
     match entry {
         Some(e) if marker::matches(&dir.join(file), e) => Ok(()),
-        _ => Err(OutputError::Changed { path: given, file: escape_controls(file) }),
+        _ => Err(OutputError::Changed { path: given, file: escape_controls(file).into_owned() }),
     }
 }
 

@@ -3,6 +3,7 @@
 //! marker that says so, into an existing one, which keeps its inode, mode, owner, group
 //! and ACL).
 
+use crate::text::escape_controls;
 use std::collections::BTreeSet;
 use std::fs::{self, File};
 use std::io::{self, Write};

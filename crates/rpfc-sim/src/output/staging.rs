@@ -14,6 +14,7 @@
 //!   file being written when rpfc was killed, the same identity), its marker and lock;
 //!   the directory goes when it is then empty. Anything else is kept, and said.
 
+use crate::text::escape_controls;
 use std::collections::BTreeMap;
 use std::fs::{self, File};
 use std::io;
@@ -156,7 +157,7 @@ pub(super) fn remove_proven(dir: &Path, entries: &[Entry], ours: bool) -> bool {
     }
     if fs::symlink_metadata(dir).is_ok() {
         let left = list_files(dir);
-        let shown_left: Vec<String> = left.iter().take(5).map(|s| super::escape_controls(s)).collect();
+        let shown_left: Vec<String> = left.iter().take(5).map(|s| escape_controls(s).into_owned()).collect();
         note(format!(
             "kept {} ({} file(s) rpfc cannot prove it wrote: {}{})",
             shown(dir),

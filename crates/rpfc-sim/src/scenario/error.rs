@@ -2,6 +2,7 @@
 //! is accepted; control characters escaped; TOML parse errors with line and column.
 
 use super::*;
+use crate::text::escape_controls;
 
 /// Why a scenario could not be loaded.
 ///
@@ -79,15 +80,8 @@ impl std::fmt::Display for ScenarioError {
                 "'{name}' is both a preset and a file in this directory: write ./{name} for the file, or rename it"
             ),
         };
-        f.write_str(&escape_controls(&line))
+        f.write_str(&crate::text::escape_controls(&line))
     }
-}
-
-/// `s` with every control character escaped (`\n`, `\t`, `\u{1b}`) and every Unicode
-/// bidirectional control: nothing in an error message may move the cursor, change
-/// colours, start a new line or reverse the text on a terminal ([`crate::text`]).
-pub fn escape_controls(s: &str) -> std::borrow::Cow<'_, str> {
-    crate::text::escape_controls(s)
 }
 
 /// At most `max` characters of `s`, with `...` when shortened.

@@ -42,9 +42,10 @@ mod validate;
 mod validate_hardware;
 mod world;
 
+use crate::text::escape_controls;
 use checker::{Checker, B};
+pub use error::ScenarioError;
 use error::{clip, line_column, num, parse_error, MAX_MESSAGE_CHARS, MAX_VALUE_CHARS};
-pub use error::{escape_controls, ScenarioError};
 pub use settings::{
     IolEsoSettings, LoopSettings, MetricsSettings, NdoSettings, Noise, PfcSettings, Recovery, SdreSettings,
 };

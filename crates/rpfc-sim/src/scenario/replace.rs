@@ -19,9 +19,10 @@
 //! assert_eq!(e.to_string(), "scenario fig4: noise.alpha = -1: expected a number in [0, 10] deg");
 //! ```
 
+use crate::text::escape_controls;
 use serde::Deserialize;
 
-use super::{clip, escape_controls, Scenario, ScenarioError, ScenarioFile, MAX_MESSAGE_CHARS, MAX_VALUE_CHARS};
+use super::{clip, Scenario, ScenarioError, ScenarioFile, MAX_MESSAGE_CHARS, MAX_VALUE_CHARS};
 
 /// One replacement: a dotted key and its new value (`None`: remove the key, i.e. its
 /// default).

@@ -1,6 +1,7 @@
 //! Tests of scenario loading and validation.
 
 use super::*;
+use crate::text::escape_controls;
 
 #[test]
 fn presets_load() {

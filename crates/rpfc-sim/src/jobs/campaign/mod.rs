@@ -130,7 +130,7 @@ impl Campaign {
         if !is_plain_name(&self.scenario.name) {
             return Err(invalid(
                 "scenario name",
-                crate::output::escape_controls(&self.scenario.name),
+                crate::text::escape_controls(&self.scenario.name),
                 "a plain name (no '/', '\\', '..' or control characters)",
             ));
         }

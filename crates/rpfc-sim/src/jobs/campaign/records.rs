@@ -158,7 +158,7 @@ fn quoted(s: &str) -> String {
     if t.len() < s.len() {
         t.push_str("...");
     }
-    format!("'{}'", crate::output::escape_controls(&t))
+    format!("'{}'", crate::text::escape_controls(&t))
 }
 
 /// Reads `runs.csv` strictly, one row at a time (memory does not grow with the file).

@@ -76,7 +76,7 @@ impl Vary {
 impl std::str::FromStr for Vary {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        let bad = |why: &str| format!("vary {}: {why}", crate::output::escape_controls(s));
+        let bad = |why: &str| format!("vary {}: {why}", crate::text::escape_controls(s));
         let (key, range) = s.split_once('=').ok_or_else(|| bad("expected KEY=LO:HI (e.g. loop.input_delay=0:0.02)"))?;
         let key = key.trim();
         let plain = |part: &str| {

@@ -234,7 +234,7 @@ impl EnvelopeRow {
         if f.len() != want {
             return Err(format!("{} fields, expected {want}", f.len()));
         }
-        let cut = |s: &str| crate::output::escape_controls(&s.chars().take(40).collect::<String>());
+        let cut = |s: &str| crate::text::escape_controls(&s.chars().take(40).collect::<String>()).into_owned();
         let num = |name: &str, s: &str| match s.parse::<f64>() {
             Ok(v) if v.is_finite() && v.to_string() == s => Ok(v),
             _ => Err(format!("{name} = '{}': expected a finite number as rpfc writes it", cut(s))),

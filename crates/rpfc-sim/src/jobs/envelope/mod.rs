@@ -87,7 +87,7 @@ pub fn parse_axis(field: &str, text: &str, min: f64, max: f64) -> Result<Vec<f64
     let bad = || {
         invalid(
             field,
-            crate::output::escape_controls(text),
+            crate::text::escape_controls(text),
             &format!(
                 "a number in [{min}, {max}], or lo:hi:step with {min} <= lo <= hi <= {max}, step > 0 and at most {MAX_AXIS} values"
             ),

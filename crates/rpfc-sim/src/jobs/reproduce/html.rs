@@ -20,7 +20,7 @@ use crate::jobs::reproduce::claims::Claim;
 use crate::jobs::reproduce::findings::Finding;
 use crate::jobs::reproduce::PresetResult;
 use crate::metrics::Metrics;
-use crate::output::escape_controls;
+use crate::text::escape_controls;
 
 /// Where a report came from.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -51,7 +51,7 @@ impl Provenance {
             rpfc_version: env!("CARGO_PKG_VERSION").to_string(),
             git_commit: env!("RPFC_GIT_COMMIT").to_string(),
             seed,
-            command: escape_controls(&std::env::args().collect::<Vec<_>>().join(" ")),
+            command: escape_controls(&std::env::args().collect::<Vec<_>>().join(" ")).into_owned(),
             date: iso8601(secs),
         }
     }
