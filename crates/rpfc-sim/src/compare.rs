@@ -135,9 +135,7 @@ pub fn csv_number(v: f64) -> String {
 
 /// `summary.json`: the array of the controllers' `metrics.json` objects.
 pub fn summary_json(rows: &[Metrics]) -> String {
-    let mut s = serde_json::to_string_pretty(rows).unwrap_or_else(|_| "[]".into());
-    s.push('\n');
-    s
+    crate::de::json_text(rows, "[]")
 }
 
 /// Column headers of the comparison table.

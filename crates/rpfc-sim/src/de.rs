@@ -7,6 +7,8 @@
 //! be swapped in between a check and the open), and read up to a limit ([`open_regular`],
 //! [`read_regular`], [`read_text`]).
 //!
+//! And the one pretty-JSON writer of every JSON file rpfc writes ([`json_text`]).
+//!
 //! A bottom file: it imports nothing of the crate.
 
 use std::fs::File;
@@ -213,4 +215,12 @@ mod tests {
         assert_eq!(read_text(&d.path().join("big"), 5).unwrap(), "12345");
         assert!(read_regular(&d.path().join("none"), 5).unwrap_err().is_not_found());
     }
+}
+
+/// `v` as pretty JSON with a trailing newline: the text of every JSON file rpfc writes
+/// (`empty` if it cannot be serialized, which rpfc's own types never are).
+pub fn json_text<T: serde::Serialize + ?Sized>(v: &T, empty: &str) -> String {
+    let mut s = serde_json::to_string_pretty(v).unwrap_or_else(|_| empty.into());
+    s.push('\n');
+    s
 }

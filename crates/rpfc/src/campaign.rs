@@ -8,7 +8,7 @@ use anyhow::Result;
 use rpfc_sim::batch::Exec;
 use rpfc_sim::controllers::ControllerKind;
 use rpfc_sim::jobs::campaign::merge::Shards;
-use rpfc_sim::jobs::campaign::requirements::{check_requirements, Requirement};
+use rpfc_sim::jobs::campaign::requirements::{check_controllers, check_requirements, Requirement};
 use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode, ModeChoice};
 use rpfc_sim::jobs::campaign::stats::{summary_markdown, Summary};
 use rpfc_sim::jobs::campaign::{self, Campaign};
@@ -16,22 +16,6 @@ use rpfc_sim::output::{OutputKind, StagedDir};
 
 use crate::args::{CampaignArgs, DistributionArg};
 use crate::{commit, committed, envelope, kinds, load, progress};
-
-/// A requirement on a controller that is not run is a typo, not a failed design: exit 2
-/// before the campaign.
-fn check_requirement_controllers(reqs: &[Requirement], kinds: &[ControllerKind]) -> Result<()> {
-    for r in reqs {
-        if !kinds.contains(&r.controller) {
-            anyhow::bail!(
-                "--require '{}': controller {} is not in this campaign ({})",
-                r.text,
-                r.controller.name(),
-                kinds.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
-            );
-        }
-    }
-    Ok(())
-}
 
 fn report_requirements(summary: &Summary, reqs: &[Requirement]) -> ExitCode {
     let results = check_requirements(summary, reqs);
@@ -73,7 +57,7 @@ pub(crate) fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
         vary: args.vary.clone(),
     };
     c.validate()?;
-    check_requirement_controllers(&args.requirements, &c.controllers)?;
+    check_controllers(&args.requirements, &c.controllers)?;
     if let Some(n) = args.slurm {
         return envelope::prepare_slurm(out, args.force, &envelope::campaign_jobs(&args, &c), n as usize, c.total());
     }
@@ -110,7 +94,7 @@ pub(crate) fn cmd_merge(
         // the merge job of --slurm: the shards are inside the output, which --slurm prepared
         let shards = Shards::open(dirs)?;
         let kinds: Vec<ControllerKind> = shards.manifest().controllers.iter().filter_map(|n| n.parse().ok()).collect();
-        check_requirement_controllers(reqs, &kinds)?;
+        check_controllers(reqs, &kinds)?;
         let staged = StagedDir::adding_to(out, OutputKind::Campaign, Some("campaign"))?;
         let summary = shards.merge_checked(&staged, x_scale, Some(&campaign::refly))?;
         staged.commit_adding("campaign.json")?;
@@ -126,7 +110,7 @@ pub(crate) fn cmd_merge(
     // rows verified while they are streamed into the staged directory: nothing is
     // committed unless every shard passes
     let kinds: Vec<ControllerKind> = shards.manifest().controllers.iter().filter_map(|n| n.parse().ok()).collect();
-    check_requirement_controllers(reqs, &kinds)?;
+    check_controllers(reqs, &kinds)?;
     let summary = shards.merge_checked(&staged, x_scale, Some(&campaign::refly))?;
     commit(staged)?;
     out!("{}", summary_markdown(&summary));

@@ -9,6 +9,7 @@ use std::sync::OnceLock;
 
 use clap::CommandFactory;
 use rpfc_sim::batch::BatchError;
+use rpfc_sim::jobs::margins::MarginsError;
 use rpfc_sim::jobs::replot::ReplotError;
 use rpfc_sim::jobs::reproduce::ReportError;
 use rpfc_sim::text::BadValue;
@@ -45,6 +46,9 @@ pub(crate) fn name_flags(e: &mut anyhow::Error) {
         v.rename_field(&flag_of);
     }
     if let Some(ReplotError::Window(v)) = e.downcast_mut::<ReplotError>() {
+        v.rename_field(&flag_of);
+    }
+    if let Some(MarginsError::Invalid(v)) = e.downcast_mut::<MarginsError>() {
         v.rename_field(&flag_of);
     }
 }

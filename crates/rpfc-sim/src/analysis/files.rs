@@ -29,9 +29,7 @@ pub const MARGINS_HEADER: &str = "controller,alpha,signs,trim_feasible,stable,gm
 
 /// Pretty JSON with a trailing newline.
 fn pretty<T: Serialize>(v: &T) -> String {
-    let mut s = serde_json::to_string_pretty(v).unwrap_or_else(|_| "{}".into());
-    s.push('\n');
-    s
+    crate::de::json_text(v, "{}")
 }
 
 /// `margins.json`.

@@ -118,9 +118,7 @@ impl Marker {
         }
     }
     pub(super) fn json(&self) -> String {
-        let mut s = serde_json::to_string_pretty(self).unwrap_or_else(|_| "{}".into());
-        s.push('\n');
-        s
+        crate::de::json_text(self, "{}")
     }
     /// Read the marker of `dir` (a regular file of at most [`MARKER_LIMIT`] bytes).
     pub(super) fn read(dir: &Path) -> Result<Self, String> {

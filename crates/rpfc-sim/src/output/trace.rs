@@ -106,9 +106,7 @@ pub fn trace_csv(run: &RunOutput) -> String {
 
 /// `metrics.json` text (pretty JSON, trailing newline).
 pub fn metrics_json(m: &crate::metrics::Metrics) -> String {
-    let mut s = serde_json::to_string_pretty(m).unwrap_or_else(|_| "{}".into());
-    s.push('\n');
-    s
+    crate::de::json_text(m, "{}")
 }
 
 #[cfg(test)]

@@ -320,6 +320,34 @@ fn campaign_threads_and_shards_give_identical_files() {
     assert_eq!(st.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&st.stderr).contains("missing"));
     assert!(!bad.exists());
+    // a merge into one of its own shards is refused, even with --force, and the shard stays
+    let before = files_of(&shard_dirs[1]);
+    let st = rpfc()
+        .args(["campaign", "merge"])
+        .args(&shard_dirs)
+        .arg("-o")
+        .arg(&shard_dirs[1])
+        .arg("--force")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert_eq!(st.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with("error: --out = ") && err.contains("merge into a new directory") && err.lines().count() == 1,
+        "{err}"
+    );
+    assert_eq!(files_of(&shard_dirs[1]), before);
+    // a requirement on a controller the campaign does not run: refused before any run
+    let st = rpfc()
+        .args(base)
+        .args(["--require", "pfc.abs_offset_max < 0.001", "-o"])
+        .arg(dir.join("req"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert_eq!(st.status.code(), Some(2), "{err}");
+    assert!(err.starts_with("error: --require = 'pfc.abs_offset_max < 0.001': expected a requirement on a controller of this campaign (pfc-ndo, sdre; pfc is not run)"), "{err}");
+    assert!(!dir.join("req").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
 

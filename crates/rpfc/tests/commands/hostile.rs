@@ -226,11 +226,12 @@ fn stale_temporaries_of_killed_runs_are_removed_by_the_next_run() {
         .spawn()
         .unwrap();
     let temp = wait_for_temporary(&s.work());
-    // killed only once its marker is written: a temporary killed before (a directory
-    // still without its lock and marker) proves nothing and is rightly kept
+    // killed only once its marker records the trace being written: a temporary killed
+    // before (a directory still without its lock and marker, or a trace.csv created but
+    // not yet recorded in the marker) proves nothing and is rightly kept
     let start = Instant::now();
-    while !temp.join(".rpfc-output").exists() {
-        assert!(start.elapsed() < Duration::from_secs(60), "the temporary never got its marker");
+    while !std::fs::read_to_string(temp.join(".rpfc-output")).is_ok_and(|m| m.contains("\"trace.csv\"")) {
+        assert!(start.elapsed() < Duration::from_secs(60), "the temporary's marker never recorded trace.csv");
         std::thread::sleep(Duration::from_millis(5));
     }
     child.kill().unwrap(); // SIGKILL: no handler runs

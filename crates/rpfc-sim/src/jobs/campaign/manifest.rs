@@ -68,9 +68,7 @@ impl Manifest {
 
     /// `campaign.json` text.
     pub fn json(&self) -> String {
-        let mut m = serde_json::to_string_pretty(self).unwrap_or_else(|_| "{}".into());
-        m.push('\n');
-        m
+        crate::de::json_text(self, "{}")
     }
 
     /// Parse `campaign.json` strictly: every key known, none missing.

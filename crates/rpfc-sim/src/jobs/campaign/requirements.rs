@@ -112,6 +112,26 @@ pub struct RequirementResult {
     pub pass: bool,
 }
 
+/// Every requirement is on a controller of the campaign (`kinds`): a requirement on a
+/// controller that is not run is a typo, not a failed design, refused before any run.
+///
+/// # Errors
+/// The first requirement on another controller (field `require`).
+pub fn check_controllers(reqs: &[Requirement], kinds: &[ControllerKind]) -> Result<(), crate::text::BadValue> {
+    match reqs.iter().find(|r| !kinds.contains(&r.controller)) {
+        None => Ok(()),
+        Some(r) => Err(crate::text::BadValue::new(
+            "require",
+            format!("'{}'", crate::text::quoted(&r.text)),
+            format!(
+                "a requirement on a controller of this campaign ({}; {} is not run)",
+                kinds.iter().map(|k| k.name()).collect::<Vec<_>>().join(", "),
+                r.controller.name()
+            ),
+        )),
+    }
+}
+
 /// Evaluate requirements on a summary.
 pub fn check_requirements(summary: &Summary, reqs: &[Requirement]) -> Vec<RequirementResult> {
     reqs.iter()

@@ -463,9 +463,7 @@ pub fn summary_markdown(s: &Summary) -> String {
 
 /// `summary.json` text.
 pub fn summary_json(s: &Summary) -> String {
-    let mut t = serde_json::to_string_pretty(s).unwrap_or_else(|_| "{}".into());
-    t.push('\n');
-    t
+    crate::de::json_text(s, "{}")
 }
 
 #[cfg(test)]

@@ -362,9 +362,7 @@ fn plant_input() -> String {
 impl EnvelopeManifest {
     /// `envelope.json` text.
     pub fn json(&self) -> String {
-        let mut m = serde_json::to_string_pretty(self).unwrap_or_else(|_| "{}".into());
-        m.push('\n');
-        m
+        crate::de::json_text(self, "{}")
     }
 
     /// Parse strictly.

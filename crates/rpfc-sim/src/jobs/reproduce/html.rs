@@ -58,9 +58,7 @@ impl Provenance {
 
     /// `provenance.json` text.
     pub fn json(&self) -> String {
-        let mut s = serde_json::to_string_pretty(self).unwrap_or_else(|_| "{}".into());
-        s.push('\n');
-        s
+        crate::de::json_text(self, "{}")
     }
 }
 
