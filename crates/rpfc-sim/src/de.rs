@@ -198,6 +198,14 @@ pub fn read_text(path: &Path, limit: u64) -> Result<String, InputError> {
     String::from_utf8(read_regular(path, limit)?).map_err(|_| InputError::NotText)
 }
 
+/// `v` as pretty JSON with a trailing newline: the text of every JSON file rpfc writes
+/// (`empty` if it cannot be serialized, which rpfc's own types never are).
+pub fn json_text<T: serde::Serialize + ?Sized>(v: &T, empty: &str) -> String {
+    let mut s = serde_json::to_string_pretty(v).unwrap_or_else(|_| empty.into());
+    s.push('\n');
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -217,10 +225,3 @@ mod tests {
     }
 }
 
-/// `v` as pretty JSON with a trailing newline: the text of every JSON file rpfc writes
-/// (`empty` if it cannot be serialized, which rpfc's own types never are).
-pub fn json_text<T: serde::Serialize + ?Sized>(v: &T, empty: &str) -> String {
-    let mut s = serde_json::to_string_pretty(v).unwrap_or_else(|_| empty.into());
-    s.push('\n');
-    s
-}
