@@ -224,4 +224,3 @@ mod tests {
         assert!(read_regular(&d.path().join("none"), 5).unwrap_err().is_not_found());
     }
 }
-

@@ -3,7 +3,7 @@
 
 use crate::error::ParamError;
 
-/// Most control periods of known delay ([`PfcParams::model_delay`]) a PFC compensates.
+/// Most control periods of known delay ([`PfcParams::model_delay`](super::PfcParams::model_delay)) a PFC compensates.
 pub const MAX_DELAY_PERIODS: u32 = 8;
 
 /// Commands remembered beyond `u(k-1)`: `u(k-2) .. u(k-MAX_DELAY_PERIODS-1)` (a delay of
