@@ -79,6 +79,7 @@ pub(crate) fn inspect(given: &str, path: &Path, skip: Option<&Path>) -> Result<S
         unproven: Vec::new(),
         nested: Vec::new(),
         markers: Vec::new(),
+        declared_dirs: Vec::new(),
     };
     walk.temporaries(path)?;
     let mut entries =
@@ -98,6 +99,7 @@ pub(crate) fn inspect(given: &str, path: &Path, skip: Option<&Path>) -> Result<S
         return Err(damaged("it is the marker of a temporary directory".into()));
     }
     walk.add_listed("", &marker);
+    walk.declared_dirs.clone_from(&marker.declared_dirs);
     walk.dir(path, "")?;
     // every listed, proven file present is the file rpfc wrote
     for (rel, entries) in &walk.listed {
@@ -123,6 +125,8 @@ struct Walk<'a> {
     unproven: Vec<String>,
     nested: Vec<Entry>,
     markers: Vec<String>,
+    /// The output's declared directories (its own files are still listed one by one).
+    declared_dirs: Vec<String>,
 }
 
 impl Walk<'_> {
@@ -172,8 +176,10 @@ impl Walk<'_> {
                 return Err(self.foreign(&r));
             }
             if ft.is_dir() {
-                let holds_listed =
-                    self.listed.keys().any(|f| f.len() > r.len() && f.starts_with(&r) && f.as_bytes()[r.len()] == b'/');
+                // a declared directory (and one inside it) may be empty: its merge adds the files
+                let holds_listed = self.declared_dirs.contains(&r)
+                    || marker::under(&self.declared_dirs, &r)
+                    || self.listed.keys().any(|f| f.len() > r.len() && f.starts_with(&r) && f.as_bytes()[r.len()] == b'/');
                 if !holds_listed {
                     return Err(self.foreign(&r));
                 }
@@ -270,11 +276,17 @@ pub fn permit(given: &str, state: &State, request: Request<'_>) -> Result<(), Ou
 }
 
 /// The files a [`Request::Add`] may add: absent and unlisted (a new figure) or listed
-/// and proven, and for a Slurm merge only declared or proven listed files.
+/// and proven, and for a Slurm merge only declared or proven listed files, or files under
+/// a declared directory (`inspect` has refused an output holding any file it does not
+/// list, there as anywhere).
 pub(super) fn permit_files(given: &str, own: &Own, files: &[String], slurm: bool) -> Result<(), OutputError> {
     for f in files {
         let listed: Vec<&Entry> = own.marker.files.iter().filter(|e| &e.path == f).collect();
-        let ok = if slurm { !listed.is_empty() } else { listed.iter().all(|e| !e.declared) };
+        let ok = if slurm {
+            !listed.is_empty() || marker::under(&own.marker.declared_dirs, f)
+        } else {
+            listed.iter().all(|e| !e.declared)
+        };
         if !ok {
             return Err(OutputError::ForeignInOwn {
                 path: given.into(),

@@ -71,6 +71,11 @@ impl Entry {
     }
 }
 
+/// Whether the relative path `rel` lies inside one of the declared directories `dirs`.
+pub(super) fn under(dirs: &[String], rel: &str) -> bool {
+    dirs.iter().any(|d| rel.len() > d.len() && rel.starts_with(d.as_str()) && rel.as_bytes()[d.len()] == b'/')
+}
+
 /// The contents of [`MARKER`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(super) struct Marker {
@@ -98,6 +103,11 @@ pub(super) struct Marker {
     /// A `--slurm` submission of this command: its merge job may add the declared files.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(super) slurm: Option<String>,
+    /// Directories of a `--slurm` submission that its merge job fills with files whose
+    /// names only the merge knows (`cases/` of `verify`): the merge job may add any file
+    /// under them, and a later merge removes those an earlier one wrote and it does not.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub(super) declared_dirs: Vec<String>,
 }
 
 impl Marker {
@@ -114,6 +124,7 @@ impl Marker {
             files,
             replacing: Vec::new(),
             slurm: None,
+            declared_dirs: Vec::new(),
         }
     }
     pub(super) fn json(&self) -> String {

@@ -39,6 +39,8 @@ pub struct StagedDir {
     /// Adding to an existing output (`adding_to`): the slurm command, when a merge job.
     adding: Option<Option<String>>,
     slurm: std::sync::Mutex<Option<String>>,
+    /// Directories declared for a later job ([`StagedDir::expect_dir`]).
+    declared_dirs: std::sync::Mutex<Vec<String>>,
     committed: bool,
 }
 
@@ -132,7 +134,15 @@ impl StagedDir {
         };
         guard.push((Arc::downgrade(&staging), created.clone()));
         drop(guard);
-        Ok(Self { target, staging, created, adding, slurm: std::sync::Mutex::new(None), committed: false })
+        Ok(Self {
+            target,
+            staging,
+            created,
+            adding,
+            slurm: std::sync::Mutex::new(None),
+            declared_dirs: std::sync::Mutex::new(Vec::new()),
+            committed: false,
+        })
     }
 
     /// Start writing files to add to the existing rpfc output `dir` (see
@@ -158,6 +168,21 @@ impl StagedDir {
             self.staging.checked(rel)?.1
         };
         self.staging.record(Entry { path: rel_s, size: None, sha256: None, created: None, declared: true })
+    }
+
+    /// Declare a directory that a later process (the merge job of `--slurm`) fills with
+    /// files whose names only it knows (`cases/` of `verify`): the marker lists the
+    /// directory; that job may add any file under it ([`StagedDir::commit_adding`]),
+    /// each proven once written, and replaces there only the files an earlier merge
+    /// wrote (any other file in it makes the output not rpfc's: refused).
+    pub fn expect_dir(&self, relative: impl AsRef<Path>) -> Result<(), OutputError> {
+        let (_, rel) = self.staging.checked(relative.as_ref())?;
+        let mut dirs = self.declared_dirs.lock().unwrap_or_else(|e| e.into_inner());
+        if !dirs.contains(&rel) {
+            dirs.push(rel);
+            dirs.sort();
+        }
+        Ok(())
     }
 
     /// Record that this output is a `--slurm` submission of `command`: its merge job
@@ -219,6 +244,7 @@ impl StagedDir {
     fn final_marker(&self) -> Result<Marker, OutputError> {
         let mut m = Marker::new(self.target.kind.name(), self.staging.finished_entries()?, true);
         m.slurm = self.slurm.lock().unwrap_or_else(|e| e.into_inner()).clone();
+        m.declared_dirs = self.declared_dirs.lock().unwrap_or_else(|e| e.into_inner()).clone();
         Ok(m)
     }
 
@@ -255,7 +281,7 @@ impl StagedDir {
                 State::Own(o) => Some(*o),
                 _ => None,
             };
-            self.move_in(old.as_ref(), new, false, None)?
+            self.move_in(old.as_ref(), new, false, None, &[])?
         };
         guard.retain(|(t, _)| t.upgrade().is_some_and(|t| !Arc::ptr_eq(&t, &self.staging)));
         self.committed = true;
@@ -266,8 +292,11 @@ impl StagedDir {
     /// [`StagedDir::adding_to`]) instead of replacing it: under an exclusive `flock` of the
     /// output, it must still be a complete rpfc output whose files are all proven, and
     /// [`permit`] must allow every staged file (the merge job of `--slurm`: only declared
-    /// files). Each file is moved into place (atomically, replacing the same file of an
-    /// earlier write), `last` last; then the marker is rewritten (the command appended).
+    /// files, or any file under a declared directory). Each file is moved into place
+    /// (atomically, replacing the same file of an earlier write), `last` last; then the
+    /// marker is rewritten (the command appended). A Slurm merge also removes the files
+    /// of its declared directories that an earlier merge wrote and this one does not
+    /// (proven: they are rpfc's).
     pub fn commit_adding(mut self, last: &str) -> Result<Committed, OutputError> {
         let given = self.target.given.clone();
         let slurm = self.adding.clone().flatten();
@@ -284,11 +313,15 @@ impl StagedDir {
         let mut m = Marker::new(&old.marker.kind, Vec::new(), true);
         m.command = format!("{}; then {}", old.marker.command, m.command);
         m.slurm = old.marker.slurm.clone();
-        let mut files: Vec<Entry> = old.marker.files.iter().filter(|e| !names.contains(&e.path)).cloned().collect();
+        m.declared_dirs = old.marker.declared_dirs.clone();
+        let stale = |e: &Entry| slurm.is_some() && !e.declared && marker::under(&old.marker.declared_dirs, &e.path);
+        let mut files: Vec<Entry> =
+            old.marker.files.iter().filter(|e| !names.contains(&e.path) && !stale(e)).cloned().collect();
+        let gone: Vec<Entry> = old.marker.files.iter().filter(|e| !names.contains(&e.path) && stale(e)).cloned().collect();
         files.extend(added);
         files.sort_by(|a, b| a.path.cmp(&b.path));
         m.files = files;
-        let kept = self.move_in(Some(&old), m, true, Some(last))?;
+        let kept = self.move_in(Some(&old), m, true, Some(last), &gone)?;
         guard.retain(|(t, _)| t.upgrade().is_some_and(|t| !Arc::ptr_eq(&t, &self.staging)));
         self.committed = true;
         Ok(Committed { path: root, kept })
@@ -298,14 +331,16 @@ impl StagedDir {
     /// the marker first says the output is incomplete (listing the old files as being
     /// replaced), then each file is renamed into place (exchanged with an old file of
     /// the same name, which is then removed if proven), the old files that are not in
-    /// the new output are removed (`adding`: kept), then the final marker. Returns what
-    /// had to be kept.
+    /// the new output are removed (`adding`: kept, but for `gone`, the files of declared
+    /// directories an earlier merge wrote), then the final marker. Returns what had to be
+    /// kept.
     fn move_in(
         &self,
         old: Option<&Own>,
         new: Marker,
         adding: bool,
         last: Option<&str>,
+        gone: &[Entry],
     ) -> Result<Option<PathBuf>, OutputError> {
         let root = &self.target.path;
         let temp = &self.staging.path;
@@ -329,6 +364,16 @@ impl StagedDir {
                 Ok(m) if m.is_file() => rename_exchange(&from, &to).map_err(io_err(&to))?,
                 Ok(_) => return Err(OutputError::Raced(self.target.given.clone())),
                 Err(_) => rename_noreplace(&from, &to).map_err(io_err(&to))?,
+            }
+        }
+        // an earlier merge's files of a declared directory that this one did not write
+        for e in gone {
+            let (from, to) = (root.join(&e.path), temp.join(&e.path));
+            if fs::symlink_metadata(&from).is_ok_and(|m| m.is_file()) {
+                if let Some(parent) = to.parent() {
+                    fs::create_dir_all(parent).map_err(io_err(parent))?;
+                }
+                rename_noreplace(&from, &to).map_err(io_err(&from))?;
             }
         }
         // the old files the new output does not have: out of the way, into the temporary

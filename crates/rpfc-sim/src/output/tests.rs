@@ -245,3 +245,58 @@ fn temporaries_are_reaped_only_with_proof() {
     assert!(copy.join("done.csv").exists(), "a copy proves nothing");
     assert!(take_notes().iter().any(|n| n.contains("user.txt")));
 }
+
+/// A declared directory (`cases/` of `verify --slurm`): the merge job adds any file under
+/// it, a second merge replaces only what the first wrote (and removes what it no longer
+/// writes), a file rpfc did not write there is refused, nothing outside is added.
+#[test]
+fn slurm_merge_fills_a_declared_directory_and_replaces_only_its_own_files() {
+    let d = scratch("declared-dir");
+    let out = d.path().join("out");
+    let s = StagedDir::new(&out, OutputKind::Verify, false).unwrap();
+    s.write("slurm/submit.sh", "x").unwrap();
+    s.expect("matrix.csv").unwrap();
+    s.expect_dir("cases").unwrap();
+    assert!(s.expect_dir("../up").is_err() && s.expect_dir(MARKER).is_err());
+    s.slurm_submission("verify");
+    s.commit().unwrap();
+    assert!(!out.join("cases").exists(), "declared, not made");
+    let merge = |files: &[(&str, &str)]| {
+        let a = StagedDir::adding_to(&out, OutputKind::Verify, Some("verify"))?;
+        for (f, t) in files {
+            a.write(f, t)?;
+        }
+        a.commit_adding("matrix.csv")
+    };
+    merge(&[("matrix.csv", "m1"), ("cases/case1.toml", "c1"), ("cases/case4.toml", "c4")]).unwrap();
+    assert_eq!(fs::read_to_string(out.join("cases/case4.toml")).unwrap(), "c4");
+    // re-run: the same files replaced; one the first merge wrote and this one does not: gone
+    merge(&[("matrix.csv", "m2"), ("cases/case1.toml", "c1'")]).unwrap();
+    assert_eq!(fs::read_to_string(out.join("cases/case1.toml")).unwrap(), "c1'");
+    assert_eq!(fs::read_to_string(out.join("matrix.csv")).unwrap(), "m2");
+    assert!(!out.join("cases/case4.toml").exists());
+    let m = marker::Marker::read(&out).unwrap();
+    assert!(m.files.iter().any(|e| e.path == "cases/case1.toml" && e.has_proof()));
+    assert!(!m.files.iter().any(|e| e.path == "cases/case4.toml"));
+    assert_eq!(m.declared_dirs, ["cases"]);
+    // outside the declared names and directories: refused, nothing moved
+    let e = merge(&[("matrix.csv", "m3"), ("other/case.toml", "no")]).unwrap_err();
+    assert!(matches!(e, OutputError::ForeignInOwn { .. }), "{e}");
+    assert!(!out.join("other").exists() && fs::read_to_string(out.join("matrix.csv")).unwrap() == "m2");
+    // a file in the declared directory that rpfc did not write: the output is not rpfc's
+    fs::write(out.join("cases/mine.toml"), "user").unwrap();
+    let e = merge(&[("matrix.csv", "m4"), ("cases/mine.toml", "over")]).unwrap_err();
+    assert!(matches!(e, OutputError::ForeignInOwn { .. }), "{e}");
+    assert_eq!(fs::read_to_string(out.join("cases/mine.toml")).unwrap(), "user");
+    fs::remove_file(out.join("cases/mine.toml")).unwrap();
+    // an edited case file: changed, refused
+    fs::write(out.join("cases/case1.toml"), "edited").unwrap();
+    assert!(matches!(merge(&[("matrix.csv", "m5")]).unwrap_err(), OutputError::Changed { .. }));
+    fs::write(out.join("cases/case1.toml"), "c1'").unwrap();
+    // a plain `--force` write replaces the whole merged submission, cases included
+    let s = StagedDir::new(&out, RUN, true).unwrap();
+    s.write("f", "1").unwrap();
+    s.commit().unwrap();
+    assert!(!out.join("cases").exists() && !out.join("slurm").exists());
+    assert_eq!(fs::read_dir(d.path()).unwrap().count(), 1, "nothing kept beside");
+}
