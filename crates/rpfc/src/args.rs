@@ -286,21 +286,25 @@ pub(crate) struct EnvelopeArgs {
 #[derive(Subcommand, Debug)]
 pub(crate) enum EnvelopeAction {
     /// Merge envelope shard directories into the files one machine would have written.
-    Merge {
-        /// The shard directories.
-        #[arg(required = true)]
-        dirs: Vec<PathBuf>,
-        /// Output directory.
-        #[arg(long, short)]
-        out: PathBuf,
-        /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
-        #[arg(long)]
-        force: bool,
-        /// (The merge job of `--slurm`: add the merged files to the output directory that
-        /// `--slurm` prepared, which holds the shards.)
-        #[arg(long, hide = true, conflicts_with = "force")]
-        slurm_merge: bool,
-    },
+    Merge(MergeArgs),
+}
+
+/// The arguments every `merge` (campaign, envelope, verify) takes.
+#[derive(clap::Args, Debug)]
+pub(crate) struct MergeArgs {
+    /// The shard directories.
+    #[arg(required = true)]
+    pub(crate) dirs: Vec<PathBuf>,
+    /// Output directory.
+    #[arg(long, short)]
+    pub(crate) out: PathBuf,
+    /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
+    #[arg(long)]
+    pub(crate) force: bool,
+    /// (The merge job of `--slurm`: add the merged files to the output directory that
+    /// `--slurm` prepared, which holds the shards.)
+    #[arg(long, hide = true, conflicts_with = "force")]
+    pub(crate) slurm_merge: bool,
 }
 
 /// The x scale of a campaign figure's distributions.
@@ -389,24 +393,13 @@ pub(crate) enum DistributionArg {
 pub(crate) enum CampaignAction {
     /// Merge shard directories into the files one machine would have written.
     Merge {
-        /// The shard directories.
-        #[arg(required = true)]
-        dirs: Vec<PathBuf>,
-        /// Output directory.
-        #[arg(long, short)]
-        out: PathBuf,
+        #[command(flatten)]
+        merge: MergeArgs,
         /// Acceptance checks, as for `rpfc campaign`.
         #[arg(long = "require", value_parser = parse_requirement)]
         requirements: Vec<rpfc_sim::jobs::campaign::requirements::Requirement>,
-        /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
-        #[arg(long)]
-        force: bool,
         #[command(flatten)]
         x_scale: XScaleArgs,
-        /// (The merge job of `--slurm`: add the merged files to the output directory that
-        /// `--slurm` prepared, which holds the shards.)
-        #[arg(long, hide = true, conflicts_with = "force")]
-        slurm_merge: bool,
     },
     /// Print one run's complete scenario as TOML (its sampled parameters and noise stream
     /// written in): `rpfc campaign show-run camp 106 > worst.toml && rpfc run -s worst.toml -c pfc-ndo`

@@ -1,7 +1,6 @@
 //! `rpfc campaign` and `rpfc campaign merge`: parse, call [`rpfc_sim::jobs::campaign`],
 //! print the summary, map the `--require` verdict to the exit code.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Result;
@@ -14,7 +13,7 @@ use rpfc_sim::jobs::campaign::stats::{summary_markdown, Summary};
 use rpfc_sim::jobs::campaign::{self, Campaign};
 use rpfc_sim::output::{OutputKind, StagedDir};
 
-use crate::args::{CampaignArgs, DistributionArg};
+use crate::args::{CampaignArgs, DistributionArg, MergeArgs};
 use crate::{commit, committed, envelope, kinds, load, progress};
 
 /// A requirement on a controller that is not run is a typo, not a failed design: exit 2
@@ -75,7 +74,7 @@ pub(crate) fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
     c.validate()?;
     check_requirement_controllers(&args.requirements, &c.controllers)?;
     if let Some(n) = args.slurm {
-        return envelope::prepare_slurm(out, args.force, &envelope::campaign_jobs(&args, &c), n as usize, c.total());
+        return envelope::prepare_slurm(out, args.force, &envelope::campaign_jobs(&args, &c), n as usize);
     }
     let staged = StagedDir::new(out, OutputKind::Campaign, args.force)?;
     let [first, end] = c.range();
@@ -99,14 +98,13 @@ pub(crate) fn cmd_campaign(args: CampaignArgs) -> Result<ExitCode> {
 }
 
 pub(crate) fn cmd_merge(
-    dirs: &[PathBuf],
-    out: &std::path::Path,
+    merge: &MergeArgs,
     reqs: &[Requirement],
-    force: bool,
     x_scale: rpfc_sim::plot::ecdf::XScale,
-    slurm_merge: bool,
 ) -> Result<ExitCode> {
-    if slurm_merge {
+    let MergeArgs { dirs, out, force, slurm_merge } = merge;
+    let force = *force;
+    if *slurm_merge {
         // the merge job of --slurm: the shards are inside the output, which --slurm prepared
         let shards = Shards::open(dirs)?;
         let kinds: Vec<ControllerKind> = shards.manifest().controllers.iter().filter_map(|n| n.parse().ok()).collect();

@@ -5,28 +5,16 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Result;
-use rpfc_sim::batch::{slurm::SlurmBatch, Exec};
+use rpfc_sim::batch::slurm::{JobArg, Submission};
+use rpfc_sim::batch::Exec;
 use rpfc_sim::jobs::campaign;
 use rpfc_sim::jobs::campaign::sampling::{Distribution, Mode};
 use rpfc_sim::jobs::envelope::{self, Envelope, EnvelopeShards};
 use rpfc_sim::output::{self, OutputKind, StagedDir};
 use rpfc_sim::scenario::presets;
 
-use crate::args::{CampaignArgs, DistributionArg, EnvelopeArgs};
+use crate::args::{CampaignArgs, DistributionArg, EnvelopeArgs, MergeArgs};
 use crate::{commit, kinds, load, progress};
-
-/// The jobs of a batch prepared for Slurm: its command and arguments.
-pub(crate) struct Jobs {
-    command: &'static str,
-    /// The scenario as given (a preset name, or a file that is copied into the output).
-    scenario: String,
-    /// The shard arguments after `--scenario S`.
-    args: Vec<String>,
-    /// The merge arguments.
-    merge_args: Vec<String>,
-    /// The files of a shard and of the merged output.
-    files: Vec<String>,
-}
 
 fn mode_args(mode: Mode) -> Vec<String> {
     match mode {
@@ -56,16 +44,29 @@ fn common_args(seed: u64, controllers: &[rpfc_sim::controllers::ControllerKind],
     v
 }
 
+/// `--scenario S` for the jobs: a preset by name, a file copied into the output.
+pub(crate) fn scenario_args(spec: &str) -> [JobArg; 2] {
+    let is_preset = presets::get(spec).is_some() && !spec.contains('/') && !spec.ends_with(".toml");
+    let scenario = if is_preset {
+        JobArg::Text(spec.to_string())
+    } else {
+        JobArg::File { field: "scenario", dir: "scenario", path: PathBuf::from(spec) }
+    };
+    [JobArg::Text("--scenario".into()), scenario]
+}
+
 /// The Slurm jobs of `rpfc campaign ... --slurm N`.
-pub(crate) fn campaign_jobs(args: &CampaignArgs, c: &campaign::Campaign) -> Jobs {
-    let mut shard = mode_args(c.mode);
-    shard.extend(common_args(c.seed, &c.controllers, c.equal_noise));
+pub(crate) fn campaign_jobs(args: &CampaignArgs, c: &campaign::Campaign) -> Submission {
+    let mut shard: Vec<JobArg> = scenario_args(args.scenario.as_deref().unwrap_or_default()).into();
+    let mut text = mode_args(c.mode);
+    text.extend(common_args(c.seed, &c.controllers, c.equal_noise));
     if let Some(t) = args.threads {
-        shard.extend(["--threads".into(), t.to_string()]);
+        text.extend(["--threads".into(), t.to_string()]);
     }
     for v in &c.vary {
-        shard.extend(["--vary".into(), v.to_string()]);
+        text.extend(["--vary".into(), v.to_string()]);
     }
+    shard.extend(text.into_iter().map(JobArg::Text));
     let mut merge: Vec<String> = args.requirements.iter().flat_map(|r| ["--require".into(), r.text.clone()]).collect();
     if args.x_scale.log_x {
         merge.push("--log-x".into());
@@ -75,60 +76,26 @@ pub(crate) fn campaign_jobs(args: &CampaignArgs, c: &campaign::Campaign) -> Jobs
     }
     let mut files: Vec<String> = rpfc_sim::jobs::campaign::manifest::DIGESTED.iter().map(|f| f.to_string()).collect();
     files.push("campaign.json".into());
-    Jobs {
+    Submission {
         command: "campaign",
-        scenario: args.scenario.clone().unwrap_or_default(),
-        args: shard,
+        kind: OutputKind::Campaign,
+        shard_args: shard,
         merge_args: merge,
-        files,
+        shard_files: files.clone(),
+        merged_files: files,
+        merged_dirs: vec![],
+        units: c.total(),
     }
 }
 
-/// Write `DIR/slurm/` for `n` shards of a batch of `max` units (runs or points) instead of
-/// running it.
-pub(crate) fn prepare_slurm(out: &Path, force: bool, jobs: &Jobs, n: usize, max: usize) -> Result<ExitCode> {
-    if n > max {
-        anyhow::bail!("--slurm = {n}: expected between 1 and {max} (at most one shard per unit of the batch)");
-    }
-    let kind = if jobs.command == "envelope" { OutputKind::Envelope } else { OutputKind::Campaign };
-    let target = output::check_target(out, kind, force)?;
-    let dir = target.path().to_path_buf();
-    let staged = StagedDir::at(target)?;
-    let spec = &jobs.scenario;
-    let is_preset = presets::get(spec).is_some() && !spec.contains('/') && !spec.ends_with(".toml");
-    let scenario = if is_preset {
-        spec.clone()
-    } else {
-        // the jobs read a copy of the file given (the same name: the same scenario name)
-        let name = Path::new(spec)
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .filter(|n| !n.is_empty() && !n.starts_with('.'))
-            .ok_or_else(|| anyhow::anyhow!("--scenario {}: not a file name", output::escape_controls(spec)))?;
-        let bytes = rpfc_sim::de::read_regular(Path::new(spec), rpfc_sim::scenario::MAX_FILE_BYTES)
-            .map_err(|e| anyhow::anyhow!("--scenario {}: {e}", rpfc_sim::text::quoted(spec)))?;
-        staged.write(format!("slurm/scenario/{name}"), bytes)?;
-        dir.join("slurm/scenario").join(name).to_string_lossy().into_owned()
-    };
-    let mut shard_args = vec!["--scenario".to_string(), scenario];
-    shard_args.extend(jobs.args.iter().cloned());
-    let binary = std::env::current_exe()?;
-    let files: Vec<&str> = jobs.files.iter().map(String::as_str).collect();
-    let batch = SlurmBatch {
-        command: jobs.command,
-        binary: &binary,
-        dir: &dir,
-        shards: n,
-        shard_args,
-        merge_args: jobs.merge_args.clone(),
-        shard_files: &files,
-        merged_files: &files,
-    };
-    batch.write(&staged)?;
-    commit(staged)?;
-    let shown = output::shown(&dir);
-    outln!("wrote {shown}/slurm/: submit.sh, shard.sh, merge.sh ({n} shards, then the merge into {shown})");
-    outln!("submit with: bash {shown}/slurm/submit.sh");
+/// Write `DIR/slurm/` for `n` shards of `jobs` instead of running them.
+pub(crate) fn prepare_slurm(out: &Path, force: bool, jobs: &Submission, n: usize) -> Result<ExitCode> {
+    let staged = jobs.prepare(out, force, n, &std::env::current_exe()?)?;
+    let c = staged.commit()?;
+    crate::note_commit(&c);
+    let dir = output::shown(&c.path);
+    outln!("wrote {dir}/slurm/: submit.sh, shard.sh, merge.sh ({n} shards, then the merge into {dir})");
+    outln!("submit with: bash {dir}/slurm/submit.sh");
     Ok(ExitCode::SUCCESS)
 }
 
@@ -188,8 +155,19 @@ pub(crate) fn cmd_envelope(args: EnvelopeArgs) -> Result<ExitCode> {
         }
         let mut files: Vec<String> = envelope::files_of(e.margins);
         files.push("envelope.json".into());
-        let jobs = Jobs { command: "envelope", scenario: spec.to_string(), args: shard, merge_args: vec![], files };
-        return prepare_slurm(out, args.force, &jobs, n as usize, e.points());
+        let mut shard_args: Vec<JobArg> = scenario_args(spec).into();
+        shard_args.extend(shard.into_iter().map(JobArg::Text));
+        let jobs = Submission {
+            command: "envelope",
+            kind: OutputKind::Envelope,
+            shard_args,
+            merge_args: vec![],
+            shard_files: files.clone(),
+            merged_files: files,
+            merged_dirs: vec![],
+            units: e.points(),
+        };
+        return prepare_slurm(out, args.force, &jobs, n as usize);
     }
     let staged = StagedDir::new(out, OutputKind::Envelope, args.force)?;
     let [first, end] = e.point_range();
@@ -210,7 +188,9 @@ pub(crate) fn cmd_envelope(args: EnvelopeArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-pub(crate) fn cmd_merge(dirs: &[PathBuf], out: &Path, force: bool, slurm_merge: bool) -> Result<ExitCode> {
+pub(crate) fn cmd_merge(args: &MergeArgs) -> Result<ExitCode> {
+    let MergeArgs { dirs, out, force, slurm_merge } = args;
+    let (force, slurm_merge) = (*force, *slurm_merge);
     if !slurm_merge {
         rpfc_sim::batch::check_merge_target(dirs, out, OutputKind::Envelope, force)?;
     }

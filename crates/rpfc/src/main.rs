@@ -175,6 +175,7 @@ fn help_pointer() -> String {
             match (sub.as_str(), nested.map(String::as_str)) {
                 ("campaign", Some("merge")) => "rpfc campaign merge --help".into(),
                 ("envelope", Some("merge")) => "rpfc envelope merge --help".into(),
+                ("verify", Some("merge")) => "rpfc verify merge --help".into(),
                 ("campaign", Some("show-run")) => "rpfc campaign show-run --help".into(),
                 ("scenarios", Some(n @ ("list" | "show"))) => format!("rpfc scenarios {n} --help"),
                 _ => format!("rpfc {sub} --help"),
@@ -191,15 +192,12 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Reproduce { out, seed, requirements, force } => {
             cmd_reproduce(&out, seed, requirements.as_deref(), force)
         }
-        Command::Campaign {
-            action: Some(CampaignAction::Merge { dirs, out, requirements, force, x_scale, slurm_merge }),
-            ..
-        } => campaign::cmd_merge(&dirs, &out, &requirements, force, x_scale.scale(), slurm_merge),
+        Command::Campaign { action: Some(CampaignAction::Merge { merge, requirements, x_scale }), .. } => {
+            campaign::cmd_merge(&merge, &requirements, x_scale.scale())
+        }
         Command::Campaign { action: Some(CampaignAction::ShowRun { dir, run }), .. } => cmd_show_run(&dir, run),
         Command::Campaign { action: None, args } => campaign::cmd_campaign(args),
-        Command::Envelope { action: Some(EnvelopeAction::Merge { dirs, out, force, slurm_merge }), .. } => {
-            envelope::cmd_merge(&dirs, &out, force, slurm_merge)
-        }
+        Command::Envelope { action: Some(EnvelopeAction::Merge(merge)), .. } => envelope::cmd_merge(&merge),
         Command::Envelope { action: None, args } => envelope::cmd_envelope(args),
         Command::Timing { scenario, controllers, repeats } => {
             cmd_timing(&scenario, &kinds(&controllers), repeats as usize)

@@ -5,12 +5,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
+use rpfc_sim::batch::slurm::{JobArg, Submission};
 use rpfc_sim::batch::Exec;
 use rpfc_sim::jobs::verify;
 use rpfc_sim::output::{self, OutputKind, StagedDir};
 use rpfc_sim::scenario::Scenario;
 
-use crate::args::{Ctrl, ScenarioArg};
+use crate::args::{Ctrl, MergeArgs, ScenarioArg};
 
 #[derive(clap::Args, Debug)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
@@ -40,27 +41,21 @@ pub(crate) struct VerifyArgs {
     /// files one machine would have written.
     #[arg(long, value_parser = crate::args::parse_shard)]
     pub(crate) shard: Option<(usize, usize)>,
+    /// Do not run: write DIR/slurm/submit.sh, which submits N shards as a Slurm job array
+    /// and a merge job into DIR (`bash DIR/slurm/submit.sh`).
+    #[arg(long, value_name = "N", conflicts_with = "shard", value_parser = clap::value_parser!(u64).range(1..=100000))]
+    pub(crate) slurm: Option<u64>,
 }
 
 #[derive(clap::Subcommand, Debug)]
 pub(crate) enum VerifyAction {
     /// Merge `rpfc verify --shard` directories into the files one machine would have written.
-    Merge {
-        /// The shard directories.
-        #[arg(required = true)]
-        dirs: Vec<PathBuf>,
-        /// Output directory.
-        #[arg(long, short)]
-        out: PathBuf,
-        /// Replace an earlier rpfc output in --out (never a directory rpfc did not write).
-        #[arg(long)]
-        force: bool,
-    },
+    Merge(MergeArgs),
 }
 
 pub(crate) fn cmd_verify(args: VerifyArgs) -> Result<ExitCode> {
-    if let Some(VerifyAction::Merge { dirs, out, force }) = &args.action {
-        return cmd_merge(dirs, out, *force);
+    if let Some(VerifyAction::Merge(m)) = &args.action {
+        return cmd_merge(m);
     }
     let (Some(path), Some(spec), Some(ctrl), Some(out)) =
         (&args.requirements, &args.scenario, args.controller, &args.out)
@@ -75,6 +70,25 @@ pub(crate) fn cmd_verify(args: VerifyArgs) -> Result<ExitCode> {
     let kind = ctrl.0;
     // every condition checked before anything is written
     let n = verify::plan_size(&reqs, &scenario).with_context(|| format!("requirements file {shown}"))?;
+    if let Some(shards) = args.slurm {
+        let mut shard_args = vec![JobArg::File { field: "requirements", dir: "requirements", path: path.clone() }];
+        shard_args.extend(crate::envelope::scenario_args(spec));
+        shard_args.extend(["--controller".to_string(), kind.name().to_string()].map(JobArg::Text));
+        if let Some(t) = args.threads {
+            shard_args.extend(["--threads".to_string(), t.to_string()].map(JobArg::Text));
+        }
+        let jobs = Submission {
+            command: "verify",
+            kind: OutputKind::Verify,
+            shard_args,
+            merge_args: vec![],
+            shard_files: verify::SHARD_FILES.map(String::from).to_vec(),
+            merged_files: verify::FILES.map(String::from).to_vec(),
+            merged_dirs: vec![verify::CASES_DIR.to_string()],
+            units: n,
+        };
+        return crate::envelope::prepare_slurm(out, args.force, &jobs, shards as usize);
+    }
     let staged = StagedDir::new(out, OutputKind::Verify, args.force)?;
     let start = std::time::Instant::now();
     let progress = std::sync::atomic::AtomicUsize::new(0);
@@ -100,29 +114,29 @@ pub(crate) fn cmd_verify(args: VerifyArgs) -> Result<ExitCode> {
     report(&v, &files, n, start, out)
 }
 
-/// `rpfc verify merge`: every shard read and checked before anything is written.
-fn cmd_merge(dirs: &[PathBuf], out: &std::path::Path, force: bool) -> Result<ExitCode> {
-    rpfc_sim::batch::check_merge_target(dirs, out, OutputKind::Verify, force)?;
-    let start = std::time::Instant::now();
-    let mut shards = Vec::with_capacity(dirs.len());
-    for d in dirs {
-        let read = |file: &str| -> Result<String> {
-            // a file rpfc wrote there, unchanged (its marker proves it)
-            output::verify_written(d, file)?;
-            rpfc_sim::de::read_text(&d.join(file), 1 << 30)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", output::shown(&d.join(file))))
-        };
-        shards.push(verify::ShardFiles {
-            dir: output::shown(d),
-            shard_json: read("shard.json")?,
-            requirements: read("requirements.toml")?,
-            scenario: read("scenario.toml")?,
-        });
+/// `rpfc verify merge`: every shard read and checked before anything is written; the
+/// merge job of `--slurm` (`--slurm-merge`) adds the files to the output its submission
+/// prepared (the declared names, and `cases/`).
+fn cmd_merge(m: &MergeArgs) -> Result<ExitCode> {
+    let MergeArgs { dirs, out, force, slurm_merge } = m;
+    if !slurm_merge {
+        rpfc_sim::batch::check_merge_target(dirs, out, OutputKind::Verify, *force)?;
     }
+    let start = std::time::Instant::now();
+    let shards = dirs.iter().map(|d| verify::ShardFiles::read(d)).collect::<Result<Vec<_>, _>>()?;
     let (v, text) = verify::merge(&shards)?;
-    let staged = StagedDir::new(out, OutputKind::Verify, force)?;
-    let files = verify::write_into(&v, &text, &staged)?;
-    crate::commit(staged)?;
+    let files = if *slurm_merge {
+        let staged = StagedDir::adding_to(out, OutputKind::Verify, Some("verify"))?;
+        let files = verify::write_into(&v, &text, &staged)?;
+        staged.commit_adding("requirements.json")?;
+        crate::committed();
+        files
+    } else {
+        let staged = StagedDir::new(out, OutputKind::Verify, *force)?;
+        let files = verify::write_into(&v, &text, &staged)?;
+        crate::commit(staged)?;
+        files
+    };
     outln!("merged {} shards", dirs.len());
     report(&v, &files, v.evaluations, start, out)
 }

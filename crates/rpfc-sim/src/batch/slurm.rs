@@ -1,5 +1,6 @@
-//! `--slurm N`: a batch (campaign or envelope) prepared for a Slurm cluster instead of
-//! run. The output directory `DIR` (a staged, marked rpfc output) gets
+//! `--slurm N`: a batch (campaign, envelope or verification) prepared for a Slurm
+//! cluster instead of run ([`Submission::prepare`], the one path of the three commands).
+//! The output directory `DIR` (a staged, marked rpfc output) gets
 //!
 //! * `slurm/shard.sh`: one shard, `rpfc <command> ... --shard K/N --out DIR/slurm/shard-K`
 //!   with `K = $SLURM_ARRAY_TASK_ID` (a task of a job array);
@@ -14,12 +15,109 @@
 //! their markers, the logs `slurm/shard-K.log` and `slurm/merge.log`, the merged files)
 //! is declared in `DIR`'s marker ([`StagedDir::expect`]), so `DIR` stays an rpfc output
 //! throughout, and the merge job writes only those files
-//! ([`StagedDir::commit_adding`]).
+//! ([`StagedDir::commit_adding`]); a merged directory whose file names only the merge
+//! knows (`cases/` of `verify`) is declared as a directory ([`StagedDir::expect_dir`]).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::BatchError;
-use crate::output::{StagedDir, MARKER};
+use crate::output::{self, OutputKind, StagedDir, MARKER};
+
+/// An argument of every shard job.
+#[derive(Debug, Clone, PartialEq)]
+pub enum JobArg {
+    /// Passed as it is.
+    Text(String),
+    /// A file every job reads (a scenario file, a requirements file): copied into
+    /// `slurm/<dir>/` under its own name, and the jobs given the copy's absolute path, so
+    /// that they read what was given, from any directory.
+    File {
+        /// The field it was given as (in errors).
+        field: &'static str,
+        /// The directory under `slurm/` it is copied into.
+        dir: &'static str,
+        /// The file as given.
+        path: PathBuf,
+    },
+}
+
+/// A command prepared as Slurm jobs: what the shards and the merge are given, and what
+/// they write.
+#[derive(Debug, Clone)]
+pub struct Submission {
+    /// The command (`campaign`, `envelope`, `verify`).
+    pub command: &'static str,
+    /// Its kind of output.
+    pub kind: OutputKind,
+    /// The arguments of every shard after the command (without `--shard`, `--out`).
+    pub shard_args: Vec<JobArg>,
+    /// The arguments of the merge after `<command> merge` (without the directories, `--out`).
+    pub merge_args: Vec<String>,
+    /// The files a shard directory holds.
+    pub shard_files: Vec<String>,
+    /// The files the merge adds to the output directory.
+    pub merged_files: Vec<String>,
+    /// The directories the merge fills with files only it can name (`cases`).
+    pub merged_dirs: Vec<String>,
+    /// The units of the batch (runs, points, evaluations): at most one shard each.
+    pub units: usize,
+}
+
+impl Submission {
+    /// Stage `out` (refused as [`output::check_target`] refuses it) with the scripts of
+    /// `shards` shards and their merge; the caller commits it. `binary`: the absolute
+    /// path of the rpfc the jobs run.
+    ///
+    /// # Errors
+    /// `slurm = N: expected between 1 and <units>` ([`BatchError::Invalid`]); an input
+    /// file that cannot be read; the output directory's refusals.
+    pub fn prepare(&self, out: &Path, force: bool, shards: usize, binary: &Path) -> Result<StagedDir, BatchError> {
+        if shards == 0 || shards > self.units {
+            return Err(super::invalid(
+                "slurm",
+                shards,
+                &format!("between 1 and {} (at most one shard per unit of the batch)", self.units),
+            ));
+        }
+        let target = output::check_target(out, self.kind, force)?;
+        let dir = target.path().to_path_buf();
+        let staged = StagedDir::at(target)?;
+        let mut args = Vec::with_capacity(self.shard_args.len());
+        for a in &self.shard_args {
+            match a {
+                JobArg::Text(t) => args.push(t.clone()),
+                JobArg::File { field, dir: sub, path } => {
+                    let shown = output::shown(path);
+                    let name = path
+                        .file_name()
+                        .map(|n| n.to_string_lossy().into_owned())
+                        .filter(|n| !n.is_empty() && !n.starts_with('.'))
+                        .ok_or_else(|| super::invalid(field, &shown, "a file name (not starting with '.')"))?;
+                    let bytes = crate::de::read_regular(path, crate::scenario::MAX_FILE_BYTES)
+                        .map_err(|e| super::invalid(field, &shown, &format!("a readable regular file ({e})")))?;
+                    staged.write(format!("slurm/{sub}/{name}"), bytes)?;
+                    args.push(dir.join("slurm").join(sub).join(name).to_string_lossy().into_owned());
+                }
+            }
+        }
+        let shard_files: Vec<&str> = self.shard_files.iter().map(String::as_str).collect();
+        let merged_files: Vec<&str> = self.merged_files.iter().map(String::as_str).collect();
+        let merged_dirs: Vec<&str> = self.merged_dirs.iter().map(String::as_str).collect();
+        SlurmBatch {
+            command: self.command,
+            binary,
+            dir: &dir,
+            shards,
+            shard_args: args,
+            merge_args: self.merge_args.clone(),
+            shard_files: &shard_files,
+            merged_files: &merged_files,
+            merged_dirs: &merged_dirs,
+        }
+        .write(&staged)?;
+        Ok(staged)
+    }
+}
 
 /// A batch prepared for Slurm.
 #[derive(Debug, Clone)]
@@ -40,6 +138,8 @@ pub struct SlurmBatch<'a> {
     pub shard_files: &'a [&'a str],
     /// The files the merge adds to the output directory.
     pub merged_files: &'a [&'a str],
+    /// The directories the merge fills (files it alone can name).
+    pub merged_dirs: &'a [&'a str],
 }
 
 /// `s` quoted for a POSIX shell (single quotes; a quote inside as `'\''`).
@@ -112,6 +212,9 @@ echo "shards: job $array (array 0-{last}); merge: job $merge (after every shard 
         for f in self.merged_files {
             staged.expect(f)?;
         }
+        for d in self.merged_dirs {
+            staged.expect_dir(d)?;
+        }
         Ok(())
     }
 }
@@ -134,6 +237,7 @@ mod tests {
             merge_args: vec!["--log-x".into()],
             shard_files: &["runs.csv"],
             merged_files: &["runs.csv", "campaign.json"],
+            merged_dirs: &[],
         };
         batch.write(&staged).unwrap();
         let read = |f: &str| std::fs::read_to_string(staged.path().join(f)).unwrap();

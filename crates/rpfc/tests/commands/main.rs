@@ -15,4 +15,5 @@ mod support;
 mod tune;
 mod vary;
 mod verify;
+mod verify_slurm;
 mod worst_case;

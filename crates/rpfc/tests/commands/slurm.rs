@@ -1,14 +1,15 @@
-//! `--slurm N` on a real Slurm cluster: a small campaign and a small envelope are
-//! prepared with `--slurm 3`, submitted with `bash DIR/slurm/submit.sh` (from another
-//! directory), and once the merge job is done, DIR holds exactly the files that the same
-//! command writes on one machine, byte for byte.
+//! `--slurm N` on a real Slurm cluster: a small campaign, a small envelope and a small
+//! verification (with failing cells: `cases/`) are prepared with `--slurm 3`, submitted
+//! with `bash DIR/slurm/submit.sh` (from another directory), and once the merge job is
+//! done, DIR holds exactly the files that the same command writes on one machine, byte
+//! for byte.
 //!
 //! Runs when `sbatch` reaches a cluster (`.ci/slurm-up.sh` starts a single-node one);
 //! with `RPFC_REQUIRE_SLURM=1` (set by `.ci/run`) a missing or broken Slurm fails the
 //! test; without it the test prints a `skipped: no Slurm controller ...` line (past the
 //! harness's output capture) after at most half a second and passes.
 
-use super::support::rpfc;
+use super::support::{rpfc, tree_of};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -102,30 +103,23 @@ fn required() -> bool {
 
 const SHORT: &str = "name = \"short\"\nduration = 0.5\n[reference]\nkind = \"step\"\nfinal = 5.0\ntime = 0.1\n[uncertainty]\nf1 = 0.3\nb1 = 0.3\nf2 = 0.3\nb2 = 0.3\ntau = 0.1\n";
 
+/// The output's files outside `slurm/` (the merged ones), by relative path.
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap())
-        .filter(|e| e.file_type().unwrap().is_file() && e.file_name() != ".rpfc-output")
-        .map(|e| (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap()))
-        .collect();
-    v.sort();
-    v
+    tree_of(dir, &["slurm"]).into_iter().collect()
 }
 
-/// The state of a job (`scontrol show job`), e.g. `COMPLETED`.
-fn job_state(id: &str) -> String {
+/// The state and exit code of a job (`scontrol show job`), e.g. `COMPLETED`, `0:0`.
+fn job_state(id: &str) -> (String, String) {
     let o = Command::new("scontrol").args(["show", "job", id]).output().unwrap();
     let text = String::from_utf8_lossy(&o.stdout).to_string();
-    text.split_whitespace()
-        .find_map(|w| w.strip_prefix("JobState="))
-        .map(String::from)
-        .unwrap_or_else(|| format!("unknown ({})", text.trim()))
+    let field = |k: &str| text.split_whitespace().find_map(|w| w.strip_prefix(k)).map(String::from);
+    (field("JobState=").unwrap_or_else(|| format!("unknown ({})", text.trim())), field("ExitCode=").unwrap_or_default())
 }
 
 /// Prepare `args --slurm 3 --out DIR`, submit from another directory, wait for the merge
-/// job; returns DIR.
-fn through_slurm(tmp: &Path, name: &str, args: &[String]) -> PathBuf {
+/// job, which must end with the exit code `code` (that of the command on one machine:
+/// `verify` exits 1 on a failing cell, and the job is then FAILED); returns DIR.
+fn through_slurm(tmp: &Path, name: &str, args: &[String], code: i32) -> PathBuf {
     let dir = tmp.join(name);
     let o = rpfc().args(args).args(["--slurm", "3", "--out"]).arg(&dir).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -141,9 +135,12 @@ fn through_slurm(tmp: &Path, name: &str, args: &[String]) -> PathBuf {
         said.split("job ").skip(1).map(|s| s.split(|c: char| !c.is_ascii_digit()).next().unwrap_or("")).collect();
     assert!(ids.len() == 2 && ids.iter().all(|i| !i.is_empty()), "{said}");
     let start = Instant::now();
+    let done = if code == 0 { "COMPLETED" } else { "FAILED" };
     loop {
-        let state = job_state(ids[1]);
-        if state == "COMPLETED" {
+        let (state, exit) = job_state(ids[1]);
+        if state == done {
+            let log = std::fs::read_to_string(dir.join("slurm/merge.log")).unwrap_or_default();
+            assert_eq!(exit, format!("{code}:0"), "merge job {}: {state}\n{log}", ids[1]);
             break;
         }
         let log = std::fs::read_to_string(dir.join("slurm/merge.log")).unwrap_or_default();
@@ -160,7 +157,7 @@ fn through_slurm(tmp: &Path, name: &str, args: &[String]) -> PathBuf {
 
 #[test]
 #[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
-fn campaign_and_envelope_through_slurm_equal_one_machine() {
+fn campaign_envelope_and_verify_through_slurm_equal_one_machine() {
     // CI (RPFC_REQUIRE_SLURM=1) gives a controller that has just started time to answer;
     // a local run without one knows within half a second
     let deadline = if required() { Duration::from_secs(60) } else { Duration::from_millis(500) };
@@ -198,11 +195,18 @@ fn campaign_and_envelope_through_slurm_equal_one_machine() {
         "--seed",
         "3",
     ]);
-    for (name, args) in [("campaign", &campaign), ("envelope", &envelope)] {
-        let via = through_slurm(tmp.path(), &format!("{name}-slurm"), args);
+    let reqs = tmp.path().join("reqs.toml");
+    std::fs::write(&reqs, super::verify_slurm::REQS).unwrap();
+    // (a preset: the command levels of the requirements need a run of at least 1 s)
+    let verify = s(&["verify", reqs.to_str().unwrap(), "--scenario", "fig2", "--controller", "pfc-ndo"]);
+    for (name, args, code) in [("campaign", &campaign, 0), ("envelope", &envelope, 0), ("verify", &verify, 1)] {
+        let via = through_slurm(tmp.path(), &format!("{name}-slurm"), args, code);
         let local = tmp.path().join(format!("{name}-local"));
         let o = rpfc().args(args).arg("--out").arg(&local).output().unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(o.status.code(), Some(code), "{}", String::from_utf8_lossy(&o.stderr));
+        if name == "verify" {
+            assert!(files(&local).iter().any(|f| f.0.starts_with("cases/")), "failing cells: cases/ files");
+        }
         let (a, b) = (files(&local), files(&via));
         assert_eq!(
             a.iter().map(|f| &f.0).collect::<Vec<_>>(),
@@ -220,7 +224,7 @@ fn campaign_and_envelope_through_slurm_equal_one_machine() {
         // files) and keeps only the job logs, which Slurm wrote, not rpfc: each one named
         let o = rpfc().args(args).arg("--out").arg(&via).arg("--force").output().unwrap();
         let said = String::from_utf8_lossy(&o.stderr).to_string();
-        assert!(o.status.success(), "{said}");
+        assert_eq!(o.status.code(), Some(code), "{said}");
         let mut left: Vec<String> = std::fs::read_dir(via.join("slurm"))
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())

@@ -35,3 +35,26 @@ pub fn files_of(dir: &Path) -> Vec<(String, Vec<u8>)> {
     v.sort();
     v
 }
+
+/// Every file below `dir` by relative path (`cases/case3.toml`), but the markers
+/// (`.rpfc-output`, which record the command line) and the top-level entries `skip`
+/// (`slurm`: the scripts, shards and logs of a `--slurm` submission).
+pub fn tree_of(dir: &Path, skip: &[&str]) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+            if skip.contains(&rel.as_str()) || p.file_name().is_some_and(|n| n == ".rpfc-output") {
+                continue;
+            }
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}

@@ -16,6 +16,14 @@ use crate::jobs::campaign::manifest::RPFC_VERSION;
 use crate::output::StagedDir;
 use crate::requirements::{fmt_number, Metric, Requirement};
 
+/// The files of every verification, `requirements.json` last (written last, it holds the
+/// digests of the others); beside them the directory [`CASES_DIR`].
+pub const FILES: [&str; 4] = ["matrix.csv", "summary.md", "index.html", "requirements.json"];
+
+/// The directory of the failing cells' scenario files (`cases/case<N>.toml`): which
+/// files it holds is known once the verification is evaluated.
+pub const CASES_DIR: &str = "cases";
+
 /// The header of `matrix.csv`.
 pub const MATRIX_HEADER: &str = "requirement,metric,bound,condition,value,margin_to_bound,pass";
 
@@ -84,7 +92,7 @@ pub fn matrix_csv(v: &Verification) -> String {
 
 /// The file of case `c`.
 fn case_file(c: usize) -> String {
-    format!("cases/case{c}.toml")
+    format!("{CASES_DIR}/case{c}.toml")
 }
 
 /// The command that reproduces a row from its case file.
@@ -279,10 +287,11 @@ pub fn write_under(
 
 /// Every file of [`write_into`], by name (relative to the output directory).
 pub fn files(v: &Verification, requirements_text: &str) -> Result<Vec<(String, Vec<u8>)>, BatchError> {
+    let [matrix, summary, index, manifest_file] = FILES;
     let mut files: Vec<(String, Vec<u8>)> = vec![
-        ("matrix.csv".into(), matrix_csv(v).into_bytes()),
-        ("summary.md".into(), summary_md(v).into_bytes()),
-        ("index.html".into(), index_html(v).into_bytes()),
+        (matrix.into(), matrix_csv(v).into_bytes()),
+        (summary.into(), summary_md(v).into_bytes()),
+        (index.into(), index_html(v).into_bytes()),
     ];
     let failing: BTreeSet<usize> = v.rows.iter().filter(|r| !r.cell.pass).filter_map(|r| r.case).collect();
     for c in failing {
@@ -327,6 +336,6 @@ pub fn files(v: &Verification, requirements_text: &str) -> Result<Vec<(String, V
         digests: files.iter().map(|(n, b)| (n.clone(), sha256_hex(b))).collect(),
     };
     let json = serde_json::to_string_pretty(&manifest).map_err(|e| BatchError::Analysis(e.to_string()))? + "\n";
-    files.push(("requirements.json".into(), json.into_bytes()));
+    files.push((manifest_file.into(), json.into_bytes()));
     Ok(files)
 }

@@ -32,7 +32,7 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize};
 
 pub(crate) use files::{csv_field, num, per_requirement};
-pub use files::{files, write_into, write_under, MATRIX_HEADER};
+pub use files::{files, write_into, write_under, CASES_DIR, FILES, MATRIX_HEADER};
 pub use shard::{merge, shard, Shard, ShardFiles, SHARD_FILES};
 
 use crate::batch::{for_each_ordered, invalid, BatchError, Exec};

@@ -138,6 +138,29 @@ pub struct ShardFiles {
     pub scenario: String,
 }
 
+impl ShardFiles {
+    /// Read the shard directory `dir`: each of [`SHARD_FILES`] a file rpfc wrote there,
+    /// unchanged (its marker proves it).
+    pub fn read(dir: &std::path::Path) -> Result<Self, BatchError> {
+        let shown = crate::output::shown(dir);
+        let read = |file: &str| -> Result<String, BatchError> {
+            crate::output::verify_written(dir, file)?;
+            crate::de::read_text(&dir.join(file), 1 << 30).map_err(|e| BatchError::Shard {
+                dir: shown.clone(),
+                file: file.into(),
+                reason: e.to_string(),
+            })
+        };
+        let [shard_json, requirements, scenario] = SHARD_FILES;
+        Ok(Self {
+            dir: shown.clone(),
+            shard_json: read(shard_json)?,
+            requirements: read(requirements)?,
+            scenario: read(scenario)?,
+        })
+    }
+}
+
 /// Merge shards into the verification one machine would have made; also returns the
 /// requirements file's text (for [`super::write_into`]).
 ///
