@@ -179,7 +179,10 @@ impl Walk<'_> {
                 // a declared directory (and one inside it) may be empty: its merge adds the files
                 let holds_listed = self.declared_dirs.contains(&r)
                     || marker::under(&self.declared_dirs, &r)
-                    || self.listed.keys().any(|f| f.len() > r.len() && f.starts_with(&r) && f.as_bytes()[r.len()] == b'/');
+                    || self
+                        .listed
+                        .keys()
+                        .any(|f| f.len() > r.len() && f.starts_with(&r) && f.as_bytes()[r.len()] == b'/');
                 if !holds_listed {
                     return Err(self.foreign(&r));
                 }

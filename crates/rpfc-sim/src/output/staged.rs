@@ -317,7 +317,8 @@ impl StagedDir {
         let stale = |e: &Entry| slurm.is_some() && !e.declared && marker::under(&old.marker.declared_dirs, &e.path);
         let mut files: Vec<Entry> =
             old.marker.files.iter().filter(|e| !names.contains(&e.path) && !stale(e)).cloned().collect();
-        let gone: Vec<Entry> = old.marker.files.iter().filter(|e| !names.contains(&e.path) && stale(e)).cloned().collect();
+        let gone: Vec<Entry> =
+            old.marker.files.iter().filter(|e| !names.contains(&e.path) && stale(e)).cloned().collect();
         files.extend(added);
         files.sort_by(|a, b| a.path.cmp(&b.path));
         m.files = files;
