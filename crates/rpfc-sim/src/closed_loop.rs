@@ -420,7 +420,72 @@ pub fn simulate_from(
         for j in 0..sub {
             let before = x;
             let split = if nominal { None } else { input.split(k, j) };
-            x = if let Some((r, u_after)) = split {
+            // sensors with a fractional delay that take their input inside this sub-step
+            let mut cuts = [(0usize, 0.0f64); 3];
+            let mut n_cuts = 0;
+            if let Some(hw) = hw.as_mut()
+                && hw.sensors.has_cuts()
+            {
+                let mut here = [(0usize, 0.0f64); 3];
+                let mut n = 0;
+                for c in hw.sensors.cut_in(j) {
+                    here[n] = c;
+                    n += 1;
+                }
+                for &(i, r) in &here[..n] {
+                    if r == 0.0 {
+                        hw.sensors.capture(i, x[i]);
+                    } else {
+                        cuts[n_cuts] = (i, r);
+                        n_cuts += 1;
+                    }
+                }
+            }
+            x = if let Some(hw) = hw.as_mut().filter(|_| n_cuts > 0) {
+                // the sub-step in pieces, split at each sensor's instant (and where the
+                // delayed command changes); the filters advanced piece by piece
+                let (u_first, change) = match split {
+                    Some((r, u_after)) => (input.at(k, j), Some((r, u_after))),
+                    None => (if nominal { u } else { input.at(k, j) }, None),
+                };
+                let extra = if j == 0 { extra0 } else { Some(hw.exogenous.step(t + j as f64 * h, h)) };
+                let held_of = |u: f64| match &extra {
+                    None => plant.with_command(u),
+                    Some(e) => plant.with_command_plus(u, e),
+                };
+                // (offset, channel; None: the command changes), in time order
+                let mut marks: Vec<(f64, Option<usize>)> = cuts[..n_cuts].iter().map(|&(i, r)| (r, Some(i))).collect();
+                marks.extend(change.map(|(r, _)| (r, None)));
+                marks.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let (mut pos, mut cur, mut u_now) = (0.0, x, u_first);
+                let mut held_now = held_of(u_first);
+                let piece_to =
+                    |held: &crate::plant::HeldPlant,
+                     u: f64,
+                     x: &Vector3,
+                     len: f64,
+                     st: &mut crate::hardware::servo::ServoState| match &servo2 {
+                        None => held.rk4_step(x, len),
+                        Some(s) => s.step(held, u, x, st, len),
+                    };
+                for (r, what) in marks.into_iter().chain([(h, None)]) {
+                    if r > pos {
+                        let next = piece_to(&held_now, u_now, &cur, r - pos, &mut servo_state);
+                        hw.sensors.integrate_piece(&[cur[0], cur[1], cur[2]], &[next[0], next[1], next[2]], r - pos);
+                        (cur, pos) = (next, r);
+                    }
+                    match (what, change) {
+                        (Some(i), _) => hw.sensors.capture(i, cur[i]),
+                        (None, Some((_, u_after))) if r < h => {
+                            u_now = u_after;
+                            held_now = held_of(u_after);
+                        }
+                        (None, _) => {}
+                    }
+                }
+                last = (held_now, u_now);
+                cur
+            } else if let Some((r, u_after)) = split {
                 // the delayed command changes r into this sub-step: integrate to that
                 // instant and on (the exogenous inputs held over the whole sub-step)
                 let u_first = input.at(k, j);
@@ -470,6 +535,7 @@ pub fn simulate_from(
             };
             if let Some(hw) = hw.as_mut()
                 && hw.sensors.filters()
+                && n_cuts == 0
             {
                 hw.sensors.integrate(&[before[0], before[1], before[2]], &[x[0], x[1], x[2]]);
             }

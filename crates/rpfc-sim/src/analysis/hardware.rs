@@ -102,7 +102,7 @@ pub struct LinearHardware {
 
 /// The delay of a sensor channel (s).
 pub fn sensor_delay(channel: &crate::hardware::settings::SensorChannel, control_period: f64) -> f64 {
-    f64::from(channel.delay) * control_period
+    channel.delay_s(control_period)
 }
 
 /// `s` (s) in milliseconds, rounded to 1 ns (`5 ms`, not `5.000000000000001 ms`).
@@ -158,8 +158,10 @@ impl LinearHardware {
             if lin.filter > 0.0 {
                 linearized.push(format!("{name} sensor filter {}", ms(lin.filter)));
             }
-            if lin.delay > 0.0 {
+            if lin.delay > 0.0 && c.delay > 0 {
                 linearized.push(format!("{name} sensor delay {} ({} control periods)", ms(lin.delay), c.delay));
+            } else if lin.delay > 0.0 {
+                linearized.push(format!("{name} sensor delay {} (delay_time)", ms(lin.delay)));
             }
             if c.quantization > 0.0 {
                 not.push(format!(

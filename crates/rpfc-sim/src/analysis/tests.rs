@@ -52,6 +52,34 @@ fn one_period_of_sensor_delay_reproduces_the_review() {
     }
 }
 
+/// A sensor `delay_time` in the linear model: its limits `f -> 0` and `f -> Ts` are the
+/// whole-period models (margins within 1e-9), and the delay margin falls monotonically
+/// from no delay through 5 ms to one period (10 ms) of q-sensor delay.
+#[test]
+fn fractional_sensor_delays_meet_the_whole_periods_and_fall_monotonically() {
+    let margins = |extra: &str| margins_at(&with(extra), ControllerKind::PfcNdo, 5.0).unwrap();
+    let key =
+        |m: &Margins| [m.gain_margin.upper_db, m.phase_margin.deg, m.delay_margin.s].map(|v| v.unwrap_or(f64::NAN));
+    let close = |a: [f64; 3], b: [f64; 3], what: &str| {
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() <= 1e-9 * y.abs().max(1.0), "{what}: {a:?} vs {b:?}");
+        }
+    };
+    let none = key(&margins(""));
+    let one = key(&margins("[sensor.q]\ndelay = 1\n"));
+    close(key(&margins("[sensor.q]\ndelay_time = 1e-13\n")), none, "f -> 0");
+    close(key(&margins("[sensor.q]\ndelay_time = 0.0099999999999\n")), one, "f -> Ts");
+    close(key(&margins("[sensor.q]\ndelay_time = 0.01\n")), one, "one period in seconds");
+    let half = key(&margins("[sensor.q]\ndelay_time = 0.005\n"));
+    assert!(none[2] > half[2] && half[2] > one[2], "delay margins {} > {} > {}", none[2], half[2], one[2]);
+    let mut last = f64::INFINITY;
+    for ms in [0.0, 1.0, 2.5, 4.0, 5.0, 6.5, 8.0, 10.0] {
+        let dm = key(&margins(&format!("[sensor.q]\ndelay_time = {:?}\n", ms * 1e-3)))[2];
+        assert!(dm < last, "{ms} ms: {dm} after {last}");
+        last = dm;
+    }
+}
+
 /// `--loop sensors`: the multi-loop disk margin is at most each loop-at-a-time one
 /// (perturbing every channel includes perturbing one), and the top-level margins are
 /// the worst loop at a time.
@@ -86,6 +114,7 @@ fn hardware_linearization_matches_the_nonlinear_loop() {
     let cases = [
         ("[sensor.alpha]\nfilter_time_constant = 0.004\n[sensor.q]\nfilter_time_constant = 0.002\n[sensor.delta]\nfilter_time_constant = 0.006\n", "filters"),
         ("[sensor.delta]\ndelay = 1\n[sensor.alpha]\ndelay = 2\n", "sensor delays"),
+        ("[sensor.q]\ndelay_time = 0.0047\n[sensor.alpha]\ndelay_time = 0.0132\nfilter_time_constant = 0.003\n", "fractional sensor delays"),
         ("[loop]\ninput_delay = 0.003\ninput_gain = 0.8\n", "input delay and gain"),
         ("[sensor.alpha]\nbias = 0.5\n[sensor.q]\nbias = 0.4\n[sensor.delta]\nbias = -0.3\n", "biases"),
         ("[servo]\nmodel = \"second-order\"\nnatural_frequency = 40.0\ndamping = 2.5\n", "second-order servo (poles -8.4, -192 rad/s)"),

@@ -11,7 +11,8 @@ use crate::reference::Interpolation;
 
 /// One sensor channel between the true state and the controller: the true signal is
 /// filtered (first-order anti-alias filter, continuous, run at the integration step),
-/// biased, delayed by whole control periods, sampled with the `[noise]` noise, quantized,
+/// biased, delayed (whole control periods, or any delay in seconds), sampled with the
+/// `[noise]` noise, quantized,
 /// and sometimes dropped (the controller then receives NaN, the way a flight computer
 /// flags a missing sample; the C API's contract).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -26,6 +27,12 @@ pub struct SensorChannel {
     /// Transport delay of the measurement (whole control periods), in 0..=1000.
     #[serde(skip_serializing_if = "is_zero_u")]
     pub delay: u32,
+    /// Transport delay of the measurement in seconds, any value in [0, 10] (not with
+    /// `delay`): the controller receives at `t_k` what the sensor saw at `t_k -
+    /// delay_time` (the truth sampled at that instant exactly; a whole number of control
+    /// periods is `delay`, byte for byte).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub delay_time: f64,
     /// Quantization step (least significant bit), in [0, 10] (same unit as the channel);
     /// 0: none. Rounds to the nearest multiple (mid-tread).
     #[serde(skip_serializing_if = "is_zero")]
@@ -51,6 +58,11 @@ impl SensorChannel {
     /// Whether the channel is the ideal one (the measurement is the state plus noise).
     pub fn is_ideal(&self) -> bool {
         *self == Self::default()
+    }
+
+    /// The delay (s) at control period `ts`: `delay` periods or `delay_time`.
+    pub fn delay_s(&self, ts: f64) -> f64 {
+        f64::from(self.delay) * ts + self.delay_time
     }
 }
 

@@ -170,6 +170,17 @@ pub(super) fn sensors(c: &Checker, s: &SensorSettings, duration: f64) -> Result<
         if ch.delay > 1000 {
             return Err(c.fail(&f("delay"), ch.delay, "a whole number of control periods in 0..=1000"));
         }
+        c.range(&f("delay_time"), ch.delay_time, B::In(0.0), B::In(10.0), "s")?;
+        if ch.delay_time > 0.0 && ch.delay > 0 {
+            return Err(c.fail(
+                &f("delay_time"),
+                num(ch.delay_time),
+                &format!(
+                    "0 with sensor.{name}.delay = {} (one of the two: whole control periods or seconds)",
+                    ch.delay
+                ),
+            ));
+        }
         c.range(&f("quantization"), ch.quantization, B::In(0.0), B::In(10.0), unit)?;
         if ch.quantization > 0.0 && ch.quantization < 1e-9 {
             return Err(c.fail(

@@ -12,3 +12,4 @@ mod limit_cycle;
 mod malformed;
 mod report;
 mod schedule;
+mod sensor_delay;
