@@ -137,6 +137,33 @@ fn continuous_latency_monte_carlo() {
     assert!(delays.iter().all(|d| (0.0..=0.02).contains(d)));
 }
 
+/// A continuous sensor latency: `--vary sensor.q.delay_time=0:0.01` draws q-sensor delays
+/// off the control period's grid, each flown (the IAE moves with it), and `show-run`
+/// replays a row exactly.
+#[test]
+fn continuous_sensor_latency_monte_carlo() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("qlat");
+    let base = ["campaign", "-s", "fig2", "--samples", "6", "--controllers", "pfc-ndo", "--seed", "5"];
+    ok(&[&base[..], &["--vary", "sensor.q.delay_time=0:0.01", "-o", out.to_str().unwrap()]].concat());
+    let r = rows(&out);
+    assert_eq!(r[0].last().map(String::as_str), Some("sensor.q.delay_time"));
+    let iae = r[0].iter().position(|c| c == "iae").unwrap();
+    let delays: Vec<f64> = r[1..].iter().map(|row| row.last().unwrap().parse().unwrap()).collect();
+    assert!(delays.iter().all(|d| (0.0..=0.01).contains(d)), "{delays:?}");
+    assert!(delays.iter().all(|d| ((d / 0.01) - (d / 0.01).round()).abs() > 1e-6), "off the period grid: {delays:?}");
+    let iaes: Vec<&str> = r[1..].iter().map(|row| row[iae].as_str()).collect();
+    assert!(iaes.iter().any(|v| *v != iaes[0]), "the latency is flown: {iaes:?}");
+    let toml = ok(&["campaign", "show-run", out.to_str().unwrap(), "3"]).stdout;
+    let file = tmp.path().join("run3.toml");
+    std::fs::write(&file, &toml).unwrap();
+    let dir = tmp.path().join("run3");
+    ok(&["run", "-s", file.to_str().unwrap(), "-c", "pfc-ndo", "-o", dir.to_str().unwrap()]);
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["iae"].as_f64().unwrap().to_string(), r[4][iae]);
+}
+
 /// Bad `--vary` values: one line naming the option and what is accepted, exit 2, nothing
 /// written.
 #[test]
