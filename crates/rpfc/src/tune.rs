@@ -71,6 +71,16 @@ pub(crate) struct TuneArgs {
     /// Worker threads (default: all cores). The output does not depend on it.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub(crate) threads: Option<u64>,
+    /// Tune a gain schedule: at every point of the grid --mach x --altitude (at most 8
+    /// values per axis, 32 points), written as grids over Mach x altitude.
+    #[arg(long)]
+    pub(crate) envelope: bool,
+    /// The schedule's Mach numbers (with --envelope): one value or lo:hi:step (2:4:0.5).
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) mach: Option<String>,
+    /// The schedule's altitudes (m, with --envelope): one value or lo:hi:step (0:20000:5000).
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) altitude: Option<String>,
     /// Output directory.
     #[arg(long, short)]
     pub(crate) out: PathBuf,
@@ -105,6 +115,31 @@ fn plants(list: &[String]) -> Result<Vec<PlantSet>> {
     Ok(out)
 }
 
+/// `--mach` and `--altitude`, checked against `--envelope` (`None`: no schedule).
+fn axes(args: &TuneArgs) -> Result<Option<(Vec<f64>, Vec<f64>)>> {
+    use rpfc_sim::rpfc_core::atmosphere::{MAX_ALTITUDE, MIN_ALTITUDE};
+    if !args.envelope {
+        for (flag, v) in [("--mach", &args.mach), ("--altitude", &args.altitude)] {
+            if let Some(v) = v {
+                anyhow::bail!(
+                    "{flag} = {}: expected it only with --envelope (a schedule over Mach x altitude)",
+                    output::escape_controls(v)
+                );
+            }
+        }
+        return Ok(None);
+    }
+    let (Some(m), Some(h)) = (&args.mach, &args.altitude) else {
+        anyhow::bail!("--envelope: expected --mach and --altitude (the schedule's grid, e.g. --mach 2:4:0.5 --altitude 0:20000:5000)");
+    };
+    let mach = rpfc_sim::jobs::envelope::parse_axis("mach", m, MACH_RANGE[0], MACH_RANGE[1])?;
+    let altitude = rpfc_sim::jobs::envelope::parse_axis("altitude", h, MIN_ALTITUDE, MAX_ALTITUDE)?;
+    Ok(Some((mach, altitude)))
+}
+
+/// `--mach`'s accepted range (`rpfc envelope`'s).
+const MACH_RANGE: [f64; 2] = [0.1, 20.0];
+
 /// One progress line.
 fn line(p: &Progress, max: usize, elapsed: f64) -> String {
     let best = match p.best() {
@@ -130,6 +165,7 @@ pub(crate) fn cmd_tune(args: TuneArgs) -> Result<ExitCode> {
     let text = rpfc_sim::de::read_text(&args.requirements, 1 << 20)
         .map_err(|e| anyhow::anyhow!("requirements file {shown}: {e}"))?;
     let reqs = rpfc_sim::requirements::parse(&text).with_context(|| format!("requirements file {shown}"))?;
+    let grid = axes(&args)?;
     let scenario = Scenario::load(&args.scenario)?;
     let metric = rpfc_sim::requirements::file::metric(&args.minimize, None, &|k| {
         if k == "metric" {
@@ -165,6 +201,9 @@ pub(crate) fn cmd_tune(args: TuneArgs) -> Result<ExitCode> {
         }
         e => anyhow::Error::from(e).context(format!("requirements file {shown}")),
     })?;
+    if let Some(axes) = grid {
+        return cmd_tune_schedule(&args, t, text, axes);
+    }
     let staged = StagedDir::new(&args.out, OutputKind::Tune, args.force)?;
     let start = Instant::now();
     crate::SOFT_STOP.store(true, Ordering::SeqCst);
@@ -230,6 +269,117 @@ pub(crate) fn cmd_tune(args: TuneArgs) -> Result<ExitCode> {
         Ended::Budget if pass => Ok(ExitCode::SUCCESS),
         Ended::Budget => {
             eprintln!("the tuned design fails its full verification (summary.md names the binding requirements)");
+            Ok(ExitCode::from(1))
+        }
+    }
+}
+
+/// `rpfc tune --envelope`: the schedule over `axes` ([`rpfc_sim::jobs::tune::schedule`]).
+fn cmd_tune_schedule(args: &TuneArgs, t: Tune, text: String, axes: (Vec<f64>, Vec<f64>)) -> Result<ExitCode> {
+    use rpfc_sim::jobs::tune::schedule::{tune_schedule, PointTuned, ScheduleProgress, ScheduleTune};
+    let shown = output::shown(&args.requirements);
+    let s = ScheduleTune { tune: t, requirements_text: text, mach: axes.0, altitude: axes.1 };
+    s.validate().map_err(|e| match e {
+        rpfc_sim::batch::BatchError::Invalid { ref field, .. }
+            if crate::flags::flag_of(field).is_some() || field == "grid points" =>
+        {
+            anyhow::Error::from(e)
+        }
+        e => anyhow::Error::from(e).context(format!("requirements file {shown}")),
+    })?;
+    let staged = StagedDir::new(&args.out, OutputKind::Tune, args.force)?;
+    let start = Instant::now();
+    crate::SOFT_STOP.store(true, Ordering::SeqCst);
+    let progress = ScheduleProgress::default();
+    let exec = Exec::threads(args.threads.map(|t| t as usize));
+    let done = AtomicBool::new(false);
+    let every = if std::io::stderr().is_terminal() { Duration::from_secs(2) } else { crate::progress::LOG_EVERY };
+    let total = s.points();
+    let on_point = |p: &PointTuned, total: usize| {
+        let d = &p.tuned.history[p.tuned.best];
+        let objective = match &d.objective {
+            Value::Number(x) => format!("{} {x:.6}", s.tune.objective.metric.name()),
+            _ => format!("{} not available", s.tune.objective.metric.name()),
+        };
+        eprintln!(
+            "tune: point {}/{total} (Mach {}, {} m): {}, {objective}, {} designs; the scenario's design {} ({:.0} s)",
+            p.order + 1,
+            rpfc_sim::requirements::fmt_number(p.mach),
+            rpfc_sim::requirements::fmt_number(p.altitude),
+            if p.pass() { "PASS" } else { "FAIL" },
+            p.tuned.history.len(),
+            if p.tuned.paper.pass() { "passes" } else { "fails" },
+            start.elapsed().as_secs_f64()
+        );
+    };
+    let scheduled = std::thread::scope(|sc| {
+        sc.spawn(|| {
+            let mut next = every;
+            while !done.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(100));
+                if start.elapsed() >= next {
+                    next += every;
+                    let elapsed = start.elapsed().as_secs_f64();
+                    if progress.verifying_schedule.load(Ordering::Relaxed) {
+                        eprintln!(
+                            "tune: verifying the schedule over the envelope ({} evaluations) ({elapsed:.0} s)",
+                            progress.tune.verifying.load(Ordering::Relaxed)
+                        );
+                    } else {
+                        let point = progress.point.load(Ordering::Relaxed);
+                        eprintln!(
+                            "{}",
+                            line(&progress.tune, s.tune.max_evaluations, elapsed).replacen(
+                                "tune: ",
+                                &format!("tune: point {point}/{total}, "),
+                                1
+                            )
+                        );
+                    }
+                }
+            }
+        });
+        let r = tune_schedule(&s, &exec, &progress, &crate::STOP, &on_point);
+        done.store(true, Ordering::Relaxed);
+        r
+    });
+    crate::SOFT_STOP.store(false, Ordering::SeqCst);
+    let scheduled = scheduled?;
+    let files = tune::write_schedule_into(&scheduled, &staged)?;
+    crate::commit(staged)?;
+    let passing = scheduled.points.iter().filter(|p| p.pass()).count();
+    let paper = scheduled.points.iter().filter(|p| p.tuned.paper.pass()).count();
+    let designs: usize = scheduled.points.iter().map(|p| p.tuned.history.len()).sum();
+    outln!(
+        "schedule: {} of {total} points tuned, {passing} pass (the scenario's own design: {paper}); {designs} designs, {:.1} s",
+        scheduled.points.len(),
+        start.elapsed().as_secs_f64()
+    );
+    match &scheduled.verification {
+        Some(v) => outln!(
+            "the schedule's verification over the grid and its midpoints: {} ({} of {} cells pass, {} conditions)",
+            if v.pass() { "PASS" } else { "FAIL" },
+            v.rows.iter().filter(|r| r.cell.pass).count(),
+            v.rows.len(),
+            v.cases.len()
+        ),
+        None => outln!("the schedule was not verified (stopped)"),
+    }
+    let top: Vec<&str> = files
+        .iter()
+        .filter(|f| !f.starts_with("verification/") && !f.starts_with("points/"))
+        .map(String::as_str)
+        .collect();
+    outln!("wrote {}/: {}, points/, verification/", output::shown(&args.out), top.join(", "));
+    let pass = scheduled.pass();
+    match scheduled.ended {
+        Ended::Stopped => {
+            eprintln!("stopped: the points tuned so far (the last one's best design so far) were written");
+            Ok(ExitCode::from(130))
+        }
+        _ if pass => Ok(ExitCode::SUCCESS),
+        _ => {
+            eprintln!("the schedule does not pass every check (summary.md names the failing requirements)");
             Ok(ExitCode::from(1))
         }
     }

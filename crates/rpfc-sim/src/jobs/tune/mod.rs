@@ -42,15 +42,21 @@
 //! ends the search with the best design so far. Same settings and seed: the same designs
 //! in the same order (unless the time limit or a stop ends it).
 //!
+//! [`schedule`] tunes at every point of a Mach x altitude grid (`rpfc tune --envelope`)
+//! and writes the designs as grids the scheduled controllers interpolate.
+//!
 //! Why argmin (as `rpfc worst-case`): maintained, pure Rust, Nelder-Mead needs no
 //! gradient, default features off add no thread pool; cmaes brings a second nalgebra.
 
 mod evaluate;
 mod files;
 pub mod params;
+mod progress;
+pub mod schedule;
+mod schedule_files;
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -61,6 +67,8 @@ use rand_chacha::rand_core::{Rng, SeedableRng};
 pub use evaluate::violation;
 pub use files::{write_into, HISTORY_HEADER, PARETO_HEADER};
 pub use params::Param;
+pub use progress::Progress;
+pub use schedule_files::{write_schedule_into, SCHEDULE_HEADER};
 
 use evaluate::{initial_active, Evaluator};
 
@@ -178,34 +186,6 @@ pub struct Tuned {
     pub runs: [Outcome; 2],
     /// How the search ended.
     pub ended: Ended,
-}
-
-/// What a running tuning shows (read by a progress display).
-#[derive(Debug, Default)]
-pub struct Progress {
-    /// Designs evaluated.
-    pub evaluations: AtomicUsize,
-    /// The round (1-based; 0 before the first).
-    pub round: AtomicUsize,
-    /// The best cost so far (`f64` bits; 0 bits: none yet).
-    pub best_cost: AtomicU64,
-    /// Full verifications under way: the evaluations done.
-    pub verifying: AtomicUsize,
-    /// Whether a verification is running.
-    pub in_verification: AtomicBool,
-}
-
-impl Progress {
-    /// The best cost so far, if any.
-    pub fn best(&self) -> Option<f64> {
-        let b = self.best_cost.load(Ordering::Relaxed);
-        (b != 0).then(|| f64::from_bits(b))
-    }
-    fn offer(&self, cost: f64) {
-        if self.best().is_none_or(|b| cost < b) {
-            self.best_cost.store(cost.to_bits(), Ordering::Relaxed);
-        }
-    }
 }
 
 /// The cases of a problem: every requirement's and the objective's, distinct.
@@ -403,7 +383,22 @@ fn verify_design(t: &Tune, values: &[f64], exec: &Exec, progress: &Progress) -> 
 /// Run the tuning on `exec`; `stop` ends the search early (the best design so far is
 /// verified and kept).
 pub fn tune(t: &Tune, exec: &Exec, progress: &Progress, stop: &AtomicBool) -> Result<Tuned, BatchError> {
+    tune_from(t, &t.initial(), exec, progress, stop)
+}
+
+/// [`tune`] with round 0's warm start at `warm` (a design, in [`Tune::names`] order)
+/// instead of the scenario's own design (a schedule's neighbour: [`schedule`]).
+pub fn tune_from(
+    t: &Tune,
+    warm: &[f64],
+    exec: &Exec,
+    progress: &Progress,
+    stop: &AtomicBool,
+) -> Result<Tuned, BatchError> {
     t.validate()?;
+    if warm.len() != params::dimensions(&t.params) {
+        return Err(invalid("warm start", format!("{} values", warm.len()), "one per tuned dimension"));
+    }
     let plan = t.plan()?;
     let dims = params::dimensions(&t.params);
     let begin = Instant::now();
@@ -412,7 +407,8 @@ pub fn tune(t: &Tune, exec: &Exec, progress: &Progress, stop: &AtomicBool) -> Re
     let mut history: Vec<Design> = Vec::new();
     let mut rounds: Vec<Round> = Vec::new();
     let mut ended = Ended::Budget;
-    let mut warm = t.initial();
+    let mut warm = warm.to_vec();
+    let first = warm.clone();
     for round in 0..t.max_rounds {
         progress.round.store(round + 1, Ordering::Relaxed);
         let evaluator = Evaluator { tune: t, plan: &plan, active: &active, exec };
@@ -477,8 +473,8 @@ pub fn tune(t: &Tune, exec: &Exec, progress: &Progress, stop: &AtomicBool) -> Re
         }
         let mut designs = out.into_inner().unwrap_or_else(|e| e.into_inner()).0;
         if designs.is_empty() && history.is_empty() {
-            // stopped (or out of time) before the first design: the scenario's own is the best so far
-            designs.push(evaluator.design(round, 0, t.initial())?);
+            // stopped (or out of time) before the first design: the warm start is the best so far
+            designs.push(evaluator.design(round, 0, first.clone())?);
         }
         if designs.is_empty() {
             break;
