@@ -144,3 +144,125 @@ fn bad_input_exits_2_and_writes_nothing() {
     assert!(!dir.join("x").exists() && !dir.join("y").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+fn schedule(req: &str, sc: &str, out: &Path, extra: &[&str]) -> Output {
+    tune(
+        req,
+        sc,
+        out,
+        &[&["--envelope", "--mach", "2:3.5:1.5", "--altitude", "0:12000:12000", "--max-evaluations", "5"][..], extra]
+            .concat(),
+    )
+}
+
+#[test]
+fn a_schedule_files_its_grids_flies_and_reverifies() {
+    let dir = temp_dir("schedule");
+    let (sc, req) = setup(&dir);
+    let a = dir.join("a");
+    let o = schedule(&req, &sc, &a, &[]);
+    let code = o.status.code().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(code == 0 || code == 1, "{err}");
+    assert!(err.contains("tune: point 4/4 (Mach 3.5, 0 m): "), "{err}");
+    for f in [
+        "tuned.toml",
+        "schedule.csv",
+        "history.csv",
+        "requirements.toml",
+        "summary.md",
+        "verification/matrix.csv",
+        "points/m2-a12000/summary.md",
+    ] {
+        assert!(a.join(f).is_file(), "{f}");
+    }
+    // schedule.csv's values are the grids of tuned.toml, node for node
+    let csv = std::fs::read_to_string(a.join("schedule.csv")).unwrap();
+    assert!(csv.starts_with("mach,altitude,order,pass,objective,violation,evaluations,rounds,paper_pass,paper_violation,pfc.rise_time,ndo.gains[0],ndo.gains[1],ndo.gains[2]\n"), "{csv}");
+    let tuned = std::fs::read_to_string(a.join("tuned.toml")).unwrap();
+    let grid = |key: &str| -> Vec<String> {
+        let at = tuned.find(&format!("[{key}]")).unwrap_or_else(|| panic!("{key} in {tuned}"));
+        let values = &tuned[at..];
+        let values = &values[values.find("values = ").unwrap() + 9..];
+        let values = &values[..values.find('\n').unwrap()];
+        values.replace(['[', ']', ' '], "").split(',').map(String::from).collect()
+    };
+    let (rise, gains) = (grid("pfc.rise_time"), grid("ndo.gains"));
+    assert_eq!((rise.len(), gains.len()), (4, 12), "{tuned}");
+    for row in csv.lines().skip(1) {
+        let f: Vec<&str> = row.split(',').collect();
+        // values[i_alt][i_mach]
+        let (im, ia) = (usize::from(f[0] == "3.5"), usize::from(f[1] == "12000"));
+        let node = ia * 2 + im;
+        let same = |a: &str, b: &str| a.parse::<f64>().unwrap() == b.parse::<f64>().unwrap();
+        assert!(same(f[10], &rise[node]), "{row} vs {rise:?}");
+        for k in 0..3 {
+            assert!(same(f[11 + k], &gains[3 * node + k]), "{row} vs {gains:?}");
+        }
+    }
+    let history = std::fs::read_to_string(a.join("history.csv")).unwrap();
+    assert!(history.starts_with("mach,altitude,evaluation,round,start,"));
+    assert!(!history.contains("NaN") && !history.contains("inf") && !csv.contains("NaN"));
+    // the schedule flies, and its requirements file reproduces its verification
+    let run = rpfc().args(["run", "-s"]).arg(a.join("tuned.toml")).args(["-c", "pfc-ndo"]).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let v = dir.join("v");
+    let ver = rpfc()
+        .arg("verify")
+        .arg(a.join("requirements.toml"))
+        .arg("-s")
+        .arg(a.join("tuned.toml"))
+        .args(["-c", "pfc-ndo", "--out"])
+        .arg(&v)
+        .output()
+        .unwrap();
+    assert!(ver.status.code().is_some_and(|c| c < 2), "{}", String::from_utf8_lossy(&ver.stderr));
+    assert_eq!(
+        std::fs::read_to_string(v.join("matrix.csv")).unwrap(),
+        std::fs::read_to_string(a.join("verification/matrix.csv")).unwrap()
+    );
+    // another thread count: the same bytes
+    let b = dir.join("b");
+    assert_eq!(schedule(&req, &sc, &b, &["--threads", "1"]).status.code(), Some(code));
+    for f in ["tuned.toml", "schedule.csv", "history.csv", "summary.md", "verification/matrix.csv"] {
+        assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_schedule_s_bad_input_exits_2_and_writes_nothing() {
+    let dir = temp_dir("schedule-bad");
+    let (sc, req) = setup(&dir);
+    let cases: [(&[&str], &str); 6] = [
+        (&["--mach", "2:4:1"], "--mach = 2:4:1: expected it only with --envelope"),
+        (&["--envelope", "--mach", "2:4:1"], "--envelope: expected --mach and --altitude"),
+        (&["--envelope", "--mach", "1:5:0.5", "--altitude", "0"], "--mach = 9 values: expected 1 to 8 values"),
+        (
+            &["--envelope", "--mach", "2:4.5:0.5", "--altitude", "0:15000:3000"],
+            "grid points = 6 x 6 = 36: expected at most 32",
+        ),
+        (&["--envelope", "--mach", "2:4:1", "--altitude", "0:50000:10000"], "--altitude = 0:50000:10000: expected"),
+        (
+            &["--envelope", "--mach", "2:4:1", "--altitude", "0", "--params", "pfc.coincidence"],
+            "--params = pfc.coincidence: expected a schedulable key",
+        ),
+    ];
+    for (k, (extra, msg)) in cases.iter().enumerate() {
+        let out = dir.join(format!("out{k}"));
+        let o = rpfc()
+            .args(["tune", &req, "-s", &sc, "-c", "pfc-ndo", "--minimize", "iae"])
+            .args(if extra.contains(&"--params") { &[][..] } else { &["--params", "pfc.rise_time"][..] })
+            .args(*extra)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(msg), "{extra:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!out.exists(), "{extra:?} left {out:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -23,8 +23,8 @@
 //! The scheduled scenario ([`Scheduled::scenario`], `tuned.toml`) is the scenario with
 //! every tuned key a grid over the tuning grid, its values each point's tuned design. A
 //! scenario without `[flight]` gets one (a grid over altitude is read at the flight's
-//! altitude): its own Mach at the standard altitude of its own density (fig2: Mach 3 at
-//! 6096 m, the paper's condition). It is verified ([`crate::jobs::verify::verify`]) with
+//! altitude): its own Mach at the standard altitude of its own density (fig2's v and rho:
+//! Mach 3 at 6083.8 m). It is verified ([`crate::jobs::verify::verify`]) with
 //! every requirement's conditions at its own flight condition and at every point of the
 //! grid refined by the midpoints of its cells (the grid's `2n - 1` values per axis, with the
 //! requirement's own plants), which a schedule must pass too: there the controllers
@@ -236,7 +236,12 @@ impl ScheduleTune {
                 t.validate()?;
             }
         }
-        self.schedule_base()?;
+        // a grid of the ranges' ends is a valid schedule (so every tuned one is)
+        let dims = super::params::dimensions(&self.tune.params);
+        for end in [-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2] {
+            let design = super::params::design(&self.tune.params, &vec![end; dims]);
+            self.grid_scenario(&|_, _| design.clone())?;
+        }
         verification_requirements(&self.requirements_text, &self.tune.requirements, &self.mach, &self.altitude)?;
         Ok(())
     }
@@ -255,9 +260,13 @@ impl ScheduleTune {
     /// the last one's design).
     pub fn scheduled_scenario(&self, points: &[PointTuned]) -> Result<Scenario, BatchError> {
         let last = points.last().ok_or_else(|| invalid("grid points", "none tuned", "at least one tuned point"))?;
-        let at = |im: usize, ia: usize| {
-            points.iter().find(|p| p.im == im && p.ia == ia).map_or(last.values(), PointTuned::values)
-        };
+        self.grid_scenario(&|im, ia| {
+            points.iter().find(|p| p.im == im && p.ia == ia).map_or(last.values(), PointTuned::values).to_vec()
+        })
+    }
+
+    /// The scheduled scenario whose design at grid node `(im, ia)` is `at(im, ia)`.
+    fn grid_scenario(&self, at: &dyn Fn(usize, usize) -> Vec<f64>) -> Result<Scenario, BatchError> {
         let floats = |v: &[f64]| toml::Value::Array(v.iter().map(|x| toml::Value::Float(*x)).collect());
         let mut changes: Vec<Change> = Vec::new();
         let mut k = 0;

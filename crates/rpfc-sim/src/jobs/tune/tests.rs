@@ -139,3 +139,187 @@ fn the_front_keeps_only_undominated_designs() {
     let h = vec![d(0.010, 1.0), d(0.012, 1.5), d(0.011, 2.0), d(0.015, 3.0), d(0.009, 0.8), d(0.015, 3.0)];
     assert_eq!(files::front(&h), vec![4, 0, 1, 3]);
 }
+
+// ---- schedules (`rpfc tune --envelope`) ----
+
+use schedule::{
+    snake, tune_schedule, verification_requirements, with_midpoints, ScheduleProgress, ScheduleTune, Scheduled,
+};
+
+/// A 2 x 2 schedule of `short()` with few evaluations per point.
+fn schedule_problem(evaluations: usize) -> ScheduleTune {
+    let sc = short();
+    let params = params::params(&sc, &["pfc.rise_time".into(), "ndo.gains".into()], &[]).unwrap();
+    let text = "[conditions]\nplants = [\"nominal\"]\nalpha = [5.0]\n\
+         [[requirement]]\nname = \"dm\"\nmetric = \"dm\"\nbound = \">= 10 ms\"\n\
+         [[requirement]]\nname = \"offset\"\nmetric = \"offset\"\nbound = \"<= 0.1 deg\"\n";
+    let tune = Tune {
+        requirements: crate::requirements::parse(text).unwrap(),
+        params,
+        objective: Objective { metric: Metric::Run { metric: RunMetric::Iae }, ..problem(0.0, 1).objective },
+        max_evaluations: evaluations,
+        max_rounds: 1,
+        ..problem(0.0, 1)
+    };
+    ScheduleTune { tune, requirements_text: text.into(), mach: vec![2.0, 3.5], altitude: vec![0.0, 12_000.0] }
+}
+
+fn scheduled(s: &ScheduleTune, threads: usize, stop: bool) -> Scheduled {
+    tune_schedule(s, &Exec::threads(Some(threads)), &ScheduleProgress::default(), &AtomicBool::new(stop), &|_, _| {})
+        .unwrap()
+}
+
+fn run(s: &Scenario) -> Vec<crate::closed_loop::Sample> {
+    let kind = ControllerKind::PfcNdo;
+    let mut c = kind.build(s).unwrap();
+    crate::closed_loop::simulate(
+        s,
+        &s.plant(),
+        &mut c,
+        kind.noise_std(s),
+        &mut crate::sensor::NoiseStream::new(s.seed, 0),
+    )
+    .samples
+}
+
+#[test]
+fn a_schedule_holds_each_point_s_design_and_flies_it_there() {
+    let s = schedule_problem(6);
+    let r = scheduled(&s, 2, false);
+    assert_eq!(r.points.len(), 4);
+    // the tuning order is the snake: (2, 0), (2, 12 km), (3.5, 12 km), (3.5, 0)
+    let order: Vec<(usize, usize)> = r.points.iter().map(|p| (p.im, p.ia)).collect();
+    assert_eq!(order, vec![(0, 0), (0, 1), (1, 1), (1, 0)]);
+    // each point after the first starts from the one before's tuned design
+    for w in r.points.windows(2) {
+        assert_eq!(w[1].tuned.history[0].values.len(), 4);
+        for (a, b) in w[1].tuned.history[0].values.iter().zip(w[0].values()) {
+            assert!((a - b).abs() <= 1e-9 * b.abs(), "{:?} vs {:?}", w[1].tuned.history[0].values, w[0].values());
+        }
+    }
+    let csv = schedule_files::schedule_csv(&r);
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        format!("{SCHEDULE_HEADER},pfc.rise_time,ndo.gains[0],ndo.gains[1],ndo.gains[2]")
+    );
+    // the written file, read back: at every grid point its grids give schedule.csv's values,
+    // and the schedule flown there is the fixed design's run with them, sample for sample
+    let back = Scenario::from_toml(&r.scenario.to_toml(), "tuned.toml", "t").unwrap();
+    for line in lines {
+        let f: Vec<f64> = line.split(',').filter_map(|x| x.parse::<f64>().ok()).collect();
+        let (m, h) = (f[0], f[1]);
+        let values = &f[f.len() - 4..];
+        let at = back.with_flight_condition(m, h).unwrap();
+        assert_eq!(at.pfc_params().rise_time, values[0]);
+        assert_eq!(at.ndo_params().gains.to_vec(), values[1..].to_vec());
+        let p = r.points.iter().find(|p| p.mach == m && p.altitude == h).unwrap();
+        assert_eq!(p.values(), values);
+        let fixed = params::scenario_of(&short(), &s.tune.params, values, "fixed").unwrap();
+        let fixed = fixed.with_flight_condition(m, h).unwrap();
+        let (a, b) = (run(&at), run(&fixed));
+        assert!(a.len() > 100 && a == b, "Mach {m}, {h} m");
+    }
+    // the schedule's verification at a grid point is the point's own verification
+    let v = r.verification.as_ref().unwrap();
+    assert_eq!(v.cases.len(), 1 + 9, "its own condition, the 3 x 3 grid with midpoints");
+    for p in &r.points {
+        for ri in 0..2 {
+            let own: Vec<Option<f64>> =
+                p.tuned.verification.rows.iter().filter(|x| x.requirement == ri).map(|x| x.cell.value).collect();
+            let there: Vec<Option<f64>> = v
+                .rows
+                .iter()
+                .filter(|x| x.requirement == ri && v.cases[x.case.unwrap()].flight == Some([p.mach, p.altitude]))
+                .map(|x| x.cell.value)
+                .collect();
+            assert_eq!(own, there, "Mach {}, {} m", p.mach, p.altitude);
+        }
+    }
+    assert_eq!(r.pass(), r.points.iter().all(|p| p.pass()) && v.pass());
+}
+
+#[test]
+fn a_schedule_is_the_same_whatever_the_threads() {
+    let s = schedule_problem(5);
+    let (a, b) = (scheduled(&s, 1, false), scheduled(&s, 2, false));
+    assert_eq!(a.scenario.to_toml(), b.scenario.to_toml());
+    assert_eq!(schedule_files::schedule_csv(&a), schedule_files::schedule_csv(&b));
+    assert_eq!(schedule_files::schedule_history_csv(&a), schedule_files::schedule_history_csv(&b));
+    assert_eq!(schedule_files::schedule_summary_md(&a), schedule_files::schedule_summary_md(&b));
+}
+
+#[test]
+fn a_stopped_schedule_keeps_the_first_point_and_fills_the_grid() {
+    let s = schedule_problem(20);
+    let r = tune_schedule(&s, &exec(), &ScheduleProgress::default(), &AtomicBool::new(true), &|_, _| {});
+    // stopped before the first point: nothing tuned
+    assert!(r.unwrap_err().to_string().starts_with("grid points = none tuned"));
+    // a stop during the first point: its best design so far (here the scenario's own), the
+    // grid filled with it, not verified
+    let stop = AtomicBool::new(false);
+    let progress = ScheduleProgress::default();
+    let r = std::thread::scope(|sc| {
+        sc.spawn(|| {
+            while progress.tune.evaluations.load(Ordering::Relaxed) == 0 {
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+            stop.store(true, Ordering::Relaxed);
+        });
+        tune_schedule(&s, &exec(), &progress, &stop, &|_, _| {}).unwrap()
+    });
+    assert_eq!((r.points.len(), r.ended), (1, Ended::Stopped));
+    assert!(r.verification.is_none() && !r.pass());
+    let best = r.points[0].values().to_vec();
+    for (m, h) in [(2.0, 0.0), (3.5, 12_000.0)] {
+        assert_eq!(r.scenario.with_flight_condition(m, h).unwrap().pfc_params().rise_time, best[0]);
+    }
+}
+
+#[test]
+fn schedules_refuse_what_cannot_be_a_grid() {
+    let e = |f: &dyn Fn(&mut ScheduleTune)| {
+        let mut s = schedule_problem(5);
+        f(&mut s);
+        s.validate().unwrap_err().to_string()
+    };
+    assert!(e(&|s| s.mach = (0..9).map(|i| 2.0 + 0.25 * i as f64).collect())
+        .starts_with("mach = 9 values: expected 1 to 8 values"));
+    assert!(e(&|s| s.altitude = vec![]).starts_with("altitude = 0 values"));
+    assert!(e(&|s| {
+        s.mach = (0..6).map(|i| 2.0 + 0.25 * i as f64).collect();
+        s.altitude = (0..6).map(|i| 3000.0 * i as f64).collect();
+    })
+    .starts_with("grid points = 6 x 6 = 36: expected at most 32 points"));
+    assert!(e(&|s| s.tune.params = params::params(&short(), &["pfc.coincidence".into()], &[]).unwrap())
+        .starts_with("params = pfc.coincidence: expected a schedulable key with --envelope"));
+    assert!(e(&|s| s.tune.requirements[1].conditions.envelope =
+        Some(crate::requirements::Envelope { mach: vec![3.0], altitude: vec![0.0], plants: vec![PlantSet::Nominal] }))
+    .starts_with("requirement[1].conditions.envelope = offset: expected no envelope conditions"));
+    assert!(e(&|s| s.altitude = vec![0.0, 40_000.0]).starts_with("altitude = "));
+}
+
+#[test]
+fn the_order_the_midpoints_and_the_verification_s_file() {
+    assert_eq!(snake(3, 2), vec![(0, 0), (0, 1), (1, 1), (1, 0), (2, 0), (2, 1)]);
+    // every step of the snake moves to a grid neighbour
+    let o = snake(5, 5);
+    assert!(o.windows(2).all(|w| w[0].0.abs_diff(w[1].0) + w[0].1.abs_diff(w[1].1) == 1));
+    assert_eq!(with_midpoints(&[2.0, 3.0, 4.0]), vec![2.0, 2.5, 3.0, 3.5, 4.0]);
+    assert_eq!(with_midpoints(&[0.0]), vec![0.0]);
+    let s = schedule_problem(5);
+    let (text, reqs) =
+        verification_requirements(&s.requirements_text, &s.tune.requirements, &[2.0, 3.0], &[0.0]).unwrap();
+    assert_eq!(crate::requirements::parse(&text).unwrap(), reqs);
+    for (r, orig) in reqs.iter().zip(&s.tune.requirements) {
+        let e = r.conditions.envelope.as_ref().unwrap();
+        assert_eq!(
+            (e.mach.clone(), e.altitude.clone(), e.plants.clone()),
+            (vec![2.0, 2.5, 3.0], vec![0.0], vec![PlantSet::Nominal])
+        );
+        assert_eq!(
+            Requirement { conditions: Conditions { envelope: None, ..r.conditions.clone() }, ..r.clone() },
+            *orig
+        );
+    }
+}
