@@ -146,13 +146,7 @@ fn bad_input_exits_2_and_writes_nothing() {
 }
 
 fn schedule(req: &str, sc: &str, out: &Path, extra: &[&str]) -> Output {
-    tune(
-        req,
-        sc,
-        out,
-        &[&["--envelope", "--mach", "2:3.5:1.5", "--altitude", "0:12000:12000", "--max-evaluations", "5"][..], extra]
-            .concat(),
-    )
+    tune(req, sc, out, &[&["--envelope", "--mach", "2:3.5:1.5", "--altitude", "0:12000:12000"][..], extra].concat())
 }
 
 #[test]
