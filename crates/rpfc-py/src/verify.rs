@@ -59,7 +59,7 @@ pub(crate) fn verify<'py>(
             let shown = output::shown(&requirements);
             let text = rpfc_sim::de::read_text(&requirements, 1 << 20)
                 .map_err(|e| PyValueError::new_err(format!("requirements file {shown}: {e}")))?;
-            let reqs = requirements::parse(&text)
+            let reqs = requirements::file::parse(&text)
                 .map_err(|e| PyValueError::new_err(format!("requirements file {shown}: {e}")))?;
             sim_verify::plan_size(&reqs, &sc)
                 .map_err(|e| PyValueError::new_err(format!("requirements file {shown}: {e}")))?;

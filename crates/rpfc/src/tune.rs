@@ -12,7 +12,8 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use rpfc_sim::batch::Exec;
 use rpfc_sim::jobs::campaign::vary::Vary;
-use rpfc_sim::jobs::tune::{self, params, Ended, Objective, Progress, Tune, BIG};
+use rpfc_sim::jobs::tune::{self, params, Objective, Progress, Tune, BIG};
+use rpfc_sim::jobs::worst_case::Ended;
 use rpfc_sim::output::{self, OutputKind, StagedDir};
 use rpfc_sim::requirements::{PlantSet, Value};
 use rpfc_sim::scenario::Scenario;
@@ -123,7 +124,7 @@ fn axes(args: &TuneArgs) -> Result<Option<(Vec<f64>, Vec<f64>)>> {
             if let Some(v) = v {
                 anyhow::bail!(
                     "{flag} = {}: expected it only with --envelope (a schedule over Mach x altitude)",
-                    output::escape_controls(v)
+                    rpfc_sim::text::escape_controls(v)
                 );
             }
         }
@@ -164,7 +165,7 @@ pub(crate) fn cmd_tune(args: TuneArgs) -> Result<ExitCode> {
     let shown = output::shown(&args.requirements);
     let text = rpfc_sim::de::read_text(&args.requirements, 1 << 20)
         .map_err(|e| anyhow::anyhow!("requirements file {shown}: {e}"))?;
-    let reqs = rpfc_sim::requirements::parse(&text).with_context(|| format!("requirements file {shown}"))?;
+    let reqs = rpfc_sim::requirements::file::parse(&text).with_context(|| format!("requirements file {shown}"))?;
     let grid = axes(&args)?;
     let scenario = Scenario::load(&args.scenario)?;
     let metric = rpfc_sim::requirements::file::metric(&args.minimize, None, &|k| {

@@ -65,7 +65,7 @@ pub(crate) fn cmd_verify(args: VerifyArgs) -> Result<ExitCode> {
     let shown = output::shown(path);
     // a regular file of at most 1 MiB, opened without blocking (a FIFO is refused, not waited on)
     let text = rpfc_sim::de::read_text(path, 1 << 20).map_err(|e| anyhow::anyhow!("requirements file {shown}: {e}"))?;
-    let reqs = rpfc_sim::requirements::parse(&text).with_context(|| format!("requirements file {shown}"))?;
+    let reqs = rpfc_sim::requirements::file::parse(&text).with_context(|| format!("requirements file {shown}"))?;
     let scenario = Scenario::load(spec)?;
     let kind = ctrl.0;
     // every condition checked before anything is written

@@ -20,11 +20,11 @@
 //! bound = "<= 0.1 deg"
 //! conditions = { plants = ["nominal"] }
 //! "#;
-//! let reqs = rpfc_sim::requirements::parse(text).unwrap();
+//! let reqs = rpfc_sim::requirements::file::parse(text).unwrap();
 //! assert_eq!(reqs.len(), 2);
 //! assert_eq!(reqs[0].bound.text(), ">= 10 ms");
 //! assert_eq!(reqs[1].conditions.alpha, Some(vec![0.0, 5.0]));
-//! let e = rpfc_sim::requirements::parse(&text.replace("10 ms", "10 parsecs")).unwrap_err();
+//! let e = rpfc_sim::requirements::file::parse(&text.replace("10 ms", "10 parsecs")).unwrap_err();
 //! assert!(e.to_string().starts_with("requirement[0].bound = \">= 10 parsecs\": expected"));
 //! ```
 

@@ -24,7 +24,6 @@
 pub mod file;
 mod metric;
 
-pub use file::{parse, RequirementsError};
 pub use metric::{MarginMetric, Metric, RunMetric, Unit, MARGIN_METRICS, RUN_METRICS};
 
 use serde::Serialize;

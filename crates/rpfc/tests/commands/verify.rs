@@ -355,7 +355,7 @@ fn the_shipped_example_parses() {
     let text =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/requirements/classical.toml"))
             .unwrap();
-    let reqs = rpfc_sim::requirements::parse(&text).unwrap();
+    let reqs = rpfc_sim::requirements::file::parse(&text).unwrap();
     let names: Vec<String> = reqs.iter().map(|r| format!("{} {}", r.metric.name(), r.bound.text())).collect();
     assert_eq!(
         names,

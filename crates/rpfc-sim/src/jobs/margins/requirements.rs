@@ -149,7 +149,7 @@ mod tests {
             dm * 0.99
         );
         let file: Vec<bool> =
-            crate::requirements::parse(&text).unwrap().iter().map(|r| r.check_margins(m).unwrap().pass).collect();
+            crate::requirements::file::parse(&text).unwrap().iter().map(|r| r.check_margins(m).unwrap().pass).collect();
         let short = Requirements::new(None, Some(pm * 1.01), Some(dm * 0.99)).unwrap();
         let cells: Vec<bool> =
             short.requirements(Default::default()).iter().map(|r| r.check_margins(m).unwrap().pass).collect();

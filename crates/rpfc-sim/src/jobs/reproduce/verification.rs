@@ -67,7 +67,7 @@ impl Requirements {
 
     /// A requirements file's `text`, from `source`.
     pub fn parse(text: &str, source: &str) -> Result<Self, ReportError> {
-        let parsed = requirements::parse(text)
+        let parsed = requirements::file::parse(text)
             .map_err(|e| ReportError::Requirements(format!("requirements file {source}: {e}")))?;
         Ok(Self { text: text.to_string(), source: source.to_string(), parsed })
     }

@@ -66,7 +66,7 @@ use rand_chacha::rand_core::{Rng, SeedableRng};
 
 pub use evaluate::violation;
 pub use files::{write_into, HISTORY_HEADER, PARETO_HEADER};
-pub use params::Param;
+use params::Param;
 pub use progress::Progress;
 pub use schedule_files::{write_schedule_into, SCHEDULE_HEADER};
 
@@ -76,7 +76,7 @@ use crate::batch::{invalid, BatchError, Exec};
 use crate::controllers::ControllerKind;
 use crate::jobs::case::{evaluate, Case, Evaluation, Outcome, Plant};
 use crate::jobs::verify::{cases_of, verify, Verification};
-pub use crate::jobs::worst_case::Ended;
+use crate::jobs::worst_case::Ended;
 use crate::requirements::{Bound, Cell, Conditions, Metric, Op, Over, PlantSet, Requirement, Value};
 use crate::scenario::Scenario;
 

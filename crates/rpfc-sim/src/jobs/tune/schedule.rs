@@ -339,7 +339,7 @@ pub fn verification_requirements(
     let text = format!(
         "# The verification of a schedule written by `rpfc tune --envelope`: the tuned requirements with\n# every requirement's conditions also at each point of the tuning grid and the midpoints of its cells.\n{body}"
     );
-    let parsed = crate::requirements::parse(&text).map_err(|e| bad(e.to_string()))?;
+    let parsed = crate::requirements::file::parse(&text).map_err(|e| bad(e.to_string()))?;
     Ok((text, parsed))
 }
 

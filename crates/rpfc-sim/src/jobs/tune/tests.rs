@@ -16,7 +16,7 @@ fn short() -> Scenario {
 }
 
 fn requirements(iae: f64) -> Vec<Requirement> {
-    crate::requirements::parse(&format!(
+    crate::requirements::file::parse(&format!(
         "[conditions]\nplants = [\"nominal\"]\nalpha = [5.0]\n\
          [[requirement]]\nname = \"dm\"\nmetric = \"dm\"\nbound = \">= 5 ms\"\n\
          [[requirement]]\nname = \"tracking\"\nmetric = \"iae\"\nbound = \">= {iae} deg s\"\n"
@@ -154,7 +154,7 @@ fn schedule_problem(evaluations: usize) -> ScheduleTune {
          [[requirement]]\nname = \"dm\"\nmetric = \"dm\"\nbound = \">= 10 ms\"\n\
          [[requirement]]\nname = \"offset\"\nmetric = \"offset\"\nbound = \"<= 0.1 deg\"\n";
     let tune = Tune {
-        requirements: crate::requirements::parse(text).unwrap(),
+        requirements: crate::requirements::file::parse(text).unwrap(),
         params,
         objective: Objective { metric: Metric::Run { metric: RunMetric::Iae }, ..problem(0.0, 1).objective },
         max_evaluations: evaluations,
@@ -310,7 +310,7 @@ fn the_order_the_midpoints_and_the_verification_s_file() {
     let s = schedule_problem(5);
     let (text, reqs) =
         verification_requirements(&s.requirements_text, &s.tune.requirements, &[2.0, 3.0], &[0.0]).unwrap();
-    assert_eq!(crate::requirements::parse(&text).unwrap(), reqs);
+    assert_eq!(crate::requirements::file::parse(&text).unwrap(), reqs);
     for (r, orig) in reqs.iter().zip(&s.tune.requirements) {
         let e = r.conditions.envelope.as_ref().unwrap();
         assert_eq!(

@@ -220,7 +220,7 @@ pub fn merge(shards: &[ShardFiles]) -> Result<(Verification, String), BatchError
     }
     let s0 = &shards[0];
     let requirements =
-        crate::requirements::parse(&s0.requirements).map_err(|e| bad(s0, "requirements.toml", e.to_string()))?;
+        crate::requirements::file::parse(&s0.requirements).map_err(|e| bad(s0, "requirements.toml", e.to_string()))?;
     let scenario = Scenario::from_toml(&s0.scenario, "scenario.toml", &first.scenario)
         .map_err(|e| bad(s0, "scenario.toml", e.to_string()))?;
     let kind: ControllerKind = first
