@@ -11,7 +11,13 @@
 //! ones), so that each point after the first is the grid neighbour of the one before:
 //! its round 0 starts from that neighbour's tuned design ([`super::tune_from`]), the first
 //! point from the scenario's own design, each with [`Tune::starts`] random starts beside.
-//! [`Tune::max_evaluations`] and [`Tune::max_time`] bound each point.
+//! When that search ends without a design that passes the point's verification, the point
+//! is tuned once more from the scenario's own design ([`restarted`]): a neighbour's design
+//! can lead the search away from a region the scenario's design is in. The better of the
+//! two is kept (passing first, then the smaller verified violation, then the smaller
+//! objective, the first on a tie), with both searches' designs in its history (the
+//! restart's rounds after the first's). [`Tune::max_evaluations`] and [`Tune::max_time`]
+//! bound each search.
 //!
 //! # The keys
 //! Only the schedulable keys ([`SCHEDULABLE`]): a whole-number key (`pfc.coincidence`,
@@ -88,6 +94,53 @@ pub struct PointTuned {
     pub altitude: f64,
     /// Its tuning (at the point's flight condition).
     pub tuned: Tuned,
+}
+
+/// The better of a point's first search and its restart from the scenario's own design:
+/// the one whose design passes its verification, else the smaller verified violation, else
+/// the smaller objective (the first on a tie); its history holds both searches' designs,
+/// the restart's rounds numbered after the first's.
+fn restarted(first: Tuned, again: Tuned) -> Tuned {
+    let key = |t: &Tuned| {
+        let objective = match t.history[t.best].objective {
+            crate::requirements::Value::Number(v) if v.is_finite() => v,
+            _ => f64::INFINITY,
+        };
+        (!t.verification.pass(), verified_violation(&t.verification), objective)
+    };
+    let (a, b) = (key(&first), key(&again));
+    let keep_again = (a.0, a.1) > (b.0, b.1) || ((a.0, a.1) == (b.0, b.1) && a.2 > b.2);
+    let shift = first.rounds.len();
+    let offset = first.history.len();
+    let mut again = again;
+    for d in &mut again.history {
+        d.round += shift;
+    }
+    for r in &mut again.rounds {
+        r.best += offset;
+    }
+    if keep_again {
+        let mut out = again;
+        let mut history = first.history;
+        history.append(&mut out.history);
+        let mut rounds = first.rounds;
+        rounds.append(&mut out.rounds);
+        out.best += offset;
+        out.history = history;
+        out.rounds = rounds;
+        if out.ended == Ended::Budget {
+            out.ended = first.ended;
+        }
+        out
+    } else {
+        let mut out = first;
+        out.history.append(&mut again.history);
+        out.rounds.append(&mut again.rounds);
+        if again.ended == Ended::Stopped {
+            out.ended = Ended::Stopped;
+        }
+        out
+    }
 }
 
 impl PointTuned {
@@ -357,7 +410,8 @@ pub fn tune_schedule(
     let total = s.points();
     let mut points: Vec<PointTuned> = Vec::with_capacity(total);
     let mut ended = Ended::Budget;
-    let mut warm = s.tune.initial();
+    let initial = s.tune.initial();
+    let mut warm = initial.clone();
     for (order, (im, ia)) in snake(s.mach.len(), s.altitude.len()).into_iter().enumerate() {
         if stop.load(Ordering::Relaxed) {
             ended = Ended::Stopped;
@@ -367,7 +421,12 @@ pub fn tune_schedule(
         let t = Tune { scenario: scenario_at(&s.tune.scenario, mach, altitude)?, ..s.tune.clone() };
         progress.point.store(order + 1, Ordering::Relaxed);
         progress.tune.reset();
-        let tuned = tune_from(&t, &warm, exec, &progress.tune, stop)?;
+        let mut tuned = tune_from(&t, &warm, exec, &progress.tune, stop)?;
+        if !tuned.verification.pass() && tuned.ended != Ended::Stopped && warm != initial {
+            progress.tune.reset();
+            let again = tune_from(&t, &initial, exec, &progress.tune, stop)?;
+            tuned = restarted(tuned, again);
+        }
         if ended == Ended::Budget {
             ended = tuned.ended;
         }
