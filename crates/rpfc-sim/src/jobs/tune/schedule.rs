@@ -12,7 +12,7 @@
 //! its round 0 starts from that neighbour's tuned design ([`super::tune_from`]), the first
 //! point from the scenario's own design, each with [`Tune::starts`] random starts beside.
 //! When that search ends without a design that passes the point's verification, the point
-//! is tuned once more from the scenario's own design ([`restarted`]): a neighbour's design
+//! is tuned once more from the scenario's own design (`restarted`): a neighbour's design
 //! can lead the search away from a region the scenario's design is in. The better of the
 //! two is kept (passing first, then the smaller verified violation, then the smaller
 //! objective, the first on a tie), with both searches' designs in its history (the
