@@ -72,6 +72,14 @@ impl Entry {
     }
 }
 
+/// Whether `rel` is a plain relative path below a directory: not empty, not absolute, every
+/// component a name (no `..`, no `.`, no root or prefix, no empty component).
+pub(super) fn is_inside(rel: &str) -> bool {
+    !rel.is_empty()
+        && !rel.split('/').any(|c| c.is_empty() || c == "." || c == "..")
+        && Path::new(rel).components().all(|c| matches!(c, std::path::Component::Normal(_)))
+}
+
 /// Whether the relative path `rel` lies inside one of the declared directories `dirs`.
 pub(super) fn under(dirs: &[String], rel: &str) -> bool {
     dirs.iter().any(|d| rel.len() > d.len() && rel.starts_with(d.as_str()) && rel.as_bytes()[d.len()] == b'/')
@@ -132,11 +140,30 @@ impl Marker {
         crate::de::json_text(self, "{}")
     }
     /// Read the marker of `dir` (a regular file of at most [`MARKER_LIMIT`] bytes).
+    /// A marker that names any path outside its directory (absolute, `..`, `.`, empty) is
+    /// refused as damaged: rpfc writes only plain relative paths, and a forged `../file`
+    /// with that file's size and SHA-256 would otherwise make a user's file outside the
+    /// output look like one rpfc wrote, to be replaced or removed.
     pub(super) fn read(dir: &Path) -> Result<Self, String> {
         let text = crate::de::read_text(&dir.join(MARKER), MARKER_LIMIT).map_err(|e| e.to_string())?;
-        serde_json::from_str(&text).map_err(|_| {
+        let m: Self = serde_json::from_str(&text).map_err(|_| {
             "it is not rpfc's JSON (or it was written by an older rpfc, which recorded no file digests)".to_string()
-        })
+        })?;
+        let paths = m
+            .files
+            .iter()
+            .chain(&m.replacing)
+            .map(|e| e.path.as_str())
+            .chain(m.declared_dirs.iter().map(String::as_str));
+        for p in paths {
+            if !is_inside(p) {
+                return Err(format!(
+                    "it names the path '{}', which is not a plain path inside its directory",
+                    crate::text::quoted(p)
+                ));
+            }
+        }
+        Ok(m)
     }
 }
 

@@ -135,6 +135,46 @@ fn forged_markers_and_copied_temporaries_delete_nothing() {
     assert!(copy.join("trace.csv").exists() && copy.join("notes.txt").exists(), "a copy is not rpfc's");
 }
 
+/// A marker rpfc wrote, edited to list a user's file outside the output (`../notes.txt`,
+/// with that file's true size and SHA-256, and a declared directory `..`): rpfc refuses it
+/// as damaged, with or without `--force`, for every writer and the Slurm merge, and the
+/// user's file stays. (Before session 10, `run --force` replaced the output and deleted
+/// `../notes.txt` as "an old file of the output".)
+#[test]
+fn a_marker_naming_a_path_outside_its_directory_deletes_nothing() {
+    let s = Scratch::new();
+    ok(&s.run(&["run", "-s", "fig2", "-c", "pfc", "--out", "out"]));
+    s.write("notes.txt", "user data");
+    let sha = rpfc_sim::digest::sha256_hex(b"user data");
+    let marker = fs::read_to_string(s.p("out/.rpfc-output")).unwrap();
+    let m: serde_json::Value = serde_json::from_str(&marker).unwrap();
+    for (path, dirs) in
+        [("../notes.txt", None), ("x/../../notes.txt", None), ("/etc/hostname", None), ("metrics.json", Some(".."))]
+    {
+        let mut forged = m.clone();
+        if path != "metrics.json" {
+            forged["files"].as_array_mut().unwrap().push(serde_json::json!({"path": path, "size": 9, "sha256": sha}));
+        }
+        if let Some(d) = dirs {
+            forged["declared_dirs"] = serde_json::json!([d]);
+            forged["slurm"] = serde_json::json!("run");
+        }
+        fs::write(s.p("out/.rpfc-output"), serde_json::to_string(&forged).unwrap()).unwrap();
+        for args in [
+            vec!["run", "-s", "fig2", "-c", "pfc", "--out", "out", "--force"],
+            vec!["compare", "-s", "fig2", "--out", "out", "--force"],
+            vec!["plot", "out"],
+        ] {
+            refused(&s.run(&args), "damaged rpfc marker");
+        }
+        assert_eq!(fs::read_to_string(s.p("notes.txt")).unwrap(), "user data", "{path}");
+    }
+    // the marker as rpfc wrote it: replaced with --force as always
+    fs::write(s.p("out/.rpfc-output"), marker).unwrap();
+    ok(&s.run(&["run", "-s", "fig2", "-c", "pfc", "--out", "out", "--force"]));
+    assert_eq!(fs::read_to_string(s.p("notes.txt")).unwrap(), "user data");
+}
+
 /// Item 4: an existing directory (empty, or an earlier output replaced with --force) is
 /// kept: its inode and mode (setgid, private) stay.
 #[test]
