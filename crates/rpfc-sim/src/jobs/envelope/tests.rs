@@ -286,3 +286,43 @@ fn limit_cycling_points_fail() {
     assert!(rows.iter().all(|r| r.limit_cycles == 0 && !r.failing()), "{rows:?}");
     assert!(summary_markdown(&e.manifest(), &e.controllers, &rows).contains("No run limit-cycles at any point."));
 }
+
+/// The point the review found hidden: IOL + ESO at Mach 4 / 0 m on fig2's plant, whose
+/// linearized loop at the 0 deg command level is unstable (spectral radius 1.02), fails
+/// the envelope's linear check with that reason, in `envelope.csv` and in summary.md,
+/// although its other command levels have margins; at Mach 3 / 0 m it passes.
+#[test]
+fn mach4_sea_level_iol_eso_fails_with_its_reason() {
+    let e = Envelope {
+        scenario: Scenario::load("fig2").unwrap(),
+        controllers: vec![ControllerKind::IolEso],
+        mach: vec![3.0, 4.0],
+        altitude: vec![0.0],
+        margins: true,
+        ..envelope(1)
+    };
+    let rows = e.run(&Exec::threads(Some(2)), &AtomicUsize::new(0)).unwrap();
+    let (m3, m4) = (&rows[0], &rows[1]);
+    assert_eq!((m3.mach, m4.mach), (3.0, 4.0));
+    assert!(!m3.failing_linear(), "{m3:?}");
+    assert!(m4.failing_linear() && m4.failing(), "{m4:?}");
+    let why = m4.failure_reasons().remove(0);
+    let radius: f64 = why
+        .strip_prefix("alpha 0: linearly unstable (spectral radius ")
+        .and_then(|r| r.strip_suffix(')'))
+        .unwrap_or_else(|| panic!("{why}"))
+        .parse()
+        .unwrap();
+    assert!((1.01..1.04).contains(&radius), "{why}");
+    // the levels that are stable still have margins: the failure is not hidden by them
+    assert!(m4.margins.unwrap().iter().any(|m| m.is_some()), "{m4:?}");
+    let line = m4.line();
+    assert!(line.contains(",true,alpha 0: linearly unstable (spectral radius "), "{line}");
+    assert_eq!(&EnvelopeRow::parse(&line, true).unwrap(), m4);
+    let md = summary_markdown(&e.manifest(), &e.controllers, &rows);
+    assert!(
+        md.contains("1 point-controller pairs FAIL the linear check")
+            && md.contains(&format!("- M 4, 0 m, iol-eso: {why}")),
+        "{md}"
+    );
+}
