@@ -215,6 +215,12 @@ pub fn summary_md(t: &Tuned) -> String {
             Ended::Stopped => "a stop request (the best design so far)",
         }
     );
+    if t.kept_start {
+        let _ = writeln!(
+            s,
+            "No design the search verified passes; the scenario's own design does, and is kept as the tuned design.\n"
+        );
+    }
     let _ = writeln!(s, "## The design\n\n| key | range | the scenario's | tuned |\n|---|---|---|---|");
     let initial = u.initial();
     let tuned = &t.history[t.best].values;

@@ -186,6 +186,10 @@ pub struct Tuned {
     pub runs: [Outcome; 2],
     /// How the search ended.
     pub ended: Ended,
+    /// No verified design of the search passed its verification and the scenario's own
+    /// design does: the result is the scenario's own design (a search never returns a
+    /// failing design when it started from a passing one).
+    pub kept_start: bool,
 }
 
 /// The cases of a problem: every requirement's and the objective's, distinct.
@@ -565,20 +569,35 @@ pub fn tune_from(
             ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1)).then(ka.2.total_cmp(&kb.2)).then(a.cmp(b))
         })
         .unwrap_or(0);
-    let best = rounds[chosen].best;
-    let scenario = t.scenario_of(&history[best].values).map_err(|e| invalid("tuned design", "", &e))?;
-    let verification =
+    let mut best = rounds[chosen].best;
+    let mut verification =
         rounds[chosen].verification.clone().ok_or_else(|| invalid("tuned design", "", "a verification"))?;
     progress.verifying.store(0, Ordering::Relaxed);
     progress.in_verification.store(true, Ordering::Relaxed);
     let paper = verify(&t.requirements, &t.scenario, t.controller, exec, &progress.verifying)?;
     progress.in_verification.store(false, Ordering::Relaxed);
+    // never worse than the start: when no verified design of the search passes and the
+    // scenario's own design does (and was evaluated, in its range), it is the result
+    let own_values: Vec<f64> = t.params.iter().flat_map(|p| p.initial.iter().copied()).collect();
+    if !verification.pass()
+        && paper.pass()
+        && own_values == t.initial()
+        && let Some(i) = history.iter().position(|d| d.values == own_values)
+    {
+        let v = verify_design(t, &own_values, exec, progress)?;
+        if v.pass() {
+            best = i;
+            verification = v;
+        }
+    }
+    let kept_start = best != rounds[chosen].best;
+    let scenario = t.scenario_of(&history[best].values).map_err(|e| invalid("tuned design", "", &e))?;
     let own = Case { alpha: None, flight: None, plant: Plant::Scenario, variant: vec![], seed: None };
     let runs = [
         evaluate(&t.scenario, t.controller, &own, Evaluation::Run),
         evaluate(&scenario, t.controller, &own, Evaluation::Run),
     ];
-    Ok(Tuned { tune: t.clone(), history, rounds, best, scenario, verification, paper, runs, ended })
+    Ok(Tuned { tune: t.clone(), history, rounds, best, scenario, verification, paper, runs, ended, kept_start })
 }
 
 #[cfg(test)]

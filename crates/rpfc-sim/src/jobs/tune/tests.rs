@@ -1,6 +1,6 @@
 //! A tuning problem whose answer a grid gives, determinism, and the settings' checks.
 
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, AtomicUsize};
 
 use super::*;
 use crate::analysis::breaks::BreakPoint;
@@ -322,4 +322,42 @@ fn the_order_the_midpoints_and_the_verification_s_file() {
             *orig
         );
     }
+}
+
+/// A search never returns a failing design when it started from a passing one: with one
+/// round, the round's best design (tuned on the initially active first Monte Carlo plant,
+/// the one with the most slack) fails another plant it never saw, and the scenario's own
+/// design, which passes every plant (the bound is its worst value), is kept.
+#[test]
+fn a_failing_search_keeps_the_passing_start() {
+    let reqs = |seed: u64, bound: f64| {
+        crate::requirements::file::parse(&format!(
+            "[conditions]\nplants = [\"monte-carlo\"]\nsamples = 4\nsample_seed = {seed}\nalpha = [5.0]\n\
+             [[requirement]]\nname = \"tracking\"\nmetric = \"iae\"\nbound = \">= {bound} deg s\"\n"
+        ))
+        .unwrap()
+    };
+    let t0 = problem(0.0, 1);
+    // a seed whose first plant (the initially active one) has the largest IAE by 10 %
+    let (seed, bound) = (1..40u64)
+        .find_map(|seed| {
+            let own = verify(&reqs(seed, 0.0), &t0.scenario, t0.controller, &exec(), &AtomicUsize::new(0)).unwrap();
+            let v: Vec<f64> = own.rows.iter().map(|r| r.cell.value.unwrap()).collect();
+            let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+            (v[1..].iter().all(|x| *x < v[0]) && v[0] > 1.1 * min).then_some((seed, min))
+        })
+        .expect("a seed whose first plant has the most slack");
+    let t = Tune { requirements: reqs(seed, bound), max_rounds: 1, ..problem(0.0, 30) };
+    let r = tune(&t, &exec(), &Progress::default(), &AtomicBool::new(false)).unwrap();
+    assert_eq!(r.rounds.len(), 1);
+    let round = &r.rounds[0];
+    let seen: Vec<(f64, f64)> = r.history.iter().map(|d| (d.values[0], d.violation)).collect();
+    assert!(!round.verification.as_ref().unwrap().pass(), "the round's best passes, seed {seed}: {seen:?}");
+    assert!(r.kept_start && r.paper.pass() && r.verification.pass(), "{:?}", r.history[r.best]);
+    assert_eq!(r.history[r.best].values, vec![0.2]);
+    assert!(files::summary_md(&r).contains("the scenario's own design does, and is kept"));
+    // without a passing start nothing is kept: the same search with a bound the start fails
+    let t = Tune { requirements: reqs(seed, bound * 1.5), max_rounds: 1, ..problem(0.0, 30) };
+    let r = tune(&t, &exec(), &Progress::default(), &AtomicBool::new(false)).unwrap();
+    assert!(!r.kept_start && !r.paper.pass());
 }
