@@ -582,9 +582,14 @@ pub fn tune_from(
     if !verification.pass()
         && paper.pass()
         && own_values == t.initial()
-        && let Some(i) = history.iter().position(|d| d.values == own_values)
+        && let Some(i) = history.iter().position(|d| {
+            // the design as evaluated: through the search's coordinates and back, within
+            // rounding of the scenario's own values
+            d.values.len() == own_values.len()
+                && d.values.iter().zip(&own_values).all(|(a, b)| (a - b).abs() <= 1e-12 * (1.0 + b.abs()))
+        })
     {
-        let v = verify_design(t, &own_values, exec, progress)?;
+        let v = verify_design(t, &history[i].values, exec, progress)?;
         if v.pass() {
             best = i;
             verification = v;
