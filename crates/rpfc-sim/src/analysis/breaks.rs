@@ -25,7 +25,10 @@ use nalgebra::{DMatrix, DVector, RowDVector};
 
 use super::linearize::{ControllerJacobian, LoopState};
 use super::sampled::Sampled;
-use super::statespace::{Eval, Evaluator, Evaluator3, StateSpace, C64};
+use super::statespace::{real_at_ends, unit_points, Eval, Evaluator, Evaluator3, StateSpace, C64};
+
+/// `(P, K)` at one point; `None` at a pole of either.
+pub type FactorValue = Option<([C64; 3], [C64; 3])>;
 
 /// Where the loop is broken.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -284,6 +287,14 @@ impl Factors {
         Some((self.p.at_z(z, work)?, self.k.at_z(z, work)?))
     }
 
+    /// [`Factors::at_z`] at each of `zs` (bit for bit; the points batched).
+    pub fn at_each_z(&self, zs: &[C64]) -> Vec<FactorValue> {
+        let (mut p, mut k) = (Vec::with_capacity(zs.len()), Vec::with_capacity(zs.len()));
+        self.p.at_each_z(zs, &mut p);
+        self.k.at_each_z(zs, &mut k);
+        p.into_iter().zip(k).map(|(p, k)| Some((p?, k?))).collect()
+    }
+
     /// The sample time (s).
     pub fn dt(&self) -> f64 {
         self.dt
@@ -318,12 +329,10 @@ impl BreakEval {
     }
 }
 
-impl Eval for BreakEval {
-    fn dt(&self) -> f64 {
-        self.factors.dt
-    }
-    fn at_z(&self, z: C64, work: &mut Vec<C64>) -> Option<C64> {
-        match self.factors.at_z(z, work) {
+impl BreakEval {
+    /// `L_c(z)` from the factors' value `pk` at `z`.
+    fn from_factors(&self, z: C64, pk: FactorValue, work: &mut Vec<C64>) -> Option<C64> {
+        match pk {
             Some((p, k)) => {
                 let l = sensor_loop(&p, &k, self.channel);
                 if l.re.is_finite() && l.im.is_finite() {
@@ -334,6 +343,29 @@ impl Eval for BreakEval {
             }
             None => self.fallback.at_z(z, work),
         }
+    }
+
+    /// [`Eval::at`] at the points `zs` ([`unit_points`] of a grid) from the factors' values
+    /// there, `pk` (one evaluation of the factors serves every channel).
+    pub fn at_each_from(&self, zs: &[C64], pk: &[FactorValue]) -> Vec<Option<C64>> {
+        let mut work = Vec::new();
+        let mut out: Vec<Option<C64>> = zs.iter().zip(pk).map(|(&z, &v)| self.from_factors(z, v, &mut work)).collect();
+        real_at_ends(zs, &mut out);
+        out
+    }
+}
+
+impl Eval for BreakEval {
+    fn dt(&self) -> f64 {
+        self.factors.dt
+    }
+    fn at_z(&self, z: C64, work: &mut Vec<C64>) -> Option<C64> {
+        let pk = self.factors.at_z(z, work);
+        self.from_factors(z, pk, work)
+    }
+    fn at_each(&self, omega: &[f64], out: &mut Vec<Option<C64>>) {
+        let zs = unit_points(omega, self.factors.dt);
+        *out = self.at_each_from(&zs, &self.factors.at_each_z(&zs));
     }
 }
 

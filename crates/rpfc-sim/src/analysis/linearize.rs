@@ -216,6 +216,20 @@ pub fn linearize(scenario: &Scenario, plant: &Plant, op: &OperatingPoint) -> Res
         return Err(LinearizeError::NonFinite);
     }
     let cj = controller_jacobian(op)?;
+    let ad = DMatrix::from_fn(3, 3, |i, j| ap[(i, j)]);
+    let bd = DVector::from_fn(3, |i, _| bp[i]);
+    paper_loop(&ad, &bd, cj, op, scenario.control_period)
+}
+
+/// The paper's loop ([`linearize`]) from the plant's period map `(ap, bp)` (3 x 3, 3:
+/// [`plant_jacobian`]) and the controller's Jacobian `cj` at `op`, sampled at `dt` (s).
+pub fn paper_loop(
+    ap: &DMatrix<f64>,
+    bp: &DVector<f64>,
+    cj: ControllerJacobian,
+    op: &OperatingPoint,
+    dt: f64,
+) -> Result<LinearLoop, LinearizeError> {
     let nd = cj.indices.len();
     let n = 3 + nd;
     let mut a = DMatrix::zeros(n, n);
@@ -242,7 +256,7 @@ pub fn linearize(scenario: &Scenario, plant: &Plant, op: &OperatingPoint) -> Res
         .map(|(n, u)| LoopState { name: n.to_string(), unit: u.to_string() })
         .collect();
     states.extend(controller_states(op, &cj));
-    let ss = StateSpace::new(a, b, c, 0.0, scenario.control_period).ok_or(LinearizeError::NonFinite)?;
+    let ss = StateSpace::new(a, b, c, 0.0, dt).ok_or(LinearizeError::NonFinite)?;
     Ok(LinearLoop { ss, states, controller: cj })
 }
 

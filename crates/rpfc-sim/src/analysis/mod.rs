@@ -252,10 +252,16 @@ fn disk_report(d: Option<margins::DiskMargin>) -> DiskMarginReport {
     })
 }
 
-/// The margins of the SISO loop `eval` whose poles are `poles` (closed loop `stable`),
-/// the exact delay margin on `dl`.
-fn siso_margins(at: BreakPoint, eval: &impl Eval, poles: &[C64], stable: bool, dl: &DelayLoop) -> Siso {
-    let response = Response::compute(eval, poles);
+/// The margins of the SISO loop `eval` whose poles are `poles` (closed loop `stable`)
+/// and whose response on the search grid is `response`, the exact delay margin on `dl`.
+fn siso_margins(
+    at: BreakPoint,
+    eval: &impl Eval,
+    response: Response,
+    poles: &[C64],
+    stable: bool,
+    dl: &DelayLoop,
+) -> Siso {
     let lm = margins::loop_margins(eval, &response, stable);
     let pm_over_omega = lm.delay.and_then(|d| finite(d.0));
     let exact = dl.margin(pm_over_omega);
@@ -401,13 +407,17 @@ fn analyze_op(
             let (l, cl, stable, poles) = match at {
                 // the paper's loop keeps the realization (and the bytes) of earlier releases
                 BreakPoint::PlantInput => {
-                    let l = if hw.is_ideal() {
-                        linearize::linearize(scenario, plant, &op)?
-                    } else {
-                        LinearLoop {
-                            ss: model.asm.siso(at),
-                            states: model.states(),
-                            controller: model.asm.ctrl.clone(),
+                    let l = match &model.cont.full {
+                        // the same Jacobians as `linearize::linearize` (computed once)
+                        Some((ap, bp)) if hw.is_ideal() => {
+                            linearize::paper_loop(ap, bp, model.asm.ctrl.clone(), &op, scenario.control_period)?
+                        }
+                        _ => {
+                            LinearLoop {
+                                ss: model.asm.siso(at),
+                                states: model.states(),
+                                controller: model.asm.ctrl.clone(),
+                            }
                         }
                     };
                     let cl = l.ss.closed_loop_poles().ok_or(AnalysisError::Eigenvalues)?;
@@ -425,7 +435,8 @@ fn analyze_op(
             let s = match at {
                 BreakPoint::Sensor(c) => {
                     let eval = BreakEval::new(model.asm.factors(), c, &l.ss);
-                    let s = siso_margins(at, &eval, &poles, stable, &model.delay_loop(at));
+                    let response = Response::compute(&eval, &poles);
+                    let s = siso_margins(at, &eval, response, &poles, stable, &model.delay_loop(at));
                     if options.extras {
                         sens = Some(sensitivity::sensitivity(at, &eval, &model.asm.factors(), &s.response, stable));
                     }
@@ -433,7 +444,8 @@ fn analyze_op(
                 }
                 _ => {
                     let eval = l.ss.response();
-                    let s = siso_margins(at, &eval, &poles, stable, &model.delay_loop(at));
+                    let response = Response::compute(&eval, &poles);
+                    let s = siso_margins(at, &eval, response, &poles, stable, &model.delay_loop(at));
                     if options.extras {
                         sens = Some(sensitivity::sensitivity(at, &eval, &model.asm.factors(), &s.response, stable));
                     }
@@ -448,6 +460,10 @@ fn analyze_op(
         BreakPoint::Sensors => {
             let (cl, stable) = closed_loop_of(&model.asm)?;
             let factors = model.asm.factors();
+            // one evaluation of the factors on the grid serves every channel
+            let omega = Response::grid(model.asm.dt);
+            let zs = statespace::unit_points(&omega, model.asm.dt);
+            let pk = factors.at_each_z(&zs);
             let mut rows = Vec::with_capacity(3);
             let mut grid = None;
             for b in BreakPoint::SENSORS {
@@ -455,12 +471,13 @@ fn analyze_op(
                 let ss = model.asm.siso(b);
                 let poles = ss.poles().ok_or(AnalysisError::Eigenvalues)?;
                 let eval = BreakEval::new(factors.clone(), c, &ss);
-                let s = siso_margins(b, &eval, &poles, stable, &model.delay_loop(b));
+                let response = Response::from_values(omega.clone(), eval.at_each_from(&zs, &pk), &poles);
+                let s = siso_margins(b, &eval, response, &poles, stable, &model.delay_loop(b));
                 rows.push(s.report);
                 grid.get_or_insert(s.response);
             }
             let grid = grid.ok_or(AnalysisError::Eigenvalues)?;
-            let (alpha_mm, w) = multiloop::multiloop_disk_margin(&factors, &grid, stable);
+            let (alpha_mm, w) = multiloop::multiloop_disk_margin(&factors, &grid, &pk, stable);
             let (g, p, d) = worst_of(&rows);
             let mut open = 0;
             for m in [&model.asm.hw.a, &model.asm.ctrl.fs] {
@@ -482,7 +499,7 @@ fn analyze_op(
                 margins.sensitivity = s.peaks;
                 sens = Some(s);
             } else {
-                margins.sensitivity = sensitivity::sensors_peaks(&factors, &grid, stable);
+                margins.sensitivity = sensitivity::sensors_peaks(&factors, &grid, &pk, stable);
             }
             margins.loop_at_a_time = rows;
             response = Some(grid);

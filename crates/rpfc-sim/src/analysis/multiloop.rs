@@ -18,7 +18,7 @@
 //! 2 or more is reported as 2 (every channel's gain may then go to 0 or infinity: the
 //! disk gain margin is unbounded).
 
-use super::breaks::Factors;
+use super::breaks::{FactorValue, Factors};
 use super::statespace::{unit_point, Response, C64};
 
 /// The size reported when no disk below 2 destabilizes the loop.
@@ -58,8 +58,9 @@ pub fn disk_size(p: &[C64; 3], k: &[C64; 3]) -> f64 {
 }
 
 /// The multi-loop disk margin `(α, frequency rad/s)` of a stable closed loop, on the
-/// grid of `resp` refined by golden section; `(0, None)` when the closed loop is unstable.
-pub fn multiloop_disk_margin(f: &Factors, resp: &Response, stable: bool) -> (f64, Option<f64>) {
+/// grid of `resp` (where the factors are `pk`, [`Factors::at_each_z`]) refined by golden
+/// section; `(0, None)` when the closed loop is unstable.
+pub fn multiloop_disk_margin(f: &Factors, resp: &Response, pk: &[FactorValue], stable: bool) -> (f64, Option<f64>) {
     if !stable {
         return (0.0, None);
     }
@@ -67,7 +68,7 @@ pub fn multiloop_disk_margin(f: &Factors, resp: &Response, stable: bool) -> (f64
     let dt = f.dt();
     let mut at = |w: f64| f.at_z(unit_point(w, dt), &mut work).map_or(f64::INFINITY, |(p, k)| disk_size(&p, &k));
     let om = &resp.omega;
-    let sizes: Vec<f64> = om.iter().map(|&w| at(w)).collect();
+    let sizes: Vec<f64> = pk.iter().map(|v| v.map_or(f64::INFINITY, |(p, k)| disk_size(&p, &k))).collect();
     let Some((best, &size)) = sizes.iter().enumerate().min_by(|x, y| x.1.total_cmp(y.1)) else {
         return (UNBOUNDED, None);
     };

@@ -15,7 +15,7 @@
 //!
 //! Peaks are refined by golden-section search around the grid's maximum.
 
-use super::breaks::{BreakPoint, Factors};
+use super::breaks::{BreakPoint, FactorValue, Factors};
 use super::statespace::{unit_point, Eval, Response, C64};
 
 /// The curves at the break point.
@@ -99,15 +99,16 @@ pub fn siso_peaks(eval: &impl Eval, resp: &Response, stable: bool) -> Peaks {
 }
 
 /// `max σ(S_o)`, `max σ(T_o)` at the measurements (all broken at once) on the grid of
-/// `resp`; none for an unstable closed loop.
-pub fn sensors_peaks(f: &Factors, resp: &Response, stable: bool) -> Peaks {
+/// `resp`, where the factors are `pk` ([`Factors::at_each_z`]); none for an unstable
+/// closed loop.
+pub fn sensors_peaks(f: &Factors, resp: &Response, pk: &[FactorValue], stable: bool) -> Peaks {
     if !stable {
         return Peaks::default();
     }
     let mut work = Vec::new();
     let dt = f.dt();
     let mut at = |w: f64| f.at_z(unit_point(w, dt), &mut work).map(|(p, k)| output_sensitivity(&p, &k));
-    let st: Vec<Option<(f64, f64)>> = resp.omega.iter().map(|&w| at(w)).collect();
+    let st: Vec<Option<(f64, f64)>> = pk.iter().map(|v| v.map(|(p, k)| output_sensitivity(&p, &k))).collect();
     let s: Vec<Option<f64>> = st.iter().map(|v| v.map(|v| v.0)).collect();
     let t: Vec<Option<f64>> = st.iter().map(|v| v.map(|v| v.1)).collect();
     let ms = peak(&resp.omega, &s, |w| at(w).map(|v| v.0));

@@ -158,6 +158,174 @@ impl Evaluator {
     pub fn at(&self, omega: f64, work: &mut Vec<C64>) -> Option<C64> {
         Eval::at(self, omega, work)
     }
+
+    /// `L(z)` at each of `zs`, [`LANES`] points per solve ([`Evaluator::at_z`] bit for bit).
+    pub fn at_each_z(&self, zs: &[C64], out: &mut Vec<Option<C64>>) {
+        out.clear();
+        let n = self.n;
+        if n == 0 {
+            out.extend(zs.iter().map(|_| Some(C64::new(self.d, 0.0))));
+            return;
+        }
+        let mut ws = LaneWork::default();
+        for chunk in zs.chunks(LANES) {
+            let ok = solve_shifted_lanes(n, &self.h, &self.qb, self.h_norm, lanes_of(chunk), &mut ws);
+            for (l, _) in chunk.iter().enumerate() {
+                out.push(ok[l].then(|| ws.dot(&self.cq, self.d, l)).filter(|v| v.re.is_finite() && v.im.is_finite()));
+            }
+        }
+    }
+}
+
+/// The points a batched solve ([`solve_shifted_lanes`]) takes at once.
+pub const LANES: usize = 4;
+
+/// `chunk` (1 to [`LANES`] points) padded with its last point.
+fn lanes_of(chunk: &[C64]) -> [C64; LANES] {
+    let last = chunk[chunk.len() - 1];
+    std::array::from_fn(|l| chunk.get(l).copied().unwrap_or(last))
+}
+
+/// Scratch space of [`solve_shifted_lanes`]: the matrix and the solution, real and
+/// imaginary parts apart, one value per lane.
+#[derive(Debug, Default)]
+struct LaneWork {
+    mre: Vec<[f64; LANES]>,
+    mim: Vec<[f64; LANES]>,
+    yre: Vec<[f64; LANES]>,
+    yim: Vec<[f64; LANES]>,
+}
+
+impl LaneWork {
+    /// `d + Σ c_i y_i` of lane `l`, in the order and arithmetic of [`Evaluator::at_z`].
+    fn dot(&self, c: &[f64], d: f64, l: usize) -> C64 {
+        let mut o = C64::new(d, 0.0);
+        for (i, cv) in c.iter().enumerate() {
+            o += C64::new(self.yre[i][l], self.yim[i][l]) * *cv;
+        }
+        o
+    }
+}
+
+/// [`solve_shifted`] at [`LANES`] points at once, each lane with exactly the arithmetic of
+/// the one-point solve (the same operations in the same order: the same bits), the lanes
+/// side by side so that the compiler can keep them in vector registers; a lane's pivoting
+/// is a per-lane select. The solutions are left in `ws.yre`, `ws.yim`; lane `l` is valid
+/// where the result's entry `l` is `true` (else `z_l` is an eigenvalue to working
+/// precision, where [`solve_shifted`] returns `None`).
+fn solve_shifted_lanes(n: usize, h: &[f64], qb: &[f64], h_norm: f64, z: [C64; LANES], ws: &mut LaneWork) -> [bool; LANES] {
+    const L: usize = LANES;
+    let zero = [0.0; L];
+    for v in [&mut ws.mre, &mut ws.mim] {
+        v.clear();
+        v.resize(n * n, zero);
+    }
+    for v in [&mut ws.yre, &mut ws.yim] {
+        v.clear();
+        v.resize(n, zero);
+    }
+    let LaneWork { mre, mim, yre, yim } = ws;
+    let (zr, zi) = (z.map(|c| c.re), z.map(|c| c.im));
+    for i in 0..n {
+        for j in i.saturating_sub(1)..n {
+            mre[i * n + j] = [-h[i * n + j]; L];
+        }
+        for l in 0..L {
+            mre[i * n + i][l] += zr[l];
+            mim[i * n + i][l] += zi[l];
+        }
+        yre[i] = [qb[i]; L];
+    }
+    let l1 = |re: f64, im: f64| re.abs() + im.abs();
+    let tiny: [f64; L] = std::array::from_fn(|l| 1e-300_f64.max(1e-18 * (h_norm + l1(zr[l], zi[l]))));
+    let mut ok = [true; L];
+    for k in 0..n {
+        let (kk, bk) = (k * n + k, (k + 1) * n + k);
+        if k + 1 < n {
+            let swap: [bool; L] = std::array::from_fn(|l| l1(mre[bk][l], mim[bk][l]) > l1(mre[kk][l], mim[kk][l]));
+            if swap.iter().any(|s| *s) {
+                for j in k..n {
+                    let (a, b) = (k * n + j, (k + 1) * n + j);
+                    for m in [&mut *mre, &mut *mim] {
+                        let (x, y) = (m[a], m[b]);
+                        for l in 0..L {
+                            (m[a][l], m[b][l]) = if swap[l] { (y[l], x[l]) } else { (x[l], y[l]) };
+                        }
+                    }
+                }
+                for y in [&mut *yre, &mut *yim] {
+                    let (x, w) = (y[k], y[k + 1]);
+                    for l in 0..L {
+                        (y[k][l], y[k + 1][l]) = if swap[l] { (w[l], x[l]) } else { (x[l], w[l]) };
+                    }
+                }
+            }
+        }
+        let (pr, pi) = (mre[kk], mim[kk]);
+        for l in 0..L {
+            if l1(pr[l], pi[l]) <= tiny[l] {
+                ok[l] = false;
+            }
+        }
+        if !ok.iter().any(|o| *o) {
+            return ok;
+        }
+        if k + 1 < n {
+            let (br, bi) = (mre[bk], mim[bk]);
+            let apply: [bool; L] = std::array::from_fn(|l| l1(br[l], bi[l]) != 0.0);
+            if apply.iter().any(|a| *a) {
+                // f = below / p, the arithmetic of `Complex::div`
+                let mut fr = zero;
+                let mut fi = zero;
+                for l in 0..L {
+                    let ns = pr[l] * pr[l] + pi[l] * pi[l];
+                    fr[l] = (br[l] * pr[l] + bi[l] * pi[l]) / ns;
+                    fi[l] = (bi[l] * pr[l] - br[l] * pi[l]) / ns;
+                }
+                for j in k + 1..n {
+                    let (a, b) = ((k + 1) * n + j, k * n + j);
+                    let (xr, xi) = (mre[b], mim[b]);
+                    for l in 0..L {
+                        // a -= f * b
+                        let tr = fr[l] * xr[l] - fi[l] * xi[l];
+                        let ti = fr[l] * xi[l] + fi[l] * xr[l];
+                        let (nr, ni) = (mre[a][l] - tr, mim[a][l] - ti);
+                        if apply[l] {
+                            (mre[a][l], mim[a][l]) = (nr, ni);
+                        }
+                    }
+                }
+                let (xr, xi) = (yre[k], yim[k]);
+                for l in 0..L {
+                    let tr = fr[l] * xr[l] - fi[l] * xi[l];
+                    let ti = fr[l] * xi[l] + fi[l] * xr[l];
+                    let (nr, ni) = (yre[k + 1][l] - tr, yim[k + 1][l] - ti);
+                    if apply[l] {
+                        (yre[k + 1][l], yim[k + 1][l]) = (nr, ni);
+                    }
+                }
+            }
+        }
+    }
+    for k in (0..n).rev() {
+        let (mut sr, mut si) = (yre[k], yim[k]);
+        for j in k + 1..n {
+            let (ar, ai, vr, vi) = (mre[k * n + j], mim[k * n + j], yre[j], yim[j]);
+            for l in 0..L {
+                // s -= a * y_j
+                sr[l] -= ar[l] * vr[l] - ai[l] * vi[l];
+                si[l] -= ar[l] * vi[l] + ai[l] * vr[l];
+            }
+        }
+        let (dr, di) = (mre[k * n + k], mim[k * n + k]);
+        for l in 0..L {
+            // y_k = s / m_kk, the arithmetic of `Complex::div`
+            let ns = dr[l] * dr[l] + di[l] * di[l];
+            yre[k][l] = (sr[l] * dr[l] + si[l] * di[l]) / ns;
+            yim[k][l] = (si[l] * dr[l] - sr[l] * di[l]) / ns;
+        }
+    }
+    ok
 }
 
 /// Solve `(zI - H) y = qb` for the upper Hessenberg `H` (`n x n`, row-major, zero below
@@ -272,6 +440,24 @@ impl Evaluator3 {
         }
         out.iter().all(|o| o.re.is_finite() && o.im.is_finite()).then_some(out)
     }
+
+    /// The three outputs at each of `zs` ([`Evaluator3::at_z`] bit for bit, [`LANES`]
+    /// points per solve).
+    pub fn at_each_z(&self, zs: &[C64], out: &mut Vec<Option<[C64; 3]>>) {
+        out.clear();
+        if self.n == 0 {
+            out.extend(zs.iter().map(|_| Some(self.d.map(|d| C64::new(d, 0.0)))));
+            return;
+        }
+        let mut ws = LaneWork::default();
+        for chunk in zs.chunks(LANES) {
+            let ok = solve_shifted_lanes(self.n, &self.h, &self.qb, self.h_norm, lanes_of(chunk), &mut ws);
+            for (l, _) in chunk.iter().enumerate() {
+                let o: [C64; 3] = std::array::from_fn(|j| ws.dot(&self.cq[j], self.d[j], l));
+                out.push((ok[l] && o.iter().all(|o| o.re.is_finite() && o.im.is_finite())).then_some(o));
+            }
+        }
+    }
 }
 
 /// A frequency response `L(e^{j ω dt})`: the state-space [`Evaluator`], or a loop
@@ -290,6 +476,30 @@ pub trait Eval {
             l.im = 0.0;
         }
         Some(l)
+    }
+    /// [`Eval::at`] at each of `omega`, into `out` (an evaluator may batch the points; the
+    /// values are those of [`Eval::at`], bit for bit).
+    fn at_each(&self, omega: &[f64], out: &mut Vec<Option<C64>>) {
+        let mut work = Vec::new();
+        out.clear();
+        out.extend(omega.iter().map(|&w| self.at(w, &mut work)));
+    }
+}
+
+/// [`unit_point`] of each of `omega`.
+pub fn unit_points(omega: &[f64], dt: f64) -> Vec<C64> {
+    omega.iter().map(|&w| unit_point(w, dt)).collect()
+}
+
+/// Where `z` is real (`ω = 0`, the Nyquist frequency) the response is real: its
+/// imaginary part set to exactly 0, as [`Eval::at`] does.
+pub fn real_at_ends(zs: &[C64], values: &mut [Option<C64>]) {
+    for (z, v) in zs.iter().zip(values.iter_mut()) {
+        if let Some(l) = v
+            && z.im == 0.0
+        {
+            l.im = 0.0;
+        }
     }
 }
 
@@ -312,6 +522,11 @@ impl Eval for Evaluator {
     }
     fn at_z(&self, z: C64, work: &mut Vec<C64>) -> Option<C64> {
         Evaluator::at_z(self, z, work)
+    }
+    fn at_each(&self, omega: &[f64], out: &mut Vec<Option<C64>>) {
+        let zs = unit_points(omega, self.dt);
+        self.at_each_z(&zs, out);
+        real_at_ends(&zs, out);
     }
 }
 
@@ -344,20 +559,34 @@ impl Response {
     /// Evaluate `eval` on the search grid; `poles` (the poles of `L`) tell where the
     /// response is singular.
     pub fn compute(eval: &impl Eval, poles: &[C64]) -> Self {
-        let nyquist = std::f64::consts::PI / eval.dt();
+        let omega = Self::grid(eval.dt());
+        let mut values = Vec::with_capacity(omega.len());
+        eval.at_each(&omega, &mut values);
+        Self::from_values(omega, values, poles)
+    }
+
+    /// The search grid of a loop sampled at `dt` (s).
+    pub fn grid(dt: f64) -> Vec<f64> {
+        let nyquist = std::f64::consts::PI / dt;
         let mut omega = vec![0.0];
         let low = log_grid(SEARCH_MIN, RESPONSE_MIN, SEARCH_LOW_POINTS + 1);
         omega.extend_from_slice(&low[..SEARCH_LOW_POINTS]);
         omega.extend(log_grid(RESPONSE_MIN, nyquist, RESPONSE_POINTS));
+        omega
+    }
+
+    /// The response of the values `values` ([`Eval::at`]) on the grid `omega`
+    /// ([`Response::grid`]), absent at `ω = 0` (the Nyquist frequency) when a pole of
+    /// `poles` is singular there.
+    pub fn from_values(omega: Vec<f64>, mut values: Vec<Option<C64>>, poles: &[C64]) -> Self {
         let near = |z: f64| poles.iter().any(|p| (p - C64::new(z, 0.0)).norm() < SINGULAR_DISTANCE);
         let (dc, ny) = (near(1.0), near(-1.0));
-        let last = omega.len() - 1;
-        let mut work = Vec::new();
-        let values = omega
-            .iter()
-            .enumerate()
-            .map(|(i, &w)| if (i == 0 && dc) || (i == last && ny) { None } else { eval.at(w, &mut work) })
-            .collect();
+        if let (true, Some(v)) = (dc, values.first_mut()) {
+            *v = None;
+        }
+        if let (true, Some(v)) = (ny, values.last_mut()) {
+            *v = None;
+        }
         Self { omega, values }
     }
 
@@ -420,6 +649,52 @@ mod tests {
         )
         .unwrap();
         assert!(one.response().at_z(C64::new(0.5, 0.0), &mut work).is_none());
+    }
+
+    /// The batched solve gives the one-point solve's values bit for bit (pivoting in some
+    /// lanes and not in others, a chunk shorter than the lanes, a point at a pole, the
+    /// real end points), for one output and for three.
+    #[test]
+    fn batched_response_is_the_one_point_response_bit_for_bit() {
+        let bits = |v: Option<C64>| v.map(|c| (c.re.to_bits(), c.im.to_bits()));
+        for (n, seed) in [(1usize, 3u64), (3, 5), (7, 11), (13, 17)] {
+            let mut x = seed;
+            let mut rnd = move || {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            };
+            let a = DMatrix::from_fn(n, n, |_, _| 1.6 * rnd());
+            let b = DVector::from_fn(n, |_, _| rnd());
+            let c = RowDVector::from_fn(n, |_, _| rnd());
+            let ss = StateSpace::new(a.clone(), b.clone(), c.clone(), 0.25, 0.01).unwrap();
+            let ev = ss.response();
+            let mut omega = log_grid(0.01, 314.159_265_358_979_3, 37);
+            omega.insert(0, 0.0);
+            omega.push(std::f64::consts::PI / 0.01);
+            let mut zs = unit_points(&omega, 0.01);
+            // an eigenvalue of the Hessenberg form itself: singular to working precision
+            let pole = ss.poles().unwrap()[0];
+            zs.insert(5, pole);
+            let mut work = Vec::new();
+            let mut got = Vec::new();
+            ev.at_each_z(&zs, &mut got);
+            assert_eq!(got.len(), zs.len());
+            for (z, g) in zs.iter().zip(&got) {
+                assert_eq!(bits(*g), bits(ev.at_z(*z, &mut work)), "n = {n}, z = {z}");
+            }
+            let mut at = Vec::new();
+            Eval::at_each(&ev, &omega, &mut at);
+            for (w, g) in omega.iter().zip(&at) {
+                assert_eq!(bits(*g), bits(ev.at(*w, &mut work)), "n = {n}, omega = {w}");
+            }
+            let e3 = Evaluator3::new(&a, &b, [c.transpose(), b.clone(), c.transpose() * 2.0], [0.1, 0.0, -0.3]);
+            let mut got3 = Vec::new();
+            e3.at_each_z(&zs, &mut got3);
+            for (z, g) in zs.iter().zip(&got3) {
+                let want = e3.at_z(*z, &mut work);
+                assert_eq!(g.map(|o| o.map(|v| bits(Some(v)))), want.map(|o| o.map(|v| bits(Some(v)))), "n = {n}");
+            }
+        }
     }
 
     #[test]
