@@ -213,9 +213,17 @@ impl LaneWork {
 /// is a per-lane select. The solutions are left in `ws.yre`, `ws.yim`; lane `l` is valid
 /// where the result's entry `l` is `true` (else `z_l` is an eigenvalue to working
 /// precision, where [`solve_shifted`] returns `None`).
-fn solve_shifted_lanes(n: usize, h: &[f64], qb: &[f64], h_norm: f64, z: [C64; LANES], ws: &mut LaneWork) -> [bool; LANES] {
+fn solve_shifted_lanes(
+    n: usize,
+    h: &[f64],
+    qb: &[f64],
+    h_norm: f64,
+    z: [C64; LANES],
+    ws: &mut LaneWork,
+) -> [bool; LANES] {
     const L: usize = LANES;
-    let zero = [0.0; L];
+    type Lane = [f64; L];
+    let zero: Lane = [0.0; L];
     for v in [&mut ws.mre, &mut ws.mim] {
         v.clear();
         v.resize(n * n, zero);
@@ -224,7 +232,8 @@ fn solve_shifted_lanes(n: usize, h: &[f64], qb: &[f64], h_norm: f64, z: [C64; LA
         v.clear();
         v.resize(n, zero);
     }
-    let LaneWork { mre, mim, yre, yim } = ws;
+    // slices, not the vectors: their pointers stay in registers
+    let (mre, mim, yre, yim) = (&mut ws.mre[..], &mut ws.mim[..], &mut ws.yre[..], &mut ws.yim[..]);
     let (zr, zi) = (z.map(|c| c.re), z.map(|c| c.im));
     for i in 0..n {
         for j in i.saturating_sub(1)..n {
@@ -237,7 +246,9 @@ fn solve_shifted_lanes(n: usize, h: &[f64], qb: &[f64], h_norm: f64, z: [C64; LA
         yre[i] = [qb[i]; L];
     }
     let l1 = |re: f64, im: f64| re.abs() + im.abs();
-    let tiny: [f64; L] = std::array::from_fn(|l| 1e-300_f64.max(1e-18 * (h_norm + l1(zr[l], zi[l]))));
+    let select =
+        |s: &[bool; L], yes: Lane, no: Lane| -> Lane { std::array::from_fn(|l| if s[l] { yes[l] } else { no[l] }) };
+    let tiny: Lane = std::array::from_fn(|l| 1e-300_f64.max(1e-18 * (h_norm + l1(zr[l], zi[l]))));
     let mut ok = [true; L];
     for k in 0..n {
         let (kk, bk) = (k * n + k, (k + 1) * n + k);
@@ -246,19 +257,13 @@ fn solve_shifted_lanes(n: usize, h: &[f64], qb: &[f64], h_norm: f64, z: [C64; LA
             if swap.iter().any(|s| *s) {
                 for j in k..n {
                     let (a, b) = (k * n + j, (k + 1) * n + j);
-                    for m in [&mut *mre, &mut *mim] {
-                        let (x, y) = (m[a], m[b]);
-                        for l in 0..L {
-                            (m[a][l], m[b][l]) = if swap[l] { (y[l], x[l]) } else { (x[l], y[l]) };
-                        }
-                    }
+                    let (xr, yr, xi, yi) = (mre[a], mre[b], mim[a], mim[b]);
+                    (mre[a], mre[b]) = (select(&swap, yr, xr), select(&swap, xr, yr));
+                    (mim[a], mim[b]) = (select(&swap, yi, xi), select(&swap, xi, yi));
                 }
-                for y in [&mut *yre, &mut *yim] {
-                    let (x, w) = (y[k], y[k + 1]);
-                    for l in 0..L {
-                        (y[k][l], y[k + 1][l]) = if swap[l] { (w[l], x[l]) } else { (x[l], w[l]) };
-                    }
-                }
+                let (xr, yr, xi, yi) = (yre[k], yre[k + 1], yim[k], yim[k + 1]);
+                (yre[k], yre[k + 1]) = (select(&swap, yr, xr), select(&swap, xr, yr));
+                (yim[k], yim[k + 1]) = (select(&swap, yi, xi), select(&swap, xi, yi));
             }
         }
         let (pr, pi) = (mre[kk], mim[kk]);
@@ -282,35 +287,36 @@ fn solve_shifted_lanes(n: usize, h: &[f64], qb: &[f64], h_norm: f64, z: [C64; LA
                     fr[l] = (br[l] * pr[l] + bi[l] * pi[l]) / ns;
                     fi[l] = (bi[l] * pr[l] - br[l] * pi[l]) / ns;
                 }
-                for j in k + 1..n {
-                    let (a, b) = ((k + 1) * n + j, k * n + j);
-                    let (xr, xi) = (mre[b], mim[b]);
+                let all = apply.iter().all(|a| *a);
+                // row k + 1 -= f row k (and the same on y), per lane where `apply`
+                let update = |ar: &mut Lane, ai: &mut Lane, xr: Lane, xi: Lane| {
+                    let mut nr = zero;
+                    let mut ni = zero;
                     for l in 0..L {
-                        // a -= f * b
-                        let tr = fr[l] * xr[l] - fi[l] * xi[l];
-                        let ti = fr[l] * xi[l] + fi[l] * xr[l];
-                        let (nr, ni) = (mre[a][l] - tr, mim[a][l] - ti);
-                        if apply[l] {
-                            (mre[a][l], mim[a][l]) = (nr, ni);
-                        }
+                        nr[l] = ar[l] - (fr[l] * xr[l] - fi[l] * xi[l]);
+                        ni[l] = ai[l] - (fr[l] * xi[l] + fi[l] * xr[l]);
                     }
+                    if all {
+                        (*ar, *ai) = (nr, ni);
+                    } else {
+                        (*ar, *ai) = (select(&apply, nr, *ar), select(&apply, ni, *ai));
+                    }
+                };
+                let (top_re, low_re) = mre.split_at_mut((k + 1) * n);
+                let (top_im, low_im) = mim.split_at_mut((k + 1) * n);
+                let rows = top_re[k * n + k + 1..k * n + n].iter().zip(&top_im[k * n + k + 1..k * n + n]);
+                for ((ar, ai), (xr, xi)) in low_re[k + 1..n].iter_mut().zip(low_im[k + 1..n].iter_mut()).zip(rows) {
+                    update(ar, ai, *xr, *xi);
                 }
                 let (xr, xi) = (yre[k], yim[k]);
-                for l in 0..L {
-                    let tr = fr[l] * xr[l] - fi[l] * xi[l];
-                    let ti = fr[l] * xi[l] + fi[l] * xr[l];
-                    let (nr, ni) = (yre[k + 1][l] - tr, yim[k + 1][l] - ti);
-                    if apply[l] {
-                        (yre[k + 1][l], yim[k + 1][l]) = (nr, ni);
-                    }
-                }
+                update(&mut yre[k + 1], &mut yim[k + 1], xr, xi);
             }
         }
     }
     for k in (0..n).rev() {
         let (mut sr, mut si) = (yre[k], yim[k]);
-        for j in k + 1..n {
-            let (ar, ai, vr, vi) = (mre[k * n + j], mim[k * n + j], yre[j], yim[j]);
+        let row = mre[k * n + k + 1..k * n + n].iter().zip(&mim[k * n + k + 1..k * n + n]);
+        for ((ar, ai), (vr, vi)) in row.zip(yre[k + 1..n].iter().zip(&yim[k + 1..n])) {
             for l in 0..L {
                 // s -= a * y_j
                 sr[l] -= ar[l] * vr[l] - ai[l] * vi[l];
