@@ -331,7 +331,7 @@ impl BreakEval {
 
 impl BreakEval {
     /// `L_c(z)` from the factors' value `pk` at `z`.
-    fn from_factors(&self, z: C64, pk: FactorValue, work: &mut Vec<C64>) -> Option<C64> {
+    fn at_factors(&self, z: C64, pk: FactorValue, work: &mut Vec<C64>) -> Option<C64> {
         match pk {
             Some((p, k)) => {
                 let l = sensor_loop(&p, &k, self.channel);
@@ -349,7 +349,7 @@ impl BreakEval {
     /// there, `pk` (one evaluation of the factors serves every channel).
     pub fn at_each_from(&self, zs: &[C64], pk: &[FactorValue]) -> Vec<Option<C64>> {
         let mut work = Vec::new();
-        let mut out: Vec<Option<C64>> = zs.iter().zip(pk).map(|(&z, &v)| self.from_factors(z, v, &mut work)).collect();
+        let mut out: Vec<Option<C64>> = zs.iter().zip(pk).map(|(&z, &v)| self.at_factors(z, v, &mut work)).collect();
         real_at_ends(zs, &mut out);
         out
     }
@@ -361,7 +361,7 @@ impl Eval for BreakEval {
     }
     fn at_z(&self, z: C64, work: &mut Vec<C64>) -> Option<C64> {
         let pk = self.factors.at_z(z, work);
-        self.from_factors(z, pk, work)
+        self.at_factors(z, pk, work)
     }
     fn at_each(&self, omega: &[f64], out: &mut Vec<Option<C64>>) {
         let zs = unit_points(omega, self.factors.dt);

@@ -20,7 +20,8 @@
 //!    characteristic `1 + L(z)`.
 //! 4. [`breaks`]: the loop broken at a **break point** (`--loop`): the plant input
 //!    (default), one measurement (the others closed), or all measurements at once.
-//! 5. [`statespace`]: the exact frequency response and the poles.
+//! 5. [`statespace`]: the exact frequency response and the poles (a grid of frequencies
+//!    solved four at a time, `lanes.rs`).
 //! 6. [`margins`]: every gain and phase crossing, gain margins (nearest below and above
 //!    1), phase margin (smallest), the delay estimate `PM / ω`, balanced disk margin;
 //!    [`delay`]: the exact delay margin of the sampled-data loop; [`multiloop`]: the
@@ -48,6 +49,7 @@ pub mod delay;
 pub mod empirical;
 pub mod files;
 pub mod hardware;
+mod lanes;
 pub mod linearize;
 pub mod margins;
 pub mod multiloop;
@@ -412,13 +414,11 @@ fn analyze_op(
                         Some((ap, bp)) if hw.is_ideal() => {
                             linearize::paper_loop(ap, bp, model.asm.ctrl.clone(), &op, scenario.control_period)?
                         }
-                        _ => {
-                            LinearLoop {
-                                ss: model.asm.siso(at),
-                                states: model.states(),
-                                controller: model.asm.ctrl.clone(),
-                            }
-                        }
+                        _ => LinearLoop {
+                            ss: model.asm.siso(at),
+                            states: model.states(),
+                            controller: model.asm.ctrl.clone(),
+                        },
                     };
                     let cl = l.ss.closed_loop_poles().ok_or(AnalysisError::Eigenvalues)?;
                     let stable = cl.iter().all(|p| p.norm() < 1.0);
