@@ -9,11 +9,15 @@
 //! characteristic polynomial of degree 10+ lose most of their digits): `A` is reduced
 //! once to upper Hessenberg form `H = Q' A Q` (orthogonal `Q`), and at each frequency
 //! `(zI - H) y = Q' B` is solved by Gaussian elimination with partial pivoting, which on
-//! a Hessenberg matrix costs `O(n^2)` instead of `O(n^3)`; then `L = C Q y + D`.
+//! a Hessenberg matrix costs `O(n^2)` instead of `O(n^3)`; then `L = C Q y + D`. A grid
+//! of frequencies is solved four at a time, the same arithmetic per frequency
+//! (`lanes.rs`).
 //!
 //! Poles are the eigenvalues of `A` (real Schur form, bounded iterations).
 
 use nalgebra::{Complex, DMatrix, DVector, RowDVector};
+
+use super::lanes::{lanes_of, solve_shifted_lanes, LaneWork, LANES};
 
 /// A complex number.
 pub type C64 = Complex<f64>;
@@ -158,6 +162,23 @@ impl Evaluator {
     pub fn at(&self, omega: f64, work: &mut Vec<C64>) -> Option<C64> {
         Eval::at(self, omega, work)
     }
+
+    /// `L(z)` at each of `zs`, four points per solve ([`Evaluator::at_z`] bit for bit).
+    pub fn at_each_z(&self, zs: &[C64], out: &mut Vec<Option<C64>>) {
+        out.clear();
+        let n = self.n;
+        if n == 0 {
+            out.extend(zs.iter().map(|_| Some(C64::new(self.d, 0.0))));
+            return;
+        }
+        let mut ws = LaneWork::default();
+        for chunk in zs.chunks(LANES) {
+            let ok = solve_shifted_lanes(n, &self.h, &self.qb, self.h_norm, lanes_of(chunk), &mut ws);
+            for (l, _) in chunk.iter().enumerate() {
+                out.push(ok[l].then(|| ws.dot(&self.cq, self.d, l)).filter(|v| v.re.is_finite() && v.im.is_finite()));
+            }
+        }
+    }
 }
 
 /// Solve `(zI - H) y = qb` for the upper Hessenberg `H` (`n x n`, row-major, zero below
@@ -272,6 +293,24 @@ impl Evaluator3 {
         }
         out.iter().all(|o| o.re.is_finite() && o.im.is_finite()).then_some(out)
     }
+
+    /// The three outputs at each of `zs` ([`Evaluator3::at_z`] bit for bit, four points
+    /// per solve).
+    pub fn at_each_z(&self, zs: &[C64], out: &mut Vec<Option<[C64; 3]>>) {
+        out.clear();
+        if self.n == 0 {
+            out.extend(zs.iter().map(|_| Some(self.d.map(|d| C64::new(d, 0.0)))));
+            return;
+        }
+        let mut ws = LaneWork::default();
+        for chunk in zs.chunks(LANES) {
+            let ok = solve_shifted_lanes(self.n, &self.h, &self.qb, self.h_norm, lanes_of(chunk), &mut ws);
+            for (l, _) in chunk.iter().enumerate() {
+                let o: [C64; 3] = std::array::from_fn(|j| ws.dot(&self.cq[j], self.d[j], l));
+                out.push((ok[l] && o.iter().all(|o| o.re.is_finite() && o.im.is_finite())).then_some(o));
+            }
+        }
+    }
 }
 
 /// A frequency response `L(e^{j ω dt})`: the state-space [`Evaluator`], or a loop
@@ -290,6 +329,30 @@ pub trait Eval {
             l.im = 0.0;
         }
         Some(l)
+    }
+    /// [`Eval::at`] at each of `omega`, into `out` (an evaluator may batch the points; the
+    /// values are those of [`Eval::at`], bit for bit).
+    fn at_each(&self, omega: &[f64], out: &mut Vec<Option<C64>>) {
+        let mut work = Vec::new();
+        out.clear();
+        out.extend(omega.iter().map(|&w| self.at(w, &mut work)));
+    }
+}
+
+/// [`unit_point`] of each of `omega`.
+pub fn unit_points(omega: &[f64], dt: f64) -> Vec<C64> {
+    omega.iter().map(|&w| unit_point(w, dt)).collect()
+}
+
+/// Where `z` is real (`ω = 0`, the Nyquist frequency) the response is real: its
+/// imaginary part set to exactly 0, as [`Eval::at`] does.
+pub fn real_at_ends(zs: &[C64], values: &mut [Option<C64>]) {
+    for (z, v) in zs.iter().zip(values.iter_mut()) {
+        if let Some(l) = v
+            && z.im == 0.0
+        {
+            l.im = 0.0;
+        }
     }
 }
 
@@ -312,6 +375,11 @@ impl Eval for Evaluator {
     }
     fn at_z(&self, z: C64, work: &mut Vec<C64>) -> Option<C64> {
         Evaluator::at_z(self, z, work)
+    }
+    fn at_each(&self, omega: &[f64], out: &mut Vec<Option<C64>>) {
+        let zs = unit_points(omega, self.dt);
+        self.at_each_z(&zs, out);
+        real_at_ends(&zs, out);
     }
 }
 
@@ -344,20 +412,34 @@ impl Response {
     /// Evaluate `eval` on the search grid; `poles` (the poles of `L`) tell where the
     /// response is singular.
     pub fn compute(eval: &impl Eval, poles: &[C64]) -> Self {
-        let nyquist = std::f64::consts::PI / eval.dt();
+        let omega = Self::grid(eval.dt());
+        let mut values = Vec::with_capacity(omega.len());
+        eval.at_each(&omega, &mut values);
+        Self::from_values(omega, values, poles)
+    }
+
+    /// The search grid of a loop sampled at `dt` (s).
+    pub fn grid(dt: f64) -> Vec<f64> {
+        let nyquist = std::f64::consts::PI / dt;
         let mut omega = vec![0.0];
         let low = log_grid(SEARCH_MIN, RESPONSE_MIN, SEARCH_LOW_POINTS + 1);
         omega.extend_from_slice(&low[..SEARCH_LOW_POINTS]);
         omega.extend(log_grid(RESPONSE_MIN, nyquist, RESPONSE_POINTS));
+        omega
+    }
+
+    /// The response of the values `values` ([`Eval::at`]) on the grid `omega`
+    /// ([`Response::grid`]), absent at `ω = 0` (the Nyquist frequency) when a pole of
+    /// `poles` is singular there.
+    pub fn from_values(omega: Vec<f64>, mut values: Vec<Option<C64>>, poles: &[C64]) -> Self {
         let near = |z: f64| poles.iter().any(|p| (p - C64::new(z, 0.0)).norm() < SINGULAR_DISTANCE);
         let (dc, ny) = (near(1.0), near(-1.0));
-        let last = omega.len() - 1;
-        let mut work = Vec::new();
-        let values = omega
-            .iter()
-            .enumerate()
-            .map(|(i, &w)| if (i == 0 && dc) || (i == last && ny) { None } else { eval.at(w, &mut work) })
-            .collect();
+        if let (true, Some(v)) = (dc, values.first_mut()) {
+            *v = None;
+        }
+        if let (true, Some(v)) = (ny, values.last_mut()) {
+            *v = None;
+        }
         Self { omega, values }
     }
 
@@ -420,6 +502,52 @@ mod tests {
         )
         .unwrap();
         assert!(one.response().at_z(C64::new(0.5, 0.0), &mut work).is_none());
+    }
+
+    /// The batched solve gives the one-point solve's values bit for bit (pivoting in some
+    /// lanes and not in others, a chunk shorter than the lanes, a point at a pole, the
+    /// real end points), for one output and for three.
+    #[test]
+    fn batched_response_is_the_one_point_response_bit_for_bit() {
+        let bits = |v: Option<C64>| v.map(|c| (c.re.to_bits(), c.im.to_bits()));
+        for (n, seed) in [(1usize, 3u64), (3, 5), (7, 11), (13, 17)] {
+            let mut x = seed;
+            let mut rnd = move || {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            };
+            let a = DMatrix::from_fn(n, n, |_, _| 1.6 * rnd());
+            let b = DVector::from_fn(n, |_, _| rnd());
+            let c = RowDVector::from_fn(n, |_, _| rnd());
+            let ss = StateSpace::new(a.clone(), b.clone(), c.clone(), 0.25, 0.01).unwrap();
+            let ev = ss.response();
+            let mut omega = log_grid(0.01, 314.159_265_358_979_3, 37);
+            omega.insert(0, 0.0);
+            omega.push(std::f64::consts::PI / 0.01);
+            let mut zs = unit_points(&omega, 0.01);
+            // an eigenvalue of the Hessenberg form itself: singular to working precision
+            let pole = ss.poles().unwrap()[0];
+            zs.insert(5, pole);
+            let mut work = Vec::new();
+            let mut got = Vec::new();
+            ev.at_each_z(&zs, &mut got);
+            assert_eq!(got.len(), zs.len());
+            for (z, g) in zs.iter().zip(&got) {
+                assert_eq!(bits(*g), bits(ev.at_z(*z, &mut work)), "n = {n}, z = {z}");
+            }
+            let mut at = Vec::new();
+            Eval::at_each(&ev, &omega, &mut at);
+            for (w, g) in omega.iter().zip(&at) {
+                assert_eq!(bits(*g), bits(ev.at(*w, &mut work)), "n = {n}, omega = {w}");
+            }
+            let e3 = Evaluator3::new(&a, &b, [c.transpose(), b.clone(), c.transpose() * 2.0], [0.1, 0.0, -0.3]);
+            let mut got3 = Vec::new();
+            e3.at_each_z(&zs, &mut got3);
+            for (z, g) in zs.iter().zip(&got3) {
+                let want = e3.at_z(*z, &mut work);
+                assert_eq!(g.map(|o| o.map(|v| bits(Some(v)))), want.map(|o| o.map(|v| bits(Some(v)))), "n = {n}");
+            }
+        }
     }
 
     #[test]
