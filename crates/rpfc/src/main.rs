@@ -352,6 +352,10 @@ fn cmd_reproduce(
         Some(path) => verification::Requirements::read(path)?,
     };
     let evaluations = reqs.plan_size()?;
+    // the tuned-design section: the shipped design against the shipped headline file
+    let design = reproduce::tuned::Design::shipped()?;
+    let headline = verification::Requirements::headline()?;
+    let tuned_evaluations = reproduce::tuned::plan_size(&design, &headline)?;
     // the main job is re-runnable: it replaces its own earlier report (never anything else)
     let staged = StagedDir::new(out, OutputKind::Reproduce, force)?;
     let results = progress::with_progress("reproduce", "runs", reproduce::paper_runs(), |p| {
@@ -360,8 +364,11 @@ fn cmd_reproduce(
     let verified = progress::with_progress("verify", "evaluations", evaluations, |p| {
         verification::run(reqs, &rpfc_sim::batch::Exec::threads(None), p)
     })?;
+    let tuned = progress::with_progress("tuned design", "runs and evaluations", tuned_evaluations, |p| {
+        reproduce::tuned::run(&results, design, headline, &rpfc_sim::batch::Exec::threads(None), p)
+    })?;
     let provenance = rpfc_sim::jobs::reproduce::html::Provenance::capture(seed);
-    let claims = reproduce::write_report(&staged, &results, &verified, &provenance)?;
+    let claims = reproduce::write_report_with(&staged, &results, &verified, &tuned, &provenance)?;
     commit(staged)?;
     for r in &results {
         outln!("{}: {}", r.scenario.name, r.scenario.description);
@@ -375,8 +382,11 @@ fn cmd_reproduce(
     if let Some(f) = verified.finding() {
         outln!("\n{}: {}", f.title, f.text);
     }
+    for f in tuned.findings() {
+        outln!("\n{}: {}", f.title, f.text);
+    }
     outln!(
-        "\nwrote {0}/: index.html, claims.md, summary.md, summary.csv, <preset>/, verification/ in {1:.2} s",
+        "\nwrote {0}/: index.html, claims.md, summary.md, summary.csv, <preset>/, verification/, tuned/ in {1:.2} s",
         output::shown(out),
         start.elapsed().as_secs_f64()
     );

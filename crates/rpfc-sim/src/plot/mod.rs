@@ -3,7 +3,7 @@
 //! libraries: the paper's panel layout (this file), the campaigns' empirical CDFs
 //! ([`ecdf`]), the envelopes' heatmaps ([`heatmap`]), the loop's Bode, Nichols and
 //! Nyquist figures and the margins sweep ([`margins`]), the sensitivity figure ([`sensitivity`]) and the report's robustness figure
-//! ([`robustness`]), the worst-case line ([`mod@line`]), the tuning's Pareto front ([`pareto`]). A figure takes the data it draws (runs, metrics, margins); this
+//! ([`robustness`]), the worst-case line ([`mod@line`]), the tuning's Pareto front ([`pareto`]), the report's two designs of one controller side by side ([`designs`]). A figure takes the data it draws (runs, metrics, margins); this
 //! folder may import the bottom helpers, the world, the closed loop, the metrics and
 //! analysis' result types, never the batch engine or a job.
 //!
@@ -36,6 +36,7 @@ use crate::controllers::ControllerKind;
 use axes::{draw_curve, draw_legend_clear, finite_range, panel_axes, Chart};
 
 mod axes;
+pub mod designs;
 pub mod ecdf;
 pub mod heatmap;
 pub mod line;

@@ -215,7 +215,7 @@ fn reproduce_writes_the_report_and_passes_the_claims() {
     let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 6 * 4);
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
-    assert_eq!(html.matches("<svg").count(), 6, "six inline figures");
+    assert_eq!(html.matches("<svg").count(), 7, "six inline figures and the tuned design's");
     let claims_html = &html[html.find("id=\"claims\"").unwrap()..html.find("id=\"findings\"").unwrap()];
     assert!(claims_html.contains("PASS") && !claims_html.contains(">FAIL<"));
     // the verification: the file as verified, rpfc verify's files per controller (the
@@ -255,6 +255,39 @@ fn reproduce_writes_the_report_and_passes_the_claims() {
     assert!(html.matches("<div class=\"fig\">").count() >= 7, "the figures never narrower than 930 px");
     assert!(!html.contains("src=\"http") && !html.contains("href=\"http"), "self-contained");
     assert_eq!(stdout.matches("| PASS |").count(), 4, "{stdout}");
+    // the tuned design (always against the shipped headline file): the design and the
+    // requirements as shipped, both designs verified, the section in summary.md, index.html
+    // and the findings, and its numbers those of `rpfc run` on its scenario files
+    let read = |p: &std::path::Path| std::fs::read_to_string(p).unwrap();
+    let json = super::support::json;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let shipped = |rel: &str| std::fs::read_to_string(root.join(rel)).unwrap();
+    assert_eq!(read(&out.join("tuned/design.toml")), shipped("examples/scenarios/fig2-tuned.toml"));
+    assert_eq!(read(&out.join("tuned/verification/requirements.toml")), shipped("examples/requirements/headline.toml"));
+    for f in
+        ["figure.svg", "figure.png", "summary.csv", "verification/tuned/index.html", "verification/paper/summary.md"]
+    {
+        assert!(out.join("tuned").join(f).is_file(), "tuned/{f}");
+    }
+    let paper = read(&out.join("tuned/verification/paper/matrix.csv"));
+    assert!(paper.lines().any(|l| l.starts_with("delay-margin-input,") && l.ends_with(",FAIL")), "{paper}");
+    assert!(read(&out.join("summary.md")).contains("\n## Tuned design\n"));
+    let section = &html[html.find("<h2 id=\"tuned\">").unwrap()..html.find("<h2 id=\"metrics\">").unwrap()];
+    assert!(
+        section.contains("<td class=\"failcell\">&#x2717; ") && section.contains("tuned/verification/tuned/index.html")
+    );
+    assert!(claims.contains("What tuning bought") && claims.contains("What tuning cost"), "{claims}");
+    let summary = read(&out.join("tuned/summary.csv"));
+    for preset in ["fig2", "fig4", "fig7"] {
+        let flown = dir.join(format!("tuned-{preset}"));
+        let file = out.join(format!("tuned/{preset}.toml"));
+        let st = rpfc().arg("run").arg("-s").arg(&file).args(["-c", "pfc-ndo", "--out"]).arg(&flown).output().unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        let iae = json(&flown.join("metrics.json"))["iae"].as_f64().unwrap();
+        let row = summary.lines().find(|l| l.starts_with(&format!("{preset}-tuned,pfc-ndo,"))).unwrap();
+        let cell: f64 = row.split(',').nth(3).unwrap().parse().unwrap();
+        assert_eq!(cell.to_bits(), iae.to_bits(), "{preset}: {row}");
+    }
 
     // run --plot and compare --plot write the figure of a single run / comparison
     let one = dir.join("one");

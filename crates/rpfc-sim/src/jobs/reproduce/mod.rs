@@ -1,7 +1,7 @@
 //! `rpfc reproduce`: the paper's Section 4 in one call: `fig2` ... `fig7` with all four
 //! controllers, figures, tables, claims ([`claims`]), the findings beyond the paper
-//! ([`findings`], [`robustness`], [`margins`]), and a self-contained HTML page
-//! ([`html`]). A job: it may import every layer below the jobs.
+//! ([`findings`], [`robustness`], [`margins`]), the tuned design beside the paper's
+//! ([`tuned`], [`tuned_view`]), and a self-contained HTML page ([`html`]). A job: it may import every layer below the jobs.
 //!
 //! Layout of the report directory:
 //! ```text
@@ -18,6 +18,12 @@
 //! verification/requirements.toml                  the requirements verified (default: the
 //!                                                 shipped classical.toml, [`verification`])
 //! verification/<controller>/matrix.csv, ...       `rpfc verify`'s files, per controller
+//! tuned/design.toml, tuned/<preset>.toml          the tuned PFC + NDO design (the shipped
+//!                                                 examples/scenarios/fig2-tuned.toml) and
+//!                                                 each preset flown with it ([`tuned`])
+//! tuned/summary.csv, tuned/figure.svg, .png       its runs beside the paper's PFC + NDO
+//! tuned/verification/requirements.toml            the headline requirements, and
+//! tuned/verification/{paper,tuned}/...            both designs verified against them on fig2
 //! index.html                                      all of it, one page, opens from disk
 //! provenance.json                                 version, commit, seed, command, date
 //! ```
@@ -28,6 +34,8 @@ pub mod html;
 pub mod latency;
 pub mod margins;
 pub mod robustness;
+pub mod tuned;
+pub mod tuned_view;
 pub mod verification;
 
 use std::fmt::Write as _;
@@ -169,11 +177,28 @@ pub fn write_comparison(
 }
 
 /// Everything `rpfc reproduce` writes, in a staged directory, with the verifications of
-/// [`verification::run`]. Returns the claims.
+/// [`verification::run`]; the tuned-design section is computed here ([`tuned::run`] with
+/// the shipped design and headline requirements, on all cores). Returns the claims.
 pub fn write_report(
     dir: &StagedDir,
     results: &[PresetResult],
     verified: &verification::Verifications,
+    provenance: &Provenance,
+) -> Result<Vec<Claim>, ReportError> {
+    let design = tuned::Design::shipped()?;
+    let requirements = verification::Requirements::headline()?;
+    let exec = crate::batch::Exec::threads(None);
+    let section = tuned::run(results, design, requirements, &exec, &std::sync::atomic::AtomicUsize::new(0))?;
+    write_report_with(dir, results, verified, &section, provenance)
+}
+
+/// [`write_report`] with the tuned-design section already computed (a front end that
+/// shows its progress runs [`tuned::run`] itself).
+pub fn write_report_with(
+    dir: &StagedDir,
+    results: &[PresetResult],
+    verified: &verification::Verifications,
+    tuned: &tuned::TunedSection,
     provenance: &Provenance,
 ) -> Result<Vec<Claim>, ReportError> {
     // figures are the slow part: draw the presets in parallel
@@ -196,7 +221,9 @@ pub fn write_report(
     findings.extend(latency::finding(&latency));
     findings.extend(robust.findings());
     findings.extend(verified.finding());
+    findings.extend(tuned.findings());
     verified.write(dir)?;
+    let tuned_svg = tuned_view::write(tuned, results, dir)?;
     dir.write("robustness.csv", robust.csv())?;
     dir.write("robustness.svg", robustness_plot::svg(&robust.scan)?)?;
     dir.write("robustness.png", robustness_plot::png(&robust.scan)?)?;
@@ -210,6 +237,7 @@ pub fn write_report(
     summary_md.push_str(&latency::markdown(&latency));
     summary_md.push_str(&robust.markdown());
     summary_md.push_str(&verified.markdown());
+    summary_md.push_str(&tuned_view::markdown(tuned));
     dir.write("summary.md", summary_md)?;
     dir.write("margins.csv", margins::margins_csv(&margins))?;
     let mut claims_md = claims::claims_markdown(&claims);
@@ -224,15 +252,17 @@ pub fn write_report(
         html::Section { id: "latency", title: "Sensor latency", html: latency::html(&latency) },
         html::Section { id: "robustness", title: "Robustness beyond the paper", html: robust.html() },
         html::Section { id: "verification", title: "Verification against the requirements", html: verified.html() },
+        html::Section { id: "tuned", title: "Tuned design", html: tuned_view::html(tuned, &tuned_svg) },
     ];
     dir.write("index.html", html::index_html(results, &svgs, &claims, &findings, &sections, provenance, &files))?;
     dir.write("provenance.json", provenance.json())?;
     Ok(claims)
 }
 
-/// `verification/<controller>/cases/...`.
+/// `verification/<controller>/cases/...`, `tuned/verification/<design>/cases/...`.
 fn is_case_file(f: &str) -> bool {
     let parts: Vec<&str> = f.split('/').collect();
+    let parts = if parts.first() == Some(&"tuned") { &parts[1..] } else { &parts[..] };
     parts.len() > 3 && parts[0] == "verification" && parts[2] == "cases"
 }
 

@@ -104,7 +104,7 @@ pub fn run(requirements: Requirements, exec: &Exec, progress: &AtomicUsize) -> R
 }
 
 /// A value in the bound's unit, or the reason there is none.
-fn shown(r: &Requirement, row: &Row) -> String {
+pub(super) fn shown(r: &Requirement, row: &Row) -> String {
     match (&row.cell.value, &row.cell.note) {
         (Some(v), _) => format!("{} {}", short(*v), r.bound.unit).trim().to_string(),
         (None, Some(n)) => n.clone(),
@@ -114,7 +114,7 @@ fn shown(r: &Requirement, row: &Row) -> String {
 
 /// [`shown`] with a reason cut to its first clause (`no operating point`), for the
 /// overview and the finding.
-fn shown_brief(r: &Requirement, row: &Row) -> String {
+pub(super) fn shown_brief(r: &Requirement, row: &Row) -> String {
     match (&row.cell.value, &row.cell.note) {
         (None, Some(n)) => n.split([':', '(']).next().unwrap_or(n).trim().to_string(),
         _ => shown(r, row),
