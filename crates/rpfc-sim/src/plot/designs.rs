@@ -50,6 +50,9 @@ impl DesignsFigure<'_> {
 
 type Series = Vec<(f64, f64)>;
 
+/// A panel: its name, its y label, its curves (each dashed or not).
+type PanelCurves = (&'static str, &'static str, Vec<(Series, bool)>);
+
 fn series(run: &RunOutput, f: fn(&crate::closed_loop::Sample) -> f64) -> Series {
     run.samples.iter().map(|s| (s.t, f(s))).collect()
 }
@@ -73,7 +76,7 @@ where
         let t_end = row.first.samples.iter().chain(&row.second.samples).map(|s| s.t).fold(0.0_f64, f64::max);
         let (x0, x1) = if t_end > 0.0 { (0.0, t_end) } else { (0.0, 1.0) };
         let command = series(row.first, |s| s.alpha_ref);
-        let panels: [(&str, &str, Vec<(Series, bool)>); 2] = [
+        let panels: [PanelCurves; 2] = [
             (
                 "angle of attack",
                 "alpha (deg)",
