@@ -1124,3 +1124,147 @@ fn the_latency_aware_table_is_the_command() {
     check("plain PFC offset compensated", Some(n[2]), f(&aware["max_abs_offset"]));
     check("plain PFC offset paper", Some(n[3]), f(&paper["max_abs_offset"]));
 }
+
+/// results.md: the tuned design on fig2-fig7, each preset with its `[pfc]` and `[ndo]`
+/// replaced by those of examples/scenarios/fig2-tuned.toml (what `rpfc reproduce`'s tuned
+/// section flies), beside the paper's PFC + NDO.
+#[test]
+fn the_tuned_design_is_the_command() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let doc = read("docs/results.md");
+    let design = read("examples/scenarios/fig2-tuned.toml");
+    // the design's two tables, as written
+    let mut tables = String::new();
+    let mut keep = false;
+    for line in design.lines() {
+        if line.trim().starts_with('[') {
+            keep = ["[pfc]", "[ndo]"].iter().any(|t| line.trim().starts_with(t));
+        }
+        if keep {
+            tables.push_str(line);
+            tables.push('\n');
+        }
+    }
+    assert!(tables.contains("[pfc]") && tables.contains("[ndo]"), "{design}");
+    let tab = table_of(&doc, &["preset", "IAE paper / tuned (deg s)"], 6);
+    let mut runs = BTreeMap::new();
+    for row in &tab.rows {
+        let p = row[0].as_str();
+        let paper = compare(t, p, p, &["--controllers", "pfc-ndo"]);
+        let text = drop_tables(&rpfc(&["scenarios", "show", p]), &["[pfc]", "[ndo]"]) + "\n" + &tables;
+        let file = t.join(format!("{p}-tuned.toml"));
+        std::fs::write(&file, text).unwrap();
+        let tuned = compare(t, &format!("{p}-tuned"), file.to_str().unwrap(), &["--controllers", "pfc-ndo"]);
+        for (c, key) in [(1, "iae"), (2, "max_abs_offset"), (3, "u_total_variation"), (4, "max_abs_u")] {
+            let n = numbers(&row[c]);
+            assert_eq!(n.len(), 2, "{row:?}");
+            check(&format!("tuned {p} {key}, paper"), Some(n[0]), f(&paper["pfc-ndo"][key]));
+            check(&format!("tuned {p} {key}, tuned"), Some(n[1]), f(&tuned["pfc-ndo"][key]));
+        }
+        assert!(
+            !paper["pfc-ndo"]["limit_cycle"].as_bool().unwrap() && !tuned["pfc-ndo"]["limit_cycle"].as_bool().unwrap()
+        );
+        assert_eq!(row[5], "no / no", "{p}");
+        runs.insert(p.to_string(), (paper, tuned));
+    }
+    let text = flat(&doc);
+    let iae = |p: &str| {
+        let (a, b) = &runs[p];
+        b["pfc-ndo"]["iae"].as_f64().unwrap() / a["pfc-ndo"]["iae"].as_f64().unwrap()
+    };
+    says(&text, "the tuned design's fig2 IAE is ", iae("fig2"));
+    let tv = |p: &str, i: usize| [&runs[p].0, &runs[p].1][i]["pfc-ndo"]["u_total_variation"].as_f64().unwrap();
+    says(&text, "of u on all six presets, ", 100.0 * (1.0 - tv("fig4", 1) / tv("fig4", 0)));
+    assert!(runs.keys().all(|p| tv(p, 1) < tv(p, 0)), "lower on all six");
+    let offsets = |i: usize| -> (f64, f64) {
+        ["fig2", "fig3", "fig4", "fig5"]
+            .iter()
+            .map(|p| [&runs[*p].0, &runs[*p].1][i]["pfc-ndo"]["max_abs_offset"].as_f64().unwrap())
+            .fold((f64::INFINITY, 0.0), |(a, b), v| (a.min(v), b.max(v)))
+    };
+    let n = after(&text, "(still above 6 dB), and it keeps ", 2);
+    check("tuned offsets fig2-fig5, least", Some(n[0]), Some(offsets(1).0));
+    check("tuned offsets fig2-fig5, most", Some(n[1]), Some(offsets(1).1));
+    let n = after(&text, "where the paper's tuning keeps ", 2);
+    check("paper offsets fig2-fig5, least", Some(n[0]), Some(offsets(0).0));
+    check("paper offsets fig2-fig5, most", Some(n[1]), Some(offsets(0).1));
+}
+
+/// results.md: the tuned section's verification, both designs against the headline file
+/// (`rpfc verify` on fig2 and on examples/scenarios/fig2-tuned.toml).
+#[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
+fn the_tuned_design_verification_is_the_command() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let text = flat(&read("docs/results.md"));
+    let headline = root().join("examples/requirements/headline.toml");
+    let design = root().join("examples/scenarios/fig2-tuned.toml");
+    // per requirement: (cells, failing, worst value) of the matrix
+    let verify = |name: &str, scenario: &str| {
+        let out = t.join(name);
+        let st = Command::new(env!("CARGO_BIN_EXE_rpfc"))
+            .arg("verify")
+            .arg(&headline)
+            .args(["-s", scenario, "-c", "pfc-ndo", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(st.status.code().is_some_and(|c| c <= 1), "{}", String::from_utf8_lossy(&st.stderr));
+        let mut by: BTreeMap<String, (usize, usize, f64)> = BTreeMap::new();
+        for row in csv_rows(&out.join("matrix.csv")) {
+            let e = by.entry(row["requirement"].clone()).or_insert((0, 0, f64::INFINITY));
+            let m: f64 = row["margin_to_bound"].parse().unwrap();
+            e.0 += 1;
+            e.1 += usize::from(row["pass"] == "FAIL");
+            e.2 = e.2.min(m);
+        }
+        (by, out)
+    };
+    let (paper, paper_dir) = verify("paper", "fig2");
+    let (tuned, tuned_dir) = verify("tuned", design.to_str().unwrap());
+    let worst = |dir: &Path, req: &str| {
+        csv_rows(&dir.join("matrix.csv"))
+            .into_iter()
+            .filter(|r| r["requirement"] == req)
+            .map(|r| (r["margin_to_bound"].parse::<f64>().unwrap(), r["value"].parse::<f64>().unwrap()))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .unwrap()
+            .1
+    };
+    let n = after(&text, "the paper's tuning fails the phase margin (worst ", 2);
+    check("paper pm", Some(n[0]), Some(worst(&paper_dir, "phase-margin")));
+    check("paper pm cells", Some(n[1]), Some(paper["phase-margin"].1 as f64));
+    says(&text, "delay margin at the plant input (worst ", worst(&paper_dir, "delay-margin-input"));
+    assert_eq!(paper["delay-margin-input"].1, 771);
+    let n = after(&text, "and the delta-sensor delay margin (", 2);
+    check("paper dm delta", Some(n[0]), Some(worst(&paper_dir, "delay-margin-delta")));
+    check("paper dm delta cells", Some(n[1]), Some(paper["delay-margin-delta"].1 as f64));
+    let cells: usize = tuned.values().map(|v| v.0).sum();
+    assert!(tuned.values().all(|v| v.1 == 0), "{tuned:?}");
+    says(&text, "the tuned design passes all ", cells as f64);
+    let n = after(&text, "the margins (PM ", 2);
+    check("pm paper", Some(n[0]), Some(worst(&paper_dir, "phase-margin")));
+    check("pm tuned", Some(n[1]), Some(worst(&tuned_dir, "phase-margin")));
+    let n = after(&text, "plant-input DM ", 2);
+    check("dm paper", Some(n[0]), Some(worst(&paper_dir, "delay-margin-input")));
+    check("dm tuned", Some(n[1]), Some(worst(&tuned_dir, "delay-margin-input")));
+    let n = after(&text, "sensor DMs alpha / q / delta ", 6);
+    for (i, (dir, req)) in [
+        (&paper_dir, "delay-margin-alpha"),
+        (&paper_dir, "delay-margin-q"),
+        (&paper_dir, "delay-margin-delta"),
+        (&tuned_dir, "delay-margin-alpha"),
+        (&tuned_dir, "delay-margin-q"),
+        (&tuned_dir, "delay-margin-delta"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        check(req, Some(n[i]), Some(worst(dir, req)));
+    }
+    let n = after(&text, "its gain margin drops from ", 2);
+    check("gm paper", Some(n[0]), Some(worst(&paper_dir, "gain-margin")));
+    check("gm tuned", Some(n[1]), Some(worst(&tuned_dir, "gain-margin")));
+}
