@@ -1215,7 +1215,8 @@ fn the_tuned_design_verification_is_the_command() {
         let mut by: BTreeMap<String, (usize, usize, f64)> = BTreeMap::new();
         for row in csv_rows(&out.join("matrix.csv")) {
             let e = by.entry(row["requirement"].clone()).or_insert((0, 0, f64::INFINITY));
-            let m: f64 = row["margin_to_bound"].parse().unwrap();
+            // an empty cell: unbounded (no crossing of its kind)
+            let m: f64 = row["margin_to_bound"].parse().unwrap_or(f64::INFINITY);
             e.0 += 1;
             e.1 += usize::from(row["pass"] == "FAIL");
             e.2 = e.2.min(m);
@@ -1228,7 +1229,7 @@ fn the_tuned_design_verification_is_the_command() {
         csv_rows(&dir.join("matrix.csv"))
             .into_iter()
             .filter(|r| r["requirement"] == req)
-            .map(|r| (r["margin_to_bound"].parse::<f64>().unwrap(), r["value"].parse::<f64>().unwrap()))
+            .filter_map(|r| Some((r["margin_to_bound"].parse::<f64>().ok()?, r["value"].parse::<f64>().ok()?)))
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .unwrap()
             .1
