@@ -1251,19 +1251,42 @@ fn the_tuned_design_verification_is_the_command() {
     let n = after(&text, "plant-input DM ", 2);
     check("dm paper", Some(n[0]), Some(worst(&paper_dir, "delay-margin-input")));
     check("dm tuned", Some(n[1]), Some(worst(&tuned_dir, "delay-margin-input")));
-    let n = after(&text, "sensor DMs alpha / q / delta ", 6);
+    let n = after(&text, "sensor DMs alpha / q / delta ", 5);
     for (i, (dir, req)) in [
         (&paper_dir, "delay-margin-alpha"),
         (&paper_dir, "delay-margin-q"),
         (&paper_dir, "delay-margin-delta"),
         (&tuned_dir, "delay-margin-alpha"),
         (&tuned_dir, "delay-margin-q"),
-        (&tuned_dir, "delay-margin-delta"),
     ]
     .into_iter()
     .enumerate()
     {
         check(req, Some(n[i]), Some(worst(dir, req)));
+    }
+    // the tuned design's delta-sensor margin: no crossing at any condition
+    assert!(text.contains("20.7 ms / unbounded, "), "the tuned delta-sensor margin");
+    assert!(csv_rows(&tuned_dir.join("matrix.csv"))
+        .iter()
+        .filter(|r| r["requirement"] == "delay-margin-delta")
+        .all(|r| r["value"].is_empty() && r["pass"] == "PASS"));
+    let n = after(&text, "the plant-input DM with alpha / q late ", 4);
+    for (i, (dir, req)) in [
+        (&paper_dir, "delay-margin-alpha-late"),
+        (&paper_dir, "delay-margin-q-late"),
+        (&tuned_dir, "delay-margin-alpha-late"),
+        (&tuned_dir, "delay-margin-q-late"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        check(req, Some(n[i]), Some(worst(dir, req)));
+    }
+    let n = after(&text, "late (alpha / q / fin position: ", 3);
+    for (i, req) in
+        ["delay-margin-alpha-late", "delay-margin-q-late", "delay-margin-delta-late"].into_iter().enumerate()
+    {
+        check(req, Some(n[i]), Some(paper[req].1 as f64));
     }
     let n = after(&text, "its gain margin drops from ", 2);
     check("gm paper", Some(n[0]), Some(worst(&paper_dir, "gain-margin")));

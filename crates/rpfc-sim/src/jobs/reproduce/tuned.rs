@@ -298,7 +298,11 @@ impl TunedSection {
             self.presets.iter().filter(|p| p.tuned.metrics.u_total_variation < p.paper.u_total_variation).count();
         let conditions = self.tuned.cases.len();
         out.push(Finding {
-            title: "What tuning bought: margins at the worst condition, less fin activity",
+            title: if tv_lower == self.presets.len() {
+                "What tuning bought: margins at the worst condition, less fin activity"
+            } else {
+                "What tuning bought: margins at the worst condition"
+            },
             text: format!(
                 "The tuned PFC + NDO ({}: {}) against the paper's tuning, each verified on {SCENARIO} against {} over \
                  {conditions} conditions (worst value, paper -> tuned): {}. The tuned design {} where the paper's tuning \
@@ -352,7 +356,11 @@ impl TunedSection {
             })
         });
         out.push(Finding {
-            title: "What tuning cost: tracking and disturbance rejection",
+            title: if ratio > 1.0 {
+                "What tuning cost: tracking and disturbance rejection"
+            } else {
+                "What tuning cost: what got worse (not tracking: fig2's IAE is lower)"
+            },
             text: format!(
                 "On {SCENARIO} the tuned design's IAE is {ratio:.2} times the paper's ({:.2} against {:.2} deg s; issue 24's \
                  target was {IAE_TARGET_RATIO} times or less: {}). IAE, deg s, paper -> tuned: {}. The largest |steady \
