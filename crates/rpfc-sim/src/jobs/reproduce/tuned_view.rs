@@ -253,9 +253,10 @@ mod tests {
     fn the_section_is_the_runs_and_the_verifications() {
         let headline = Requirements::headline().unwrap();
         let design = Design::shipped().unwrap();
-        // 8 requirements over 771 conditions: 771 x 4 break points + 771 runs per design
-        assert_eq!(headline.parsed.len(), 8);
-        assert_eq!(plan_size(&design, &headline).unwrap(), 6 + 2 * 5 * 771);
+        // 11 requirements over 771 conditions: 771 x (4 break points + 3 variants with one
+        // measurement a period late) + 771 runs per design
+        assert_eq!(headline.parsed.len(), 11);
+        assert_eq!(plan_size(&design, &headline).unwrap(), 6 + 2 * 8 * 771);
         let results: Vec<PresetResult> = ["fig2", "fig4"]
             .iter()
             .map(|p| {
