@@ -1,7 +1,7 @@
 //! `rpfc verify` on the real binary: cells checked against independent numbers (the
 //! margins command's files, `rpfc run`'s metrics), exit codes, determinism, bad files.
 
-use super::support::{json, rpfc};
+use super::support::{json, rpfc, tree_of};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -462,24 +462,6 @@ fn sigint_leaves_the_earlier_output_whole() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Every file of `dir` but the marker (which records the command), by relative path.
-fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
-    let mut out = std::collections::BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
-            if p.is_dir() {
-                stack.push(p);
-            } else if rel != ".rpfc-output" {
-                out.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
-    }
-    out
-}
-
 /// `--shard K/N` + `rpfc verify merge` == one machine, byte for byte, whatever the split
 /// (margins over corners, a statistic, a run metric over a worst-case condition, whose
 /// searched points the shards record); shards that do not tile are refused, exit 2,
@@ -492,7 +474,7 @@ fn shards_merge_into_the_one_machine_files() {
     let (o, one) = verify(&dir, reqs, &[]);
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
     let file = dir.join("reqs.toml");
-    let expected = tree(&one);
+    let expected = tree_of(&one, &[]);
     assert!(expected.keys().any(|k| k.starts_with("cases/")) && expected.contains_key("requirements.json"));
     for n in [2usize, 3] {
         let mut shards = vec![];
@@ -514,7 +496,7 @@ fn shards_merge_into_the_one_machine_files() {
         shards.reverse();
         let st = rpfc().args(["verify", "merge"]).args(&shards).arg("--out").arg(&merged).output().unwrap();
         assert_eq!(st.status.code(), Some(1), "{}", String::from_utf8_lossy(&st.stderr));
-        assert!(tree(&merged) == expected, "split {n}: the merged files differ from one machine's");
+        assert!(tree_of(&merged, &[]) == expected, "split {n}: the merged files differ from one machine's");
         if n == 3 {
             let bad = dir.join("bad");
             let st = rpfc().args(["verify", "merge"]).args(&shards[..2]).arg("--out").arg(&bad).output().unwrap();
