@@ -51,6 +51,7 @@
 mod evaluate;
 mod files;
 pub mod params;
+mod problem;
 mod progress;
 pub mod schedule;
 mod schedule_files;
@@ -60,7 +61,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use argmin::core::{CostFunction, Executor};
+use argmin::core::Executor;
 use argmin::solver::neldermead::NelderMead;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 
@@ -71,6 +72,7 @@ pub use progress::Progress;
 pub use schedule_files::{write_schedule_into, SCHEDULE_HEADER};
 
 use evaluate::{initial_active, Evaluator};
+use problem::{Problem, RoundDesigns};
 
 use crate::batch::{invalid, BatchError, Exec};
 use crate::controllers::ControllerKind;
@@ -296,70 +298,6 @@ impl Tune {
     /// The names of the design's dimensions.
     pub fn names(&self) -> Vec<String> {
         self.params.iter().flat_map(|p| p.names()).collect()
-    }
-}
-
-/// A round's designs, and their costs by value (the cache of repeated designs).
-type RoundDesigns = (Vec<Design>, BTreeMap<Vec<u64>, f64>);
-
-/// One Nelder-Mead start's problem.
-struct Problem<'a> {
-    evaluator: &'a Evaluator<'a>,
-    round: usize,
-    start: usize,
-    budget: usize,
-    deadline: Option<Instant>,
-    stop: &'a AtomicBool,
-    progress: &'a Progress,
-    /// The round's designs (and the cache of its values).
-    out: &'a Mutex<RoundDesigns>,
-    used: &'a Mutex<usize>,
-    ended: &'a Mutex<Option<Ended>>,
-    error: &'a Mutex<Option<BatchError>>,
-}
-
-impl CostFunction for Problem<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-
-    fn cost(&self, w: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        let values = params::design(&self.evaluator.tune.params, w);
-        let key: Vec<u64> = values.iter().map(|v| v.to_bits()).collect();
-        let mut out = self.out.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(c) = out.1.get(&key) {
-            return Ok(*c);
-        }
-        let mut used = self.used.lock().unwrap_or_else(|e| e.into_inner());
-        let end = if self.stop.load(Ordering::Relaxed) {
-            Some(Ended::Stopped)
-        } else if self.deadline.is_some_and(|d| Instant::now() > d) {
-            Some(Ended::Time)
-        } else if *used >= self.budget {
-            Some(Ended::Budget)
-        } else {
-            None
-        };
-        if let Some(e) = end {
-            // as in the worst-case search: the worst cost, nothing evaluated or recorded
-            *self.ended.lock().unwrap_or_else(|e| e.into_inner()) = Some(e);
-            return Ok(INVALID);
-        }
-        match self.evaluator.design(self.round, self.start, values) {
-            Ok(d) => {
-                *used += 1;
-                self.progress.evaluations.fetch_add(1, Ordering::Relaxed);
-                self.progress.offer(d.cost);
-                let c = d.cost;
-                out.1.insert(key, c);
-                out.0.push(d);
-                Ok(c)
-            }
-            Err(e) => {
-                *self.error.lock().unwrap_or_else(|e| e.into_inner()) = Some(e);
-                *self.ended.lock().unwrap_or_else(|e| e.into_inner()) = Some(Ended::Stopped);
-                Ok(INVALID)
-            }
-        }
     }
 }
 
