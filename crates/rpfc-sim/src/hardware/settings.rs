@@ -268,6 +268,54 @@ pub struct DisturbanceFile {
     pub d2: DisturbanceValue,
     /// Δd3 (deg/s), within ±1000.
     pub d3: DisturbanceValue,
+    /// How the constants follow the flight condition: `fixed` (the paper: the values as
+    /// written, at every condition) or `dynamic-pressure` (aerodynamic disturbances: the
+    /// values are at the airframe's Table 1 condition and scale with it, see
+    /// [`DisturbanceScale`]).
+    #[serde(skip_serializing_if = "DisturbanceScale::is_fixed")]
+    pub scale: DisturbanceScale,
+}
+
+/// How `[disturbance]`'s constants follow the flight condition (`[disturbance] scale`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DisturbanceScale {
+    /// The values as written at every condition (the paper's single condition).
+    #[default]
+    Fixed,
+    /// Aerodynamic disturbances: the values are those at the airframe's Table 1
+    /// condition (`V0` = 947.6 m/s, `rho0` = 0.654 kg/m³, dynamic pressure `Q0`); at a
+    /// condition `(V, rho)` a force `dF = dC_N Q S` gives `d1 = d1_0 (Q / Q0) (V0 / V)`
+    /// (its rate `180 dF / (pi m V)`), a moment `dM = dC_m Q S d` gives `d2 = d2_0 (Q /
+    /// Q0)`; `d3` (the servo's) is not aerodynamic and kept.
+    DynamicPressure,
+}
+
+impl DisturbanceScale {
+    /// The paper's: the values as written.
+    pub fn is_fixed(&self) -> bool {
+        *self == Self::Fixed
+    }
+
+    /// The factors on `[d1, d2, d3]` at the airspeed `v` (m/s) and density `rho` (kg/m³).
+    ///
+    /// ```
+    /// use rpfc_sim::hardware::settings::DisturbanceScale;
+    /// assert_eq!(DisturbanceScale::Fixed.factors(500.0, 0.1), [1.0; 3]);
+    /// // Table 1's condition: 1
+    /// assert_eq!(DisturbanceScale::DynamicPressure.factors(947.6, 0.654), [1.0; 3]);
+    /// // twice the density: twice the dynamic pressure
+    /// assert_eq!(DisturbanceScale::DynamicPressure.factors(947.6, 1.308), [2.0, 2.0, 1.0]);
+    /// ```
+    pub fn factors(&self, v: f64, rho: f64) -> [f64; 3] {
+        match self {
+            Self::Fixed => [1.0; 3],
+            Self::DynamicPressure => {
+                let t = rpfc_core::AirframeParams::default();
+                [(rho * v) / (t.rho * t.v), (rho * v * v) / (t.rho * t.v * t.v), 1.0]
+            }
+        }
+    }
 }
 
 impl DisturbanceFile {
@@ -293,7 +341,7 @@ impl DisturbanceFile {
             DisturbanceValue::Constant(_) => DisturbanceValue::Constant(v),
             s => s.clone(),
         };
-        Self { d1: set(&self.d1, d.d1), d2: set(&self.d2, d.d2), d3: set(&self.d3, d.d3) }
+        Self { d1: set(&self.d1, d.d1), d2: set(&self.d2, d.d2), d3: set(&self.d3, d.d3), scale: self.scale }
     }
 }
 
@@ -303,6 +351,7 @@ impl From<crate::plant::Disturbance> for DisturbanceFile {
             d1: DisturbanceValue::Constant(d.d1),
             d2: DisturbanceValue::Constant(d.d2),
             d3: DisturbanceValue::Constant(d.d3),
+            scale: DisturbanceScale::Fixed,
         }
     }
 }

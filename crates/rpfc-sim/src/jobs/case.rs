@@ -228,3 +228,32 @@ pub fn evaluation_of(m: &Metric) -> Evaluation {
         Metric::Run { .. } => Evaluation::Run,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// With `[disturbance] scale = "dynamic-pressure"` a case's box is scaled once, at the
+    /// case's flight condition: a corner of a scenario at Mach 2 / 20 km holds that
+    /// scenario's (scaled) bounds, the same plant `rpfc margins --corners` builds, and an
+    /// envelope point's corner the bounds scaled at that point.
+    #[test]
+    fn a_scaled_box_is_scaled_once() {
+        let text = "[disturbance]\nd1 = 0.0686\nd2 = 232.0\nd3 = 1.0\nscale = \"dynamic-pressure\"\n\
+            [uncertainty]\nf1 = 0.3\n";
+        let at = |m: f64, h: f64| {
+            Scenario::from_toml(&format!("{text}[flight]\nmach = {m:?}\naltitude = {h:?}\n"), "t", "t").unwrap()
+        };
+        let low_q = at(2.0, 20_000.0);
+        assert!(low_q.disturbance.d2 < 0.06 * 232.0, "{:?}", low_q.disturbance);
+        let case = Case { alpha: Some(5.0), flight: None, plant: Plant::Corner(0), variant: vec![], seed: None };
+        let sc = case.scenario(&low_q).unwrap();
+        assert_eq!(sc.disturbance, low_q.disturbance);
+        let sweep = crate::jobs::sweep::Corner::Box(0).plant(&low_q);
+        assert_eq!(*sweep.disturbance(), low_q.disturbance);
+        // from Table 1's condition to Mach 4 / 0 m
+        let table1 = Scenario::from_toml(text, "t", "t").unwrap();
+        let case = Case { flight: Some([4.0, 0.0]), ..case };
+        assert_eq!(case.scenario(&table1).unwrap().disturbance, at(4.0, 0.0).disturbance);
+    }
+}

@@ -318,3 +318,47 @@ fn every_input_is_bounded() {
     assert_eq!(s.substeps() * s.steps(), 10_000_000);
     assert_eq!(Scenario::from_toml("duration = 3600", "t", "t").unwrap().steps(), 360_000);
 }
+
+/// `[disturbance] scale = "dynamic-pressure"`: the constants are at Table 1's condition and
+/// follow the dynamic pressure (d1 also the airspeed); at Table 1's condition they are the
+/// values as written; with a profile or a signal the key is refused with its reason.
+#[test]
+fn disturbances_scaled_by_dynamic_pressure() {
+    let base = "[disturbance]\nd1 = 0.0686\nd2 = 232.0\nd3 = 1.0\nscale = \"dynamic-pressure\"\n";
+    let at_table1 = Scenario::from_toml(base, "t", "t").unwrap();
+    assert_eq!(at_table1.disturbance, Scenario::load("fig2").unwrap().disturbance);
+    // Mach 2 at 20 km: the ICAO standard atmosphere's rho = 0.088910 kg/m^3, a = 295.07 m/s
+    // (independent values, to 5 digits): Q = 15 481 Pa, Table 1's Q0 = 293 634 Pa
+    let s = Scenario::from_toml(&format!("{base}[flight]\nmach = 2.0\naltitude = 20000.0\n"), "t", "t").unwrap();
+    let (rho, v): (f64, f64) = (0.088910, 2.0 * 295.07);
+    let (rho0, v0): (f64, f64) = (0.654, 947.6);
+    let q_ratio = rho * v * v / (rho0 * v0 * v0);
+    assert!((q_ratio - 0.052724).abs() < 1e-5, "{q_ratio}");
+    assert!((s.disturbance.d2 / 232.0 / q_ratio - 1.0).abs() < 1e-4, "{:?}", s.disturbance);
+    assert!((s.disturbance.d1 / 0.0686 / (q_ratio * v0 / v) - 1.0).abs() < 1e-4, "{:?}", s.disturbance);
+    assert_eq!(s.disturbance.d3, 1.0);
+    // the file keeps the values as written: loading it again scales once, not twice
+    let again = Scenario::from_toml(&s.to_toml(), "t", "t").unwrap();
+    assert_eq!(again.disturbance, s.disturbance);
+    // fixed (the default): the values as written at any condition
+    let fixed = Scenario::from_toml(
+        "[disturbance]\nd2 = 232.0\nscale = \"fixed\"\n[flight]\nmach = 2.0\naltitude = 20000.0\n",
+        "t",
+        "t",
+    )
+    .unwrap();
+    assert_eq!(fixed.disturbance.d2, 232.0);
+    assert!(!fixed.to_toml().contains("scale"), "the default is not written");
+    let err = |text: &str| Scenario::from_toml(text, "my.toml", "t").unwrap_err().to_string();
+    assert_eq!(
+        err(&format!("{base}[flight]\nprofile = [[0.0, 3.0, 6000.0], [10.0, 2.0, 15000.0]]\n")),
+        "scenario my.toml: disturbance.scale = \"dynamic-pressure\": expected \"fixed\" with a [flight] profile \
+         (the scaling holds one flight condition: give [flight] mach and altitude)"
+    );
+    assert!(err("[disturbance]\nd2 = { kind = \"step\", value = 10.0 }\nscale = \"dynamic-pressure\"\n")
+        .contains("disturbance.scale = \"dynamic-pressure\": expected \"fixed\" when a channel is a signal (disturbance.d2"));
+    assert!(err("[disturbance]\nscale = \"q\"\n").contains("unknown variant `q`, expected `fixed` or `dynamic-pressure`"));
+    // scaled beyond the channel's bound: named
+    assert!(err("[disturbance]\nd2 = 9000.0\nscale = \"dynamic-pressure\"\n[flight]\nmach = 4.0\naltitude = 0.0\n")
+        .contains("disturbance.d2 scaled to the flight condition"));
+}

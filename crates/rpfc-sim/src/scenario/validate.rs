@@ -258,6 +258,12 @@ impl Scenario {
                 Some(Recovery { from, until, band })
             }
         };
+        let disturbance = validate_hardware::scaled_disturbance(
+            &c,
+            &file.disturbance,
+            &airframe,
+            flight.as_ref().is_some_and(|f| f.is_profile()),
+        )?;
         let lp = file.loop_settings;
         c.positive("loop.input_gain", lp.input_gain, 100.0, "")?;
         c.range("loop.input_delay", lp.input_delay, B::In(0.0), B::In(1.0), "s")?;
@@ -272,7 +278,7 @@ impl Scenario {
             preview: file.reference.preview(),
             airframe,
             uncertainty: file.uncertainty,
-            disturbance: file.disturbance.constants(),
+            disturbance,
             disturbance_signals: file.disturbance.signals(),
             sensor: file.sensor.clone(),
             gust,

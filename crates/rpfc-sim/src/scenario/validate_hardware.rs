@@ -24,6 +24,46 @@ pub(super) fn disturbances(c: &Checker, d: &DisturbanceFile, duration: f64) -> R
     Ok(())
 }
 
+/// The constant disturbances of the truth plant: as written, or (`scale =
+/// "dynamic-pressure"`) scaled from the airframe's Table 1 condition to `airframe`'s
+/// (the condition at t = 0), each within its channel's bound. The scaling holds a
+/// constant flight condition only: a `[flight] profile` or a disturbance signal with it is
+/// refused.
+pub(super) fn scaled_disturbance(
+    c: &Checker,
+    d: &DisturbanceFile,
+    airframe: &rpfc_core::AirframeParams,
+    profile: bool,
+) -> Result<crate::plant::Disturbance, ScenarioError> {
+    let written = d.constants();
+    if d.scale.is_fixed() {
+        return Ok(written);
+    }
+    const SCALED: &str = "\"dynamic-pressure\"";
+    if profile {
+        return Err(c.fail(
+            "disturbance.scale",
+            SCALED,
+            "\"fixed\" with a [flight] profile (the scaling holds one flight condition: give [flight] mach and altitude)",
+        ));
+    }
+    if let Some(i) = d.channels().iter().position(|v| matches!(v, DisturbanceValue::Signal(_))) {
+        return Err(c.fail(
+            "disturbance.scale",
+            SCALED,
+            &format!("\"fixed\" when a channel is a signal (disturbance.d{} is one; the scaling applies to constants)", i + 1),
+        ));
+    }
+    let [k1, k2, k3] = d.scale.factors(airframe.v, airframe.rho);
+    let scaled = crate::plant::Disturbance { d1: written.d1 * k1, d2: written.d2 * k2, d3: written.d3 * k3 };
+    for (field, v, bound, unit) in
+        [("d1", scaled.d1, 1000.0, "deg/s"), ("d2", scaled.d2, 10_000.0, "deg/s²"), ("d3", scaled.d3, 1000.0, "deg/s")]
+    {
+        c.within(&format!("disturbance.{field} scaled to the flight condition"), v, bound, unit)?;
+    }
+    Ok(scaled)
+}
+
 fn signal(
     c: &Checker,
     field: &str,

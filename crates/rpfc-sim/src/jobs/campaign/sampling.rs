@@ -111,10 +111,13 @@ impl Mode {
     }
 }
 
-/// The bounds of a scenario, absolute values, [`PARAMS`] order.
+/// The bounds of a scenario, absolute values, [`PARAMS`] order. The disturbances as its
+/// file writes them (a draw is written back into the file: with `[disturbance] scale =
+/// "dynamic-pressure"` they are at the reference condition and each run's scenario scales
+/// them to its flight condition; otherwise they are the scenario's).
 pub fn bounds(scenario: &Scenario) -> [f64; 8] {
     let u = &scenario.uncertainty;
-    let d = &scenario.disturbance;
+    let d = &scenario.file.disturbance.constants();
     [u.f1, u.b1, u.f2, u.b2, u.tau, d.d1, d.d2, d.d3].map(f64::abs)
 }
 
