@@ -23,7 +23,8 @@ pub struct PointOptions {
     /// Where the loop is broken.
     pub at: BreakPoint,
     /// Also fly the nonlinear loop: the 0.8x / 1.25x checks and the bisected margins
-    /// (`verification`, `nonlinear_margins`); at the plant input only.
+    /// (`verification`, `nonlinear_margins`), perturbed at the break point (the plant
+    /// input or one measurement; not `sensors`: [`analysis::verify::check_break`]).
     pub verify: bool,
 }
 
@@ -32,17 +33,16 @@ pub struct PointOptions {
 /// `margins.json`.
 ///
 /// # Errors
-/// `verify` away from the plant input, and the analysis' own errors.
+/// `verify` at the multi-loop break `sensors` (before any analysis), and the analysis'
+/// own errors.
 pub fn point(
     scenario: &Scenario,
     kind: crate::controllers::ControllerKind,
     alpha: f64,
     options: PointOptions,
 ) -> Result<(Analysis, Margins), AnalysisError> {
-    if options.verify && options.at != BreakPoint::PlantInput {
-        return Err(AnalysisError::Batch(
-            "verify: the nonlinear checks perturb the plant input; break the loop at plant-input".into(),
-        ));
+    if options.verify {
+        analysis::verify::check_break(options.at)?;
     }
     let a = analysis::analyze_loop(scenario, kind, alpha, &analysis::Options { at: options.at, extras: true })?;
     let mut m = a.margins.clone();

@@ -29,7 +29,7 @@ pub struct Job<'a> {
     pub corners: bool,
     /// Where the loop is broken.
     pub at: BreakPoint,
-    /// Fly the nonlinear checks (one point at the plant input only).
+    /// Fly the nonlinear checks (one point; at the plant input or one measurement).
     pub verify: bool,
     /// Worker threads of a sweep (`None`: all cores).
     pub threads: Option<usize>,
@@ -60,9 +60,14 @@ impl Outcome {
     }
 
     /// One point whose loop has no margins to fly (unstable, or no trim) while the
-    /// nonlinear checks were asked for: not verified.
+    /// nonlinear checks were asked for: not verified. (A stable loop without a finite
+    /// margin, a measurement the controller does not read, has nothing to fly and
+    /// nothing to disagree with.)
     pub fn unverified(&self) -> bool {
-        self.point.is_some() && self.rows.iter().any(|m| m.verification.as_ref().is_some_and(Vec::is_empty))
+        self.point.is_some()
+            && self.rows.iter().any(|m| {
+                m.verification.as_ref().is_some_and(Vec::is_empty) && !(m.trim_feasible && m.stable == Some(true))
+            })
     }
 
     /// The nonlinear loop agrees with the linear margins wherever it was flown.

@@ -1,13 +1,24 @@
 //! The margins checked on the nonlinear loop (`rpfc margins --verify`).
 //!
 //! For each margin the linear analysis found (the lower and upper gain margins, the
-//! delay margin), the noise-free nonlinear loop is flown at 0.8x and at 1.25x of it:
-//! the truth plant receives `input_gain * u(t - input_delay)` (the scenario's `[loop]`
-//! table), with the gain margins scaled in dB (0.8x of -8 dB is -6.4 dB: inside; 1.25x
-//! is -10 dB: outside) and the delay rounded to a tenth of the integration step (the
-//! delay runs integrate at that finer step, so that the delay is a whole number of
-//! steps), down at 0.8x and up at 1.25x (the factor reported is the one applied). The linear prediction is stable
-//! at 0.8x, unstable at 1.25x.
+//! delay margin), the noise-free nonlinear loop is flown at 0.8x and at 1.25x of it,
+//! perturbed where the loop was broken ([`Perturbation`]):
+//! - at the plant input, the truth plant receives `input_gain * u(t - input_delay)` (the
+//!   scenario's `[loop]` table), the delay rounded to a tenth of the integration step
+//!   (the delay runs integrate at that finer step, so that the delay is a whole number
+//!   of steps);
+//! - at a measurement `X` (`alpha-sensor`, `q-sensor`, `delta-sensor`), the delay is
+//!   added to the channel's own (`[sensor.X] delay_time`, which the loop flies exactly
+//!   at any value: no finer step), rounded to [`SENSOR_GRID`], and the gain acts on the
+//!   measurement's deviation from the operating point: the controller receives
+//!   `y_op + k (y - y_op)` ([`MeasurementGain`]; a gain on the whole measurement would
+//!   move the trim, and the linear margin is about deviations).
+//!
+//! The gain margins are scaled in dB (0.8x of -8 dB is -6.4 dB: inside; 1.25x is -10 dB:
+//! outside), the delays rounded down at 0.8x and up at 1.25x (the factor reported is the
+//! one applied). The linear prediction is stable at 0.8x, unstable at 1.25x. The
+//! multi-loop break (`sensors`) perturbs every measurement at once: it is verified loop
+//! at a time ([`check_break`]).
 //!
 //! # The run
 //! From the operating point (plant state, controller memories, and the command the plant
@@ -28,9 +39,12 @@
 //! command then chatters between its limits while `e` looks small.)
 
 use rpfc_core::control::{InternalState, ParamError};
+use rpfc_core::schedule::AirData;
+use rpfc_core::{Controller, Measurement, Reference, Telemetry};
 
+use super::breaks::BreakPoint;
 use super::{Analysis, AnalysisError, Bisected, NonlinearMargins, Verification};
-use crate::closed_loop::{simulate_from, Recorder, Sample, Start, Termination};
+use crate::closed_loop::{simulate_from, Recorder, RunEnd, Sample, Start, Termination};
 use crate::plant::Plant;
 use crate::reference::{Interpolation, ReferenceSignal};
 use crate::scenario::{LoopSettings, Scenario};
@@ -48,10 +62,139 @@ pub const LATE: [f64; 2] = [8.0, 10.0];
 pub const DECAY: f64 = 0.5;
 /// An oscillation this small (deg) counts as settled.
 pub const SETTLED: f64 = 1e-6;
-/// Delay runs integrate at the integration step divided by this.
+/// Delay runs at the plant input integrate at the integration step divided by this.
 pub const DELAY_REFINEMENT: f64 = 10.0;
+/// The grid of the delays flown at a measurement (s): a tenth of the bisection's
+/// resolution (the sensor delay is exact at any value; the grid keeps the numbers short).
+pub const SENSOR_GRID: f64 = 1e-5;
 /// The factors on each margin.
 pub const FACTORS: [f64; 2] = [0.8, 1.25];
+
+/// What `perturbation` of [`NonlinearMargins`] says at the plant input (published).
+pub const PLANT_INPUT_KEYS: &str = "[loop] input_delay, input_gain";
+
+/// One perturbation of the nonlinear loop at a break point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Perturbation {
+    /// Where: [`BreakPoint::PlantInput`] or one [`BreakPoint::Sensor`].
+    pub at: BreakPoint,
+    /// The gain (-): on the plant input, or on the measurement's deviation from the
+    /// operating point.
+    pub gain: f64,
+    /// The extra transport delay (s): of the held command, or of the measurement.
+    pub delay: f64,
+}
+
+impl Perturbation {
+    /// No perturbation at `at`.
+    pub fn none(at: BreakPoint) -> Self {
+        Self { at, gain: 1.0, delay: 0.0 }
+    }
+}
+
+/// The break points the nonlinear checks can perturb: the plant input and each
+/// measurement alone.
+///
+/// # Errors
+/// `sensors` (every measurement at once), with the break points accepted.
+pub fn check_break(at: BreakPoint) -> Result<(), AnalysisError> {
+    match at {
+        BreakPoint::PlantInput | BreakPoint::Sensor(0..=2) => Ok(()),
+        _ => Err(AnalysisError::Batch(format!(
+            "--loop = {}: --verify expected plant-input, alpha-sensor, q-sensor or delta-sensor (the multi-loop disk \
+             margin perturbs every measurement at once: verify it loop at a time with --loop \
+             alpha-sensor|q-sensor|delta-sensor)",
+            at.name()
+        ))),
+    }
+}
+
+/// Where the analysis `a` broke the loop (a break point the checks can perturb).
+fn break_of(a: &Analysis) -> Result<BreakPoint, AnalysisError> {
+    let at = a.margins.loop_at.parse::<BreakPoint>().map_err(AnalysisError::Batch)?;
+    check_break(at)?;
+    Ok(at)
+}
+
+/// What the checks at `at` perturb (the `perturbation` of [`NonlinearMargins`]).
+pub fn perturbed_keys(at: BreakPoint) -> String {
+    match at {
+        BreakPoint::Sensor(c) => {
+            format!("[sensor.{}] delay_time + d, gain about the operating point", ["alpha", "q", "delta"][c.min(2)])
+        }
+        _ => PLANT_INPUT_KEYS.into(),
+    }
+}
+
+/// A gain on one measurement's deviation from the operating point, between the sensors
+/// and the controller: the controller receives `about + gain (y - about)` on `channel`
+/// (0: alpha, 1: q, 2: delta), the other channels as they are (a lost sample, NaN, stays
+/// lost).
+pub struct MeasurementGain<'c, C> {
+    /// The controller.
+    pub controller: &'c mut C,
+    /// The channel.
+    pub channel: usize,
+    /// The gain (-).
+    pub gain: f64,
+    /// The channel's value at the operating point (what the controller receives there).
+    pub about: f64,
+}
+
+impl<C: Controller> Controller for MeasurementGain<'_, C> {
+    fn update(&mut self, t: f64, meas: &Measurement, reference: &dyn Reference) -> f64 {
+        let mut m = *meas;
+        let y = match self.channel {
+            0 => &mut m.alpha,
+            1 => &mut m.q,
+            _ => &mut m.delta,
+        };
+        *y = self.about + self.gain * (*y - self.about);
+        self.controller.update(t, &m, reference)
+    }
+    fn reset(&mut self) {
+        self.controller.reset();
+    }
+    fn telemetry(&self) -> Telemetry {
+        self.controller.telemetry()
+    }
+    fn schedule(&mut self, air: &AirData) {
+        self.controller.schedule(air);
+    }
+}
+
+/// `scenario` with the delay of perturbation `p` in it: at the plant input added to
+/// `[loop] input_delay` (the run integrating at the step refined by
+/// [`DELAY_REFINEMENT`]), at a measurement to that channel's delay, as `delay_time =
+/// delay Ts + delay_time + d` with `delay = 0`; the plant-input gain multiplies `[loop]
+/// input_gain`. No perturbation: the scenario as it is.
+pub fn perturbed_scenario(scenario: &Scenario, p: &Perturbation) -> Scenario {
+    let mut sc = scenario.clone();
+    match p.at {
+        BreakPoint::Sensor(c) => {
+            if p.delay > 0.0 {
+                let slot = match c {
+                    0 => &mut sc.sensor.alpha,
+                    1 => &mut sc.sensor.q,
+                    _ => &mut sc.sensor.delta,
+                };
+                let mut ch = slot.take().unwrap_or_default();
+                ch.delay_time = ch.delay_s(scenario.control_period) + p.delay;
+                ch.delay = 0;
+                *slot = Some(ch);
+            }
+        }
+        _ => {
+            if p.delay > 0.0 {
+                sc.integration_step = scenario.integration_step / DELAY_REFINEMENT;
+            }
+            let own = scenario.loop_settings;
+            sc.loop_settings =
+                LoopSettings { input_gain: own.input_gain * p.gain, input_delay: own.input_delay + p.delay };
+        }
+    }
+    sc
+}
 
 /// The ranges of the error and of the command in the two windows.
 struct Windows {
@@ -89,34 +232,27 @@ pub struct Outcome {
     pub diverged: bool,
 }
 
-/// Fly the loop of `a` on `plant` with the plant-input perturbation `settings` (on top of
-/// the scenario's own `[loop]`: the gains multiply, the delays add).
-pub fn fly(scenario: &Scenario, plant: &Plant, a: &Analysis, settings: LoopSettings) -> Result<Outcome, ParamError> {
-    fly_for(scenario, plant, a, settings, RUN_TIME, [EARLY, LATE], DECAY)
+/// Fly the loop of `a` on `plant` with the perturbation `p` (on top of the scenario's
+/// own hardware: the gains multiply, the delays add).
+pub fn fly(scenario: &Scenario, plant: &Plant, a: &Analysis, p: Perturbation) -> Result<Outcome, ParamError> {
+    fly_for(scenario, plant, a, p, RUN_TIME, [EARLY, LATE], DECAY)
 }
 
-/// [`fly`] for `duration` s, stable when the oscillation in `windows[1]` is at most
-/// `decay` times that in `windows[0]`.
-fn fly_for(
+/// The noise-free run of the checks from the operating point of `a` for `duration` s
+/// with the perturbation `p`, every sample to `recorder` (the command pulse of the
+/// module documentation). Without a perturbation it is `simulate_from` of the scenario
+/// (the same samples, bit for bit).
+pub fn run_perturbed(
     scenario: &Scenario,
     plant: &Plant,
     a: &Analysis,
-    settings: LoopSettings,
+    p: &Perturbation,
     duration: f64,
-    windows: [[f64; 2]; 2],
-    decay: f64,
-) -> Result<Outcome, ParamError> {
+    recorder: &mut impl Recorder,
+) -> RunEnd {
     let op = &a.operating_point;
-    let mut sc = scenario.clone();
+    let mut sc = perturbed_scenario(scenario, p);
     sc.duration = duration;
-    if settings.input_delay > 0.0 {
-        sc.integration_step = scenario.integration_step / DELAY_REFINEMENT;
-    }
-    let own = scenario.loop_settings;
-    sc.loop_settings = LoopSettings {
-        input_gain: own.input_gain * settings.input_gain,
-        input_delay: own.input_delay + settings.input_delay,
-    };
     sc.reference = ReferenceSignal::Table {
         points: vec![[0.0, op.alpha_c + 1.0], [PULSE, op.alpha_c]],
         interpolation: Interpolation::Hold,
@@ -130,9 +266,31 @@ fn fly_for(
         let restored = controller.import_state(s.as_slice());
         debug_assert!(restored.is_ok(), "{restored:?}");
     }
-    let mut w = Windows { windows, ranges: [(f64::INFINITY, f64::NEG_INFINITY); 4] };
     let start = Start { x: op.x, u_before: op.u };
-    let end = simulate_from(&sc, plant, &mut controller, &start, [0.0; 3], &mut NoiseStream::new(0, 0), &mut w);
+    let mut quiet = NoiseStream::new(0, 0);
+    match p.at {
+        BreakPoint::Sensor(c) if p.gain != 1.0 => {
+            let mut gained =
+                MeasurementGain { controller: &mut controller, channel: c, gain: p.gain, about: op.meas[c] };
+            simulate_from(&sc, plant, &mut gained, &start, [0.0; 3], &mut quiet, recorder)
+        }
+        _ => simulate_from(&sc, plant, &mut controller, &start, [0.0; 3], &mut quiet, recorder),
+    }
+}
+
+/// [`fly`] for `duration` s, stable when the oscillation in `windows[1]` is at most
+/// `decay` times that in `windows[0]`.
+fn fly_for(
+    scenario: &Scenario,
+    plant: &Plant,
+    a: &Analysis,
+    p: Perturbation,
+    duration: f64,
+    windows: [[f64; 2]; 2],
+    decay: f64,
+) -> Result<Outcome, ParamError> {
+    let mut w = Windows { windows, ranges: [(f64::INFINITY, f64::NEG_INFINITY); 4] };
+    let end = run_perturbed(scenario, plant, a, &p, duration, &mut w);
     let pp = |(lo, hi): (f64, f64)| (hi >= lo).then_some(hi - lo);
     let peak_to_peak = w.ranges.map(pp);
     let diverged = !matches!(end.termination, Termination::Completed);
@@ -145,24 +303,36 @@ fn fly_for(
     Ok(Outcome { stable, peak_to_peak, diverged })
 }
 
+/// The grid of the delays flown at `at` (s).
+fn delay_grid(scenario: &Scenario, at: BreakPoint) -> f64 {
+    match at {
+        BreakPoint::Sensor(_) => SENSOR_GRID,
+        _ => scenario.integration_step / DELAY_REFINEMENT,
+    }
+}
+
 /// The verification runs of an operating point (none without margins).
 pub fn verify(scenario: &Scenario, a: &Analysis) -> Result<Vec<Verification>, AnalysisError> {
     verify_on(scenario, &scenario.plant(), a)
 }
 
-/// [`verify`] on a given truth plant (a corner's).
+/// [`verify`] on a given truth plant (a corner's), at the break point of `a`.
+///
+/// # Errors
+/// A break point the checks cannot perturb ([`check_break`]).
 pub fn verify_on(scenario: &Scenario, plant: &Plant, a: &Analysis) -> Result<Vec<Verification>, AnalysisError> {
+    let at = break_of(a)?;
     let m = &a.margins;
     let mut out = vec![];
     if !m.trim_feasible || m.stable != Some(true) {
         return Ok(out);
     }
-    let h = scenario.integration_step / DELAY_REFINEMENT;
+    let h = delay_grid(scenario, at);
     for (name, db) in [("gain-lower", m.gain_margin.lower_db), ("gain-upper", m.gain_margin.upper_db)] {
         let Some(db) = db else { continue };
         for factor in FACTORS {
             let gain = 10f64.powf(db * factor / 20.0);
-            let o = fly(scenario, plant, a, LoopSettings { input_gain: gain, input_delay: 0.0 })?;
+            let o = fly(scenario, plant, a, Perturbation { gain, ..Perturbation::none(at) })?;
             out.push(Verification {
                 perturbation: name.into(),
                 factor,
@@ -181,7 +351,7 @@ pub fn verify_on(scenario: &Scenario, plant: &Plant, a: &Analysis) -> Result<Vec
             if delay > 1.0 {
                 continue;
             }
-            let o = fly(scenario, plant, a, LoopSettings { input_gain: 1.0, input_delay: delay })?;
+            let o = fly(scenario, plant, a, Perturbation { delay, ..Perturbation::none(at) })?;
             let applied = delay / dm;
             out.push(Verification {
                 perturbation: "delay".into(),
@@ -203,22 +373,28 @@ pub const BISECT_WINDOWS: [[f64; 2]; 2] = [[1.0, 3.0], [15.0, 20.0]];
 /// The resolution of the bisected delay (s) and gains (dB).
 pub const RESOLUTION: (f64, f64) = (1e-4, 0.1);
 
-/// The nonlinear loop's own margins at the plant input, bisected: the first failing
-/// delay (to 0.1 ms, on the integration grid refined tenfold) and gains (to 0.1 dB), each
-/// from a bracket around the linear margin (0.8x stable, 1.25x unstable, widened when not).
+/// The nonlinear loop's own margins at the break point of `a` (the plant input or one
+/// measurement, perturbed as in [`verify`]), bisected: the first failing delay (to 0.1
+/// ms; at the plant input on the integration grid refined tenfold, at a measurement on
+/// [`SENSOR_GRID`]) and gains (to 0.1 dB), each from a bracket around the linear margin
+/// (0.8x stable, 1.25x unstable, widened when not).
 /// Stable: as in [`fly`], the oscillation of `[15, 20)` s of a 20 s run at most half that
 /// of `[1, 3)` s (a growth criterion alone takes a rate-limited limit cycle for stable);
 /// near the margin a slowly decaying loop then counts as unstable, so the nonlinear value
 /// errs low by the delay that decays by half in 14 s.
+///
+/// # Errors
+/// A break point the checks cannot perturb ([`check_break`]).
 pub fn bisect(scenario: &Scenario, plant: &Plant, a: &Analysis) -> Result<Option<NonlinearMargins>, AnalysisError> {
+    let at = break_of(a)?;
     let m = &a.margins;
     if !m.trim_feasible || m.stable != Some(true) {
         return Ok(None);
     }
-    let stable = |s: LoopSettings| -> Result<bool, AnalysisError> {
-        Ok(fly_for(scenario, plant, a, s, BISECT_RUN, BISECT_WINDOWS, DECAY)?.stable)
+    let stable = |p: Perturbation| -> Result<bool, AnalysisError> {
+        Ok(fly_for(scenario, plant, a, p, BISECT_RUN, BISECT_WINDOWS, DECAY)?.stable)
     };
-    if !stable(LoopSettings::default())? {
+    if !stable(Perturbation::none(at))? {
         let none = |linear| Bisected {
             linear,
             nonlinear: None,
@@ -230,16 +406,16 @@ pub fn bisect(scenario: &Scenario, plant: &Plant, a: &Analysis) -> Result<Option
             delay_s: none(m.delay_margin.s),
             gain_upper_db: none(m.gain_margin.upper_db),
             gain_lower_db: none(m.gain_margin.lower_db),
-            perturbation: "[loop] input_delay, input_gain".into(),
+            perturbation: perturbed_keys(at),
         }));
     }
-    let step = scenario.integration_step / DELAY_REFINEMENT;
+    let step = delay_grid(scenario, at);
     let delay = search(
         m.delay_margin.s,
         RESOLUTION.0,
         1.0,
         |d| (d / step).round() * step,
-        |d| stable(LoopSettings { input_gain: 1.0, input_delay: d }),
+        |delay| stable(Perturbation { delay, ..Perturbation::none(at) }),
     )?;
     let gain = |sign: f64, linear: Option<f64>| {
         search(
@@ -247,7 +423,7 @@ pub fn bisect(scenario: &Scenario, plant: &Plant, a: &Analysis) -> Result<Option
             RESOLUTION.1,
             60.0,
             |g| g,
-            |g| stable(LoopSettings { input_gain: 10f64.powf(sign * g / 20.0), input_delay: 0.0 }),
+            |g| stable(Perturbation { gain: 10f64.powf(sign * g / 20.0), ..Perturbation::none(at) }),
         )
         .map(|b| Bisected {
             linear,
@@ -260,7 +436,7 @@ pub fn bisect(scenario: &Scenario, plant: &Plant, a: &Analysis) -> Result<Option
         delay_s: delay,
         gain_upper_db: gain(1.0, m.gain_margin.upper_db)?,
         gain_lower_db: gain(-1.0, m.gain_margin.lower_db)?,
-        perturbation: "[loop] input_delay, input_gain".into(),
+        perturbation: perturbed_keys(at),
     }))
 }
 
@@ -326,56 +502,4 @@ fn search(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::super::trim::advance;
-    use super::*;
-    use crate::controllers::ControllerKind;
-    use rpfc_core::{Controller, Measurement};
-
-    /// The `[loop]` perturbation in the closed loop is `input_gain * u(t - input_delay)`:
-    /// the same as flying the plant by hand with the delayed, scaled commands.
-    #[test]
-    fn plant_input_gain_and_delay() {
-        let sc0 = Scenario::load("fig2").unwrap();
-        let plant = sc0.plant();
-        let h = sc0.integration_step;
-        for (gain, delay_steps) in [(1.7, 0usize), (1.0, 7), (0.6, 23)] {
-            let mut sc = sc0.clone();
-            sc.duration = 0.5;
-            sc.loop_settings = LoopSettings { input_gain: gain, input_delay: delay_steps as f64 * h };
-            let mut c = ControllerKind::PfcNdo.build(&sc).unwrap();
-            let out = crate::closed_loop::simulate(&sc, &plant, &mut c, [0.0; 3], &mut NoiseStream::new(1, 0));
-            // by hand
-            let mut c = ControllerKind::PfcNdo.build(&sc).unwrap();
-            let mut x = rpfc_core::Vector3::zeros();
-            let mut commands: Vec<f64> = vec![];
-            let sub = sc.substeps();
-            for (k, s) in out.samples.iter().enumerate() {
-                assert_eq!(s.x, [x[0], x[1], x[2]], "gain {gain} delay {delay_steps}: step {k}");
-                let u = c.update(s.t, &Measurement::from_vector(&x), &sc.reference);
-                commands.push(u);
-                for j in 0..sub {
-                    let n = (k * sub + j) as i64 - delay_steps as i64;
-                    let w = if n < 0 { 0.0 } else { commands[n as usize / sub] };
-                    x = advance(&plant, &x, gain * w, 1, h);
-                }
-            }
-        }
-    }
-
-    /// `--verify` agrees with the linear margins for all four controllers on fig2 at
-    /// alpha = 0: stable at 0.8x of each margin, unstable at 1.25x.
-    #[test]
-    fn nonlinear_loop_agrees_with_the_margins_on_fig2() {
-        let sc = Scenario::load("fig2").unwrap();
-        for kind in ControllerKind::ALL {
-            let a = super::super::analyze(&sc, kind, 0.0).unwrap();
-            let v = verify(&sc, &a).unwrap();
-            let kinds: Vec<&str> = v.iter().map(|r| r.perturbation.as_str()).collect();
-            assert!(kinds.contains(&"gain-upper") && kinds.contains(&"delay"), "{kind}: {kinds:?}");
-            for r in &v {
-                assert_eq!(r.stable, r.predicted_stable, "{kind}: {r:?}");
-            }
-        }
-    }
-}
+mod tests;
