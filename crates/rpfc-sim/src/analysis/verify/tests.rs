@@ -189,3 +189,41 @@ fn the_multi_loop_break_is_refused() {
     assert_eq!(perturbed_keys(BreakPoint::PlantInput), "[loop] input_delay, input_gain");
     assert_eq!(perturbed_keys(BreakPoint::Sensor(1)), "[sensor.q] delay_time + d, gain about the operating point");
 }
+
+/// At the q and delta measurements of fig2 at alpha = 5, for PFC, PFC + NDO and SDRE:
+/// the nonlinear loop stable at 0.8x of every linear margin and unstable at 1.25x, and
+/// its bisected margins beside the linear ones. Tolerances: the bisection's resolution
+/// (0.1 ms, 0.1 dB) plus its documented bias (a loop that does not halve its oscillation
+/// between `[1, 3)` s and `[15, 20)` s of the 20 s run counts as unstable, so near the
+/// margin the nonlinear value errs small): 1 % of a delay margin, 3 % of a gain margin in
+/// dB (SDRE's lower margin at q, -27.1 dB, a gain of 0.044 with a slowly decaying mode,
+/// is the largest gap measured, 0.66 dB).
+#[test]
+fn nonlinear_loop_agrees_with_the_margins_at_the_sensors() {
+    for kind in [ControllerKind::PfcNdo, ControllerKind::Pfc, ControllerKind::Sdre] {
+        for at in [BreakPoint::Sensor(1), BreakPoint::Sensor(2)] {
+            let (sc, a) = at_break(kind, 5.0, at);
+            let v = verify(&sc, &a).unwrap();
+            let kinds: Vec<&str> = v.iter().map(|r| r.perturbation.as_str()).collect();
+            assert!(kinds.contains(&"gain-upper") && kinds.contains(&"delay"), "{kind} {at:?}: {kinds:?}");
+            for r in &v {
+                assert_eq!(r.stable, r.predicted_stable, "{kind} {at:?}: {r:?}");
+            }
+            let n = bisect(&sc, &sc.plant(), &a).unwrap().unwrap();
+            assert_eq!(n.perturbation, perturbed_keys(at));
+            let m = &a.margins;
+            for (what, b, linear, tol) in [
+                ("delay", n.delay_s, m.delay_margin.s, (RESOLUTION.0, 0.01)),
+                ("upper gain", n.gain_upper_db, m.gain_margin.upper_db, (RESOLUTION.1, 0.03)),
+                ("lower gain", n.gain_lower_db, m.gain_margin.lower_db, (RESOLUTION.1, 0.03)),
+            ] {
+                let tol = |l: f64| tol.0 + tol.1 * l.abs();
+                assert_eq!(b.linear, linear);
+                let Some(lin) = linear else { continue };
+                let nl = b.nonlinear.unwrap_or_else(|| panic!("{kind} {at:?} {what}: {b:?}"));
+                assert!((nl - lin).abs() <= tol(lin), "{kind} {at:?} {what}: nonlinear {nl} vs linear {lin}");
+                assert!(b.resolution <= if what == "delay" { RESOLUTION.0 } else { RESOLUTION.1 } * (1.0 + 1e-9));
+            }
+        }
+    }
+}
