@@ -194,6 +194,57 @@ fn verify_agrees_with_the_margins() {
     }
 }
 
+/// `--verify` at a measurement perturbs that measurement: `nonlinear_margins` names the
+/// `[sensor.q]` delay and the gain about the operating point, each bisected beside its
+/// linear margin, and the 0.8x / 1.25x runs agree with the linear prediction.
+#[test]
+fn verify_at_the_q_sensor_perturbs_the_measurement() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("q");
+    let o = rpfc(&["-s", "fig2", "-c", "pfc-ndo", "--alpha", "5", "--loop", "q-sensor", "--verify"], Some(&dir));
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}{stderr}");
+    let m = json(&dir.join("margins.json"));
+    assert_eq!(m["loop"], "q-sensor");
+    let n = &m["nonlinear_margins"];
+    assert_eq!(n["perturbation"], "[sensor.q] delay_time + d, gain about the operating point");
+    for (key, margin) in [
+        ("delay_s", &m["delay_margin"]["s"]),
+        ("gain_upper_db", &m["gain_margin"]["upper_db"]),
+        ("gain_lower_db", &m["gain_margin"]["lower_db"]),
+    ] {
+        let linear = margin.as_f64().unwrap_or_else(|| panic!("{key}: no linear margin in {m}"));
+        assert_eq!(n[key]["linear"].as_f64(), Some(linear), "{key}");
+        let nonlinear = n[key]["nonlinear"].as_f64().unwrap_or_else(|| panic!("{key}: {}", n[key]));
+        // the bisection's resolution plus its bias (docs/margins.md): within 3 %
+        assert!((nonlinear - linear).abs() <= 0.03 * linear.abs(), "{key}: {nonlinear} vs {linear}");
+    }
+    let v = m["verification"].as_array().unwrap();
+    assert_eq!(v.len(), 6, "{v:?}");
+    for r in v {
+        assert_eq!(r["stable"], r["predicted_stable"], "{r}");
+    }
+    all_finite(&dir);
+}
+
+/// `--loop sensors --verify`: refused before any analysis, one line naming the break
+/// points accepted, exit 2, nothing written.
+#[test]
+fn verify_at_all_sensors_at_once_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("s");
+    let o = rpfc(&["-s", "fig2", "-c", "pfc-ndo", "--loop", "sensors", "--verify"], Some(&dir));
+    let (_, stderr) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("--loop = sensors: --verify expected plant-input, alpha-sensor, q-sensor or delta-sensor")
+            && stderr.contains("alpha-sensor|q-sensor|delta-sensor"),
+        "{stderr}"
+    );
+    assert!(!dir.exists(), "{} was written", dir.display());
+}
+
 #[test]
 #[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
 fn requirements_pass_and_fail() {
