@@ -69,6 +69,18 @@ def test_margins_at_a_sensor_equal_the_cli(cli, tmp_path, where):
     assert m.margins["loop"] == where
 
 
+def test_verify_at_the_q_sensor_equals_the_cli(cli, tmp_path):
+    # one rule for every front end: Python calls the same job, perturbing the q measurement
+    m = rpfc.margins(rpfc.Scenario.preset("fig2"), "pfc-ndo", alpha=5.0, verify=True, loop="q-sensor")
+    out = tmp_path / "cli"
+    run_cli(cli, "margins", "-s", "fig2", "-c", "pfc-ndo", "--alpha", "5", "--loop", "q-sensor", "--verify", "--out", str(out))
+    assert m.margins == json.loads((out / "margins.json").read_text())
+    n = m.margins["nonlinear_margins"]
+    assert n["perturbation"] == "[sensor.q] delay_time + d, gain about the operating point"
+    assert n["delay_s"]["nonlinear"] is not None
+    assert all(x["stable"] == x["predicted_stable"] for x in m.margins["verification"])
+
+
 def test_margins_refuse_an_unknown_or_multi_loop_break():
     fig2 = rpfc.Scenario.preset("fig2")
     with pytest.raises(ValueError, match="sensors"):

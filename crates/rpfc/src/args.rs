@@ -358,7 +358,8 @@ pub(crate) struct MarginsArgs {
     #[arg(long = "loop", value_name = "POINT", default_value = "plant-input", value_parser = parse_break)]
     pub(crate) at: rpfc_sim::analysis::breaks::BreakPoint,
     /// Check the margins on the nonlinear loop (one controller, one alpha): fly it at
-    /// 0.8x and 1.25x of each gain margin and of the delay margin.
+    /// 0.8x and 1.25x of each gain margin and of the delay margin, perturbed at the
+    /// --loop point (plant-input or one sensor; not sensors), and bisect its own margins.
     #[arg(long)]
     pub(crate) verify: bool,
     /// Require both gain margins at least DB from 0 dB (exit 1 when a case fails).

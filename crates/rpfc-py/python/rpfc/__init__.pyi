@@ -169,7 +169,8 @@ def margins(
     scenario: Scenario, controller: str = "pfc-ndo", alpha: float = 0.0, verify: bool = False, loop: str = "plant-input"
 ) -> Margins:
     """The stability margins at the command alpha (deg), as `rpfc margins` (`loop`: where
-    the loop is broken, as `--loop`: plant-input, alpha-sensor, q-sensor, delta-sensor)."""
+    the loop is broken, as `--loop`: plant-input, alpha-sensor, q-sensor, delta-sensor;
+    `verify`: the nonlinear checks, perturbed at that point)."""
 
 def run(scenario: Scenario, controller: str = "pfc-ndo", seed: Optional[int] = None) -> Run:
     """Fly one controller, as `rpfc run` (seed None: the scenario's)."""

@@ -929,6 +929,45 @@ fn the_margins_tables_are_the_command() {
     }
 }
 
+/// margins.md: `--verify` at each measurement (fig2 at alpha = 5, the four controllers):
+/// the linear and bisected nonlinear margins of each cell, and whether the 0.8x / 1.25x
+/// runs agree (exit 1 where they do not).
+#[test]
+#[ignore = "slow tier: cargo test --workspace -- --include-ignored runs it (CI does)"]
+fn the_sensor_verification_table_is_the_command() {
+    let tmp = tempfile::tempdir().unwrap();
+    let doc = read("docs/margins.md");
+    let tab = table_of(&doc, &["break point", "controller", "DM (ms) linear / nonlinear"], 12);
+    for r in &tab.rows {
+        let (at, kind) = (r[0].as_str(), kind_of(&r[1]));
+        let out = tmp.path().join(format!("{at}-{kind}"));
+        let o = Command::new(env!("CARGO_BIN_EXE_rpfc"))
+            .args(["margins", "-s", "fig2", "-c", kind, "--alpha", "5", "--loop", at, "--verify", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let m = json(&out.join("margins.json"));
+        let v = m["verification"].as_array().unwrap();
+        let agree = v.iter().all(|x| x["stable"] == x["predicted_stable"]);
+        assert_eq!(o.status.code(), Some(if agree { 0 } else { 1 }), "{at} {kind}");
+        let said = if v.is_empty() {
+            "nothing to fly"
+        } else if agree {
+            "agree"
+        } else {
+            "**disagree**"
+        };
+        assert!(r[5].starts_with(said), "{at} {kind}: the docs say {:?}, the runs {said}", r[5]);
+        let n = &m["nonlinear_margins"];
+        for (c, key, scale) in [(2, "delay_s", 1e3), (3, "gain_upper_db", 1.0), (4, "gain_lower_db", 1.0)] {
+            let what = format!("sensor verification {at} {kind} {key}");
+            let cell = numbers(&r[c]);
+            check(&format!("{what} linear"), cell.first().copied(), f(&n[key]["linear"]).map(|x| scale * x));
+            check(&format!("{what} nonlinear"), cell.get(1).copied(), f(&n[key]["nonlinear"]).map(|x| scale * x));
+        }
+    }
+}
+
 /// margins.md: the sensor-latency table (one period of delay on one measurement, fig2 at
 /// alpha = 5) and the PM / omega estimates quoted after it.
 #[test]
