@@ -4,6 +4,7 @@
 use super::super::trim::advance;
 use super::*;
 use crate::controllers::ControllerKind;
+use super::super::statespace::Eval;
 use rpfc_core::{Controller, Measurement};
 
 /// The `[loop]` perturbation in the closed loop is `input_gain * u(t - input_delay)`:
@@ -226,4 +227,59 @@ fn nonlinear_loop_agrees_with_the_margins_at_the_sensors() {
             }
         }
     }
+}
+
+/// Why the alpha measurement of PFC (and SDRE) fails the nonlinear check inside its
+/// linear gain margin: not the linearization. (1) The loop broken at the alpha
+/// measurement equals the nonlinear loop's response to a 1e-4 deg sine injected there,
+/// within 0.1 % and 0.1 deg, up to 0.999 x the Nyquist frequency (the hardware test
+/// checks 1.3-63 rad/s; PFC's upper margin is at 0 rad/s, SDRE's at 36 rad/s). (2) The
+/// nonlinear loop's failure depends on the signal's size, as a linearization error
+/// would not: PFC with a 30 dB gain on alpha's deviation (a DC loop gain of 0.46, the
+/// linear margin is 36.86 dB) recovers from a 0.001 deg pulse and diverges after a
+/// 0.01 deg one. The gain amplifies the deviation the controller's nonlinear model is
+/// evaluated at, so its curvature acts k^2 times stronger and the operating point's
+/// basin shrinks as the gain grows.
+#[test]
+fn the_alpha_measurement_linearization_holds_and_its_failure_is_nonlinear() {
+    let inj = super::super::empirical::Injection { amplitude: 1e-4, warmup: 1500, window: 2000 };
+    for kind in [ControllerKind::Pfc, ControllerKind::Sdre] {
+        let (sc, a) = at_break(kind, 5.0, BreakPoint::Sensor(0));
+        let lin = a.linear.as_ref().unwrap();
+        let e = super::super::BreakEval::new(a.model.as_ref().unwrap().asm.factors(), 0, &lin.ss);
+        for cycles in [200usize, 600, 900, 999] {
+            let w = inj.frequency(cycles, sc.control_period);
+            let l = e.at(w, &mut Vec::new()).unwrap();
+            let emp = super::super::empirical::measure_at(&sc, &sc.plant(), &a.operating_point, BreakPoint::Sensor(0), cycles, &inj);
+            let r = emp / l;
+            assert!(
+                (r.norm() - 1.0).abs() < 1e-3 && r.arg().to_degrees().abs() < 0.1,
+                "{kind} at {w:.1} rad/s: linear {l}, nonlinear {emp}"
+            );
+        }
+    }
+    let (sc, a) = at_break(ControllerKind::Pfc, 5.0, BreakPoint::Sensor(0));
+    let op = &a.operating_point;
+    let deviation_after = |pulse: f64| {
+        let mut s = sc.clone();
+        s.duration = 20.0;
+        s.reference = ReferenceSignal::Table {
+            points: vec![[0.0, op.alpha_c + pulse], [1.0, op.alpha_c]],
+            interpolation: Interpolation::Hold,
+        };
+        let mut c = op.controller.clone();
+        if let Some(st) = c.export_state() {
+            c.import_state(st.as_slice()).unwrap();
+        }
+        let mut g = MeasurementGain { controller: &mut c, channel: 0, gain: 10f64.powf(1.5), about: op.meas[0] };
+        let mut rec: Vec<Sample> = vec![];
+        let start = Start { x: op.x, u_before: op.u };
+        let end = simulate_from(&s, &sc.plant(), &mut g, &start, [0.0; 3], &mut NoiseStream::new(0, 0), &mut rec);
+        let late = rec.iter().filter(|r| r.t >= 15.0).map(|r| (r.x[0] - op.x[0]).abs()).fold(0.0, f64::max);
+        (matches!(end.termination, Termination::Completed), late)
+    };
+    let (small_done, small_late) = deviation_after(0.001);
+    assert!(small_done && small_late < 1e-6, "0.001 deg: {small_done} {small_late}");
+    let (large_done, _) = deviation_after(0.01);
+    assert!(!large_done, "0.01 deg at 30 dB diverges");
 }
