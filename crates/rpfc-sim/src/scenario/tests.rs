@@ -355,9 +355,12 @@ fn disturbances_scaled_by_dynamic_pressure() {
         "scenario my.toml: disturbance.scale = \"dynamic-pressure\": expected \"fixed\" with a [flight] profile \
          (the scaling holds one flight condition: give [flight] mach and altitude)"
     );
-    assert!(err("[disturbance]\nd2 = { kind = \"step\", value = 10.0 }\nscale = \"dynamic-pressure\"\n")
-        .contains("disturbance.scale = \"dynamic-pressure\": expected \"fixed\" when a channel is a signal (disturbance.d2"));
-    assert!(err("[disturbance]\nscale = \"q\"\n").contains("unknown variant `q`, expected `fixed` or `dynamic-pressure`"));
+    assert!(err("[disturbance]\nd2 = { kind = \"step\", value = 10.0 }\nscale = \"dynamic-pressure\"\n").contains(
+        "disturbance.scale = \"dynamic-pressure\": expected \"fixed\" when a channel is a signal (disturbance.d2"
+    ));
+    assert!(
+        err("[disturbance]\nscale = \"q\"\n").contains("unknown variant `q`, expected `fixed` or `dynamic-pressure`")
+    );
     // scaled beyond the channel's bound: named
     assert!(err("[disturbance]\nd2 = 9000.0\nscale = \"dynamic-pressure\"\n[flight]\nmach = 4.0\naltitude = 0.0\n")
         .contains("disturbance.d2 scaled to the flight condition"));

@@ -51,7 +51,10 @@ pub(super) fn scaled_disturbance(
         return Err(c.fail(
             "disturbance.scale",
             SCALED,
-            &format!("\"fixed\" when a channel is a signal (disturbance.d{} is one; the scaling applies to constants)", i + 1),
+            &format!(
+                "\"fixed\" when a channel is a signal (disturbance.d{} is one; the scaling applies to constants)",
+                i + 1
+            ),
         ));
     }
     let [k1, k2, k3] = d.scale.factors(airframe.v, airframe.rho);

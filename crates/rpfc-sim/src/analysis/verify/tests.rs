@@ -1,10 +1,10 @@
 //! Tests of the nonlinear checks: the perturbations themselves, and the checks against
 //! the linear margins at the plant input and at each measurement.
 
+use super::super::statespace::Eval;
 use super::super::trim::advance;
 use super::*;
 use crate::controllers::ControllerKind;
-use super::super::statespace::Eval;
 use rpfc_core::{Controller, Measurement};
 
 /// The `[loop]` perturbation in the closed loop is `input_gain * u(t - input_delay)`:
@@ -250,7 +250,14 @@ fn the_alpha_measurement_linearization_holds_and_its_failure_is_nonlinear() {
         for cycles in [200usize, 600, 900, 999] {
             let w = inj.frequency(cycles, sc.control_period);
             let l = e.at(w, &mut Vec::new()).unwrap();
-            let emp = super::super::empirical::measure_at(&sc, &sc.plant(), &a.operating_point, BreakPoint::Sensor(0), cycles, &inj);
+            let emp = super::super::empirical::measure_at(
+                &sc,
+                &sc.plant(),
+                &a.operating_point,
+                BreakPoint::Sensor(0),
+                cycles,
+                &inj,
+            );
             let r = emp / l;
             assert!(
                 (r.norm() - 1.0).abs() < 1e-3 && r.arg().to_degrees().abs() < 0.1,
