@@ -21,6 +21,8 @@
 //! with the realization as the fallback where a part has a pole on the unit circle (the
 //! controller's integrator at `ω = 0`) that the loop does not.
 
+use std::cell::OnceCell;
+
 use nalgebra::{DMatrix, DVector, RowDVector};
 
 use super::linearize::{ControllerJacobian, LoopState};
@@ -319,13 +321,20 @@ pub fn sensor_loop(p: &[C64; 3], k: &[C64; 3], c: usize) -> C64 {
 pub struct BreakEval {
     factors: Factors,
     channel: usize,
-    fallback: Evaluator,
+    /// The realization, reduced to Hessenberg form only when first needed (rarely: where
+    /// the factors cannot be evaluated).
+    ss: StateSpace,
+    fallback: OnceCell<Evaluator>,
 }
 
 impl BreakEval {
     /// The loop broken at `channel`, realized as `ss`.
     pub fn new(factors: Factors, channel: usize, ss: &StateSpace) -> Self {
-        Self { factors, channel, fallback: ss.response() }
+        Self { factors, channel, ss: ss.clone(), fallback: OnceCell::new() }
+    }
+
+    fn fallback(&self) -> &Evaluator {
+        self.fallback.get_or_init(|| self.ss.response())
     }
 }
 
@@ -338,10 +347,10 @@ impl BreakEval {
                 if l.re.is_finite() && l.im.is_finite() {
                     Some(l)
                 } else {
-                    self.fallback.at_z(z, work)
+                    self.fallback().at_z(z, work)
                 }
             }
-            None => self.fallback.at_z(z, work),
+            None => self.fallback().at_z(z, work),
         }
     }
 

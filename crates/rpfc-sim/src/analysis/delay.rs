@@ -79,7 +79,13 @@ impl DelayLoop<'_> {
     /// The exact delay margin `(s, frequency rad/s)` from the estimate `guess` (s), or
     /// `None` (unstable without delay, no estimate, or stable up to [`MAX_DELAY`]).
     pub fn margin(&self, guess: Option<f64>) -> Option<(f64, f64)> {
-        let (r0, _) = self.radius(0.0)?;
+        self.margin_from(self.radius(0.0)?, guess)
+    }
+
+    /// [`DelayLoop::margin`] given [`DelayLoop::radius`] at `tau = 0` (the closed loop's
+    /// spectral radius and critical pole, when the caller has them already).
+    pub fn margin_from(&self, radius0: (f64, C64), guess: Option<f64>) -> Option<(f64, f64)> {
+        let (r0, _) = radius0;
         if r0 >= 1.0 {
             return None;
         }

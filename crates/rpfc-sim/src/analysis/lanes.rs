@@ -57,26 +57,28 @@ pub(super) fn solve_shifted_lanes(
     const L: usize = LANES;
     type Lane = [f64; L];
     let zero: Lane = [0.0; L];
+    // no clearing between solves: only the Hessenberg band (row `i` from column `i - 1`
+    // on) is ever read, and every entry of it is written below
     for v in [&mut ws.mre, &mut ws.mim] {
-        v.clear();
         v.resize(n * n, zero);
     }
     for v in [&mut ws.yre, &mut ws.yim] {
-        v.clear();
         v.resize(n, zero);
     }
     // slices, not the vectors: their pointers stay in registers
-    let (mre, mim, yre, yim) = (&mut ws.mre[..], &mut ws.mim[..], &mut ws.yre[..], &mut ws.yim[..]);
+    let (mre, mim, yre, yim) = (&mut ws.mre[..n * n], &mut ws.mim[..n * n], &mut ws.yre[..n], &mut ws.yim[..n]);
     let (zr, zi) = (z.map(|c| c.re), z.map(|c| c.im));
     for i in 0..n {
         for j in i.saturating_sub(1)..n {
             mre[i * n + j] = [-h[i * n + j]; L];
+            mim[i * n + j] = zero;
         }
         for l in 0..L {
             mre[i * n + i][l] += zr[l];
             mim[i * n + i][l] += zi[l];
         }
         yre[i] = [qb[i]; L];
+        yim[i] = zero;
     }
     let l1 = |re: f64, im: f64| re.abs() + im.abs();
     let select =

@@ -255,7 +255,8 @@ fn disk_report(d: Option<margins::DiskMargin>) -> DiskMarginReport {
 }
 
 /// The margins of the SISO loop `eval` whose poles are `poles` (closed loop `stable`)
-/// and whose response on the search grid is `response`, the exact delay margin on `dl`.
+/// and whose response on the search grid is `response`, the exact delay margin on `dl`
+/// (`cl`: the eigenvalues of `dl`'s closed loop without added delay, when known).
 fn siso_margins(
     at: BreakPoint,
     eval: &impl Eval,
@@ -263,10 +264,15 @@ fn siso_margins(
     poles: &[C64],
     stable: bool,
     dl: &DelayLoop,
+    cl: Option<&[C64]>,
 ) -> Siso {
     let lm = margins::loop_margins(eval, &response, stable);
     let pm_over_omega = lm.delay.and_then(|d| finite(d.0));
-    let exact = dl.margin(pm_over_omega);
+    let exact = match cl {
+        // the spectral radius at no added delay: the closed loop already solved
+        Some(cl) => cl.first().and_then(|p| dl.margin_from((p.norm(), *p), pm_over_omega)),
+        None => dl.margin(pm_over_omega),
+    };
     let report = LoopAtATime {
         loop_at: at.name(),
         open_loop_unstable_poles: Some(unstable_count(poles)),
@@ -436,7 +442,7 @@ fn analyze_op(
                 BreakPoint::Sensor(c) => {
                     let eval = BreakEval::new(model.asm.factors(), c, &l.ss);
                     let response = Response::compute(&eval, &poles);
-                    let s = siso_margins(at, &eval, response, &poles, stable, &model.delay_loop(at));
+                    let s = siso_margins(at, &eval, response, &poles, stable, &model.delay_loop(at), Some(&cl));
                     if options.extras {
                         sens = Some(sensitivity::sensitivity(at, &eval, &model.asm.factors(), &s.response, stable));
                     }
@@ -445,7 +451,7 @@ fn analyze_op(
                 _ => {
                     let eval = l.ss.response();
                     let response = Response::compute(&eval, &poles);
-                    let s = siso_margins(at, &eval, response, &poles, stable, &model.delay_loop(at));
+                    let s = siso_margins(at, &eval, response, &poles, stable, &model.delay_loop(at), None);
                     if options.extras {
                         sens = Some(sensitivity::sensitivity(at, &eval, &model.asm.factors(), &s.response, stable));
                     }
@@ -472,7 +478,7 @@ fn analyze_op(
                 let poles = ss.poles().ok_or(AnalysisError::Eigenvalues)?;
                 let eval = BreakEval::new(factors.clone(), c, &ss);
                 let response = Response::from_values(omega.clone(), eval.at_each_from(&zs, &pk), &poles);
-                let s = siso_margins(b, &eval, response, &poles, stable, &model.delay_loop(b));
+                let s = siso_margins(b, &eval, response, &poles, stable, &model.delay_loop(b), Some(&cl));
                 rows.push(s.report);
                 grid.get_or_insert(s.response);
             }

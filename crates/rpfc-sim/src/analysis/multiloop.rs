@@ -32,7 +32,7 @@ pub fn disk_size(p: &[C64; 3], k: &[C64; 3]) -> f64 {
     if den.norm() == 0.0 {
         return 0.0;
     }
-    let u: Vec<C64> = (0..3).map(|j| k[j] * p[j] / den).collect();
+    let u: [C64; 3] = std::array::from_fn(|j| k[j] * p[j] / den);
     let big_u: C64 = u.iter().sum();
     let r: f64 = u.iter().map(|v| v.norm()).sum();
     let v = one + big_u * 2.0;

@@ -121,7 +121,7 @@ pub fn output_sensitivity(p: &[C64; 3], k: &[C64; 3]) -> (f64, f64) {
     let one = C64::new(1.0, 0.0);
     let kp: C64 = (0..3).map(|j| k[j] * p[j]).sum();
     let den = one - kp;
-    let x: Vec<C64> = p.iter().map(|v| v / den).collect();
+    let x: [C64; 3] = p.map(|v| v / den);
     let nx: f64 = x.iter().map(|v| v.norm_sqr()).sum();
     let nk: f64 = k.iter().map(|v| v.norm_sqr()).sum();
     let ytx: C64 = (0..3).map(|j| k[j] * x[j]).sum();
