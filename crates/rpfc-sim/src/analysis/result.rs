@@ -113,7 +113,9 @@ pub struct Verification {
     /// The factor on the margin (0.8 or 1.25; for a delay, the applied delay over the
     /// margin after rounding to the integration step).
     pub factor: f64,
-    /// The applied value: the input gain (-) or the input delay (s).
+    /// The applied value: the gain (-) or the added delay (s) at the break point (the
+    /// plant input's `[loop]` gain and delay, or at a sensor the gain on the measurement's
+    /// deviation from the operating point and the delay added to that channel's).
     pub value: f64,
     /// The nonlinear loop was stable (see [`super::verify`]).
     pub stable: bool,
