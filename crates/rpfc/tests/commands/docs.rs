@@ -1284,43 +1284,41 @@ fn the_tuned_design_verification_is_the_command() {
     let cells: usize = tuned.values().map(|v| v.0).sum();
     assert!(tuned.values().all(|v| v.1 == 0), "{tuned:?}");
     says(&text, "the tuned design passes all ", cells as f64);
-    let n = after(&text, "the margins (PM ", 2);
-    check("pm paper", Some(n[0]), Some(worst(&paper_dir, "phase-margin")));
-    check("pm tuned", Some(n[1]), Some(worst(&tuned_dir, "phase-margin")));
-    let n = after(&text, "plant-input DM ", 2);
-    check("dm paper", Some(n[0]), Some(worst(&paper_dir, "delay-margin-input")));
-    check("dm tuned", Some(n[1]), Some(worst(&tuned_dir, "delay-margin-input")));
-    let n = after(&text, "sensor DMs alpha / q / delta ", 5);
-    for (i, (dir, req)) in [
-        (&paper_dir, "delay-margin-alpha"),
-        (&paper_dir, "delay-margin-q"),
-        (&paper_dir, "delay-margin-delta"),
-        (&tuned_dir, "delay-margin-alpha"),
-        (&tuned_dir, "delay-margin-q"),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        check(req, Some(n[i]), Some(worst(dir, req)));
-    }
+    // the worst values the text gives after `phrase`, in the order of `of` (directory, requirement)
+    let worst_after = |phrase: &str, of: &[(&Path, &str)]| {
+        let n = after(&text, phrase, of.len());
+        for (i, (dir, req)) in of.iter().enumerate() {
+            check(req, Some(n[i]), Some(worst(dir, req)));
+        }
+    };
+    let (p, t) = (paper_dir.as_path(), tuned_dir.as_path());
+    worst_after("the margins (PM ", &[(p, "phase-margin"), (t, "phase-margin")]);
+    worst_after("plant-input DM ", &[(p, "delay-margin-input"), (t, "delay-margin-input")]);
+    worst_after(
+        "sensor DMs alpha / q / delta ",
+        &[
+            (p, "delay-margin-alpha"),
+            (p, "delay-margin-q"),
+            (p, "delay-margin-delta"),
+            (t, "delay-margin-alpha"),
+            (t, "delay-margin-q"),
+        ],
+    );
     // the tuned design's delta-sensor margin: no crossing at any condition
     assert!(text.contains("20.7 ms / unbounded, "), "the tuned delta-sensor margin");
     assert!(csv_rows(&tuned_dir.join("matrix.csv"))
         .iter()
         .filter(|r| r["requirement"] == "delay-margin-delta")
         .all(|r| r["value"].is_empty() && r["pass"] == "PASS"));
-    let n = after(&text, "the plant-input DM with alpha / q late ", 4);
-    for (i, (dir, req)) in [
-        (&paper_dir, "delay-margin-alpha-late"),
-        (&paper_dir, "delay-margin-q-late"),
-        (&tuned_dir, "delay-margin-alpha-late"),
-        (&tuned_dir, "delay-margin-q-late"),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        check(req, Some(n[i]), Some(worst(dir, req)));
-    }
+    worst_after(
+        "the plant-input DM with alpha / q late ",
+        &[
+            (p, "delay-margin-alpha-late"),
+            (p, "delay-margin-q-late"),
+            (t, "delay-margin-alpha-late"),
+            (t, "delay-margin-q-late"),
+        ],
+    );
     let n = after(&text, "late (alpha / q / fin position: ", 3);
     for (i, req) in
         ["delay-margin-alpha-late", "delay-margin-q-late", "delay-margin-delta-late"].into_iter().enumerate()
