@@ -8,11 +8,12 @@ use crate::plant::{ServoLimits, ServoModel};
 /// Most listed dropout times per channel.
 const MAX_DROPOUTS: usize = 100_000;
 
+/// The bound and unit of `[d1, d2, d3]`.
+const CHANNELS: [(f64, &str); 3] = [(1000.0, "deg/s"), (10_000.0, "deg/s²"), (1000.0, "deg/s")];
+
 /// Each channel's constant within its bound, or its signal's values within it.
 pub(super) fn disturbances(c: &Checker, d: &DisturbanceFile, duration: f64) -> Result<(), ScenarioError> {
-    for (i, (value, (bound, unit))) in
-        d.channels().into_iter().zip([(1000.0, "deg/s"), (10_000.0, "deg/s²"), (1000.0, "deg/s")]).enumerate()
-    {
+    for (i, (value, (bound, unit))) in d.channels().into_iter().zip(CHANNELS).enumerate() {
         let field = format!("disturbance.d{}", i + 1);
         match value {
             DisturbanceValue::Constant(v) => {
@@ -59,10 +60,8 @@ pub(super) fn scaled_disturbance(
     }
     let [k1, k2, k3] = d.scale.factors(airframe.v, airframe.rho);
     let scaled = crate::plant::Disturbance { d1: written.d1 * k1, d2: written.d2 * k2, d3: written.d3 * k3 };
-    for (field, v, bound, unit) in
-        [("d1", scaled.d1, 1000.0, "deg/s"), ("d2", scaled.d2, 10_000.0, "deg/s²"), ("d3", scaled.d3, 1000.0, "deg/s")]
-    {
-        c.within(&format!("disturbance.{field} scaled to the flight condition"), v, bound, unit)?;
+    for (i, (v, (bound, unit))) in [scaled.d1, scaled.d2, scaled.d3].into_iter().zip(CHANNELS).enumerate() {
+        c.within(&format!("disturbance.d{} scaled to the flight condition", i + 1), v, bound, unit)?;
     }
     Ok(scaled)
 }
