@@ -15,22 +15,36 @@
 //! With `ρ(τ)` the spectral radius of the delay-augmented closed loop (continuous in
 //! `τ`, also across whole periods, where one state is added with a pole at 0):
 //! 1. the closed loop without delay is stable (`ρ(0) < 1`), else there is no margin;
-//! 2. scan `τ` at [`SCAN`] times the estimate `PM / ω_c` until `ρ >= 1` (no gain
-//!    crossing: no estimate, no margin, the delay cannot destabilize the loop);
+//! 2. scan `τ` at [`SCAN`] times the estimate `PM / ω_c` (0.98, 1.02, 1.1, ... 8) until
+//!    `ρ >= 1` (no gain crossing: no estimate, no margin, the delay cannot destabilize the
+//!    loop); if the loop is already unstable at the first point, down at [`SCAN_BELOW`]
+//!    times the estimate (0.9 ... 0.25, then 0) to the first stable point;
 //! 3. between the last stable and the first unstable point, the root of `ρ(τ) = 1` by
-//!    the Illinois variant of regula falsi (bisection steps where it stalls) to a
-//!    relative width of 1e-11.
+//!    the Illinois variant of regula falsi ([`super::roots`]) to a relative width of
+//!    1e-11 (or an exact `ρ = 1`).
+//!
+//! The scan starts 2 % either side of the estimate because the exact margin is close to
+//! it: over the sweep of fig2 (4 controllers, alpha -15..15, the corners; 6620 loops) the
+//! ratio exact / estimate is 0.990 to 1.056. It assumes, as the estimate does, that the
+//! delay first destabilizes the loop near a gain crossing: a loop that a delay well below
+//! the estimate destabilizes and a larger one stabilizes again (an interval of unstable
+//! delays below 0.98 x the estimate) is not searched for. (Until session 13 the scan
+//! started at 0.25 x the estimate, which only sampled such an interval at three points.)
 //!
 //! The reported frequency is that of the critical pole on the unit circle, `|arg p| /
 //! Ts`. The check: at that frequency the delay-augmented loop's response is -1
-//! (the tests; `scripts/check_margins.py` rebuilds the loop and the search in Python).
+//! (the tests).
 
 use super::linearize::ControllerJacobian;
-use super::sampled::{Continuous, Delays};
+use super::sampled::{Continuous, Delays, Pieces};
 use super::statespace::{eigenvalues, C64};
+use std::cell::RefCell;
 
-/// The scan, in multiples of the `PM / ω_c` estimate.
-pub const SCAN: [f64; 12] = [0.25, 0.5, 0.75, 0.9, 1.1, 1.25, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0];
+/// The scan, in multiples of the `PM / ω_c` estimate: the first bracket is 2 % either side
+/// of it (the exact margin is within 1 % of the estimate at most of fig2's points).
+pub const SCAN: [f64; 10] = [0.98, 1.02, 1.1, 1.25, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0];
+/// Below the estimate, when the loop is unstable at its first scan point.
+pub const SCAN_BELOW: [f64; 4] = [0.9, 0.75, 0.5, 0.25];
 /// The largest delay searched (s): what a scenario's `input_delay` accepts.
 pub const MAX_DELAY: f64 = 1.0;
 
@@ -55,6 +69,8 @@ pub struct DelayLoop<'a> {
     pub base: Delays,
     /// Where the margin's delay is added.
     pub at: DelayAt,
+    /// The pieces of the period discretized so far (a delay search changes one or two).
+    pub pieces: RefCell<Pieces>,
 }
 
 impl DelayLoop<'_> {
@@ -70,7 +86,7 @@ impl DelayLoop<'_> {
 
     /// The spectral radius of the closed loop with `tau` added, and its critical pole.
     pub fn radius(&self, tau: f64) -> Option<(f64, C64)> {
-        let hw = self.cont.sample(self.ts, &self.delays(tau));
+        let hw = self.cont.sample_with(self.ts, &self.delays(tau), &mut self.pieces.borrow_mut());
         let cl = super::breaks::closed_loop(&hw, self.ctrl);
         let ev = eigenvalues(&cl)?;
         ev.first().map(|p| (p.norm(), *p))
@@ -92,7 +108,7 @@ impl DelayLoop<'_> {
         let guess = guess.filter(|g| g.is_finite() && *g > 0.0)?;
         let f = |tau: f64| self.radius(tau).map(|(r, p)| (r - 1.0, p));
         let (mut lo, mut flo) = (0.0, r0 - 1.0);
-        let mut hi = None;
+        let (mut hi, mut below) = (None, true);
         for k in SCAN {
             let tau = (k * guess).min(MAX_DELAY);
             let (v, p) = f(tau)?;
@@ -100,37 +116,26 @@ impl DelayLoop<'_> {
                 hi = Some((tau, v, p));
                 break;
             }
-            (lo, flo) = (tau, v);
+            (lo, flo, below) = (tau, v, false);
             if tau >= MAX_DELAY {
                 break;
             }
         }
         let (mut hi, mut fhi, mut pole) = hi?;
-        // Illinois: regula falsi, halving the weight of an end point kept twice
-        let mut side = 0i8;
-        for _ in 0..200 {
-            if hi - lo <= 1e-11 * hi {
-                break;
-            }
-            let mut t = (lo * fhi - hi * flo) / (fhi - flo);
-            if !(t > lo && t < hi) {
-                t = 0.5 * (lo + hi);
-            }
-            let (v, p) = f(t)?;
-            if v >= 0.0 {
-                (hi, fhi, pole) = (t, v, p);
-                if side == 1 {
-                    flo *= 0.5;
+        if below {
+            // unstable at the first point: the largest stable point below it
+            for k in SCAN_BELOW {
+                let tau = (k * guess).min(MAX_DELAY);
+                let (v, p) = f(tau)?;
+                if v < 0.0 {
+                    (lo, flo) = (tau, v);
+                    break;
                 }
-                side = 1;
-            } else {
-                (lo, flo) = (t, v);
-                if side == -1 {
-                    fhi *= 0.5;
-                }
-                side = -1;
+                (hi, fhi, pole) = (tau, v, p);
             }
         }
+        let root = super::roots::illinois((lo, flo), (hi, fhi), 1e-11, f)?;
+        let (hi, pole) = (root.b, root.at_b.unwrap_or(pole));
         Some((hi, pole.arg().abs() / self.ts))
     }
 }
@@ -164,7 +169,14 @@ mod tests {
             gx: RowDVector::from_row_slice(&[-1.0, 0.0, 0.0]),
             residual: 0.0,
         };
-        let dl = DelayLoop { cont: &cont, ctrl: &ctrl, ts, base: Delays::default(), at: DelayAt::Input };
+        let dl = DelayLoop {
+            cont: &cont,
+            ctrl: &ctrl,
+            ts,
+            base: Delays::default(),
+            at: DelayAt::Input,
+            pieces: Default::default(),
+        };
         let (dm, w) = dl.margin(Some(0.0073)).unwrap();
         assert!((dm - 1.0 / k).abs() < 1e-12, "{dm}");
         // the critical pair at z = e^{±jφ}, cos φ = (1 - k (Ts - θ)) / 2

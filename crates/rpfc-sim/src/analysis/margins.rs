@@ -6,7 +6,7 @@
 //!   `|L(e^{jω dt})| = 1` and every phase crossing, where `L` crosses the negative real
 //!   axis (phase -180 deg mod 360). They are bracketed on the search grid of
 //!   [`Response`] (sign changes of `ln |L|` and of `Im L` with `Re L < 0`) and refined by
-//!   bisection to a relative width of 1e-13. `L` is real at `ω = 0` and at the Nyquist
+//!   the Illinois variant of regula falsi ([`super::roots`]) to a relative width of 1e-13. `L` is real at `ω = 0` and at the Nyquist
 //!   frequency `π / dt` (conjugate symmetry): a negative real value there is a phase
 //!   crossing at that end point (an open-loop unstable airframe under proportional
 //!   feedback has its lower gain margin at `ω = 0`).
@@ -24,7 +24,7 @@
 //!   `f = (1 + α δ / 2) / (1 - α δ / 2)`, `|δ| <= 1`, at the plant input; with a stable
 //!   closed loop `α = 1 / max_ω |S - 1/2| = min_ω 2 |1 + L| / |1 - L|`, `S = 1 / (1 + L)`
 //!   (0 when the closed loop is unstable). The minimum is bracketed on the grid and
-//!   refined by golden-section search. Disk gain margin `[(2 - α) / (2 + α),
+//!   refined by golden-section search (to 1e-9 of the frequency). Disk gain margin `[(2 - α) / (2 + α),
 //!   (2 + α) / (2 - α)]` (dB; unbounded, `None`, for `α >= 2`), disk phase margin
 //!   `2 atan(α / 2)`.
 
@@ -111,37 +111,23 @@ fn phase_margin(l: C64) -> f64 {
     wrap180(l.arg().to_degrees() + 180.0)
 }
 
-/// Bisection for a root of `f` in `[a, b]` where `f(a)` and `f(b)` have opposite signs;
-/// `None` if `f` cannot be evaluated.
-fn bisect(mut a: f64, mut b: f64, mut f: impl FnMut(f64) -> Option<f64>) -> Option<f64> {
-    let mut fa = f(a)?;
-    for _ in 0..200 {
-        let m = 0.5 * (a + b);
-        if b - a <= 1e-13 * b.abs().max(1e-300) || m <= a || m >= b {
-            break;
-        }
-        let fm = f(m)?;
-        if fm == 0.0 {
-            return Some(m);
-        }
-        if (fm < 0.0) == (fa < 0.0) {
-            a = m;
-            fa = fm;
-        } else {
-            b = m;
-        }
-    }
-    Some(0.5 * (a + b))
+/// A root of `f` in `[a, b]` where its values `fa`, `fb` have opposite signs, to a
+/// relative width of 1e-13 ([`super::roots::illinois`]); `None` if `f` cannot be evaluated.
+fn crossing(a: (f64, f64), b: (f64, f64), mut f: impl FnMut(f64) -> Option<f64>) -> Option<f64> {
+    let r = super::roots::illinois(a, b, 1e-13, |w| f(w).map(|v| (v, ())))?;
+    Some(if r.exact { r.b } else { 0.5 * (r.a + r.b) })
 }
 
-/// Golden-section search for the minimum of `f` on `[a, b]`.
+/// Golden-section search for the minimum of `f` on `[a, b]`, to a relative width of 1e-9:
+/// near a smooth minimum `f` is flat to rounding within about `sqrt(ε) = 1.5e-8` of it, so
+/// a narrower bracket moves the minimum's value by nothing and its place by noise.
 pub(crate) fn golden_min(mut a: f64, mut b: f64, mut f: impl FnMut(f64) -> f64) -> (f64, f64) {
     let g = 0.5 * (5f64.sqrt() - 1.0);
     let mut c = b - g * (b - a);
     let mut d = a + g * (b - a);
     let (mut fc, mut fd) = (f(c), f(d));
     for _ in 0..200 {
-        if b - a <= 1e-12 * b.abs().max(1e-300) {
+        if b - a <= 1e-9 * b.abs().max(1e-300) {
             break;
         }
         if fc < fd {
@@ -212,7 +198,7 @@ pub fn loop_margins(eval: &impl Eval, resp: &Response, stable: bool) -> LoopMarg
         // gain crossing: ln |L| changes sign
         let (gi, gj) = (ln_abs(li), ln_abs(lj));
         if gi.is_finite() && gj.is_finite() && (gi < 0.0) != (gj < 0.0) {
-            let root = bisect(a, b, |w| at(w, &mut work).map(ln_abs));
+            let root = crossing((a, gi), (b, gj), |w| at(w, &mut work).map(ln_abs));
             if let Some(w) = root
                 && let Some(l) = at(w, &mut work)
             {
@@ -222,7 +208,7 @@ pub fn loop_margins(eval: &impl Eval, resp: &Response, stable: bool) -> LoopMarg
         // phase crossing inside the interval: Im L changes sign where Re L < 0 (an
         // interval that ends at a real end point has its crossing at the end point)
         if !is_end(i) && !is_end(i + 1) && (li.im < 0.0) != (lj.im < 0.0) && (li.re < 0.0 || lj.re < 0.0) {
-            let root = bisect(a, b, |w| at(w, &mut work).map(|l| l.im));
+            let root = crossing((a, li.im), (b, lj.im), |w| at(w, &mut work).map(|l| l.im));
             if let Some(w) = root
                 && let Some(l) = at(w, &mut work)
                 && l.re < 0.0

@@ -55,6 +55,7 @@ pub mod margins;
 pub mod multiloop;
 pub mod noise;
 mod result;
+pub mod roots;
 pub mod sampled;
 pub mod sensitivity;
 pub mod statespace;
@@ -138,7 +139,14 @@ impl Model {
             BreakPoint::Sensor(c) => DelayAt::Sensor(c),
             _ => DelayAt::Input,
         };
-        DelayLoop { cont: &self.cont, ctrl: &self.asm.ctrl, ts: self.asm.dt, base: self.delays, at }
+        DelayLoop {
+            cont: &self.cont,
+            ctrl: &self.asm.ctrl,
+            ts: self.asm.dt,
+            base: self.delays,
+            at,
+            pieces: Default::default(),
+        }
     }
 }
 

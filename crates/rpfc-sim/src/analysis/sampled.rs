@@ -64,6 +64,31 @@ pub fn discretize(a: &DMatrix<f64>, b: &DVector<f64>, delta: f64) -> (DMatrix<f6
     (e.view((0, 0), (n, n)).into_owned(), e.view((0, n), (n, 1)).column(0).into_owned())
 }
 
+/// The exact discretizations of the pieces of a period already computed, by their length
+/// (at most [`Pieces::KEPT`], the oldest dropped first): a search that samples the same
+/// model at many delays recomputes only the pieces whose length changed (the same length
+/// gives the same bits).
+#[derive(Debug, Clone, Default)]
+pub struct Pieces(Vec<(f64, DMatrix<f64>, DVector<f64>)>);
+
+impl Pieces {
+    /// How many pieces are kept.
+    pub const KEPT: usize = 4;
+
+    /// [`discretize`] of `a`, `b` over `delta`, from the kept pieces when it is one.
+    fn discretize(&mut self, a: &DMatrix<f64>, b: &DVector<f64>, delta: f64) -> (DMatrix<f64>, DVector<f64>) {
+        if let Some((_, phi, gamma)) = self.0.iter().find(|p| p.0.to_bits() == delta.to_bits()) {
+            return (phi.clone(), gamma.clone());
+        }
+        let (phi, gamma) = discretize(a, b, delta);
+        if self.0.len() == Self::KEPT {
+            self.0.remove(0);
+        }
+        self.0.push((delta, phi.clone(), gamma.clone()));
+        (phi, gamma)
+    }
+}
+
 /// The continuous model and where the measurements read it.
 #[derive(Debug, Clone)]
 pub struct Continuous {
@@ -133,7 +158,7 @@ impl Timing {
 impl Continuous {
     /// The map over `[0, until]` of the period (input switching at `θ_u`), calling `at`
     /// at each sampling instant `Ts - θ_c` in it, with the map there.
-    fn propagate(&self, tm: &Timing, until: f64, mut at: impl FnMut(usize, &Map)) -> Map {
+    fn propagate(&self, tm: &Timing, until: f64, pieces: &mut Pieces, mut at: impl FnMut(usize, &Map)) -> Map {
         let n = self.a.nrows();
         let mut events: Vec<(f64, Option<usize>)> = Vec::new();
         if tm.theta_u > 0.0 {
@@ -159,7 +184,7 @@ impl Continuous {
         for (tb, event) in ends {
             let delta = tb - t;
             if delta > 1e-15 * tm.ts {
-                let (phi, gamma) = discretize(&self.a, &self.b, delta);
+                let (phi, gamma) = pieces.discretize(&self.a, &self.b, delta);
                 map.mx = &phi * &map.mx;
                 map.old = &phi * &map.old;
                 map.new = &phi * &map.new;
@@ -179,6 +204,12 @@ impl Continuous {
 
     /// The discrete model with the delays `d`, at the control period `ts`.
     pub fn sample(&self, ts: f64, d: &Delays) -> Sampled {
+        self.sample_with(ts, d, &mut Pieces::default())
+    }
+
+    /// [`Continuous::sample`], reusing (and adding to) the pieces of earlier samplings of
+    /// this model.
+    pub fn sample_with(&self, ts: f64, d: &Delays, pieces: &mut Pieces) -> Sampled {
         let tm = Timing::new(ts, d);
         let nc = self.a.nrows();
         let lu = tm.input_line();
@@ -228,7 +259,7 @@ impl Continuous {
             }
         };
         let mut samples: [Option<Map>; 3] = [None, None, None];
-        let full = self.propagate(&tm, ts, |c, m| samples[c] = Some(m.clone()));
+        let full = self.propagate(&tm, ts, pieces, |c, m| samples[c] = Some(m.clone()));
         for i in 0..nc {
             let row = |m: &Map| ((0..nc).map(|j| m.mx[(i, j)]).collect(), m.old[i], m.new[i]);
             put(&mut a, &mut b, i, &row, &full);
@@ -267,7 +298,7 @@ impl Continuous {
         let tm = Timing::new(ts, d);
         let nc = self.a.nrows();
         let n = nc + tm.input_line() + (0..3).map(|c| tm.sensor_line(c)).sum::<usize>();
-        let map = self.propagate(&Timing { sensors: [(0, 0.0); 3], ..tm }, s, |_, _| {});
+        let map = self.propagate(&Timing { sensors: [(0, 0.0); 3], ..tm }, s, &mut Pieces::default(), |_, _| {});
         let mut x = DMatrix::zeros(nc, n);
         let mut y = DVector::zeros(nc);
         for i in 0..nc {
