@@ -179,6 +179,12 @@ mod tests {
         };
         let (dm, w) = dl.margin(Some(0.0073)).unwrap();
         assert!((dm - 1.0 / k).abs() < 1e-12, "{dm}");
+        // the estimate 9 % high: unstable at its first scan point, the bracket from below;
+        // an estimate three times too high or seven times too low finds the same margin
+        for guess in [0.02, 0.001] {
+            let (g, _) = dl.margin(Some(guess)).unwrap();
+            assert!((g - 1.0 / k).abs() < 1e-12, "{guess}: {g}");
+        }
         // the critical pair at z = e^{±jφ}, cos φ = (1 - k (Ts - θ)) / 2
         let phi = ((1.0 - k * (ts - 1.0 / k)) / 2.0).acos();
         assert!((w - phi / ts).abs() < 1e-6, "{w} vs {}", phi / ts);
