@@ -328,6 +328,7 @@ pub fn text_summary(m: &Margins) -> String {
         let _ = writeln!(out, "  nonlinear margins (bisected): delay {}", show(&n.delay_s, 1e3, "ms"));
         let _ = writeln!(out, "    upper gain {}", show(&n.gain_upper_db, 1.0, "dB"));
         let _ = writeln!(out, "    lower gain {}", show(&n.gain_lower_db, 1.0, "dB"));
+        let _ = writeln!(out, "    perturbed: {}", n.perturbation);
     }
     if let Some(v) = &m.verification {
         for r in v {

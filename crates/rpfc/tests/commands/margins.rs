@@ -208,6 +208,8 @@ fn verify_at_the_q_sensor_perturbs_the_measurement() {
     assert_eq!(m["loop"], "q-sensor");
     let n = &m["nonlinear_margins"];
     assert_eq!(n["perturbation"], "[sensor.q] delay_time + d, gain about the operating point");
+    // the printed summary names it too
+    assert!(stdout.contains("perturbed: [sensor.q] delay_time + d, gain about the operating point"), "{stdout}");
     for (key, margin) in [
         ("delay_s", &m["delay_margin"]["s"]),
         ("gain_upper_db", &m["gain_margin"]["upper_db"]),
