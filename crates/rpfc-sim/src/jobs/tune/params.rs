@@ -82,8 +82,12 @@ impl Param {
     }
 }
 
-/// The value at `key` of the scenario file, as TOML.
+/// The value at `key` of the scenario file, as TOML; `pfc.model_delay`, which a file
+/// leaves out at its default (0: the paper's controller), has the scenario's value.
 fn lookup(scenario: &Scenario, key: &str) -> Option<toml::Value> {
+    if key == "pfc.model_delay" {
+        return Some(toml::Value::Float(scenario.pfc_params().model_delay));
+    }
     let mut at = toml::Value::try_from(&scenario.file).ok()?;
     for part in key.split('.') {
         at = at.get(part)?.clone();
@@ -379,6 +383,20 @@ mod tests {
             let d = design(&ps, &w);
             assert!(d[0] >= 1.0 && d[0] < d[1] && d[1] < d[2] && d[2] <= 6.0, "{d:?}");
         }
+    }
+
+    /// The latency-aware PFC's `model_delay`, absent from fig2's file (its default, 0),
+    /// is tunable: it starts from 0, within its range, and a written value is kept.
+    #[test]
+    fn the_model_delay_is_tunable_where_the_file_leaves_it_out() {
+        let r: Vec<Vary> = vec!["pfc.model_delay=0:0.02".parse().unwrap()];
+        let ps = params(&fig2(), &keys("pfc.model_delay"), &r).unwrap();
+        assert_eq!((ps[0].initial.clone(), ps[0].lo, ps[0].hi, ps[0].array), (vec![0.0], 0.0, 0.02, false));
+        let sc = replace(&fig2(), &[("pfc.model_delay".into(), Some(0.01.into()))]).unwrap();
+        assert_eq!(params(&sc, &keys("pfc.model_delay"), &r).unwrap()[0].initial, vec![0.01]);
+        // its range is checked against the scenario's (8 control periods)
+        let e = params(&fig2(), &keys("pfc.model_delay"), &["pfc.model_delay=0:1".parse().unwrap()]);
+        assert!(e.unwrap_err().to_string().contains("a range the scenario accepts"));
     }
 
     #[test]
