@@ -70,7 +70,15 @@ pub struct DelayLoop<'a> {
     /// Where the margin's delay is added.
     pub at: DelayAt,
     /// The pieces of the period discretized so far (a delay search changes one or two).
-    pub pieces: RefCell<Pieces>,
+    pieces: RefCell<Pieces>,
+}
+
+impl<'a> DelayLoop<'a> {
+    /// The loop of `cont` under `ctrl` at the period `ts`, with the hardware's delays
+    /// `base`, the margin's delay added `at`.
+    pub fn new(cont: &'a Continuous, ctrl: &'a ControllerJacobian, ts: f64, base: Delays, at: DelayAt) -> Self {
+        Self { cont, ctrl, ts, base, at, pieces: RefCell::default() }
+    }
 }
 
 impl DelayLoop<'_> {
@@ -169,14 +177,7 @@ mod tests {
             gx: RowDVector::from_row_slice(&[-1.0, 0.0, 0.0]),
             residual: 0.0,
         };
-        let dl = DelayLoop {
-            cont: &cont,
-            ctrl: &ctrl,
-            ts,
-            base: Delays::default(),
-            at: DelayAt::Input,
-            pieces: Default::default(),
-        };
+        let dl = DelayLoop::new(&cont, &ctrl, ts, Delays::default(), DelayAt::Input);
         let (dm, w) = dl.margin(Some(0.0073)).unwrap();
         assert!((dm - 1.0 / k).abs() < 1e-12, "{dm}");
         // the estimate 9 % high: unstable at its first scan point, the bracket from below;

@@ -6,10 +6,11 @@
 //!   `|L(e^{jω dt})| = 1` and every phase crossing, where `L` crosses the negative real
 //!   axis (phase -180 deg mod 360). They are bracketed on the search grid of
 //!   [`Response`] (sign changes of `ln |L|` and of `Im L` with `Re L < 0`) and refined by
-//!   the Illinois variant of regula falsi ([`super::roots`]) to a relative width of 1e-13. `L` is real at `ω = 0` and at the Nyquist
-//!   frequency `π / dt` (conjugate symmetry): a negative real value there is a phase
-//!   crossing at that end point (an open-loop unstable airframe under proportional
-//!   feedback has its lower gain margin at `ω = 0`).
+//!   the Illinois variant of regula falsi ([`super::roots`]) to a relative width of
+//!   1e-13. `L` is real at `ω = 0` and at the Nyquist frequency `π / dt` (conjugate
+//!   symmetry): a negative real value there is a phase crossing at that end point (an
+//!   open-loop unstable airframe under proportional feedback has its lower gain margin
+//!   at `ω = 0`).
 //! * **Phase margin** at a gain crossing: `PM = 180 + arg L` (deg), wrapped into
 //!   (-180, 180]; the reported phase margin is the one smallest in magnitude.
 //! * **Gain margin** at a phase crossing: `GM = 1 / |L|`, in dB `-20 log10 |L|`. The
@@ -24,9 +25,9 @@
 //!   `f = (1 + α δ / 2) / (1 - α δ / 2)`, `|δ| <= 1`, at the plant input; with a stable
 //!   closed loop `α = 1 / max_ω |S - 1/2| = min_ω 2 |1 + L| / |1 - L|`, `S = 1 / (1 + L)`
 //!   (0 when the closed loop is unstable). The minimum is bracketed on the grid and
-//!   refined by golden-section search (to 1e-9 of the frequency). Disk gain margin `[(2 - α) / (2 + α),
-//!   (2 + α) / (2 - α)]` (dB; unbounded, `None`, for `α >= 2`), disk phase margin
-//!   `2 atan(α / 2)`.
+//!   refined by golden-section search (to 1e-9 of the frequency). Disk gain margin
+//!   `[(2 - α) / (2 + α), (2 + α) / (2 - α)]` (dB; unbounded, `None`, for `α >= 2`),
+//!   disk phase margin `2 atan(α / 2)`.
 
 use serde::Serialize;
 

@@ -139,14 +139,7 @@ impl Model {
             BreakPoint::Sensor(c) => DelayAt::Sensor(c),
             _ => DelayAt::Input,
         };
-        DelayLoop {
-            cont: &self.cont,
-            ctrl: &self.asm.ctrl,
-            ts: self.asm.dt,
-            base: self.delays,
-            at,
-            pieces: Default::default(),
-        }
+        DelayLoop::new(&self.cont, &self.asm.ctrl, self.asm.dt, self.delays, at)
     }
 }
 

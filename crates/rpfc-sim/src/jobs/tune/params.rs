@@ -82,17 +82,18 @@ impl Param {
     }
 }
 
-/// The value at `key` of the scenario file, as TOML; `pfc.model_delay`, which a file
-/// leaves out at its default (0: the paper's controller), has the scenario's value.
+/// The value at `key` of the scenario file, as TOML; where the file leaves the key out
+/// because it is at its default (`pfc.model_delay` = 0, the only such controller key),
+/// that default.
 fn lookup(scenario: &Scenario, key: &str) -> Option<toml::Value> {
-    if key == "pfc.model_delay" {
-        return Some(toml::Value::Float(scenario.pfc_params().model_delay));
-    }
-    let mut at = toml::Value::try_from(&scenario.file).ok()?;
-    for part in key.split('.') {
-        at = at.get(part)?.clone();
-    }
-    Some(at)
+    let written = || {
+        let mut at = toml::Value::try_from(&scenario.file).ok()?;
+        for part in key.split('.') {
+            at = at.get(part)?.clone();
+        }
+        Some(at)
+    };
+    written().or_else(|| (key == "pfc.model_delay").then(|| toml::Value::Float(scenario.pfc_params().model_delay)))
 }
 
 /// The keys of `list` (comma-separated) with their ranges (`ranges` override the
